@@ -1,0 +1,138 @@
+"""Command-line interface: ``mc <command> ...``.
+
+Every user error (bad case file, unknown key, bad value) prints one line naming the file/key and
+the reason and exits with status 2; nothing is written in that case.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import warnings
+from dataclasses import asdict
+from pathlib import Path
+
+from .case import CaseError, apply_overrides, load_case, param_table
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2 (argparse's default prints usage too)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _add_case_args(p):
+    p.add_argument("--case", default=None, help="built-in case name or a case TOML file")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a case parameter (TOML value, e.g. t_e_s=140 or masses_kg=[8,10,12])")
+
+
+def _resolve_case(args, default: str):
+    return apply_overrides(load_case(args.case or default), args.overrides)
+
+
+def _jsonable(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if hasattr(x, "item"):
+        return _jsonable(x.item())
+    return x
+
+
+def cmd_params(args) -> int:
+    case = _resolve_case(args, "paper_table")
+    rows = param_table(case)
+    if args.json:
+        print(json.dumps(_jsonable(rows)))
+        return 0
+    for r in rows:
+        print(f"{r['name']:<18} = {r['value']!s:<28} [{r['unit']}]  default {r['default']!s}")
+        print(f"{'':<20}{r['doc']}; source: {r['source']}")
+    return 0
+
+
+def cmd_nominal(args) -> int:
+    from .nominal import AperiodicityWarning, compute_nominal
+    case = _resolve_case(args, "paper_table")
+    prog = compute_nominal(case)
+    s = prog.summary
+    if not s.aperiodic:
+        warnings.warn(s.aperiodicity_message, AperiodicityWarning, stacklevel=1)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        prog.write_parquet(args.out)
+    d = asdict(s)
+    d["case"] = case.name
+    if args.out:
+        d["out"] = str(args.out)
+    if args.json:
+        print(json.dumps(_jsonable(d)))
+        return 0
+    print(f"nominal program for case '{case.name}' (planar Lagrange model, eqs 2.1-3.8)")
+    print(f"  engine cut-off      t_e = {s.t_e_s:.1f} s, tau_e = omega_orb t_e = {s.tau_e:.4f}")
+    print(f"  side at cut-off     l(t_e) = {s.l_te_m:.2f} m, theta'(t_e) = {s.thetadot_te:.5f} 1/s")
+    print(f"  final spin          absolute {s.omega_final:.5f} 1/s, relative to orbital frame "
+          f"{s.omega_final_rel:.5f} 1/s")
+    print(f"  limit rate (3.8)    {s.omega_final_analytic:.5f} 1/s (absolute); literal reading of (3.6) "
+          f"on theta': {s.omega_final_analytic_literal:.5f} 1/s")
+    print(f"  t99 (all sides >= 0.99 L_d) = {s.t99_s:.1f} s; final sides {', '.join(f'{x:.3f}' for x in s.l_final_m)} m")
+    print(f"  max tension {s.tension_max_N:.4f} N; propellant (3 engines) {s.propellant_kg:.4f} kg")
+    print(f"  aperiodicity: {s.aperiodicity_message}")
+    print(f"  closed form (3.5)-(3.6) vs numerical after t_e: max rel. error l {s.closed_form_max_rel_err_l:.2e}, "
+          f"spin {s.closed_form_max_rel_err_omega:.2e}")
+    if args.out:
+        print(f"  table written to {args.out}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="mc", description="tether-mc: Monte Carlo dispersion pipeline for a rotating "
+                 "triangular tethered formation (Zabolotnov & Chen 2023)")
+    from . import __version__
+    ap.add_argument("--version", action="version", version=f"tether-mc {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("params", help="list every case parameter with unit, default and source")
+    _add_case_args(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_params)
+
+    p = sub.add_parser("nominal", help="compute the nominal deployment program (Lagrange model)")
+    _add_case_args(p)
+    p.add_argument("--out", default=None, help="write the program table (Parquet)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_nominal)
+
+    try:
+        from .simulate import add_cli as add_sim
+        add_sim(sub)
+    except ImportError:  # pragma: no cover - during development
+        pass
+    for mod in ("mc.campaign.cli", "mc.report.cli"):
+        try:
+            __import__(mod)
+            sys.modules[mod].add_cli(sub)
+        except ImportError:
+            pass
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CaseError as exc:
+        print(f"mc {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
