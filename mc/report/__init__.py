@@ -1,0 +1,37 @@
+"""Post-processing of a Monte Carlo campaign: requirements verdict, envelopes, plots,
+sensitivity and the HTML report.
+
+The campaign directory (``runs/<name>/``) is read as written by :mod:`mc.campaign`:
+``manifest.json``, ``summary/part-*.parquet`` (one row per run) and
+``histories/part-*.parquet`` (long table: run_id, t, channels).  Histories are only ever
+streamed (see :mod:`mc.report.envelopes`).
+"""
+from __future__ import annotations
+
+__all__ = ["check", "load_requirements", "compute_envelopes", "make_report", "sensitivity",
+           "run_pipeline", "add_cli"]
+
+
+def __getattr__(name):  # lazy: keep ``import mc.report`` cheap (no matplotlib/SALib)
+    if name == "check":
+        from .check import check
+        return check
+    if name == "load_requirements":
+        from .requirements import load_requirements
+        return load_requirements
+    if name == "compute_envelopes":
+        from .envelopes import compute_envelopes
+        return compute_envelopes
+    if name == "make_report":
+        from .html import make_report
+        return make_report
+    if name == "sensitivity":
+        from .sensitivity import sensitivity
+        return sensitivity
+    if name == "run_pipeline":
+        from .pipeline import run_pipeline
+        return run_pipeline
+    if name == "add_cli":
+        from .cli import add_cli
+        return add_cli
+    raise AttributeError(name)

@@ -1,0 +1,213 @@
+"""Verdict of a campaign against its requirements (``mc check``).
+
+For each criterion and overall (a run fails overall when it fails any criterion): failures
+k of n, the point rate k/n, the one-sided Clopper-Pearson upper bound at the confidence and,
+when k = 0, the number of runs needed to claim the allowed rate.  The campaign passes when
+the overall upper bound is strictly below the allowed failure rate.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mc.case import CaseError
+
+from .dataset import Campaign, load_campaign
+from .requirements import Requirements, load_requirements
+from .stats import cp_upper, runs_needed, runs_needed_tolerance, tolerance_bound
+
+__all__ = ["CriterionResult", "ToleranceResult", "CheckResult", "check", "evaluate", "format_table"]
+
+EXIT_PASS, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class CriterionResult:
+    name: str
+    label: str
+    reason: str
+    k: int
+    n: int
+    rate: float
+    upper: float
+    runs_needed: int | None  # only when k == 0
+    failed_run_ids: tuple[int, ...] = ()
+
+    @property
+    def passed(self) -> bool:  # per-criterion, informational
+        return self.k == 0
+
+
+@dataclass(frozen=True)
+class ToleranceResult:
+    column: str
+    side: str
+    coverage: float
+    confidence: float
+    n: int
+    bound: float | None
+    order: int | None  # r: the r-th smallest (lower) / largest (upper)
+    runs_needed: int
+
+    @property
+    def text(self) -> str:
+        word = "above" if self.side == "lower" else "below"
+        if self.bound is None:
+            return (f"{self.coverage:.0%} of deployments end with {self.column} {word} ?: "
+                    f"need >= {self.runs_needed} runs, have {self.n}")
+        which = "smallest" if self.side == "lower" else "largest"
+        if not math.isfinite(self.bound):
+            return (f"{self.coverage:.0%} of deployments end with {self.column} {word} ?: no finite bound at "
+                    f"{self.confidence:.0%} confidence (order statistic r={self.order} of n={self.n} is a "
+                    f"failed run, counted as the worst value)")
+        return (f"{self.coverage:.0%} of deployments end with {self.column} {word} {self.bound:.6g} "
+                f"at {self.confidence:.0%} confidence (order statistic r={self.order} {which} of n={self.n})")
+
+
+@dataclass
+class CheckResult:
+    campaign: str
+    requirements: str
+    n: int
+    max_failure_rate: float
+    confidence: float
+    criteria: list[CriterionResult]
+    overall: CriterionResult
+    tolerances: list[ToleranceResult] = field(default_factory=list)
+    manifest: dict = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return self.overall.upper < self.max_failure_rate
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_PASS if self.passed else EXIT_FAIL
+
+    def to_dict(self) -> dict:
+        def crit(c: CriterionResult):
+            d = asdict(c)
+            d["failed_run_ids"] = list(c.failed_run_ids[:100])
+            return d
+        return dict(campaign=self.campaign, requirements=self.requirements, n=self.n,
+                    max_failure_rate=self.max_failure_rate, confidence=self.confidence,
+                    passed=self.passed, exit_code=self.exit_code,
+                    overall=crit(self.overall), criteria=[crit(c) for c in self.criteria],
+                    tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances])
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, default=_json_default)
+
+    def table(self) -> str:
+        return format_table(self)
+
+
+def _json_default(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    raise TypeError(type(o))
+
+
+def _result(name, label, reason, fail_mask, run_ids, confidence, max_rate) -> CriterionResult:
+    n = int(fail_mask.size)
+    k = int(fail_mask.sum())
+    return CriterionResult(
+        name=name, label=label, reason=reason, k=k, n=n, rate=(k / n if n else math.nan),
+        upper=cp_upper(k, n, confidence),
+        runs_needed=runs_needed(max_rate, confidence) if k == 0 else None,
+        failed_run_ids=tuple(int(r) for r in run_ids[fail_mask]))
+
+
+def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0.01,
+             confidence: float = 0.95) -> CheckResult:
+    if not 0 < max_failure_rate < 1:
+        raise CaseError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
+    if not 0 < confidence < 1:
+        raise CaseError(f"--confidence: must be in (0, 1), got {confidence}")
+    df = campaign.summary
+    run_ids = df["run_id"].to_numpy()
+    any_fail = np.zeros(len(df), bool)
+    results = []
+    for c in reqs.criteria:
+        fail = ~c.passes(df)
+        any_fail |= fail
+        results.append(_result(c.name, c.label, c.reason, fail, run_ids, confidence, max_failure_rate))
+    overall = _result("overall", "all criteria", "a run passes only if it meets every criterion",
+                      any_fail, run_ids, confidence, max_failure_rate)
+    tols = []
+    for t in reqs.tolerances:
+        if t.column not in df:
+            raise CaseError(f"{reqs.path}: tolerance.{t.column}: column not in the campaign summary")
+        vals = np.asarray(df[t.column], dtype=float).copy()
+        vals[~campaign.ok] = np.nan  # failed runs count as worst
+        b, r, n = tolerance_bound(vals, t.coverage, t.confidence, t.side)
+        tols.append(ToleranceResult(column=t.column, side=t.side, coverage=t.coverage,
+                                    confidence=t.confidence, n=n, bound=b, order=r,
+                                    runs_needed=runs_needed_tolerance(t.coverage, t.confidence)))
+    return CheckResult(campaign=str(campaign.path), requirements=reqs.path, n=len(df),
+                       max_failure_rate=max_failure_rate, confidence=confidence, criteria=results,
+                       overall=overall, tolerances=tols, manifest=campaign.manifest)
+
+
+def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, confidence: float = 0.95,
+          *, print_table: bool = True, file=None) -> CheckResult:
+    """Evaluate a campaign directory against a requirements TOML and print the verdict table.
+
+    Raises :class:`mc.case.CaseError` for bad input (missing campaign, bad TOML, unknown column).
+    ``result.exit_code`` is 0 when the overall upper bound < ``max_failure_rate``, else 1.
+    """
+    reqs = load_requirements(requirements_path)
+    camp = load_campaign(campaign_dir)
+    res = evaluate(camp, reqs, max_failure_rate, confidence)
+    if print_table:
+        print(format_table(res), file=file or sys.stdout)
+    return res
+
+
+def _pct(x: float) -> str:
+    if x != x:
+        return "nan"
+    return f"{100 * x:.3g} %"
+
+
+def format_table(res: CheckResult) -> str:
+    cl = f"{res.confidence:.0%}"
+    head = ("criterion", "k", "n", "rate", f"upper {cl}", f"runs for {_pct(res.max_failure_rate)} @ k=0")
+    rows = []
+    for c in res.criteria + [res.overall]:
+        rows.append((c.name, str(c.k), str(c.n), _pct(c.rate), _pct(c.upper),
+                     str(c.runs_needed) if c.runs_needed is not None else "-"))
+    w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    line = lambda r: "  ".join(s.ljust(w[i]) if i == 0 else s.rjust(w[i]) for i, s in enumerate(r))
+    out = [f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
+           f"seed={res.manifest.get('seed', '?')})  requirements {res.requirements}",
+           line(head), line(tuple("-" * x for x in w))]
+    out += [line(r) for r in rows[:-1]]
+    out.append(line(tuple("-" * x for x in w)))
+    out.append(line(rows[-1]))
+    for t in res.tolerances:
+        out.append("tolerance: " + t.text)
+    verdict = "PASS" if res.passed else "FAIL"
+    rel = "<" if res.passed else ">="
+    extra = ""
+    if not res.passed and res.overall.k == 0:
+        extra = f" (zero failures, but n={res.n} < {res.overall.runs_needed} runs needed)"
+    out.append(f"verdict: {verdict}: overall failure rate upper bound {_pct(res.overall.upper)} {rel} "
+               f"allowed {_pct(res.max_failure_rate)} at {cl} confidence{extra}")
+    return "\n".join(out)
+
+
+def check_exit_code(campaign_dir, requirements_path=None, max_failure_rate=0.01, confidence=0.95) -> int:
+    """Convenience for scripts: 0 pass, 1 fail, 2 bad input (message on stderr)."""
+    try:
+        return check(campaign_dir, requirements_path, max_failure_rate, confidence).exit_code
+    except CaseError as exc:
+        print(f"mc check: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT

@@ -1,0 +1,128 @@
+"""Sub-commands ``mc check``, ``mc report``, ``mc sensitivity`` and ``mc pipeline``.
+
+The main CLI (mc/cli.py) calls :func:`add_cli` on its sub-parsers; each sub-parser gets
+``func=<handler>``: ``handler(args) -> int`` (0 pass/ok, 1 requirement not met, 2 bad input:
+one line on stderr).  ``python -m mc.report ...`` runs them stand-alone.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from mc.case import CaseError
+
+__all__ = ["add_cli", "cmd_check", "cmd_report", "cmd_sensitivity", "cmd_pipeline", "main"]
+
+
+def _err(cmd: str, exc: BaseException) -> int:
+    msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    print(f"mc {cmd}: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def cmd_check(args) -> int:
+    from .check import check
+    try:
+        res = check(args.campaign, args.requirements, args.max_failure_rate, args.confidence,
+                    print_table=not args.json)
+    except (CaseError, FileNotFoundError) as exc:
+        return _err("check", exc)
+    if args.json:
+        print(res.to_json())
+    return res.exit_code
+
+
+def cmd_report(args) -> int:
+    from .html import make_report
+    try:
+        r = make_report(args.campaign, args.out, args.requirements, nominal=args.nominal,
+                        simulate_nominal=not args.no_nominal_sim, max_failure_rate=args.max_failure_rate,
+                        confidence=args.confidence, n_boot=args.n_boot, memory_budget_mb=args.memory_mb)
+    except (CaseError, FileNotFoundError) as exc:
+        return _err("report", exc)
+    print(r.index)
+    return 0
+
+
+def cmd_sensitivity(args) -> int:
+    from .sensitivity import format_sensitivity, sensitivity
+    try:
+        res = sensitivity(args.campaign, args.outputs or None, n_boot=args.n_boot, confidence=args.confidence,
+                          seed=args.seed)
+    except (CaseError, FileNotFoundError) as exc:
+        return _err("sensitivity", exc)
+    print(res.to_json() if args.json else format_sensitivity(res, top=args.top))
+    return 0
+
+
+def cmd_pipeline(args) -> int:
+    from .pipeline import run_pipeline
+    try:
+        return run_pipeline(args.pipeline, args.set or [])
+    except CaseError as exc:
+        return _err("pipeline", exc)
+
+
+def _rate(s: str) -> float:
+    try:
+        x = float(s)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1), got {s!r}") from None
+    if not 0 < x < 1:
+        raise argparse.ArgumentTypeError(f"expected a number in (0, 1), got {s!r}")
+    return x
+
+
+def add_cli(subparsers) -> None:
+    """Register check / report / sensitivity / pipeline on an argparse sub-parsers object."""
+    p = subparsers.add_parser("check", help="verdict of a campaign against its requirements (exit 0 pass, 1 fail, 2 bad input)",
+                              description="Failures per criterion and overall with one-sided Clopper-Pearson "
+                                          "upper bounds; pass when the overall bound < the allowed failure rate.")
+    p.add_argument("campaign", help="campaign directory (runs/NAME)")
+    p.add_argument("--requirements", default=None, help="requirements TOML (default pipelines/requirements.toml)")
+    p.add_argument("--max-failure-rate", type=_rate, default=0.01, help="allowed failure rate (default 0.01)")
+    p.add_argument("--confidence", type=_rate, default=0.95, help="confidence level (default 0.95)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON instead of the table")
+    p.set_defaults(func=cmd_check)
+
+    p = subparsers.add_parser("report", help="HTML report of a campaign (envelopes, histograms, sensitivity, verdict)")
+    p.add_argument("campaign", help="campaign directory (runs/NAME)")
+    p.add_argument("--out", required=True, help="output directory (reports/NAME)")
+    p.add_argument("--requirements", default=None, help="requirements TOML (default pipelines/requirements.toml)")
+    p.add_argument("--nominal", default=None, help="nominal history parquet (run_id -1) to overlay")
+    p.add_argument("--no-nominal-sim", action="store_true",
+                   help="without --nominal, do not simulate the base case for the overlay")
+    p.add_argument("--max-failure-rate", type=_rate, default=0.01)
+    p.add_argument("--confidence", type=_rate, default=0.95)
+    p.add_argument("--n-boot", type=int, default=100, help="bootstrap resamples for the sensitivity CIs")
+    p.add_argument("--memory-mb", type=float, default=512.0, help="memory budget of the streamed envelopes")
+    p.set_defaults(func=cmd_report)
+
+    p = subparsers.add_parser("sensitivity", help="rank correlations / PRCC (and Sobol for Saltelli designs)")
+    p.add_argument("campaign", help="campaign directory (runs/NAME)")
+    p.add_argument("--outputs", nargs="+", default=None,
+                   help="outputs (default omega_final alpha_max_deg side_spread tension_min_after_deploy_N)")
+    p.add_argument("--n-boot", type=int, default=200)
+    p.add_argument("--confidence", type=_rate, default=0.95)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--top", type=int, default=10, help="rows per output in the table")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_sensitivity)
+
+    p = subparsers.add_parser("pipeline", help="run a pipeline TOML (run -> report -> check); exit = the check's")
+    p.add_argument("pipeline", help="pipelines/dispersion.toml, pipelines/ci.toml, ...")
+    p.add_argument("--set", action="append", metavar="STAGE.KEY=VALUE",
+                   help="override a stage parameter, e.g. --set run.n=100 (repeatable)")
+    p.set_defaults(func=cmd_pipeline)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m mc.report")
+    sub = ap.add_subparsers(dest="command", required=True)
+    add_cli(sub)
+    args = ap.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,174 @@
+"""Reading a campaign directory (manifest, summary, histories) tolerantly.
+
+Only the summary (one row per run, a few dozen columns) is loaded whole; histories are
+streamed by :mod:`mc.report.envelopes` through :func:`history_files`.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from mc.case import CaseError, MU_EARTH_M3PS2, R_EARTH_M
+
+__all__ = ["Campaign", "load_campaign", "KNOWN_OUTPUTS", "META_COLUMNS", "HISTORY_CHANNELS",
+           "omega_orb", "derived_columns"]
+
+META_COLUMNS = ("run_id", "seed", "status", "fail_reason")
+KNOWN_OUTPUTS = (
+    "omega_final", "omega_final_rel", "side_final_1", "side_final_2", "side_final_3",
+    "alpha_max_deg", "alpha_prev_dev_max_deg", "alpha_max_all_deg", "alpha_prev_dev_max_all_deg",
+    "tension_max_N", "tension_min_after_deploy_N", "slack_events_after_deploy", "dist_min_m",
+    "formed", "steps", "rejected", "rhs_evals", "wall_s",
+    # derived here (see derived_columns)
+    "side_spread",
+)
+HISTORY_CHANNELS = tuple([f"alpha_{k}" for k in (1, 2, 3)] + [f"alpha_prev_{k}" for k in (1, 2, 3)]
+                         + [f"T_{k}" for k in (1, 2, 3)] + [f"L_{k}" for k in (1, 2, 3)] + ["omega"])
+DEFAULT_ALTITUDE_M = 500e3
+
+
+def omega_orb(altitude_m: float = DEFAULT_ALTITUDE_M) -> float:
+    """Orbital rate sqrt(mu / (R + h)^3), 1/s (1.1068e-3 for 500 km)."""
+    return math.sqrt(MU_EARTH_M3PS2 / (R_EARTH_M + altitude_m) ** 3)
+
+
+def derived_columns(df: pd.DataFrame) -> pd.DataFrame:
+    """Add report-derived outputs in place: ``side_spread`` = max/min - 1 of the final sides."""
+    sides = [c for c in ("side_final_1", "side_final_2", "side_final_3") if c in df]
+    if len(sides) == 3 and "side_spread" not in df:
+        s = df[sides].to_numpy(dtype=float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            df["side_spread"] = s.max(axis=1) / s.min(axis=1) - 1.0
+    return df
+
+
+@dataclass
+class Campaign:
+    path: Path
+    manifest: dict
+    summary: pd.DataFrame
+    input_columns: list[str]
+    output_columns: list[str]
+    history_files: list[Path] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.path.name
+
+    @property
+    def n(self) -> int:
+        return len(self.summary)
+
+    @property
+    def design(self) -> str:
+        return str(self.manifest.get("design", "random"))
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Boolean mask of completed runs (status == 0)."""
+        st = self.summary["status"] if "status" in self.summary else pd.Series(0, index=self.summary.index)
+        return (pd.to_numeric(st, errors="coerce").fillna(-1).to_numpy() == 0)
+
+    def altitude_m(self) -> float:
+        """Altitude of the base case (manifest), else 500 km."""
+        m = self.manifest
+        spec = m.get("spec") if isinstance(m.get("spec"), dict) else {}
+        for d in (spec, spec.get("base") if isinstance(spec.get("base"), dict) else {},
+                  spec.get("set") if isinstance(spec.get("set"), dict) else {}):
+            v = d.get("altitude_m") if isinstance(d, dict) else None
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
+                return float(v)
+        base = m.get("base_case") or spec.get("base_case") or spec.get("base")
+        if isinstance(base, dict):  # the engine may record the resolved base case as a dict
+            v = base.get("altitude_m")
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
+                return float(v)
+        if isinstance(base, str):
+            try:
+                from mc.case import load_case
+                return float(load_case(base).altitude_m)
+            except Exception:
+                pass
+        return DEFAULT_ALTITUDE_M
+
+    def base_case(self):
+        """The base :class:`mc.case.Case` of the campaign, or None (never raises)."""
+        m = self.manifest
+        spec = m.get("spec") if isinstance(m.get("spec"), dict) else {}
+        base = m.get("base_case") or spec.get("base_case") or spec.get("base")
+        try:
+            from mc.case import case_from_dict, load_case
+            if isinstance(base, dict):
+                return case_from_dict(base, "manifest:base_case")
+            if isinstance(base, str):
+                return load_case(base)
+        except Exception:
+            return None
+        return None
+
+    def omega_orb(self) -> float:
+        return omega_orb(self.altitude_m())
+
+    def units(self) -> dict:
+        u = self.manifest.get("units")
+        return u if isinstance(u, dict) else {}
+
+
+def _read_manifest(path: Path) -> dict:
+    mf = path / "manifest.json"
+    if not mf.is_file():
+        return {}
+    try:
+        data = json.loads(mf.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise CaseError(f"{mf}: unreadable manifest: {exc}") from None
+    if not isinstance(data, dict):
+        raise CaseError(f"{mf}: manifest is not a JSON object")
+    return data
+
+
+def _part_files(path: Path, sub: str, manifest: dict) -> list[Path]:
+    files = sorted((path / sub).glob("part-*.parquet"))
+    if not files and sub == "summary":
+        chunks = manifest.get("chunks") or []
+        files = [path / c["file"] for c in chunks if isinstance(c, dict) and "file" in c
+                 and (path / c["file"]).is_file()]
+    return files
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read a campaign directory; :class:`CaseError` (one line) when it is missing or empty."""
+    p = Path(path)
+    if not p.is_dir():
+        raise CaseError(f"{p}: campaign directory not found")
+    manifest = _read_manifest(p)
+    files = _part_files(p, "summary", manifest)
+    if not files:
+        raise CaseError(f"{p}: no summary/part-*.parquet (not a campaign, or nothing run yet)")
+    try:
+        frames = [pq.read_table(f).to_pandas() for f in files]
+    except Exception as exc:  # pyarrow raises several types
+        raise CaseError(f"{p}: unreadable summary: {exc}".splitlines()[0]) from None
+    df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+    if "run_id" not in df:
+        raise CaseError(f"{p}: summary: column run_id missing")
+    df = df.sort_values("run_id", kind="stable").drop_duplicates("run_id", keep="last")
+    df = df.reset_index(drop=True)
+    if "status" not in df:
+        df["status"] = 0
+    derived_columns(df)
+    inputs = manifest.get("input_columns")
+    if isinstance(inputs, list) and inputs:
+        inputs = [c for c in inputs if c in df.columns]
+    else:
+        inputs = [c for c in df.columns if c not in META_COLUMNS and c not in KNOWN_OUTPUTS
+                  and pd.api.types.is_numeric_dtype(df[c])]
+    outputs = [c for c in df.columns if c in KNOWN_OUTPUTS]
+    return Campaign(path=p, manifest=manifest, summary=df, input_columns=list(inputs),
+                    output_columns=outputs, history_files=_part_files(p, "histories", manifest))

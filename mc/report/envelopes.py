@@ -1,0 +1,296 @@
+"""Streaming envelopes of the histories: median, 50/90/99 % bands and min/max against time.
+
+Method (exact percentiles, bounded memory).  The histories are a long table
+(run_id, t, channels) spread over many parquet files.  We never load all channels of all
+runs: the work is cut into *passes*, each covering a group of channels (or, for very large
+campaigns, one channel and a block of time points) whose (runs x time points) float32
+matrix fits ``memory_budget_mb``.  A pass streams every history file with
+``ParquetFile.iter_batches`` reading only run_id, t and that pass's columns, scatters the
+values into the matrix (row = completed run, column = index on the common time grid), then
+takes exact quantiles per time point (``numpy.quantile``, linear interpolation, the numpy
+default) in column blocks, and frees the matrix.
+
+Why not a streaming quantile sketch (t-digest, P^2, KLL): a sketch per time point and
+channel gives approximate tails, exactly where the 99 % band and min/max matter, and its
+error is hard to state in a report.  Exact order statistics cost one float32 per run and
+time point *for the channels of one pass only*: N = 100 000 runs x 401 points = 160 MB per
+channel, so a 512 MB budget handles three channels per pass (13 channels -> 5 passes over
+the files, each reading only its columns); beyond that one channel is split in time blocks.
+The result is identical to numpy on the full data (tests/test_report_envelopes.py).
+
+Completed runs (status == 0) make the bands; failed runs and any requested runs (e.g. the
+worst ones) are kept aside as individual traces to be highlighted.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+
+from .dataset import HISTORY_CHANNELS, Campaign
+
+__all__ = ["Envelope", "compute_envelopes", "time_grid", "load_nominal", "QUANTILES", "BANDS", "plan_passes"]
+
+# quantiles kept: 99 % band (0.5-99.5), 90 % band (5-95), 50 % band (25-75), median
+QUANTILES = (0.005, 0.05, 0.25, 0.5, 0.75, 0.95, 0.995)
+BANDS = ((0.99, 0.005, 0.995), (0.90, 0.05, 0.95), (0.50, 0.25, 0.75))
+_BATCH = 1 << 18
+
+
+@dataclass
+class Envelope:
+    channel: str
+    t: np.ndarray                       # (n_t,) common time grid, s
+    q: dict                              # quantile -> (n_t,) float
+    min: np.ndarray
+    max: np.ndarray
+    count: np.ndarray                    # completed runs with a value at each time point
+    traces: dict = field(default_factory=dict)    # run_id -> (n_t,) float32 (NaN where absent)
+    nominal: np.ndarray | None = None    # (n_t,) or None
+    unit: str = ""                       # from the parquet schema metadata 'units' (else the documented one)
+
+    @property
+    def median(self) -> np.ndarray:
+        return self.q[0.5]
+
+    def band(self, level: float) -> tuple[np.ndarray, np.ndarray]:
+        for lv, lo, hi in BANDS:
+            if abs(lv - level) < 1e-9:
+                return self.q[lo], self.q[hi]
+        raise KeyError(level)
+
+
+def _iter(f: Path, columns: list[str]):
+    pf = pq.ParquetFile(f)
+    for b in pf.iter_batches(batch_size=_BATCH, columns=columns):
+        yield b
+
+
+def time_grid(files: list[Path]) -> np.ndarray:
+    """Sorted union of the time values (the common grid; truncated runs are a subset)."""
+    grid = None
+    for f in files:
+        for b in _iter(f, ["t"]):
+            u = np.unique(b.column(0).to_numpy(zero_copy_only=False))
+            grid = u if grid is None else np.union1d(grid, u)
+    if grid is None:
+        return np.zeros(0, np.float32)
+    return grid
+
+
+def _locate(grid: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Index of t on the grid, -1 where t is not a grid point."""
+    j = np.searchsorted(grid, t)
+    j = np.clip(j, 0, grid.size - 1)
+    ok = grid[j] == t
+    return np.where(ok, j, -1)
+
+
+def plan_passes(n_rows: int, n_t: int, channels: list[str], memory_budget_mb: float) -> list[tuple[list[str], int, int]]:
+    """Passes [(channels, j0, j1)] whose float32 (n_rows x (j1-j0) x len(channels)) matrices fit the budget."""
+    budget = max(memory_budget_mb, 1.0) * 2 ** 20
+    per_ch = max(n_rows, 1) * n_t * 4
+    if per_ch <= budget:
+        g = max(1, int(budget // per_ch))
+        return [(channels[i:i + g], 0, n_t) for i in range(0, len(channels), g)]
+    nb = max(1, int(budget // (max(n_rows, 1) * 4)))
+    return [([c], j0, min(n_t, j0 + nb)) for c in channels for j0 in range(0, n_t, nb)]
+
+
+def _quantiles(mat: np.ndarray, qs, block: int = 64):
+    n_t = mat.shape[1]
+    out = np.full((len(qs), n_t), np.nan)
+    mn = np.full(n_t, np.nan)
+    mx = np.full(n_t, np.nan)
+    cnt = np.zeros(n_t, np.int64)
+    for j0 in range(0, n_t, block):
+        sub = mat[:, j0:j0 + block]
+        if sub.shape[0] == 0:
+            continue
+        nan = np.isnan(sub)
+        c = (~nan).sum(axis=0)
+        cnt[j0:j0 + block] = c
+        if not nan.any():
+            out[:, j0:j0 + block] = np.quantile(sub, qs, axis=0)
+            mn[j0:j0 + block] = sub.min(axis=0)
+            mx[j0:j0 + block] = sub.max(axis=0)
+        else:
+            with np.errstate(all="ignore"):
+                import warnings
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    out[:, j0:j0 + block] = np.nanquantile(sub, qs, axis=0)
+                    mn[j0:j0 + block] = np.nanmin(sub, axis=0)
+                    mx[j0:j0 + block] = np.nanmax(sub, axis=0)
+    return out, mn, mx, cnt
+
+
+def compute_envelopes(campaign: Campaign, channels=None, *, memory_budget_mb: float = 512.0,
+                      highlight_ids=None, max_failed_traces: int = 20, nominal=None,
+                      quantiles=QUANTILES) -> dict[str, Envelope]:
+    """Exact per-time-point quantiles of each channel over completed runs, streamed.
+
+    ``highlight_ids``: extra run ids whose traces are returned (e.g. the worst runs); failed
+    runs (status != 0) are returned as traces too, at most ``max_failed_traces``.
+    ``nominal``: a DataFrame (t + channels) to interpolate onto the grid, or None.
+    """
+    files = list(campaign.history_files)
+    if not files:
+        return {}
+    schema = pq.ParquetFile(files[0]).schema_arrow
+    present = set(schema.names)
+    units = history_units(schema)
+    channels = [c for c in (channels or HISTORY_CHANNELS) if c in present]
+    if not channels:
+        return {}
+    df = campaign.summary
+    ok_mask = campaign.ok
+    ok_ids = np.sort(df["run_id"].to_numpy()[ok_mask].astype(np.int64))
+    failed_ids = df["run_id"].to_numpy()[~ok_mask].astype(np.int64)[:max_failed_traces]
+    hl = np.unique(np.concatenate([failed_ids, np.asarray([] if highlight_ids is None else list(highlight_ids), np.int64)]))
+    grid = time_grid(files)
+    n_t, n_ok, n_hl = grid.size, ok_ids.size, hl.size
+    res = {c: dict(q=np.full((len(quantiles), n_t), np.nan), mn=np.full(n_t, np.nan),
+                   mx=np.full(n_t, np.nan), cnt=np.zeros(n_t, np.int64),
+                   tr=np.full((n_hl, n_t), np.nan, np.float32)) for c in channels}
+    for chans, j0, j1 in plan_passes(n_ok, n_t, channels, memory_budget_mb):
+        width = j1 - j0
+        mats = {c: np.full((n_ok, width), np.nan, np.float32) for c in chans}
+        for f in files:
+            for b in _iter(f, ["run_id", "t", *chans]):
+                rid = b.column(0).to_numpy(zero_copy_only=False).astype(np.int64, copy=False)
+                col = _locate(grid, b.column(1).to_numpy(zero_copy_only=False)) - j0
+                incol = (col >= 0) & (col < width)
+                if n_ok:
+                    row = np.clip(np.searchsorted(ok_ids, rid), 0, n_ok - 1)
+                    sel = incol & (ok_ids[row] == rid)
+                    r, cc = row[sel], col[sel]
+                else:
+                    sel = None
+                if n_hl:
+                    hrow = np.clip(np.searchsorted(hl, rid), 0, n_hl - 1)
+                    hsel = incol & (hl[hrow] == rid)
+                for k, c in enumerate(chans):
+                    v = b.column(2 + k).to_numpy(zero_copy_only=False)
+                    if n_ok:
+                        mats[c][r, cc] = v[sel]
+                    if n_hl and hsel.any():
+                        res[c]["tr"][hrow[hsel], col[hsel] + j0] = v[hsel]
+        for c in chans:
+            qv, mn, mx, cnt = _quantiles(mats[c], quantiles)
+            res[c]["q"][:, j0:j1] = qv
+            res[c]["mn"][j0:j1] = mn
+            res[c]["mx"][j0:j1] = mx
+            res[c]["cnt"][j0:j1] = cnt
+        del mats
+    nom = _nominal_on_grid(nominal, grid, channels)
+    out = {}
+    for c in channels:
+        d = res[c]
+        out[c] = Envelope(channel=c, t=grid.astype(float), q={q: d["q"][i] for i, q in enumerate(quantiles)},
+                          min=d["mn"], max=d["mx"], count=d["cnt"],
+                          traces={int(rid): d["tr"][i] for i, rid in enumerate(hl)},
+                          nominal=None if nom is None else nom.get(c), unit=units.get(c, ""))
+    return out
+
+
+DOCUMENTED_UNITS = {**{f"alpha_{k}": "rad" for k in (1, 2, 3)}, **{f"alpha_prev_{k}": "rad" for k in (1, 2, 3)},
+                    **{f"T_{k}": "N" for k in (1, 2, 3)}, **{f"L_{k}": "m" for k in (1, 2, 3)}, "omega": "1/s", "t": "s"}
+
+
+def history_units(schema) -> dict:
+    """Units of the history columns: the schema metadata ``units`` (JSON) when present, else the
+    documented ones (angles in radians)."""
+    units = dict(DOCUMENTED_UNITS)
+    try:
+        md = schema.metadata or {}
+        raw = md.get(b"units")
+        if raw:
+            units.update({k: str(v) for k, v in json.loads(raw).items()})
+    except Exception:
+        pass
+    return units
+
+
+def _nominal_on_grid(nominal, grid, channels):
+    if nominal is None or len(grid) == 0:
+        return None
+    try:
+        t = np.asarray(nominal["t"], float)
+        order = np.argsort(t)
+        out = {}
+        for c in channels:
+            if c in nominal:
+                y = np.asarray(nominal[c], float)[order]
+                v = np.interp(grid.astype(float), t[order], y, left=np.nan, right=np.nan)
+                out[c] = v
+        return out
+    except Exception:
+        return None
+
+
+def load_nominal(path=None, campaign: Campaign | None = None, *, simulate: bool = True):
+    """The nominal history (DataFrame with t and channels) or None; never raises.
+
+    Order: ``path``; ``<campaign>/nominal.parquet``; else, if ``simulate``, run the base case
+    with ``mc.simulate.run_case`` (which may not exist yet: then None).
+    Returns (DataFrame | None, note).
+    """
+    cands = []
+    if path:
+        cands.append(Path(path))
+    if campaign is not None:
+        cands.append(campaign.path / "nominal.parquet")
+    for p in cands:
+        if p.is_file():
+            try:
+                df = pq.read_table(p).to_pandas()
+                if "run_id" in df and (df["run_id"] == -1).any():
+                    df = df[df["run_id"] == -1]
+                elif "run_id" in df:
+                    df = df[df["run_id"] == df["run_id"].iloc[0]]
+                if "t" in df:
+                    return df.reset_index(drop=True), f"nominal from {p}"
+            except Exception as exc:
+                return None, f"nominal {p} unreadable: {exc}".splitlines()[0]
+        elif path and p == Path(path):
+            return None, f"nominal {p}: not found"
+    if not simulate or campaign is None:
+        return None, "no nominal overlay"
+    try:
+        from mc.case import load_case
+        from mc.simulate import run_case  # noqa: provided by the simulator (may be absent)
+        case = campaign.base_case() or load_case("paper_table")
+        base = case.name
+        r = run_case(case)
+        df = _as_history_frame(r)
+        if df is None:
+            return None, "nominal: mc.simulate.run_case returned no history"
+        return df, f"nominal simulated from base case {base!r}"
+    except Exception as exc:  # the simulator may be missing or broken: never fail the report
+        return None, f"nominal overlay skipped ({type(exc).__name__}: {exc})".splitlines()[0]
+
+
+def _as_history_frame(r):
+    cand = [r]
+    for attr in ("history", "histories", "hist", "df"):
+        if hasattr(r, attr):
+            cand.append(getattr(r, attr))
+        if isinstance(r, dict) and attr in r:
+            cand.append(r[attr])
+    if isinstance(r, tuple):
+        cand.extend(r)
+    for c in cand:
+        if isinstance(c, pd.DataFrame) and "t" in c:
+            return c
+        if isinstance(c, dict) and "t" in c:
+            try:
+                return pd.DataFrame({k: np.asarray(v) for k, v in c.items()
+                                     if np.ndim(v) == 1 and len(v) == len(c["t"])})
+            except Exception:
+                continue
+    return None

@@ -1,0 +1,263 @@
+"""``mc report CAMPAIGN --out reports/NAME``: a self-contained index.html (inline CSS, no
+external resources, no scripts) with its PNG figures beside it."""
+from __future__ import annotations
+
+import html
+import json
+import math
+import shlex
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .check import CheckResult, evaluate
+from .dataset import Campaign, load_campaign
+from .envelopes import compute_envelopes, load_nominal
+from .requirements import Requirements, load_requirements
+
+__all__ = ["ReportResult", "make_report", "worst_runs"]
+
+E = html.escape
+CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;margin:24px auto;max-width:1100px;
+color:#222;line-height:1.4;padding:0 12px}
+h1{font-size:1.5em;margin-bottom:.2em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.86em} th,td{border:1px solid #ddd;padding:3px 7px}
+th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-numeric:tabular-nums}
+tr.fail td{background:#fdecea} tr.pass td{background:#edf7ed} tr.overall td{font-weight:600}
+.verdict{display:inline-block;padding:6px 14px;border-radius:4px;font-weight:700;font-size:1.2em;color:#fff}
+.verdict.PASS{background:#2e7d32} .verdict.FAIL{background:#c62828}
+figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee} figcaption{font-size:.85em;color:#555}
+pre{background:#f7f7f7;padding:8px;overflow-x:auto;font-size:.8em} code{font-size:.9em}
+.note{color:#666;font-size:.85em} .small{font-size:.8em}
+"""
+
+
+@dataclass
+class ReportResult:
+    index: Path
+    images: list[str]
+    check: CheckResult
+    notes: list[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def worst_runs(camp: Campaign, reqs: Requirements, n: int = 10) -> tuple[pd.DataFrame, str]:
+    """Failed runs first, then the lowest margin on the spin requirement (the criterion on
+    omega_final; else the smallest margin over all criteria).  Returns (rows, what)."""
+    df = camp.summary
+    spin = [c for c in reqs.criteria if "omega_final" in c.columns]
+    if spin:
+        margin = spin[0].margin(df)
+        what = f"margin on {spin[0].name} ({spin[0].label})"
+    else:
+        margins = np.column_stack([c.margin(df) for c in reqs.criteria])
+        with np.errstate(all="ignore"):
+            margin = np.where(np.isnan(margins).all(axis=1), np.nan, np.nanmin(np.nan_to_num(margins, nan=np.inf), axis=1))
+        what = "smallest normalised margin over all criteria"
+    key = np.where(camp.ok, np.nan_to_num(margin, nan=-np.inf), -np.inf)
+    order = np.lexsort((df["run_id"].to_numpy(), key))  # failed (-inf) first, then lowest margin
+    rows = df.iloc[order[:n]].copy()
+    rows.insert(1, "margin", margin[order[:n]])
+    return rows, what
+
+
+def _fmt(v) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        if not math.isfinite(v):
+            return "nan" if v != v else ("inf" if v > 0 else "-inf")
+        return f"{v:.5g}"
+    return E(str(v))
+
+
+def _pct(x: float) -> str:
+    return "nan" if x != x else f"{100 * x:.3g} %"
+
+
+def _verdict_html(res: CheckResult) -> str:
+    v = "PASS" if res.passed else "FAIL"
+    rows = []
+    for c in res.criteria + [res.overall]:
+        cls = "overall " if c.name == "overall" else ""
+        cls += "pass" if c.k == 0 else "fail"
+        rows.append(f"<tr class='{cls}'><td>{E(c.name)}</td><td>{E(c.label)}</td><td class=num>{c.k}</td>"
+                    f"<td class=num>{c.n}</td><td class=num>{_pct(c.rate)}</td><td class=num>{_pct(c.upper)}</td>"
+                    f"<td class=num>{c.runs_needed if c.runs_needed is not None else '-'}</td>"
+                    f"<td class=small>{E(c.reason)}</td></tr>")
+    tol = "".join(f"<li>{E(t.text)}</li>" for t in res.tolerances)
+    return (f"<p><span class='verdict {v}'>{v}</span> overall failure-rate upper bound "
+            f"<b>{_pct(res.overall.upper)}</b> {'&lt;' if res.passed else '&ge;'} allowed "
+            f"<b>{_pct(res.max_failure_rate)}</b> at {res.confidence:.0%} confidence "
+            f"(one-sided Clopper-Pearson; failed integrations count as failures of every criterion).</p>"
+            f"<table><tr><th>criterion</th><th>requirement</th><th>k</th><th>n</th><th>rate</th>"
+            f"<th>upper {res.confidence:.0%}</th><th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
+            f"<th>reason</th></tr>{''.join(rows)}</table>"
+            + (f"<p>Distribution-free tolerance bounds (order statistics):</p><ul>{tol}</ul>" if tol else ""))
+
+
+def _identity_html(camp: Campaign) -> str:
+    m = camp.manifest
+    keys = [("campaign", str(camp.path)), ("runs (summary rows)", camp.n), ("n (manifest)", m.get("n", "?")),
+            ("design", m.get("design", "?")), ("seed", m.get("seed", "?")), ("base case", m.get("base_case", "?")),
+            ("chunk size", m.get("chunk_size", "?")), ("package version", m.get("package_version", "?")),
+            ("git revision", m.get("git_revision") or "unknown"),
+            ("completed runs", int(camp.ok.sum())), ("failed runs", int((~camp.ok).sum())),
+            ("history files", len(camp.history_files))]
+    rows = "".join(f"<tr><th>{E(k)}</th><td>{_fmt(v) if not isinstance(v, str) else E(v)}</td></tr>" for k, v in keys)
+    vers = m.get("versions")
+    vtxt = ", ".join(f"{E(str(k))} {E(str(v))}" for k, v in vers.items()) if isinstance(vers, dict) else "?"
+    chunks = m.get("chunks") if isinstance(m.get("chunks"), list) else []
+    ch = "".join(f"<tr><td>{E(str(c.get('file', '?')))}</td><td class=num>{_fmt(c.get('rows', '?'))}</td>"
+                 f"<td><code>{E(str(c.get('sha256', '?'))[:16])}</code></td></tr>"
+                 for c in chunks[:50] if isinstance(c, dict))
+    more = f"<p class=note>... and {len(chunks) - 50} more chunks</p>" if len(chunks) > 50 else ""
+    spec = m.get("spec_text")
+    if not isinstance(spec, str):
+        spec = json.dumps(m.get("spec", {}), indent=1, default=str)
+    return (f"<table>{rows}<tr><th>versions</th><td class=small>{vtxt}</td></tr></table>"
+            f"<details><summary>dispersion spec</summary><pre>{E(spec)}</pre></details>"
+            + (f"<details><summary>summary chunks ({len(chunks)})</summary><table><tr><th>file</th><th>rows</th>"
+               f"<th>sha256</th></tr>{ch}</table>{more}</details>" if chunks else ""))
+
+
+def _figs(items) -> str:
+    return "".join(f"<figure><img src='{E(f)}' alt='{E(cap)}'><figcaption>{E(cap)}</figcaption></figure>"
+                   for f, cap in items)
+
+
+def _worst_html(rows: pd.DataFrame, what: str, camp: Campaign, campaign_arg: str, out_dir: Path) -> str:
+    cols = ["run_id", "margin", "status", "fail_reason"] + [c for c in camp.input_columns if c in rows]
+    head = "".join(f"<th>{E(c)}</th>" for c in cols + ["rerun"])
+    body = []
+    for _, r in rows.iterrows():
+        rid = int(r["run_id"])
+        cmd = (f"mc rerun {shlex.quote(campaign_arg)} --run {rid} "
+               f"--out {shlex.quote(str(out_dir / f'rerun-{rid}'))}")
+        cls = "fail" if int(r.get("status", 0) or 0) != 0 or not (r["margin"] > 0) else ""
+        cells = "".join(f"<td class=num>{_fmt(r[c])}</td>" if c not in ("fail_reason",) else f"<td>{E(str(r[c]))}</td>"
+                        for c in cols)
+        body.append(f"<tr class='{cls}'>{cells}<td><code>{E(cmd)}</code></td></tr>")
+    return (f"<p>Failed runs first, then the lowest {E(what)} (normalised: &gt; 0 passes).</p>"
+            f"<div style='overflow-x:auto'><table><tr>{head}</tr>{''.join(body)}</table></div>")
+
+
+def _sens_html(sens, sens_figs, top=10) -> str:
+    if sens is None:
+        return "<p class=note>sensitivity not computed</p>"
+    parts = [f"<p>{len(sens.inputs)} varying inputs"
+             + (f"; constant inputs dropped: {E(', '.join(sens.dropped_constant))}" if sens.dropped_constant else "")
+             + f". Spearman and PRCC with {sens.confidence:.0%} percentile-bootstrap intervals ({sens.n_boot} resamples)."
+             "</p>"]
+    for o, t in sens.tables.items():
+        rows = "".join(f"<tr><td>{E(r['input'])}</td><td class=num>{r['spearman']:+.3f}</td>"
+                       f"<td class=num>[{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]</td>"
+                       f"<td class=num>{r['prcc']:+.3f}</td><td class=num>[{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]</td></tr>"
+                       for _, r in t.head(top).iterrows())
+        parts.append(f"<h3>{E(o)} (n={sens.n_used[o]})</h3><table><tr><th>input</th><th>Spearman</th><th>CI</th>"
+                     f"<th>PRCC</th><th>CI</th></tr>{rows}</table>")
+        parts.append(_figs([fc for fc in sens_figs if fc[0] == f"tornado_{o}.png"]))
+    for o, t in sens.sobol.items():
+        rows = "".join(f"<tr><td>{E(r['input'])}</td><td class=num>{r['S1']:.3f} &plusmn; {r['S1_conf']:.3f}</td>"
+                       f"<td class=num>{r['ST']:.3f} &plusmn; {r['ST_conf']:.3f}</td></tr>" for _, r in t.head(top).iterrows())
+        parts.append(f"<h3>Sobol indices of {E(o)}</h3><table><tr><th>input</th><th>S1</th><th>ST</th></tr>{rows}</table>")
+        parts.append(_figs([fc for fc in sens_figs if fc[0] == f"sobol_{o}.png"]))
+    for n in sens.notes:
+        parts.append(f"<p class=note>{E(n)}</p>")
+    return "".join(parts)
+
+
+def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, simulate_nominal: bool = True,
+                max_failure_rate: float = 0.01, confidence: float = 0.95, n_boot: int = 100,
+                memory_budget_mb: float = 512.0, n_worst: int = 10, campaign_arg: str | None = None,
+                log=None) -> ReportResult:
+    """Write ``out_dir/index.html`` and its PNGs.  Raises CaseError for bad input."""
+    from . import plots
+    from .sensitivity import sensitivity
+
+    t0 = time.perf_counter()
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    reqs = load_requirements(requirements_path)
+    camp = load_campaign(campaign_dir)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for old in out.glob("*.png"):
+        old.unlink()
+    notes = []
+    res = evaluate(camp, reqs, max_failure_rate, confidence)
+    worst, what = worst_runs(camp, reqs, n_worst)
+    # sensitivity
+    try:
+        sens = sensitivity(camp, n_boot=n_boot, confidence=confidence)
+    except Exception as exc:  # report what we can
+        sens, _ = None, notes.append(f"sensitivity failed: {exc}")
+    # envelopes (streamed)
+    nom_df, nom_note = load_nominal(nominal, camp, simulate=simulate_nominal)
+    notes.append(nom_note)
+    envs = compute_envelopes(camp, highlight_ids=worst["run_id"].to_numpy(), nominal=nom_df,
+                             memory_budget_mb=memory_budget_mb)
+    if not envs:
+        notes.append("no histories: envelopes skipped")
+    failed_ids = camp.summary["run_id"].to_numpy()[~camp.ok]
+    w_orb = camp.omega_orb()
+    env_figs = plots.plot_envelopes(envs, out, w_orb, failed_ids=failed_ids, worst_ids=worst["run_id"].to_numpy())
+    hist_figs = plots.plot_histograms(camp.summary, camp.ok, reqs, out,
+                                      extra=("tension_min_after_deploy_N", "tension_max_N", "omega_final_rel",
+                                             "alpha_max_all_deg", "alpha_prev_dev_max_all_deg", "wall_s"))
+    sens_figs, scat_figs = [], []
+    if sens is not None:
+        for o, t in sens.tables.items():
+            sens_figs += plots.plot_tornado(t, o, out, confidence=confidence)
+        for o, t in sens.sobol.items():
+            sens_figs += plots.plot_sobol(t, o, out)
+        spin = [c for c in reqs.criteria if "omega_final" in c.columns]
+        bands = spin[0].thresholds() if spin else []
+        passed = np.ones(camp.n, bool)
+        for c in reqs.criteria:
+            passed &= c.passes(camp.summary)
+        scat_figs = plots.plot_scatter(camp.summary, camp.ok, sens.ranking("omega_final")[:6], out,
+                                       output="omega_final", bands=bands, passed=passed)
+    images = [f for f, _ in env_figs + hist_figs + sens_figs + scat_figs]
+    arg = campaign_arg or str(campaign_dir)
+    tau_note = (f"omega_orb = {w_orb:.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
+                f"tau = omega_orb t on the top axis.")
+    verdict = "PASS" if res.passed else "FAIL"
+    doc = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{E(camp.name)}: dispersion report ({verdict})</title>
+<meta name="viewport" content="width=device-width, initial-scale=1"><style>{CSS}</style></head>
+<body>
+<h1>Dispersion report: {E(camp.name)}</h1>
+<p class=note>tether-mc Monte Carlo campaign of the deployment of the rotating triangular tethered formation.
+Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code>.</p>
+<h2 id="identity">Campaign</h2>
+{_identity_html(camp)}
+<h2 id="verdict">Verdict</h2>
+<p class=small>requirements: <code>{E(reqs.path)}</code></p>
+{_verdict_html(res)}
+<h2 id="envelopes">Envelopes</h2>
+<p class=small>{E(tau_note)} {E(nom_note)}.</p>
+{_figs(env_figs) if env_figs else "<p class=note>no histories in this campaign</p>"}
+<h2 id="histograms">Outputs: histograms and ECDFs</h2>
+<p class=small>Completed runs only; requirement thresholds in red dashed lines.</p>
+{_figs(hist_figs)}
+<h2 id="sensitivity">Sensitivity</h2>
+{_sens_html(sens, sens_figs)}
+{_figs(scat_figs)}
+<h2 id="worst">Worst runs</h2>
+{_worst_html(worst, what, camp, arg, out)}
+<h2 id="notes">Notes</h2>
+<ul>{''.join(f'<li>{E(n)}</li>' for n in notes)}</ul>
+</body></html>
+"""
+    index = out / "index.html"
+    index.write_text(doc, encoding="utf-8")
+    wall = time.perf_counter() - t0
+    log(f"mc report: wrote {index} ({len(images)} figures, {wall:.1f} s); verdict {verdict}")
+    return ReportResult(index=index, images=images, check=res, notes=notes, wall_s=wall)

@@ -1,0 +1,228 @@
+"""Pipelines: ``run -> report -> check`` described in TOML (pipelines/dispersion.toml,
+pipelines/ci.toml).
+
+Syntax::
+
+    name = "default"                   # substituted for {name} in any string below
+    stages = ["run", "report", "check"]
+
+    [run]                              # `mc run SPEC -n N --out OUT --seed S --jobs K [--resume]`
+    spec = "dispersions/default.toml"
+    n = 500
+    seed = 1
+    jobs = 2
+    out = "runs/{name}"
+    resume = true
+    # command = ["python", "tests/_make_fake_campaign.py", "{out}", "-n", "{n}"]  # replaces mc run
+
+    [report]
+    campaign = "runs/{name}"
+    out = "reports/{name}"
+    requirements = "pipelines/requirements.toml"
+
+    [check]
+    campaign = "runs/{name}"
+    requirements = "pipelines/requirements.toml"
+    max_failure_rate = 0.01
+    confidence = 0.95
+    placeholder = false                # true: max_failure_rate not yet measured (warns)
+
+Relative paths are relative to the working directory (the repository root for ``make``).
+The return value is the check's exit code (0 pass, 1 fail); any broken stage (mc run
+failing, a bad requirements file, a missing campaign) returns 2, never a verdict.
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import tomllib
+import traceback
+from pathlib import Path
+from typing import Any
+
+from mc.case import CaseError, parse_override
+
+__all__ = ["load_pipeline", "run_pipeline", "mc_command", "STAGES"]
+
+STAGES = ("run", "report", "check")
+_KEYS = {
+    "run": {"spec": str, "n": int, "seed": int, "jobs": int, "out": str, "resume": bool, "command": list,
+            "args": list},
+    "report": {"campaign": str, "out": str, "requirements": str, "nominal": str, "simulate_nominal": bool,
+               "n_boot": int, "max_failure_rate": float, "confidence": float, "memory_mb": float},
+    "check": {"campaign": str, "requirements": str, "max_failure_rate": float, "confidence": float,
+              "placeholder": bool, "json": str},
+}
+_REQUIRED = {"run": ("spec", "n", "out"), "report": ("campaign", "out"), "check": ("campaign", "max_failure_rate")}
+
+
+def mc_command() -> list[str]:
+    """The ``mc`` entry point of this interpreter's environment."""
+    exe = Path(sys.executable).with_name("mc")
+    if exe.is_file():
+        return [str(exe)]
+    found = shutil.which("mc")
+    if found:
+        return [found]
+    return [sys.executable, "-c", "import sys; from mc.cli import main; sys.exit(main())"]
+
+
+def _typed(stage: str, key: str, v: Any, origin: str):
+    t = _KEYS[stage][key]
+    where = f"{origin}: {stage}.{key}"
+    if t is bool:
+        if not isinstance(v, bool):
+            raise CaseError(f"{where}: expected true/false, got {v!r}")
+    elif t is int:
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise CaseError(f"{where}: expected an integer, got {v!r}")
+        if key in ("n", "jobs") and v <= 0:
+            raise CaseError(f"{where}: must be > 0, got {v!r}")
+    elif t is float:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise CaseError(f"{where}: expected a number, got {v!r}")
+        v = float(v)
+        if key in ("max_failure_rate", "confidence") and not 0 < v < 1:
+            raise CaseError(f"{where}: must be in (0, 1), got {v!r}")
+    elif t is list:
+        if not isinstance(v, list) or not all(isinstance(x, (str, int, float)) for x in v):
+            raise CaseError(f"{where}: expected a list of strings, got {v!r}")
+    elif not isinstance(v, str):
+        raise CaseError(f"{where}: expected a string, got {v!r}")
+    return v
+
+
+def _apply_overrides(data: dict, overrides) -> dict:
+    if not overrides:
+        return data
+    items = []
+    if isinstance(overrides, dict):
+        for k, v in overrides.items():
+            if isinstance(v, dict):
+                items += [(f"{k}.{kk}", vv) for kk, vv in v.items()]
+            else:
+                items.append((k, v))
+    else:
+        items = [parse_override(o) for o in overrides]
+    for key, v in items:
+        if "." in key:
+            st, k = key.split(".", 1)
+            if st not in STAGES:
+                raise CaseError(f"--set {key}: unknown stage {st!r} (expected {', '.join(STAGES)})")
+            data.setdefault(st, {})[k] = v
+        else:
+            data[key] = v
+    return data
+
+
+def load_pipeline(path, overrides=None) -> dict:
+    p = Path(path)
+    if not p.is_file():
+        raise CaseError(f"{p}: pipeline file not found")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{p}: invalid TOML: {exc}") from None
+    data = _apply_overrides(data, overrides)
+    origin = str(p)
+    bad = set(data) - {"name", "stages", "description", *STAGES}
+    if bad:
+        raise CaseError(f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [report], [check])")
+    name = data.get("name", p.stem)
+    if not isinstance(name, str) or not name:
+        raise CaseError(f"{origin}: name: expected a string")
+    stages = data.get("stages", list(STAGES))
+    if not isinstance(stages, list) or not stages or any(s not in STAGES for s in stages):
+        raise CaseError(f"{origin}: stages: expected a list drawn from {', '.join(STAGES)}, got {stages!r}")
+    if stages[-1] != "check":
+        raise CaseError(f"{origin}: stages: the last stage must be 'check' (the pipeline's verdict)")
+    cfg = {"name": name, "stages": stages, "origin": origin}
+    for st in STAGES:
+        sec = data.get(st, {})
+        if not isinstance(sec, dict):
+            raise CaseError(f"{origin}: {st}: expected a table")
+        out = {}
+        for k, v in sec.items():
+            if k not in _KEYS[st]:
+                raise CaseError(f"{origin}: {st}.{k}: unknown key (expected one of {', '.join(sorted(_KEYS[st]))})")
+            v = _typed(st, k, v, origin)
+            if isinstance(v, str):
+                v = v.replace("{name}", name)
+            out[k] = v
+        if st in stages:
+            for k in _REQUIRED[st]:
+                if k not in out:
+                    raise CaseError(f"{origin}: {st}.{k}: missing")
+        cfg[st] = out
+    return cfg
+
+
+def _say(msg: str) -> None:
+    print(f"[pipeline] {msg}", file=sys.stderr, flush=True)
+
+
+def _stage_run(c: dict) -> int:
+    fmt = {k: v for k, v in c.items() if not isinstance(v, list)}
+    if "command" in c:
+        cmd = [str(x).format(**fmt) for x in c["command"]]
+    else:
+        cmd = mc_command() + ["run", c["spec"], "-n", str(c["n"]), "--out", c["out"]]
+        if "seed" in c:
+            cmd += ["--seed", str(c["seed"])]
+        if "jobs" in c:
+            cmd += ["--jobs", str(c["jobs"])]
+        if c.get("resume"):
+            cmd += ["--resume"]
+    cmd += [str(x).format(**fmt) for x in c.get("args", [])]
+    _say("run: " + " ".join(cmd))
+    try:
+        rc = subprocess.call(cmd)
+    except OSError as exc:
+        _say(f"run: cannot start: {exc}")
+        return 2
+    if rc != 0:
+        _say(f"run: exited {rc}: stage broken")
+        return 2
+    if not Path(c["out"]).is_dir():
+        _say(f"run: {c['out']} was not written: stage broken")
+        return 2
+    return 0
+
+
+def run_pipeline(path, overrides=None) -> int:
+    """Execute the stages; return the check's exit code (0/1), or 2 when any stage broke."""
+    cfg = load_pipeline(path, overrides)
+    _say(f"{cfg['origin']}: {' -> '.join(cfg['stages'])} ({cfg['name']})")
+    for st in cfg["stages"]:
+        c = cfg[st]
+        try:
+            if st == "run":
+                rc = _stage_run(c)
+                if rc:
+                    return 2
+            elif st == "report":
+                from .html import make_report
+                make_report(c["campaign"], c["out"], c.get("requirements"), nominal=c.get("nominal"),
+                            simulate_nominal=c.get("simulate_nominal", True),
+                            max_failure_rate=c.get("max_failure_rate", cfg["check"].get("max_failure_rate", 0.01)),
+                            confidence=c.get("confidence", cfg["check"].get("confidence", 0.95)),
+                            n_boot=c.get("n_boot", 100), memory_budget_mb=c.get("memory_mb", 512.0))
+            else:
+                from .check import check
+                if c.get("placeholder"):
+                    _say(f"warning: check.max_failure_rate = {c['max_failure_rate']} is a PLACEHOLDER "
+                         "(to be set from the measured failure rate of the default spec plus a margin)")
+                res = check(c["campaign"], c.get("requirements"), c["max_failure_rate"], c.get("confidence", 0.95))
+                if c.get("json"):
+                    Path(c["json"]).parent.mkdir(parents=True, exist_ok=True)
+                    Path(c["json"]).write_text(res.to_json())
+                _say(f"check: exit {res.exit_code}")
+                return res.exit_code
+        except CaseError as exc:
+            _say(f"{st}: error: {exc}")
+            return 2
+        except Exception:  # a crashed stage is a broken pipeline, never a verdict
+            _say(f"{st}: crashed:\n{traceback.format_exc()}")
+            return 2
+    return 2  # unreachable: the last stage is check

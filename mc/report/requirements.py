@@ -1,0 +1,333 @@
+"""Pass/fail criteria of a deployment, read from TOML (``pipelines/requirements.toml``).
+
+Syntax::
+
+    [parameters]                      # named numbers that checks may refer to by name
+    L_d_m = 500.0
+    omega_nominal = 0.0151
+
+    [[check]]
+    name   = "tether_length"          # unique, [A-Za-z0-9_-]
+    column = "side_final_1"           # or: columns = ["side_final_1", "side_final_2", ...]
+    reduce = "all"                    # with several columns: "all" (each must pass, default),
+                                      #   "max", "min", "spread" (max/min - 1) -> one value per run
+    op     = "within_rel"             # "<=", ">=", "<", ">", "==", "!=", "within_rel", "within_abs"
+    value  = "L_d_m"                  # number, boolean, or the name of a [parameters] entry
+    tol    = 0.01                     # required by within_rel (|x - v| <= tol |v|) / within_abs
+    unit   = "m"                      # optional, for display
+    reason = "why this bound"         # required
+
+    [[tolerance]]                     # optional order-statistic (distribution-free) bounds
+    column = "omega_final"
+    side = "lower"                    # "lower": coverage of the runs lie above the bound
+    coverage = 0.99
+    confidence = 0.95
+
+A run fails a criterion when its status is non-zero, when the criterion's value is not a
+finite number (NaN from a failed integration), or when the comparison is false.  Failed
+runs are never dropped.
+"""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mc.case import CaseError
+
+__all__ = ["Criterion", "ToleranceSpec", "Requirements", "load_requirements", "requirements_from_dict",
+           "default_requirements_path", "OPS", "REDUCES"]
+
+OPS = ("<=", ">=", "<", ">", "==", "!=", "within_rel", "within_abs")
+REDUCES = ("all", "max", "min", "spread")
+_NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
+
+
+def default_requirements_path() -> Path:
+    """``pipelines/requirements.toml`` of the source tree (cwd first, then the repository)."""
+    cand = Path("pipelines/requirements.toml")
+    if cand.is_file():
+        return cand
+    return Path(__file__).resolve().parents[2] / "pipelines" / "requirements.toml"
+
+
+@dataclass(frozen=True)
+class Criterion:
+    name: str
+    columns: tuple[str, ...]
+    op: str
+    value: float | bool
+    reason: str
+    tol: float | None = None
+    reduce: str = "all"
+    unit: str = ""
+    value_ref: str | None = None  # parameter name the value came from
+
+    # ------------------------------------------------------------------------------------
+    @property
+    def label(self) -> str:
+        """Human form, e.g. ``side_final_1..3 within 1 % of 500 (L_d_m)``."""
+        col = self.columns[0] if len(self.columns) == 1 else (
+            f"{self.reduce}({', '.join(self.columns)})" if self.reduce != "all" else ", ".join(self.columns))
+        ref = f" ({self.value_ref})" if self.value_ref else ""
+        v = _fmt(self.value)
+        if self.op == "within_rel":
+            return f"{col} within {self.tol * 100:g} % of {v}{ref}"
+        if self.op == "within_abs":
+            return f"{col} within +-{_fmt(self.tol)} of {v}{ref}"
+        return f"{col} {self.op} {v}{ref}"
+
+    def thresholds(self) -> list[float]:
+        """Numbers to draw on a histogram of the criterion's value."""
+        if isinstance(self.value, bool):
+            return []
+        v = float(self.value)
+        if self.op == "within_rel":
+            return [v - self.tol * abs(v), v + self.tol * abs(v)]
+        if self.op == "within_abs":
+            return [v - self.tol, v + self.tol]
+        return [v]
+
+    def values(self, df: pd.DataFrame) -> np.ndarray:
+        """Per-run values (n,) for reduce != 'all', else (n, len(columns))."""
+        arr = np.column_stack([_as_float(df[c]) for c in self.columns])
+        if self.reduce == "all":
+            return arr
+        with np.errstate(invalid="ignore", divide="ignore"):
+            if self.reduce == "max":
+                return arr.max(axis=1)
+            if self.reduce == "min":
+                return arr.min(axis=1)
+            return arr.max(axis=1) / arr.min(axis=1) - 1.0  # spread
+
+    def passes(self, df: pd.DataFrame) -> np.ndarray:
+        """Boolean (n,): run satisfies the criterion (status == 0 and every value finite and true)."""
+        missing = [c for c in self.columns if c not in df]
+        if missing:
+            raise CaseError(f"requirements: check {self.name!r}: column {missing[0]!r} not in the campaign summary")
+        x = self.values(df)
+        if x.ndim == 1:
+            x = x[:, None]
+        v = float(self.value)
+        with np.errstate(invalid="ignore"):
+            op = self.op
+            if op == "<=":
+                ok = x <= v
+            elif op == ">=":
+                ok = x >= v
+            elif op == "<":
+                ok = x < v
+            elif op == ">":
+                ok = x > v
+            elif op == "==":
+                ok = x == v
+            elif op == "!=":
+                ok = x != v
+            elif op == "within_rel":
+                ok = np.abs(x - v) <= self.tol * abs(v)
+            else:  # within_abs
+                ok = np.abs(x - v) <= self.tol
+        ok = ok & np.isfinite(x)
+        status_ok = _status_ok(df)
+        return ok.all(axis=1) & status_ok
+
+    def margin(self, df: pd.DataFrame) -> np.ndarray:
+        """Signed normalised margin per run (> 0 passes, NaN for failed runs); min over columns."""
+        x = self.values(df)
+        if x.ndim == 1:
+            x = x[:, None]
+        if isinstance(self.value, bool) or self.op in ("==", "!="):
+            m = np.where(self.passes(df)[:, None], 1.0, -1.0)
+        else:
+            v = float(self.value)
+            scale = abs(v) if v != 0 else 1.0
+            with np.errstate(invalid="ignore"):
+                if self.op in ("<=", "<"):
+                    m = (v - x) / scale
+                elif self.op in (">=", ">"):
+                    m = (x - v) / scale
+                elif self.op == "within_rel":
+                    m = self.tol - np.abs(x - v) / scale
+                else:
+                    m = (self.tol - np.abs(x - v)) / (self.tol if self.tol else 1.0)
+        m = np.nanmin(np.where(np.isfinite(m), m, np.nan), axis=1) if m.shape[1] > 1 else m[:, 0]
+        m = np.where(_status_ok(df), m, np.nan)
+        return m
+
+
+@dataclass(frozen=True)
+class ToleranceSpec:
+    column: str
+    side: str = "lower"
+    coverage: float = 0.99
+    confidence: float = 0.95
+
+
+@dataclass(frozen=True)
+class Requirements:
+    path: str
+    criteria: tuple[Criterion, ...]
+    parameters: dict = field(default_factory=dict)
+    tolerances: tuple[ToleranceSpec, ...] = ()
+
+    def criterion(self, name: str) -> Criterion:
+        for c in self.criteria:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def by_column(self, column: str) -> list[Criterion]:
+        return [c for c in self.criteria if column in c.columns or
+                (c.reduce == "spread" and column == "side_spread")]
+
+
+# ------------------------------------------------------------------------------------------
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return str(v).lower()
+    return f"{v:g}"
+
+
+def _as_float(s: pd.Series) -> np.ndarray:
+    if s.dtype == bool or s.dtype == object:
+        s = s.map(lambda v: float(v) if isinstance(v, (bool, int, float, np.bool_, np.number)) else np.nan)
+    return pd.to_numeric(s, errors="coerce").to_numpy(dtype=float)
+
+
+def _status_ok(df: pd.DataFrame) -> np.ndarray:
+    if "status" not in df:
+        return np.ones(len(df), bool)
+    return pd.to_numeric(df["status"], errors="coerce").fillna(-1).to_numpy() == 0
+
+
+def _num(v: Any, where: str, *, positive=False, unit_interval=False) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise CaseError(f"{where}: expected a number, got {v!r}")
+    x = float(v)
+    if not math.isfinite(x):
+        raise CaseError(f"{where}: must be finite, got {v!r}")
+    if positive and x <= 0:
+        raise CaseError(f"{where}: must be > 0, got {v!r}")
+    if unit_interval and not (0.0 < x < 1.0):
+        raise CaseError(f"{where}: must be in (0, 1), got {v!r}")
+    return x
+
+
+_CHECK_KEYS = {"name", "column", "columns", "reduce", "op", "value", "tol", "unit", "reason"}
+_TOL_KEYS = {"column", "side", "coverage", "confidence"}
+
+
+def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
+    unknown = set(data) - {"parameters", "check", "tolerance", "title", "description"}
+    if unknown:
+        raise CaseError(f"{origin}: {sorted(unknown)[0]}: unknown top-level key "
+                        "(expected [parameters], [[check]], [[tolerance]])")
+    params_raw = data.get("parameters", {})
+    if not isinstance(params_raw, dict):
+        raise CaseError(f"{origin}: parameters: expected a table")
+    params = {k: _num(v, f"{origin}: parameters.{k}") for k, v in params_raw.items()}
+    checks = data.get("check", [])
+    if not isinstance(checks, list) or not checks:
+        raise CaseError(f"{origin}: check: expected at least one [[check]] table")
+    crits: list[Criterion] = []
+    seen = set()
+    for i, c in enumerate(checks):
+        if not isinstance(c, dict):
+            raise CaseError(f"{origin}: check[{i}]: expected a table")
+        name = c.get("name")
+        where = f"{origin}: check[{i}]" if not isinstance(name, str) else f"{origin}: check.{name}"
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise CaseError(f"{where}: name: expected a word of [A-Za-z0-9_.-], got {name!r}")
+        if name in seen:
+            raise CaseError(f"{where}: name: duplicate check name")
+        seen.add(name)
+        bad = set(c) - _CHECK_KEYS
+        if bad:
+            raise CaseError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_CHECK_KEYS))})")
+        if ("column" in c) == ("columns" in c):
+            raise CaseError(f"{where}: column: give exactly one of column = \"...\" or columns = [...]")
+        cols = [c["column"]] if "column" in c else c["columns"]
+        if not isinstance(cols, list) or not cols or not all(isinstance(x, str) and x for x in cols):
+            raise CaseError(f"{where}: column{'s' if 'columns' in c else ''}: expected column name(s), got {cols!r}")
+        reduce = c.get("reduce", "all")
+        if reduce not in REDUCES:
+            raise CaseError(f"{where}: reduce: expected one of {', '.join(REDUCES)}, got {reduce!r}")
+        op = c.get("op")
+        if op not in OPS:
+            raise CaseError(f"{where}: op: expected one of {', '.join(repr(o) for o in OPS)}, got {op!r}")
+        if "value" not in c:
+            raise CaseError(f"{where}: value: missing")
+        raw = c["value"]
+        ref = None
+        if isinstance(raw, str):
+            if raw not in params:
+                raise CaseError(f"{where}: value: {raw!r} is not a number nor a name in [parameters]")
+            ref, value = raw, params[raw]
+        elif isinstance(raw, bool):
+            if op not in ("==", "!="):
+                raise CaseError(f"{where}: value: a boolean needs op '==' or '!='")
+            value = raw
+        else:
+            value = _num(raw, f"{where}: value")
+        tol = None
+        if op in ("within_rel", "within_abs"):
+            if "tol" not in c:
+                raise CaseError(f"{where}: tol: op {op!r} needs tol")
+            tol = c["tol"]
+            if isinstance(tol, str):
+                if tol not in params:
+                    raise CaseError(f"{where}: tol: {tol!r} is not a number nor a name in [parameters]")
+                tol = params[tol]
+            tol = _num(tol, f"{where}: tol", positive=True)
+            if op == "within_rel" and value == 0:
+                raise CaseError(f"{where}: value: within_rel needs a non-zero reference value")
+        elif "tol" in c:
+            raise CaseError(f"{where}: tol: only used with within_rel / within_abs")
+        reason = c.get("reason")
+        if not isinstance(reason, str) or not reason.strip():
+            raise CaseError(f"{where}: reason: missing (say why the bound is what it is)")
+        unit = c.get("unit", "")
+        if not isinstance(unit, str):
+            raise CaseError(f"{where}: unit: expected a string")
+        crits.append(Criterion(name=name, columns=tuple(cols), op=op, value=value, reason=reason.strip(),
+                               tol=tol, reduce=reduce, unit=unit, value_ref=ref))
+    tols = []
+    tl = data.get("tolerance", [])
+    if not isinstance(tl, list):
+        raise CaseError(f"{origin}: tolerance: expected [[tolerance]] tables")
+    for i, t in enumerate(tl):
+        where = f"{origin}: tolerance[{i}]"
+        if not isinstance(t, dict):
+            raise CaseError(f"{where}: expected a table")
+        bad = set(t) - _TOL_KEYS
+        if bad:
+            raise CaseError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_TOL_KEYS))})")
+        col = t.get("column")
+        if not isinstance(col, str) or not col:
+            raise CaseError(f"{where}: column: expected a column name")
+        side = t.get("side", "lower")
+        if side not in ("lower", "upper"):
+            raise CaseError(f"{where}: side: expected 'lower' or 'upper', got {side!r}")
+        tols.append(ToleranceSpec(column=col, side=side,
+                                  coverage=_num(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
+                                  confidence=_num(t.get("confidence", 0.95), f"{where}: confidence",
+                                                  unit_interval=True)))
+    return Requirements(path=origin, criteria=tuple(crits), parameters=params, tolerances=tuple(tols))
+
+
+def load_requirements(path: str | Path | None = None) -> Requirements:
+    """Parse and validate a requirements TOML; :class:`CaseError` names file and key."""
+    p = Path(path) if path is not None else default_requirements_path()
+    if not p.is_file():
+        raise CaseError(f"{p}: requirements file not found")
+    try:
+        data = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{p}: invalid TOML: {exc}") from None
+    return requirements_from_dict(data, str(p))
