@@ -1,0 +1,27 @@
+"""Monte Carlo campaigns: dispersion specs, sampling designs, chunked execution, parquet datasets.
+
+    from mc.campaign import run_campaign, rerun
+    res = run_campaign("dispersions/default.toml", n=500, out_dir="runs/default", jobs=2)
+    df = res.summary()                 # one row per run, sorted by run_id
+    row, out = rerun("runs/default", 17)
+
+See docs in :mod:`mc.campaign.spec` (TOML syntax), :mod:`mc.campaign.sampling` (designs and the
+reproducibility contract) and :mod:`mc.campaign.dataset` (on-disk layout).
+"""
+from .api import compare_rerun, default_chunk_size, load_campaign_spec, rerun, run_campaign
+from .dataset import read_histories, read_manifest, read_summary
+from .execute import CampaignError, HistoryPolicy, parse_history
+from .sampling import case_for_run, n_runs, sample, unit_design
+from .spec import Spec, SpecError, load_spec, parse_spec
+from .types import CampaignResult, RunOutput
+
+__all__ = ["run_campaign", "rerun", "compare_rerun", "default_chunk_size", "load_campaign_spec",
+           "read_summary", "read_histories", "read_manifest", "CampaignError", "HistoryPolicy",
+           "parse_history", "case_for_run", "n_runs", "sample", "unit_design", "Spec", "SpecError",
+           "load_spec", "parse_spec", "CampaignResult", "RunOutput", "add_cli"]
+
+
+def add_cli(subparsers):
+    """Register the ``run`` and ``rerun`` subcommands (see :mod:`mc.campaign.cli`)."""
+    from .cli import add_cli as _add
+    return _add(subparsers)

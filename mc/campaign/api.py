@@ -1,0 +1,319 @@
+"""Python API: :func:`run_campaign` and :func:`rerun`."""
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mc.case import Case, CaseError, case_from_dict
+
+from . import dataset as ds
+from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, iter_chunk_results,
+                      normalise_backend, parse_history, resolve_runner)
+from .sampling import case_for_run, resolve_design, resolve_seed, sample, saltelli_problem
+from .spec import Spec, case_to_dict, load_spec, parse_spec
+from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS, CampaignResult
+
+__all__ = ["run_campaign", "rerun", "default_chunk_size", "compare_rerun", "load_campaign_spec"]
+
+_MANIFEST_EVERY_S = 5.0
+
+
+def default_chunk_size(n_runs: int) -> int:
+    """Up to 50 runs a chunk, aiming at >= ~32 chunks so that work spreads over the workers (>= 5 runs)."""
+    return max(1, min(50, max(5, math.ceil(n_runs / 32))))
+
+
+def _chunks(n_runs: int, size: int) -> list[tuple[int, int, int]]:
+    return [(k, a, min(a + size, n_runs)) for k, a in enumerate(range(0, n_runs, size))]
+
+
+def _identity(spec: Spec, seed: int, n: int, design: str, n_runs: int, chunk_size: int,
+              policy: HistoryPolicy) -> dict:
+    return {"format": ds.FORMAT, "spec_identity": spec.identity(), "seed": seed, "n": n, "design": design,
+            "n_runs": n_runs, "chunk_size": chunk_size, "history": policy.canonical()}
+
+
+def _check_identity(out: Path, old: dict, new: dict, spec: Spec, manifest: dict) -> None:
+    hint = "use the same options, or another --out"
+    oid = manifest.get("identity", {})
+    for key, opt in (("seed", "--seed"), ("n", "-n"), ("design", "--design"), ("chunk_size", "--chunk-size"),
+                     ("history", "--history"), ("format", "format")):
+        if oid.get(key) != new[key]:
+            raise CampaignError(f"{out}: {key}: the campaign was made with {opt} {oid.get(key)!r}, "
+                                f"not {new[key]!r}; {hint}")
+    if oid.get("spec_identity") != new["spec_identity"]:
+        what = "the spec"
+        old_p = manifest.get("spec", {}).get("parsed", {}).get("params", {})
+        new_p = spec.to_dict()["params"]
+        diff = sorted(set(old_p) ^ set(new_p)) or [k for k in new_p if _jsonish(old_p.get(k)) != _jsonish(new_p[k])]
+        if diff:
+            what = f"params.{diff[0]}"
+        elif manifest.get("base_case") != _jsonish(case_to_dict(spec.base)):
+            what = "the base case"
+        raise CampaignError(f"{out}: spec: differs from the campaign's spec ({what} changed); "
+                            f"refusing to mix; {hint}")
+
+
+def _jsonish(obj):
+    import json
+    return json.loads(json.dumps(obj, default=ds._json_default))
+
+
+def _rows_of(samples: pd.DataFrame, a: int, b: int) -> list[dict]:
+    return samples.iloc[a:b].to_dict("records")
+
+
+def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: str | None = None, jobs: int = 1,
+                 backend: str = "loky", scheduler: str | None = None, resume: bool = True,
+                 chunk_size: int | None = None, history="all", runner=None, progress=None,
+                 run_budget_s: float | None = None, base: str | Case | None = None) -> CampaignResult:
+    """Run (or resume) a Monte Carlo campaign and write the dataset ``out_dir``.
+
+    spec_path: a dispersion spec file (or a parsed :class:`Spec`); base overrides its ``base``.
+    n: number of runs (for design ``saltelli``: base samples, runs = n*(2G+2) or n*(G+2)).
+    seed: campaign seed (default: the spec's ``seed``, else 0).  design: random | lhs | sobol | saltelli
+    (default: the spec's, else random).  jobs, backend (loky | threads | dask), scheduler (dask address):
+    where the chunks run.  resume: continue an existing identical campaign (False: refuse to touch one).
+    chunk_size: runs per chunk (default: the campaign's, else :func:`default_chunk_size`).
+    history: all | none | failed | first:K | ids:i,j (joined with '+') or a list of run ids.
+    runner: callable(Case) -> RunOutput (default mc.simulate.run_case).  progress: None (tqdm on a
+    TTY, log lines otherwise), 'tqdm', 'log', 'none'.  run_budget_s: per-run wall-clock budget,
+    checked after each run (over budget -> status 102).
+
+    Ctrl-C stops cleanly: finished chunks are kept and ``interrupted`` is set in the result.
+    Validation errors (:class:`mc.case.CaseError`) are raised before anything is written.
+    """
+    t_start = time.monotonic()
+    spec = spec_path if isinstance(spec_path, Spec) else load_spec(spec_path, base=base)
+    design = resolve_design(spec, design)
+    seed = resolve_seed(spec, seed)
+    policy = parse_history(history)
+    backend = normalise_backend(backend, scheduler)
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or (jobs < 1 and jobs != -1):
+        raise CampaignError(f"--jobs: expected a positive integer (or -1: all cores), got {jobs!r}")
+    jobs = (os.cpu_count() or 1) if jobs == -1 else int(jobs)
+    if run_budget_s is not None and not (isinstance(run_budget_s, (int, float)) and run_budget_s > 0):
+        raise CampaignError(f"--run-budget: expected seconds > 0, got {run_budget_s!r}")
+    samples = sample(spec, seed, n, design)
+    n_runs = len(samples)
+
+    out = Path(out_dir)
+    manifest_path = out / ds.MANIFEST
+    manifest_old = None
+    if manifest_path.exists():
+        try:
+            manifest_old = ds.read_manifest(out)
+        except (OSError, ValueError) as exc:
+            raise CampaignError(f"{manifest_path}: unreadable manifest: {exc}") from None
+        if not resume:
+            raise CampaignError(f"{out}: already holds a campaign; pass --resume to continue it, "
+                                f"or choose another --out")
+    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise CampaignError(f"{out}: exists and is not a campaign (no {ds.MANIFEST}); choose another --out")
+    if chunk_size is None:
+        chunk_size = (manifest_old or {}).get("identity", {}).get("chunk_size") or default_chunk_size(n_runs)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise CampaignError(f"--chunk-size: expected a positive integer, got {chunk_size!r}")
+    chunk_size = int(chunk_size)
+    identity = _identity(spec, seed, n, design, n_runs, chunk_size, policy)
+    if manifest_old is not None:
+        _check_identity(out, manifest_old, identity, spec, manifest_old)
+
+    # ---- from here on we write ------------------------------------------------------------------
+    chunks = _chunks(n_runs, chunk_size)
+    for d in (ds.SUMMARY_DIR, ds.CHUNK_DIR) + ((ds.HISTORY_DIR,) if policy.any else ()):
+        (out / d).mkdir(parents=True, exist_ok=True)
+    ds.clean_temporaries(out)
+    prov = ds.git_revision()
+    versions = ds.software_versions()
+    if manifest_old is not None:
+        old_sw = manifest_old.get("software", {})
+        if (old_sw.get("git_revision"), old_sw.get("mc")) != (prov["revision"], versions["mc"]):
+            print(f"[mc run] warning: resuming {out} with code revision {prov['revision']} (mc {versions['mc']}); "
+                  f"the campaign started with {old_sw.get('git_revision')} (mc {old_sw.get('mc')}); "
+                  f"each chunk records its own revision", file=sys.stderr)
+    records = ds.load_chunk_records(out)
+    done: dict[int, dict] = {}
+    for k, a, b in chunks:
+        rec = records.get(k)
+        if rec is not None:
+            if ds.verify_chunk(out, rec, a, b, policy.any):
+                done[k] = rec
+            else:
+                ds.chunk_record_path(out, k).unlink(missing_ok=True)
+    skipped = len(done)
+
+    created = (manifest_old or {}).get("created_utc") or ds.utc_now()
+
+    def manifest(status: str) -> dict:
+        recs = [done[k] for k in sorted(done)]
+        return {
+            "format": ds.FORMAT, "name": out.name, "status": status, "created_utc": created,
+            "updated_utc": ds.utc_now(), "identity": identity,
+            "spec": {"origin": spec.origin, "name": spec.name, "base": spec.base_name, "text": spec.text,
+                     "parsed": _jsonish(spec.to_dict())},
+            "base_case": _jsonish(case_to_dict(spec.base)),
+            "seed": seed, "n": n, "n_runs": n_runs, "design": design, "chunk_size": chunk_size,
+            "n_chunks": len(chunks), "history": policy.canonical(),
+            "columns": {"inputs": spec.input_columns(), "outputs": list(SUMMARY_KEYS),
+                        "unit_columns": [c for c, _ in spec.unit_columns()],
+                        "nondeterministic": list(NONDETERMINISTIC_COLUMNS)},
+            "units": _units(spec),
+            "saltelli_problem": saltelli_problem(spec) if design == "saltelli" else None,
+            "second_order": spec.second_order if design == "saltelli" else None,
+            "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
+            "execution": {"backend": backend, "jobs": jobs, "scheduler": scheduler, "run_budget_s": run_budget_s},
+            "counts": {"runs_done": sum(r["rows"] for r in recs), "runs_failed": sum(r["n_failed"] for r in recs),
+                       "chunks_done": len(recs)},
+            "chunks": recs,
+        }
+
+    ds.write_json_atomic(manifest("running"), manifest_path)
+    schema = ds.summary_schema(spec.input_columns(), spec.input_units())
+    hschema = ds.history_schema()
+
+    def tasks():
+        for k, a, b in chunks:
+            if k in done:
+                continue
+            cases = []
+            for row in _rows_of(samples, a, b):
+                try:
+                    cases.append(case_for_run(spec, row))
+                except CaseError as exc:
+                    cases.append(str(exc))
+            yield ChunkTask(index=k, run_ids=list(range(a, b)), cases=cases, runner=runner, history=policy,
+                            budget_s=run_budget_s)
+
+    prog = Progress(n_runs, initial=sum(r["rows"] for r in done.values()),
+                    failed=sum(r["n_failed"] for r in done.values()), mode=progress)
+    interrupted = False
+    ran = 0
+    t_manifest = time.monotonic()
+    try:
+        for res in iter_chunk_results(tasks(), jobs=jobs, backend=backend, scheduler=scheduler):
+            k, a, b = chunks[res.index]
+            done[k] = _write_chunk(out, res, a, b, samples, seed, schema, hschema, policy, prov, versions)
+            ran += 1
+            prog.update(len(res.records), res.n_failed)
+            if time.monotonic() - t_manifest > _MANIFEST_EVERY_S:
+                ds.write_json_atomic(manifest("running"), manifest_path)
+                t_manifest = time.monotonic()
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        complete = len(done) == len(chunks)
+        n_done = sum(r["rows"] for r in done.values())
+        n_failed = sum(r["n_failed"] for r in done.values())
+        note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command to resume"
+                if interrupted else f"{n_done} runs, {n_failed} failed -> {out}")
+        prog.close(note)
+        ds.write_json_atomic(manifest("complete" if complete else "incomplete"), manifest_path)
+    return CampaignResult(out_dir=out, n_runs=n_runs, n_done=n_done, n_failed=n_failed, chunks_total=len(chunks),
+                          chunks_run=ran, chunks_skipped=skipped, wall_s=time.monotonic() - t_start,
+                          interrupted=interrupted)
+
+
+def _units(spec: Spec) -> dict:
+    from .types import HISTORY_UNITS, OUTPUT_UNITS
+    return {"summary": {**spec.input_units(), **OUTPUT_UNITS}, "histories": HISTORY_UNITS}
+
+
+def _write_chunk(out: Path, res: ChunkResult, a: int, b: int, samples: pd.DataFrame, seed: int, schema,
+                 hschema, policy: HistoryPolicy, prov: dict, versions: dict) -> dict:
+    ids = [r["run_id"] for r in res.records]
+    if sorted(ids) != list(range(a, b)):  # pragma: no cover - a worker bug, never a run's
+        raise RuntimeError(f"chunk {res.index}: got run ids {ids[:5]}..., expected {a}..{b - 1}")
+    inputs = {r["run_id"]: r for r in _rows_of(samples, a, b)}
+    rows = [{**inputs[r["run_id"]], **r, "seed": seed} for r in res.records]
+    hist_part = None
+    if policy.any:
+        hist_part = ds.write_parquet_atomic(ds.history_table(res.history, hschema),
+                                            out / ds.part_name(ds.HISTORY_DIR, res.index))
+    sum_part = ds.write_parquet_atomic(ds.summary_table(rows, schema), out / ds.part_name(ds.SUMMARY_DIR, res.index))
+    rec = {"index": res.index, "run_start": a, "run_stop": b, "rows": b - a, "n_failed": res.n_failed,
+           "summary": sum_part, "history": hist_part, "wall_s": round(res.wall_s, 6), "host": res.host,
+           "finished_utc": ds.utc_now(), "git_revision": prov["revision"], "mc": versions["mc"]}
+    ds.write_json_atomic(rec, ds.chunk_record_path(out, res.index))
+    return rec
+
+
+# --- rerun ------------------------------------------------------------------------------------------
+def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
+    """(manifest, Spec) of a campaign, rebuilt from the manifest alone (spec text + resolved base case)."""
+    out = Path(campaign_dir)
+    mp = out / ds.MANIFEST
+    if not mp.is_file():
+        raise CampaignError(f"{out}: not a campaign (no {ds.MANIFEST})")
+    try:
+        man = ds.read_manifest(out)
+        base = case_from_dict(man["base_case"], f"{mp}: base_case")
+        spec = parse_spec(man["spec"]["text"], man["spec"]["origin"], base=base)
+    except (ValueError, KeyError) as exc:
+        if isinstance(exc, CaseError):
+            raise
+        raise CampaignError(f"{mp}: unreadable manifest: {exc}") from None
+    if spec.identity() != man["identity"]["spec_identity"]:
+        raise CampaignError(f"{mp}: spec: this version of mc parses the campaign's spec differently "
+                            f"(identity mismatch); rerun with the revision {man['software'].get('git_revision')}")
+    return man, spec
+
+
+def rerun(campaign_dir, run_id: int, runner=None) -> tuple[dict, Any]:
+    """Reproduce run ``run_id`` of a campaign from its manifest.
+
+    Returns (row, output): row is the stored summary row (inputs and outputs) when the run's chunk is
+    complete, else the sampled inputs (with run_id); output is what the runner returned.  The inputs
+    are regenerated from the manifest (spec text, seed, n, design) and checked against the stored row.
+    Exceptions of the runner propagate (this is a debugging tool).
+    """
+    man, spec = load_campaign_spec(campaign_dir)
+    n_runs = man["n_runs"]
+    if isinstance(run_id, bool) or not isinstance(run_id, (int, np.integer)) or not 0 <= run_id < n_runs:
+        raise CampaignError(f"{campaign_dir}: --run: expected a run id in 0..{n_runs - 1}, got {run_id!r}")
+    run_id = int(run_id)
+    samples = sample(spec, man["seed"], man["n"], man["design"])
+    inputs = {k: _py(v) for k, v in samples.iloc[run_id].to_dict().items()}
+    inputs["run_id"] = run_id
+    row = dict(inputs)
+    k = run_id // man["chunk_size"]
+    part = Path(campaign_dir) / ds.part_name(ds.SUMMARY_DIR, k)
+    if part.is_file():
+        import pyarrow.parquet as pq
+        tab = pq.read_table(part, filters=[("run_id", "=", run_id)]).to_pylist()
+        if tab:
+            row = tab[0]
+            bad = [c for c in spec.input_columns() if row[c] != inputs[c]]
+            if bad:
+                raise CampaignError(f"{part}: {bad[0]}: stored input {row[bad[0]]!r} differs from the value "
+                                    f"regenerated from the manifest {inputs[bad[0]]!r}")
+    case = case_for_run(spec, inputs)
+    out = resolve_runner(runner)(case)
+    return row, out
+
+
+def _py(v):
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def compare_rerun(row: dict, output) -> list[str]:
+    """Summary keys whose rerun value differs from the stored row (NaN == NaN; wall_s ignored)."""
+    diffs = []
+    summ = getattr(output, "summary", {}) or {}
+    for k in ["status", "fail_reason", *SUMMARY_KEYS]:
+        if k in NONDETERMINISTIC_COLUMNS or k not in row:
+            continue
+        a, b = row[k], _py(summ.get(k))
+        if isinstance(a, float) and isinstance(b, (int, float)) and not isinstance(b, bool):
+            if not (a == b or (math.isnan(a) and math.isnan(float(b)))):
+                diffs.append(k)
+        elif a != b and not (a is None and b is None):
+            diffs.append(k)
+    return diffs

@@ -1,0 +1,245 @@
+"""The on-disk campaign dataset ``runs/<name>/``.
+
+Layout::
+
+    manifest.json                      spec (verbatim + parsed), seed, n, design, chunking, versions,
+                                       chunk list with row counts and sha256 checksums
+    summary/part-00000.parquet ...     one row per run (run_id, seed, status, fail_reason, inputs, outputs)
+    histories/part-00000.parquet ...   float32 long table (run_id, t, alpha_1..3, ...), if retained
+    chunks/chunk-00000.json ...        completion record of each chunk (the truth used by --resume)
+
+Every file is written under a hidden temporary name in its final folder and then ``os.replace``d,
+so a reader (or a resume after SIGKILL) never sees a half-written part.  Part files hold the SI unit
+of every column in the parquet schema metadata (key ``units``, a JSON object column -> unit).  A
+chunk counts as done only when its record exists and the checksums of its parts match.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import time
+from importlib import metadata as _md
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .types import HISTORY_KEYS, HISTORY_UNITS, OUTPUT_UNITS, SUMMARY_KEYS
+
+__all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "summary_schema", "history_schema",
+           "summary_table", "history_table", "write_parquet_atomic", "write_json_atomic", "sha256_file",
+           "part_name", "chunk_record_path", "load_chunk_records", "verify_chunk", "read_manifest",
+           "read_summary", "read_histories", "git_revision", "software_versions", "utc_now"]
+
+FORMAT = 1
+MANIFEST = "manifest.json"
+SUMMARY_DIR = "summary"
+HISTORY_DIR = "histories"
+CHUNK_DIR = "chunks"
+
+_ARROW = {"float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
+
+
+def utc_now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+# --- schemas --------------------------------------------------------------------------------------
+def summary_schema(input_columns: list[str], input_units: dict[str, str]) -> pa.Schema:
+    fields = [pa.field("run_id", pa.int64()), pa.field("seed", pa.int64()), pa.field("status", pa.int32()),
+              pa.field("fail_reason", pa.string())]
+    fields += [pa.field(c, pa.float64()) for c in input_columns]
+    fields += [pa.field(k, _ARROW[t]) for k, (t, _u) in SUMMARY_KEYS.items()]
+    fields.append(pa.field("extra_json", pa.string()))
+    units = {**{c: input_units[c] for c in input_columns}, **OUTPUT_UNITS}
+    units = {f.name: units.get(f.name, "-") for f in fields}
+    return pa.schema(fields, metadata={"units": json.dumps(units), "mc_format": str(FORMAT)})
+
+
+def history_schema() -> pa.Schema:
+    fields = [pa.field("run_id", pa.int32())] + [pa.field(k, pa.float32()) for k in HISTORY_KEYS]
+    return pa.schema(fields, metadata={"units": json.dumps(HISTORY_UNITS), "mc_format": str(FORMAT)})
+
+
+def summary_table(rows: list[dict], schema: pa.Schema) -> pa.Table:
+    """Rows (dicts holding every schema column; missing outputs -> null) in run_id order."""
+    rows = sorted(rows, key=lambda r: r["run_id"])
+    cols = {}
+    for f in schema:
+        vals = [r.get(f.name) for r in rows]
+        if pa.types.is_floating(f.type):
+            vals = [np.nan if v is None else float(v) for v in vals]
+        cols[f.name] = pa.array(vals, type=f.type)
+    return pa.table(cols, schema=schema)
+
+
+def history_table(hist: dict[str, np.ndarray] | None, schema: pa.Schema) -> pa.Table:
+    if not hist:
+        return schema.empty_table()
+    return pa.table({f.name: pa.array(np.asarray(hist[f.name]), type=f.type) for f in schema}, schema=schema)
+
+
+# --- atomic writes ----------------------------------------------------------------------------------
+def _atomic_bytes(data: bytes, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def write_parquet_atomic(table: pa.Table, path: Path) -> dict:
+    """Write a parquet file atomically; returns {file, sha256, bytes, rows}."""
+    buf = pa.BufferOutputStream()
+    pq.write_table(table, buf, compression="zstd")
+    data = buf.getvalue().to_pybytes()
+    _atomic_bytes(data, path)
+    return {"file": f"{path.parent.name}/{path.name}", "sha256": hashlib.sha256(data).hexdigest(),
+            "bytes": len(data), "rows": table.num_rows}
+
+
+def write_json_atomic(obj: Any, path: Path) -> None:
+    _atomic_bytes((json.dumps(obj, indent=1, sort_keys=False, default=_json_default) + "\n").encode(), path)
+
+
+def _json_default(o):
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, (set, frozenset, tuple)):
+        return list(o)
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def clean_temporaries(out: Path) -> None:
+    for d in (out, out / SUMMARY_DIR, out / HISTORY_DIR, out / CHUNK_DIR):
+        if d.is_dir():
+            for p in d.glob(".*.tmp-*"):
+                try:
+                    p.unlink()
+                except OSError:
+                    pass
+
+
+# --- chunks ---------------------------------------------------------------------------------------
+def part_name(kind: str, index: int) -> str:
+    return f"{kind}/part-{index:05d}.parquet"
+
+
+def chunk_record_path(out: Path, index: int) -> Path:
+    return Path(out) / CHUNK_DIR / f"chunk-{index:05d}.json"
+
+
+def load_chunk_records(out: Path) -> dict[int, dict]:
+    recs = {}
+    d = Path(out) / CHUNK_DIR
+    if not d.is_dir():
+        return recs
+    for p in sorted(d.glob("chunk-*.json")):
+        try:
+            rec = json.loads(p.read_text())
+            recs[int(rec["index"])] = rec
+        except (OSError, ValueError, KeyError, TypeError):
+            continue  # unreadable record: the chunk is recomputed
+    return recs
+
+
+def verify_chunk(out: Path, rec: dict, run_start: int, run_stop: int, want_history: bool) -> bool:
+    """True when the chunk's record matches the expected run range and its parts' checksums."""
+    out = Path(out)
+    try:
+        if (rec["run_start"], rec["run_stop"]) != (run_start, run_stop):
+            return False
+        if rec["summary"]["rows"] != run_stop - run_start:
+            return False
+        parts = [rec["summary"]] + ([rec["history"]] if want_history else [])
+        for part in parts:
+            if part is None:
+                return False
+            p = out / part["file"]
+            if not p.is_file() or p.stat().st_size != part["bytes"] or sha256_file(p) != part["sha256"]:
+                return False
+        return True
+    except (KeyError, TypeError, OSError):
+        return False
+
+
+# --- reading ----------------------------------------------------------------------------------------
+def read_manifest(out: Path) -> dict:
+    return json.loads((Path(out) / MANIFEST).read_text())
+
+
+def _parts(out: Path, kind: str) -> list[Path]:
+    return sorted((Path(out) / kind).glob("part-*.parquet"))
+
+
+def read_summary(out: Path, columns: list[str] | None = None) -> pd.DataFrame:
+    """All summary rows of a campaign, sorted by run_id (complete chunks only)."""
+    parts = _parts(out, SUMMARY_DIR)
+    if not parts:
+        raise FileNotFoundError(f"{out}: no summary parts")
+    tab = pa.concat_tables([pq.read_table(p, columns=columns) for p in parts])
+    return tab.to_pandas().sort_values("run_id", kind="stable").reset_index(drop=True)
+
+
+def read_histories(out: Path, run_ids: Iterable[int] | None = None) -> pd.DataFrame:
+    parts = _parts(out, HISTORY_DIR)
+    if not parts:
+        return history_schema().empty_table().to_pandas()
+    filt = None
+    if run_ids is not None:
+        filt = [("run_id", "in", [int(i) for i in run_ids])]
+    tab = pa.concat_tables([pq.read_table(p, filters=filt) for p in parts])
+    return tab.to_pandas().sort_values(["run_id", "t"], kind="stable").reset_index(drop=True)
+
+
+def units_of(path: Path) -> dict[str, str]:
+    """Column -> SI unit from a part file's schema metadata."""
+    md = pq.read_schema(path).metadata or {}
+    return json.loads(md.get(b"units", b"{}"))
+
+
+# --- provenance -------------------------------------------------------------------------------------
+def git_revision() -> dict:
+    """{'revision': sha or None, 'dirty': bool or None} of the checkout holding the mc package."""
+    here = Path(__file__).resolve().parent
+    try:
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
+                             timeout=5).stdout.strip() or None
+        if rev is None:
+            return {"revision": None, "dirty": None}
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                            capture_output=True, text=True, timeout=5)
+        return {"revision": rev, "dirty": bool(st.stdout.strip()) if st.returncode == 0 else None}
+    except (OSError, subprocess.SubprocessError):
+        return {"revision": None, "dirty": None}
+
+
+def software_versions() -> dict:
+    import mc
+    v = {"mc": mc.__version__, "python": sys.version.split()[0]}
+    for dist in ("numpy", "numba", "scipy", "pandas", "pyarrow", "joblib", "dask", "distributed", "SALib"):
+        try:
+            v[dist] = _md.version(dist)
+        except _md.PackageNotFoundError:
+            v[dist] = None
+    return v

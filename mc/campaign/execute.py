@@ -1,0 +1,400 @@
+"""Chunked execution of runs: fault isolation, history retention, backends and progress.
+
+A chunk (default up to 50 runs) is one task.  Tasks are dispatched one at a time to whichever worker
+is free (joblib ``batch_size=1``), so a chunk holding a rare slow run does not idle the other
+workers.  Backends: sequential (jobs=1), ``loky`` processes, ``threads`` (the real simulator is a
+nogil numba kernel), ``dask`` (joblib's dask backend on a dask.distributed Client: a LocalCluster of
+``jobs`` workers, or ``scheduler="tcp://host:port"``).
+
+Whatever a runner does (raise, return garbage, overrun its budget) becomes a failed row; nothing
+a single run does stops the campaign.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Iterator
+
+import numpy as np
+
+from mc.case import CaseError
+
+from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
+                    STATUS_OVER_BUDGET, SUMMARY_KEYS)
+
+__all__ = ["HistoryPolicy", "parse_history", "ChunkTask", "execute_chunk", "run_one", "iter_chunk_results",
+           "Progress", "resolve_runner", "BACKENDS", "one_line"]
+
+BACKENDS = ("loky", "threads", "dask")
+_BACKEND_ALIASES = {"threading": "threads", "processes": "loky", "process": "loky", "thread": "threads"}
+
+
+class CampaignError(CaseError):
+    """A one-line, user-facing campaign error (bad option, refused resume); the CLI exits 2."""
+
+
+def resolve_runner(runner):
+    """The runner to call; None means the real simulator, imported where the run happens."""
+    if runner is not None:
+        return runner
+    from mc.simulate import run_case  # noqa: PLC0415 - resolved lazily, in the worker
+    return run_case
+
+
+def one_line(exc: BaseException, limit: int = 300) -> str:
+    msg = str(exc).strip().splitlines()
+    text = f"{type(exc).__name__}: {msg[0]}" if msg and msg[0].strip() else type(exc).__name__
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+# --- history retention ------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class HistoryPolicy:
+    """Which runs keep their time histories: all, none, or a union of failed / first:K / listed ids."""
+    mode: str = "all"                  # all | none | select
+    first: int = 0
+    ids: frozenset = frozenset()
+    failed: bool = False
+
+    def keep(self, run_id: int, failed: bool) -> bool:
+        if self.mode == "all":
+            return True
+        if self.mode == "none":
+            return False
+        return run_id < self.first or run_id in self.ids or (self.failed and failed)
+
+    @property
+    def any(self) -> bool:
+        return self.mode != "none"
+
+    def canonical(self) -> str:
+        if self.mode != "select":
+            return self.mode
+        parts = []
+        if self.first:
+            parts.append(f"first:{self.first}")
+        if self.failed:
+            parts.append("failed")
+        if self.ids:
+            parts.append("ids:" + ",".join(str(i) for i in sorted(self.ids)))
+        return "+".join(parts)
+
+
+def parse_history(text) -> HistoryPolicy:
+    """``all`` | ``none`` | a '+'-joined union of ``failed``, ``first:K``, ``ids:3,17,42`` (or ``3,17,42``);
+    a list/tuple of ints is taken as ids."""
+    if isinstance(text, HistoryPolicy):
+        return text
+    if isinstance(text, (list, tuple, set, frozenset)):
+        try:
+            ids = frozenset(int(i) for i in text)
+        except (TypeError, ValueError):
+            raise CampaignError(f"--history: {text!r}: expected run ids") from None
+        return HistoryPolicy("select", ids=ids)
+    s = str(text).strip()
+    if s in ("all", "none"):
+        return HistoryPolicy(s)
+    first, ids, failed = 0, set(), False
+    for part in s.split("+"):
+        part = part.strip()
+        try:
+            if part == "failed":
+                failed = True
+            elif part.startswith("first:"):
+                first = max(first, int(part[6:]))
+                if first < 0:
+                    raise ValueError
+            else:
+                body = part[4:] if part.startswith("ids:") else part
+                ids |= {int(x) for x in body.split(",") if x.strip()}
+                if not body.strip() or any(i < 0 for i in ids):
+                    raise ValueError
+        except ValueError:
+            raise CampaignError(f"--history: {text!r}: expected all, none, or a '+'-joined union of "
+                                f"failed, first:K, ids:i,j,k") from None
+    return HistoryPolicy("select", first=first, ids=frozenset(ids), failed=failed)
+
+
+# --- one run, one chunk -------------------------------------------------------------------------------
+_INT_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t == "int64"}
+_BOOL_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t == "bool"}
+
+
+def _scalar(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def _normalise_summary(summary) -> tuple[dict, str | None]:
+    """Typed record from a runner summary; second value: a contract violation (or None)."""
+    if not hasattr(summary, "items"):
+        return {}, f"summary is a {type(summary).__name__}, not a mapping"
+    rec: dict[str, Any] = {}
+    problem = None
+    try:
+        status = int(_scalar(summary.get("status")))
+    except (TypeError, ValueError):
+        return {}, f"status {summary.get('status')!r} is not an integer"
+    rec["status"] = status
+    rec["fail_reason"] = str(summary.get("fail_reason", "") or "")
+    missing = []
+    for k in SUMMARY_KEYS:
+        v = _scalar(summary.get(k))
+        if v is None:
+            missing.append(k)
+            rec[k] = None
+            continue
+        try:
+            if k in _BOOL_KEYS:
+                rec[k] = bool(v)
+            elif k in _INT_KEYS:
+                rec[k] = int(v) if not (isinstance(v, float) and not math.isfinite(v)) else None
+            else:
+                rec[k] = float(v)
+        except (TypeError, ValueError):
+            problem = problem or f"{k} = {v!r} is not a number"
+            rec[k] = None
+    if missing and status == 0:
+        problem = problem or f"summary lacks {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}"
+    extra = {}
+    for k, v in summary.items():
+        if k in SUMMARY_KEYS or k in ("status", "fail_reason"):
+            continue
+        v = _scalar(v)
+        if isinstance(v, (bool, int, float, str)) or v is None:
+            extra[str(k)] = v
+    rec["extra_json"] = json.dumps(extra, sort_keys=True, allow_nan=True) if extra else ""
+    return rec, problem
+
+
+def _history_arrays(history) -> tuple[dict | None, str | None]:
+    if not hasattr(history, "get"):
+        return None, "history is not a mapping"
+    arrays, n = {}, None
+    for k in HISTORY_KEYS:
+        a = history.get(k)
+        if a is None:
+            return None, f"history lacks {k}"
+        a = np.asarray(a, dtype=np.float64).ravel()
+        if n is None:
+            n = a.size
+        elif a.size != n:
+            return None, f"history {k} has {a.size} points, t has {n}"
+        arrays[k] = a
+    return arrays, None
+
+
+def run_one(runner, case, run_id: int, *, budget_s: float | None = None,
+            want_history: bool = True) -> tuple[dict, dict | None, Any]:
+    """Run one case with fault isolation: (record, history arrays or None, raw output or None)."""
+    t0 = time.perf_counter()
+    if isinstance(case, str):  # the parent could not build the case
+        return {"status": STATUS_INVALID_CASE, "fail_reason": case[:300]}, None, None
+    try:
+        out = runner(case)
+    except Exception as exc:  # noqa: BLE001 - fault isolation is the point
+        return ({"status": STATUS_EXCEPTION, "fail_reason": one_line(exc),
+                 "wall_s": time.perf_counter() - t0}, None, None)
+    elapsed = time.perf_counter() - t0
+    rec, problem = _normalise_summary(getattr(out, "summary", None))
+    hist = None
+    if problem is None and want_history:
+        hist, hproblem = _history_arrays(getattr(out, "history", None))
+        if hproblem and rec.get("status") == 0:
+            problem = hproblem
+    if problem is not None:
+        keep = {k: v for k, v in rec.items() if k not in ("status", "fail_reason")}
+        return ({**keep, "status": STATUS_BAD_OUTPUT, "fail_reason": f"bad output: {problem}"[:300],
+                 "wall_s": rec.get("wall_s") or elapsed}, None, out)
+    if rec.get("wall_s") is None:
+        rec["wall_s"] = elapsed
+    if budget_s is not None and elapsed > budget_s and rec["status"] == 0:
+        rec["status"] = STATUS_OVER_BUDGET
+        rec["fail_reason"] = f"over budget: {elapsed:.3g} s > {budget_s:g} s"
+    return rec, hist, out
+
+
+@dataclass
+class ChunkTask:
+    index: int
+    run_ids: list[int]
+    cases: list                       # Case, or the one-line error text when the case was invalid
+    runner: Any = None                # None: mc.simulate.run_case, imported in the worker
+    history: HistoryPolicy = field(default_factory=HistoryPolicy)
+    budget_s: float | None = None
+
+
+@dataclass
+class ChunkResult:
+    index: int
+    records: list[dict]               # one per run, with run_id
+    history: dict[str, np.ndarray] | None
+    wall_s: float
+    n_failed: int
+    host: str
+
+
+def execute_chunk(task: ChunkTask) -> ChunkResult:
+    """Run every case of a chunk (in a worker); never raises for a run's sake."""
+    t0 = time.perf_counter()
+    try:
+        runner = resolve_runner(task.runner)
+        runner_error = None
+    except Exception as exc:  # noqa: BLE001 - e.g. the simulator does not import: every run fails
+        runner, runner_error = None, one_line(exc)
+    records, hist_parts = [], []
+    for rid, case in zip(task.run_ids, task.cases):
+        if runner_error is not None:
+            rec, hist = {"status": STATUS_EXCEPTION, "fail_reason": f"runner unavailable: {runner_error}"}, None
+        else:
+            want = task.history.keep(rid, True) or task.history.keep(rid, False)
+            rec, hist, _ = run_one(runner, case, rid, budget_s=task.budget_s, want_history=want)
+        rec["run_id"] = rid
+        records.append(rec)
+        if hist is not None and task.history.keep(rid, rec["status"] != 0):
+            n = hist["t"].size
+            hist_parts.append((np.full(n, rid, dtype=np.int32), hist))
+    history = None
+    if task.history.any:
+        if hist_parts:
+            history = {"run_id": np.concatenate([r for r, _ in hist_parts])}
+            for k in HISTORY_KEYS:
+                history[k] = np.concatenate([h[k] for _, h in hist_parts]).astype(np.float32)
+        else:
+            history = {"run_id": np.empty(0, np.int32), **{k: np.empty(0, np.float32) for k in HISTORY_KEYS}}
+    return ChunkResult(index=task.index, records=records, history=history, wall_s=time.perf_counter() - t0,
+                       n_failed=sum(r["status"] != 0 for r in records),
+                       host=f"{socket.gethostname()}:{os.getpid()}")
+
+
+# --- backends ---------------------------------------------------------------------------------------
+def normalise_backend(backend: str | None, scheduler: str | None) -> str:
+    b = _BACKEND_ALIASES.get(backend or "loky", backend or "loky")
+    if scheduler:
+        if backend not in (None, "dask", "loky"):
+            raise CampaignError(f"--scheduler: needs --backend dask, got --backend {backend}")
+        b = "dask"
+    if b not in BACKENDS:
+        raise CampaignError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    return b
+
+
+@contextmanager
+def _dask_client(scheduler: str | None, jobs: int):
+    from dask.distributed import Client, LocalCluster
+    cluster = None
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise CampaignError(f"--scheduler: cannot connect to {scheduler}: {one_line(exc)}") from None
+    else:
+        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def iter_chunk_results(tasks: Iterable[ChunkTask], jobs: int = 1, backend: str = "loky",
+                       scheduler: str | None = None) -> Iterator[ChunkResult]:
+    """Yield chunk results as they complete (unordered)."""
+    backend = normalise_backend(backend, scheduler)
+    if backend != "dask" and jobs == 1:
+        for t in tasks:
+            yield execute_chunk(t)
+        return
+    from joblib import Parallel, delayed, parallel_config
+    if backend == "dask":
+        with _dask_client(scheduler, jobs), parallel_config(backend="dask"):
+            par = Parallel(n_jobs=-1, batch_size=1, pre_dispatch="2*n_jobs", return_as="generator_unordered")
+            gen = par(delayed(execute_chunk)(t) for t in tasks)
+            try:
+                yield from gen
+            finally:
+                gen.close()
+        return
+    par = Parallel(n_jobs=jobs, backend="threading" if backend == "threads" else "loky", batch_size=1,
+                   pre_dispatch="2*n_jobs", return_as="generator_unordered")
+    gen = par(delayed(execute_chunk)(t) for t in tasks)
+    try:
+        yield from gen
+    finally:
+        gen.close()
+
+
+# --- progress ----------------------------------------------------------------------------------------
+def _fmt_eta(s: float) -> str:
+    if not math.isfinite(s):
+        return "?"
+    s = int(s)
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+class Progress:
+    """tqdm bar on a TTY, periodic plain log lines on stderr otherwise, or nothing."""
+
+    def __init__(self, total: int, initial: int = 0, failed: int = 0, mode=None, label: str = "mc run",
+                 interval_s: float = 10.0, stream=None):
+        self.stream = stream or sys.stderr
+        if mode is None:
+            mode = "tqdm" if getattr(self.stream, "isatty", lambda: False)() else "log"
+        elif mode is True:
+            mode = "tqdm"
+        elif mode is False:
+            mode = "none"
+        if mode not in ("tqdm", "log", "none"):
+            raise CampaignError(f"progress: expected tqdm, log or none, got {mode!r}")
+        self.mode, self.total, self.done, self.failed = mode, total, initial, failed
+        self.initial, self.label, self.interval = initial, label, interval_s
+        self.t0 = self.t_last = time.monotonic()
+        self.bar = None
+        if mode == "tqdm":
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, initial=initial, unit="run", desc=label, file=self.stream,
+                            dynamic_ncols=True, smoothing=0.1)
+            self.bar.set_postfix(failed=failed)
+        elif mode == "log" and initial:
+            self._line(f"resuming: {initial}/{total} runs already done")
+
+    def _line(self, text: str) -> None:
+        print(f"[{self.label}] {text}", file=self.stream, flush=True)
+
+    def _status(self) -> str:
+        el = time.monotonic() - self.t0
+        rate = (self.done - self.initial) / el if el > 0 else 0.0
+        eta = (self.total - self.done) / rate if rate > 0 else math.inf
+        pct = 100.0 * self.done / self.total if self.total else 100.0
+        return (f"{self.done}/{self.total} runs ({pct:.0f}%), {rate:.2f} runs/s, {self.failed} failed, "
+                f"elapsed {_fmt_eta(el)}, ETA {_fmt_eta(eta)}")
+
+    def update(self, n: int, failed: int) -> None:
+        self.done += n
+        self.failed += failed
+        if self.bar is not None:
+            self.bar.update(n)
+            self.bar.set_postfix(failed=self.failed, refresh=False)
+        elif self.mode == "log":
+            now = time.monotonic()
+            if now - self.t_last >= self.interval and self.done < self.total:
+                self.t_last = now
+                self._line(self._status())
+
+    def close(self, note: str = "") -> None:
+        if self.bar is not None:
+            self.bar.close()
+            if note:
+                self._line(note)
+        elif self.mode == "log":
+            self._line(self._status() + (f"; {note}" if note else ""))

@@ -1,0 +1,704 @@
+"""Dispersion specs: which Case parameters scatter, and how (dispersions/*.toml).
+
+A spec is a TOML file parsed once into the frozen :class:`Spec`::
+
+    base = "nominal"            # built-in case name, or a case file path (relative to the spec)
+    design = "lhs"              # random | lhs | sobol | saltelli   (default random; CLI --design wins)
+    seed = 1                    # optional default campaign seed (CLI --seed wins; else 0)
+    description = "..."         # optional free text
+
+    [params.masses_kg]          # any Case field
+    dist = "normal"             # fixed | normal | uniform | cone | sphere
+    sigma_rel = 0.01            # one of sigma, sigma3, sigma_rel, sigma3_rel
+    truncate_sigma = 3          # or low / high (absolute bounds): truncated normal, never clipped
+    # mean = ...                # default: the base case's value (per component)
+    # shared = true             # triples: one draw for all three (default: one per satellite/axis)
+
+    [params.omega0_radps]       # 3-D vector fields (omega0_radps, dv_r1_mps, dv_r3_mps)
+    dist = "normal"             # per axis: any key may be a number or a list of 3 ("normal_per_axis" is an alias)
+    sigma = [0.005, 0.005, 0.005]
+
+    [params.dv_r1_mps]
+    dist = "cone"               # magnitude plus a direction uniform on a spherical cap
+    axis = [1, 0, 0]            # default: the base vector's direction
+    half_angle_deg = 10
+    magnitude = { dist = "normal", mean = 0.005, sigma = 0.001, low = 0.0 }   # default fixed |base|
+
+    [params.cm_offset_dir]      # 3x3 direction triples: one direction per satellite
+    dist = "sphere"             # uniform on the sphere (or "cone" with axis / half_angle_deg)
+
+    [[correlation]]             # optional rank correlation (Iman-Conover) between normal/uniform draws
+    a = "thrust_N_1"; b = "thrust_N_2"; rho = 0.5
+
+Every key is validated; an error is one line ``<file>: <key>: <reason>`` raised as :class:`SpecError`
+(a :class:`mc.case.CaseError`).  A parameter that must be > 0 (``positive`` in the Case metadata) or
+>= 0 (``nonneg``) must not be drawable outside that range: an untruncated normal on a mass is an error.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from mc.case import Case, CaseError, builtin_case_names, case_from_dict, load_case
+
+__all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec",
+           "VECTOR_FIELDS", "DIST_KINDS"]
+
+_FIELDS = {f.name: f for f in dataclasses.fields(Case)}
+
+VECTOR_FIELDS = ("omega0_radps", "dv_r1_mps", "dv_r3_mps")
+"""Triples that are 3-D vectors (components along axes) rather than one value per satellite."""
+
+UPPER_LIMITS = {"dD_over_D": (0.5, "the centre of mass must stay inside the sphere"),
+                "inertia_asym": (2.0, "J_y = J_s(1 - a/2) must stay > 0")}
+"""Strict upper limits that mc.case enforces on per-satellite fields (value < limit)."""
+
+CROSS_LIMITS = (("l0_m", "L_d_m"), ("t_e_s", "t_end_s"))
+"""Pairs (a, b) that mc.case requires to satisfy a < b."""
+
+DIST_KINDS = ("fixed", "normal", "uniform", "cone", "sphere")
+_ALIASES = {"normal_per_axis": "normal", "uniform_per_axis": "uniform", "const": "fixed"}
+_SIGMA_KEYS = ("sigma", "sigma3", "sigma_rel", "sigma3_rel")
+_HALF_KEYS = ("half_width", "half_width_rel")
+_KEYS_1D = {
+    "fixed": {"value"},
+    "normal": {"mean", *_SIGMA_KEYS, "low", "high", "truncate_sigma"},
+    "uniform": {"low", "high", "mean", *_HALF_KEYS},
+}
+_TOP_KEYS = {"base", "design", "seed", "description", "params", "correlation", "second_order"}
+DESIGNS = ("random", "lhs", "sobol", "saltelli")
+
+_U_EPS = 2.0 ** -53
+
+
+class SpecError(CaseError):
+    """A one-line, user-facing error in a dispersion spec: ``<file>: <key>: <reason>``."""
+
+
+def _num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Dist1:
+    """A one-dimensional distribution: fixed, (truncated) normal, or uniform."""
+    kind: str
+    mean: float = math.nan      # normal: mean; fixed: the value
+    sigma: float = math.nan     # normal
+    low: float = -math.inf      # normal: truncation bound; uniform: lower end
+    high: float = math.inf
+
+    @property
+    def random(self) -> bool:
+        return self.kind != "fixed" and not (self.kind == "normal" and self.sigma == 0.0)
+
+    @property
+    def support(self) -> tuple[float, float]:
+        if not self.random:
+            return self.mean, self.mean
+        return self.low, self.high
+
+    def ppf(self, u: np.ndarray) -> np.ndarray:
+        """Inverse CDF of unit-interval values ``u`` (the sampling design's column)."""
+        u = np.asarray(u, dtype=float)
+        if not self.random:
+            return np.full(u.shape, self.mean)
+        u = np.clip(u, _U_EPS, 1.0 - _U_EPS)
+        if self.kind == "uniform":
+            return self.low + (self.high - self.low) * u
+        if math.isinf(self.low) and math.isinf(self.high):
+            return self.mean + self.sigma * stats.norm.ppf(u)
+        a = (self.low - self.mean) / self.sigma
+        b = (self.high - self.mean) / self.sigma
+        x = stats.truncnorm.ppf(u, a, b, loc=self.mean, scale=self.sigma)
+        # guard round-off at the bounds: truncnorm.ppf is exact to a few ulp
+        return np.minimum(np.maximum(x, self.low), self.high)
+
+    def to_dict(self) -> dict:
+        if self.kind == "fixed":
+            return {"dist": "fixed", "value": self.mean}
+        if self.kind == "uniform":
+            return {"dist": "uniform", "low": self.low, "high": self.high}
+        d = {"dist": "normal", "mean": self.mean, "sigma": self.sigma}
+        if not math.isinf(self.low):
+            d["low"] = self.low
+        if not math.isinf(self.high):
+            d["high"] = self.high
+        return d
+
+
+def _parse_1d(kind: str, table: dict, base: float, where: str) -> Dist1:
+    """Build one Dist1 from already-scalar key values; ``where`` is the error prefix."""
+    if kind == "fixed":
+        if "value" not in table:
+            raise SpecError(f"{where}.value: fixed needs a value")
+        return Dist1("fixed", mean=float(table["value"]))
+    if kind == "normal":
+        mean = float(table.get("mean", base))
+        given = [k for k in _SIGMA_KEYS if k in table]
+        if len(given) != 1:
+            raise SpecError(f"{where}: normal needs exactly one of {', '.join(_SIGMA_KEYS)}"
+                            + (f" (got {', '.join(given)})" if given else ""))
+        k = given[0]
+        s = float(table[k])
+        if s < 0:
+            raise SpecError(f"{where}.{k}: sigma must be >= 0, got {table[k]!r}")
+        sigma = s * (abs(mean) if k.endswith("_rel") else 1.0) / (3.0 if k.startswith("sigma3") else 1.0)
+        low, high = float(table.get("low", -math.inf)), float(table.get("high", math.inf))
+        if "truncate_sigma" in table:
+            if "low" in table or "high" in table:
+                raise SpecError(f"{where}.truncate_sigma: give either truncate_sigma or low/high, not both")
+            k_s = float(table["truncate_sigma"])
+            if k_s <= 0:
+                raise SpecError(f"{where}.truncate_sigma: must be > 0, got {table['truncate_sigma']!r}")
+            low, high = mean - k_s * sigma, mean + k_s * sigma
+        if sigma == 0.0:
+            return Dist1("normal", mean=mean, sigma=0.0)
+        if not low < high:
+            raise SpecError(f"{where}.low: low must be < high, got low={low} high={high}")
+        if not low <= mean <= high:
+            raise SpecError(f"{where}.mean: mean {mean} lies outside the truncation bounds [{low}, {high}]")
+        return Dist1("normal", mean=mean, sigma=sigma, low=low, high=high)
+    if kind == "uniform":
+        halves = [k for k in _HALF_KEYS if k in table]
+        if halves:
+            if len(halves) > 1 or "low" in table or "high" in table:
+                raise SpecError(f"{where}.{halves[0]}: give either low/high or one half_width(_rel)")
+            centre = float(table.get("mean", base))
+            h = float(table[halves[0]]) * (abs(centre) if halves[0].endswith("_rel") else 1.0)
+            low, high = centre - h, centre + h
+        else:
+            if "mean" in table:
+                raise SpecError(f"{where}.mean: uniform takes mean only with half_width or half_width_rel")
+            if "low" not in table or "high" not in table:
+                raise SpecError(f"{where}: uniform needs low and high (or half_width / half_width_rel)")
+            low, high = float(table["low"]), float(table["high"])
+        if not low < high:
+            raise SpecError(f"{where}.low: low must be < high, got low={low} high={high}")
+        return Dist1("uniform", low=low, high=high)
+    raise AssertionError(kind)  # pragma: no cover
+
+
+# ------------------------------------------------------------------------------------------------
+def _unit(v) -> tuple[float, float, float]:
+    a = np.asarray(v, dtype=float)
+    n = float(np.linalg.norm(a))
+    return tuple(float(x) for x in a / n)
+
+
+def _basis(axis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Right-handed orthonormal (e1, e2, axis)."""
+    a = np.asarray(axis, dtype=float)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(helper, a)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(a, e1)
+    return e1, e2, a
+
+
+def _cap_directions(axis, half_angle_deg: float, u_cos: np.ndarray, u_psi: np.ndarray) -> np.ndarray:
+    """Directions uniform (by area) on the cap of half-angle around ``axis``; shape (n, 3)."""
+    c_min = math.cos(math.radians(half_angle_deg))
+    u_cos = np.clip(u_cos, 0.0, 1.0)
+    cos_t = 1.0 - u_cos * (1.0 - c_min)
+    sin_t = np.sqrt(np.maximum(0.0, 1.0 - cos_t * cos_t))
+    psi = 2.0 * math.pi * u_psi
+    e1, e2, a = _basis(axis)
+    return (sin_t * np.cos(psi))[:, None] * e1 + (sin_t * np.sin(psi))[:, None] * e2 + cos_t[:, None] * a
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """The dispersion of one Case field."""
+    name: str
+    dist: str                                # fixed | normal | uniform | cone | sphere
+    vec: int                                 # 0, 3 or 33 (Case metadata)
+    comps: tuple[Dist1, ...] = ()            # normal/uniform: 1 (scalar field) or 3 (triple)
+    shared: bool = False                     # triples: one draw for all components
+    value: Any = None                        # fixed: the coerced Case value
+    axes: tuple = ()                         # cone/sphere: unit axis (vec 3) or 3 unit axes (vec 33)
+    half_angle_deg: float = 180.0            # cone/sphere (sphere = 180)
+    magnitude: Dist1 | None = None           # cone/sphere on a vector field
+
+    # -- bookkeeping of the unit-hypercube columns ---------------------------------------------
+    def unit_columns(self) -> list[tuple[str, str]]:
+        """(column name, sensitivity factor group) of the design columns this parameter consumes."""
+        n = self.name
+        if self.dist == "fixed":
+            return []
+        if self.dist in ("normal", "uniform"):
+            if self.vec == 0:
+                return [(n, n)] if self.comps[0].random else []
+            if self.shared:
+                return [(n, n)] if any(c.random for c in self.comps) else []
+            return [(f"{n}_{i + 1}", f"{n}_{i + 1}") for i, c in enumerate(self.comps) if c.random]
+        if self.vec == 3:
+            cols = [(f"{n}:mag", n)] if self.magnitude is not None and self.magnitude.random else []
+            return cols + [(f"{n}:cos", n), (f"{n}:psi", n)]
+        sats = [""] if self.shared else [f"_{i + 1}" for i in range(3)]
+        return [(f"{n}{s}:{c}", f"{n}{s}") for s in sats for c in ("cos", "psi")]
+
+    def out_columns(self) -> list[str]:
+        """Names of the sampled-input columns (the Case values) this parameter produces."""
+        if self.dist == "fixed":
+            return []
+        if self.vec == 0:
+            return [self.name]
+        if self.vec == 3:
+            return [f"{self.name}_{i + 1}" for i in range(3)]
+        return [f"{self.name}_{s + 1}_{c}" for s in range(3) for c in "xyz"]
+
+    def transform(self, U: np.ndarray) -> np.ndarray:
+        """Map design columns U (n, len(unit_columns)) to the Case values (n, len(out_columns))."""
+        n = U.shape[0]
+        if self.dist in ("normal", "uniform"):
+            if self.vec == 0:
+                return self.comps[0].ppf(U[:, 0] if U.shape[1] else np.full(n, 0.5))[:, None]
+            out = np.empty((n, 3))
+            j = 0
+            for i, c in enumerate(self.comps):
+                if self.shared:
+                    u = U[:, 0] if U.shape[1] else np.full(n, 0.5)
+                elif c.random:
+                    u = U[:, j]
+                    j += 1
+                else:
+                    u = np.full(n, 0.5)
+                out[:, i] = c.ppf(u)
+            return out
+        if self.vec == 3:
+            j = 0
+            if self.magnitude is not None and self.magnitude.random:
+                mag = self.magnitude.ppf(U[:, 0])
+                j = 1
+            else:
+                mag = np.full(n, self.magnitude.mean if self.magnitude is not None else 1.0)
+            d = _cap_directions(self.axes, self.half_angle_deg, U[:, j], U[:, j + 1])
+            return mag[:, None] * d
+        out = np.empty((n, 9))
+        for s in range(3):
+            j = 0 if self.shared else 2 * s
+            out[:, 3 * s:3 * s + 3] = _cap_directions(self.axes[s], self.half_angle_deg, U[:, j], U[:, j + 1])
+        return out
+
+    def support(self) -> list[tuple[float, float]]:
+        """Per-component (min, max) of the drawable values (used for the range checks)."""
+        if self.dist == "fixed":
+            if self.vec == 0:
+                return [(float(self.value),) * 2]
+            if self.vec == 3:
+                return [(float(v), float(v)) for v in self.value]
+            return []
+        if self.dist in ("normal", "uniform"):
+            return [c.support for c in self.comps]
+        return []
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"dist": self.dist}
+        if self.dist == "fixed":
+            d["value"] = self.value
+        elif self.dist in ("normal", "uniform"):
+            d["components"] = [c.to_dict() for c in self.comps]
+            if self.vec:
+                d["shared"] = self.shared
+        else:
+            d["axes"] = self.axes
+            d["half_angle_deg"] = self.half_angle_deg
+            if self.magnitude is not None:
+                d["magnitude"] = self.magnitude.to_dict()
+            if self.vec == 33:
+                d["shared"] = self.shared
+        return d
+
+
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Spec:
+    """A parsed, validated dispersion spec."""
+    origin: str                    # file path (or "<string>") used in error messages
+    text: str                      # verbatim TOML text
+    name: str                      # stem of the spec file
+    base_name: str                 # as written in the spec (or the override)
+    base: Case
+    params: tuple[ParamSpec, ...]
+    design: str | None = None
+    seed: int | None = None
+    description: str = ""
+    correlations: tuple[tuple[str, str, float], ...] = ()
+    second_order: bool = False
+
+    @property
+    def fixed_overrides(self) -> dict:
+        return {p.name: p.value for p in self.params if p.dist == "fixed"}
+
+    @property
+    def dispersed(self) -> tuple[ParamSpec, ...]:
+        return tuple(p for p in self.params if p.dist != "fixed")
+
+    def unit_columns(self) -> list[tuple[str, str]]:
+        return [c for p in self.dispersed for c in p.unit_columns()]
+
+    @property
+    def dimension(self) -> int:
+        return len(self.unit_columns())
+
+    def input_columns(self) -> list[str]:
+        return [c for p in self.dispersed for c in p.out_columns()]
+
+    def input_units(self) -> dict[str, str]:
+        return {c: _FIELDS[p.name].metadata["unit"] for p in self.dispersed for c in p.out_columns()}
+
+    def to_dict(self) -> dict:
+        """Canonical parsed form (JSON-able); two specs with equal to_dict() draw identical samples."""
+        return {"base": self.base_name, "design": self.design, "seed": self.seed,
+                "params": {p.name: p.to_dict() for p in self.params},
+                "correlation": [list(c) for c in self.correlations], "second_order": self.second_order}
+
+    def identity(self) -> str:
+        """sha256 of the canonical parsed spec (less its default seed and design, which campaigns record
+        as effective values) and the resolved base case."""
+        d = {k: v for k, v in self.to_dict().items() if k not in ("seed", "design")}
+        blob = json.dumps({"spec": d, "base_case": case_to_dict(self.base)}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def case_to_dict(case: Case) -> dict:
+    """JSON-able dict of a Case that :func:`mc.case.case_from_dict` turns back into an equal Case."""
+    def conv(v):
+        return [conv(x) for x in v] if isinstance(v, (tuple, list)) else v
+    return {f.name: conv(getattr(case, f.name)) for f in dataclasses.fields(Case)}
+
+
+# ------------------------------------------------------------------------------------------------
+def _check_keys(table: dict, allowed: set, where: str) -> None:
+    for k in table:
+        if k not in allowed:
+            raise SpecError(f"{where}.{k}: unknown key (allowed: {', '.join(sorted(allowed))})")
+
+
+def _component_tables(table: dict, keys: set, ncomp: int, where: str) -> list[dict]:
+    """Split a table whose numeric values are scalars or lists of ncomp into ncomp scalar tables."""
+    out = [dict() for _ in range(ncomp)]
+    for k in keys:
+        if k not in table:
+            continue
+        v = table[k]
+        if isinstance(v, list):
+            if ncomp == 1:
+                raise SpecError(f"{where}.{k}: expected a number for a scalar parameter, got a list")
+            if len(v) != ncomp or not all(_num(x) for x in v):
+                raise SpecError(f"{where}.{k}: expected a number or a list of {ncomp} numbers, got {v!r}")
+            vals = [float(x) for x in v]
+        elif _num(v):
+            vals = [float(v)] * ncomp
+        else:
+            raise SpecError(f"{where}.{k}: expected a number{' or a list of 3' if ncomp > 1 else ''}, got {v!r}")
+        if not all(math.isfinite(x) for x in vals):
+            raise SpecError(f"{where}.{k}: must be finite, got {v!r}")
+        for i in range(ncomp):
+            out[i][k] = vals[i]
+    return out
+
+
+def _parse_magnitude(raw, base_mag: float, where: str) -> Dist1:
+    if not isinstance(raw, dict):
+        raise SpecError(f"{where}: expected a table like {{ dist = \"normal\", mean = 0.1, sigma = 0.01, low = 0 }}")
+    kind = _ALIASES.get(raw.get("dist", ""), raw.get("dist"))
+    if kind not in _KEYS_1D:
+        raise SpecError(f"{where}.dist: magnitude dist must be fixed, normal or uniform, got {raw.get('dist')!r}")
+    _check_keys(raw, _KEYS_1D[kind] | {"dist"}, where)
+    t = _component_tables(raw, _KEYS_1D[kind], 1, where)[0]
+    d = _parse_1d(kind, t, base_mag, where)
+    lo, _ = d.support
+    if lo < 0:
+        raise SpecError(f"{where}: a magnitude can be drawn < 0 (min {lo}); truncate with low >= 0")
+    return d
+
+
+def _parse_param(name: str, table, base: Case, origin: str) -> ParamSpec:
+    where = f"{origin}: params.{name}"
+    if name not in _FIELDS:
+        raise SpecError(f"{where}: unknown parameter (see `mc params`)")
+    if not isinstance(table, dict):
+        raise SpecError(f"{where}: expected a table with a dist key, got {table!r}")
+    md = _FIELDS[name].metadata
+    vec, kind_t = md["vec"], md["kind"]
+    raw_kind = table.get("dist")
+    if raw_kind is None:
+        raise SpecError(f"{where}.dist: missing (one of {', '.join(DIST_KINDS)})")
+    kind = _ALIASES.get(raw_kind, raw_kind)
+    if kind not in DIST_KINDS:
+        raise SpecError(f"{where}.dist: unknown distribution {raw_kind!r} (one of {', '.join(DIST_KINDS)})")
+    if kind_t is not float and kind != "fixed":
+        raise SpecError(f"{where}.dist: {name} is a {kind_t.__name__}; only dist = \"fixed\" is allowed")
+    base_val = getattr(base, name)
+
+    # -- shared / per_satellite flag (triples only) --------------------------------------------
+    shared = False
+    flag_keys = set()
+    if vec in (3, 33):
+        flag_keys = {"shared", "per_satellite"}
+        if "shared" in table and not isinstance(table["shared"], bool):
+            raise SpecError(f"{where}.shared: expected true or false")
+        if "per_satellite" in table and not isinstance(table["per_satellite"], bool):
+            raise SpecError(f"{where}.per_satellite: expected true or false")
+        shared = bool(table.get("shared", False))
+        if "per_satellite" in table:
+            if "shared" in table and table["per_satellite"] == shared:
+                raise SpecError(f"{where}.per_satellite: contradicts shared")
+            shared = not table["per_satellite"]
+
+    if kind == "fixed":
+        _check_keys(table, {"dist", "value"} | flag_keys, where)
+        if "value" not in table:
+            raise SpecError(f"{where}.value: fixed needs a value")
+        return ParamSpec(name, "fixed", vec, value=table["value"])  # coerced in parse_spec
+
+    if kind in ("normal", "uniform"):
+        keys = _KEYS_1D[kind]
+        _check_keys(table, keys | {"dist"} | flag_keys, where)
+        ncomp = 1 if vec == 0 else 3
+        if vec == 33:
+            raise SpecError(f"{where}.dist: {name} is a set of directions; use sphere, cone or fixed")
+        tabs = _component_tables(table, keys, ncomp, where)
+        bases = [float(base_val)] if vec == 0 else [float(x) for x in base_val]
+        comps = [_parse_1d(kind, t, b, where) for t, b in zip(tabs, bases)]
+        p = ParamSpec(name, kind, vec, comps=tuple(comps), shared=shared)
+        _check_range(p, md, where)
+        return p
+
+    # cone / sphere
+    if vec == 0 or (vec == 3 and name not in VECTOR_FIELDS):
+        what = "a scalar" if vec == 0 else "a per-satellite triple"
+        raise SpecError(f"{where}.dist: {name} is {what}; {kind} applies to vectors "
+                        f"({', '.join(VECTOR_FIELDS)}) and cm_offset_dir")
+    allowed = {"dist"} | flag_keys
+    if kind == "cone":
+        allowed |= {"axis", "half_angle_deg"}
+    if vec == 3:
+        allowed |= {"magnitude"}
+        allowed -= {"shared", "per_satellite"}
+    _check_keys(table, allowed, where)
+    if kind == "cone":
+        if "half_angle_deg" not in table:
+            raise SpecError(f"{where}.half_angle_deg: cone needs a half-angle (deg)")
+        ha = table["half_angle_deg"]
+        if not _num(ha) or not 0.0 < float(ha) <= 180.0:
+            raise SpecError(f"{where}.half_angle_deg: expected a number in (0, 180], got {ha!r}")
+        ha = float(ha)
+    else:
+        ha = 180.0
+
+    def axis_of(v, w):
+        if not (isinstance(v, list) and len(v) == 3 and all(_num(x) for x in v)):
+            raise SpecError(f"{w}: expected a list of 3 numbers, got {v!r}")
+        if float(np.linalg.norm(np.asarray(v, dtype=float))) < 1e-12:
+            raise SpecError(f"{w}: axis must be non-zero")
+        return _unit(v)
+
+    if vec == 3:
+        base_vec = np.asarray(base_val, dtype=float)
+        base_mag = float(np.linalg.norm(base_vec))
+        if "axis" in table:
+            axes = axis_of(table["axis"], f"{where}.axis")
+        elif base_mag > 0:
+            axes = _unit(base_vec)
+        elif kind == "sphere":
+            axes = (0.0, 0.0, 1.0)
+        else:
+            raise SpecError(f"{where}.axis: the base value is zero, so the cone needs an explicit axis")
+        if "magnitude" in table:
+            mag = _parse_magnitude(table["magnitude"], base_mag, f"{where}.magnitude")
+        else:
+            mag = Dist1("fixed", mean=base_mag)
+        return ParamSpec(name, kind, vec, axes=axes, half_angle_deg=ha, magnitude=mag)
+
+    # vec 33: directions per satellite
+    if "axis" in table:
+        v = table["axis"]
+        if isinstance(v, list) and len(v) == 3 and all(isinstance(r, list) for r in v):
+            axes = tuple(axis_of(r, f"{where}.axis[{i}]") for i, r in enumerate(v))
+        else:
+            a = axis_of(v, f"{where}.axis")
+            axes = (a, a, a)
+    else:
+        axes = tuple(_unit(r) for r in base_val)
+    if shared and len(set(axes)) > 1:
+        raise SpecError(f"{where}.shared: one shared direction needs one axis for all satellites")
+    return ParamSpec(name, kind, vec, shared=shared, axes=axes, half_angle_deg=ha)
+
+
+def _check_range(p: ParamSpec, md, where: str) -> None:
+    for i, (lo, hi) in enumerate(p.support()):
+        c = "" if p.vec == 0 else f", component {i + 1}"
+        if md["positive"] and lo <= 0:
+            raise SpecError(f"{where}: can be drawn <= 0 (min {lo}{c}) but {p.name} must be > 0 "
+                            f"({md['unit']}); truncate with low > 0")
+        if md["nonneg"] and lo < 0:
+            raise SpecError(f"{where}: can be drawn < 0 (min {lo}{c}) but {p.name} must be >= 0 "
+                            f"({md['unit']}); truncate with low >= 0")
+        if p.name in UPPER_LIMITS:
+            lim, why = UPPER_LIMITS[p.name]
+            if hi >= lim:
+                raise SpecError(f"{where}: can be drawn >= {lim} (max {hi}{c}): {why}")
+
+
+def load_spec(path: str | Path, base: str | Case | None = None) -> Spec:
+    """Read and validate a dispersion spec file.  ``base`` overrides the spec's ``base`` key."""
+    p = Path(path)
+    if not p.is_file():
+        raise SpecError(f"{p}: file not found")
+    return parse_spec(p.read_text(), str(p), base=base)
+
+
+def parse_spec(text: str, origin: str = "<string>", base: str | Case | None = None) -> Spec:
+    """Parse and validate spec text.  ``base`` (a Case or a case name/path) overrides ``base =``."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{origin}: invalid TOML: {exc}") from None
+    _check_keys(data, _TOP_KEYS, f"{origin}: spec")
+    # -- base case -------------------------------------------------------------------------------
+    if isinstance(base, Case):
+        base_case, base_name = base, data.get("base", base.name)
+    else:
+        base_name = base if base is not None else data.get("base")
+        if not isinstance(base_name, str) or not base_name:
+            raise SpecError(f"{origin}: base: expected the name of a built-in case "
+                            f"({', '.join(builtin_case_names())}) or a case file path")
+        ref = base_name
+        if (ref.endswith(".toml") or "/" in ref) and not Path(ref).is_absolute() and origin != "<string>":
+            ref = str(Path(origin).parent / ref)
+        try:
+            base_case = load_case(ref)
+        except CaseError as exc:
+            raise SpecError(f"{origin}: base: {exc}") from None
+    # -- top-level options -----------------------------------------------------------------------
+    design = data.get("design")
+    if design is not None and design not in DESIGNS:
+        raise SpecError(f"{origin}: design: expected one of {', '.join(DESIGNS)}, got {design!r}")
+    seed = data.get("seed")
+    if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
+        raise SpecError(f"{origin}: seed: expected an integer >= 0, got {seed!r}")
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise SpecError(f"{origin}: description: expected a string")
+    so = data.get("second_order", False)
+    if not isinstance(so, bool):
+        raise SpecError(f"{origin}: second_order: expected true or false")
+    params_t = data.get("params", {})
+    if not isinstance(params_t, dict):
+        raise SpecError(f"{origin}: params: expected tables [params.<Case field>]")
+    if "name" in params_t:
+        raise SpecError(f"{origin}: params.name: the case name is set per run by the campaign")
+    params = tuple(_parse_param(k, v, base_case, origin) for k, v in params_t.items())
+    fixed = {p.name: p.value for p in params if p.dist == "fixed"}
+    if fixed:
+        try:
+            fc = case_from_dict(fixed, origin, base_case)
+        except CaseError as exc:
+            msg = str(exc)
+            if msg.startswith(f"{origin}: ") and msg[len(origin) + 2:].split(":")[0].split("[")[0] in fixed:
+                msg = f"{origin}: params." + msg[len(origin) + 2:]
+            raise SpecError(msg) from None
+        params = tuple(dataclasses.replace(p, value=getattr(fc, p.name)) if p.dist == "fixed" else p
+                       for p in params)
+    name = Path(origin).stem if origin != "<string>" else "spec"
+    spec = Spec(origin=origin, text=text, name=name, base_name=base_name, base=base_case, params=params,
+                design=design, seed=seed, description=desc, second_order=so)
+    spec = dataclasses.replace(spec, correlations=_parse_correlations(data.get("correlation", []), spec))
+    _check_whole(spec)
+    return spec
+
+
+def _parse_correlations(raw, spec: Spec) -> tuple:
+    o = spec.origin
+    if not isinstance(raw, list) or not all(isinstance(t, dict) for t in raw):
+        raise SpecError(f"{o}: correlation: expected [[correlation]] tables with a, b, rho")
+    cols = {}
+    for p in spec.dispersed:
+        if p.dist in ("normal", "uniform"):
+            for c, _g in p.unit_columns():
+                cols[c] = p
+    out, seen = [], set()
+    for i, t in enumerate(raw):
+        w = f"{o}: correlation[{i}]"
+        _check_keys(t, {"a", "b", "rho"}, w)
+        for k in ("a", "b"):
+            if k not in t:
+                raise SpecError(f"{w}.{k}: missing")
+            if t[k] not in cols:
+                raise SpecError(f"{w}.{k}: {t[k]!r} is not a dispersed normal/uniform draw "
+                                f"(one of: {', '.join(cols) or 'none'})")
+        if t["a"] == t["b"]:
+            raise SpecError(f"{w}.b: a parameter cannot be correlated with itself")
+        rho = t.get("rho")
+        if not _num(rho) or not -1.0 < float(rho) < 1.0:
+            raise SpecError(f"{w}.rho: expected a number in (-1, 1), got {rho!r}")
+        key = frozenset((t["a"], t["b"]))
+        if key in seen:
+            raise SpecError(f"{w}: pair {t['a']}, {t['b']} given twice")
+        seen.add(key)
+        out.append((t["a"], t["b"], float(rho)))
+    if out:
+        names = sorted({n for a, b, _ in out for n in (a, b)})
+        R = np.eye(len(names))
+        for a, b, r in out:
+            i, j = names.index(a), names.index(b)
+            R[i, j] = R[j, i] = r
+        if np.linalg.eigvalsh(R).min() <= 1e-10:
+            raise SpecError(f"{o}: correlation: the rank-correlation matrix is not positive definite")
+    return tuple(out)
+
+
+def _check_whole(spec: Spec) -> None:
+    """Checks that need the whole spec: fixed overrides form a valid case, cross-field limits hold."""
+    o = spec.origin
+    if spec.correlations and spec.design == "saltelli":
+        raise SpecError(f"{o}: correlation: variance-based (saltelli) designs need independent inputs")
+    by = {p.name: p for p in spec.params}
+
+    def rng_of(name):
+        if name in by and by[name].support():
+            (lo, hi), = by[name].support()
+            return lo, hi
+        v = float(getattr(spec.base, name))
+        return v, v
+
+    for a, b in CROSS_LIMITS:
+        if a in by or b in by:
+            (alo, ahi), (blo, bhi) = rng_of(a), rng_of(b)
+            if ahi >= blo:
+                key = a if a in by else b
+                raise SpecError(f"{o}: params.{key}: {a} can be drawn >= {b} (max {a} {ahi} >= min {b} {blo}); "
+                                f"the case needs {a} < {b}")
+    # the median draw must make a valid case (catches anything the range checks above do not cover)
+    data = dict(spec.fixed_overrides)
+    for p in spec.dispersed:
+        k = len(p.unit_columns())
+        vals = p.transform(np.full((1, k), 0.5))[0]
+        data[p.name] = _values_to_case(p, vals)
+    try:
+        case_from_dict(data, o, spec.base)
+    except CaseError as exc:
+        raise SpecError(f"{o}: params: the median draw is not a valid case: {exc}") from None
+
+
+def _values_to_case(p: ParamSpec, vals) -> Any:
+    """Case value of parameter p from its out_columns values (floats)."""
+    vals = [float(v) for v in vals]
+    if p.vec == 0:
+        return vals[0]
+    if p.vec == 3:
+        return tuple(vals)
+    return tuple(tuple(vals[3 * s:3 * s + 3]) for s in range(3))
