@@ -1,0 +1,158 @@
+"""Model dispatch by integer id for the DOPRI5 core (mc/core/dopri5.py).
+
+The integrator never receives a Python/numba function as an argument (a first-class
+function argument would defeat numba's ``cache=True`` disk cache and force one
+specialisation per model); instead it receives an integer ``model`` and calls the seven
+dispatch functions below, each an if/elif chain on ``model``.
+
+Interface a model implements (all arrays are C-contiguous; ``y``, ``dydt``, ``g`` float64,
+``modes`` int64, ``params`` float64, ``stats`` float64):
+
+rhs(t, y, modes, params, dydt)
+    Fill dydt = f(t, y; modes, params). ``modes`` are held fixed during a step.
+n_events() -> int
+    Number of event functions (may be 0).
+events(t, y, modes, params, g)
+    Fill g[0:n_events]. Event j fires in a step when g_j > 0 at the start of the step
+    ("armed") and g_j <= 0 at its end. Return a positive constant to make an event
+    inactive (e.g. depending on modes).
+on_event(j, t, y, modes, params)
+    Handle event j at the located time t: may change ``modes`` and components of ``y``
+    in place (e.g. reverse a velocity). The integrator then recomputes f.
+on_stop(i, t, y, modes, params)
+    Called when the integrator lands exactly on t_stops[i] (e.g. engine cut-off).
+observe(t, y, modes, params, stats)
+    Called at t0, after every accepted step and after every event/stop handler; update
+    running statistics (maxima, minima) in ``stats``. Must be cheap; must not write
+    beyond stats.size.
+post_step(y, params)
+    Projection after each accepted step (e.g. re-orthonormalising direction-cosine
+    matrices). The FSAL derivative is NOT recomputed after it (the change is assumed to
+    be of the order of the local error).
+
+Adding a model (e.g. MODEL_GEOCENTRIC = 10 implemented in mc/core/geocentric.py):
+import its functions at the top of this file and add ONE ``elif model == MODEL_...:``
+branch to each of the seven dispatch functions (the places are marked ``# <- add``).
+
+Numba cache caveat: numba's cache invalidation only looks at the timestamp of the file
+that defines a cached function, but compiled callers (this file, dopri5.py) embed the code
+of their callees. ``_drop_stale_caches()`` below therefore deletes the in-tree cache index
+of models.py and dopri5.py when any mc/core/*.py is newer than it (the next call
+recompiles). With a cache outside the tree (NUMBA_CACHE_DIR) delete it by hand after
+editing a model file.
+"""
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+
+def _drop_stale_caches():
+    core = Path(__file__).resolve().parent
+    cache = core / "__pycache__"
+    try:
+        newest = max(p.stat().st_mtime for p in core.glob("*.py"))
+        for idx in cache.glob("*.nbi"):
+            if idx.name.startswith(("models.", "dopri5.")) and idx.stat().st_mtime < newest:
+                idx.unlink(missing_ok=True)
+    except (OSError, ValueError):
+        pass
+
+
+_drop_stale_caches()
+
+from .testmodels import (
+    MODEL_HARMONIC, MODEL_KEPLER, MODEL_BOUNCE, MODEL_BLOWUP, MODEL_POISON,
+    harmonic_rhs, harmonic_events, harmonic_on_event, harmonic_observe,
+    kepler_rhs, kepler_observe,
+    bounce_rhs, bounce_events, bounce_on_event, bounce_on_stop, bounce_observe,
+    blowup_rhs, poison_rhs,
+)
+
+# MODEL_GEOCENTRIC = 10   # <- add: reserved for mc/core/geocentric.py (physics author)
+# from .geocentric import (...)   # <- add
+
+__all__ = [
+    "MODEL_HARMONIC", "MODEL_KEPLER", "MODEL_BOUNCE", "MODEL_BLOWUP", "MODEL_POISON",
+    "rhs", "n_events", "events", "on_event", "on_stop", "observe", "post_step",
+]
+
+_JIT = dict(cache=True, nogil=True)
+
+
+@njit(**_JIT)
+def rhs(model, t, y, modes, params, dydt):
+    """Fill dydt with f(t, y) of ``model``."""
+    if model == MODEL_HARMONIC:
+        harmonic_rhs(t, y, modes, params, dydt)
+    elif model == MODEL_KEPLER:
+        kepler_rhs(t, y, modes, params, dydt)
+    elif model == MODEL_BOUNCE:
+        bounce_rhs(t, y, modes, params, dydt)
+    elif model == MODEL_BLOWUP:
+        blowup_rhs(t, y, modes, params, dydt)
+    elif model == MODEL_POISON:
+        poison_rhs(t, y, modes, params, dydt)
+    # elif model == MODEL_GEOCENTRIC:   # <- add
+    else:
+        # unknown model: poison the derivative so the integrator stops (NONFINITE_STATE)
+        for i in range(dydt.size):
+            dydt[i] = np.nan
+
+
+@njit(**_JIT)
+def n_events(model):
+    """Number of event functions of ``model``."""
+    if model == MODEL_HARMONIC:
+        return 1
+    elif model == MODEL_BOUNCE:
+        return 2
+    # elif model == MODEL_GEOCENTRIC:   # <- add
+    return 0
+
+
+@njit(**_JIT)
+def events(model, t, y, modes, params, g):
+    """Fill g[0:n_events(model)] with the event functions at (t, y)."""
+    if model == MODEL_HARMONIC:
+        harmonic_events(t, y, modes, params, g)
+    elif model == MODEL_BOUNCE:
+        bounce_events(t, y, modes, params, g)
+    # elif model == MODEL_GEOCENTRIC:   # <- add
+
+
+@njit(**_JIT)
+def on_event(model, j, t, y, modes, params):
+    """Handle event j at time t (may modify modes and y in place)."""
+    if model == MODEL_HARMONIC:
+        harmonic_on_event(j, t, y, modes, params)
+    elif model == MODEL_BOUNCE:
+        bounce_on_event(j, t, y, modes, params)
+    # elif model == MODEL_GEOCENTRIC:   # <- add
+
+
+@njit(**_JIT)
+def on_stop(model, i, t, y, modes, params):
+    """Handle the landing on t_stops[i] (may modify modes and y in place)."""
+    if model == MODEL_BOUNCE:
+        bounce_on_stop(i, t, y, modes, params)
+    # elif model == MODEL_GEOCENTRIC:   # <- add
+
+
+@njit(**_JIT)
+def observe(model, t, y, modes, params, stats):
+    """Update running statistics after an accepted step / event / stop."""
+    if model == MODEL_HARMONIC:
+        harmonic_observe(t, y, modes, params, stats)
+    elif model == MODEL_KEPLER:
+        kepler_observe(t, y, modes, params, stats)
+    elif model == MODEL_BOUNCE:
+        bounce_observe(t, y, modes, params, stats)
+    # elif model == MODEL_GEOCENTRIC:   # <- add
+
+
+@njit(**_JIT)
+def post_step(model, y, params):
+    """Projection of the accepted state (no-op for the test models)."""
+    pass
+    # if model == MODEL_GEOCENTRIC:   # <- add

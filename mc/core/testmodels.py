@@ -1,0 +1,145 @@
+"""Small analytic test models for the DOPRI5 core (numba, nopython).
+
+Each model provides the model-interface functions described in mc/core/models.py
+(rhs, events, on_event, on_stop, observe; post_step is a no-op for all of them).
+Every function writes into ``stats`` only after checking its length, so any
+``stats`` array (even of length 0) is safe.
+
+MODEL_HARMONIC  y = [x, v],  x'' = -w^2 x,  params = [w].
+                Event 0 (only if modes[0] != 0): downward zero crossing of x (g = x);
+                on_event increments modes[1]. Exact: x = x0 cos wt + (v0/w) sin wt.
+                stats[0] = max |x|.
+MODEL_KEPLER    y = [x, y, vx, vy], planar two-body r'' = -mu r/|r|^3, params = [mu].
+                No events. stats[0] = max r, stats[1] = min r.
+MODEL_BOUNCE    y = [z, v], ball under gravity: z' = v, v' = -g * modes[0],
+                params = [g, e] or [g, e, apex_flag]; modes = [gravity_on, n_bounces, n_apex].
+                Event 0: impact, g0 = z while v <= 0 and z + v^2/(2g) (apex height)
+                while v > 0, so the bounce handler re-arms it (fires when z -> <= 0);
+                on_event(0): v <- -e v, modes[1] += 1.
+                Event 1 (only if params[2] != 0): apex, g1 = v; on_event(1): modes[2] += 1.
+                on_stop(i): toggles gravity (modes[0] <- 1 - modes[0]).
+                stats[0] = max z, stats[1] = min z.
+                Exact (z0 > 0, v0 = 0): first impact at sqrt(2 z0 / g), impact speed
+                u1 = sqrt(2 g z0); the k-th flight after that lasts 2 e^k u1 / g
+                (Zeno point at t1 + 2 e u1 / (g (1 - e))).
+MODEL_BLOWUP    y' = params[0] * y^2 (componentwise); y0 = 1, params = [1] blows up at t = 1.
+MODEL_POISON    y' = 1 for t < params[0], NaN for t >= params[0]  (nonfinite rhs test).
+"""
+import numpy as np
+from numba import njit
+
+MODEL_HARMONIC = 0
+MODEL_KEPLER = 1
+MODEL_BOUNCE = 2
+MODEL_BLOWUP = 3
+MODEL_POISON = 4
+
+_JIT = dict(cache=True, nogil=True)
+
+
+# ------------------------------------------------------------------ harmonic oscillator
+@njit(**_JIT)
+def harmonic_rhs(t, y, modes, params, dydt):
+    w = params[0]
+    dydt[0] = y[1]
+    dydt[1] = -w * w * y[0]
+
+
+@njit(**_JIT)
+def harmonic_events(t, y, modes, params, g):
+    if modes.size > 0 and modes[0] != 0:
+        g[0] = y[0]
+    else:
+        g[0] = 1.0          # inactive: positive constant
+
+
+@njit(**_JIT)
+def harmonic_on_event(j, t, y, modes, params):
+    if modes.size > 1:
+        modes[1] += 1
+
+
+@njit(**_JIT)
+def harmonic_observe(t, y, modes, params, stats):
+    if stats.size > 0:
+        a = abs(y[0])
+        if a > stats[0]:
+            stats[0] = a
+
+
+# ------------------------------------------------------------------ Kepler (planar)
+@njit(**_JIT)
+def kepler_rhs(t, y, modes, params, dydt):
+    mu = params[0]
+    r2 = y[0] * y[0] + y[1] * y[1]
+    k = -mu / (r2 * np.sqrt(r2))
+    dydt[0] = y[2]
+    dydt[1] = y[3]
+    dydt[2] = k * y[0]
+    dydt[3] = k * y[1]
+
+
+@njit(**_JIT)
+def kepler_observe(t, y, modes, params, stats):
+    r = np.sqrt(y[0] * y[0] + y[1] * y[1])
+    if stats.size > 0 and r > stats[0]:
+        stats[0] = r
+    if stats.size > 1 and r < stats[1]:
+        stats[1] = r
+
+
+# ------------------------------------------------------------------ bouncing ball
+@njit(**_JIT)
+def bounce_rhs(t, y, modes, params, dydt):
+    dydt[0] = y[1]
+    dydt[1] = -params[0] * modes[0]
+
+
+@njit(**_JIT)
+def bounce_events(t, y, modes, params, g):
+    if y[1] <= 0.0:
+        g[0] = y[0]
+    else:
+        # rising: the apex height, > 0 after a bounce; = z at the apex (C1 in time), so
+        # the impact is armed again right after the handler has reversed v
+        g[0] = y[0] + y[1] * y[1] / (2.0 * params[0])
+    if params.size > 2 and params[2] != 0.0:
+        g[1] = y[1]
+    else:
+        g[1] = 1.0          # apex event inactive
+
+
+@njit(**_JIT)
+def bounce_on_event(j, t, y, modes, params):
+    if j == 0:
+        y[1] = -params[1] * y[1]
+        modes[1] += 1
+    elif j == 1:
+        modes[2] += 1
+
+
+@njit(**_JIT)
+def bounce_on_stop(i, t, y, modes, params):
+    modes[0] = 1 - modes[0]
+
+
+@njit(**_JIT)
+def bounce_observe(t, y, modes, params, stats):
+    if stats.size > 0 and y[0] > stats[0]:
+        stats[0] = y[0]
+    if stats.size > 1 and y[0] < stats[1]:
+        stats[1] = y[0]
+
+
+# ------------------------------------------------------------------ failure models
+@njit(**_JIT)
+def blowup_rhs(t, y, modes, params, dydt):
+    for i in range(y.size):
+        dydt[i] = params[0] * y[i] * y[i]
+
+
+@njit(**_JIT)
+def poison_rhs(t, y, modes, params, dydt):
+    v = 1.0 if t < params[0] else np.nan
+    for i in range(y.size):
+        dydt[i] = v
