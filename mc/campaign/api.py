@@ -14,8 +14,8 @@ import pandas as pd
 from mc.case import Case, CaseError, case_from_dict
 
 from . import dataset as ds
-from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, iter_chunk_results,
-                      normalise_backend, parse_history, resolve_runner)
+from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, SimulatorRunner,
+                      iter_chunk_results, normalise_backend, parse_history, resolve_runner)
 from .sampling import case_for_run, resolve_design, resolve_seed, sample, saltelli_problem
 from .spec import Spec, case_to_dict, load_spec, parse_spec
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS, CampaignResult
@@ -83,7 +83,8 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     where the chunks run.  resume: continue an existing identical campaign (False: refuse to touch one).
     chunk_size: runs per chunk (default: the campaign's, else :func:`default_chunk_size`).
     history: all | none | failed | first:K | ids:i,j (joined with '+') or a list of run ids.
-    runner: callable(Case) -> RunOutput (default mc.simulate.run_case).  progress: None (tqdm on a
+    runner: callable(Case) -> RunOutput (default :class:`SimulatorRunner`: mc.simulate against the
+    nominal program of the undispersed base case).  progress: None (tqdm on a
     TTY, log lines otherwise), 'tqdm', 'log', 'none'.  run_budget_s: per-run wall-clock budget,
     checked after each run (over budget -> status 102).
 
@@ -103,6 +104,8 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
         raise CampaignError(f"--run-budget: expected seconds > 0, got {run_budget_s!r}")
     samples = sample(spec, seed, n, design)
     n_runs = len(samples)
+    if runner is None:
+        runner = SimulatorRunner(spec.base, history=policy.any)
 
     out = Path(out_dir)
     manifest_path = out / ds.MANIFEST
@@ -173,6 +176,10 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
             "counts": {"runs_done": sum(r["rows"] for r in recs), "runs_failed": sum(r["n_failed"] for r in recs),
                        "chunks_done": len(recs)},
             "chunks": recs,
+            # flat aliases read by mc.report
+            "input_columns": spec.input_columns(), "output_columns": list(SUMMARY_KEYS), "spec_text": spec.text,
+            "problem": saltelli_problem(spec) if design == "saltelli" else None,
+            "calc_second_order": spec.second_order if design == "saltelli" else None,
         }
 
     ds.write_json_atomic(manifest("running"), manifest_path)
@@ -295,7 +302,9 @@ def rerun(campaign_dir, run_id: int, runner=None) -> tuple[dict, Any]:
                 raise CampaignError(f"{part}: {bad[0]}: stored input {row[bad[0]]!r} differs from the value "
                                     f"regenerated from the manifest {inputs[bad[0]]!r}")
     case = case_for_run(spec, inputs)
-    out = resolve_runner(runner)(case)
+    if runner is None:
+        runner = SimulatorRunner(spec.base, history=True)
+    out = runner(case)
     return row, out
 
 

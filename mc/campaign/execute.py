@@ -11,6 +11,7 @@ a single run does stops the campaign.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -29,7 +30,7 @@ from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_IN
                     STATUS_OVER_BUDGET, SUMMARY_KEYS)
 
 __all__ = ["HistoryPolicy", "parse_history", "ChunkTask", "execute_chunk", "run_one", "iter_chunk_results",
-           "Progress", "resolve_runner", "BACKENDS", "one_line"]
+           "Progress", "resolve_runner", "SimulatorRunner", "BACKENDS", "one_line"]
 
 BACKENDS = ("loky", "threads", "dask")
 _BACKEND_ALIASES = {"threading": "threads", "processes": "loky", "process": "loky", "thread": "threads"}
@@ -40,11 +41,34 @@ class CampaignError(CaseError):
 
 
 def resolve_runner(runner):
-    """The runner to call; None means the real simulator, imported where the run happens."""
+    """The runner to call; None means the real simulator (:func:`mc.simulate.run_case`), imported
+    where the run happens."""
     if runner is not None:
         return runner
     from mc.simulate import run_case  # noqa: PLC0415 - resolved lazily, in the worker
     return run_case
+
+
+@dataclass(frozen=True)
+class SimulatorRunner:
+    """The campaign's default runner: the real simulator flying each dispersed case against the
+    nominal program designed once from the campaign's *undispersed* base case (the controller does
+    not know the dispersed truth).  Uses ``mc.simulate.Runner`` when the simulator provides it, else
+    ``mc.simulate.run_case(case)``.  Picklable and small: the program is built (and cached) in each
+    worker process on first use."""
+    base: Any
+    history: bool = True
+
+    def __call__(self, case):
+        return _simulator(self.base, self.history)(case)
+
+
+@functools.lru_cache(maxsize=4)
+def _simulator(base, history: bool):
+    import mc.simulate as sim  # noqa: PLC0415 - lazily, in the worker
+    if hasattr(sim, "Runner") and hasattr(sim, "nominal_program_for"):
+        return sim.Runner(program=sim.nominal_program_for(base), history=history)
+    return sim.run_case
 
 
 def one_line(exc: BaseException, limit: int = 300) -> str:
