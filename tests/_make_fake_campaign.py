@@ -68,7 +68,7 @@ def sample_inputs(n: int, rng: np.random.Generator) -> pd.DataFrame:
 def outputs_from_inputs(x: pd.DataFrame, rng: np.random.Generator) -> pd.DataFrame:
     n = len(x)
     thrust = x[["thrust_N_1", "thrust_N_2", "thrust_N_3"]].to_numpy().mean(axis=1)
-    omega = OMEGA_NOM * (1.0 + 1.0 * (x["omega0_radps_3"].to_numpy() - 0.1) / 0.1
+    omega = OMEGA_NOM * (1.0 + 0.6 * (x["omega0_radps_3"].to_numpy() - 0.1) / 0.1
                          + 0.8 * (thrust - 1.0) + 0.6 * (x["t_e_s"].to_numpy() - 150.0) / 150.0
                          + 0.004 * rng.standard_normal(n))
     sides = L_D * (1.0 + 0.0015 * rng.standard_normal((n, 3)))

@@ -84,7 +84,8 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
         axes[-1, 0].set_xlabel("t (s)", fontsize=8)
         n = int(np.nanmax(envs[chans[0]].count)) if envs[chans[0]].count.size else 0
         fig.suptitle(f"{title}: envelopes over {n} completed runs", fontsize=10)
-        fig.tight_layout()
+        h = fig.get_figheight()  # fixed margins: tight_layout costs more than the drawing
+        fig.subplots_adjust(left=0.085, right=0.985, top=1.0 - 0.95 / h, bottom=0.5 / h, hspace=0.08)
         made.append((_save(fig, out_dir, f"envelope_{key}.png"),
                      f"{title}: median, 50/90/99 % bands, min/max over completed runs; nominal dashed; "
                      f"failed runs red, worst runs orange"))
@@ -151,7 +152,7 @@ def plot_histograms(summary: pd.DataFrame, ok: np.ndarray, reqs, out_dir, *, ext
         ax.legend(fontsize=7, loc="upper left")
         ax.tick_params(labelsize=7)
         ax2.tick_params(labelsize=7)
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.1, right=0.9, top=0.9, bottom=0.12)
         made.append((_save(fig, out_dir, f"hist_{name}.png"), title))
     return made
 

@@ -1,0 +1,112 @@
+"""Rank correlations, PRCC and Sobol indices (SALib on the Ishigami function)."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from _make_fake_campaign import make_fake_campaign, make_saltelli_campaign
+from mc.case import CaseError
+from mc.report.cli import main as report_main
+from mc.report.sensitivity import prcc, rank_correlations, sensitivity
+
+
+def ishigami_indices(a=7.0, b=0.1):
+    """Analytic first-order and total indices of the Ishigami function."""
+    V = a ** 2 / 8 + b * math.pi ** 4 / 5 + b ** 2 * math.pi ** 8 / 18 + 0.5
+    V1 = 0.5 * (1 + b * math.pi ** 4 / 5) ** 2
+    V2 = a ** 2 / 8
+    V13 = b ** 2 * math.pi ** 8 * (1 / 18 - 1 / 50)
+    return np.array([V1, V2, 0.0]) / V, np.array([V1 + V13, V2, V13]) / V
+
+
+def test_rank_correlations_match_scipy():
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(300, 4))
+    y = 2 * X[:, 0] + np.exp(X[:, 1]) + 0.3 * rng.normal(size=300)
+    rho = rank_correlations(X, y)
+    for j in range(4):
+        assert rho[j] == pytest.approx(stats.spearmanr(X[:, j], y).statistic, abs=1e-12)
+
+
+def test_prcc_matches_residual_definition():
+    rng = np.random.default_rng(4)
+    X = rng.normal(size=(400, 3))
+    X[:, 2] += 0.6 * X[:, 0]  # correlated inputs
+    y = X[:, 0] + 0.5 * X[:, 1] ** 3 + 0.2 * rng.normal(size=400)
+    got = prcc(X, y)
+    R = stats.rankdata(np.column_stack([X, y]), axis=0)
+    for j in range(3):
+        others = np.column_stack([np.ones(400), np.delete(R[:, :3], j, axis=1)])
+        rx = R[:, j] - others @ np.linalg.lstsq(others, R[:, j], rcond=None)[0]
+        ry = R[:, 3] - others @ np.linalg.lstsq(others, R[:, 3], rcond=None)[0]
+        assert got[j] == pytest.approx(np.corrcoef(rx, ry)[0, 1], abs=1e-10)
+
+
+@pytest.fixture(scope="module")
+def fake(tmp_path_factory):
+    return make_fake_campaign(tmp_path_factory.mktemp("sens") / "c", 600, histories=False, nominal=False,
+                              violate={"failed": [1, 2, 3]})
+
+
+def test_sensitivity_on_campaign(fake):
+    res = sensitivity(fake["path"], n_boot=100)
+    assert "E_Pa" in res.dropped_constant and "E_Pa" not in res.inputs
+    assert res.outputs == ["omega_final", "alpha_max_deg", "side_spread", "tension_min_after_deploy_N"]
+    assert res.n_used["omega_final"] == 597  # failed runs have no outputs
+    assert res.ranking("omega_final")[0] == "omega0_radps_3"
+    assert set(res.ranking("alpha_max_deg")[:3]) == {"dD_over_D_1", "dD_over_D_2", "dD_over_D_3"}
+    t = res.tables["omega_final"]
+    assert ((t["spearman_lo"] <= t["spearman"] + 1e-12) & (t["spearman"] <= t["spearman_hi"] + 1e-12)).all()
+    assert ((t["prcc_lo"] <= t["prcc"] + 1e-12) & (t["prcc"] <= t["prcc_hi"] + 1e-12)).all()
+    top = t.iloc[0]
+    assert top["spearman_lo"] > 0.8 and top["prcc_lo"] > 0.9
+    # an input with no effect has a CI covering 0
+    m = t[t["input"] == "m_e_kg"].iloc[0]
+    assert m["spearman_lo"] < 0 < m["spearman_hi"]
+    assert res.sobol == {}  # not a Saltelli design
+    json.loads(res.to_json())
+
+
+def test_sobol_ishigami_via_salib(tmp_path):
+    info = make_saltelli_campaign(tmp_path / "s", 2048, calc_second_order=True)
+    res = sensitivity(info["path"], ["omega_final"], n_boot=20)
+    S1, ST = ishigami_indices()
+    tab = res.sobol["omega_final"].set_index("input").loc[["x_1", "x_2", "x_3"]]
+    np.testing.assert_allclose(tab["S1"], S1, atol=0.05)
+    np.testing.assert_allclose(tab["ST"], ST, atol=0.05)
+    assert "E_Pa" in res.dropped_constant
+    # first-order only design (N(D+2) rows)
+    info = make_saltelli_campaign(tmp_path / "s1", 2048, calc_second_order=False)
+    res = sensitivity(info["path"], ["omega_final"], n_boot=20)
+    tab = res.sobol["omega_final"].set_index("input").loc[["x_1", "x_2", "x_3"]]
+    np.testing.assert_allclose(tab["S1"], S1, atol=0.06)
+    np.testing.assert_allclose(tab["ST"], ST, atol=0.06)
+
+
+def test_sobol_skipped_with_failed_runs(tmp_path):
+    import pyarrow.parquet as pq
+    info = make_saltelli_campaign(tmp_path / "s", 256)
+    f = tmp_path / "s" / "summary" / "part-00000.parquet"
+    df = pq.read_table(f).to_pandas()
+    df.loc[5, "status"] = 2
+    df.to_parquet(f, index=False)
+    res = sensitivity(info["path"], ["omega_final"], n_boot=10)
+    assert res.sobol == {} and any("failed" in n for n in res.notes)
+
+
+def test_cli_sensitivity(fake, capsys, tmp_path):
+    assert report_main(["sensitivity", str(fake["path"]), "--outputs", "omega_final", "--n-boot", "30",
+                        "--json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["correlations"]["omega_final"][0]["input"] == "omega0_radps_3"
+    assert report_main(["sensitivity", str(fake["path"]), "--n-boot", "10"]) == 0
+    assert "omega0_radps_3" in capsys.readouterr().out
+    assert report_main(["sensitivity", str(fake["path"]), "--outputs", "nope"]) == 2
+    assert "nope" in capsys.readouterr().err
+    assert report_main(["sensitivity", str(tmp_path / "missing")]) == 2
+    with pytest.raises(CaseError):
+        sensitivity(tmp_path / "missing")
