@@ -138,9 +138,11 @@ def test_kepler_invariants_and_scipy_dop853():
 
     buf = np.empty(4)
     modes, params = np.zeros(1, np.int64), np.array([mu])
+    work = np.empty(max(models.n_work(MODEL_KEPLER), 1))
 
     def f(t, yy):
-        models.rhs(MODEL_KEPLER, t, np.ascontiguousarray(yy, dtype=np.float64), modes, params, buf)
+        models.rhs(MODEL_KEPLER, t, np.ascontiguousarray(yy, dtype=np.float64), modes, params, buf,
+                   work)
         return buf.copy()
 
     ref = solve_ivp(f, (0.0, 2 * period), y0, method="DOP853", rtol=1e-12, atol=1e-12, t_eval=tt)
@@ -310,6 +312,11 @@ def test_direct_call_inputs_not_modified_and_modes_in_place():
     assert stats[0] == pytest.approx(1.0, abs=1e-8)                # observe: max |x|
     assert n_acc >= 20                                             # h_max = 0.5 respected
     np.testing.assert_allclose(y_out, harmonic_exact(t_out, 1.0), atol=1e-7)
+
+
+def test_dispatch_sizes():
+    assert [models.n_events(m) for m in (MODEL_HARMONIC, MODEL_KEPLER, MODEL_BOUNCE)] == [1, 0, 2]
+    assert models.n_work(MODEL_HARMONIC) == 0
 
 
 def test_module_constants():

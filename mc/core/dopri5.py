@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from . import tableau as _tb
-from .models import rhs, n_events as _n_events, events, on_event, on_stop, observe, post_step
+from .models import rhs, n_events as _n_events, n_work as _n_work, events, on_event, on_stop, observe, post_step
 from .status import (OK, STEP_UNDERFLOW, MAX_RHS_EVALS, NONFINITE_STATE, TOO_MANY_EVENTS,
                      INVALID_INPUT, describe)
 
@@ -62,32 +62,32 @@ _JIT = dict(cache=True, nogil=True)
 
 # ---------------------------------------------------------------- building blocks
 @njit(**_JIT)
-def _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new):
+def _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work):
     """One DOPRI5 step from (t, y) with f = f(t, y): fills the stage rows K[0..6]
     (K[6] = f(t_new, y_new), the FSAL stage) and y_new (5th order). HNW Table 5.2."""
     n = y.size
     for i in range(n):
         K[0, i] = f[i]
         ytmp[i] = y[i] + h * (_A21 * f[i])
-    rhs(model, t + _C2 * h, ytmp, modes, params, K[1])
+    rhs(model, t + _C2 * h, ytmp, modes, params, K[1], work)
     for i in range(n):
         ytmp[i] = y[i] + h * (_A31 * K[0, i] + _A32 * K[1, i])
-    rhs(model, t + _C3 * h, ytmp, modes, params, K[2])
+    rhs(model, t + _C3 * h, ytmp, modes, params, K[2], work)
     for i in range(n):
         ytmp[i] = y[i] + h * (_A41 * K[0, i] + _A42 * K[1, i] + _A43 * K[2, i])
-    rhs(model, t + _C4 * h, ytmp, modes, params, K[3])
+    rhs(model, t + _C4 * h, ytmp, modes, params, K[3], work)
     for i in range(n):
         ytmp[i] = y[i] + h * (_A51 * K[0, i] + _A52 * K[1, i] + _A53 * K[2, i]
                               + _A54 * K[3, i])
-    rhs(model, t + _C5 * h, ytmp, modes, params, K[4])
+    rhs(model, t + _C5 * h, ytmp, modes, params, K[4], work)
     for i in range(n):
         ytmp[i] = y[i] + h * (_A61 * K[0, i] + _A62 * K[1, i] + _A63 * K[2, i]
                               + _A64 * K[3, i] + _A65 * K[4, i])
-    rhs(model, t_new, ytmp, modes, params, K[5])
+    rhs(model, t_new, ytmp, modes, params, K[5], work)
     for i in range(n):
         y_new[i] = y[i] + h * (_B1 * K[0, i] + _B3 * K[2, i] + _B4 * K[3, i]
                                + _B5 * K[4, i] + _B6 * K[5, i])
-    rhs(model, t_new, y_new, modes, params, K[6])
+    rhs(model, t_new, y_new, modes, params, K[6], work)
 
 
 @njit(**_JIT)
@@ -134,7 +134,7 @@ def _rms_scaled(v, w, y, rtol, atol, h_inv):
 
 
 @njit(**_JIT)
-def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1, f1):
+def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1, f1, work):
     """Automatic initial step, HNW Sec. II.4 'Starting step size' (SciPy select_initial_step)
     with error-estimator order 4. Costs one rhs evaluation (into f1)."""
     n = y.size
@@ -149,7 +149,7 @@ def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1
     h0 = min(h0, interval)
     for i in range(n):
         y1[i] = y[i] + h0 * f[i]
-    rhs(model, t + h0, y1, modes, params, f1)
+    rhs(model, t + h0, y1, modes, params, f1, work)
     d2 = _rms_scaled(f1, f, y, rtol, atol, 1.0 / h0)
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
@@ -164,7 +164,7 @@ def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1
 
 
 @njit(**_JIT)
-def _locate(model, k, t, h, y, K, modes, params, ga, gb, yint, gtmp, tol):
+def _locate(model, k, t, h, y, K, modes, params, ga, gb, yint, gtmp, tol, work):
     """Earliest crossing of event k on the dense output of the step [t, t+h]:
     Illinois (modified regula falsi) on x in [0, 1] with g_k(x=0) = ga > 0 and
     g_k(x=1) = gb <= 0 (Dowell & Jarratt 1971). Returns the right end x of the final
@@ -184,7 +184,7 @@ def _locate(model, k, t, h, y, K, modes, params, ga, gb, yint, gtmp, tol):
             if not (x > a and x < b):
                 break
         _dense(y, K, h, x, yint)
-        events(model, t + x * h, yint, modes, params, gtmp)
+        events(model, t + x * h, yint, modes, params, gtmp, work)
         fx = gtmp[k]
         if fx <= 0.0:
             b = x
@@ -231,7 +231,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                          with MAX_RHS_EVALS before an attempt that would exceed it.
     max_events : int     stop with TOO_MANY_EVENTS when event number max_events+1 is
                          located (its handler is not called); < 0: unlimited.
-    stats : float64[r]   running statistics, updated only by observe(model, ...).
+    stats : float64[r]   running statistics, updated by observe(model, ...) and
+                         on_event(model, ...) only.
     y_out : float64[q, n] output (filled with NaN first).
 
     Returns
@@ -239,6 +240,9 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     (status, t_reached, n_accepted, n_rejected, n_rhs, n_events) -- status codes in
     mc.core.status; n_events counts located events (including one that caused
     TOO_MANY_EVENTS).
+
+    Work arrays (stages, scratch of models.n_work(model) floats) are allocated once per
+    call; the step loop allocates nothing.
 
     Events: with modes fixed, g = events(model, t, y, ...) is evaluated after each accepted
     step; event j fires if g_j > 0 at the step start and g_j <= 0 at its end. The earliest
@@ -284,10 +288,11 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     g_new = np.ones(ne1)
     g_tmp = np.ones(ne1)
     fire = np.zeros(ne1, dtype=np.bool_)
+    work = np.empty(max(_n_work(model), 1))
 
     for i in range(n):
         y[i] = y0[i]
-    rhs(model, t, y, modes, params, f)
+    rhs(model, t, y, modes, params, f, work)
     n_rhs += 1
     for i in range(n):
         if not (math.isfinite(y[i]) and math.isfinite(f[i])):
@@ -299,9 +304,9 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             for i in range(n):
                 y_out[i_out, i] = y[i]
         i_out += 1
-    observe(model, t, y, modes, params, stats)
+    observe(model, t, y, modes, params, stats, work)
     if ne > 0:
-        events(model, t, y, modes, params, g_cur)
+        events(model, t, y, modes, params, g_cur, work)
     i_stop = 0
     while i_stop < n_stops and t_stops[i_stop] <= t0:
         i_stop += 1
@@ -312,7 +317,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         h_abs = h0
     else:
         h_abs = _initial_step(model, t, y, f, modes, params, t_end - t0, h_max, rtol, atol,
-                              ytmp, yint)
+                              ytmp, yint, work)
         n_rhs += 1
     err_old = ERR_OLD_MIN
     status = OK
@@ -341,7 +346,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             if t_new >= target:
                 t_new = target
             h = t_new - t
-            _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new)
+            _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
             n_rhs += STAGE_RHS
             err = _error_norm(y, y_new, K, h, rtol, atol)
             if not math.isfinite(err):
@@ -375,14 +380,14 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         post_step(model, y_new, params)
         j_fire = -1
         if ne > 0:
-            events(model, t_new, y_new, modes, params, g_new)
+            events(model, t_new, y_new, modes, params, g_new, work)
             x_best = 2.0
             tscale = max(abs(t_new), h)
             tol = EVENT_TOL_ULPS * (np.nextafter(tscale, np.inf) - tscale)
             for k in range(ne):
                 if g_cur[k] > 0.0 and g_new[k] <= 0.0:
                     xk = _locate(model, k, t, h, y, K, modes, params, g_cur[k], g_new[k],
-                                 yint, g_tmp, tol)
+                                 yint, g_tmp, tol, work)
                     if xk < x_best:
                         x_best = xk
                         j_fire = k
@@ -394,7 +399,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                     # re-take the step to t* for a 5th-order state at the event
                     h = t_star - t
                     t_new = t_star
-                    _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new)
+                    _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
                     n_rhs += STAGE_RHS
                     for i in range(n):
                         if not math.isfinite(y_new[i]):
@@ -402,7 +407,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                     if status != OK:
                         break
                     post_step(model, y_new, params)
-                    events(model, t_new, y_new, modes, params, g_new)
+                    events(model, t_new, y_new, modes, params, g_new, work)
 
         # ---- accept: grid output, advance (FSAL)
         while i_out < n_out and t_out[i_out] <= t_new:
@@ -417,7 +422,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         for i in range(n):
             f[i] = K[6, i]
         n_acc += 1
-        observe(model, t, y, modes, params, stats)
+        observe(model, t, y, modes, params, stats, work)
 
         # ---- event handlers at t (g_new holds the pre-handler event values at t)
         handled = False
@@ -428,16 +433,16 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             if max_events >= 0 and n_ev > max_events:
                 status = TOO_MANY_EVENTS
                 break
-            on_event(model, j_fire, t, y, modes, params)
+            on_event(model, j_fire, t, y, modes, params, stats, work)
             for k in range(ne):
                 if k != j_fire and fire[k]:
-                    events(model, t, y, modes, params, g_tmp)
+                    events(model, t, y, modes, params, g_tmp, work)
                     if g_tmp[k] <= 0.0:
                         n_ev += 1
                         if max_events >= 0 and n_ev > max_events:
                             status = TOO_MANY_EVENTS
                             break
-                        on_event(model, k, t, y, modes, params)
+                        on_event(model, k, t, y, modes, params, stats, work)
                     else:
                         fire[k] = False
             if status != OK:
@@ -449,8 +454,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             i_stop += 1
             handled = True
         if handled:
-            observe(model, t, y, modes, params, stats)
-            rhs(model, t, y, modes, params, f)
+            observe(model, t, y, modes, params, stats, work)
+            rhs(model, t, y, modes, params, f, work)
             n_rhs += 1
             for i in range(n):
                 if not (math.isfinite(y[i]) and math.isfinite(f[i])):
@@ -458,7 +463,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             if status != OK:
                 break
             if ne > 0:
-                events(model, t, y, modes, params, g_cur)
+                events(model, t, y, modes, params, g_cur, work)
                 if j_fire >= 0:
                     # A handled event whose handler left its g unchanged (e.g. an apex
                     # counter, or a bounce that only reverses the velocity) stays disarmed
@@ -487,16 +492,17 @@ def integrate_fixed(model, y0, modes, params, t0, t_end, n_steps, y_end):
     y_new = np.empty(n)
     f = np.empty(n)
     ytmp = np.empty(n)
+    work = np.empty(max(_n_work(model), 1))
     for i in range(n):
         y[i] = y0[i]
-    rhs(model, t0, y, modes, params, f)
+    rhs(model, t0, y, modes, params, f, work)
     n_rhs = 1
     h = (t_end - t0) / n_steps
     status = OK
     for k in range(n_steps):
         t = t0 + k * h
         t_new = t_end if k == n_steps - 1 else t0 + (k + 1) * h
-        _dp_step(model, t, t_new - t, t_new, y, f, modes, params, K, ytmp, y_new)
+        _dp_step(model, t, t_new - t, t_new, y, f, modes, params, K, ytmp, y_new, work)
         n_rhs += STAGE_RHS
         post_step(model, y_new, params)
         y, y_new = y_new, y

@@ -2,26 +2,31 @@
 
 The integrator never receives a Python/numba function as an argument (a first-class
 function argument would defeat numba's ``cache=True`` disk cache and force one
-specialisation per model); instead it receives an integer ``model`` and calls the seven
+specialisation per model); instead it receives an integer ``model`` and calls the eight
 dispatch functions below, each an if/elif chain on ``model``.
 
 Interface a model implements (all arrays are C-contiguous; ``y``, ``dydt``, ``g`` float64,
 ``modes`` int64, ``params`` float64, ``stats`` float64):
 
-rhs(t, y, modes, params, dydt)
+rhs(t, y, modes, params, dydt, work)
     Fill dydt = f(t, y; modes, params). ``modes`` are held fixed during a step.
 n_events() -> int
     Number of event functions (may be 0).
-events(t, y, modes, params, g)
+n_work() -> int
+    Size of the float64 scratch array ``work`` the model needs (allocated once per
+    integrate call and passed to rhs/events/on_event/observe; contents are undefined
+    between calls -- no allocation in the hot loop).
+events(t, y, modes, params, g, work)
     Fill g[0:n_events]. Event j fires in a step when g_j > 0 at the start of the step
     ("armed") and g_j <= 0 at its end. Return a positive constant to make an event
     inactive (e.g. depending on modes).
-on_event(j, t, y, modes, params)
+on_event(j, t, y, modes, params, stats, work)
     Handle event j at the located time t: may change ``modes`` and components of ``y``
-    in place (e.g. reverse a velocity). The integrator then recomputes f.
+    in place (e.g. reverse a velocity), and count it in ``stats``. The integrator then
+    recomputes f.
 on_stop(i, t, y, modes, params)
     Called when the integrator lands exactly on t_stops[i] (e.g. engine cut-off).
-observe(t, y, modes, params, stats)
+observe(t, y, modes, params, stats, work)
     Called at t0, after every accepted step and after every event/stop handler; update
     running statistics (maxima, minima) in ``stats``. Must be cheap; must not write
     beyond stats.size.
@@ -32,7 +37,11 @@ post_step(y, params)
 
 Adding a model (e.g. MODEL_GEOCENTRIC = 10 implemented in mc/core/geocentric.py):
 import its functions at the top of this file and add ONE ``elif model == MODEL_...:``
-branch to each of the seven dispatch functions (the places are marked ``# <- add``).
+branch to each of the eight dispatch functions (the places are marked ``# <- add``).
+
+Note: the agreed interface had no ``work`` argument and no ``stats`` in on_event; both were
+added so that the geocentric kernels (geo_rhs(..., dydt, work), geo_on_event(..., stats,
+work)) plug in without per-call allocation.
 
 Numba cache caveat: numba's cache invalidation only looks at the timestamp of the file
 that defines a cached function, but compiled callers (this file, dopri5.py) embed the code
@@ -45,6 +54,17 @@ from pathlib import Path
 
 import numpy as np
 from numba import njit
+
+from .testmodels import (
+    MODEL_HARMONIC, MODEL_KEPLER, MODEL_BOUNCE, MODEL_BLOWUP, MODEL_POISON,
+    harmonic_rhs, harmonic_events, harmonic_on_event, harmonic_observe,
+    kepler_rhs, kepler_observe,
+    bounce_rhs, bounce_events, bounce_on_event, bounce_on_stop, bounce_observe,
+    blowup_rhs, poison_rhs,
+)
+
+# MODEL_GEOCENTRIC = 10   # <- add: reserved for mc/core/geocentric.py (physics author)
+# from .geocentric import (...)   # <- add
 
 
 def _drop_stale_caches():
@@ -61,27 +81,16 @@ def _drop_stale_caches():
 
 _drop_stale_caches()
 
-from .testmodels import (
-    MODEL_HARMONIC, MODEL_KEPLER, MODEL_BOUNCE, MODEL_BLOWUP, MODEL_POISON,
-    harmonic_rhs, harmonic_events, harmonic_on_event, harmonic_observe,
-    kepler_rhs, kepler_observe,
-    bounce_rhs, bounce_events, bounce_on_event, bounce_on_stop, bounce_observe,
-    blowup_rhs, poison_rhs,
-)
-
-# MODEL_GEOCENTRIC = 10   # <- add: reserved for mc/core/geocentric.py (physics author)
-# from .geocentric import (...)   # <- add
-
 __all__ = [
     "MODEL_HARMONIC", "MODEL_KEPLER", "MODEL_BOUNCE", "MODEL_BLOWUP", "MODEL_POISON",
-    "rhs", "n_events", "events", "on_event", "on_stop", "observe", "post_step",
+    "rhs", "n_events", "n_work", "events", "on_event", "on_stop", "observe", "post_step",
 ]
 
 _JIT = dict(cache=True, nogil=True)
 
 
 @njit(**_JIT)
-def rhs(model, t, y, modes, params, dydt):
+def rhs(model, t, y, modes, params, dydt, work):
     """Fill dydt with f(t, y) of ``model``."""
     if model == MODEL_HARMONIC:
         harmonic_rhs(t, y, modes, params, dydt)
@@ -112,7 +121,15 @@ def n_events(model):
 
 
 @njit(**_JIT)
-def events(model, t, y, modes, params, g):
+def n_work(model):
+    """Length of the float64 scratch array ``work`` of ``model`` (0: none needed)."""
+    # if model == MODEL_GEOCENTRIC:   # <- add
+    #     return ...
+    return 0
+
+
+@njit(**_JIT)
+def events(model, t, y, modes, params, g, work):
     """Fill g[0:n_events(model)] with the event functions at (t, y)."""
     if model == MODEL_HARMONIC:
         harmonic_events(t, y, modes, params, g)
@@ -122,7 +139,7 @@ def events(model, t, y, modes, params, g):
 
 
 @njit(**_JIT)
-def on_event(model, j, t, y, modes, params):
+def on_event(model, j, t, y, modes, params, stats, work):
     """Handle event j at time t (may modify modes and y in place)."""
     if model == MODEL_HARMONIC:
         harmonic_on_event(j, t, y, modes, params)
@@ -140,7 +157,7 @@ def on_stop(model, i, t, y, modes, params):
 
 
 @njit(**_JIT)
-def observe(model, t, y, modes, params, stats):
+def observe(model, t, y, modes, params, stats, work):
     """Update running statistics after an accepted step / event / stop."""
     if model == MODEL_HARMONIC:
         harmonic_observe(t, y, modes, params, stats)
