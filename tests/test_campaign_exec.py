@@ -295,3 +295,25 @@ def test_cli_run_and_rerun(spec, tmp_path, capsys, monkeypatch):
     doc = json.loads(capsys.readouterr().out)
     assert doc["identical"] and doc["row"]["run_id"] == 4
     assert len(pd.read_parquet(hist)) == 21
+
+
+def test_slow_chunk_does_not_idle_the_other_worker(spec, tmp_path):
+    """Dynamic dispatch: while one worker sits in a 1 s run, the other takes every other chunk."""
+    import time
+    runner = FakeRunner(sleep_s=0.05, slow_ids=frozenset({0}), slow_s=1.0)
+    t0 = time.perf_counter()
+    res = run(spec, tmp_path / "c", n=20, chunk_size=2, jobs=2, backend="threads", runner=runner)
+    wall = time.perf_counter() - t0
+    assert res.complete
+    # static halves would take 1.0 + 9 * 0.05 = 1.45 s; dynamic dispatch about max(1.05, 0.9) s
+    assert wall < 1.35, wall
+
+
+def test_saltelli_campaign_manifest(spec, tmp_path):
+    out = tmp_path / "s"
+    res = run(spec, out, n=2, design="saltelli", chunk_size=50)
+    m = read_manifest(out)
+    g = len(set(m["problem"]["groups"])) if m["problem"].get("groups") else m["problem"]["num_vars"]
+    assert res.n_runs == 2 * (g + 2) == m["n_runs"] and m["calc_second_order"] is False
+    row, out_ = rerun(out, res.n_runs - 1, runner=FakeRunner())
+    assert compare_rerun(row, out_) == []

@@ -237,3 +237,28 @@ def test_iman_conover_rank_correlation(tmp_path):
                        "[[correlation]]\na = \"m_e_kg\"\nb = \"t_e_s\"\nrho = -0.9")
     with pytest.raises(SpecError, match="positive definite"):
         load_spec(write(tmp_path, bad, name="bad.toml"))
+
+
+def test_relative_sigma_needs_nonzero_mean(tmp_path):
+    p = write(tmp_path, "[params.dv_r1_mps]\ndist = \"normal\"\nsigma_rel = 0.1\n")
+    with pytest.raises(SpecError, match=r"params.dv_r1_mps.sigma_rel: a relative sigma needs a non-zero mean"):
+        load_spec(p)
+
+
+from hypothesis import assume, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from mc.campaign.spec import Dist1  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(mean=st.floats(-1e3, 1e3), sigma=st.floats(1e-6, 1e3), lo=st.floats(0.0, 6.0), hi=st.floats(0.0, 6.0),
+       u=st.lists(st.floats(0.0, 1.0), min_size=1, max_size=20))
+def test_truncnorm_ppf_within_bounds_and_monotone(mean, sigma, lo, hi, u):
+    low, high = mean - lo * sigma, mean + hi * sigma
+    assume(low < high)
+    d = Dist1("normal", mean=mean, sigma=sigma, low=low, high=high)
+    u = np.sort(np.asarray(u))
+    x = d.ppf(u)
+    assert np.all(x >= d.low) and np.all(x <= d.high)
+    assert np.all(np.diff(x) >= -1e-9 * (abs(mean) + sigma))

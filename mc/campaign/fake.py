@@ -39,6 +39,7 @@ class FakeRunner:
     slow_s: float = 0.0
     n_out: int | None = 21               # history length (None: the case's n_out)
     echo: bool = False                   # add case_json to the summary
+    busy_s: float = 0.0                  # burn this much CPU per run (benchmarks: a stand-in for work)
 
     def __call__(self, case) -> RunOutput:
         rid = run_id_of(case)
@@ -47,6 +48,11 @@ class FakeRunner:
         delay = self.slow_s if rid in self.slow_ids else self.sleep_s
         if delay:
             time.sleep(delay)
+        if self.busy_s:
+            t_end = time.perf_counter() + self.busy_s
+            x = 0.0
+            while time.perf_counter() < t_end:
+                x += math.sqrt(x + 1.0)
         m = np.asarray(case.masses_kg, dtype=float)
         w0 = np.asarray(case.omega0_radps, dtype=float)
         F = np.asarray(case.thrust_N, dtype=float)
@@ -79,7 +85,7 @@ class FakeRunner:
             "steps": 1000 + rid % 7,
             "rejected": rid % 3,
             "rhs_evals": 6000 + 6 * (rid % 7),
-            "wall_s": 1e-3,
+            "wall_s": 1e-3 + self.busy_s,   # nominal, deterministic (tests compare it)
         }
         if self.echo:
             summary["case_json"] = json.dumps(dataclasses.asdict(case))

@@ -21,7 +21,7 @@ import pandas as pd
 from scipy import stats
 from scipy.stats import qmc
 
-from mc.case import Case, CaseError, case_from_dict
+from mc.case import Case, case_from_dict
 
 from .spec import DESIGNS, Spec, SpecError, _values_to_case
 
@@ -170,7 +170,4 @@ def case_for_run(spec: Spec, row) -> Case:
     run_id = get("run_id") if "run_id" in row else None
     data["name"] = run_name(spec, run_id) if run_id is not None else spec.name
     origin = f"{spec.origin} run {run_id}" if run_id is not None else spec.origin
-    try:
-        return case_from_dict(data, origin, spec.base)
-    except CaseError:
-        raise
+    return case_from_dict(data, origin, spec.base)

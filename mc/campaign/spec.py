@@ -121,6 +121,9 @@ class Dist1:
         a = (self.low - self.mean) / self.sigma
         b = (self.high - self.mean) / self.sigma
         x = stats.truncnorm.ppf(u, a, b, loc=self.mean, scale=self.sigma)
+        bad = ~np.isfinite(x)
+        if bad.any():  # a truncation window so narrow that truncnorm fails: the density is flat there
+            x = np.where(bad, self.low + (self.high - self.low) * u, x)
         # guard round-off at the bounds: truncnorm.ppf is exact to a few ulp
         return np.minimum(np.maximum(x, self.low), self.high)
 
@@ -153,6 +156,8 @@ def _parse_1d(kind: str, table: dict, base: float, where: str) -> Dist1:
         s = float(table[k])
         if s < 0:
             raise SpecError(f"{where}.{k}: sigma must be >= 0, got {table[k]!r}")
+        if k.endswith("_rel") and mean == 0.0 and s > 0:
+            raise SpecError(f"{where}.{k}: a relative sigma needs a non-zero mean (the mean is 0); give sigma")
         sigma = s * (abs(mean) if k.endswith("_rel") else 1.0) / (3.0 if k.startswith("sigma3") else 1.0)
         low, high = float(table.get("low", -math.inf)), float(table.get("high", math.inf))
         if "truncate_sigma" in table:
@@ -175,7 +180,12 @@ def _parse_1d(kind: str, table: dict, base: float, where: str) -> Dist1:
             if len(halves) > 1 or "low" in table or "high" in table:
                 raise SpecError(f"{where}.{halves[0]}: give either low/high or one half_width(_rel)")
             centre = float(table.get("mean", base))
+            if halves[0].endswith("_rel") and centre == 0.0:
+                raise SpecError(f"{where}.{halves[0]}: a relative half-width needs a non-zero mean (the mean "
+                                f"is 0); give half_width")
             h = float(table[halves[0]]) * (abs(centre) if halves[0].endswith("_rel") else 1.0)
+            if h <= 0:
+                raise SpecError(f"{where}.{halves[0]}: must be > 0, got {table[halves[0]]!r}")
             low, high = centre - h, centre + h
         else:
             if "mean" in table:
