@@ -140,7 +140,7 @@ def _worst_html(rows: pd.DataFrame, what: str, camp: Campaign, campaign_arg: str
     for _, r in rows.iterrows():
         rid = int(r["run_id"])
         cmd = (f"mc rerun {shlex.quote(campaign_arg)} --run {rid} "
-               f"--out {shlex.quote(str(out_dir / f'rerun-{rid}'))}")
+               f"--out {shlex.quote(str(out_dir / f'rerun-{rid}.parquet'))}")
         cls = "fail" if int(r.get("status", 0) or 0) != 0 or not (r["margin"] > 0) else ""
         cells = "".join(f"<td class=num>{_fmt(r[c])}</td>" if c not in ("fail_reason",) else f"<td>{E(str(r[c]))}</td>"
                         for c in cols)
@@ -193,37 +193,52 @@ def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, 
     notes = []
     res = evaluate(camp, reqs, max_failure_rate, confidence)
     worst, what = worst_runs(camp, reqs, n_worst)
+    phases = {"load+check": time.perf_counter() - t0}
+    tp = time.perf_counter()
     # sensitivity
     try:
         sens = sensitivity(camp, n_boot=n_boot, confidence=confidence)
     except Exception as exc:  # report what we can
         sens, _ = None, notes.append(f"sensitivity failed: {exc}")
     # envelopes (streamed)
+    phases["sensitivity"], tp = time.perf_counter() - tp, time.perf_counter()
     nom_df, nom_note = load_nominal(nominal, camp, simulate=simulate_nominal)
     notes.append(nom_note)
     envs = compute_envelopes(camp, highlight_ids=worst["run_id"].to_numpy(), nominal=nom_df,
                              memory_budget_mb=memory_budget_mb)
     if not envs:
         notes.append("no histories: envelopes skipped")
+    phases["nominal+envelopes"], tp = time.perf_counter() - tp, time.perf_counter()
     failed_ids = camp.summary["run_id"].to_numpy()[~camp.ok]
     w_orb = camp.omega_orb()
-    env_figs = plots.plot_envelopes(envs, out, w_orb, failed_ids=failed_ids, worst_ids=worst["run_id"].to_numpy())
-    hist_figs = plots.plot_histograms(camp.summary, camp.ok, reqs, out,
-                                      extra=("tension_min_after_deploy_N", "tension_max_N", "omega_final_rel",
-                                             "alpha_max_all_deg", "alpha_prev_dev_max_all_deg", "wall_s"))
+
+    def figs(what, fn, *a, **kw):  # one broken figure must not lose the whole report
+        try:
+            return fn(*a, **kw)
+        except Exception as exc:
+            notes.append(f"figure {what} failed: {type(exc).__name__}: {exc}".splitlines()[0])
+            plots.plt.close("all")
+            return []
+
+    env_figs = figs("envelopes", plots.plot_envelopes, envs, out, w_orb, failed_ids=failed_ids,
+                    worst_ids=worst["run_id"].to_numpy())
+    hist_figs = figs("histograms", plots.plot_histograms, camp.summary, camp.ok, reqs, out,
+                     extra=("tension_min_after_deploy_N", "tension_max_N", "omega_final_rel",
+                            "alpha_max_all_deg", "alpha_prev_dev_max_all_deg", "wall_s"))
     sens_figs, scat_figs = [], []
     if sens is not None:
         for o, t in sens.tables.items():
-            sens_figs += plots.plot_tornado(t, o, out, confidence=confidence)
+            sens_figs += figs(f"tornado {o}", plots.plot_tornado, t, o, out, confidence=confidence)
         for o, t in sens.sobol.items():
-            sens_figs += plots.plot_sobol(t, o, out)
+            sens_figs += figs(f"Sobol {o}", plots.plot_sobol, t, o, out)
         spin = [c for c in reqs.criteria if "omega_final" in c.columns]
         bands = spin[0].thresholds() if spin else []
         passed = np.ones(camp.n, bool)
         for c in reqs.criteria:
             passed &= c.passes(camp.summary)
-        scat_figs = plots.plot_scatter(camp.summary, camp.ok, sens.ranking("omega_final")[:6], out,
-                                       output="omega_final", bands=bands, passed=passed)
+        scat_figs = figs("scatter", plots.plot_scatter, camp.summary, camp.ok, sens.ranking("omega_final")[:6], out,
+                         output="omega_final", bands=bands, passed=passed)
+    phases["figures"] = time.perf_counter() - tp
     images = [f for f, _ in env_figs + hist_figs + sens_figs + scat_figs]
     arg = campaign_arg or str(campaign_dir)
     tau_note = (f"omega_orb = {w_orb:.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
@@ -259,5 +274,6 @@ Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code>.</p>
     index = out / "index.html"
     index.write_text(doc, encoding="utf-8")
     wall = time.perf_counter() - t0
-    log(f"mc report: wrote {index} ({len(images)} figures, {wall:.1f} s); verdict {verdict}")
+    log(f"mc report: wrote {index} ({len(images)} figures, {wall:.1f} s: "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items()) + f"); verdict {verdict}")
     return ReportResult(index=index, images=images, check=res, notes=notes, wall_s=wall)

@@ -12,7 +12,9 @@ Syntax::
     seed = 1
     jobs = 2
     out = "runs/{name}"
-    resume = true
+    resume = true                      # --resume / --no-resume
+    # design = "lhs"                   # --design (default: the spec's)
+    # args = ["--chunk-size", "50"]    # more mc run arguments
     # command = ["python", "tests/_make_fake_campaign.py", "{out}", "-n", "{n}"]  # replaces mc run
 
     [report]
@@ -47,8 +49,8 @@ __all__ = ["load_pipeline", "run_pipeline", "mc_command", "STAGES"]
 
 STAGES = ("run", "report", "check")
 _KEYS = {
-    "run": {"spec": str, "n": int, "seed": int, "jobs": int, "out": str, "resume": bool, "command": list,
-            "args": list},
+    "run": {"spec": str, "n": int, "seed": int, "jobs": int, "out": str, "resume": bool, "design": str,
+            "command": list, "args": list},
     "report": {"campaign": str, "out": str, "requirements": str, "nominal": str, "simulate_nominal": bool,
                "n_boot": int, "max_failure_rate": float, "confidence": float, "memory_mb": float},
     "check": {"campaign": str, "requirements": str, "max_failure_rate": float, "confidence": float,
@@ -172,8 +174,10 @@ def _stage_run(c: dict) -> int:
             cmd += ["--seed", str(c["seed"])]
         if "jobs" in c:
             cmd += ["--jobs", str(c["jobs"])]
-        if c.get("resume"):
-            cmd += ["--resume"]
+        if "design" in c:
+            cmd += ["--design", c["design"]]
+        if "resume" in c:
+            cmd += ["--resume" if c["resume"] else "--no-resume"]
     cmd += [str(x).format(**fmt) for x in c.get("args", [])]
     _say("run: " + " ".join(cmd))
     try:

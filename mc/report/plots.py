@@ -207,10 +207,13 @@ def plot_tornado(table: pd.DataFrame, output: str, out_dir, *, top: int = 12, co
     yy = np.arange(len(t))
     fig, ax = plt.subplots(figsize=(6.4, 0.32 * len(t) + 1.3))
     h = 0.38
-    ax.barh(yy + h / 2, t["spearman"], h, color="#1f77b4", label="Spearman",
-            xerr=[t["spearman"] - t["spearman_lo"], t["spearman_hi"] - t["spearman"]], error_kw=dict(lw=0.8))
-    ax.barh(yy - h / 2, t["prcc"], h, color="#ff7f0e", label="PRCC",
-            xerr=[t["prcc"] - t["prcc_lo"], t["prcc_hi"] - t["prcc"]], error_kw=dict(lw=0.8))
+    def err(c):  # a percentile-bootstrap interval need not contain the estimate: clip at 0
+        lo = np.clip(np.nan_to_num(t[c] - t[c + "_lo"]), 0, None)
+        hi = np.clip(np.nan_to_num(t[c + "_hi"] - t[c]), 0, None)
+        return [lo, hi]
+    ax.barh(yy + h / 2, t["spearman"], h, color="#1f77b4", label="Spearman", xerr=err("spearman"),
+            error_kw=dict(lw=0.8))
+    ax.barh(yy - h / 2, t["prcc"], h, color="#ff7f0e", label="PRCC", xerr=err("prcc"), error_kw=dict(lw=0.8))
     ax.set_yticks(yy)
     ax.set_yticklabels(t["input"], fontsize=7)
     ax.axvline(0, color="k", lw=0.6)
@@ -229,8 +232,8 @@ def plot_sobol(table: pd.DataFrame, output: str, out_dir, *, top: int = 12) -> l
         return []
     xx = np.arange(len(t))
     fig, ax = plt.subplots(figsize=(max(4.0, 0.55 * len(t) + 1.5), 3.2))
-    ax.bar(xx - 0.2, t["S1"], 0.4, yerr=t["S1_conf"], label="first order S1", color="#1f77b4")
-    ax.bar(xx + 0.2, t["ST"], 0.4, yerr=t["ST_conf"], label="total ST", color="#ff7f0e")
+    ax.bar(xx - 0.2, t["S1"], 0.4, yerr=np.abs(np.nan_to_num(t["S1_conf"])), label="first order S1", color="#1f77b4")
+    ax.bar(xx + 0.2, t["ST"], 0.4, yerr=np.abs(np.nan_to_num(t["ST_conf"])), label="total ST", color="#ff7f0e")
     ax.set_xticks(xx)
     ax.set_xticklabels(t["input"], rotation=45, ha="right", fontsize=7)
     ax.set_title(f"Sobol indices of {output} (SALib)", fontsize=9)

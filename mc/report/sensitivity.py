@@ -89,29 +89,37 @@ def _bootstrap(X, y, n_boot, confidence, rng):
 
 
 def _saltelli_problem(campaign: Campaign, kept: list[str]):
-    """(problem, second_order hint | None, how).  The campaign engine's own SALib problem rebuilt
-    from the manifest's spec text when mc.campaign is importable (unit columns and factor
-    groups), else a problem given in the manifest, else the varying input columns."""
+    """(problem, second_order hint | None, how).  The SALib problem recorded in the manifest
+    (``saltelli_problem`` / ``problem``: unit columns and factor groups), else the campaign
+    engine's rebuilt from the manifest's spec text (when mc.campaign is importable), else the
+    varying input columns."""
     m = campaign.manifest
     spec = m.get("spec") if isinstance(m.get("spec"), dict) else {}
-    hint = m.get("calc_second_order", spec.get("second_order", spec.get("calc_second_order")))
-    hint = hint if isinstance(hint, bool) else None
-    text = m.get("spec_text")
-    if isinstance(text, str) and text.strip():
-        try:
-            from mc.campaign.sampling import saltelli_problem
-            from mc.campaign.spec import parse_spec
-            sp = parse_spec(text, "manifest:spec_text")
-            return dict(saltelli_problem(sp)), bool(sp.second_order), "problem rebuilt from the manifest spec"
-        except Exception:
-            pass
+    hint = None
+    for d in (m, spec, spec.get("parsed") if isinstance(spec.get("parsed"), dict) else {}):
+        for key in ("calc_second_order", "second_order"):
+            if hint is None and isinstance(d.get(key), bool):
+                hint = d[key]
     for d in (m, spec):
-        p = d.get("problem") if isinstance(d, dict) else None
+        p = None
+        for key in ("saltelli_problem", "problem"):
+            if isinstance(d, dict) and isinstance(d.get(key), dict):
+                p = d[key]
+                break
         if isinstance(p, dict) and isinstance(p.get("names"), list) and p["names"]:
             p = dict(p)
             p.setdefault("num_vars", len(p["names"]))
             p.setdefault("bounds", [[0.0, 1.0]] * len(p["names"]))
             return p, hint, "problem from the manifest"
+    text = m.get("spec_text") or spec.get("text")
+    if isinstance(text, str) and text.strip():
+        try:
+            from mc.campaign.sampling import saltelli_problem
+            from mc.campaign.spec import parse_spec
+            sp = parse_spec(text, "manifest:spec_text", base=campaign.base_case())
+            return dict(saltelli_problem(sp)), bool(sp.second_order), "problem rebuilt from the manifest spec"
+        except Exception:
+            pass
     return ({"num_vars": len(kept), "names": list(kept), "bounds": [[0.0, 1.0]] * len(kept)}, hint,
             "problem inferred from the varying input columns")
 
