@@ -27,7 +27,7 @@ body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;mar
 color:#222;line-height:1.4;padding:0 12px}
 h1{font-size:1.5em;margin-bottom:.2em} h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
 table{border-collapse:collapse;margin:.6em 0;font-size:.86em} th,td{border:1px solid #ddd;padding:3px 7px}
-th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-numeric:tabular-nums}
+th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 tr.fail td{background:#fdecea} tr.pass td{background:#edf7ed} tr.overall td{font-weight:600}
 .verdict{display:inline-block;padding:6px 14px;border-radius:4px;font-weight:700;font-size:1.2em;color:#fff}
 .verdict.PASS{background:#2e7d32} .verdict.FAIL{background:#c62828}
@@ -87,7 +87,7 @@ def _verdict_html(res: CheckResult) -> str:
     rows = []
     for c in res.criteria + [res.overall]:
         cls = "overall " if c.name == "overall" else ""
-        cls += "pass" if c.k == 0 else "fail"
+        cls += "pass" if c.upper < res.max_failure_rate else "fail"  # this criterion alone would pass
         rows.append(f"<tr class='{cls}'><td>{E(c.name)}</td><td>{E(c.label)}</td><td class=num>{c.k}</td>"
                     f"<td class=num>{c.n}</td><td class=num>{_pct(c.rate)}</td><td class=num>{_pct(c.upper)}</td>"
                     f"<td class=num>{c.runs_needed if c.runs_needed is not None else '-'}</td>"
@@ -96,7 +96,8 @@ def _verdict_html(res: CheckResult) -> str:
     return (f"<p><span class='verdict {v}'>{v}</span> overall failure-rate upper bound "
             f"<b>{_pct(res.overall.upper)}</b> {'&lt;' if res.passed else '&ge;'} allowed "
             f"<b>{_pct(res.max_failure_rate)}</b> at {res.confidence:.0%} confidence "
-            f"(one-sided Clopper-Pearson; failed integrations count as failures of every criterion).</p>"
+            f"(one-sided Clopper-Pearson; failed integrations count as failures of every criterion). "
+            f"Green rows: that criterion's own upper bound is below the allowed rate.</p>"
             f"<table><tr><th>criterion</th><th>requirement</th><th>k</th><th>n</th><th>rate</th>"
             f"<th>upper {res.confidence:.0%}</th><th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
             f"<th>reason</th></tr>{''.join(rows)}</table>"
