@@ -317,3 +317,34 @@ def test_saltelli_campaign_manifest(spec, tmp_path):
     assert res.n_runs == 2 * (g + 2) == m["n_runs"] and m["calc_second_order"] is False
     row, out_ = rerun(out, res.n_runs - 1, runner=FakeRunner())
     assert compare_rerun(row, out_) == []
+
+
+@pytest.mark.slow
+def test_real_simulator_identical_across_backends_and_rerun(tmp_path):
+    """The real runner (mc.simulate via SimulatorRunner): same dataset sequentially, on threads and on
+    loky processes; rerun reproduces a run bit for bit."""
+    try:
+        import mc.simulate  # noqa: F401
+    except Exception as exc:  # noqa: BLE001
+        pytest.skip(f"mc.simulate unavailable: {exc}")
+    root = Path(__file__).resolve().parents[1]
+    spec = root / "dispersions" / "default.toml"
+    kw = dict(base=BASE, progress="none", history="first:2", chunk_size=2)
+    run_campaign(spec, 8, tmp_path / "a", **kw)
+    run_campaign(spec, 8, tmp_path / "b", jobs=2, backend="threads", **kw)
+    run_campaign(spec, 8, tmp_path / "c", jobs=2, backend="loky", **kw)
+    ref = read_summary(tmp_path / "a").drop(columns=["wall_s"])
+    for d in ("b", "c"):
+        pd.testing.assert_frame_equal(ref, read_summary(tmp_path / d).drop(columns=["wall_s"]))
+        pd.testing.assert_frame_equal(read_histories(tmp_path / "a"), read_histories(tmp_path / d))
+    row, out = rerun(tmp_path / "a", 5)
+    assert compare_rerun(row, out) == []
+
+
+def test_rerun_with_base_override(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(SPEC.replace(f'base = "{BASE}"', 'base = "not_built_yet"'))
+    run(p, tmp_path / "c", n=6, base="paper_table")
+    row, out = rerun(tmp_path / "c", 4, runner=FakeRunner())
+    assert compare_rerun(row, out) == []
+    assert read_manifest(tmp_path / "c")["base_case"]["name"] == "paper_table"

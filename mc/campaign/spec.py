@@ -376,8 +376,8 @@ class Spec:
 
     def identity(self) -> str:
         """sha256 of the canonical parsed spec (less its default seed and design, which campaigns record
-        as effective values) and the resolved base case."""
-        d = {k: v for k, v in self.to_dict().items() if k not in ("seed", "design")}
+        as effective values, and the base's name) and the resolved base case."""
+        d = {k: v for k, v in self.to_dict().items() if k not in ("seed", "design", "base")}
         blob = json.dumps({"spec": d, "base_case": case_to_dict(self.base)}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()
 
