@@ -298,15 +298,15 @@ def test_cli_run_and_rerun(spec, tmp_path, capsys, monkeypatch):
 
 
 def test_slow_chunk_does_not_idle_the_other_worker(spec, tmp_path):
-    """Dynamic dispatch: while one worker sits in a 1 s run, the other takes every other chunk."""
+    """Dynamic dispatch: while one worker sits in a 2 s run, the other takes the remaining chunks."""
     import time
-    runner = FakeRunner(sleep_s=0.05, slow_ids=frozenset({0}), slow_s=1.0)
+    runner = FakeRunner(sleep_s=0.05, slow_ids=frozenset({0}), slow_s=2.0)
     t0 = time.perf_counter()
-    res = run(spec, tmp_path / "c", n=20, chunk_size=2, jobs=2, backend="threads", runner=runner)
+    res = run(spec, tmp_path / "c", n=40, chunk_size=2, jobs=2, backend="threads", runner=runner)
     wall = time.perf_counter() - t0
     assert res.complete
-    # static halves would take 1.0 + 9 * 0.05 = 1.45 s; dynamic dispatch about max(1.05, 0.9) s
-    assert wall < 1.35, wall
+    # static halves would take 2.0 + 19 * 0.05 = 2.95 s; dynamic dispatch about max(2.05, 1.9) s
+    assert wall < 2.6, wall
 
 
 def test_saltelli_campaign_manifest(spec, tmp_path):

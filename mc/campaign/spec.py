@@ -30,9 +30,28 @@ A spec is a TOML file parsed once into the frozen :class:`Spec`::
     [[correlation]]             # optional rank correlation (Iman-Conover) between normal/uniform draws
     a = "thrust_N_1"; b = "thrust_N_2"; rho = 0.5
 
+Keys of a distribution table (a ``[params.X]`` table or an inline table ``X = { ... }`` under ``[params]``):
+
+==========  =====================================================================================
+fixed       ``value`` (a Case value: number, list of 3, or 3 lists of 3)
+normal      ``mean`` (default: base value), one of ``sigma`` / ``sigma3`` (3-sigma) / ``sigma_rel`` /
+            ``sigma3_rel`` (relative to |mean|), optional ``low`` / ``high`` or ``truncate_sigma = k``
+            (truncated normal, scipy truncnorm); alias ``normal_per_axis``
+uniform     ``low`` and ``high``, or ``half_width`` / ``half_width_rel`` around ``mean`` (default base)
+cone        ``half_angle_deg`` in (0, 180], ``axis`` (default: the base direction); on a vector field
+            also ``magnitude`` (an inline fixed/normal/uniform table, default fixed |base|); the
+            direction is uniform by area on the spherical cap
+sphere      as cone with half_angle_deg = 180 (uniform on the sphere)
+all triples ``shared = true`` (one draw for all three components) or ``per_satellite = true`` (default)
+==========  =====================================================================================
+
+For triples every numeric key may be a number (same for the three components) or a list of 3.
+
 Every key is validated; an error is one line ``<file>: <key>: <reason>`` raised as :class:`SpecError`
 (a :class:`mc.case.CaseError`).  A parameter that must be > 0 (``positive`` in the Case metadata) or
->= 0 (``nonneg``) must not be drawable outside that range: an untruncated normal on a mass is an error.
+>= 0 (``nonneg``) must not be drawable outside that range: an untruncated normal on a mass is an error;
+so are draws that break the Case's own limits (dD_over_D < 0.5, inertia_asym < 2, l0_m < L_d_m,
+t_e_s < t_end_s).
 """
 from __future__ import annotations
 
