@@ -11,12 +11,12 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from mc.case import CaseError, builtin_case_names
+from mc.case import builtin_case_names
 from mc.campaign import (CampaignError, compare_rerun, read_histories, read_manifest, read_summary, rerun,
                          run_campaign, sample, load_spec)
 from mc.campaign.fake import FakeRunner
 from mc.campaign.types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_OVER_BUDGET,
-                               SUMMARY_KEYS, RunOutput)
+                               SUMMARY_KEYS)
 
 BASE = "nominal" if "nominal" in builtin_case_names() else "paper_table"
 SPEC = f"""base = "{BASE}"

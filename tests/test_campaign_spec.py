@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from mc.case import CaseError, builtin_case_names
-from mc.campaign import case_for_run, load_spec, n_runs, parse_spec, run_campaign, sample, unit_design
+from mc.campaign import case_for_run, load_spec, n_runs, run_campaign, sample, unit_design
 from mc.campaign.fake import FakeRunner
 from mc.campaign.spec import SpecError
 

@@ -15,7 +15,7 @@ from mc.case import Case, CaseError, case_from_dict
 
 from . import dataset as ds
 from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, SimulatorRunner,
-                      iter_chunk_results, normalise_backend, parse_history, resolve_runner)
+                      iter_chunk_results, normalise_backend, parse_history)
 from .sampling import case_for_run, resolve_design, resolve_seed, sample, saltelli_problem
 from .spec import Spec, case_to_dict, load_spec, parse_spec
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS, CampaignResult
