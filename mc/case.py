@@ -55,6 +55,10 @@ class Case:
 
     name: str = field(default="unnamed", metadata=dict(unit="-", source="-", doc="case name",
                                                        vec=0, positive=False, nonneg=False, kind=str))
+    program_case: str = field(default="", metadata=dict(
+        unit="-", source="our choice (section 6 keeps the nominal program under perturbations)",
+        doc="case whose nominal program the reels track (4.5); empty: this case itself", vec=0,
+        positive=False, nonneg=False, kind=str))
     # --- formation and orbit -------------------------------------------------------------
     masses_kg: tuple = _p((10.0, 10.0, 10.0), "kg", T1 + ", row 'mass of microsatellites'",
                           "satellite masses m1, m2, m3", vec=3, positive=True)
@@ -79,6 +83,11 @@ class Case:
                           "perturbation of V_r1 in the initial orbital frame (x radial, y along-track, z normal)", vec=3)
     dv_r3_mps: tuple = _p((0.0, 0.0, 0.0), "m/s", "our choice: dispersion hook (nominal 0)",
                           "perturbation of V_r3 in the initial orbital frame", vec=3)
+    sep_impulse_at_attachment: bool = _p(False, "-", "our reading of (5.2) vs the text of section 5, "
+                                         "docs/MODEL.md D11", "apply the separation impulses (5.3) at the tether "
+                                         "attachment points (literal (5.2)); false: along lines through the "
+                                         "sphere centres, so that only the static asymmetry makes a moment",
+                                         kind=bool)
     omega0_radps: tuple = _p((0.0, 0.0, 0.1), "1/s", T2 + ", row 'initial angular velocities omega_x,y,z' "
                              "(Table 1 gives the magnitude 0.1)",
                              "absolute angular velocity of the rigid triangle before separation, in the "
@@ -107,6 +116,12 @@ class Case:
                        positive=True)
     p_g_kgps2: float = _p(7.8, "kg/s^2", T2 + ", row 'feedback p_g'", "reel position feedback of (4.5)", nonneg=True)
     w_g_kgps: float = _p(1.5, "kg/s", T2 + ", row 'feedback w_g'", "reel rate feedback of (4.5)", nonneg=True)
+    reel_stop_on_slack: bool = _p(True, "-", "Zabolotnov & Chen 2023, section 4 ('if L_k' <= 0 or T_k <= 0 "
+                                  "the release stops: L_k' = L_k'' = 0')", "stop a reel (L' = 0) when its tether "
+                                  "goes slack; false: stop only when L' reaches 0", kind=bool)
+    brake_only_force: bool = _p(False, "-", "our reading of section 4 ('the mechanisms only brake the "
+                                "tether'), docs/MODEL.md D10", "clamp the reel force U_k of (4.5) at >= 0 "
+                                "(a brake cannot push tether out)", kind=bool)
     # --- satellites ---------------------------------------------------------------------------
     D_m: float = _p(0.25, "m", "our choice (paper gives none): sphere of 10 kg at ~1.2 g/cm^3 bulk density, "
                     "like a CubeSat's 1.33 kg per litre; see docs/MODEL.md D4", "satellite sphere diameter",
@@ -177,6 +192,10 @@ def _coerce(key: str, value: Any, origin: str):
     if kind is str:
         if not isinstance(value, str):
             raise CaseError(f"{origin}: {key}: expected a string, got {value!r}")
+        return value
+    if kind is bool:
+        if not isinstance(value, bool):
+            raise CaseError(f"{origin}: {key}: expected true or false, got {value!r}")
         return value
     if kind is int:
         if isinstance(value, bool) or not isinstance(value, int):

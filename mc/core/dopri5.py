@@ -408,6 +408,16 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                         break
                     post_step(model, y_new, params)
                     events(model, t_new, y_new, modes, params, g_new, work)
+                    # The located t* comes from the 4th-order interpolant; the re-taken
+                    # 5th-order state may not have crossed yet.  Fire only events that
+                    # have crossed at the accurate state (a handler must see its state on
+                    # the far side of its switching surface); otherwise accept the step
+                    # to t* and let the next, very short, bracket catch the crossing.
+                    j_fire = -1
+                    for k in range(ne):
+                        if g_cur[k] > 0.0 and g_new[k] <= 0.0:
+                            j_fire = k
+                            break
 
         # ---- accept: grid output, advance (FSAL)
         while i_out < n_out and t_out[i_out] <= t_new:

@@ -63,8 +63,10 @@ from .testmodels import (
     blowup_rhs, poison_rhs,
 )
 
-# MODEL_GEOCENTRIC = 10   # <- add: reserved for mc/core/geocentric.py (physics author)
-# from .geocentric import (...)   # <- add
+from .geocentric import (N_EVENTS as GEO_N_EVENTS, N_WORK as GEO_N_WORK, geo_events, geo_observe,
+                         geo_on_event, geo_on_stop, geo_post_step, geo_rhs)
+
+MODEL_GEOCENTRIC = 10
 
 
 def _drop_stale_caches():
@@ -82,7 +84,7 @@ def _drop_stale_caches():
 _drop_stale_caches()
 
 __all__ = [
-    "MODEL_HARMONIC", "MODEL_KEPLER", "MODEL_BOUNCE", "MODEL_BLOWUP", "MODEL_POISON",
+    "MODEL_HARMONIC", "MODEL_KEPLER", "MODEL_BOUNCE", "MODEL_BLOWUP", "MODEL_POISON", "MODEL_GEOCENTRIC",
     "rhs", "n_events", "n_work", "events", "on_event", "on_stop", "observe", "post_step",
 ]
 
@@ -102,7 +104,8 @@ def rhs(model, t, y, modes, params, dydt, work):
         blowup_rhs(t, y, modes, params, dydt)
     elif model == MODEL_POISON:
         poison_rhs(t, y, modes, params, dydt)
-    # elif model == MODEL_GEOCENTRIC:   # <- add
+    elif model == MODEL_GEOCENTRIC:
+        geo_rhs(t, y, modes, params, dydt, work)
     else:
         # unknown model: poison the derivative so the integrator stops (NONFINITE_STATE)
         for i in range(dydt.size):
@@ -116,15 +119,16 @@ def n_events(model):
         return 1
     elif model == MODEL_BOUNCE:
         return 2
-    # elif model == MODEL_GEOCENTRIC:   # <- add
+    elif model == MODEL_GEOCENTRIC:
+        return GEO_N_EVENTS
     return 0
 
 
 @njit(**_JIT)
 def n_work(model):
     """Length of the float64 scratch array ``work`` of ``model`` (0: none needed)."""
-    # if model == MODEL_GEOCENTRIC:   # <- add
-    #     return ...
+    if model == MODEL_GEOCENTRIC:
+        return GEO_N_WORK
     return 0
 
 
@@ -135,7 +139,8 @@ def events(model, t, y, modes, params, g, work):
         harmonic_events(t, y, modes, params, g)
     elif model == MODEL_BOUNCE:
         bounce_events(t, y, modes, params, g)
-    # elif model == MODEL_GEOCENTRIC:   # <- add
+    elif model == MODEL_GEOCENTRIC:
+        geo_events(t, y, modes, params, g, work)
 
 
 @njit(**_JIT)
@@ -145,7 +150,8 @@ def on_event(model, j, t, y, modes, params, stats, work):
         harmonic_on_event(j, t, y, modes, params)
     elif model == MODEL_BOUNCE:
         bounce_on_event(j, t, y, modes, params)
-    # elif model == MODEL_GEOCENTRIC:   # <- add
+    elif model == MODEL_GEOCENTRIC:
+        geo_on_event(j, t, y, modes, params, stats, work)
 
 
 @njit(**_JIT)
@@ -153,7 +159,8 @@ def on_stop(model, i, t, y, modes, params):
     """Handle the landing on t_stops[i] (may modify modes and y in place)."""
     if model == MODEL_BOUNCE:
         bounce_on_stop(i, t, y, modes, params)
-    # elif model == MODEL_GEOCENTRIC:   # <- add
+    elif model == MODEL_GEOCENTRIC:
+        geo_on_stop(i, t, y, modes, params)
 
 
 @njit(**_JIT)
@@ -165,11 +172,12 @@ def observe(model, t, y, modes, params, stats, work):
         kepler_observe(t, y, modes, params, stats)
     elif model == MODEL_BOUNCE:
         bounce_observe(t, y, modes, params, stats)
-    # elif model == MODEL_GEOCENTRIC:   # <- add
+    elif model == MODEL_GEOCENTRIC:
+        geo_observe(t, y, modes, params, stats, work)
 
 
 @njit(**_JIT)
 def post_step(model, y, params):
     """Projection of the accepted state (no-op for the test models)."""
-    pass
-    # if model == MODEL_GEOCENTRIC:   # <- add
+    if model == MODEL_GEOCENTRIC:
+        geo_post_step(y, params)

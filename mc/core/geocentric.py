@@ -1,0 +1,548 @@
+"""Geocentric model of the tethered triangle (Zabolotnov & Chen 2023, eqs 4.1-4.10): numba kernels.
+
+Pure functions on arrays: no I/O, no globals but the layout constants below, no exceptions.
+
+State vector y (N_STATE = 60), for satellite k = 0, 1, 2 at offset 18 k:
+    rho_k (3)   m     centre-of-mass position relative to the reference circular orbit (Encke form)
+    v_k (3)     m/s   velocity relative to the reference orbit's velocity
+    E_k (9)     -     direction-cosine matrix E_k = (e_xk, e_yk, e_zk) of (4.9), row-major: the columns
+                      are the body axes expressed in the inertial frame OXYZ (v_in = E v_body)
+    w_k (3)     1/s   body angular velocity in body axes (Euler, 4.6)
+then the reels at 54 + 2 k: L_k (m), L_k' (m/s) (4.4).
+
+The inertial geocentric position of satellite k is R_k = R_ref(t) + rho_k with the exact circular
+reference orbit R_ref(t) (radius R0, rate n, inclination i); the equations (4.1) are unchanged, but
+the differential gravity is evaluated in Battin's f(q) form, which keeps relative positions to
+~1e-13 m instead of ~1e-9 m (docs/MODEL.md, "Numerical soundness").
+
+Tether k joins the front attachment of satellite k (r_{k,k+1}, on body +x) to the back attachment of
+satellite k+1 (r_{k+1,k}, 60 deg from body +x in the body x-y plane): Delta r_k of (4.3).
+
+Modes (int64[N_MODES]), held fixed within a step and switched by located events:
+    MODE_THRUST           1 while t < t_e (3.2); the integrator lands on t_e (a stop)
+    MODE_TAUT + k         1 when tether k is taut: T_k = C_s (|Delta r_k| - L_k)/L_k (4.2); 0: T_k = 0
+    MODE_REEL_FREE + k    1 while reel k pays out (4.4)-(4.5); 0 when stopped: L_k' = L_k'' = 0
+Events (N_EVENTS = 9): 0..2 taut -> slack / slack -> taut, 3..5 reel stops (L' <= 0),
+6..8 reel restarts (T_k > U_k while taut).  A hysteresis of EV_EPS_STRETCH_M / EV_EPS_RATE_MPS /
+EV_EPS_FORCE_N keeps each event armed right after the opposite switch (docs/MODEL.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+N_STATE = 60
+N_MODES = 7
+N_EVENTS = 9
+N_WORK = 64
+"""Length of the scratch array (tether geometry 0:30, forces 30:48, angles 48:57)."""
+MODE_THRUST = 0
+MODE_TAUT = 1
+MODE_REEL_FREE = 4
+
+SAT_STRIDE = 18
+OFF_RHO = 0
+OFF_V = 3
+OFF_E = 6
+OFF_W = 15
+OFF_REEL = 54
+
+EV_EPS_STRETCH_M = 1e-9
+"""Stretch hysteresis of the taut/slack switch, m (tension jump <= C_s*1e-9/L, ~3e-5 N at L = 0.25 m)."""
+EV_EPS_RATE_MPS = 1e-9
+"""Reel-rate hysteresis of the stop switch, m/s."""
+EV_EPS_FORCE_N = 1e-9
+"""Force hysteresis of the restart switch T > U, N."""
+
+# ---- parameter vector layout --------------------------------------------------------------------
+P_MU = 0            # m^3/s^2
+P_R0 = 1            # m, reference orbit radius
+P_NORB = 2          # 1/s, reference orbit rate
+P_COSI = 3
+P_SINI = 4
+P_MASS = 5          # 3 values, kg
+P_J = 8             # 9 values: Jx, Jy, Jz per satellite, kg m^2 (principal axes)
+P_AFRONT = 17       # 9 values: r_{k,k+1} in body axes of k, m
+P_ABACK = 26        # 9 values: r_{k,k-1} in body axes of k, m
+P_FDIR = 35         # 9 values: thrust vector F_k in body axes of k, N
+P_TE = 44           # s
+P_CS = 45           # N, C_s = E S
+P_ME = 46           # kg
+P_PG = 47           # kg/s^2
+P_WG = 48           # kg/s
+P_TSETTLE = 49      # s, start of the "settled" part of the run (statistics after deployment)
+P_UCLAMP = 54       # 1: the reel force U_k is a brake, U_k >= 0 (D10); 0: U_k of (4.5) unclamped
+P_STOPSLACK = 53    # 1: a reel stops when its tether goes slack (section 4, literal); 0: only when L' <= 0
+P_TAB_T0 = 50       # s, first time of the nominal program table
+P_TAB_DT = 51       # s, its uniform step
+P_TAB_N = 52        # number of rows
+P_TAB = 56          # then n rows of (l_1, l_2, l_3, l_1', l_2', l_3')
+N_PARAMS_FIXED = 56
+
+# ---- running statistics layout (observe) ---------------------------------------------------------
+S_ALPHA_MAX_ALL = 0        # rad, max alpha_k over the run
+S_APREV_DEV_MAX_ALL = 1    # rad, max |alpha_k^(k-1) - pi/3| over the run
+S_ALPHA_MAX_AFTER = 2      # rad, the same after t_settle
+S_APREV_DEV_MAX_AFTER = 3
+S_WRAP_MAX_AFTER = 4       # rad, max angle between a tether and the outward normal at its attachment
+S_TMAX = 5                 # N
+S_TMIN_AFTER = 6           # N
+S_DMIN = 7                 # m, min distance between satellite centres of mass
+S_SLACK_AFTER = 8          # count of taut -> slack switches after t_settle
+S_SLACK_ALL = 9
+S_LOCK_T = 10              # 3 values: time of the last reel stop (s), -1 if never
+S_LOCKS = 13               # count of reel stops
+S_UNLOCKS = 14             # count of reel restarts
+S_WMAX = 15                # 1/s, max body rate magnitude
+N_STATS = 16
+
+
+@njit(cache=True, nogil=True)
+def init_stats(stats):
+    """Initial values of the running statistics (maxima at 0, minima at +inf)."""
+    for i in range(N_STATS):
+        stats[i] = 0.0
+    stats[S_TMIN_AFTER] = np.inf
+    stats[S_DMIN] = np.inf
+    for k in range(3):
+        stats[S_LOCK_T + k] = -1.0
+
+
+@njit(cache=True, nogil=True)
+def nominal_program(t, params, k):
+    """Nominal l_k(t) (m) and l_k'(t) (m/s) interpolated from the program table (for (4.5)).
+
+    l is a cubic Hermite interpolant of the tabulated l, l' (C1 in time); l' is linear.
+    Outside the table the end values are held.
+    """
+    n = int(params[P_TAB_N])
+    dt = params[P_TAB_DT]
+    s = (t - params[P_TAB_T0]) / dt
+    if s <= 0.0:
+        return params[P_TAB + k], params[P_TAB + 3 + k]
+    if s >= n - 1:
+        return params[P_TAB + 6 * (n - 1) + k], params[P_TAB + 6 * (n - 1) + 3 + k]
+    i = int(s)
+    if i > n - 2:
+        i = n - 2
+    u = s - i
+    a = P_TAB + 6 * i
+    l0 = params[a + k]
+    d0 = params[a + 3 + k]
+    l1 = params[a + 6 + k]
+    d1 = params[a + 9 + k]
+    u2 = u * u
+    u3 = u2 * u
+    l = (2 * u3 - 3 * u2 + 1) * l0 + (u3 - 2 * u2 + u) * dt * d0 + (-2 * u3 + 3 * u2) * l1 + (u3 - u2) * dt * d1
+    return l, d0 + u * (d1 - d0)
+
+
+@njit(cache=True, nogil=True)
+def reference_orbit(t, params, R, V):
+    """Exact circular reference orbit R_ref(t), V_ref(t) (m, m/s); OXY is the equator (section 4)."""
+    R0 = params[P_R0]
+    n = params[P_NORB]
+    c = math.cos(n * t)
+    s = math.sin(n * t)
+    ci = params[P_COSI]
+    si = params[P_SINI]
+    R[0] = R0 * c
+    R[1] = R0 * s * ci
+    R[2] = R0 * s * si
+    V[0] = -R0 * n * s
+    V[1] = R0 * n * c * ci
+    V[2] = R0 * n * c * si
+
+
+@njit(cache=True, nogil=True)
+def _mat_vec(y, e_off, a0, a1, a2, out, o):
+    """out[o:o+3] = E a for the row-major DCM stored at y[e_off:e_off+9]."""
+    out[o] = y[e_off] * a0 + y[e_off + 1] * a1 + y[e_off + 2] * a2
+    out[o + 1] = y[e_off + 3] * a0 + y[e_off + 4] * a1 + y[e_off + 5] * a2
+    out[o + 2] = y[e_off + 6] * a0 + y[e_off + 7] * a1 + y[e_off + 8] * a2
+
+
+@njit(cache=True, nogil=True)
+def tether_geometry(y, params, work):
+    """Attachment points in inertial axes and the tether vectors Delta r_k (4.3).
+
+    work layout: [0:9] front attachments r_{k,k+1} (inertial, relative to CM k),
+    [9:18] back attachments r_{k,k-1}, [18:27] Delta r_k, [27:30] |Delta r_k|.
+    """
+    for k in range(3):
+        eo = SAT_STRIDE * k + OFF_E
+        _mat_vec(y, eo, params[P_AFRONT + 3 * k], params[P_AFRONT + 3 * k + 1], params[P_AFRONT + 3 * k + 2],
+                 work, 3 * k)
+        _mat_vec(y, eo, params[P_ABACK + 3 * k], params[P_ABACK + 3 * k + 1], params[P_ABACK + 3 * k + 2],
+                 work, 9 + 3 * k)
+    for k in range(3):
+        j = (k + 1) % 3
+        ok = SAT_STRIDE * k
+        oj = SAT_STRIDE * j
+        s = 0.0
+        for c in range(3):
+            d = (y[oj + c] + work[9 + 3 * j + c]) - (y[ok + c] + work[3 * k + c])
+            work[18 + 3 * k + c] = d
+            s += d * d
+        work[27 + k] = math.sqrt(s)
+
+
+@njit(cache=True, nogil=True)
+def tension(k, y, modes, params, work):
+    """Tension T_k of (4.2) in the mode held for the step (N); taut mode may be slightly negative
+    inside the hysteresis band, slack mode is exactly 0."""
+    if modes[MODE_TAUT + k] == 0:
+        return 0.0
+    L = y[OFF_REEL + 2 * k]
+    return params[P_CS] * (work[27 + k] - L) / L
+
+
+@njit(cache=True, nogil=True)
+def control_force(k, t, y, params):
+    """Reel control force U_k of (4.5), N, on the nominal program l_k(t), l_k'(t).
+
+    With params[P_UCLAMP] = 1 the force is a brake's, U_k >= 0: the mechanism "only brakes the
+    tether" (section 4) and cannot push it out (docs/MODEL.md D10)."""
+    l, ld = nominal_program(t, params, k)
+    U = params[P_PG] * (y[OFF_REEL + 2 * k] - l) + params[P_WG] * (y[OFF_REEL + 2 * k + 1] - ld)
+    if U < 0.0 and params[P_UCLAMP] != 0.0:
+        return 0.0
+    return U
+
+
+@njit(cache=True, nogil=True)
+def geo_rhs(t, y, modes, params, dydt, work):
+    """Right-hand side of (4.1), (4.4)-(4.8) in Encke form.  Fills dydt (N_STATE,).
+
+    work: float64 scratch of at least 60 entries (no allocation in the hot loop).
+    """
+    tether_geometry(y, params, work)
+    # forces (inertial) on each CM in work[30:39], torques (inertial) in work[39:48]
+    for i in range(30, 48):
+        work[i] = 0.0
+    for k in range(3):
+        T = tension(k, y, modes, params, work)
+        if T != 0.0:
+            j = (k + 1) % 3
+            inv = T / work[27 + k]
+            fx = work[18 + 3 * k] * inv
+            fy = work[18 + 3 * k + 1] * inv
+            fz = work[18 + 3 * k + 2] * inv
+            # on k: +T e_k at r_{k,k+1}; on j: -T e_k at r_{j,k}   (4.1), (4.7)
+            work[30 + 3 * k] += fx
+            work[31 + 3 * k] += fy
+            work[32 + 3 * k] += fz
+            work[30 + 3 * j] -= fx
+            work[31 + 3 * j] -= fy
+            work[32 + 3 * j] -= fz
+            ax = work[3 * k]
+            ay = work[3 * k + 1]
+            az = work[3 * k + 2]
+            work[39 + 3 * k] += ay * fz - az * fy
+            work[40 + 3 * k] += az * fx - ax * fz
+            work[41 + 3 * k] += ax * fy - ay * fx
+            bx = work[9 + 3 * j]
+            by = work[9 + 3 * j + 1]
+            bz = work[9 + 3 * j + 2]
+            work[39 + 3 * j] -= by * fz - bz * fy
+            work[40 + 3 * j] -= bz * fx - bx * fz
+            work[41 + 3 * j] -= bx * fy - by * fx
+        # reel (4.4)-(4.5) with the brake-only rule
+        o = OFF_REEL + 2 * k
+        if modes[MODE_REEL_FREE + k] == 1:
+            dydt[o] = y[o + 1]
+            dydt[o + 1] = (T - control_force(k, t, y, params)) / params[P_ME]
+        else:
+            dydt[o] = 0.0
+            dydt[o + 1] = 0.0
+    # reference orbit and differential gravity (Battin's f(q), exact rewrite of G_k/m_k - g_ref)
+    R0 = params[P_R0]
+    n = params[P_NORB]
+    c = math.cos(n * t)
+    s = math.sin(n * t)
+    rx = R0 * c
+    ry = R0 * s * params[P_COSI]
+    rz = R0 * s * params[P_SINI]
+    k3 = params[P_MU] / (R0 * R0 * R0)
+    thrust = modes[MODE_THRUST] == 1
+    for k in range(3):
+        o = SAT_STRIDE * k
+        px = y[o]
+        py = y[o + 1]
+        pz = y[o + 2]
+        q = (px * (px + 2 * rx) + py * (py + 2 * ry) + pz * (pz + 2 * rz)) / (R0 * R0)
+        opq = 1.0 + q
+        sq = opq * math.sqrt(opq)              # (1+q)^(3/2) = (r/R0)^3
+        fq = q * (3.0 + 3.0 * q + q * q) / (1.0 + sq)
+        g = fq / sq
+        m = params[P_MASS + k]
+        Fx = work[30 + 3 * k]
+        Fy = work[31 + 3 * k]
+        Fz = work[32 + 3 * k]
+        eo = o + OFF_E
+        if thrust:
+            fb0 = params[P_FDIR + 3 * k]
+            fb1 = params[P_FDIR + 3 * k + 1]
+            fb2 = params[P_FDIR + 3 * k + 2]
+            Fx += y[eo] * fb0 + y[eo + 1] * fb1 + y[eo + 2] * fb2
+            Fy += y[eo + 3] * fb0 + y[eo + 4] * fb1 + y[eo + 5] * fb2
+            Fz += y[eo + 6] * fb0 + y[eo + 7] * fb1 + y[eo + 8] * fb2
+        dydt[o] = y[o + 3]
+        dydt[o + 1] = y[o + 4]
+        dydt[o + 2] = y[o + 5]
+        dydt[o + 3] = k3 * (-px + g * (rx + px)) + Fx / m
+        dydt[o + 4] = k3 * (-py + g * (ry + py)) + Fy / m
+        dydt[o + 5] = k3 * (-pz + g * (rz + pz)) + Fz / m
+        # Euler's equations (4.6): torque to body axes M_b = E^T M_in
+        Mx = work[39 + 3 * k]
+        My = work[40 + 3 * k]
+        Mz = work[41 + 3 * k]
+        mbx = y[eo] * Mx + y[eo + 3] * My + y[eo + 6] * Mz
+        mby = y[eo + 1] * Mx + y[eo + 4] * My + y[eo + 7] * Mz
+        mbz = y[eo + 2] * Mx + y[eo + 5] * My + y[eo + 8] * Mz
+        wo = o + OFF_W
+        wx = y[wo]
+        wy = y[wo + 1]
+        wz = y[wo + 2]
+        Jx = params[P_J + 3 * k]
+        Jy = params[P_J + 3 * k + 1]
+        Jz = params[P_J + 3 * k + 2]
+        dydt[wo] = (mbx - (wy * Jz * wz - wz * Jy * wy)) / Jx
+        dydt[wo + 1] = (mby - (wz * Jx * wx - wx * Jz * wz)) / Jy
+        dydt[wo + 2] = (mbz - (wx * Jy * wy - wy * Jx * wx)) / Jz
+        # Euler-Poisson (4.8): de_x/dt = w_in x e_x etc.  <=>  dE/dt = E [w_body]x
+        for r in range(3):
+            e0 = y[eo + 3 * r]
+            e1 = y[eo + 3 * r + 1]
+            e2 = y[eo + 3 * r + 2]
+            dydt[eo + 3 * r] = e1 * wz - e2 * wy
+            dydt[eo + 3 * r + 1] = e2 * wx - e0 * wz
+            dydt[eo + 3 * r + 2] = e0 * wy - e1 * wx
+
+
+@njit(cache=True, nogil=True)
+def geo_events(t, y, modes, params, g, work):
+    """Event functions (fire when g goes from > 0 to <= 0); inactive ones are +1."""
+    tether_geometry(y, params, work)
+    for k in range(3):
+        o = OFF_REEL + 2 * k
+        stretch = work[27 + k] - y[o]
+        taut = modes[MODE_TAUT + k] == 1
+        g[k] = stretch + EV_EPS_STRETCH_M if taut else -stretch + EV_EPS_STRETCH_M
+        if modes[MODE_REEL_FREE + k] == 1:
+            g[3 + k] = y[o + 1] + EV_EPS_RATE_MPS
+            g[6 + k] = 1.0
+        else:
+            g[3 + k] = 1.0
+            if taut:
+                T = params[P_CS] * stretch / y[o]
+                g[6 + k] = control_force(k, t, y, params) - T + EV_EPS_FORCE_N
+            else:
+                g[6 + k] = 1.0
+
+
+@njit(cache=True, nogil=True)
+def geo_on_event(j, t, y, modes, params, stats, work):
+    """Apply event j: taut/slack switch (and the brake-only stop on slack, section 4), reel stop
+    (L' = L'' = 0) or restart."""
+    if j < 3:
+        k = j
+        if modes[MODE_TAUT + k] == 1:
+            modes[MODE_TAUT + k] = 0
+            stats[S_SLACK_ALL] += 1.0
+            if t >= params[P_TSETTLE]:
+                stats[S_SLACK_AFTER] += 1.0
+            if modes[MODE_REEL_FREE + k] == 1 and params[P_STOPSLACK] != 0.0:   # "if T_k <= 0 ... stops"
+                modes[MODE_REEL_FREE + k] = 0
+                y[OFF_REEL + 2 * k + 1] = 0.0
+                stats[S_LOCK_T + k] = t
+                stats[S_LOCKS] += 1.0
+        else:
+            modes[MODE_TAUT + k] = 1
+            if modes[MODE_REEL_FREE + k] == 0:
+                tether_geometry(y, params, work)
+                T = params[P_CS] * (work[27 + k] - y[OFF_REEL + 2 * k]) / y[OFF_REEL + 2 * k]
+                if T - control_force(k, t, y, params) > EV_EPS_FORCE_N:
+                    modes[MODE_REEL_FREE + k] = 1
+                    stats[S_UNLOCKS] += 1.0
+    elif j < 6:
+        k = j - 3
+        modes[MODE_REEL_FREE + k] = 0
+        y[OFF_REEL + 2 * k + 1] = 0.0
+        stats[S_LOCK_T + k] = t
+        stats[S_LOCKS] += 1.0
+    else:
+        k = j - 6
+        modes[MODE_REEL_FREE + k] = 1
+        y[OFF_REEL + 2 * k + 1] = 0.0
+        stats[S_UNLOCKS] += 1.0
+
+
+@njit(cache=True, nogil=True)
+def geo_on_stop(i, t, y, modes, params):
+    """Stop 0 is the engine cut-off t_e (3.2)."""
+    if i == 0:
+        modes[MODE_THRUST] = 0
+
+
+@njit(cache=True, nogil=True)
+def _angle(ax, ay, az, bx, by, bz):
+    """Angle between two vectors (rad), atan2 form (accurate near 0 and pi)."""
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
+
+
+@njit(cache=True, nogil=True)
+def alpha_angles(y, params, work, out):
+    """Angles (4.10): out[k] = alpha_k (between Delta r_k and e_xk), out[3+k] = alpha_k^(k-1) (between
+    Delta r'_{k-1} = -Delta r_{k-1} and e_xk), out[6+k] = angle between Delta r'_{k-1} and the outward
+    normal of the sphere at the back attachment of k (rad).  Requires tether_geometry(y) in work."""
+    for k in range(3):
+        eo = SAT_STRIDE * k + OFF_E
+        ex0 = y[eo]
+        ex1 = y[eo + 3]
+        ex2 = y[eo + 6]
+        out[k] = _angle(work[18 + 3 * k], work[19 + 3 * k], work[20 + 3 * k], ex0, ex1, ex2)
+        p = (k + 2) % 3
+        bx = -work[18 + 3 * p]
+        by = -work[19 + 3 * p]
+        bz = -work[20 + 3 * p]
+        out[3 + k] = _angle(bx, by, bz, ex0, ex1, ex2)
+        # outward normal at the back attachment: body (cos 60, sin 60, 0)
+        c = 0.5
+        s = 0.8660254037844386
+        n0 = y[eo] * c + y[eo + 1] * s
+        n1 = y[eo + 3] * c + y[eo + 4] * s
+        n2 = y[eo + 6] * c + y[eo + 7] * s
+        out[6 + k] = _angle(bx, by, bz, n0, n1, n2)
+
+
+@njit(cache=True, nogil=True)
+def geo_observe(t, y, modes, params, stats, work):
+    """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...)."""
+    tether_geometry(y, params, work)
+    alpha_angles(y, params, work, work[48:57])
+    after = t >= params[P_TSETTLE]
+    for k in range(3):
+        a = work[48 + k]
+        dev = abs(work[51 + k] - math.pi / 3)
+        wrap = max(a, work[54 + k])
+        if a > stats[S_ALPHA_MAX_ALL]:
+            stats[S_ALPHA_MAX_ALL] = a
+        if dev > stats[S_APREV_DEV_MAX_ALL]:
+            stats[S_APREV_DEV_MAX_ALL] = dev
+        T = tension(k, y, modes, params, work)
+        if T < 0.0:
+            T = 0.0
+        if T > stats[S_TMAX]:
+            stats[S_TMAX] = T
+        if after:
+            if a > stats[S_ALPHA_MAX_AFTER]:
+                stats[S_ALPHA_MAX_AFTER] = a
+            if dev > stats[S_APREV_DEV_MAX_AFTER]:
+                stats[S_APREV_DEV_MAX_AFTER] = dev
+            if wrap > stats[S_WRAP_MAX_AFTER]:
+                stats[S_WRAP_MAX_AFTER] = wrap
+            if T < stats[S_TMIN_AFTER]:
+                stats[S_TMIN_AFTER] = T
+        j = (k + 1) % 3
+        d = 0.0
+        for c in range(3):
+            dd = y[SAT_STRIDE * j + c] - y[SAT_STRIDE * k + c]
+            d += dd * dd
+        d = math.sqrt(d)
+        if d < stats[S_DMIN]:
+            stats[S_DMIN] = d
+        wo = SAT_STRIDE * k + OFF_W
+        wm = math.sqrt(y[wo] ** 2 + y[wo + 1] ** 2 + y[wo + 2] ** 2)
+        if wm > stats[S_WMAX]:
+            stats[S_WMAX] = wm
+
+
+@njit(cache=True, nogil=True)
+def orthonormalize(y, off):
+    """Optimal (nearest orthonormal, Frobenius norm) correction of the DCM at y[off:off+9] [19]:
+    E <- E (E^T E)^(-1/2), evaluated by the Newton-Schulz / Bjorck iteration E <- E (3 I - E^T E)/2,
+    which converges quadratically to the polar factor; two sweeps take an error of 1e-8 to round-off.
+    Unlike Gram-Schmidt it treats the three axes alike."""
+    for _ in range(2):
+        # S = E^T E
+        s00 = y[off] ** 2 + y[off + 3] ** 2 + y[off + 6] ** 2
+        s11 = y[off + 1] ** 2 + y[off + 4] ** 2 + y[off + 7] ** 2
+        s22 = y[off + 2] ** 2 + y[off + 5] ** 2 + y[off + 8] ** 2
+        s01 = y[off] * y[off + 1] + y[off + 3] * y[off + 4] + y[off + 6] * y[off + 7]
+        s02 = y[off] * y[off + 2] + y[off + 3] * y[off + 5] + y[off + 6] * y[off + 8]
+        s12 = y[off + 1] * y[off + 2] + y[off + 4] * y[off + 5] + y[off + 7] * y[off + 8]
+        # X = (3 I - S)/2
+        x00 = 0.5 * (3.0 - s00)
+        x11 = 0.5 * (3.0 - s11)
+        x22 = 0.5 * (3.0 - s22)
+        x01 = -0.5 * s01
+        x02 = -0.5 * s02
+        x12 = -0.5 * s12
+        for r in range(3):
+            a0 = y[off + 3 * r]
+            a1 = y[off + 3 * r + 1]
+            a2 = y[off + 3 * r + 2]
+            y[off + 3 * r] = a0 * x00 + a1 * x01 + a2 * x02
+            y[off + 3 * r + 1] = a0 * x01 + a1 * x11 + a2 * x12
+            y[off + 3 * r + 2] = a0 * x02 + a1 * x12 + a2 * x22
+
+
+@njit(cache=True, nogil=True)
+def geo_post_step(y, params):
+    """Orthonormality correction of the three DCMs after each accepted step (section 4, [19])."""
+    for k in range(3):
+        orthonormalize(y, SAT_STRIDE * k + OFF_E)
+
+
+@njit(cache=True, nogil=True)
+def formation_spin(y, params, n_hat_orbit):
+    """Formation spin about its centre of mass (1/s, absolute) and relative to the orbital frame.
+
+    omega = (H . n) / I_n with H = sum m_k (rho_k - rho_c) x (v_k - v_c), n the unit normal of the
+    triangle of the centres of mass (oriented along H), I_n = sum m_k |(rho_k - rho_c) x n|^2.
+    For a rigid triangle spinning in its plane this is its spin rate.
+    """
+    M = params[P_MASS] + params[P_MASS + 1] + params[P_MASS + 2]
+    cx = cy = cz = vx = vy = vz = 0.0
+    for k in range(3):
+        m = params[P_MASS + k]
+        o = SAT_STRIDE * k
+        cx += m * y[o]
+        cy += m * y[o + 1]
+        cz += m * y[o + 2]
+        vx += m * y[o + 3]
+        vy += m * y[o + 4]
+        vz += m * y[o + 5]
+    cx /= M; cy /= M; cz /= M; vx /= M; vy /= M; vz /= M
+    hx = hy = hz = 0.0
+    for k in range(3):
+        m = params[P_MASS + k]
+        o = SAT_STRIDE * k
+        px = y[o] - cx; py = y[o + 1] - cy; pz = y[o + 2] - cz
+        qx = y[o + 3] - vx; qy = y[o + 4] - vy; qz = y[o + 5] - vz
+        hx += m * (py * qz - pz * qy)
+        hy += m * (pz * qx - px * qz)
+        hz += m * (px * qy - py * qx)
+    ax = y[SAT_STRIDE] - y[0]; ay = y[SAT_STRIDE + 1] - y[1]; az = y[SAT_STRIDE + 2] - y[2]
+    bx = y[2 * SAT_STRIDE] - y[0]; by = y[2 * SAT_STRIDE + 1] - y[1]; bz = y[2 * SAT_STRIDE + 2] - y[2]
+    nx = ay * bz - az * by; ny = az * bx - ax * bz; nz = ax * by - ay * bx
+    nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx /= nn; ny /= nn; nz /= nn
+    if nx * hx + ny * hy + nz * hz < 0.0:
+        nx = -nx; ny = -ny; nz = -nz
+    In = 0.0
+    for k in range(3):
+        m = params[P_MASS + k]
+        o = SAT_STRIDE * k
+        px = y[o] - cx; py = y[o + 1] - cy; pz = y[o + 2] - cz
+        dx = py * nz - pz * ny; dy = pz * nx - px * nz; dz = px * ny - py * nx
+        In += m * (dx * dx + dy * dy + dz * dz)
+    w = (hx * nx + hy * ny + hz * nz) / In
+    w_rel = w - params[P_NORB] * (nx * n_hat_orbit[0] + ny * n_hat_orbit[1] + nz * n_hat_orbit[2])
+    return w, w_rel

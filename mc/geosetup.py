@@ -1,0 +1,200 @@
+"""Set-up of one geocentric run: parameter vector, separation (5.1)-(5.4), initial state and modes.
+
+Everything here is plain NumPy executed once per run; the numba kernels live in mc/core/geocentric.py.
+SI units: m, s, kg, N, rad.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .case import MU_EARTH_M3PS2, Case
+from .core import geocentric as g
+from .nominal import NominalProgram
+
+__all__ = ["GeoSetup", "build_setup", "inertia_diag", "body_frames", "separation"]
+
+
+def inertia_diag(case: Case) -> np.ndarray:
+    """Principal moments (3, 3): J_x = J_s, J_y = J_s (1 - a/2), J_z = J_s (1 + a/2), J_s = m D^2/10
+    (homogeneous sphere, section 6), a = |J_z - J_y|/J_s (inertia_asym)."""
+    J = np.empty((3, 3))
+    for k in range(3):
+        Js = 0.1 * case.masses_kg[k] * case.D_m ** 2
+        a = case.inertia_asym[k]
+        J[k] = (Js, Js * (1.0 - a / 2.0), Js * (1.0 + a / 2.0))
+    return J
+
+
+def orbital_frame(case: Case) -> np.ndarray:
+    """Initial orbital frame (columns x radial, y along-track, z orbit normal) in OXYZ."""
+    ci, si = math.cos(math.radians(case.inclination_deg)), math.sin(math.radians(case.inclination_deg))
+    x = np.array([1.0, 0.0, 0.0])
+    y = np.array([0.0, ci, si])
+    return np.stack([x, y, np.cross(x, y)], axis=1)
+
+
+def body_frames(case: Case):
+    """Sphere centres (3, 3) relative to the triangle's geometric centre and DCMs (3, 3, 3) of the
+    ideal rigid triangle: body x_k along side k (towards satellite k+1), z_k the orbit normal."""
+    O = orbital_frame(case)
+    d = case.l0_m + case.D_m        # centre distance: attachment points on the line of centres
+    th = math.radians(case.theta0_deg)
+    ang = th + np.array([0.0, 2.0, 4.0]) * math.pi / 3      # directions of the sides 1, 2, 3
+    P = np.zeros((3, 2))
+    for k in range(2):
+        P[k + 1] = P[k] + d * np.array([math.cos(ang[k]), math.sin(ang[k])])
+    P -= P.mean(0)
+    centres = np.stack([O @ np.array([p[0], p[1], 0.0]) for p in P])
+    E = np.empty((3, 3, 3))
+    for k in range(3):
+        x = O @ np.array([math.cos(ang[k]), math.sin(ang[k]), 0.0])
+        z = O[:, 2]
+        E[k] = np.stack([x, np.cross(z, x), z], axis=1)
+    return centres, E
+
+
+@dataclass(frozen=True)
+class GeoSetup:
+    """Inputs of the numba kernel for one run."""
+    params: np.ndarray     # float64 (N_PARAMS_FIXED + 6 n_tab,)
+    y0: np.ndarray         # float64 (N_STATE,)
+    modes0: np.ndarray     # int64 (N_MODES,)
+    atol: np.ndarray       # float64 (N_STATE,)
+    n_hat_orbit: np.ndarray  # orbit normal (3,)
+    t_settle_s: float
+
+
+def separation(case: Case, centres, E, J):
+    """Separation (5.1)-(5.4).  Returns CM positions rho (3, 3) relative to the formation's CM, CM
+    velocities v (3, 3) relative to the formation's CM velocity, body rates w (3, 3), attachment
+    points (front, back) in body axes relative to each CM (3, 3) each.
+
+    Before separation the rigid triangle spins at omega0 (given in the frame of satellite 1's body
+    axes, which is the triangle frame: x along tether 1, z the orbit normal).  Satellites 1 and 3
+    leave satellite 2 with V_r1 = v_sep e_21 + dv_r1 and V_r3 = v_sep e_23 + dv_r3 (dv in the initial
+    orbital frame); (5.1) conserves momentum; the impulses (5.3) act at the attachment points (the
+    separation pushers), so their moments about each satellite's actual CM change its spin (5.2), (5.4).
+    """
+    m = np.asarray(case.masses_kg)
+    M = m.sum()
+    D = case.D_m
+    # centre-of-mass offsets in body axes (static asymmetry dD/D, direction cm_offset_dir)
+    off_b = np.array([case.dD_over_D[k] * D * np.asarray(case.cm_offset_dir[k]) /
+                      np.linalg.norm(case.cm_offset_dir[k]) for k in range(3)])
+    a_front = np.array([[D / 2, 0.0, 0.0]] * 3) - off_b
+    c60, s60 = 0.5, math.sqrt(3) / 2
+    a_back = np.array([[D / 2 * c60, D / 2 * s60, 0.0]] * 3) - off_b
+    cm = np.array([centres[k] + E[k] @ off_b[k] for k in range(3)])
+    c = (m[:, None] * cm).sum(0) / M
+    rho = cm - c
+    O = orbital_frame(case)
+    w0_in = E[0] @ np.asarray(case.omega0_radps)
+    v = np.array([np.cross(w0_in, rho[k]) for k in range(3)])
+    e21 = (centres[0] - centres[1]) / np.linalg.norm(centres[0] - centres[1])
+    e23 = (centres[2] - centres[1]) / np.linalg.norm(centres[2] - centres[1])
+    Vr1 = case.v_sep_mps * e21 + O @ np.asarray(case.dv_r1_mps)
+    Vr3 = case.v_sep_mps * e23 + O @ np.asarray(case.dv_r3_mps)
+    d2 = -(m[0] * Vr1 + m[2] * Vr3) / M           # (5.1)
+    dv = np.array([d2 + Vr1, d2, d2 + Vr3])
+    v = v + dv
+    S1, S3 = m[0] * dv[0], m[2] * dv[2]           # (5.3)
+    if case.sep_impulse_at_attachment:
+        # (5.2) literally: impulses applied at the tether attachment points
+        arm = [E[0] @ a_front[0], None, E[2] @ a_back[2]]
+        dK = np.array([np.cross(arm[0], S1),
+                       np.cross(E[1] @ a_back[1], -S1) + np.cross(E[1] @ a_front[1], -S3),
+                       np.cross(arm[2], S3)])
+    else:
+        # (5.2) with the impulses' lines through the spheres' geometric centres (the separation
+        # system is aligned on the design centre of mass): the arm about the actual CM is the
+        # offset, so zero static asymmetry leaves the spins unchanged, as section 5 states (D11)
+        arm_c = [-(E[k] @ off_b[k]) for k in range(3)]
+        dK = np.array([np.cross(arm_c[0], S1), np.cross(arm_c[1], -S1 - S3), np.cross(arm_c[2], S3)])
+    w = np.empty((3, 3))
+    for k in range(3):
+        w[k] = E[k].T @ w0_in + (E[k].T @ dK[k]) / J[k]       # (5.4) in principal axes
+    return rho, v, w, a_front, a_back
+
+
+def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None = None) -> GeoSetup:
+    """Parameter vector, initial state (just after separation), modes and error weights for a run.
+
+    ``program`` is the nominal program the reels track (4.5): in a dispersion campaign it is designed
+    once from the undispersed case and shared by every run.
+    """
+    J = inertia_diag(case)
+    centres, E = body_frames(case)
+    rho, v, w, a_front, a_back = separation(case, centres, E, J)
+    ci, si = math.cos(math.radians(case.inclination_deg)), math.sin(math.radians(case.inclination_deg))
+    R0 = case.R0_m
+    tab = np.concatenate([program.l_m, program.ldot_mps], axis=1)
+    params = np.zeros(g.N_PARAMS_FIXED + tab.size)
+    params[g.P_MU] = MU_EARTH_M3PS2
+    params[g.P_R0] = R0
+    params[g.P_NORB] = math.sqrt(MU_EARTH_M3PS2 / R0 ** 3)
+    params[g.P_COSI], params[g.P_SINI] = ci, si
+    params[g.P_MASS:g.P_MASS + 3] = case.masses_kg
+    params[g.P_J:g.P_J + 9] = J.ravel()
+    params[g.P_AFRONT:g.P_AFRONT + 9] = a_front.ravel()
+    params[g.P_ABACK:g.P_ABACK + 9] = a_back.ravel()
+    for k in range(3):
+        ph = math.radians(case.phi_deg[k])
+        # thrust in the body x-y plane at phi_k from x_k, turned away from the other tether (D2)
+        params[g.P_FDIR + 3 * k:g.P_FDIR + 3 * k + 3] = case.thrust_N[k] * np.array([math.cos(ph), -math.sin(ph), 0.0])
+    params[g.P_TE] = case.t_e_s
+    params[g.P_CS] = case.C_s_N
+    params[g.P_ME] = case.m_e_kg
+    params[g.P_PG] = case.p_g_kgps2
+    params[g.P_WG] = case.w_g_kgps
+    params[g.P_UCLAMP] = 1.0 if case.brake_only_force else 0.0
+    params[g.P_STOPSLACK] = 1.0 if case.reel_stop_on_slack else 0.0
+    t_settle = program.summary.t99_s if t_settle_s is None else t_settle_s
+    params[g.P_TSETTLE] = t_settle
+    params[g.P_TAB_T0] = program.t_s[0]
+    params[g.P_TAB_DT] = program.t_s[1] - program.t_s[0]
+    params[g.P_TAB_N] = len(program.t_s)
+    params[g.P_TAB:] = tab.ravel()
+
+    y0 = np.zeros(g.N_STATE)
+    for k in range(3):
+        o = g.SAT_STRIDE * k
+        y0[o + g.OFF_RHO:o + g.OFF_RHO + 3] = rho[k]
+        y0[o + g.OFF_V:o + g.OFF_V + 3] = v[k]
+        y0[o + g.OFF_E:o + g.OFF_E + 9] = E[k].ravel()
+        y0[o + g.OFF_W:o + g.OFF_W + 3] = w[k]
+    # reels: unstretched tethers between the attachment points, paying out at the rate at which
+    # the attachment points separate
+    work = np.zeros(64)
+    g.tether_geometry(y0, params, work)
+    modes0 = np.zeros(g.N_MODES, dtype=np.int64)
+    modes0[g.MODE_THRUST] = 1
+    for k in range(3):
+        j = (k + 1) % 3
+        ok, oj = g.SAT_STRIDE * k, g.SAT_STRIDE * j
+        dr = work[18 + 3 * k:21 + 3 * k]
+        wk_in = E[k] @ w[k]
+        wj_in = E[j] @ w[j]
+        vel_front = v[k] + np.cross(wk_in, work[3 * k:3 * k + 3])
+        vel_back = v[j] + np.cross(wj_in, work[9 + 3 * j:12 + 3 * j])
+        rate = float(dr @ (vel_back - vel_front)) / work[27 + k]
+        y0[g.OFF_REEL + 2 * k] = work[27 + k]
+        modes0[g.MODE_TAUT + k] = 1
+        if rate > 0.0:
+            y0[g.OFF_REEL + 2 * k + 1] = rate
+            modes0[g.MODE_REEL_FREE + k] = 1
+        else:
+            modes0[g.MODE_REEL_FREE + k] = 0
+    atol = np.empty(g.N_STATE)
+    for k in range(3):
+        o = g.SAT_STRIDE * k
+        atol[o:o + 3] = case.atol_pos_m
+        atol[o + 3:o + 6] = case.atol_pos_m * 1e-2       # m/s
+        atol[o + 6:o + 15] = 1e-9                        # DCM entries (-)
+        atol[o + 15:o + 18] = 1e-9                       # body rates, 1/s
+    for k in range(3):
+        atol[g.OFF_REEL + 2 * k] = case.atol_pos_m
+        atol[g.OFF_REEL + 2 * k + 1] = case.atol_pos_m * 1e-2
+    return GeoSetup(params, y0, modes0, atol, orbital_frame(case)[:, 2].copy(), float(t_settle))

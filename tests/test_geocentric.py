@@ -1,0 +1,194 @@
+"""Geocentric model (eqs 4.1-4.10, 5.1-5.4): invariants, separation, symmetry, orthonormality."""
+import math
+
+import numpy as np
+import pytest
+
+from mc.case import MU_EARTH_M3PS2, load_case
+from mc.core import geocentric as g
+from mc.core import models
+from mc.core.dopri5 import integrate
+from mc.geosetup import body_frames, build_setup, inertia_diag, separation
+from mc.simulate import nominal_program_for
+
+
+@pytest.fixture(scope="module")
+def base():
+    return load_case("paper_table")
+
+
+@pytest.fixture(scope="module")
+def program(base):
+    return nominal_program_for(base)
+
+
+def _absolute(y, t, params):
+    R = np.zeros(3); V = np.zeros(3)
+    g.reference_orbit(t, params, R, V)
+    out = []
+    for k in range(3):
+        o = g.SAT_STRIDE * k
+        out.append((R + y[o:o + 3], V + y[o + 3:o + 6], y[o + 6:o + 15].reshape(3, 3), y[o + 15:o + 18]))
+    return out
+
+
+def angular_momentum_earth(y, t, params):
+    """Total angular momentum about Earth's centre: orbital parts + spins E J w (kg m^2/s)."""
+    H = np.zeros(3)
+    for k, (R, V, E, w) in enumerate(_absolute(y, t, params)):
+        m = params[g.P_MASS + k]
+        J = params[g.P_J + 3 * k:g.P_J + 3 * k + 3]
+        H += m * np.cross(R, V) + E @ (J * w)
+    return H
+
+
+def energy(y, t, params, modes):
+    """Kinetic + gravitational + elastic energy (J), reels locked."""
+    work = np.zeros(64)
+    g.tether_geometry(y, params, work)
+    e = 0.0
+    for k, (R, V, E, w) in enumerate(_absolute(y, t, params)):
+        m = params[g.P_MASS + k]
+        J = params[g.P_J + 3 * k:g.P_J + 3 * k + 3]
+        e += 0.5 * m * V @ V - MU_EARTH_M3PS2 * m / np.linalg.norm(R) + 0.5 * w @ (J * w)
+        L = y[g.OFF_REEL + 2 * k]
+        s = work[27 + k] - L
+        if modes[g.MODE_TAUT + k] == 1 and s > 0:
+            e += 0.5 * params[g.P_CS] * s * s / L
+    return e
+
+
+def run(setup, t_end, modes=None, rtol=1e-10, n_out=3, t_stops=None):
+    modes = setup.modes0.copy() if modes is None else modes
+    stats = np.zeros(g.N_STATS); g.init_stats(stats)
+    t_out = np.linspace(0.0, t_end, n_out)
+    y_out = np.empty((n_out, g.N_STATE))
+    ts = np.array([]) if t_stops is None else np.asarray(t_stops, float)
+    res = integrate(models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, t_end, ts, t_out,
+                    rtol, setup.atol, -1.0, -1.0, 10_000_000, 1_000_000, stats, y_out)
+    return res, y_out, modes, stats
+
+
+def _spun_up(base, program, **kw):
+    """A perturbed 3-D state for invariant tests: 5 m tethers pre-stretched by 1e-4 and locked, thrust
+    off, unequal masses, offsets and inertial asymmetry, satellites tumbling (omega0 = (0.1,-0.1,0.1))."""
+    case = base.replace(masses_kg=(8.0, 10.0, 12.0), omega0_radps=(0.1, -0.1, 0.1), dD_over_D=(0.1, 0.1, 0.1),
+                        cm_offset_dir=((0, 1, 0), (1, 1, 1), (0, 0, 1)), inertia_asym=(0.1, 0.1, 0.1),
+                        l0_m=5.0, **kw)
+    s = build_setup(case, program)
+    y0 = s.y0.copy()
+    y0[g.OFF_REEL::2] *= 1.0 - 1e-4
+    y0[g.OFF_REEL + 1::2] = 0.0
+    modes = s.modes0.copy()
+    modes[g.MODE_THRUST] = 0
+    modes[g.MODE_REEL_FREE:g.MODE_REEL_FREE + 3] = 0
+    return case, type(s)(s.params, y0, modes, s.atol, s.n_hat_orbit, s.t_settle_s)
+
+
+def test_separation_keeps_spins_without_offsets(base, program):
+    # (5.4): impulses through the centres of mass leave the spins at omega0
+    case = base.replace(omega0_radps=(0.02, -0.03, 0.1))
+    J = inertia_diag(case)
+    centres, E = body_frames(case)
+    rho, v, w, af, ab = separation(case, centres, E, J)
+    w0_in = E[0] @ np.array(case.omega0_radps)
+    for k in range(3):
+        assert np.allclose(E[k] @ w[k], w0_in, atol=1e-15)
+
+
+def test_separation_conserves_momenta_with_offsets(base):
+    m = np.array([8.0, 10.0, 12.0])
+    case = base.replace(masses_kg=tuple(m), omega0_radps=(0.1, -0.1, 0.1), dD_over_D=(0.1, 0.05, 0.1),
+                        cm_offset_dir=((0, 1, 0), (1, 1, 1), (0.3, -1, 0.2)), inertia_asym=(0.1, 0.0, 0.1))
+    J = inertia_diag(case)
+    centres, E = body_frames(case)
+    rho, v, w, af, ab = separation(case, centres, E, J)
+    # linear momentum relative to the formation's centre of mass stays zero (5.1)
+    assert np.allclose((m[:, None] * v).sum(0), 0.0, atol=1e-15)
+    # the separation impulses act along the line of the attachment points (internal, collinear):
+    # total angular momentum about the CM is that of the rigid triangle spinning at omega0
+    w0 = E[0] @ np.array(case.omega0_radps)
+    H0 = sum(m[k] * np.cross(rho[k], np.cross(w0, rho[k])) + E[k] @ (J[k] * (E[k].T @ w0)) for k in range(3))
+    H1 = sum(m[k] * np.cross(rho[k], v[k]) + E[k] @ (J[k] * w[k]) for k in range(3))
+    assert np.allclose(H0, H1, rtol=0, atol=1e-14)
+    # and the offsets do change the spins (the point of the static asymmetry)
+    assert max(np.linalg.norm(E[k] @ w[k] - w0) for k in range(3)) > 1e-3
+
+
+def test_angular_momentum_about_earth_conserved_thrust_off(base, program):
+    case, setup = _spun_up(base, program)
+    modes = setup.modes0.copy()
+    H0 = angular_momentum_earth(setup.y0, 0.0, setup.params)
+    (status, t_r, *_), y_out, modes, _ = run(setup, 5.0, modes=modes, rtol=1e-9)
+    assert status == 0
+    H1 = angular_momentum_earth(y_out[-1], 5.0, setup.params)
+    drift = np.linalg.norm(H1 - H0) / np.linalg.norm(H0)
+    assert drift < 1e-10
+
+
+def test_linear_momentum_conserved_without_gravity(base, program):
+    case, setup = _spun_up(base, program)
+    params = setup.params.copy()
+    params[g.P_MU] = 0.0       # free space: only internal forces, thrust off
+    modes = setup.modes0.copy()
+    m = params[g.P_MASS:g.P_MASS + 3]
+    P0 = sum(m[k] * setup.y0[18 * k + 3:18 * k + 6] for k in range(3))
+    s2 = type(setup)(params, setup.y0, setup.modes0, setup.atol, setup.n_hat_orbit, setup.t_settle_s)
+    (status, *_), y_out, _, _ = run(s2, 5.0, modes=modes, rtol=1e-9)
+    P1 = sum(m[k] * y_out[-1, 18 * k + 3:18 * k + 6] for k in range(3))
+    assert status == 0 and np.allclose(P1, P0, atol=1e-12)
+
+
+def test_energy_conserved_reels_locked(base, program):
+    case, setup = _spun_up(base, program)
+    params = setup.params.copy()
+    params[g.P_ME] = 1e30      # reels that never move again: the system is conservative
+    s2 = type(setup)(params, setup.y0, setup.modes0, setup.atol, setup.n_hat_orbit, setup.t_settle_s)
+    modes = setup.modes0.copy()
+    E0 = energy(setup.y0, 0.0, setup.params, modes)
+    (status, *_), y_out, modes_end, stats = run(s2, 5.0, modes=modes.copy(), rtol=1e-10)
+    assert status == 0 and stats[g.S_SLACK_ALL] > 0      # the tethers did go slack and taut again
+    E1 = energy(y_out[-1], 5.0, params, modes_end)
+    # |E| ~ 1e9 J is gravitational; the relative motion holds ~1e-1 J: conserved to 1e-6 J
+    assert abs(E1 - E0) < 1e-6
+
+
+def test_orthonormality_after_correction(base, program):
+    case, setup = _spun_up(base, program)
+    (status, *_), y_out, _, _ = run(setup, 5.0, rtol=1e-7, n_out=11)
+    assert status == 0
+    for y in y_out:
+        for k in range(3):
+            E = y[18 * k + 6:18 * k + 15].reshape(3, 3)
+            # dense output between steps is not projected: check at step ends below
+    y_end = y_out[-1]
+    for k in range(3):
+        E = y_end[18 * k + 6:18 * k + 15].reshape(3, 3)
+        assert np.max(np.abs(E.T @ E - np.eye(3))) < 1e-12
+
+
+def test_orthonormalize_is_the_nearest_rotation():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        Q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        A = Q + 1e-6 * rng.normal(size=(3, 3))
+        y = A.ravel().copy()
+        g.orthonormalize(y, 0)
+        U, s, Vt = np.linalg.svd(A)
+        assert np.allclose(y.reshape(3, 3), U @ Vt, atol=1e-14)
+        B = y.reshape(3, 3)
+        assert np.max(np.abs(B.T @ B - np.eye(3))) < 1e-14
+
+
+def test_planar_symmetric_stays_planar_and_symmetric(base, program):
+    setup = build_setup(base, program)
+    (status, *_), y_out, _, _ = run(setup, 300.0, rtol=1e-8, n_out=31, t_stops=[base.t_e_s])
+    assert status == 0
+    # planar: every z component of position and velocity stays 0, body rates about z only
+    for k in range(3):
+        o = 18 * k
+        assert np.max(np.abs(y_out[:, o + 2])) < 1e-9 and np.max(np.abs(y_out[:, o + 5])) < 1e-9
+        assert np.max(np.abs(y_out[:, o + 15:o + 17])) < 1e-9
+    # three-fold symmetric: the three reels and sides agree (gravity gradient breaks it at ~1e-4 relative)
+    L = y_out[:, 54::2]
+    assert np.max(np.abs(L - L.mean(1, keepdims=True))) < 1e-3 * np.max(L)
