@@ -96,7 +96,9 @@ S_LOCK_T = 10              # 3 values: time of the last reel stop (s), -1 if nev
 S_LOCKS = 13               # count of reel stops
 S_UNLOCKS = 14             # count of reel restarts
 S_WMAX = 15                # 1/s, max body rate magnitude
-N_STATS = 16
+S_FIRST_SLACK_T = 16       # s, time of the first taut -> slack switch, -1 if never
+S_LAST_SLACK_T = 17        # s, time of the last taut -> slack switch, -1 if never
+N_STATS = 18
 
 
 @njit(cache=True, nogil=True)
@@ -108,6 +110,8 @@ def init_stats(stats):
     stats[S_DMIN] = np.inf
     for k in range(3):
         stats[S_LOCK_T + k] = -1.0
+    stats[S_FIRST_SLACK_T] = -1.0
+    stats[S_LAST_SLACK_T] = -1.0
 
 
 @njit(cache=True, nogil=True)
@@ -352,6 +356,9 @@ def geo_on_event(j, t, y, modes, params, stats, work):
         if modes[MODE_TAUT + k] == 1:
             modes[MODE_TAUT + k] = 0
             stats[S_SLACK_ALL] += 1.0
+            if stats[S_FIRST_SLACK_T] < 0.0:
+                stats[S_FIRST_SLACK_T] = t
+            stats[S_LAST_SLACK_T] = t
             if t >= params[P_TSETTLE]:
                 stats[S_SLACK_AFTER] += 1.0
             if modes[MODE_REEL_FREE + k] == 1 and params[P_STOPSLACK] != 0.0:   # "if T_k <= 0 ... stops"
