@@ -7,9 +7,10 @@ N       ?= 500
 SPEC    ?= dispersions/default.toml
 JOBS    ?= 2
 NAME    ?= default
+SEED    ?= 20230501
 PYTEST_ARGS ?=
 
-.PHONY: venv test test-all nominal simulate dispersion ci-dispersion clean
+.PHONY: venv test test-all nominal simulate dispersion ci-dispersion sensitivity clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -31,8 +32,20 @@ nominal: $(STAMP)
 simulate: $(STAMP)
 	$(BIN)/mc simulate --case nominal --out runs/simulate_nominal.parquet
 
+# The main job: run -> report -> check (pipelines/dispersion.toml); exit status = the verdict's.
 dispersion: $(STAMP)
-	$(BIN)/mc run $(SPEC) -n $(N) --out runs/$(NAME) --jobs $(JOBS) --resume
+	$(BIN)/mc pipeline pipelines/dispersion.toml --set run.n=$(N) --set run.jobs=$(JOBS) \
+	    --set run.spec=$(SPEC) --set run.seed=$(SEED) --set name=$(NAME)
+
+# CI's regression gate on the default design (pipelines/ci.toml).
+ci-dispersion: $(STAMP)
+	$(BIN)/mc pipeline pipelines/ci.toml --set run.jobs=$(JOBS)
+
+# A Saltelli campaign and its variance-based sensitivity.
+sensitivity: $(STAMP)
+	$(BIN)/mc run $(SPEC) -n 64 --design saltelli --out runs/sensitivity --jobs $(JOBS) --resume
+	$(BIN)/mc sensitivity runs/sensitivity
+	$(BIN)/mc report runs/sensitivity --out reports/sensitivity
 
 clean:
 	rm -rf runs reports/*/ .pytest_cache
