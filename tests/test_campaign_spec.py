@@ -79,6 +79,8 @@ BAD = [
     ("[params.E_Pa]\ndist = \"normal\"\nsigma_rel = 0.05\ntruncate_sigma = 3\n[[correlation]]\na = \"E_Pa\"\n"
      "b = \"m_e_kg\"\nrho = 0.5\n", "correlation[0].b", "not a dispersed"),
     ("[params\n", "", "invalid TOML"),
+    # a program-design parameter would never reach the simulator (every run flies the base program)
+    ("[params.T_min_N]\ndist = \"uniform\"\nlow = 0.1\nhigh = 0.3\n", "params.T_min_N", "nominal program only"),
 ]
 
 
@@ -132,13 +134,13 @@ def test_truncated_normal_within_bounds_not_clipped(tmp_path):
 def test_sigma_forms_and_mean_default(tmp_path):
     p = write(tmp_path, "[params]\nE_Pa = { dist = \"normal\", sigma3_rel = 0.15, truncate_sigma = 3 }\n"
                         "m_e_kg = { dist = \"normal\", sigma3 = 0.03, low = 0.1 }\n"
-                        "w_kgps = { dist = \"uniform\", half_width_rel = 0.1 }\n")
+                        "w_g_kgps = { dist = \"uniform\", half_width_rel = 0.1 }\n")
     s = load_spec(p)
     e, me, w = (s.params[i].comps[0] for i in range(3))
     assert e.mean == s.base.E_Pa and math.isclose(e.sigma, 0.05 * s.base.E_Pa)
     assert math.isclose(e.low, s.base.E_Pa * 0.85) and math.isclose(e.high, s.base.E_Pa * 1.15)
     assert me.mean == s.base.m_e_kg and math.isclose(me.sigma, 0.01)
-    assert math.isclose(w.low, 0.9 * s.base.w_kgps) and math.isclose(w.high, 1.1 * s.base.w_kgps)
+    assert math.isclose(w.low, 0.9 * s.base.w_g_kgps) and math.isclose(w.high, 1.1 * s.base.w_g_kgps)
 
 
 def test_sphere_directions_uniform(tmp_path):

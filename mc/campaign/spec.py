@@ -75,6 +75,8 @@ __all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec",
 _FIELDS = {f.name: f for f in dataclasses.fields(Case)}
 
 VECTOR_FIELDS = ("omega0_radps", "dv_r1_mps", "dv_r3_mps")
+PROGRAM_ONLY_FIELDS = ("p_kgps2", "w_kgps", "T_min_N", "program_case", "name")
+"""Case fields that only shape the nominal program (3.1), designed once from the undispersed base."""
 """Triples that are 3-D vectors (components along axes) rather than one value per satellite."""
 
 UPPER_LIMITS = {"dD_over_D": (0.5, "the centre of mass must stay inside the sphere"),
@@ -458,6 +460,9 @@ def _parse_param(name: str, table, base: Case, origin: str) -> ParamSpec:
     where = f"{origin}: params.{name}"
     if name not in _FIELDS:
         raise SpecError(f"{where}: unknown parameter (see `mc params`)")
+    if name in PROGRAM_ONLY_FIELDS:
+        raise SpecError(f"{where}: parameter of the nominal program only; every run flies the program of "
+                        f"the base case, so a draw would never reach the simulator (set it in the base case)")
     if not isinstance(table, dict):
         raise SpecError(f"{where}: expected a table with a dist key, got {table!r}")
     md = _FIELDS[name].metadata
