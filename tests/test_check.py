@@ -103,7 +103,7 @@ def test_requirements_file_parses():
     reqs = load_requirements(REQ)
     names = [c.name for c in reqs.criteria]
     assert names == CHECK_NAMES
-    assert reqs.parameters["L_d_m"] == 500.0 and reqs.parameters["omega_nominal"] == 0.0151
+    assert reqs.parameters["L_d_m"] == 500.0 and reqs.parameters["omega_nominal"] == 0.01493  # mc nominal --case nominal
     c = reqs.criterion("tether_length")
     assert c.op == "within_rel" and c.tol == 0.01 and c.value == 500.0 and c.value_ref == "L_d_m"
     assert c.thresholds() == [495.0, 505.0]

@@ -134,3 +134,12 @@ def test_parquet_roundtrip(prog, tmp_path):
     assert json.loads(meta[b"tether_mc.case"])["name"] == "paper_table"
     assert json.loads(meta[b"tether_mc.summary"])["tau_e"] == pytest.approx(prog.summary.tau_e)
     assert np.allclose(t.column("l_1_m").to_numpy(), prog.l_m[:, 0])
+
+
+def test_requirements_omega_nominal_is_the_nominal_programs():
+    # pipelines/requirements.toml's final_spin criterion is centred on the program of case `nominal`
+    from pathlib import Path
+    from mc.report.requirements import load_requirements
+    req = load_requirements(Path(__file__).resolve().parents[1] / "pipelines" / "requirements.toml")
+    prog = compute_nominal(load_case("nominal"))
+    assert req.parameters["omega_nominal"] == pytest.approx(prog.summary.omega_final, rel=1e-3)
