@@ -107,7 +107,7 @@ def test_requirements_file_parses():
     c = reqs.criterion("tether_length")
     assert c.op == "within_rel" and c.tol == 0.01 and c.value == 500.0 and c.value_ref == "L_d_m"
     assert c.thresholds() == [495.0, 505.0]
-    assert reqs.criterion("final_spin").thresholds() == pytest.approx([0.0151 * 0.8, 0.0151 * 1.2])
+    assert reqs.criterion("final_spin").thresholds() == pytest.approx([0.01493 * 0.8, 0.01493 * 1.2])
     assert all(c.reason for c in reqs.criteria)
     with pytest.raises(Exception):
         c.op = "<"  # frozen
