@@ -67,3 +67,25 @@ def test_cli_help_works():
     for args in (["--help"], ["nominal", "--help"], ["params", "--help"]):
         r = subprocess.run([sys.executable, "-m", "mc.cli", *args], capture_output=True, text=True)
         assert r.returncode == 0 and "usage" in r.stdout
+
+
+def test_cli_simulate_json_and_history(tmp_path, capsys):
+    import pyarrow.parquet as pq
+    out = tmp_path / "h.parquet"
+    assert main(["simulate", "--case", "nominal", "--set", "t_end_s=300", "--set", "n_out=31",
+                 "--out", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for k in ("status", "omega_final", "omega_final_rel", "side_final_m", "alpha_max_deg",
+              "alpha_prev_dev_max_deg", "tension_max_N", "tension_min_after_deploy_N", "steps", "rhs_evals",
+              "wall_s", "formed"):
+        assert k in d, k
+    assert d["status"] == 0 and len(d["side_final_m"]) == 3
+    t = pq.read_table(out)
+    units = json.loads(t.schema.metadata[b"tether_mc.units"])
+    assert units["T_1_N"] == "N" and t.num_rows == 31 and "alpha_prev_3_deg" in t.column_names
+
+
+def test_cli_simulate_bad_key_exit_2(tmp_path, capsys):
+    out = tmp_path / "h.parquet"
+    assert main(["simulate", "--set", "D_m=-1", "--out", str(out)]) == 2
+    assert "D_m" in capsys.readouterr().err and not out.exists()

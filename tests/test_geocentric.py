@@ -119,11 +119,12 @@ def test_angular_momentum_about_earth_conserved_thrust_off(base, program):
     case, setup = _spun_up(base, program)
     modes = setup.modes0.copy()
     H0 = angular_momentum_earth(setup.y0, 0.0, setup.params)
-    (status, t_r, *_), y_out, modes, _ = run(setup, 5.0, modes=modes, rtol=1e-9)
+    # at the default tolerance (rtol 1e-6); issue 3 requires a relative drift < 1e-8
+    (status, t_r, *_), y_out, modes, _ = run(setup, 5.0, modes=modes, rtol=case.rtol)
     assert status == 0
     H1 = angular_momentum_earth(y_out[-1], 5.0, setup.params)
     drift = np.linalg.norm(H1 - H0) / np.linalg.norm(H0)
-    assert drift < 1e-10
+    assert drift < 1e-12      # measured 3e-16 (round-off of |H| ~ 1e12 kg m^2/s)
 
 
 def test_linear_momentum_conserved_without_gravity(base, program):
