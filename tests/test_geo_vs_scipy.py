@@ -204,21 +204,23 @@ def test_integrate_matches_solve_ivp_dop853():
     lines = [f"scipy DOP853 rtol 1e-12: {ref.nfev} rhs evals; vs rtol 1e-13: " +
              ", ".join(f"{k} {v:.1e}" for k, v in e_ref.items())]
     results = {}
-    for rtol, atol_scale in ((1e-7, 1.0), (1e-10, 1e-3), (1e-10, 1.0)):
+    # the case's default tolerances, then tighter ones (atol scaled like rtol, and not)
+    for rtol, atol_pos in ((case.rtol, case.atol_pos_m), (1e-8, 1e-7), (1e-10, 1e-9), (1e-10, case.atol_pos_m)):
+        atol_scale = atol_pos / case.atol_pos_m
         r = _ours(s, t1, rtol, atol_scale, [case.t_e_s])
         assert r["status"] == 0 and r["events"] == 0 and np.array_equal(r["modes"], modes0), r
         e = _errors(r["y"], yr, s)
-        results[(rtol, atol_scale)] = e
-        lines.append(f"ours rtol {rtol:g} atol x{atol_scale:g}: {r['steps']} steps, {r['rejected']} rejected, "
+        results[(rtol, atol_pos)] = e
+        lines.append(f"ours rtol {rtol:g} atol_pos {atol_pos:g} m: {r['steps']} steps, {r['rejected']} rejected, "
                      f"{r['nfev']} rhs evals; " + ", ".join(f"{k} {v:.1e}" for k, v in e.items()))
     msg = "\n".join(lines)
     print(msg)
     # the reference is far better than what is tested
     assert e_ref["side_rel"] < 1e-10 and e_ref["L_rel"] < 1e-11, msg
     # global error within a small multiple of the requested tolerance (relative side vectors, reels,
-    # DCM entries; the atol of positions is 1e-6 m on sides >= 0.25 m)
-    for (rtol, atol_scale), e in results.items():
-        tol = max(rtol, 4e-6 * atol_scale)
+    # DCM entries; atol_pos on sides >= l0 = 0.25 m is a relative atol_pos/l0)
+    for (rtol, atol_pos), e in results.items():
+        tol = max(rtol, atol_pos / case.l0_m)
         assert e["side_rel"] < 10 * tol and e["L_rel"] < 10 * tol and e["E_abs"] < 10 * tol, msg
         assert e["w_rel"] < 100 * tol, msg
 
