@@ -398,6 +398,16 @@ def section_sweep(n, rtol_only, notes):
         se_f = math.sqrt(max(fa * (1 - fa), 1.0 / n) / n)
         print(f"  {'fraction formed':<28}{fa:>16.3f}{fb:>16.3f}{fb - fa:>12.3f}{se_f:>11.3f}"
               f"{abs(fb - fa) / se_f:>9.2f}   runs whose verdict flips: {flips}")
+        for key in ("omega_final", "alpha_max_deg"):
+            a, b = col(A, key), col(B, key)
+            i = int(np.nanargmax(np.abs(b - a)))
+            print(f"  largest per-run change of {key}: run {i}: {a[i]:.9g} -> {b[i]:.9g} "
+                  f"(events {A[i]['events']} -> {B[i]['events']}, slack switches {A[i]['slack_events_total']} -> "
+                  f"{B[i]['slack_events_total']}, reel stops {A[i]['reel_stops']} -> {B[i]['reel_stops']})")
+        a, b = col(A, "omega_final"), col(B, "omega_final")
+        rel = np.abs(b - a) / np.abs(a)
+        print(f"  runs with |d omega_final|/omega > 1e-6, 1e-4, 1e-3: {int(np.sum(rel > 1e-6))}, "
+              f"{int(np.sum(rel > 1e-4))}, {int(np.sum(rel > 1e-3))} of {n}")
         st_a = sum(r["status"] != 0 for r in A)
         st_b = sum(r["status"] != 0 for r in B)
         print(f"  failed runs (status != 0): default {st_a}, {lab} {st_b}")

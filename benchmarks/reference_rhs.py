@@ -2,7 +2,8 @@
 readable re-implementation of ``mc.core.geocentric.geo_rhs`` for tests and benchmarks.
 
 Written from the equations (module docstring of mc/core/geocentric.py), not from the numba loops:
-per-satellite quantities are (3, 3) arrays, rotations are matrix products, torques ``np.cross``.
+per-satellite quantities are (3, 3) arrays, rotations are matrix products, torques cross products
+(row-wise, as np.cross).
 
     model = ReferenceModel(setup.params)
     dydt = model.rhs(t, y, modes)               # Encke form, same layout as geo_rhs
@@ -150,15 +151,15 @@ class ReferenceModel:
         taut = np.asarray(modes[g.MODE_TAUT:g.MODE_TAUT + 3]) == 1
         T = np.where(taut, self.Cs * (dist - L) / L, 0.0)
         f = (T / dist)[:, None] * d                      # tether k pulls k towards k+1 ...
-        f_prev = f[PREV]                   # ... and k+1 back: satellite k feels -f_{k-1}
+        f_prev = f[PREV]                                 # ... and k+1 back: k feels -f_{k-1}
         F = f - f_prev
-        M = cross(a, f) - cross(b, f_prev)         # torques about each CM, inertial axes (4.7)
+        M = cross(a, f) - cross(b, f_prev)               # torques about each CM, inertial (4.7)
         if modes[g.MODE_THRUST] == 1:
             F = F + np.einsum("kij,kj->ki", E, self.F_body)
         Mb = np.einsum("kji,kj->ki", E, M)               # E^T M
         Jw = self.J * w
-        dw = (Mb - cross(w, Jw)) / self.J             # Euler (4.6)
-        dE = E @ skew(w)                                # Poisson (4.8)
+        dw = (Mb - cross(w, Jw)) / self.J                # Euler (4.6)
+        dE = E @ skew(w)                                 # Poisson (4.8)
         free = np.asarray(modes[g.MODE_REEL_FREE:g.MODE_REEL_FREE + 3]) == 1
         U = self.control_force(t, L, Ld)
         dreel = np.where(free[:, None], np.stack([Ld, (T - U) / self.me], -1), 0.0)
