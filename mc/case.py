@@ -139,11 +139,12 @@ class Case:
                         "oscillation periods (issue 3 asks >= 1500 s)", "end time of the simulation", positive=True)
     n_out: int = _p(401, "-", "our choice: common output grid for Monte Carlo envelopes",
                     "number of points of the output time grid", positive=True, kind=int)
-    rtol: float = _p(1e-6, "-", "our choice: tightening 100x changes nominal final spin and sides by < 1e-7 "
-                     "relative (benchmarks/bench_simulate.py, docs/MODEL.md)",
+    rtol: float = _p(1e-7, "-", "our choice: the tolerance sweep of benchmarks/bench_simulate.py (docs/MODEL.md); "
+                     "at 1e-6 one stick-slipping run in 100 ends on a different branch",
                      "relative tolerance of the integrator", positive=True)
-    atol_pos_m: float = _p(1e-5, "m", "our choice: positions relative to the reference orbit (Encke), "
-                           "velocities and reel rates get 1e-2 of it per second, see docs/MODEL.md",
+    atol_pos_m: float = _p(1e-6, "m", "our choice: positions relative to the reference orbit (Encke); "
+                           "velocities and reel rates get 1e-2 of it per second, DCM entries and body rates "
+                           "1e-3 of it (per m, per s), see docs/MODEL.md",
                            "absolute tolerance on positions relative to the reference orbit", positive=True)
 
     # ------------------------------------------------------------------------------------------

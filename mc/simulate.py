@@ -52,7 +52,18 @@ def nominal_program_for(case: Case) -> NominalProgram:
     if case.program_case:
         from .case import load_case
         return nominal_program_for(load_case(case.program_case))
-    return _nominal_cached(case.replace(name="-"))
+    return _nominal_cached(_program_key(case))
+
+
+PROGRAM_FIELDS = ("masses_kg", "altitude_m", "L_d_m", "l0_m", "theta0_deg", "v_sep_mps", "dv_r1_mps", "dv_r3_mps",
+                  "omega0_radps", "thrust_N", "phi_deg", "t_e_s", "isp_mps", "p_kgps2", "w_kgps", "T_min_N",
+                  "t_end_s")
+"""Case fields the nominal program (planar Lagrange model) depends on."""
+
+
+def _program_key(case: Case) -> Case:
+    """The case with every field the program does not use reset to its default (cache key)."""
+    return Case(**{f: getattr(case, f) for f in PROGRAM_FIELDS})
 
 
 @dataclass
