@@ -106,14 +106,16 @@ def _verdict_html(res: CheckResult) -> str:
 
 def _identity_html(camp: Campaign) -> str:
     m = camp.manifest
+    sw = m.get("software") if isinstance(m.get("software"), dict) else {}
     keys = [("campaign", str(camp.path)), ("runs (summary rows)", camp.n), ("n (manifest)", m.get("n", "?")),
             ("design", m.get("design", "?")), ("seed", m.get("seed", "?")), ("base case", m.get("base_case", "?")),
-            ("chunk size", m.get("chunk_size", "?")), ("package version", m.get("package_version", "?")),
-            ("git revision", m.get("git_revision") or "unknown"),
+            ("chunk size", m.get("chunk_size", "?")), ("package version", m.get("package_version", sw.get("mc", "?"))),
+            ("git revision", (m.get("git_revision") or sw.get("git_revision") or "unknown")
+             + (" (dirty tree)" if sw.get("git_dirty") else "")),
             ("completed runs", int(camp.ok.sum())), ("failed runs", int((~camp.ok).sum())),
             ("history files", len(camp.history_files))]
     rows = "".join(f"<tr><th>{E(k)}</th><td>{_fmt(v) if not isinstance(v, str) else E(v)}</td></tr>" for k, v in keys)
-    vers = m.get("versions")
+    vers = m.get("versions") or {k: v for k, v in sw.items() if k not in ("git_revision", "git_dirty")}
     vtxt = ", ".join(f"{E(str(k))} {E(str(v))}" for k, v in vers.items()) if isinstance(vers, dict) else "?"
     chunks = m.get("chunks") if isinstance(m.get("chunks"), list) else []
     ch = "".join(f"<tr><td>{E(str(c.get('file', '?')))}</td><td class=num>{_fmt(c.get('rows', '?'))}</td>"

@@ -62,9 +62,9 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
                                     label=f"{lv:.0%} band")
             ax.plot(t, e.min * scale, color="#6baed6", lw=0.7, ls=":", label="min / max")
             ax.plot(t, e.max * scale, color="#6baed6", lw=0.7, ls=":")
-            ax.plot(t, e.median * scale, color="#08306b", lw=1.4, label="median")
+            ax.plot(t, e.median * scale, color="#08306b", lw=1.4, label="median", zorder=5)
             if e.nominal is not None:
-                ax.plot(t, e.nominal * scale, color="k", lw=1.1, ls="--", label="nominal")
+                ax.plot(t, e.nominal * scale, color="k", lw=1.1, ls="--", label="nominal", zorder=6)
             nf = 0
             for rid, tr in e.traces.items():
                 if rid in failed_ids and nf < max_traces:
@@ -72,9 +72,9 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
                             label="failed runs" if nf == 0 else None)
                     nf += 1
             for i, rid in enumerate(w for w in worst_ids if w not in failed_ids and w in e.traces):
-                if i >= max_traces:
+                if i >= min(max_traces, 3):      # a few traces: the bands must stay readable
                     break
-                ax.plot(t, e.traces[rid] * scale, color="#ff7f0e", lw=0.8, alpha=0.8,
+                ax.plot(t, e.traces[rid] * scale, color="#ff7f0e", lw=0.5, alpha=0.55,
                         label="worst runs" if i == 0 else None)
             ax.set_ylabel(f"{c} ({unit})", fontsize=8)
             ax.tick_params(labelsize=7)
