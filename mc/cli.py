@@ -107,17 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_nominal)
 
-    try:
-        from .simulate import add_cli as add_sim
-        add_sim(sub)
-    except ImportError:  # pragma: no cover - during development
-        pass
-    for mod in ("mc.campaign.cli", "mc.report.cli"):
-        try:
-            __import__(mod)
-            sys.modules[mod].add_cli(sub)
-        except ImportError:
-            pass
+    from .campaign.cli import add_cli as add_campaign
+    from .report.cli import add_cli as add_report
+    from .simulate import add_cli as add_simulate
+    add_simulate(sub)
+    add_campaign(sub)
+    add_report(sub)
     return ap
 
 
