@@ -47,8 +47,10 @@ def test_shipped_pipelines_parse():
     assert d["run"]["out"] == "runs/default" and d["check"]["max_failure_rate"] == 0.01
     assert d["run"]["n"] >= 299  # enough runs to claim 1 % at 95 % with zero failures
     ci = load_pipeline(ROOT / "pipelines" / "ci.toml", ["run.n=20", "check.confidence=0.9"])
-    assert ci["check"]["placeholder"] is True and ci["run"]["n"] == 20 and ci["check"]["confidence"] == 0.9
-    assert "PLACEHOLDER" in (ROOT / "pipelines" / "ci.toml").read_text()
+    assert ci["run"]["n"] == 20 and ci["check"]["confidence"] == 0.9
+    # the gate's allowed rate is set from the measured rate plus a margin, with the reason in the file
+    assert not ci["check"].get("placeholder") and ci["check"]["max_failure_rate"] == 0.03
+    assert "Measured" in (ROOT / "pipelines" / "ci.toml").read_text()
     assert mc_command()
 
 
