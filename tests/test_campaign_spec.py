@@ -39,8 +39,8 @@ def test_shipped_default_spec_parses_and_samples():
 
 def test_shipped_paper_perturbed_spec():
     s = load_spec(ROOT / "dispersions" / "paper_perturbed.toml")
-    assert s.fixed_overrides["masses_kg"] == (8.0, 10.0, 12.0)
-    assert s.fixed_overrides["omega0_radps"] == (0.1, -0.1, 0.1)
+    assert s.base.name == "paper_perturbed" and s.base.program_case == "nominal"
+    assert s.base.omega0_radps == (0.1, -0.1, 0.1)
     df = sample(s, None, 4)
     c = case_for_run(s, df.iloc[2])
     assert c.masses_kg == (8.0, 10.0, 12.0) and c.dD_over_D == (0.1, 0.1, 0.1) and c.inertia_asym == (0.1,) * 3
