@@ -202,9 +202,10 @@ class Runner:
     """Picklable campaign runner: simulates dispersed cases against one fixed nominal program."""
     program: NominalProgram
     history: bool = True
+    full: bool = False
 
     def __call__(self, case: Case) -> SimResult:
-        return run_case(case, self.program, history=self.history,
+        return run_case(case, self.program, history=self.history, full=self.full,
                         t_settle_s=self.program.summary.t99_s)
 
 

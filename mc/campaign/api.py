@@ -273,7 +273,7 @@ def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
     return man, spec
 
 
-def rerun(campaign_dir, run_id: int, runner=None) -> tuple[dict, Any]:
+def rerun(campaign_dir, run_id: int, runner=None, full: bool = False) -> tuple[dict, Any]:
     """Reproduce run ``run_id`` of a campaign from its manifest.
 
     Returns (row, output): row is the stored summary row (inputs and outputs) when the run's chunk is
@@ -303,7 +303,7 @@ def rerun(campaign_dir, run_id: int, runner=None) -> tuple[dict, Any]:
                                     f"regenerated from the manifest {inputs[bad[0]]!r}")
     case = case_for_run(spec, inputs)
     if runner is None:
-        runner = SimulatorRunner(spec.base, history=True)
+        runner = SimulatorRunner(spec.base, history=True, full=full)
     out = runner(case)
     return row, out
 

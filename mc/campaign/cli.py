@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import math
 import sys
 import traceback
@@ -92,7 +93,7 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
     from .api import compare_rerun, rerun
     from .execute import _history_arrays
     try:
-        row, out = rerun(ns.campaign, ns.run)
+        row, out = rerun(ns.campaign, ns.run, full=bool(ns.out))
     except CaseError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2
@@ -105,13 +106,26 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
     if ns.out:
         import numpy as np
         import pandas as pd
-        arrays, problem = _history_arrays(getattr(out, "history", None))
-        if problem:
-            print(f"{ns.out}: cannot write the history: {problem}", file=sys.stderr)
-            return 1
-        df = pd.DataFrame({"run_id": np.full(arrays["t"].size, ns.run, dtype=np.int64), **arrays})
+        full = getattr(out, "full", None)
+        if full:      # the simulator's full time history: every state and derived channel, SI units
+            arrays = {k: np.asarray(v) for k, v in full.items()}
+        else:
+            arrays, problem = _history_arrays(getattr(out, "history", None))
+            if problem:
+                print(f"{ns.out}: cannot write the history: {problem}", file=sys.stderr)
+                return 1
+        n_t = len(next(iter(arrays.values())))
+        df = pd.DataFrame({"run_id": np.full(n_t, ns.run, dtype=np.int64), **arrays})
         Path(ns.out).parent.mkdir(parents=True, exist_ok=True)
-        df.to_parquet(ns.out, index=False)
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+        table = pa.Table.from_pandas(df, preserve_index=False)
+        units = getattr(out, "units", None) or {}
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                               b"tether_mc.units": json.dumps(units).encode()})
+        tmp = f"{ns.out}.tmp-{os.getpid()}"
+        pq.write_table(table, tmp)
+        os.replace(tmp, ns.out)
     if ns.json:
         print(json.dumps({"run_id": ns.run, "row": {k: _jsonable(v) for k, v in row.items()},
                           "rerun_summary": summ, "stored": stored, "identical": stored and not diffs,

@@ -58,16 +58,17 @@ class SimulatorRunner:
     worker process on first use."""
     base: Any
     history: bool = True
+    full: bool = False          # also every state and derived channel (mc rerun --out)
 
     def __call__(self, case):
-        return _simulator(self.base, self.history)(case)
+        return _simulator(self.base, self.history, self.full)(case)
 
 
 @functools.lru_cache(maxsize=4)
-def _simulator(base, history: bool):
+def _simulator(base, history: bool, full: bool = False):
     import mc.simulate as sim  # noqa: PLC0415 - lazily, in the worker
     if hasattr(sim, "Runner") and hasattr(sim, "nominal_program_for"):
-        return sim.Runner(program=sim.nominal_program_for(base), history=history)
+        return sim.Runner(program=sim.nominal_program_for(base), history=history, full=full)
     return sim.run_case
 
 
