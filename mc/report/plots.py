@@ -77,6 +77,10 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
                 ax.plot(t, e.traces[rid] * scale, color="#ff7f0e", lw=0.5, alpha=0.55,
                         label="worst runs" if i == 0 else None)
             ax.set_ylabel(f"{c} ({unit})", fontsize=8)
+            if c == "omega" and np.nanmin(e.min) > 0:
+                # the spin falls by ~50x from separation to the end: a log axis shows both phases
+                ax.set_yscale("log")
+                ax.tick_params(which="minor", labelsize=6)
             ax.tick_params(labelsize=7)
             ax.grid(alpha=0.3)
         axes[0, 0].legend(fontsize=7, ncol=4, loc="best")
