@@ -172,28 +172,31 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
             hist[f"L_{k + 1}"] = y_out[:, g.OFF_REEL + 2 * k]
         hist["omega"] = ch["omega"]
     full_d, units = {}, {}
+
+    def put(name, values, unit):
+        full_d[name] = values
+        units[name] = unit
+
     if full:
-        full_d["t_s"] = t; units["t_s"] = "s"
+        put("t_s", t, "s")
         for k in range(3):
-            o = g.SAT_STRIDE * k
+            o, n = g.SAT_STRIDE * k, k + 1
             for c, ax in enumerate("xyz"):
-                full_d[f"rho_{k + 1}_{ax}_m"] = y_out[:, o + c]; units[f"rho_{k + 1}_{ax}_m"] = "m"
-                full_d[f"v_{k + 1}_{ax}_mps"] = y_out[:, o + 3 + c]; units[f"v_{k + 1}_{ax}_mps"] = "m/s"
-                full_d[f"w_{k + 1}_{ax}_radps"] = y_out[:, o + 15 + c]; units[f"w_{k + 1}_{ax}_radps"] = "1/s"
+                put(f"rho_{n}_{ax}_m", y_out[:, o + c], "m")
+                put(f"v_{n}_{ax}_mps", y_out[:, o + 3 + c], "m/s")
+                put(f"w_{n}_{ax}_radps", y_out[:, o + 15 + c], "1/s")
             for i in range(9):
-                full_d[f"E_{k + 1}_{i // 3}{i % 3}"] = y_out[:, o + 6 + i]; units[f"E_{k + 1}_{i // 3}{i % 3}"] = "-"
-            full_d[f"L_{k + 1}_m"] = y_out[:, g.OFF_REEL + 2 * k]; units[f"L_{k + 1}_m"] = "m"
-            full_d[f"Ldot_{k + 1}_mps"] = y_out[:, g.OFF_REEL + 2 * k + 1]; units[f"Ldot_{k + 1}_mps"] = "m/s"
-            full_d[f"side_{k + 1}_m"] = ch["side"][:, k]; units[f"side_{k + 1}_m"] = "m"
-            full_d[f"T_{k + 1}_N"] = ch["T"][:, k]; units[f"T_{k + 1}_N"] = "N"
-            full_d[f"alpha_{k + 1}_deg"] = ch["alpha"][:, k]; units[f"alpha_{k + 1}_deg"] = "deg"
-            full_d[f"alpha_prev_{k + 1}_deg"] = ch["alpha_prev"][:, k]; units[f"alpha_prev_{k + 1}_deg"] = "deg"
-            l_nom = np.interp(t, program.t_s, program.l_m[:, k])
-            ld_nom = np.interp(t, program.t_s, program.ldot_mps[:, k])
-            full_d[f"l_nom_{k + 1}_m"] = l_nom; units[f"l_nom_{k + 1}_m"] = "m"
-            full_d[f"ldot_nom_{k + 1}_mps"] = ld_nom; units[f"ldot_nom_{k + 1}_mps"] = "m/s"
-        full_d["omega_radps"] = ch["omega"]; units["omega_radps"] = "1/s (absolute)"
-        full_d["omega_rel_radps"] = ch["omega_rel"]; units["omega_rel_radps"] = "1/s (relative to the orbital frame)"
+                put(f"E_{n}_{i // 3}{i % 3}", y_out[:, o + 6 + i], "-")
+            put(f"L_{n}_m", y_out[:, g.OFF_REEL + 2 * k], "m")
+            put(f"Ldot_{n}_mps", y_out[:, g.OFF_REEL + 2 * k + 1], "m/s")
+            put(f"side_{n}_m", ch["side"][:, k], "m")
+            put(f"T_{n}_N", ch["T"][:, k], "N")
+            put(f"alpha_{n}_deg", ch["alpha"][:, k], "deg")
+            put(f"alpha_prev_{n}_deg", ch["alpha_prev"][:, k], "deg")
+            put(f"l_nom_{n}_m", np.interp(t, program.t_s, program.l_m[:, k]), "m")
+            put(f"ldot_nom_{n}_mps", np.interp(t, program.t_s, program.ldot_mps[:, k]), "m/s")
+        put("omega_radps", ch["omega"], "1/s (absolute)")
+        put("omega_rel_radps", ch["omega_rel"], "1/s (relative to the orbital frame)")
     return SimResult(s, hist, full_d, units)
 
 
