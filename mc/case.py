@@ -17,6 +17,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .errors import InputError
+
 __all__ = [
     "Case",
     "CaseError",
@@ -34,8 +36,8 @@ R_EARTH_M = 6378137.0
 """Earth's equatorial radius, m (WGS-84); altitude is measured from it."""
 
 
-class CaseError(ValueError):
-    """A one-line, user-facing error: ``<file>: <key>: <reason>``."""
+class CaseError(InputError):
+    """A one-line, user-facing error in a case: ``<file>: <key>: <reason>``."""
 
 
 def _p(default, unit: str, source: str, doc: str, *, vec: int = 0, positive: bool = False,

@@ -1,0 +1,36 @@
+"""Errors and exit codes of tether-mc: one hierarchy, one table (ground layer: imports nothing of mc).
+
+Every user-facing error is a :class:`McError`. Its message is one line (``<file>: <key>: <reason>``
+where a file and key apply) and its ``exit_code`` comes from :data:`EXIT_CODES`, so the command line
+prints ``str(err)`` and exits with ``err.exit_code`` in one place.
+"""
+
+EXIT_OK = 0
+EXIT_NOT_PASS = 1
+EXIT_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+EXIT_CODES = {
+    EXIT_OK: "success; for a verdict: PASS",
+    EXIT_NOT_PASS: "the verdict is not a PASS (FAIL, INCONCLUSIVE or an incomplete campaign), or a rerun differs",
+    EXIT_INPUT: "broken input: a bad case, spec, requirements, pipeline, option or path; nothing was written",
+    EXIT_INTERRUPTED: "interrupted (Ctrl-C / SIGTERM); finished chunks are kept and --resume continues",
+}
+
+
+class McError(Exception):
+    """Base of every user-facing error of tether-mc; the CLI prints it on one line and exits ``exit_code``."""
+
+    exit_code = EXIT_INPUT
+
+
+class InputError(McError, ValueError):
+    """A bad value, key, unit or file in what the user gave (case, spec, requirements, pipeline, option)."""
+
+
+class PathError(InputError):
+    """An input or output path that cannot be used (missing, wrong kind, not writable, not ours to replace)."""
+
+
+class DatasetError(McError):
+    """A campaign dataset that is missing, unreadable or inconsistent."""
