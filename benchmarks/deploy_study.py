@@ -43,7 +43,7 @@ def main(argv=None):
         row(f"l0={l0} m", base.replace(l0_m=l0))
     for me in (0.05, 1.0, 5.0):
         row(f"m_e={me} kg", base.replace(m_e_kg=me))
-    row("reel force clamped U>=0 (D10)", base.replace(brake_only_force=True))
+    row("reel force clamped U>=0 (D10)", base.replace(U_min_N=0.0))
     row("no reel stop on slack", base.replace(reel_stop_on_slack=False))
     row("impulses at attachments (5.2 lit.)", base.replace(sep_impulse_at_attachment=True))
     row("rtol 1e-9", base.replace(rtol=1e-9))

@@ -85,7 +85,7 @@ class ReferenceModel:
         self.Cs = p[g.P_CS]
         self.me = p[g.P_ME]
         self.pg, self.wg = p[g.P_PG], p[g.P_WG]
-        self.brake_only = p[g.P_UCLAMP] != 0.0
+        self.U_min, self.U_max = p[g.P_UMIN], p[g.P_UMAX]
         n_tab = int(p[g.P_TAB_N])
         t_tab = p[g.P_TAB_T0] + p[g.P_TAB_DT] * np.arange(n_tab)
         tab = p[g.P_TAB:g.P_TAB + 6 * n_tab].reshape(n_tab, 6)
@@ -118,10 +118,10 @@ class ReferenceModel:
         return h00 * l0 + h10 * h * d0 + h01 * l1 + h11 * h * d1, (1 - u) * d0 + u * d1
 
     def control_force(self, t: float, L: np.ndarray, Ld: np.ndarray) -> np.ndarray:
-        """Reel force U_k of (4.5); a brake (U >= 0) when the case says so."""
+        """Reel force U_k of (4.5), saturated to U_min <= U_k <= U_max (docs/MODEL.md D12)."""
         l, ld = self.program(t)
         U = self.pg * (L - l) + self.wg * (Ld - ld)
-        return np.maximum(U, 0.0) if self.brake_only else U
+        return np.clip(U, self.U_min, self.U_max)
 
     @staticmethod
     def split(y: np.ndarray):

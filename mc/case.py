@@ -41,9 +41,10 @@ class CaseError(InputError):
 
 
 def _p(default, unit: str, source: str, doc: str, *, vec: int = 0, positive: bool = False,
-       nonneg: bool = False, kind: type = float):
+       nonneg: bool = False, kind: type = float, inf_ok: bool = False):
+    """A Case field; ``inf_ok``: +-inf is a meaningful value (an absent limit), NaN never is."""
     return field(default=default, metadata=dict(unit=unit, source=source, doc=doc, vec=vec,
-                                                positive=positive, nonneg=nonneg, kind=kind))
+                                                positive=positive, nonneg=nonneg, kind=kind, inf_ok=inf_ok))
 
 
 T1 = "Zabolotnov & Chen 2023, Table 1"
@@ -121,9 +122,12 @@ class Case:
     reel_stop_on_slack: bool = _p(True, "-", "Zabolotnov & Chen 2023, section 4 ('if L_k' <= 0 or T_k <= 0 "
                                   "the release stops: L_k' = L_k'' = 0')", "stop a reel (L' = 0) when its tether "
                                   "goes slack; false: stop only when L' reaches 0", kind=bool)
-    brake_only_force: bool = _p(False, "-", "our reading of section 4 ('the mechanisms only brake the "
-                                "tether'), docs/MODEL.md D10", "clamp the reel force U_k of (4.5) at >= 0 "
-                                "(a brake cannot push tether out)", kind=bool)
+    U_min_N: float = _p(-math.inf, "N", "Zabolotnov & Chen 2023, (4.5) as printed (unlimited); our extension, "
+                        "docs/MODEL.md D12 (0: a pure brake, D10)", "lower limit of the reel force U_k of (4.5): "
+                        "-U_min_N is the largest force with which the mechanism can push tether out", inf_ok=True)
+    U_max_N: float = _p(math.inf, "N", "Zabolotnov & Chen 2023, (4.5) as printed (unlimited); our extension, "
+                        "docs/MODEL.md D12", "upper limit of the reel force U_k of (4.5): the largest braking "
+                        "force of the mechanism", inf_ok=True)
     # --- satellites ---------------------------------------------------------------------------
     D_m: float = _p(0.25, "m", "our choice (paper gives none): sphere of 10 kg at ~1.2 g/cm^3 bulk density, "
                     "like a CubeSat's 1.33 kg per litre; see docs/MODEL.md D4", "satellite sphere diameter",
@@ -186,7 +190,7 @@ def _coerce(key: str, value: Any, origin: str):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise CaseError(f"{origin}: {k}: expected a number, got {v!r}")
         x = float(v)
-        if not math.isfinite(x):
+        if not math.isfinite(x) and not (md.get("inf_ok") and not math.isnan(x)):
             raise CaseError(f"{origin}: {k}: must be finite, got {v!r}")
         if md["positive"] and x <= 0:
             raise CaseError(f"{origin}: {k}: must be > 0 ({md['unit']}), got {v!r}")
@@ -233,6 +237,9 @@ def _check_consistency(case: Case, origin: str) -> None:
         raise CaseError(f"{origin}: t_e_s: cut-off time must precede t_end_s ({case.t_e_s} >= {case.t_end_s})")
     if case.n_out < 2:
         raise CaseError(f"{origin}: n_out: need at least 2 output points, got {case.n_out}")
+    if not case.U_min_N <= case.U_max_N or case.U_min_N == math.inf or case.U_max_N == -math.inf:
+        raise CaseError(f"{origin}: U_min_N: reel force limits need U_min_N <= U_max_N, U_min_N < inf and "
+                        f"U_max_N > -inf (got {case.U_min_N}, {case.U_max_N})")
     for i, a in enumerate(case.inertia_asym):
         if a >= 2.0:
             raise CaseError(f"{origin}: inertia_asym[{i}]: must be < 2 so that J_y > 0, got {a}")
@@ -245,6 +252,9 @@ def case_from_dict(data: dict, origin: str = "<dict>", base: Case | None = None)
     """Build a validated :class:`Case` from a flat mapping; unknown keys are errors."""
     kw = {}
     for key, value in data.items():
+        if key == "brake_only_force":
+            raise CaseError(f"{origin}: {key}: replaced by the reel force limits; a pure brake is "
+                            f"U_min_N = 0 (see `mc params`, docs/MODEL.md D12)")
         if key not in _FIELDS:
             raise CaseError(f"{origin}: {key}: unknown parameter (see `mc params`)")
         kw[key] = _coerce(key, value, origin)

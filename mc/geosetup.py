@@ -149,7 +149,8 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     params[g.P_ME] = case.m_e_kg
     params[g.P_PG] = case.p_g_kgps2
     params[g.P_WG] = case.w_g_kgps
-    params[g.P_UCLAMP] = 1.0 if case.brake_only_force else 0.0
+    params[g.P_UMIN] = case.U_min_N
+    params[g.P_UMAX] = case.U_max_N
     params[g.P_STOPSLACK] = 1.0 if case.reel_stop_on_slack else 0.0
     t_settle = program.summary.t99_s if t_settle_s is None else t_settle_s
     params[g.P_TSETTLE] = t_settle

@@ -21,6 +21,11 @@ def test_builtin_case_loads():
     ({"masses_kg": [10, 10]}, "masses_kg"),
     ({"t_e_s": "soon"}, "t_e_s"),
     ({"l0_m": 600.0}, "l0_m"),
+    ({"U_min_N": 1.0, "U_max_N": 0.5}, "U_min_N"),
+    ({"U_min_N": float("inf")}, "U_min_N"),
+    ({"U_max_N": float("nan")}, "U_max_N"),
+    ({"t_e_s": float("inf")}, "t_e_s"),
+    ({"brake_only_force": True}, "brake_only_force"),
 ])
 def test_bad_values_name_the_key(data, key):
     with pytest.raises(CaseError) as e:
@@ -32,6 +37,14 @@ def test_bad_values_name_the_key(data, key):
 def test_overrides():
     c = apply_overrides(load_case("paper_table"), ["t_e_s=140", "masses_kg=[8,10,12]"])
     assert c.t_e_s == 140.0 and c.masses_kg == (8.0, 10.0, 12.0)
+
+
+def test_reel_force_limits_default_unlimited_and_accept_inf():
+    c = Case()
+    assert (c.U_min_N, c.U_max_N) == (-float("inf"), float("inf"))      # (4.5) as printed
+    c = apply_overrides(load_case("nominal"), ["U_min_N=-inf", "U_max_N=10"])
+    assert c.U_min_N == -float("inf") and c.U_max_N == 10.0
+    assert apply_overrides(c, ["U_min_N=0"]).U_min_N == 0.0
 
 
 def test_params_lists_every_field_with_source():

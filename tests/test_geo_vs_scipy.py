@@ -83,7 +83,8 @@ def _perturbed_state(rng, y0, params, L_scale):
 @pytest.mark.parametrize("name, over", [
     ("nominal", {}),
     ("paper_perturbed", {}),                                          # unequal masses, CM offsets, J asymmetry
-    ("nominal", {"inclination_deg": 51.6, "brake_only_force": True}),  # inclined orbit, U >= 0 clamp
+    ("nominal", {"inclination_deg": 51.6, "U_min_N": 0.0}),       # inclined orbit, a pure brake U >= 0
+    ("nominal", {"U_min_N": -0.05, "U_max_N": 0.3}),             # both reel force limits active
 ])
 def test_numpy_rhs_equals_geo_rhs(name, over):
     case, s = _setup(name, **over)

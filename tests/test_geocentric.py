@@ -193,3 +193,21 @@ def test_planar_symmetric_stays_planar_and_symmetric(base, program):
     # three-fold symmetric: the three reels and sides agree (gravity gradient breaks it at ~1e-4 relative)
     L = y_out[:, 54::2]
     assert np.max(np.abs(L - L.mean(1, keepdims=True))) < 1e-3 * np.max(L)
+
+
+@pytest.mark.parametrize("U_min, U_max", [(-math.inf, math.inf), (0.0, math.inf), (-1.0, 0.5), (0.2, 0.2)])
+def test_reel_force_saturates_at_the_case_limits(base, program, U_min, U_max):
+    """U_k of (4.5) is clipped to [U_min_N, U_max_N] and otherwise equals p_g (L - l) + w_g (L' - l')."""
+    s = build_setup(base.replace(U_min_N=U_min, U_max_N=U_max), program)
+    rng = np.random.default_rng(7)
+    seen = {"low": 0, "mid": 0, "high": 0}
+    for t in np.linspace(0.0, 600.0, 61):
+        l, ld = g.nominal_program(t, s.params, 0)
+        y = s.y0.copy()
+        y[g.OFF_REEL] = l + rng.normal(0.0, 0.3)
+        y[g.OFF_REEL + 1] = ld + rng.normal(0.0, 0.3)
+        raw = base.p_g_kgps2 * (y[g.OFF_REEL] - l) + base.w_g_kgps * (y[g.OFF_REEL + 1] - ld)
+        U = g.control_force(0, t, y, s.params)
+        assert U == min(max(raw, U_min), U_max)
+        seen["low" if raw < U_min else "high" if raw > U_max else "mid"] += 1
+    assert sum(v > 0 for v in seen.values()) >= (1 if U_min == -math.inf else 2)

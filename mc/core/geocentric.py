@@ -73,7 +73,8 @@ P_ME = 46           # kg
 P_PG = 47           # kg/s^2
 P_WG = 48           # kg/s
 P_TSETTLE = 49      # s, start of the "settled" part of the run (statistics after deployment)
-P_UCLAMP = 54       # 1: the reel force U_k is a brake, U_k >= 0 (D10); 0: U_k of (4.5) unclamped
+P_UMIN = 54         # N, lower limit of the reel force U_k of (4.5) (-inf: the paper; 0: a pure brake, D10)
+P_UMAX = 55         # N, upper limit of U_k (+inf: the paper), docs/MODEL.md D12
 P_STOPSLACK = 53    # 1: a reel stops when its tether goes slack (section 4, literal); 0: only when L' <= 0
 P_TAB_T0 = 50       # s, first time of the nominal program table
 P_TAB_DT = 51       # s, its uniform step
@@ -205,14 +206,18 @@ def tension(k, y, modes, params, work):
 
 @njit(cache=True, nogil=True)
 def control_force(k, t, y, params):
-    """Reel control force U_k of (4.5), N, on the nominal program l_k(t), l_k'(t).
+    """Reel control force U_k of (4.5), N, on the nominal program l_k(t), l_k'(t), saturated to
+    params[P_UMIN] <= U_k <= params[P_UMAX] (docs/MODEL.md D12): every real mechanism saturates.
 
-    With params[P_UCLAMP] = 1 the force is a brake's, U_k >= 0: the mechanism "only brakes the
-    tether" (section 4) and cannot push it out (docs/MODEL.md D10)."""
+    U_k > 0 brakes the pay-out, U_k < 0 pushes tether out.  The paper's (4.5) is the limits
+    (-inf, +inf), which leave U_k unchanged bit for bit; P_UMIN = 0 is a pure brake that "only brakes
+    the tether" (section 4, D10)."""
     l, ld = nominal_program(t, params, k)
     U = params[P_PG] * (y[OFF_REEL + 2 * k] - l) + params[P_WG] * (y[OFF_REEL + 2 * k + 1] - ld)
-    if U < 0.0 and params[P_UCLAMP] != 0.0:
-        return 0.0
+    if U < params[P_UMIN]:
+        return params[P_UMIN]
+    if U > params[P_UMAX]:
+        return params[P_UMAX]
     return U
 
 
