@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_campaign.py --n 64
     .venv/bin/python benchmarks/bench_campaign.py --n 200 --fake --busy-ms 20   # engine overhead only
 
-Uses the real simulator (mc.simulate, against the base case's nominal program) when it imports and
+Uses the real simulator (mc.model.simulate, against the base case's nominal program) when it imports and
 runs one case; otherwise the deterministic fake runner (mc.campaign.fake.FakeRunner), burning
 --busy-ms of CPU per run so that the speed-up is measurable.  Each measurement writes a fresh
 campaign into a temporary directory; jobs=2 is warmed up first (worker start-up, JIT) and the
@@ -21,7 +21,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mc.case import builtin_case_names  # noqa: E402
+from mc.model.case import builtin_case_names  # noqa: E402
 from mc.campaign import load_spec, read_summary, run_campaign  # noqa: E402
 from mc.campaign.execute import SimulatorRunner  # noqa: E402
 from mc.campaign.fake import FakeRunner  # noqa: E402
@@ -36,7 +36,7 @@ def pick_runner(spec, force_fake: bool, busy_s: float):
             case = case_for_run(spec, sample(spec, 0, 1).iloc[0])
             out = r(case)
             dt = time.perf_counter() - t0
-            return r, f"real simulator (mc.simulate; first run incl. JIT/program {dt:.2f} s, status " \
+            return r, f"real simulator (mc.model.simulate; first run incl. JIT/program {dt:.2f} s, status " \
                       f"{out.summary.get('status')})"
         except Exception as exc:  # noqa: BLE001
             why = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"

@@ -3,7 +3,7 @@
 
     .venv/bin/python benchmarks/bench_report.py [-n 5000] [--n-t 401] [--memory-mb 512] [--keep DIR]
 
-The report runs in a child process (``python -m mc.report report ...``, the same handler as
+The report runs in a child process (``python -m mc report ...``, the same handler as
 ``mc report``); its peak resident memory is ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss``.
 """
 from __future__ import annotations
@@ -39,7 +39,7 @@ def main() -> int:
                            violate={"failed": list(range(7, 7 + 37 * n_fail, 37)), "spin": [5]})
         t_gen = time.perf_counter() - t0
         size = sum(f.stat().st_size for f in camp.rglob("*.parquet")) / 2 ** 20
-        cmd = [sys.executable, "-m", "mc.report", "report", str(camp), "--out", str(out), "--nominal",
+        cmd = [sys.executable, "-m", "mc", "report", str(camp), "--out", str(out), "--nominal",
                str(camp / "nominal.parquet"), "--memory-mb", str(a.memory_mb), "--n-boot", str(a.n_boot)]
         t0 = time.perf_counter()
         rc = subprocess.call(cmd, cwd=ROOT, stdout=subprocess.DEVNULL)

@@ -1,4 +1,4 @@
-"""Cost and accuracy of one geocentric run (mc.simulate.run_case) and of its integrator.
+"""Cost and accuracy of one geocentric run (mc.model.simulate.run_case) and of its integrator.
 
     .venv/bin/python benchmarks/bench_simulate.py            # full: ~10 min on one busy core
     .venv/bin/python benchmarks/bench_simulate.py --quick    # ~2-3 min
@@ -45,12 +45,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-import mc.simulate as sim  # noqa: E402
-from mc.case import load_case  # noqa: E402
+import mc.model.simulate as sim  # noqa: E402
+from mc.model.case import load_case  # noqa: E402
 from mc.core import geocentric as g  # noqa: E402
 from mc.core import models  # noqa: E402
 from mc.core.dopri5 import integrate  # noqa: E402
-from mc.geosetup import build_setup  # noqa: E402
+from mc.model.geosetup import build_setup  # noqa: E402
 from reference_rhs import ReferenceModel  # noqa: E402
 
 CASES = ("nominal", "paper_perturbed", "paper_table")
@@ -61,7 +61,7 @@ TIGHT_RTOL = 1e-11
 @contextlib.contextmanager
 def atol_scaled(factor: float):
     """Scale every component of the absolute tolerance of run_case (positions, velocities, DCMs, body
-    rates, reels): mc.geosetup fixes the DCM and rate atol at 1e-9 and the Case has only atol_pos_m."""
+    rates, reels): mc.model.geosetup fixes the DCM and rate atol at 1e-9 and the Case has only atol_pos_m."""
     orig = sim.build_setup
 
     def scaled(case, program, **kw):

@@ -9,8 +9,8 @@ import argparse
 import itertools
 import time
 
-from mc.case import load_case
-from mc.simulate import nominal_program_for, run_case
+from mc.model.case import load_case
+from mc.model.simulate import nominal_program_for, run_case
 
 
 def row(label, case):

@@ -31,9 +31,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from mc.case import load_case  # noqa: E402
-from mc.nominal import closed_form_after_cutoff, compute_nominal  # noqa: E402
-from mc.simulate import nominal_program_for, run_case  # noqa: E402
+from mc.model.case import load_case  # noqa: E402
+from mc.model.nominal import closed_form_after_cutoff, compute_nominal  # noqa: E402
+from mc.model.simulate import nominal_program_for, run_case  # noqa: E402
 
 COLORS = ("tab:blue", "tab:orange", "tab:green")
 

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mc.case import load_case
-from mc.simulate import nominal_program_for, run_case
+from mc.model.case import load_case
+from mc.model.simulate import nominal_program_for, run_case
 
 AXES = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0),
         "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}

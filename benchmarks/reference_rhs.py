@@ -68,7 +68,7 @@ def norm_rows(a: np.ndarray) -> np.ndarray:
 
 
 class ReferenceModel:
-    """The geocentric model on a parameter vector of mc.geosetup.build_setup (same layout as geo_rhs)."""
+    """The geocentric model on a parameter vector of mc.model.geosetup.build_setup (same layout as geo_rhs)."""
 
     def __init__(self, params: np.ndarray):
         p = np.asarray(params, dtype=float)

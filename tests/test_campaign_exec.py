@@ -11,7 +11,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from mc.case import builtin_case_names
+from mc.model.case import builtin_case_names
 from mc.campaign import (CampaignError, compare_rerun, read_histories, read_manifest, read_summary, rerun,
                          run_campaign, sample, load_spec)
 from mc.campaign.fake import FakeRunner
@@ -273,7 +273,7 @@ def test_rerun_reproduces_bit_for_bit(spec, tmp_path):
 def test_cli_run_and_rerun(spec, tmp_path, capsys, monkeypatch):
     import argparse
 
-    from mc.campaign import add_cli
+    from mc.cli.campaign import add_cli
     from mc.campaign import execute
     ap = argparse.ArgumentParser()
     add_cli(ap.add_subparsers(dest="command"))
@@ -321,12 +321,12 @@ def test_saltelli_campaign_manifest(spec, tmp_path):
 
 @pytest.mark.slow
 def test_real_simulator_identical_across_backends_and_rerun(tmp_path):
-    """The real runner (mc.simulate via SimulatorRunner): same dataset sequentially, on threads and on
+    """The real runner (mc.model.simulate via SimulatorRunner): same dataset sequentially, on threads and on
     loky processes; rerun reproduces a run bit for bit."""
     try:
-        import mc.simulate  # noqa: F401
+        import mc.model.simulate  # noqa: F401
     except Exception as exc:  # noqa: BLE001
-        pytest.skip(f"mc.simulate unavailable: {exc}")
+        pytest.skip(f"mc.model.simulate unavailable: {exc}")
     root = Path(__file__).resolve().parents[1]
     spec = root / "dispersions" / "default.toml"
     kw = dict(base=BASE, progress="none", history="first:2", chunk_size=2)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from mc.case import builtin_case_names
+from mc.model.case import builtin_case_names
 from mc.campaign import read_histories, read_manifest, read_summary, run_campaign
 from mc.campaign.fake import FakeRunner
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from mc.case import CaseError, builtin_case_names
+from mc.model.case import CaseError, builtin_case_names
 from mc.campaign import case_for_run, load_spec, n_runs, run_campaign, sample, unit_design
 from mc.campaign.fake import FakeRunner
 from mc.campaign.spec import SpecError
@@ -107,7 +107,7 @@ def test_bad_base_case(tmp_path):
 
 
 def test_cli_bad_spec_exit_2(tmp_path, capsys):
-    from mc.campaign.cli import main
+    from mc.cli.campaign import main
     p = write(tmp_path, "[params.masses_kg]\ndist = \"normal\"\nsigma = 0.1\n")
     rc = main(["run", str(p), "-n", "3", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip()

@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from mc.case import Case, CaseError, apply_overrides, case_from_dict, load_case, param_table
+from mc.model.case import Case, CaseError, apply_overrides, case_from_dict, load_case, param_table
 from mc.cli import main
 
 
@@ -65,7 +65,7 @@ def test_cli_nominal_json(tmp_path, capsys):
 
 def test_cli_help_works():
     for args in (["--help"], ["nominal", "--help"], ["params", "--help"]):
-        r = subprocess.run([sys.executable, "-m", "mc.cli", *args], capture_output=True, text=True)
+        r = subprocess.run([sys.executable, "-m", "mc", *args], capture_output=True, text=True)
         assert r.returncode == 0 and "usage" in r.stdout
 
 

@@ -11,12 +11,12 @@ import pytest
 from scipy import stats
 
 from _make_fake_campaign import CHECK_NAMES, expected_failures, make_fake_campaign
-from mc.case import CaseError
-from mc.report.check import check, evaluate
-from mc.report.cli import main as report_main
-from mc.report.dataset import load_campaign
-from mc.report.requirements import load_requirements, requirements_from_dict
-from mc.report.stats import (cp_lower, cp_upper, order_stat_index, runs_needed, runs_needed_tolerance,
+from mc.model.case import CaseError
+from mc.analysis.check import check, evaluate
+from mc.cli.report import main as report_main
+from mc.analysis.dataset import load_campaign
+from mc.analysis.requirements import load_requirements, requirements_from_dict
+from mc.analysis.stats import (cp_lower, cp_upper, order_stat_index, runs_needed, runs_needed_tolerance,
                              tolerance_bound)
 
 REQ = Path(__file__).resolve().parents[1] / "pipelines" / "requirements.toml"

@@ -1,7 +1,7 @@
 """The CI gate (pipelines/ci.toml) must fail on a regressed design and never pass a broken pipeline."""
 from pathlib import Path
 
-from mc.report.pipeline import run_pipeline
+from mc.cli.pipeline import run_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mc.case import load_case
+from mc.model.case import load_case
 from mc.core import geocentric as g
 from mc.core import models
 from mc.core.dopri5 import integrate
-from mc.geosetup import build_setup
-from mc.simulate import nominal_program_for
+from mc.model.geosetup import build_setup
+from mc.model.simulate import nominal_program_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from reference_rhs import ReferenceModel  # noqa: E402

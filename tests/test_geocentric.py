@@ -4,12 +4,12 @@ import math
 import numpy as np
 import pytest
 
-from mc.case import MU_EARTH_M3PS2, load_case
+from mc.model.case import MU_EARTH_M3PS2, load_case
 from mc.core import geocentric as g
 from mc.core import models
 from mc.core.dopri5 import integrate
-from mc.geosetup import body_frames, build_setup, inertia_diag, separation
-from mc.simulate import nominal_program_for
+from mc.model.geosetup import body_frames, build_setup, inertia_diag, separation
+from mc.model.simulate import nominal_program_for
 
 
 @pytest.fixture(scope="module")

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-from mc.case import load_case
-from mc.nominal import (aperiodicity, closed_form_after_cutoff, compute_nominal, initial_state_planar,
+from mc.model.case import load_case
+from mc.model.nominal import (aperiodicity, closed_form_after_cutoff, compute_nominal, initial_state_planar,
                         planar_rhs, _make_rhs)
 
 
@@ -139,7 +139,7 @@ def test_parquet_roundtrip(prog, tmp_path):
 def test_requirements_omega_nominal_is_the_nominal_programs():
     # pipelines/requirements.toml's final_spin criterion is centred on the program of case `nominal`
     from pathlib import Path
-    from mc.report.requirements import load_requirements
+    from mc.analysis.requirements import load_requirements
     req = load_requirements(Path(__file__).resolve().parents[1] / "pipelines" / "requirements.toml")
     prog = compute_nominal(load_case("nominal"))
     assert req.parameters["omega_nominal"] == pytest.approx(prog.summary.omega_final, rel=1e-3)

@@ -10,10 +10,10 @@ import pytest
 campaign_api = pytest.importorskip("mc.campaign.api", reason="campaign engine (mc.campaign) not available")
 fake = pytest.importorskip("mc.campaign.fake")
 
-from mc.report.check import check  # noqa: E402
-from mc.report.dataset import load_campaign  # noqa: E402
-from mc.report.envelopes import compute_envelopes  # noqa: E402
-from mc.report.sensitivity import sensitivity  # noqa: E402
+from mc.analysis.check import check  # noqa: E402
+from mc.analysis.dataset import load_campaign  # noqa: E402
+from mc.analysis.envelopes import compute_envelopes  # noqa: E402
+from mc.analysis.sensitivity import sensitivity  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "dispersions" / "default.toml"

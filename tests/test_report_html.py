@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 
 from _make_fake_campaign import make_fake_campaign
-from mc.report.cli import main as report_main
-from mc.report.html import make_report
+from mc.cli.report import main as report_main
+from mc.analysis.html import make_report
 
 ROOT = Path(__file__).resolve().parents[1]
 REQ = ROOT / "pipelines" / "requirements.toml"

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from mc.case import CaseError
-from mc.report.cli import main as report_main
-from mc.report.pipeline import load_pipeline, mc_command, run_pipeline
+from mc.model.case import CaseError
+from mc.cli.report import main as report_main
+from mc.cli.pipeline import load_pipeline, mc_command, run_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]
 FAKE = str(ROOT / "tests" / "_make_fake_campaign.py")

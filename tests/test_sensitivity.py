@@ -9,9 +9,9 @@ import pytest
 from scipy import stats
 
 from _make_fake_campaign import make_fake_campaign, make_saltelli_campaign
-from mc.case import CaseError
-from mc.report.cli import main as report_main
-from mc.report.sensitivity import prcc, rank_correlations, sensitivity
+from mc.model.case import CaseError
+from mc.cli.report import main as report_main
+from mc.analysis.sensitivity import prcc, rank_correlations, sensitivity
 
 
 def ishigami_indices(a=7.0, b=0.1):

@@ -18,10 +18,5 @@ from .types import CampaignResult, RunOutput
 __all__ = ["run_campaign", "rerun", "compare_rerun", "default_chunk_size", "load_campaign_spec",
            "read_summary", "read_histories", "read_manifest", "CampaignError", "HistoryPolicy",
            "parse_history", "case_for_run", "n_runs", "sample", "unit_design", "Spec", "SpecError",
-           "load_spec", "parse_spec", "CampaignResult", "RunOutput", "add_cli"]
+           "load_spec", "parse_spec", "CampaignResult", "RunOutput"]
 
-
-def add_cli(subparsers):
-    """Register the ``run`` and ``rerun`` subcommands (see :mod:`mc.campaign.cli`)."""
-    from .cli import add_cli as _add
-    return _add(subparsers)

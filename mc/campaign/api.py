@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mc.case import Case, CaseError, case_from_dict
+from mc.model.case import Case, CaseError, case_from_dict
 
 from . import dataset as ds
 from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, SimulatorRunner,
@@ -83,13 +83,13 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     where the chunks run.  resume: continue an existing identical campaign (False: refuse to touch one).
     chunk_size: runs per chunk (default: the campaign's, else :func:`default_chunk_size`).
     history: all | none | failed | first:K | ids:i,j (joined with '+') or a list of run ids.
-    runner: callable(Case) -> RunOutput (default :class:`SimulatorRunner`: mc.simulate against the
+    runner: callable(Case) -> RunOutput (default :class:`SimulatorRunner`: mc.model.simulate against the
     nominal program of the undispersed base case).  progress: None (tqdm on a
     TTY, log lines otherwise), 'tqdm', 'log', 'none'.  run_budget_s: per-run wall-clock budget,
     checked after each run (over budget -> status 102).
 
     Ctrl-C stops cleanly: finished chunks are kept and ``interrupted`` is set in the result.
-    Validation errors (:class:`mc.case.CaseError`) are raised before anything is written.
+    Validation errors (:class:`mc.model.case.CaseError`) are raised before anything is written.
     """
     t_start = time.monotonic()
     spec = spec_path if isinstance(spec_path, Spec) else load_spec(spec_path, base=base)
@@ -176,7 +176,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
             "counts": {"runs_done": sum(r["rows"] for r in recs), "runs_failed": sum(r["n_failed"] for r in recs),
                        "chunks_done": len(recs)},
             "chunks": recs,
-            # flat aliases read by mc.report
+            # flat aliases read by mc.analysis
             "input_columns": spec.input_columns(), "output_columns": list(SUMMARY_KEYS), "spec_text": spec.text,
             "problem": saltelli_problem(spec) if design == "saltelli" else None,
             "calc_second_order": spec.second_order if design == "saltelli" else None,

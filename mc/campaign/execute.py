@@ -24,7 +24,7 @@ from typing import Any, Iterable, Iterator
 
 import numpy as np
 
-from mc.case import CaseError
+from mc.model.case import CaseError
 
 from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
                     STATUS_OVER_BUDGET, SUMMARY_KEYS)
@@ -41,11 +41,11 @@ class CampaignError(CaseError):
 
 
 def resolve_runner(runner):
-    """The runner to call; None means the real simulator (:func:`mc.simulate.run_case`), imported
+    """The runner to call; None means the real simulator (:func:`mc.model.simulate.run_case`), imported
     where the run happens."""
     if runner is not None:
         return runner
-    from mc.simulate import run_case  # noqa: PLC0415 - resolved lazily, in the worker
+    from mc.model.simulate import run_case  # noqa: PLC0415 - resolved lazily, in the worker
     return run_case
 
 
@@ -53,8 +53,8 @@ def resolve_runner(runner):
 class SimulatorRunner:
     """The campaign's default runner: the real simulator flying each dispersed case against the
     nominal program designed once from the campaign's *undispersed* base case (the controller does
-    not know the dispersed truth).  Uses ``mc.simulate.Runner`` when the simulator provides it, else
-    ``mc.simulate.run_case(case)``.  Picklable and small: the program is built (and cached) in each
+    not know the dispersed truth).  Uses ``mc.model.simulate.Runner`` when the simulator provides it, else
+    ``mc.model.simulate.run_case(case)``.  Picklable and small: the program is built (and cached) in each
     worker process on first use."""
     base: Any
     history: bool = True
@@ -66,7 +66,7 @@ class SimulatorRunner:
 
 @functools.lru_cache(maxsize=4)
 def _simulator(base, history: bool, full: bool = False):
-    import mc.simulate as sim  # noqa: PLC0415 - lazily, in the worker
+    import mc.model.simulate as sim  # noqa: PLC0415 - lazily, in the worker
     if hasattr(sim, "Runner") and hasattr(sim, "nominal_program_for"):
         return sim.Runner(program=sim.nominal_program_for(base), history=history, full=full)
     return sim.run_case
@@ -251,7 +251,7 @@ class ChunkTask:
     index: int
     run_ids: list[int]
     cases: list                       # Case, or the one-line error text when the case was invalid
-    runner: Any = None                # None: mc.simulate.run_case, imported in the worker
+    runner: Any = None                # None: mc.model.simulate.run_case, imported in the worker
     history: HistoryPolicy = field(default_factory=HistoryPolicy)
     budget_s: float | None = None
 

@@ -1,4 +1,4 @@
-"""A cheap, deterministic stand-in for :func:`mc.simulate.run_case` (tests and benchmarks).
+"""A cheap, deterministic stand-in for :func:`mc.model.simulate.run_case` (tests and benchmarks).
 
 It lives in the package (not in tests/) so that process-pool and dask workers can import it.
 The summary values are smooth functions of the case (masses, spins, thrust, ...) so that

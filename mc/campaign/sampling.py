@@ -21,7 +21,7 @@ import pandas as pd
 from scipy import stats
 from scipy.stats import qmc
 
-from mc.case import Case, case_from_dict
+from mc.model.case import Case, case_from_dict
 
 from .spec import DESIGNS, Spec, SpecError, _values_to_case
 

@@ -48,7 +48,7 @@ all triples ``shared = true`` (one draw for all three components) or ``per_satel
 For triples every numeric key may be a number (same for the three components) or a list of 3.
 
 Every key is validated; an error is one line ``<file>: <key>: <reason>`` raised as :class:`SpecError`
-(a :class:`mc.case.CaseError`).  A parameter that must be > 0 (``positive`` in the Case metadata) or
+(a :class:`mc.model.case.CaseError`).  A parameter that must be > 0 (``positive`` in the Case metadata) or
 >= 0 (``nonneg``) must not be drawable outside that range: an untruncated normal on a mass is an error;
 so are draws that break the Case's own limits (dD_over_D < 0.5, inertia_asym < 2, l0_m < L_d_m,
 t_e_s < t_end_s).
@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from mc.case import Case, CaseError, builtin_case_names, case_from_dict, load_case
+from mc.model.case import Case, CaseError, builtin_case_names, case_from_dict, load_case
 
 __all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec",
            "VECTOR_FIELDS", "DIST_KINDS"]
@@ -81,10 +81,10 @@ PROGRAM_ONLY_FIELDS = ("p_kgps2", "w_kgps", "T_min_N", "program_case", "name")
 
 UPPER_LIMITS = {"dD_over_D": (0.5, "the centre of mass must stay inside the sphere"),
                 "inertia_asym": (2.0, "J_y = J_s(1 - a/2) must stay > 0")}
-"""Strict upper limits that mc.case enforces on per-satellite fields (value < limit)."""
+"""Strict upper limits that mc.model.case enforces on per-satellite fields (value < limit)."""
 
 CROSS_LIMITS = (("l0_m", "L_d_m"), ("t_e_s", "t_end_s"))
-"""Pairs (a, b) that mc.case requires to satisfy a < b."""
+"""Pairs (a, b) that mc.model.case requires to satisfy a < b."""
 
 DIST_KINDS = ("fixed", "normal", "uniform", "cone", "sphere")
 _ALIASES = {"normal_per_axis": "normal", "uniform_per_axis": "uniform", "const": "fixed"}
@@ -404,7 +404,7 @@ class Spec:
 
 
 def case_to_dict(case: Case) -> dict:
-    """JSON-able dict of a Case that :func:`mc.case.case_from_dict` turns back into an equal Case."""
+    """JSON-able dict of a Case that :func:`mc.model.case.case_from_dict` turns back into an equal Case."""
     def conv(v):
         return [conv(x) for x in v] if isinstance(v, (tuple, list)) else v
     return {f.name: conv(getattr(case, f.name)) for f in dataclasses.fields(Case)}

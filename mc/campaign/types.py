@@ -1,7 +1,7 @@
 """Data types shared by the campaign modules: the runner's output contract and campaign results.
 
 A *runner* is any callable ``runner(case: Case) -> RunOutput``; the real one is
-:func:`mc.simulate.run_case`.  The campaign accepts any object with ``.summary`` and
+:func:`mc.model.simulate.run_case`.  The campaign accepts any object with ``.summary`` and
 ``.history`` attributes of the shape documented on :class:`RunOutput`.
 """
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """CLI hook: ``mc run`` and ``mc rerun``.
 
-The main CLI (mc/cli.py) calls :func:`add_cli` on its subparsers; each subcommand sets
+The main CLI (mc/cli/__init__.py) calls :func:`add_cli` on its subparsers; each subcommand sets
 ``func`` (and ``handler``) to a function taking the argparse namespace and returning the exit
-code.  :func:`main` is a standalone entry (``python -m mc.campaign run ...``).
+code.  :func:`main` is a standalone entry (tests).
 
 Exit codes: 0 done (failed runs are data, not errors), 1 rerun differs / runner raised,
 2 bad spec or options (one line on stderr, nothing written), 130 interrupted (finished chunks kept).
@@ -17,13 +17,13 @@ import sys
 import traceback
 from pathlib import Path
 
-from mc.case import CaseError
+from mc.model.case import CaseError
 
 __all__ = ["add_cli", "cmd_run", "cmd_rerun", "main"]
 
 
 def add_cli(subparsers) -> None:
-    from .sampling import DESIGNS
+    from ..campaign.sampling import DESIGNS
     p = subparsers.add_parser(
         "run", help="run a Monte Carlo campaign from a dispersion spec",
         description="Run (or resume) a Monte Carlo campaign; writes OUT/manifest.json, OUT/summary/*.parquet, "
@@ -65,7 +65,7 @@ def add_cli(subparsers) -> None:
 
 
 def cmd_run(ns: argparse.Namespace) -> int:
-    from .api import run_campaign
+    from ..campaign.api import run_campaign
     try:
         res = run_campaign(ns.spec, ns.n, ns.out, seed=ns.seed, design=ns.design, jobs=ns.jobs, backend=ns.backend,
                            scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size, history=ns.history,
@@ -90,8 +90,8 @@ def _jsonable(v):
 
 
 def cmd_rerun(ns: argparse.Namespace) -> int:
-    from .api import compare_rerun, rerun
-    from .execute import _history_arrays
+    from ..campaign.api import compare_rerun, rerun
+    from ..campaign.execute import _history_arrays
     try:
         row, out = rerun(ns.campaign, ns.run, full=bool(ns.out))
     except CaseError as exc:
@@ -144,7 +144,7 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mc.campaign")
+    ap = argparse.ArgumentParser(prog="mc")
     sub = ap.add_subparsers(dest="command", required=True)
     add_cli(sub)
     ns = ap.parse_args(argv)

@@ -17,7 +17,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import InputError
+from ..constants import MU_EARTH_M3PS2, R_EARTH_M
+from ..errors import InputError
 
 __all__ = [
     "Case",
@@ -30,10 +31,6 @@ __all__ = [
     "param_table",
 ]
 
-MU_EARTH_M3PS2 = 3.986004418e14
-"""Earth's gravitational parameter, m^3/s^2 (IERS/EGM96 value, as required by issue 3)."""
-R_EARTH_M = 6378137.0
-"""Earth's equatorial radius, m (WGS-84); altitude is measured from it."""
 
 
 class CaseError(InputError):
@@ -254,7 +251,7 @@ def case_from_dict(data: dict, origin: str = "<dict>", base: Case | None = None)
 
 
 def _case_dir():
-    return resources.files("mc") / "data" / "cases"
+    return resources.files("mc.model") / "data" / "cases"
 
 
 def builtin_case_names() -> list[str]:

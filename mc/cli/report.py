@@ -1,15 +1,15 @@
 """Sub-commands ``mc check``, ``mc report``, ``mc sensitivity`` and ``mc pipeline``.
 
-The main CLI (mc/cli.py) calls :func:`add_cli` on its sub-parsers; each sub-parser gets
+The main CLI (mc/cli/__init__.py) calls :func:`add_cli` on its sub-parsers; each sub-parser gets
 ``func=<handler>``: ``handler(args) -> int`` (0 pass/ok, 1 requirement not met, 2 bad input:
-one line on stderr).  ``python -m mc.report ...`` runs them stand-alone.
+one line on stderr).  :func:`main` runs them stand-alone (tests).
 """
 from __future__ import annotations
 
 import argparse
 import sys
 
-from mc.case import CaseError
+from mc.model.case import CaseError
 
 __all__ = ["add_cli", "cmd_check", "cmd_report", "cmd_sensitivity", "cmd_pipeline", "main"]
 
@@ -21,7 +21,7 @@ def _err(cmd: str, exc: BaseException) -> int:
 
 
 def cmd_check(args) -> int:
-    from .check import check
+    from ..analysis.check import check
     try:
         res = check(args.campaign, args.requirements, args.max_failure_rate, args.confidence,
                     print_table=not args.json)
@@ -33,7 +33,7 @@ def cmd_check(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .html import make_report
+    from ..analysis.html import make_report
     try:
         r = make_report(args.campaign, args.out, args.requirements, nominal=args.nominal,
                         simulate_nominal=not args.no_nominal_sim, max_failure_rate=args.max_failure_rate,
@@ -45,7 +45,7 @@ def cmd_report(args) -> int:
 
 
 def cmd_sensitivity(args) -> int:
-    from .sensitivity import format_sensitivity, sensitivity
+    from ..analysis.sensitivity import format_sensitivity, sensitivity
     try:
         res = sensitivity(args.campaign, args.outputs or None, n_boot=args.n_boot, confidence=args.confidence,
                           seed=args.seed)
@@ -117,7 +117,7 @@ def add_cli(subparsers) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m mc.report")
+    ap = argparse.ArgumentParser(prog="mc")
     sub = ap.add_subparsers(dest="command", required=True)
     add_cli(sub)
     args = ap.parse_args(argv)

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from mc.case import CaseError
+from mc.model.case import CaseError
 
 from .dataset import Campaign, load_campaign
 

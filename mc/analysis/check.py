@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mc.case import CaseError
+from mc.model.case import CaseError
 
 from .dataset import Campaign, load_campaign
 from .requirements import Requirements, load_requirements
@@ -160,7 +160,7 @@ def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, 
           *, print_table: bool = True, file=None) -> CheckResult:
     """Evaluate a campaign directory against a requirements TOML and print the verdict table.
 
-    Raises :class:`mc.case.CaseError` for bad input (missing campaign, bad TOML, unknown column).
+    Raises :class:`mc.model.case.CaseError` for bad input (missing campaign, bad TOML, unknown column).
     ``result.exit_code`` is 0 when the overall upper bound < ``max_failure_rate``, else 1.
     """
     reqs = load_requirements(requirements_path)

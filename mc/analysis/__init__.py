@@ -1,18 +1,17 @@
 """Post-processing of a Monte Carlo campaign: requirements verdict, envelopes, plots,
-sensitivity and the HTML report.
+sensitivity and the HTML report (the analysis layer: reads the campaign's dataset).
 
 The campaign directory (``runs/<name>/``) is read as written by :mod:`mc.campaign`:
 ``manifest.json``, ``summary/part-*.parquet`` (one row per run) and
 ``histories/part-*.parquet`` (long table: run_id, t, channels).  Histories are only ever
-streamed (see :mod:`mc.report.envelopes`).
+streamed (see :mod:`mc.analysis.envelopes`).
 """
 from __future__ import annotations
 
-__all__ = ["check", "load_requirements", "compute_envelopes", "make_report", "sensitivity",
-           "run_pipeline", "add_cli"]
+__all__ = ["check", "load_requirements", "compute_envelopes", "make_report", "sensitivity"]
 
 
-def __getattr__(name):  # lazy: keep ``import mc.report`` cheap (no matplotlib/SALib)
+def __getattr__(name):  # lazy: keep ``import mc.analysis`` cheap (no matplotlib/SALib)
     if name == "check":
         from .check import check
         return check
@@ -28,10 +27,4 @@ def __getattr__(name):  # lazy: keep ``import mc.report`` cheap (no matplotlib/S
     if name == "sensitivity":
         from .sensitivity import sensitivity
         return sensitivity
-    if name == "run_pipeline":
-        from .pipeline import run_pipeline
-        return run_pipeline
-    if name == "add_cli":
-        from .cli import add_cli
-        return add_cli
     raise AttributeError(name)

@@ -43,7 +43,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from mc.case import CaseError, parse_override
+from mc.model.case import CaseError, parse_override
 
 __all__ = ["load_pipeline", "run_pipeline", "mc_command", "STAGES"]
 
@@ -206,14 +206,14 @@ def run_pipeline(path, overrides=None) -> int:
                 if rc:
                     return 2
             elif st == "report":
-                from .html import make_report
+                from ..analysis.html import make_report
                 make_report(c["campaign"], c["out"], c.get("requirements"), nominal=c.get("nominal"),
                             simulate_nominal=c.get("simulate_nominal", True),
                             max_failure_rate=c.get("max_failure_rate", cfg["check"].get("max_failure_rate", 0.01)),
                             confidence=c.get("confidence", cfg["check"].get("confidence", 0.95)),
                             n_boot=c.get("n_boot", 100), memory_budget_mb=c.get("memory_mb", 512.0))
             else:
-                from .check import check
+                from ..analysis.check import check
                 if c.get("placeholder"):
                     _say(f"warning: check.max_failure_rate = {c['max_failure_rate']} is a PLACEHOLDER "
                          "(to be set from the measured failure rate of the default spec plus a margin)")

@@ -1,7 +1,7 @@
 """Reading a campaign directory (manifest, summary, histories) tolerantly.
 
 Only the summary (one row per run, a few dozen columns) is loaded whole; histories are
-streamed by :mod:`mc.report.envelopes` through :func:`history_files`.
+streamed by :mod:`mc.analysis.envelopes` through :func:`history_files`.
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from mc.case import CaseError, MU_EARTH_M3PS2, R_EARTH_M
+from mc.model.case import CaseError, MU_EARTH_M3PS2, R_EARTH_M
 
 __all__ = ["Campaign", "load_campaign", "KNOWN_OUTPUTS", "META_COLUMNS", "HISTORY_CHANNELS",
            "omega_orb", "derived_columns"]
@@ -91,19 +91,19 @@ class Campaign:
                 return float(v)
         if isinstance(base, str):
             try:
-                from mc.case import load_case
+                from mc.model.case import load_case
                 return float(load_case(base).altitude_m)
             except Exception:
                 pass
         return DEFAULT_ALTITUDE_M
 
     def base_case(self):
-        """The base :class:`mc.case.Case` of the campaign, or None (never raises)."""
+        """The base :class:`mc.model.case.Case` of the campaign, or None (never raises)."""
         m = self.manifest
         spec = m.get("spec") if isinstance(m.get("spec"), dict) else {}
         base = m.get("base_case") or spec.get("base_case") or spec.get("base")
         try:
-            from mc.case import case_from_dict, load_case
+            from mc.model.case import case_from_dict, load_case
             if isinstance(base, dict):
                 return case_from_dict(base, "manifest:base_case")
             if isinstance(base, str):

@@ -13,7 +13,7 @@ import warnings
 from dataclasses import asdict
 from pathlib import Path
 
-from .case import CaseError, apply_overrides, load_case, param_table
+from ..model.case import CaseError, apply_overrides, load_case, param_table
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,7 +56,7 @@ def cmd_params(args) -> int:
 
 
 def cmd_nominal(args) -> int:
-    from .nominal import AperiodicityWarning, compute_nominal
+    from ..model.nominal import AperiodicityWarning, compute_nominal
     case = _resolve_case(args, "paper_table")
     prog = compute_nominal(case)
     s = prog.summary
@@ -89,10 +89,31 @@ def cmd_nominal(args) -> int:
     return 0
 
 
+def cmd_simulate(args) -> int:
+    from ..model.simulate import _clean, run_case, write_history
+    case = _resolve_case(args, "nominal")
+    res = run_case(case, full=bool(args.out))
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        write_history(res, case, args.out)
+    s = res.summary
+    out = _clean(s)
+    out["side_final_m"] = [out.pop(f"side_final_{k}") for k in (1, 2, 3)]
+    out["case"] = case.name
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"geocentric run of case '{case.name}': status {s['status']} {s['fail_reason']}")
+    for k, v in out.items():
+        if k not in ("case", "status", "fail_reason"):
+            print(f"  {k:<28} {v}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="mc", description="tether-mc: Monte Carlo dispersion pipeline for a rotating "
                  "triangular tethered formation (Zabolotnov & Chen 2023)")
-    from . import __version__
+    from .. import __version__
     ap.add_argument("--version", action="version", version=f"tether-mc {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -107,10 +128,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_nominal)
 
-    from .campaign.cli import add_cli as add_campaign
-    from .report.cli import add_cli as add_report
-    from .simulate import add_cli as add_simulate
-    add_simulate(sub)
+    p = sub.add_parser("simulate", help="simulate one deployment with the geocentric model (4.1-4.10)")
+    _add_case_args(p)
+    p.add_argument("--out", default=None, help="write the full time history (Parquet)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_simulate)
+
+    from .campaign import add_cli as add_campaign
+    from .report import add_cli as add_report
     add_campaign(sub)
     add_report(sub)
     return ap

@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .case import MU_EARTH_M3PS2, Case
-from .core import geocentric as g
+from ..constants import MU_EARTH_M3PS2
+from .case import Case
+from ..core import geocentric as g
 from .nominal import NominalProgram
 
 __all__ = ["GeoSetup", "build_setup", "inertia_diag", "body_frames", "separation"]

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mc.case import CaseError
+from mc.model.case import CaseError
 
 __all__ = ["Criterion", "ToleranceSpec", "Requirements", "load_requirements", "requirements_from_dict",
            "default_requirements_path", "OPS", "REDUCES"]

@@ -237,7 +237,7 @@ def load_nominal(path=None, campaign: Campaign | None = None, *, simulate: bool 
     """The nominal history (DataFrame with t and channels) or None; never raises.
 
     Order: ``path``; ``<campaign>/nominal.parquet``; else, if ``simulate``, run the base case
-    with ``mc.simulate.run_case`` (which may not exist yet: then None).
+    with ``mc.model.simulate.run_case`` (which may not exist yet: then None).
     Returns (DataFrame | None, note).
     """
     cands = []
@@ -262,14 +262,14 @@ def load_nominal(path=None, campaign: Campaign | None = None, *, simulate: bool 
     if not simulate or campaign is None:
         return None, "no nominal overlay"
     try:
-        from mc.case import load_case
-        from mc.simulate import run_case  # noqa: provided by the simulator (may be absent)
+        from mc.model.case import load_case
+        from mc.model.simulate import run_case  # noqa: provided by the simulator (may be absent)
         case = campaign.base_case() or load_case("paper_table")
         base = case.name
         r = run_case(case)
         df = _as_history_frame(r)
         if df is None:
-            return None, "nominal: mc.simulate.run_case returned no history"
+            return None, "nominal: mc.model.simulate.run_case returned no history"
         return df, f"nominal simulated from base case {base!r}"
     except Exception as exc:  # the simulator may be missing or broken: never fail the report
         return None, f"nominal overlay skipped ({type(exc).__name__}: {exc})".splitlines()[0]

@@ -12,19 +12,18 @@ import json
 import math
 import time
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from .case import Case
-from .core import geocentric as g
-from .core import models
-from .core.dopri5 import integrate
-from .core.status import OK, describe
+from ..core import geocentric as g
+from ..core import models
+from ..core.dopri5 import integrate
+from ..core.status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
 
-__all__ = ["run_case", "Runner", "SimResult", "nominal_program_for", "add_cli", "derived_channels",
+__all__ = ["run_case", "Runner", "SimResult", "nominal_program_for", "derived_channels", "write_history",
            "FORMED_RULE"]
 
 MAX_RHS_EVALS = 100_000_000
@@ -235,33 +234,3 @@ def _clean(d):
             v = v.item()
         out[k] = v
     return out
-
-
-def cmd_simulate(args) -> int:
-    from .cli import _resolve_case
-    case = _resolve_case(args, "nominal")
-    res = run_case(case, full=bool(args.out))
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        write_history(res, case, args.out)
-    s = res.summary
-    out = _clean(s)
-    out["side_final_m"] = [out.pop(f"side_final_{k}") for k in (1, 2, 3)]
-    out["case"] = case.name
-    if args.json:
-        print(json.dumps(out))
-        return 0
-    print(f"geocentric run of case '{case.name}': status {s['status']} {s['fail_reason']}")
-    for k, v in out.items():
-        if k not in ("case", "status", "fail_reason"):
-            print(f"  {k:<28} {v}")
-    return 0
-
-
-def add_cli(sub) -> None:
-    from .cli import _add_case_args
-    p = sub.add_parser("simulate", help="simulate one deployment with the geocentric model (4.1-4.10)")
-    _add_case_args(p)
-    p.add_argument("--out", default=None, help="write the full time history (Parquet)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=cmd_simulate)
