@@ -40,6 +40,8 @@ class FakeRunner:
     n_out: int | None = 21               # history length (None: the case's n_out)
     echo: bool = False                   # add case_json to the summary
     busy_s: float = 0.0                  # burn this much CPU per run (benchmarks: a stand-in for work)
+    fail_if_below: tuple = ()            # (a, b): the run does not form when case.a < case.b -- with a
+                                         # uniform(0, 1) draw of a and a design value b, P(fail) = b exactly
 
     def __call__(self, case) -> RunOutput:
         rid = run_id_of(case)
@@ -65,6 +67,7 @@ class FakeRunner:
         side = case.L_d_m * (1.0 + 0.01 * (F - F.mean()) + 1e-3 * (m - m.mean()))
         alpha_max = float(5.0 + 100.0 * dD.sum() + 20.0 * asym.sum() + 50.0 * abs(w0[0]) + 50.0 * abs(w0[1]))
         failed = rid in self.fail_ids
+        below = bool(self.fail_if_below) and getattr(case, self.fail_if_below[0]) < getattr(case, self.fail_if_below[1])
         n = self.n_out or case.n_out
         t = np.linspace(0.0, case.t_end_s, n)
         summary = {
@@ -81,7 +84,7 @@ class FakeRunner:
             "tension_min_after_deploy_N": float(0.01 + 0.001 * m.min()),
             "slack_events_after_deploy": int(alpha_max > 10.0),
             "dist_min_m": float(case.l0_m + 0.01 * case.v_sep_mps),
-            "formed": not failed and alpha_max < 30.0,
+            "formed": not failed and not below and alpha_max < 30.0,
             "steps": 1000 + rid % 7,
             "rejected": rid % 3,
             "rhs_evals": 6000 + 6 * (rid % 7),

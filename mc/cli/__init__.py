@@ -136,8 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .campaign import add_cli as add_campaign
     from .report import add_cli as add_report
+    from .sweep import add_cli as add_sweep
     add_campaign(sub)
     add_report(sub)
+    add_sweep(sub)
     return ap
 
 

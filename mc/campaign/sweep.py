@@ -1,0 +1,454 @@
+"""Design sweeps: one dispersion campaign per design point, with common random numbers (``mc sweep``).
+
+A sweep file (``sweeps/*.toml``)::
+
+    description = "..."
+    dispersions = "../dispersions/default.toml"  # dispersion spec, relative to this file
+    base = "nominal"             # optional: overrides the spec's base case (name or case file)
+    n = 40                       # runs per design point (the same n runs at every point)
+    seed = 20261215              # optional CRN seed (default: the spec's seed, else 0)
+    dispersion_design = "lhs"    # optional sampling design of the scatter (default: the spec's)
+    history = "none"             # optional: histories kept per point campaign (mc run --history)
+    chunk_size = 5               # optional: runs per chunk (the unit of resume inside a point)
+    requirements = "../pipelines/requirements.toml"   # pass/fail criteria (mc check syntax)
+    max_failure_rate = 0.05      # allowed failure rate of a design point
+    confidence = 0.95            # confidence of the claim (two-sided bounds are drawn at this level)
+    follow_nominal = { omega_nominal = "omega_final" }  # requirement parameter -> the point's own
+                                                        # nominal program summary field
+
+    [design]
+    kind = "grid"                # grid: every combination of the values | lhs | sobol over ranges
+    # n_points = 8; seed = 0     # lhs / sobol only
+    [design.params.T_min_N]      # any numeric Case field, program-only ones (p, w, T_min) included
+    values = [0.01, 0.1, 0.2]    # grid; lhs / sobol: low = .., high = .. (log = true: log-uniform)
+
+Each design point is the base case with the point's values; it flies **its own nominal program**
+(the program of the point's undispersed base case), so program-only parameters are design choices
+here, not scatter.  **Common random numbers**: every point runs the same spec with the same seed, n
+and sampling design, so run i draws the same unit-hypercube sample -- hence the same dispersion
+values, unless the design parameter is itself dispersed around the point's value -- at every point,
+and differences between points are paired.
+
+Dataset: ``OUT/sweep.json`` (the sweep's manifest: sweep text, points, their base cases and nominal
+program summaries, per-point campaign counts) and ``OUT/points/pNNN/``, one ordinary campaign
+(:func:`mc.campaign.api.run_campaign`) per point.  Re-running resumes point by point and, inside a
+point, chunk by chunk with ``mc run``'s guarantees; a changed sweep file is refused.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import sys
+import time
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mc.model.case import Case, CaseError, case_from_dict, load_case
+
+from . import dataset as ds
+from .api import run_campaign
+from .execute import CampaignError
+from .sampling import resolve_design, resolve_seed
+from .spec import Spec, case_to_dict, load_spec
+
+__all__ = ["SweepError", "Sweep", "SweepPoint", "load_sweep", "parse_sweep", "run_sweep", "point_spec",
+           "SWEEP_MANIFEST", "POINTS_DIR", "NOMINAL_FIELDS"]
+
+SWEEP_MANIFEST = "sweep.json"
+POINTS_DIR = "points"
+SWEEP_FORMAT = 1
+DESIGN_KINDS = ("grid", "lhs", "sobol")
+NOMINAL_FIELDS = ("omega_final", "omega_final_rel", "t99_s", "tension_max_N", "l_te_m", "propellant_kg")
+"""Nominal program summary fields a requirement parameter may follow (``follow_nominal``)."""
+
+_TOP_KEYS = {"description", "dispersions", "base", "n", "seed", "dispersion_design", "history", "chunk_size",
+             "requirements", "max_failure_rate", "confidence", "follow_nominal", "design"}
+_DESIGN_KEYS = {"kind", "n_points", "seed", "params"}
+_FORBIDDEN = {"name", "program_case"}
+_ABSOLUTE_SPEC_KEYS = {"mean", "low", "high", "value", "axis"}
+
+
+class SweepError(CaseError):
+    """A one-line, user-facing error in a sweep file: ``<file>: <key>: <reason>``."""
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    index: int
+    values: dict            # design parameter -> value as given to the Case (float or triple)
+    case: Case              # the point's undispersed base case
+
+    @property
+    def dirname(self) -> str:
+        return f"p{self.index:03d}"
+
+
+@dataclass(frozen=True)
+class Sweep:
+    origin: str
+    text: str
+    name: str
+    spec_path: str
+    base: str | None
+    n: int
+    seed: int
+    dispersion_design: str
+    history: str
+    chunk_size: int | None
+    requirements_path: str | None
+    requirements_text: str
+    max_failure_rate: float
+    confidence: float
+    follow_nominal: dict
+    kind: str
+    params: tuple[str, ...]
+    units: dict
+    points: tuple[SweepPoint, ...]
+    description: str = ""
+
+    def identity(self) -> str:
+        """sha256 of what decides the sweep's data: spec identity per point, n, seed, design, history."""
+        blob = json.dumps({"points": [[p.values, point_spec(self, p).identity()] for p in self.points],
+                           "n": self.n, "seed": self.seed, "design": self.dispersion_design,
+                           "history": self.history, "chunk_size": self.chunk_size},
+                          sort_keys=True, default=_json_default)
+        return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(type(o))
+
+
+def _num(v, where: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise SweepError(f"{where}: expected a number, got {v!r}")
+    return float(v)
+
+
+def _resolve(origin: str, ref: str) -> str:
+    p = Path(ref)
+    if not p.is_absolute() and origin != "<string>":
+        p = Path(origin).parent / p
+    return str(p)
+
+
+def load_sweep(path) -> Sweep:
+    p = Path(path)
+    if not p.is_file():
+        raise SweepError(f"{p}: file not found")
+    return parse_sweep(p.read_text(), str(p))
+
+
+def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[str, ...], list[dict]]:
+    where = f"{origin}: design"
+    if not isinstance(design, dict):
+        raise SweepError(f"{where}: expected a table [design]")
+    bad = set(design) - _DESIGN_KEYS
+    if bad:
+        raise SweepError(f"{where}.{sorted(bad)[0]}: unknown key (allowed: {', '.join(sorted(_DESIGN_KEYS))})")
+    kind = design.get("kind", "grid")
+    if kind not in DESIGN_KINDS:
+        raise SweepError(f"{where}.kind: expected one of {', '.join(DESIGN_KINDS)}, got {kind!r}")
+    params = design.get("params")
+    if not isinstance(params, dict) or not params:
+        raise SweepError(f"{where}.params: expected at least one [design.params.<Case field>] table")
+    names = tuple(params)
+    for name in names:
+        w = f"{where}.params.{name}"
+        if name not in fields:
+            raise SweepError(f"{w}: unknown Case field (see `mc params`)")
+        if name in _FORBIDDEN:
+            raise SweepError(f"{w}: not a design parameter")
+        md = fields[name].metadata
+        if md["kind"] not in (float, int) or md["vec"] not in (0, 3):
+            raise SweepError(f"{w}: only numeric scalar or per-satellite fields can be swept")
+        if not isinstance(params[name], dict):
+            raise SweepError(f"{w}: expected a table with values = [...] (grid) or low/high (lhs, sobol)")
+    if kind == "grid":
+        for k in ("n_points", "seed"):
+            if k in design:
+                raise SweepError(f"{where}.{k}: only used by lhs / sobol designs")
+        axes = []
+        for name in names:
+            t = params[name]
+            w = f"{where}.params.{name}"
+            if set(t) - {"values"}:
+                raise SweepError(f"{w}.{sorted(set(t) - {'values'})[0]}: a grid takes only values = [...]")
+            vals = t.get("values")
+            if not isinstance(vals, list) or not vals:
+                raise SweepError(f"{w}.values: expected a non-empty list")
+            if len(set(map(repr, vals))) != len(vals):
+                raise SweepError(f"{w}.values: duplicate values")
+            axes.append(vals)
+        rows = [dict(zip(names, combo)) for combo in itertools.product(*axes)]
+        return kind, names, rows
+    from scipy.stats import qmc
+    n_points = design.get("n_points")
+    if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 2:
+        raise SweepError(f"{where}.n_points: expected an integer >= 2, got {n_points!r}")
+    seed = design.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise SweepError(f"{where}.seed: expected an integer >= 0, got {seed!r}")
+    lows, highs, logs = [], [], []
+    for name in names:
+        t = params[name]
+        w = f"{where}.params.{name}"
+        if set(t) - {"low", "high", "log"}:
+            raise SweepError(f"{w}.{sorted(set(t) - {'low', 'high', 'log'})[0]}: {kind} takes low, high, log")
+        if fields[name].metadata["kind"] is not float:
+            raise SweepError(f"{w}: {kind} designs need a float field")
+        lo, hi = _num(t.get("low"), f"{w}.low"), _num(t.get("high"), f"{w}.high")
+        lg = t.get("log", False)
+        if not isinstance(lg, bool):
+            raise SweepError(f"{w}.log: expected true or false")
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi) or (lg and lo <= 0):
+            raise SweepError(f"{w}: need finite low < high{' and low > 0 (log)' if lg else ''}")
+        lows.append(math.log(lo) if lg else lo)
+        highs.append(math.log(hi) if lg else hi)
+        logs.append(lg)
+    rng = np.random.default_rng([seed, 0x535750])   # "SWP"
+    if kind == "lhs":
+        U = qmc.LatinHypercube(len(names), rng=rng).random(n_points)
+    else:
+        import warnings
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            U = qmc.Sobol(len(names), scramble=True, rng=rng).random(n_points)
+    X = qmc.scale(U, lows, highs)
+    rows = []
+    for x in X:
+        rows.append({nm: float(math.exp(v) if lg else v) for nm, v, lg in zip(names, x, logs)})
+    rows.sort(key=lambda r: tuple(r[nm] for nm in names))
+    return kind, names, rows
+
+
+def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
+    """Parse and validate a sweep file; every point's base case and spec are checked before anything runs."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{origin}: invalid TOML: {exc}") from None
+    bad = set(data) - _TOP_KEYS
+    if bad:
+        raise SweepError(f"{origin}: {sorted(bad)[0]}: unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")
+    sp = data.get("dispersions")
+    if not isinstance(sp, str) or not sp:
+        raise SweepError(f"{origin}: dispersions: expected the path of a dispersion spec (dispersions/*.toml)")
+    spec_path = _resolve(origin, sp)
+    base = data.get("base")
+    if base is not None and not isinstance(base, str):
+        raise SweepError(f"{origin}: base: expected a case name or case file path")
+    if base is not None and (base.endswith(".toml") or "/" in base):
+        base = _resolve(origin, base)
+    try:
+        spec0 = load_spec(spec_path, base=base)
+    except CaseError as exc:
+        raise SweepError(f"{origin}: dispersions: {exc}") from None
+    n = data.get("n")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise SweepError(f"{origin}: n: expected the number of runs per point (an integer >= 1), got {n!r}")
+    seed = data.get("seed")
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
+        raise SweepError(f"{origin}: seed: expected an integer >= 0, got {seed!r}")
+    try:
+        seed = resolve_seed(spec0, seed)
+        ddesign = resolve_design(spec0, data.get("dispersion_design"))
+    except CaseError as exc:
+        raise SweepError(f"{origin}: dispersion_design: {exc}") from None
+    if ddesign == "saltelli":
+        raise SweepError(f"{origin}: dispersion_design: saltelli is a sensitivity design; use random, lhs or sobol")
+    history = data.get("history", "none")
+    if not isinstance(history, str):
+        raise SweepError(f"{origin}: history: expected a string (all | none | failed | first:K | ids:...)")
+    chunk = data.get("chunk_size")
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise SweepError(f"{origin}: chunk_size: expected a positive integer, got {chunk!r}")
+    req = data.get("requirements")
+    req_text, req_path = "", None
+    if req is not None:
+        if not isinstance(req, str):
+            raise SweepError(f"{origin}: requirements: expected a path")
+        req_path = _resolve(origin, req)
+        if not Path(req_path).is_file():
+            raise SweepError(f"{origin}: requirements: {req_path}: file not found")
+        req_text = Path(req_path).read_text()
+    mfr = _num(data.get("max_failure_rate", 0.01), f"{origin}: max_failure_rate")
+    conf = _num(data.get("confidence", 0.95), f"{origin}: confidence")
+    if not 0 < mfr < 1 or not 0 < conf < 1:
+        raise SweepError(f"{origin}: max_failure_rate, confidence: must be in (0, 1)")
+    follow = data.get("follow_nominal", {})
+    if not isinstance(follow, dict) or not all(isinstance(v, str) for v in follow.values()):
+        raise SweepError(f"{origin}: follow_nominal: expected {{ <requirements parameter> = \"<nominal field>\" }}")
+    for k, v in follow.items():
+        if v not in NOMINAL_FIELDS:
+            raise SweepError(f"{origin}: follow_nominal.{k}: {v!r} is not a nominal program field "
+                             f"({', '.join(NOMINAL_FIELDS)})")
+    if follow and not req_text:
+        raise SweepError(f"{origin}: follow_nominal: needs requirements = \"...\"")
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise SweepError(f"{origin}: description: expected a string")
+    fields = {f.name: f for f in dataclasses.fields(Case)}
+    kind, names, rows = _design_values(origin, data.get("design"), fields)
+    # a design parameter the spec fixes or disperses around absolute values would override the design
+    raw_params = tomllib.loads(spec0.text).get("params", {})
+    for name in names:
+        t = raw_params.get(name)
+        if t is None:
+            continue
+        keys = set(t) if isinstance(t, dict) else set()
+        if t.get("dist", "normal") in ("fixed", "const") or keys & _ABSOLUTE_SPEC_KEYS:
+            raise SweepError(f"{origin}: design.params.{name}: the spec {spec0.origin} sets it absolutely "
+                             f"({', '.join(sorted(keys & _ABSOLUTE_SPEC_KEYS)) or 'fixed'}); a design parameter "
+                             f"may only be dispersed relative to the point's value (sigma, sigma_rel, half_width, "
+                             f"truncate_sigma)")
+    from mc.model.simulate import PROGRAM_FIELDS
+    if spec0.base.program_case and set(names) & set(PROGRAM_FIELDS):
+        name = sorted(set(names) & set(PROGRAM_FIELDS))[0]
+        raise SweepError(f"{origin}: design.params.{name}: the base case flies the program of case "
+                         f"{spec0.base.program_case!r} (program_case), so a program parameter would not reach "
+                         f"the controller; sweep from a base without program_case")
+    points = []
+    for i, row in enumerate(rows):
+        vals = {}
+        for name, v in row.items():
+            md = fields[name].metadata
+            if md["vec"] == 3 and not isinstance(v, list):
+                v = [v, v, v]
+            vals[name] = v
+        try:
+            case = case_from_dict(vals, f"{origin}: design point {i}", spec0.base)
+        except CaseError as exc:
+            raise SweepError(str(exc)) from None
+        values = {k: (list(getattr(case, k)) if isinstance(getattr(case, k), tuple) else getattr(case, k))
+                  for k in names}
+        case = case.replace(name=f"{spec0.base.name}@{_point_label(values)}")
+        points.append(SweepPoint(index=i, values=values, case=case))
+    units = {k: fields[k].metadata["unit"] for k in names}
+    name = Path(origin).stem if origin != "<string>" else "sweep"
+    sw = Sweep(origin=origin, text=text, name=name, spec_path=spec_path, base=base, n=n, seed=seed,
+               dispersion_design=ddesign, history=history, chunk_size=chunk, requirements_path=req_path,
+               requirements_text=req_text, max_failure_rate=mfr, confidence=conf, follow_nominal=dict(follow),
+               kind=kind, params=names, units=units, points=tuple(points), description=desc)
+    for p in sw.points:       # every point's spec must validate against its base case
+        try:
+            point_spec(sw, p)
+        except CaseError as exc:
+            raise SweepError(f"{origin}: design point {p.index}: {exc}") from None
+    return sw
+
+
+def _point_label(values: dict) -> str:
+    def f(v):
+        if isinstance(v, list):
+            v = v[0] if len(set(v)) == 1 else v
+        return f"{v:g}" if isinstance(v, float) else str(v)
+    return ",".join(f"{k}={f(v)}" for k, v in values.items())
+
+
+def point_spec(sweep: Sweep, point: SweepPoint) -> Spec:
+    """The dispersion spec of one point: the sweep's spec around the point's base case."""
+    return load_spec(sweep.spec_path, base=point.case)
+
+
+def _nominal_summary(case: Case) -> dict:
+    from mc.model.simulate import nominal_program_for
+    s = dataclasses.asdict(nominal_program_for(case).summary)
+    return {k: s[k] for k in NOMINAL_FIELDS if k in s}
+
+
+def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", resume: bool = True,
+              runner=None, progress=None, run_budget_s: float | None = None, nominal=None) -> dict:
+    """Run (or resume) every design point's campaign under ``out_dir``; returns the sweep manifest.
+
+    runner: as for :func:`run_campaign` (default: the real simulator against each point's own nominal
+    program).  nominal: callable(Case) -> dict of :data:`NOMINAL_FIELDS` (default: the nominal program
+    of the point's base case; tests with a fake runner pass a stand-in).
+    Interrupted (Ctrl-C): the manifest says ``incomplete``; the same call resumes.
+    """
+    sweep = sweep_or_path if isinstance(sweep_or_path, Sweep) else load_sweep(sweep_or_path)
+    out = Path(out_dir)
+    mpath = out / SWEEP_MANIFEST
+    ident = sweep.identity()
+    old = None
+    if mpath.exists():
+        try:
+            old = json.loads(mpath.read_text())
+        except (OSError, ValueError) as exc:
+            raise CampaignError(f"{mpath}: unreadable sweep manifest: {exc}") from None
+        if not resume:
+            raise CampaignError(f"{out}: already holds a sweep; pass --resume to continue it, or another --out")
+        if old.get("identity") != ident:
+            raise CampaignError(f"{out}: the sweep file differs from the one this sweep was made with "
+                                f"(points, spec, n, seed or design changed); refusing to mix; use another --out")
+    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise CampaignError(f"{out}: exists and is not a sweep (no {SWEEP_MANIFEST}); choose another --out")
+    nominal = nominal or _nominal_summary
+    out.mkdir(parents=True, exist_ok=True)
+    prov, versions = ds.git_revision(), ds.software_versions()
+    created = (old or {}).get("created_utc") or ds.utc_now()
+    old_pts = {p["index"]: p for p in (old or {}).get("points", [])}
+    pts = []
+    for p in sweep.points:
+        rec = old_pts.get(p.index) or {}
+        pts.append({"index": p.index, "dir": f"{POINTS_DIR}/{p.dirname}", "values": p.values,
+                    "label": _point_label(p.values), "base_case": case_to_dict(p.case),
+                    "nominal": rec.get("nominal"), "status": rec.get("status", "pending"),
+                    "counts": rec.get("counts")})
+
+    def manifest(status: str) -> dict:
+        return {"format": SWEEP_FORMAT, "kind": "sweep", "name": out.name, "status": status,
+                "created_utc": created, "updated_utc": ds.utc_now(), "identity": ident,
+                "sweep": {"origin": sweep.origin, "name": sweep.name, "text": sweep.text,
+                          "description": sweep.description},
+                "spec": {"path": sweep.spec_path, "text": Path(sweep.spec_path).read_text()},
+                "requirements": {"path": sweep.requirements_path, "text": sweep.requirements_text,
+                                 "max_failure_rate": sweep.max_failure_rate, "confidence": sweep.confidence,
+                                 "follow_nominal": sweep.follow_nominal},
+                "design": {"kind": sweep.kind, "params": list(sweep.params), "units": sweep.units},
+                "n": sweep.n, "seed": sweep.seed, "dispersion_design": sweep.dispersion_design,
+                "common_random_numbers": "run i of every point draws the same unit-hypercube sample "
+                                         "(same spec, seed, n and design)",
+                "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
+                "points": pts}
+
+    ds.write_json_atomic(manifest("running"), mpath)
+    interrupted = False
+    t0 = time.monotonic()
+    try:
+        for p, rec in zip(sweep.points, pts):
+            if rec["nominal"] is None:
+                rec["nominal"] = {k: float(v) for k, v in nominal(p.case).items()}
+                ds.write_json_atomic(manifest("running"), mpath)
+            if progress != "none":
+                print(f"[mc sweep] point {p.index + 1}/{len(sweep.points)} {rec['label']}", file=sys.stderr)
+            res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], seed=sweep.seed,
+                               design=sweep.dispersion_design, jobs=jobs, backend=backend, resume=True,
+                               chunk_size=sweep.chunk_size, history=sweep.history, runner=runner,
+                               progress=progress, run_budget_s=run_budget_s)
+            rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
+            rec["status"] = "complete" if res.complete and not res.interrupted else "incomplete"
+            ds.write_json_atomic(manifest("running"), mpath)
+            if res.interrupted:
+                interrupted = True
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        done = all(r["status"] == "complete" for r in pts)
+        m = manifest("complete" if done else "incomplete")
+        m["interrupted"] = interrupted
+        m["wall_s_last_call"] = round(time.monotonic() - t0, 3)
+        ds.write_json_atomic(m, mpath)
+    return m

@@ -1,0 +1,82 @@
+"""CLI hook: ``mc sweep`` (run or resume a design sweep, then write its report) and ``mc sweep-report``.
+
+Exit codes: 0 done, 2 bad sweep file or options (one line on stderr, nothing written), 130 interrupted
+(finished points and chunks kept; the same command resumes).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from mc.errors import InputError
+
+__all__ = ["add_cli", "cmd_sweep", "cmd_sweep_report"]
+
+
+def add_cli(subparsers) -> None:
+    p = subparsers.add_parser(
+        "sweep", help="one dispersion campaign per design point (common random numbers), then the sweep report",
+        description="Run (or resume) a design sweep: OUT/sweep.json and one campaign per point under "
+                    "OUT/points/; then write the sweep report to OUT/report/ (or --report).  Re-running the "
+                    "same command resumes point by point and chunk by chunk.")
+    p.add_argument("sweep", help="sweep file (sweeps/*.toml)")
+    p.add_argument("--out", required=True, help="sweep directory, e.g. runs/sweeps/NAME")
+    p.add_argument("--jobs", type=int, default=1, help="parallel workers per point campaign (default 1)")
+    p.add_argument("--backend", choices=("loky", "threads", "dask"), default="loky")
+    p.add_argument("--run-budget", type=float, default=None, metavar="S", help="per-run wall-clock budget, s")
+    p.add_argument("--report", default=None, help="report directory (default OUT/report)")
+    p.add_argument("--no-report", action="store_true", help="do not write the report")
+    p.add_argument("--progress", choices=("auto", "tqdm", "log", "none"), default="auto")
+    p.set_defaults(func=cmd_sweep, handler=cmd_sweep)
+
+    r = subparsers.add_parser("sweep-report", help="HTML report of a sweep directory (failure rates, paired "
+                                                   "differences, CRN variance ratios, recommended region)")
+    r.add_argument("sweep_dir", help="sweep directory written by mc sweep")
+    r.add_argument("--out", default=None, help="report directory (default SWEEP_DIR/report)")
+    r.set_defaults(func=cmd_sweep_report, handler=cmd_sweep_report)
+
+
+def _validate_requirements(sw) -> None:
+    """Broken requirements are broken input: found before the first run, not after the last."""
+    if not sw.requirements_text:
+        return
+    import tomllib
+    from mc.analysis.requirements import requirements_from_dict
+    data = tomllib.loads(sw.requirements_text)
+    params = data.get("parameters", {})
+    for k in sw.follow_nominal:
+        if k not in params:
+            raise InputError(f"{sw.origin}: follow_nominal.{k}: not a [parameters] name of {sw.requirements_path}")
+    requirements_from_dict(data, str(sw.requirements_path))
+
+
+def cmd_sweep(ns: argparse.Namespace) -> int:
+    from mc.analysis.sweep import make_sweep_report
+    from mc.campaign.sweep import load_sweep, run_sweep
+    try:
+        sw = load_sweep(ns.sweep)
+        _validate_requirements(sw)
+        m = run_sweep(sw, ns.out, jobs=ns.jobs, backend=ns.backend, run_budget_s=ns.run_budget,
+                      progress=None if ns.progress == "auto" else ns.progress)
+    except InputError as exc:
+        print(f"mc sweep: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
+    n_pts = len(m["points"])
+    done = sum(p["status"] == "complete" for p in m["points"])
+    print(f"{ns.out}: {done}/{n_pts} points complete, n = {m['n']} runs each ({m['status']})")
+    if not ns.no_report:
+        path = make_sweep_report(ns.out, ns.report or Path(ns.out) / "report")
+        print(f"report: {path}")
+    return 130 if m.get("interrupted") else 0
+
+
+def cmd_sweep_report(ns: argparse.Namespace) -> int:
+    from mc.analysis.sweep import make_sweep_report
+    try:
+        path = make_sweep_report(ns.sweep_dir, ns.out or Path(ns.sweep_dir) / "report")
+    except InputError as exc:
+        print(f"mc sweep-report: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return 2
+    print(f"report: {path}")
+    return 0
