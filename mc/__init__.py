@@ -2,4 +2,4 @@
 
 Physics after Zabolotnov & Chen, Izvestiya RAN. Theory and Control Systems, 2023, No 2, pp. 44-59.
 """
-__version__ = "0.1.0"
+from .version import __version__

@@ -20,6 +20,9 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mc.campaign.spec import case_to_dict
+from mc.model.case import load_case
+
 OMEGA_NOM = 0.0151
 L_D = 500.0
 T_END = 2000.0
@@ -218,7 +221,7 @@ def make_fake_campaign(path, n: int = 200, *, seed: int = 0, n_t: int = 41, viol
     manifest = {
         "spec_text": "# synthetic campaign (tests/_make_fake_campaign.py)\nbase = \"paper_table\"\n",
         "spec": {"base": "paper_table", "dispersions": {c: "synthetic" for c in inputs}},
-        "base_case": "paper_table", "seed": seed, "n": n, "design": design, "chunk_size": chunk_size,
+        "base_case": case_to_dict(load_case("paper_table")), "seed": seed, "n": n, "design": design, "chunk_size": chunk_size,
         "package_version": "0.1.0", "git_revision": None,
         "versions": {"numpy": np.__version__, "pandas": pd.__version__, "pyarrow": pa.__version__},
         "chunks": chunks, "input_columns": inputs,

@@ -279,7 +279,7 @@ def test_cli_run_and_rerun(spec, tmp_path, capsys, monkeypatch):
     add_cli(ap.add_subparsers(dest="command"))
     out = tmp_path / "c"
     # the CLI uses the default runner: swap in the fake
-    monkeypatch.setattr(execute, "_simulator", lambda base, history, full=False: FakeRunner())
+    monkeypatch.setattr(execute.SimulatorRunner, "__call__", lambda self, case: FakeRunner()(case))
     ns = ap.parse_args(["run", str(spec), "-n", "7", "--out", str(out), "--seed", "3", "--design", "sobol",
                         "--chunk-size", "3", "--history", "first:2", "--progress", "log"])
     assert ns.func(ns) == 0

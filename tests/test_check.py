@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 from _make_fake_campaign import CHECK_NAMES, expected_failures, make_fake_campaign
-from mc.model.case import CaseError
+from mc.errors import McError
 from mc.analysis.check import check, evaluate
 from mc.cli.report import main as report_main
 from mc.analysis.dataset import load_campaign
@@ -134,7 +134,7 @@ def _base_check(**kw):
 ])
 def test_requirements_errors_name_file_and_key(bad, key):
     data = {"check": [_base_check(**bad)]}
-    with pytest.raises(CaseError) as ei:
+    with pytest.raises(McError) as ei:
         requirements_from_dict(data, "req.toml")
     msg = str(ei.value)
     assert msg.startswith("req.toml: ") and key in msg and "\n" not in msg
@@ -143,20 +143,20 @@ def test_requirements_errors_name_file_and_key(bad, key):
 def test_requirements_file_errors(tmp_path):
     p = tmp_path / "r.toml"
     p.write_text("[[check]\nname=")
-    with pytest.raises(CaseError, match=r"r\.toml: invalid TOML"):
+    with pytest.raises(McError, match=r"r\.toml: invalid TOML"):
         load_requirements(p)
-    with pytest.raises(CaseError, match="not found"):
+    with pytest.raises(McError, match="not found"):
         load_requirements(tmp_path / "missing.toml")
     p.write_text('[[check]]\nname="a"\ncolumn="x"\nop="<="\nvalue=1\nreason="r"\n'
                  '[[check]]\nname="a"\ncolumn="y"\nop="<="\nvalue=1\nreason="r"\n')
-    with pytest.raises(CaseError, match="duplicate"):
+    with pytest.raises(McError, match="duplicate"):
         load_requirements(p)
     p.write_text('[parameters]\nx="a"\n[[check]]\nname="a"\ncolumn="x"\nop="<="\nvalue=1\nreason="r"\n')
-    with pytest.raises(CaseError, match=r"parameters\.x"):
+    with pytest.raises(McError, match=r"parameters\.x"):
         load_requirements(p)
     p.write_text('[[check]]\nname="a"\ncolumn="x"\nop="<="\nvalue=1\nreason="r"\n'
                  '[[tolerance]]\ncolumn="x"\ncoverage=1.5\n')
-    with pytest.raises(CaseError, match=r"tolerance\[0\]: coverage"):
+    with pytest.raises(McError, match=r"tolerance\[0\]: coverage"):
         load_requirements(p)
 
 

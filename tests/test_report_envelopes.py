@@ -67,7 +67,7 @@ def test_highlight_and_missing_points(tmp_path):
     df = df[~((df["run_id"] == 2) & (df["t"] > 1000))]  # drop part of run 2
     pq.write_table(pa.Table.from_pandas(df, schema=tab.schema, preserve_index=False), f)
     c = load_campaign(info["path"])
-    nom, note = load_nominal(None, c, simulate=False)
+    nom, note = load_nominal(None, c)
     assert nom is not None and "nominal.parquet" in note
     envs = compute_envelopes(c, ["omega"], highlight_ids=[7, 2], nominal=nom)
     e = envs["omega"]

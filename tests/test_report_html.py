@@ -101,7 +101,7 @@ def test_report_files(report):
 def test_report_cli_without_nominal_or_histories(tmp_path, capsys):
     info = make_fake_campaign(tmp_path / "runs" / "x", 40, histories=False, nominal=False)
     out = tmp_path / "reports" / "x"
-    rc = report_main(["report", str(info["path"]), "--out", str(out), "--no-nominal-sim", "--n-boot", "10"])
+    rc = report_main(["report", str(info["path"]), "--out", str(out), "--n-boot", "10"])
     assert rc == 0 and (out / "index.html").is_file()
     text = (out / "index.html").read_text()
     assert "no histories" in text and "envelope_" not in text and "hist_final_spin.png" in text

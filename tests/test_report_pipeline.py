@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from mc.model.case import CaseError
+from mc.errors import McError
 from mc.cli.report import main as report_main
 from mc.cli.pipeline import load_pipeline, mc_command, run_pipeline
 
@@ -30,7 +30,6 @@ command = {command}
 campaign = "{tmp_path}/runs/{{name}}"
 out = "{tmp_path}/reports/{{name}}"
 requirements = "{req}"
-simulate_nominal = false
 n_boot = 10
 [check]
 campaign = "{tmp_path}/runs/{{name}}"
@@ -84,21 +83,21 @@ def test_broken_stages_never_pass(tmp_path):
 
 
 def test_pipeline_file_errors(tmp_path, capsys):
-    with pytest.raises(CaseError, match="not found"):
+    with pytest.raises(McError, match="not found"):
         load_pipeline(tmp_path / "none.toml")
     p = tmp_path / "p.toml"
     p.write_text('stages = ["run", "check"]\n[run]\nspec="s"\nn=1\nout="o"\nbogus=1\n[check]\ncampaign="c"\n'
                  'max_failure_rate=0.01\n')
-    with pytest.raises(CaseError, match=r"p\.toml: run\.bogus: unknown key"):
+    with pytest.raises(McError, match=r"p\.toml: run\.bogus: unknown key"):
         load_pipeline(p)
     p.write_text('stages = ["check", "run"]\n')
-    with pytest.raises(CaseError, match="last stage"):
+    with pytest.raises(McError, match="last stage"):
         load_pipeline(p)
     p.write_text('[check]\ncampaign="c"\nmax_failure_rate=2\n[run]\nspec="s"\nn=1\nout="o"\n[report]\n'
                  'campaign="c"\nout="o"\n')
-    with pytest.raises(CaseError, match=r"check\.max_failure_rate: must be in \(0, 1\)"):
+    with pytest.raises(McError, match=r"check\.max_failure_rate: must be in \(0, 1\)"):
         load_pipeline(p)
     assert report_main(["pipeline", str(p)]) == 2
     assert "max_failure_rate" in capsys.readouterr().err
-    with pytest.raises(CaseError, match="unknown stage"):
+    with pytest.raises(McError, match="unknown stage"):
         load_pipeline(ROOT / "pipelines" / "ci.toml", ["nope.n=3"])

@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 from _make_fake_campaign import make_fake_campaign, make_saltelli_campaign
-from mc.model.case import CaseError
+from mc.errors import McError
 from mc.cli.report import main as report_main
 from mc.analysis.sensitivity import prcc, rank_correlations, sensitivity
 
@@ -108,5 +108,5 @@ def test_cli_sensitivity(fake, capsys, tmp_path):
     assert report_main(["sensitivity", str(fake["path"]), "--outputs", "nope"]) == 2
     assert "nope" in capsys.readouterr().err
     assert report_main(["sensitivity", str(tmp_path / "missing")]) == 2
-    with pytest.raises(CaseError):
+    with pytest.raises(McError):
         sensitivity(tmp_path / "missing")

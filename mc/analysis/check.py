@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mc.model.case import CaseError
+from mc.errors import InputError
 
 from .dataset import Campaign, load_campaign
 from .requirements import Requirements, load_requirements
@@ -128,9 +128,9 @@ def _result(name, label, reason, fail_mask, run_ids, confidence, max_rate) -> Cr
 def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0.01,
              confidence: float = 0.95) -> CheckResult:
     if not 0 < max_failure_rate < 1:
-        raise CaseError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
+        raise InputError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
     if not 0 < confidence < 1:
-        raise CaseError(f"--confidence: must be in (0, 1), got {confidence}")
+        raise InputError(f"--confidence: must be in (0, 1), got {confidence}")
     df = campaign.summary
     run_ids = df["run_id"].to_numpy()
     any_fail = np.zeros(len(df), bool)
@@ -144,7 +144,7 @@ def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0
     tols = []
     for t in reqs.tolerances:
         if t.column not in df:
-            raise CaseError(f"{reqs.path}: tolerance.{t.column}: column not in the campaign summary")
+            raise InputError(f"{reqs.path}: tolerance.{t.column}: column not in the campaign summary")
         vals = np.asarray(df[t.column], dtype=float).copy()
         vals[~campaign.ok] = np.nan  # failed runs count as worst
         b, r, n = tolerance_bound(vals, t.coverage, t.confidence, t.side)
@@ -160,7 +160,7 @@ def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, 
           *, print_table: bool = True, file=None) -> CheckResult:
     """Evaluate a campaign directory against a requirements TOML and print the verdict table.
 
-    Raises :class:`mc.model.case.CaseError` for bad input (missing campaign, bad TOML, unknown column).
+    Raises :class:`mc.errors.InputError` for bad input (missing campaign, bad TOML, unknown column).
     ``result.exit_code`` is 0 when the overall upper bound < ``max_failure_rate``, else 1.
     """
     reqs = load_requirements(requirements_path)
@@ -208,6 +208,6 @@ def check_exit_code(campaign_dir, requirements_path=None, max_failure_rate=0.01,
     """Convenience for scripts: 0 pass, 1 fail, 2 bad input (message on stderr)."""
     try:
         return check(campaign_dir, requirements_path, max_failure_rate, confidence).exit_code
-    except CaseError as exc:
+    except InputError as exc:
         print(f"mc check: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

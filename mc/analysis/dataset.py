@@ -14,7 +14,8 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from mc.model.case import CaseError, MU_EARTH_M3PS2, R_EARTH_M
+from mc.constants import MU_EARTH_M3PS2, R_EARTH_M
+from mc.errors import DatasetError, PathError
 
 __all__ = ["Campaign", "load_campaign", "KNOWN_OUTPUTS", "META_COLUMNS", "HISTORY_CHANNELS",
            "omega_orb", "derived_columns"]
@@ -30,10 +31,9 @@ KNOWN_OUTPUTS = (
 )
 HISTORY_CHANNELS = tuple([f"alpha_{k}" for k in (1, 2, 3)] + [f"alpha_prev_{k}" for k in (1, 2, 3)]
                          + [f"T_{k}" for k in (1, 2, 3)] + [f"L_{k}" for k in (1, 2, 3)] + ["omega"])
-DEFAULT_ALTITUDE_M = 500e3
 
 
-def omega_orb(altitude_m: float = DEFAULT_ALTITUDE_M) -> float:
+def omega_orb(altitude_m: float) -> float:
     """Orbital rate sqrt(mu / (R + h)^3), 1/s (1.1068e-3 for 500 km)."""
     return math.sqrt(MU_EARTH_M3PS2 / (R_EARTH_M + altitude_m) ** 3)
 
@@ -76,41 +76,11 @@ class Campaign:
         return (pd.to_numeric(st, errors="coerce").fillna(-1).to_numpy() == 0)
 
     def altitude_m(self) -> float:
-        """Altitude of the base case (manifest), else 500 km."""
-        m = self.manifest
-        spec = m.get("spec") if isinstance(m.get("spec"), dict) else {}
-        for d in (spec, spec.get("base") if isinstance(spec.get("base"), dict) else {},
-                  spec.get("set") if isinstance(spec.get("set"), dict) else {}):
-            v = d.get("altitude_m") if isinstance(d, dict) else None
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
-                return float(v)
-        base = m.get("base_case") or spec.get("base_case") or spec.get("base")
-        if isinstance(base, dict):  # the engine may record the resolved base case as a dict
-            v = base.get("altitude_m")
-            if isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0:
-                return float(v)
-        if isinstance(base, str):
-            try:
-                from mc.model.case import load_case
-                return float(load_case(base).altitude_m)
-            except Exception:
-                pass
-        return DEFAULT_ALTITUDE_M
-
-    def base_case(self):
-        """The base :class:`mc.model.case.Case` of the campaign, or None (never raises)."""
-        m = self.manifest
-        spec = m.get("spec") if isinstance(m.get("spec"), dict) else {}
-        base = m.get("base_case") or spec.get("base_case") or spec.get("base")
-        try:
-            from mc.model.case import case_from_dict, load_case
-            if isinstance(base, dict):
-                return case_from_dict(base, "manifest:base_case")
-            if isinstance(base, str):
-                return load_case(base)
-        except Exception:
-            return None
-        return None
+        """Altitude of the base case, m (from the manifest's resolved ``base_case``)."""
+        base = self.manifest.get("base_case")
+        if not isinstance(base, dict) or "altitude_m" not in base:
+            raise DatasetError(f"{self.path}: manifest: base_case.altitude_m missing (not written by mc run)")
+        return float(base["altitude_m"])
 
     def omega_orb(self) -> float:
         return omega_orb(self.altitude_m())
@@ -127,9 +97,9 @@ def _read_manifest(path: Path) -> dict:
     try:
         data = json.loads(mf.read_text())
     except (OSError, json.JSONDecodeError) as exc:
-        raise CaseError(f"{mf}: unreadable manifest: {exc}") from None
+        raise DatasetError(f"{mf}: unreadable manifest: {exc}") from None
     if not isinstance(data, dict):
-        raise CaseError(f"{mf}: manifest is not a JSON object")
+        raise DatasetError(f"{mf}: manifest is not a JSON object")
     return data
 
 
@@ -143,21 +113,21 @@ def _part_files(path: Path, sub: str, manifest: dict) -> list[Path]:
 
 
 def load_campaign(path: str | Path) -> Campaign:
-    """Read a campaign directory; :class:`CaseError` (one line) when it is missing or empty."""
+    """Read a campaign directory; :class:`DatasetError` (one line) when it is missing or empty."""
     p = Path(path)
     if not p.is_dir():
-        raise CaseError(f"{p}: campaign directory not found")
+        raise PathError(f"{p}: campaign directory not found")
     manifest = _read_manifest(p)
     files = _part_files(p, "summary", manifest)
     if not files:
-        raise CaseError(f"{p}: no summary/part-*.parquet (not a campaign, or nothing run yet)")
+        raise DatasetError(f"{p}: no summary/part-*.parquet (not a campaign, or nothing run yet)")
     try:
         frames = [pq.read_table(f).to_pandas() for f in files]
     except Exception as exc:  # pyarrow raises several types
-        raise CaseError(f"{p}: unreadable summary: {exc}".splitlines()[0]) from None
+        raise DatasetError(f"{p}: unreadable summary: {exc}".splitlines()[0]) from None
     df = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
     if "run_id" not in df:
-        raise CaseError(f"{p}: summary: column run_id missing")
+        raise DatasetError(f"{p}: summary: column run_id missing")
     df = df.sort_values("run_id", kind="stable").drop_duplicates("run_id", keep="last")
     df = df.reset_index(drop=True)
     if "status" not in df:

@@ -31,6 +31,9 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
+from mc.campaign.dataset import NOMINAL, NOMINAL_RUN_ID
+from mc.errors import DatasetError, PathError
+
 from .dataset import HISTORY_CHANNELS, Campaign
 
 __all__ = ["Envelope", "compute_envelopes", "time_grid", "load_nominal", "QUANTILES", "BANDS", "plan_passes"]
@@ -219,78 +222,29 @@ def history_units(schema) -> dict:
 def _nominal_on_grid(nominal, grid, channels):
     if nominal is None or len(grid) == 0:
         return None
-    try:
-        t = np.asarray(nominal["t"], float)
-        order = np.argsort(t)
-        out = {}
-        for c in channels:
-            if c in nominal:
-                y = np.asarray(nominal[c], float)[order]
-                v = np.interp(grid.astype(float), t[order], y, left=np.nan, right=np.nan)
-                out[c] = v
-        return out
-    except Exception:
-        return None
+    t = np.asarray(nominal["t"], float)
+    order = np.argsort(t)
+    return {c: np.interp(grid.astype(float), t[order], np.asarray(nominal[c], float)[order], left=np.nan,
+                         right=np.nan) for c in channels if c in nominal}
 
 
-def load_nominal(path=None, campaign: Campaign | None = None, *, simulate: bool = True):
-    """The nominal history (DataFrame with t and channels) or None; never raises.
+def load_nominal(path=None, campaign: Campaign | None = None):
+    """The nominal history (DataFrame: t and channels) and a note saying where it came from.
 
-    Order: ``path``; ``<campaign>/nominal.parquet``; else, if ``simulate``, run the base case
-    with ``mc.model.simulate.run_case`` (which may not exist yet: then None).
-    Returns (DataFrame | None, note).
+    From ``path`` when given, else from the campaign's ``nominal.parquet`` (the undispersed base case,
+    flown by the campaign's runner and stored with run_id -1).  The report never runs the simulator: a
+    campaign without a stored nominal gets no overlay, and the note says so.
     """
-    cands = []
-    if path:
-        cands.append(Path(path))
-    if campaign is not None:
-        cands.append(campaign.path / "nominal.parquet")
-    for p in cands:
-        if p.is_file():
-            try:
-                df = pq.read_table(p).to_pandas()
-                if "run_id" in df and (df["run_id"] == -1).any():
-                    df = df[df["run_id"] == -1]
-                elif "run_id" in df:
-                    df = df[df["run_id"] == df["run_id"].iloc[0]]
-                if "t" in df:
-                    return df.reset_index(drop=True), f"nominal from {p}"
-            except Exception as exc:
-                return None, f"nominal {p} unreadable: {exc}".splitlines()[0]
-        elif path and p == Path(path):
-            return None, f"nominal {p}: not found"
-    if not simulate or campaign is None:
+    if path is None and campaign is None:
         return None, "no nominal overlay"
-    try:
-        from mc.model.case import load_case
-        from mc.model.simulate import run_case  # noqa: provided by the simulator (may be absent)
-        case = campaign.base_case() or load_case("paper_table")
-        base = case.name
-        r = run_case(case)
-        df = _as_history_frame(r)
-        if df is None:
-            return None, "nominal: mc.model.simulate.run_case returned no history"
-        return df, f"nominal simulated from base case {base!r}"
-    except Exception as exc:  # the simulator may be missing or broken: never fail the report
-        return None, f"nominal overlay skipped ({type(exc).__name__}: {exc})".splitlines()[0]
-
-
-def _as_history_frame(r):
-    cand = [r]
-    for attr in ("history", "histories", "hist", "df"):
-        if hasattr(r, attr):
-            cand.append(getattr(r, attr))
-        if isinstance(r, dict) and attr in r:
-            cand.append(r[attr])
-    if isinstance(r, tuple):
-        cand.extend(r)
-    for c in cand:
-        if isinstance(c, pd.DataFrame) and "t" in c:
-            return c
-        if isinstance(c, dict) and "t" in c:
-            try:
-                return pd.DataFrame({k: np.asarray(v) for k, v in c.items()
-                                     if np.ndim(v) == 1 and len(v) == len(c["t"])})
-            except Exception:
-                continue
-    return None
+    p = Path(path) if path is not None else campaign.path / NOMINAL
+    if not p.is_file():
+        if path is not None:
+            raise PathError(f"{p}: nominal history not found")
+        return None, f"no nominal overlay: the campaign stored no {NOMINAL}"
+    df = pq.read_table(p).to_pandas()
+    if "run_id" in df:
+        df = df[df["run_id"] == NOMINAL_RUN_ID]
+    if "t" not in df or df.empty:
+        raise DatasetError(f"{p}: no nominal history (run_id {NOMINAL_RUN_ID}, column t)")
+    return df.reset_index(drop=True), f"nominal from {p}"

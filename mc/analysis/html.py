@@ -177,11 +177,11 @@ def _sens_html(sens, sens_figs, top=10) -> str:
     return "".join(parts)
 
 
-def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, simulate_nominal: bool = True,
+def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None,
                 max_failure_rate: float = 0.01, confidence: float = 0.95, n_boot: int = 100,
                 memory_budget_mb: float = 512.0, n_worst: int = 10, campaign_arg: str | None = None,
                 log=None) -> ReportResult:
-    """Write ``out_dir/index.html`` and its PNGs.  Raises CaseError for bad input."""
+    """Write ``out_dir/index.html`` and its PNGs.  Raises :class:`mc.errors.McError` for bad input."""
     from . import plots
     from .sensitivity import sensitivity
 
@@ -205,7 +205,7 @@ def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, 
         sens, _ = None, notes.append(f"sensitivity failed: {exc}")
     # envelopes (streamed)
     phases["sensitivity"], tp = time.perf_counter() - tp, time.perf_counter()
-    nom_df, nom_note = load_nominal(nominal, camp, simulate=simulate_nominal)
+    nom_df, nom_note = load_nominal(nominal, camp)
     notes.append(nom_note)
     envs = compute_envelopes(camp, highlight_ids=worst["run_id"].to_numpy(), nominal=nom_df,
                              memory_budget_mb=memory_budget_mb)

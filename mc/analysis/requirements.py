@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mc.model.case import CaseError
+from mc.errors import InputError
 
 __all__ = ["Criterion", "ToleranceSpec", "Requirements", "load_requirements", "requirements_from_dict",
            "default_requirements_path", "OPS", "REDUCES"]
@@ -110,7 +110,7 @@ class Criterion:
         """Boolean (n,): run satisfies the criterion (status == 0 and every value finite and true)."""
         missing = [c for c in self.columns if c not in df]
         if missing:
-            raise CaseError(f"requirements: check {self.name!r}: column {missing[0]!r} not in the campaign summary")
+            raise InputError(f"requirements: check {self.name!r}: column {missing[0]!r} not in the campaign summary")
         x = self.values(df)
         if x.ndim == 1:
             x = x[:, None]
@@ -208,14 +208,14 @@ def _status_ok(df: pd.DataFrame) -> np.ndarray:
 
 def _num(v: Any, where: str, *, positive=False, unit_interval=False) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise CaseError(f"{where}: expected a number, got {v!r}")
+        raise InputError(f"{where}: expected a number, got {v!r}")
     x = float(v)
     if not math.isfinite(x):
-        raise CaseError(f"{where}: must be finite, got {v!r}")
+        raise InputError(f"{where}: must be finite, got {v!r}")
     if positive and x <= 0:
-        raise CaseError(f"{where}: must be > 0, got {v!r}")
+        raise InputError(f"{where}: must be > 0, got {v!r}")
     if unit_interval and not (0.0 < x < 1.0):
-        raise CaseError(f"{where}: must be in (0, 1), got {v!r}")
+        raise InputError(f"{where}: must be in (0, 1), got {v!r}")
     return x
 
 
@@ -226,94 +226,94 @@ _TOL_KEYS = {"column", "side", "coverage", "confidence"}
 def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
     unknown = set(data) - {"parameters", "check", "tolerance", "title", "description"}
     if unknown:
-        raise CaseError(f"{origin}: {sorted(unknown)[0]}: unknown top-level key "
+        raise InputError(f"{origin}: {sorted(unknown)[0]}: unknown top-level key "
                         "(expected [parameters], [[check]], [[tolerance]])")
     params_raw = data.get("parameters", {})
     if not isinstance(params_raw, dict):
-        raise CaseError(f"{origin}: parameters: expected a table")
+        raise InputError(f"{origin}: parameters: expected a table")
     params = {k: _num(v, f"{origin}: parameters.{k}") for k, v in params_raw.items()}
     checks = data.get("check", [])
     if not isinstance(checks, list) or not checks:
-        raise CaseError(f"{origin}: check: expected at least one [[check]] table")
+        raise InputError(f"{origin}: check: expected at least one [[check]] table")
     crits: list[Criterion] = []
     seen = set()
     for i, c in enumerate(checks):
         if not isinstance(c, dict):
-            raise CaseError(f"{origin}: check[{i}]: expected a table")
+            raise InputError(f"{origin}: check[{i}]: expected a table")
         name = c.get("name")
         where = f"{origin}: check[{i}]" if not isinstance(name, str) else f"{origin}: check.{name}"
         if not isinstance(name, str) or not _NAME.match(name):
-            raise CaseError(f"{where}: name: expected a word of [A-Za-z0-9_.-], got {name!r}")
+            raise InputError(f"{where}: name: expected a word of [A-Za-z0-9_.-], got {name!r}")
         if name in seen:
-            raise CaseError(f"{where}: name: duplicate check name")
+            raise InputError(f"{where}: name: duplicate check name")
         seen.add(name)
         bad = set(c) - _CHECK_KEYS
         if bad:
-            raise CaseError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_CHECK_KEYS))})")
+            raise InputError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_CHECK_KEYS))})")
         if ("column" in c) == ("columns" in c):
-            raise CaseError(f"{where}: column: give exactly one of column = \"...\" or columns = [...]")
+            raise InputError(f"{where}: column: give exactly one of column = \"...\" or columns = [...]")
         cols = [c["column"]] if "column" in c else c["columns"]
         if not isinstance(cols, list) or not cols or not all(isinstance(x, str) and x for x in cols):
-            raise CaseError(f"{where}: column{'s' if 'columns' in c else ''}: expected column name(s), got {cols!r}")
+            raise InputError(f"{where}: column{'s' if 'columns' in c else ''}: expected column name(s), got {cols!r}")
         reduce = c.get("reduce", "all")
         if reduce not in REDUCES:
-            raise CaseError(f"{where}: reduce: expected one of {', '.join(REDUCES)}, got {reduce!r}")
+            raise InputError(f"{where}: reduce: expected one of {', '.join(REDUCES)}, got {reduce!r}")
         op = c.get("op")
         if op not in OPS:
-            raise CaseError(f"{where}: op: expected one of {', '.join(repr(o) for o in OPS)}, got {op!r}")
+            raise InputError(f"{where}: op: expected one of {', '.join(repr(o) for o in OPS)}, got {op!r}")
         if "value" not in c:
-            raise CaseError(f"{where}: value: missing")
+            raise InputError(f"{where}: value: missing")
         raw = c["value"]
         ref = None
         if isinstance(raw, str):
             if raw not in params:
-                raise CaseError(f"{where}: value: {raw!r} is not a number nor a name in [parameters]")
+                raise InputError(f"{where}: value: {raw!r} is not a number nor a name in [parameters]")
             ref, value = raw, params[raw]
         elif isinstance(raw, bool):
             if op not in ("==", "!="):
-                raise CaseError(f"{where}: value: a boolean needs op '==' or '!='")
+                raise InputError(f"{where}: value: a boolean needs op '==' or '!='")
             value = raw
         else:
             value = _num(raw, f"{where}: value")
         tol = None
         if op in ("within_rel", "within_abs"):
             if "tol" not in c:
-                raise CaseError(f"{where}: tol: op {op!r} needs tol")
+                raise InputError(f"{where}: tol: op {op!r} needs tol")
             tol = c["tol"]
             if isinstance(tol, str):
                 if tol not in params:
-                    raise CaseError(f"{where}: tol: {tol!r} is not a number nor a name in [parameters]")
+                    raise InputError(f"{where}: tol: {tol!r} is not a number nor a name in [parameters]")
                 tol = params[tol]
             tol = _num(tol, f"{where}: tol", positive=True)
             if op == "within_rel" and value == 0:
-                raise CaseError(f"{where}: value: within_rel needs a non-zero reference value")
+                raise InputError(f"{where}: value: within_rel needs a non-zero reference value")
         elif "tol" in c:
-            raise CaseError(f"{where}: tol: only used with within_rel / within_abs")
+            raise InputError(f"{where}: tol: only used with within_rel / within_abs")
         reason = c.get("reason")
         if not isinstance(reason, str) or not reason.strip():
-            raise CaseError(f"{where}: reason: missing (say why the bound is what it is)")
+            raise InputError(f"{where}: reason: missing (say why the bound is what it is)")
         unit = c.get("unit", "")
         if not isinstance(unit, str):
-            raise CaseError(f"{where}: unit: expected a string")
+            raise InputError(f"{where}: unit: expected a string")
         crits.append(Criterion(name=name, columns=tuple(cols), op=op, value=value, reason=reason.strip(),
                                tol=tol, reduce=reduce, unit=unit, value_ref=ref))
     tols = []
     tl = data.get("tolerance", [])
     if not isinstance(tl, list):
-        raise CaseError(f"{origin}: tolerance: expected [[tolerance]] tables")
+        raise InputError(f"{origin}: tolerance: expected [[tolerance]] tables")
     for i, t in enumerate(tl):
         where = f"{origin}: tolerance[{i}]"
         if not isinstance(t, dict):
-            raise CaseError(f"{where}: expected a table")
+            raise InputError(f"{where}: expected a table")
         bad = set(t) - _TOL_KEYS
         if bad:
-            raise CaseError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_TOL_KEYS))})")
+            raise InputError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_TOL_KEYS))})")
         col = t.get("column")
         if not isinstance(col, str) or not col:
-            raise CaseError(f"{where}: column: expected a column name")
+            raise InputError(f"{where}: column: expected a column name")
         side = t.get("side", "lower")
         if side not in ("lower", "upper"):
-            raise CaseError(f"{where}: side: expected 'lower' or 'upper', got {side!r}")
+            raise InputError(f"{where}: side: expected 'lower' or 'upper', got {side!r}")
         tols.append(ToleranceSpec(column=col, side=side,
                                   coverage=_num(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
                                   confidence=_num(t.get("confidence", 0.95), f"{where}: confidence",
@@ -322,12 +322,12 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
 
 
 def load_requirements(path: str | Path | None = None) -> Requirements:
-    """Parse and validate a requirements TOML; :class:`CaseError` names file and key."""
+    """Parse and validate a requirements TOML; :class:`InputError` names file and key."""
     p = Path(path) if path is not None else default_requirements_path()
     if not p.is_file():
-        raise CaseError(f"{p}: requirements file not found")
+        raise InputError(f"{p}: requirements file not found")
     try:
         data = tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{p}: invalid TOML: {exc}") from None
+        raise InputError(f"{p}: invalid TOML: {exc}") from None
     return requirements_from_dict(data, str(p))

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from mc.model.case import CaseError
+from mc.errors import InputError
 
 from .dataset import Campaign, load_campaign
 
@@ -111,15 +111,6 @@ def _saltelli_problem(campaign: Campaign, kept: list[str]):
             p.setdefault("num_vars", len(p["names"]))
             p.setdefault("bounds", [[0.0, 1.0]] * len(p["names"]))
             return p, hint, "problem from the manifest"
-    text = m.get("spec_text") or spec.get("text")
-    if isinstance(text, str) and text.strip():
-        try:
-            from mc.campaign.sampling import saltelli_problem
-            from mc.campaign.spec import parse_spec
-            sp = parse_spec(text, "manifest:spec_text", base=campaign.base_case())
-            return dict(saltelli_problem(sp)), bool(sp.second_order), "problem rebuilt from the manifest spec"
-        except Exception:
-            pass
     return ({"num_vars": len(kept), "names": list(kept), "bounds": [[0.0, 1.0]] * len(kept)}, hint,
             "problem inferred from the varying input columns")
 
@@ -206,7 +197,7 @@ def sensitivity(campaign, outputs=None, *, n_boot: int = 200, confidence: float 
     for o in outputs:
         if o not in df:
             if explicit:
-                raise CaseError(f"{camp.path}: output {o!r} not in the summary "
+                raise InputError(f"{camp.path}: output {o!r} not in the summary "
                                 f"(have: {', '.join(camp.output_columns)})")
             notes.append(f"output {o} not in the summary: skipped")
     outputs = [o for o in outputs if o in df]

@@ -8,12 +8,12 @@
 See docs in :mod:`mc.campaign.spec` (TOML syntax), :mod:`mc.campaign.sampling` (designs and the
 reproducibility contract) and :mod:`mc.campaign.dataset` (on-disk layout).
 """
-from .api import compare_rerun, default_chunk_size, load_campaign_spec, rerun, run_campaign
+from .api import CampaignResult, compare_rerun, default_chunk_size, load_campaign_spec, rerun, run_campaign
 from .dataset import read_histories, read_manifest, read_summary
 from .execute import CampaignError, HistoryPolicy, parse_history
 from .sampling import case_for_run, n_runs, sample, unit_design
 from .spec import Spec, SpecError, load_spec, parse_spec
-from .types import CampaignResult, RunOutput
+from .types import RunOutput
 
 __all__ = ["run_campaign", "rerun", "compare_rerun", "default_chunk_size", "load_campaign_spec",
            "read_summary", "read_histories", "read_manifest", "CampaignError", "HistoryPolicy",

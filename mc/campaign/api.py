@@ -5,6 +5,7 @@ import math
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -15,14 +16,38 @@ from mc.model.case import Case, CaseError, case_from_dict
 
 from . import dataset as ds
 from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, SimulatorRunner,
-                      iter_chunk_results, normalise_backend, parse_history)
+                      iter_chunk_results, normalise_backend, parse_history, run_one)
 from .sampling import case_for_run, resolve_design, resolve_seed, sample, saltelli_problem
 from .spec import Spec, case_to_dict, load_spec, parse_spec
-from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS, CampaignResult
+from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
 
-__all__ = ["run_campaign", "rerun", "default_chunk_size", "compare_rerun", "load_campaign_spec"]
+__all__ = ["run_campaign", "CampaignResult", "rerun", "default_chunk_size", "compare_rerun", "load_campaign_spec"]
 
 _MANIFEST_EVERY_S = 5.0
+
+
+@dataclass
+class CampaignResult:
+    """Outcome of :func:`mc.campaign.run_campaign`."""
+    out_dir: Path
+    n_runs: int
+    n_done: int            # runs present in the dataset (complete chunks)
+    n_failed: int          # of those, status != 0
+    chunks_total: int
+    chunks_run: int        # computed by this call
+    chunks_skipped: int    # already complete (verified by checksum) and kept
+    wall_s: float
+    interrupted: bool = False
+
+    @property
+    def complete(self) -> bool:
+        return self.n_done == self.n_runs
+
+    def summary(self):
+        return ds.read_summary(self.out_dir)
+
+    def histories(self, run_ids=None):
+        return ds.read_histories(self.out_dir, run_ids)
 
 
 def default_chunk_size(n_runs: int) -> int:
@@ -155,6 +180,8 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
 
     created = (manifest_old or {}).get("created_utc") or ds.utc_now()
 
+    nominal = None
+
     def manifest(status: str) -> dict:
         recs = [done[k] for k in sorted(done)]
         return {
@@ -176,6 +203,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
             "counts": {"runs_done": sum(r["rows"] for r in recs), "runs_failed": sum(r["n_failed"] for r in recs),
                        "chunks_done": len(recs)},
             "chunks": recs,
+            "nominal": nominal,
             # flat aliases read by mc.analysis
             "input_columns": spec.input_columns(), "output_columns": list(SUMMARY_KEYS), "spec_text": spec.text,
             "problem": saltelli_problem(spec) if design == "saltelli" else None,
@@ -205,6 +233,9 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     ran = 0
     t_manifest = time.monotonic()
     try:
+        nominal = (manifest_old or {}).get("nominal")
+        if nominal is None or not (out / ds.NOMINAL).is_file():
+            nominal = _fly_nominal(out, spec, runner, hschema)
         for res in iter_chunk_results(tasks(), jobs=jobs, backend=backend, scheduler=scheduler):
             k, a, b = chunks[res.index]
             done[k] = _write_chunk(out, res, a, b, samples, seed, schema, hschema, policy, prov, versions)
@@ -226,6 +257,23 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     return CampaignResult(out_dir=out, n_runs=n_runs, n_done=n_done, n_failed=n_failed, chunks_total=len(chunks),
                           chunks_run=ran, chunks_skipped=skipped, wall_s=time.monotonic() - t_start,
                           interrupted=interrupted)
+
+
+def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
+    """Fly the undispersed base case with the campaign's runner and store it in the dataset (history as
+    ``nominal.parquet``, run_id -1; the real simulator's program as ``program.parquet``), so that the
+    analysis overlays the nominal without running the simulator.  Returns the manifest's record."""
+    rec, hist, _ = run_one(runner, spec.base, ds.NOMINAL_RUN_ID, want_history=True)
+    info = {"status": rec["status"], "fail_reason": rec["fail_reason"], "history": None, "program": None}
+    if hist is not None:
+        n = hist["t"].size
+        cols = {"run_id": np.full(n, ds.NOMINAL_RUN_ID, dtype=np.int32),
+                **{k: np.asarray(v, dtype=np.float32) for k, v in hist.items()}}
+        info["history"] = ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL)
+    if isinstance(runner, SimulatorRunner):
+        runner.program().write_parquet(out / ds.PROGRAM)
+        info["program"] = ds.PROGRAM
+    return info
 
 
 def _units(spec: Spec) -> dict:

@@ -7,6 +7,9 @@ Layout::
     summary/part-00000.parquet ...     one row per run (run_id, seed, status, fail_reason, inputs, outputs)
     histories/part-00000.parquet ...   float32 long table (run_id, t, alpha_1..3, ...), if retained
     chunks/chunk-00000.json ...        completion record of each chunk (the truth used by --resume)
+    nominal.parquet                    the undispersed base case flown by the campaign's runner (history
+                                       table, run_id -1): the report's nominal overlay
+    program.parquet                    the nominal program every run flies (real simulator only)
 
 Every file is written under a hidden temporary name in its final folder and then ``os.replace``d,
 so a reader (or a resume after SIGKILL) never sees a half-written part.  Part files hold the SI unit
@@ -30,9 +33,10 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..version import __version__
 from .types import HISTORY_KEYS, HISTORY_UNITS, OUTPUT_UNITS, SUMMARY_KEYS
 
-__all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "summary_schema", "history_schema",
+__all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "NOMINAL", "PROGRAM", "NOMINAL_RUN_ID", "summary_schema", "history_schema",
            "summary_table", "history_table", "write_parquet_atomic", "write_json_atomic", "sha256_file",
            "part_name", "chunk_record_path", "load_chunk_records", "verify_chunk", "read_manifest",
            "read_summary", "read_histories", "git_revision", "software_versions", "utc_now"]
@@ -42,6 +46,10 @@ MANIFEST = "manifest.json"
 SUMMARY_DIR = "summary"
 HISTORY_DIR = "histories"
 CHUNK_DIR = "chunks"
+NOMINAL = "nominal.parquet"
+PROGRAM = "program.parquet"
+NOMINAL_RUN_ID = -1
+"""run_id of the nominal run in ``nominal.parquet``."""
 
 _ARROW = {"float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
 
@@ -235,8 +243,7 @@ def git_revision() -> dict:
 
 
 def software_versions() -> dict:
-    import mc
-    v = {"mc": mc.__version__, "python": sys.version.split()[0]}
+    v = {"mc": __version__, "python": sys.version.split()[0]}
     for dist in ("numpy", "numba", "scipy", "pandas", "pyarrow", "joblib", "dask", "distributed", "SALib"):
         try:
             v[dist] = _md.version(dist)

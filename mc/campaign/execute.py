@@ -24,52 +24,46 @@ from typing import Any, Iterable, Iterator
 
 import numpy as np
 
-from mc.model.case import CaseError
+from mc.errors import InputError
 
 from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
                     STATUS_OVER_BUDGET, SUMMARY_KEYS)
 
 __all__ = ["HistoryPolicy", "parse_history", "ChunkTask", "execute_chunk", "run_one", "iter_chunk_results",
-           "Progress", "resolve_runner", "SimulatorRunner", "BACKENDS", "one_line"]
+           "Progress", "SimulatorRunner", "BACKENDS", "one_line"]
 
 BACKENDS = ("loky", "threads", "dask")
 _BACKEND_ALIASES = {"threading": "threads", "processes": "loky", "process": "loky", "thread": "threads"}
 
 
-class CampaignError(CaseError):
+class CampaignError(InputError):
     """A one-line, user-facing campaign error (bad option, refused resume); the CLI exits 2."""
-
-
-def resolve_runner(runner):
-    """The runner to call; None means the real simulator (:func:`mc.model.simulate.run_case`), imported
-    where the run happens."""
-    if runner is not None:
-        return runner
-    from mc.model.simulate import run_case  # noqa: PLC0415 - resolved lazily, in the worker
-    return run_case
 
 
 @dataclass(frozen=True)
 class SimulatorRunner:
-    """The campaign's default runner: the real simulator flying each dispersed case against the
-    nominal program designed once from the campaign's *undispersed* base case (the controller does
-    not know the dispersed truth).  Uses ``mc.model.simulate.Runner`` when the simulator provides it, else
-    ``mc.model.simulate.run_case(case)``.  Picklable and small: the program is built (and cached) in each
-    worker process on first use."""
+    """The campaign's default runner: the real simulator flying every case against the nominal program
+    designed once from the campaign's *undispersed* base case (the controller does not know the
+    dispersed truth, so a dispersed case never gets a program of its own).  Picklable and small: the
+    program is built (and cached) in each worker process on first use."""
     base: Any
     history: bool = True
     full: bool = False          # also every state and derived channel (mc rerun --out)
 
+    def program(self):
+        """The nominal program every run of the campaign flies (:class:`mc.model.nominal.NominalProgram`)."""
+        return _base_program(self.base)
+
     def __call__(self, case):
-        return _simulator(self.base, self.history, self.full)(case)
+        from mc.model.simulate import run_case  # noqa: PLC0415 - in the worker: the parent stays light
+        prog = self.program()
+        return run_case(case, prog, history=self.history, full=self.full, t_settle_s=prog.summary.t99_s)
 
 
 @functools.lru_cache(maxsize=4)
-def _simulator(base, history: bool, full: bool = False):
-    import mc.model.simulate as sim  # noqa: PLC0415 - lazily, in the worker
-    if hasattr(sim, "Runner") and hasattr(sim, "nominal_program_for"):
-        return sim.Runner(program=sim.nominal_program_for(base), history=history, full=full)
-    return sim.run_case
+def _base_program(base):
+    from mc.model.simulate import nominal_program_for  # noqa: PLC0415 - in the worker
+    return nominal_program_for(base)
 
 
 def one_line(exc: BaseException, limit: int = 300) -> str:
@@ -251,7 +245,7 @@ class ChunkTask:
     index: int
     run_ids: list[int]
     cases: list                       # Case, or the one-line error text when the case was invalid
-    runner: Any = None                # None: mc.model.simulate.run_case, imported in the worker
+    runner: Any                       # callable(Case) -> RunOutput (see mc.campaign.types.Runner)
     history: HistoryPolicy = field(default_factory=HistoryPolicy)
     budget_s: float | None = None
 
@@ -269,18 +263,10 @@ class ChunkResult:
 def execute_chunk(task: ChunkTask) -> ChunkResult:
     """Run every case of a chunk (in a worker); never raises for a run's sake."""
     t0 = time.perf_counter()
-    try:
-        runner = resolve_runner(task.runner)
-        runner_error = None
-    except Exception as exc:  # noqa: BLE001 - e.g. the simulator does not import: every run fails
-        runner, runner_error = None, one_line(exc)
     records, hist_parts = [], []
     for rid, case in zip(task.run_ids, task.cases):
-        if runner_error is not None:
-            rec, hist = {"status": STATUS_EXCEPTION, "fail_reason": f"runner unavailable: {runner_error}"}, None
-        else:
-            want = task.history.keep(rid, True) or task.history.keep(rid, False)
-            rec, hist, _ = run_one(runner, case, rid, budget_s=task.budget_s, want_history=want)
+        want = task.history.keep(rid, True) or task.history.keep(rid, False)
+        rec, hist, _ = run_one(task.runner, case, rid, budget_s=task.budget_s, want_history=want)
         rec["run_id"] = rid
         records.append(rec)
         if hist is not None and task.history.keep(rid, rec["status"] != 0):

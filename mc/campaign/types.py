@@ -1,19 +1,19 @@
 """Data types shared by the campaign modules: the runner's output contract and campaign results.
 
-A *runner* is any callable ``runner(case: Case) -> RunOutput``; the real one is
-:func:`mc.model.simulate.run_case`.  The campaign accepts any object with ``.summary`` and
-``.history`` attributes of the shape documented on :class:`RunOutput`.
+A *runner* is any callable ``runner(case: Case) -> RunOutput`` (:data:`Runner`); the default one,
+:class:`mc.campaign.execute.SimulatorRunner`, flies every case on the base case's nominal program.  The
+campaign accepts any object with ``.summary`` and ``.history`` attributes of the shape documented on
+:class:`RunOutput`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
 __all__ = [
-    "RunOutput", "CampaignResult", "Runner",
+    "RunOutput", "Runner",
     "STATUS_OK", "STATUS_EXCEPTION", "STATUS_INVALID_CASE", "STATUS_OVER_BUDGET", "STATUS_BAD_OUTPUT",
     "CAMPAIGN_STATUS", "SUMMARY_KEYS", "HISTORY_KEYS", "OUTPUT_UNITS", "NONDETERMINISTIC_COLUMNS",
 ]
@@ -63,6 +63,9 @@ NONDETERMINISTIC_COLUMNS = ("wall_s",)
 """Summary columns that legitimately differ between two executions of the same run."""
 
 Runner = Callable[[Any], Any]
+"""The one runner concept: ``runner(case) -> RunOutput``, picklable (it travels to the workers).  The
+campaign also flies the undispersed base case with it once, and stores that run as the dataset's
+nominal (see :mod:`mc.campaign.dataset`)."""
 
 
 @dataclass
@@ -75,29 +78,3 @@ class RunOutput:
     """
     summary: dict[str, Any]
     history: dict[str, np.ndarray] = field(default_factory=dict)
-
-
-@dataclass
-class CampaignResult:
-    """Outcome of :func:`mc.campaign.run_campaign`."""
-    out_dir: Path
-    n_runs: int
-    n_done: int            # runs present in the dataset (complete chunks)
-    n_failed: int          # of those, status != 0
-    chunks_total: int
-    chunks_run: int        # computed by this call
-    chunks_skipped: int    # already complete (verified by checksum) and kept
-    wall_s: float
-    interrupted: bool = False
-
-    @property
-    def complete(self) -> bool:
-        return self.n_done == self.n_runs
-
-    def summary(self):
-        from .dataset import read_summary
-        return read_summary(self.out_dir)
-
-    def histories(self, run_ids=None):
-        from .dataset import read_histories
-        return read_histories(self.out_dir, run_ids)

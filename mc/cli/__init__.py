@@ -13,7 +13,8 @@ import warnings
 from dataclasses import asdict
 from pathlib import Path
 
-from ..model.case import CaseError, apply_overrides, load_case, param_table
+from ..errors import McError
+from ..model.case import apply_overrides, load_case, param_table
 
 
 class _Parser(argparse.ArgumentParser):
@@ -113,7 +114,7 @@ def cmd_simulate(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="mc", description="tether-mc: Monte Carlo dispersion pipeline for a rotating "
                  "triangular tethered formation (Zabolotnov & Chen 2023)")
-    from .. import __version__
+    from ..version import __version__
     ap.add_argument("--version", action="version", version=f"tether-mc {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -146,9 +147,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except CaseError as exc:
+    except McError as exc:
         print(f"mc {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return exc.exit_code
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

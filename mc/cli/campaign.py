@@ -17,7 +17,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from mc.model.case import CaseError
+from mc.errors import McError
 
 __all__ = ["add_cli", "cmd_run", "cmd_rerun", "main"]
 
@@ -71,7 +71,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
                            scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size, history=ns.history,
                            progress=None if ns.progress == "auto" else ns.progress,
                            run_budget_s=ns.run_budget, base=ns.base)
-    except CaseError as exc:
+    except McError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2
     if res.interrupted:
@@ -94,7 +94,7 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
     from ..campaign.execute import _history_arrays
     try:
         row, out = rerun(ns.campaign, ns.run, full=bool(ns.out))
-    except CaseError as exc:
+    except McError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2
     except Exception:  # noqa: BLE001 - the runner raised: show the whole traceback, it is a debugging tool

@@ -43,7 +43,8 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from mc.model.case import CaseError, parse_override
+from mc.errors import InputError, McError
+from mc.model.case import parse_override
 
 __all__ = ["load_pipeline", "run_pipeline", "mc_command", "STAGES"]
 
@@ -51,7 +52,7 @@ STAGES = ("run", "report", "check")
 _KEYS = {
     "run": {"spec": str, "n": int, "seed": int, "jobs": int, "out": str, "resume": bool, "design": str,
             "command": list, "args": list},
-    "report": {"campaign": str, "out": str, "requirements": str, "nominal": str, "simulate_nominal": bool,
+    "report": {"campaign": str, "out": str, "requirements": str, "nominal": str,
                "n_boot": int, "max_failure_rate": float, "confidence": float, "memory_mb": float},
     "check": {"campaign": str, "requirements": str, "max_failure_rate": float, "confidence": float,
               "placeholder": bool, "json": str},
@@ -75,23 +76,23 @@ def _typed(stage: str, key: str, v: Any, origin: str):
     where = f"{origin}: {stage}.{key}"
     if t is bool:
         if not isinstance(v, bool):
-            raise CaseError(f"{where}: expected true/false, got {v!r}")
+            raise InputError(f"{where}: expected true/false, got {v!r}")
     elif t is int:
         if isinstance(v, bool) or not isinstance(v, int):
-            raise CaseError(f"{where}: expected an integer, got {v!r}")
+            raise InputError(f"{where}: expected an integer, got {v!r}")
         if key in ("n", "jobs") and v <= 0:
-            raise CaseError(f"{where}: must be > 0, got {v!r}")
+            raise InputError(f"{where}: must be > 0, got {v!r}")
     elif t is float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise CaseError(f"{where}: expected a number, got {v!r}")
+            raise InputError(f"{where}: expected a number, got {v!r}")
         v = float(v)
         if key in ("max_failure_rate", "confidence") and not 0 < v < 1:
-            raise CaseError(f"{where}: must be in (0, 1), got {v!r}")
+            raise InputError(f"{where}: must be in (0, 1), got {v!r}")
     elif t is list:
         if not isinstance(v, list) or not all(isinstance(x, (str, int, float)) for x in v):
-            raise CaseError(f"{where}: expected a list of strings, got {v!r}")
+            raise InputError(f"{where}: expected a list of strings, got {v!r}")
     elif not isinstance(v, str):
-        raise CaseError(f"{where}: expected a string, got {v!r}")
+        raise InputError(f"{where}: expected a string, got {v!r}")
     return v
 
 
@@ -111,7 +112,7 @@ def _apply_overrides(data: dict, overrides) -> dict:
         if "." in key:
             st, k = key.split(".", 1)
             if st not in STAGES:
-                raise CaseError(f"--set {key}: unknown stage {st!r} (expected {', '.join(STAGES)})")
+                raise InputError(f"--set {key}: unknown stage {st!r} (expected {', '.join(STAGES)})")
             data.setdefault(st, {})[k] = v
         else:
             data[key] = v
@@ -121,33 +122,33 @@ def _apply_overrides(data: dict, overrides) -> dict:
 def load_pipeline(path, overrides=None) -> dict:
     p = Path(path)
     if not p.is_file():
-        raise CaseError(f"{p}: pipeline file not found")
+        raise InputError(f"{p}: pipeline file not found")
     try:
         data = tomllib.loads(p.read_text())
     except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{p}: invalid TOML: {exc}") from None
+        raise InputError(f"{p}: invalid TOML: {exc}") from None
     data = _apply_overrides(data, overrides)
     origin = str(p)
     bad = set(data) - {"name", "stages", "description", *STAGES}
     if bad:
-        raise CaseError(f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [report], [check])")
+        raise InputError(f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [report], [check])")
     name = data.get("name", p.stem)
     if not isinstance(name, str) or not name:
-        raise CaseError(f"{origin}: name: expected a string")
+        raise InputError(f"{origin}: name: expected a string")
     stages = data.get("stages", list(STAGES))
     if not isinstance(stages, list) or not stages or any(s not in STAGES for s in stages):
-        raise CaseError(f"{origin}: stages: expected a list drawn from {', '.join(STAGES)}, got {stages!r}")
+        raise InputError(f"{origin}: stages: expected a list drawn from {', '.join(STAGES)}, got {stages!r}")
     if stages[-1] != "check":
-        raise CaseError(f"{origin}: stages: the last stage must be 'check' (the pipeline's verdict)")
+        raise InputError(f"{origin}: stages: the last stage must be 'check' (the pipeline's verdict)")
     cfg = {"name": name, "stages": stages, "origin": origin}
     for st in STAGES:
         sec = data.get(st, {})
         if not isinstance(sec, dict):
-            raise CaseError(f"{origin}: {st}: expected a table")
+            raise InputError(f"{origin}: {st}: expected a table")
         out = {}
         for k, v in sec.items():
             if k not in _KEYS[st]:
-                raise CaseError(f"{origin}: {st}.{k}: unknown key (expected one of {', '.join(sorted(_KEYS[st]))})")
+                raise InputError(f"{origin}: {st}.{k}: unknown key (expected one of {', '.join(sorted(_KEYS[st]))})")
             v = _typed(st, k, v, origin)
             if isinstance(v, str):
                 v = v.replace("{name}", name)
@@ -155,7 +156,7 @@ def load_pipeline(path, overrides=None) -> dict:
         if st in stages:
             for k in _REQUIRED[st]:
                 if k not in out:
-                    raise CaseError(f"{origin}: {st}.{k}: missing")
+                    raise InputError(f"{origin}: {st}.{k}: missing")
         cfg[st] = out
     return cfg
 
@@ -208,7 +209,6 @@ def run_pipeline(path, overrides=None) -> int:
             elif st == "report":
                 from ..analysis.html import make_report
                 make_report(c["campaign"], c["out"], c.get("requirements"), nominal=c.get("nominal"),
-                            simulate_nominal=c.get("simulate_nominal", True),
                             max_failure_rate=c.get("max_failure_rate", cfg["check"].get("max_failure_rate", 0.01)),
                             confidence=c.get("confidence", cfg["check"].get("confidence", 0.95)),
                             n_boot=c.get("n_boot", 100), memory_budget_mb=c.get("memory_mb", 512.0))
@@ -223,7 +223,7 @@ def run_pipeline(path, overrides=None) -> int:
                     Path(c["json"]).write_text(res.to_json())
                 _say(f"check: exit {res.exit_code}")
                 return res.exit_code
-        except CaseError as exc:
+        except McError as exc:
             _say(f"{st}: error: {exc}")
             return 2
         except Exception:  # a crashed stage is a broken pipeline, never a verdict

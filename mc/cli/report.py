@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mc.model.case import CaseError
+from mc.errors import McError
 
 __all__ = ["add_cli", "cmd_check", "cmd_report", "cmd_sensitivity", "cmd_pipeline", "main"]
 
@@ -25,7 +25,7 @@ def cmd_check(args) -> int:
     try:
         res = check(args.campaign, args.requirements, args.max_failure_rate, args.confidence,
                     print_table=not args.json)
-    except (CaseError, FileNotFoundError) as exc:
+    except (McError, FileNotFoundError) as exc:
         return _err("check", exc)
     if args.json:
         print(res.to_json())
@@ -36,9 +36,9 @@ def cmd_report(args) -> int:
     from ..analysis.html import make_report
     try:
         r = make_report(args.campaign, args.out, args.requirements, nominal=args.nominal,
-                        simulate_nominal=not args.no_nominal_sim, max_failure_rate=args.max_failure_rate,
+                        max_failure_rate=args.max_failure_rate,
                         confidence=args.confidence, n_boot=args.n_boot, memory_budget_mb=args.memory_mb)
-    except (CaseError, FileNotFoundError) as exc:
+    except (McError, FileNotFoundError) as exc:
         return _err("report", exc)
     print(r.index)
     return 0
@@ -49,7 +49,7 @@ def cmd_sensitivity(args) -> int:
     try:
         res = sensitivity(args.campaign, args.outputs or None, n_boot=args.n_boot, confidence=args.confidence,
                           seed=args.seed)
-    except (CaseError, FileNotFoundError) as exc:
+    except (McError, FileNotFoundError) as exc:
         return _err("sensitivity", exc)
     print(res.to_json() if args.json else format_sensitivity(res, top=args.top))
     return 0
@@ -59,7 +59,7 @@ def cmd_pipeline(args) -> int:
     from .pipeline import run_pipeline
     try:
         return run_pipeline(args.pipeline, args.set or [])
-    except CaseError as exc:
+    except McError as exc:
         return _err("pipeline", exc)
 
 
@@ -89,9 +89,7 @@ def add_cli(subparsers) -> None:
     p.add_argument("campaign", help="campaign directory (runs/NAME)")
     p.add_argument("--out", required=True, help="output directory (reports/NAME)")
     p.add_argument("--requirements", default=None, help="requirements TOML (default pipelines/requirements.toml)")
-    p.add_argument("--nominal", default=None, help="nominal history parquet (run_id -1) to overlay")
-    p.add_argument("--no-nominal-sim", action="store_true",
-                   help="without --nominal, do not simulate the base case for the overlay")
+    p.add_argument("--nominal", default=None, help="nominal history parquet (run_id -1) to overlay (default: the campaign's nominal.parquet)")
     p.add_argument("--max-failure-rate", type=_rate, default=0.01)
     p.add_argument("--confidence", type=_rate, default=0.95)
     p.add_argument("--n-boot", type=int, default=100, help="bootstrap resamples for the sensitivity CIs")

@@ -8,15 +8,17 @@ Imports only the core and the ground modules.
 from __future__ import annotations
 
 __all__ = ["Case", "CaseError", "load_case", "case_from_dict", "apply_overrides", "builtin_case_names",
-           "compute_nominal", "NominalProgram", "run_case", "SimResult", "Runner"]
-
-_WHERE = {"Case": "case", "CaseError": "case", "load_case": "case", "case_from_dict": "case",
-          "apply_overrides": "case", "builtin_case_names": "case", "compute_nominal": "nominal",
-          "NominalProgram": "nominal", "run_case": "simulate", "SimResult": "simulate", "Runner": "simulate"}
+           "compute_nominal", "NominalProgram", "run_case", "SimResult"]
 
 
-def __getattr__(name):  # lazy: ``import mc.model.case`` must not compile the numba core
-    if name in _WHERE:
-        import importlib
-        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+def __getattr__(name):  # lazy: ``import mc.model.case`` (specs, the CLI) must not load numba
+    if name in ("Case", "CaseError", "load_case", "case_from_dict", "apply_overrides", "builtin_case_names"):
+        from . import case
+        return getattr(case, name)
+    if name in ("compute_nominal", "NominalProgram"):
+        from . import nominal
+        return getattr(nominal, name)
+    if name in ("run_case", "SimResult"):
+        from . import simulate
+        return getattr(simulate, name)
     raise AttributeError(name)

@@ -1,9 +1,8 @@
 """One geocentric deployment: set-up -> numba integrator -> per-run outputs (the solver layer).
 
-``run_case(case, program=None)`` is the runner the campaign engine calls.  The nominal program the
-reels track is, by default, computed from ``case`` itself; a campaign passes the program designed once
-from its undispersed base case (:class:`Runner`), because the controller does not know the dispersed
-truth.
+``run_case(case, program=None)`` flies one case.  The nominal program the reels track is, by default,
+computed from ``case`` itself; a campaign passes the program designed once from its undispersed base
+case (``mc.campaign.SimulatorRunner``), because the controller does not know the dispersed truth.
 """
 from __future__ import annotations
 
@@ -23,7 +22,7 @@ from ..core.status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
 
-__all__ = ["run_case", "Runner", "SimResult", "nominal_program_for", "derived_channels", "write_history",
+__all__ = ["run_case", "SimResult", "nominal_program_for", "derived_channels", "write_history",
            "FORMED_RULE"]
 
 MAX_RHS_EVALS = 100_000_000
@@ -197,18 +196,6 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
         put("omega_radps", ch["omega"], "1/s (absolute)")
         put("omega_rel_radps", ch["omega_rel"], "1/s (relative to the orbital frame)")
     return SimResult(s, hist, full_d, units)
-
-
-@dataclass(frozen=True)
-class Runner:
-    """Picklable campaign runner: simulates dispersed cases against one fixed nominal program."""
-    program: NominalProgram
-    history: bool = True
-    full: bool = False
-
-    def __call__(self, case: Case) -> SimResult:
-        return run_case(case, self.program, history=self.history, full=self.full,
-                        t_settle_s=self.program.summary.t99_s)
 
 
 def write_history(res: SimResult, case: Case, path) -> None:
