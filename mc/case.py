@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import InputError
+from mc.paths import read_input_text
 
 __all__ = [
     "Case",
@@ -269,9 +270,7 @@ def load_case(name_or_path: str | Path) -> Case:
     s = str(name_or_path)
     p = Path(s)
     if s.endswith(".toml") or p.exists():
-        if not p.exists():
-            raise CaseError(f"{s}: file not found")
-        origin, text = str(p), p.read_text()
+        origin, text = str(p), read_input_text(p, "file", CaseError)
     else:
         res = _case_dir() / f"{s}.toml"
         if not res.is_file():

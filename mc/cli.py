@@ -8,12 +8,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import warnings
 from dataclasses import asdict
 from pathlib import Path
 
 from .case import CaseError, apply_overrides, load_case, param_table
+from mc.errors import EXIT_INTERRUPTED, McError
+from mc.paths import check_output_file
+
+EXIT_BROKEN_PIPE = 141
+"""stdout closed under us (``| head``): 128 + SIGPIPE, as a tool killed by the broken pipe reports."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -58,12 +64,13 @@ def cmd_params(args) -> int:
 def cmd_nominal(args) -> int:
     from .nominal import AperiodicityWarning, compute_nominal
     case = _resolve_case(args, "paper_table")
+    if args.out:
+        check_output_file(args.out)   # before the computation
     prog = compute_nominal(case)
     s = prog.summary
     if not s.aperiodic:
         warnings.warn(s.aperiodicity_message, AperiodicityWarning, stacklevel=1)
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         prog.write_parquet(args.out)
     d = asdict(s)
     d["case"] = case.name
@@ -116,17 +123,43 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
-def main(argv=None) -> int:
-    ap = build_parser()
-    args = ap.parse_args(argv)
+def _silence_stdout() -> None:
+    """After a closed pipe (``mc ... | head``): send what is left to /dev/null, so that neither our
+    output nor the interpreter's final flush raises again."""
     try:
-        return int(args.func(args) or 0)
-    except CaseError as exc:
-        print(f"mc {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # pragma: no cover - stdout is not a real file
+        pass
+
+
+def main(argv=None) -> int:
+    """Parse, dispatch, and turn every user-facing error into one line on stderr and its exit code.
+
+    A closed stdout (``mc params | head``) ends the command quietly with 141 (128 + SIGPIPE, what a
+    tool killed by the broken pipe reports), as other Unix tools do.
+    """
+    try:
+        ap = build_parser()
+        args = ap.parse_args(argv)
+    except BrokenPipeError:  # --help into a closed pipe
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    try:
+        rc = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return rc
+    except McError as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"mc {args.command}: error: {msg}", file=sys.stderr)
+        return exc.exit_code
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

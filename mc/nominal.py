@@ -38,6 +38,7 @@ from numba import njit
 from scipy.integrate import solve_ivp
 
 from .case import Case
+from mc.paths import write_atomic_with
 
 __all__ = ["NominalProgram", "compute_nominal", "closed_form_after_cutoff", "aperiodicity",
            "initial_state_planar", "AperiodicityWarning"]
@@ -257,8 +258,8 @@ class NominalProgram:
         return pd.DataFrame(cols)
 
     def write_parquet(self, path) -> None:
-        """Write the table with the case and the summary as JSON in the file metadata (atomic)."""
-        import os
+        """Write the table with the case and the summary as JSON in the file metadata (atomic, through
+        :mod:`mc.paths`: a path that exists and is not a regular file is refused)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
         table = pa.Table.from_pandas(self.to_frame(), preserve_index=False)
@@ -271,9 +272,7 @@ class NominalProgram:
         meta[b"tether_mc.summary"] = json.dumps(asdict(self.summary)).encode()
         meta[b"tether_mc.units"] = json.dumps(units).encode()
         table = table.replace_schema_metadata(meta)
-        tmp = f"{path}.tmp-{os.getpid()}"
-        pq.write_table(table, tmp)
-        os.replace(tmp, path)
+        write_atomic_with(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = None,

@@ -23,6 +23,7 @@ from .core.dopri5 import integrate
 from .core.status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
+from mc.paths import check_output_file, write_atomic_with
 
 __all__ = ["run_case", "Runner", "SimResult", "nominal_program_for", "add_cli", "derived_channels",
            "FORMED_RULE"]
@@ -213,7 +214,7 @@ class Runner:
 
 
 def write_history(res: SimResult, case: Case, path) -> None:
-    import os
+    """Write the full time history (atomic, through :mod:`mc.paths`)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
     table = pa.table({k: np.asarray(v) for k, v in res.full.items()})
@@ -221,9 +222,7 @@ def write_history(res: SimResult, case: Case, path) -> None:
             b"tether_mc.case": json.dumps(asdict(case)).encode(),
             b"tether_mc.summary": json.dumps(_clean(res.summary)).encode()}
     table = table.replace_schema_metadata(meta)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    write_atomic_with(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def _clean(d):
@@ -240,9 +239,10 @@ def _clean(d):
 def cmd_simulate(args) -> int:
     from .cli import _resolve_case
     case = _resolve_case(args, "nominal")
+    if args.out:
+        check_output_file(args.out)   # before the run: a bad path must not cost a simulation
     res = run_case(case, full=bool(args.out))
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         write_history(res, case, args.out)
     s = res.summary
     out = _clean(s)

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from mc.case import Case, CaseError, case_from_dict
+from mc.paths import check_output_dir, make_dirs, remove_created
 
 from . import dataset as ds
 from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, SimulatorRunner,
@@ -102,12 +103,12 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     jobs = (os.cpu_count() or 1) if jobs == -1 else int(jobs)
     if run_budget_s is not None and not (isinstance(run_budget_s, (int, float)) and run_budget_s > 0):
         raise CampaignError(f"--run-budget: expected seconds > 0, got {run_budget_s!r}")
+    out = check_output_dir(out_dir)      # before the sampling and any run
     samples = sample(spec, seed, n, design)
     n_runs = len(samples)
     if runner is None:
         runner = SimulatorRunner(spec.base, history=policy.any)
 
-    out = Path(out_dir)
     manifest_path = out / ds.MANIFEST
     manifest_old = None
     if manifest_path.exists():
@@ -131,8 +132,9 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
 
     # ---- from here on we write ------------------------------------------------------------------
     chunks = _chunks(n_runs, chunk_size)
+    created = make_dirs(out)             # the folders this command made: removed again if it fails first
     for d in (ds.SUMMARY_DIR, ds.CHUNK_DIR) + ((ds.HISTORY_DIR,) if policy.any else ()):
-        (out / d).mkdir(parents=True, exist_ok=True)
+        created += make_dirs(out / d)
     ds.clean_temporaries(out)
     prov = ds.git_revision()
     versions = ds.software_versions()
@@ -147,18 +149,20 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     for k, a, b in chunks:
         rec = records.get(k)
         if rec is not None:
-            if ds.verify_chunk(out, rec, a, b, policy.any):
+            problem = ds.chunk_problem(out, rec, a, b, policy.any)
+            if problem is None:
                 done[k] = rec
             else:
+                print(f"[mc run] chunk {k}: {problem}; re-running the chunk", file=sys.stderr)
                 ds.chunk_record_path(out, k).unlink(missing_ok=True)
     skipped = len(done)
 
-    created = (manifest_old or {}).get("created_utc") or ds.utc_now()
+    created_utc = (manifest_old or {}).get("created_utc") or ds.utc_now()
 
     def manifest(status: str) -> dict:
         recs = [done[k] for k in sorted(done)]
         return {
-            "format": ds.FORMAT, "name": out.name, "status": status, "created_utc": created,
+            "format": ds.FORMAT, "name": out.name, "status": status, "created_utc": created_utc,
             "updated_utc": ds.utc_now(), "identity": identity,
             "spec": {"origin": spec.origin, "name": spec.name, "base": spec.base_name, "text": spec.text,
                      "parsed": _jsonish(spec.to_dict())},
@@ -215,17 +219,32 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
                 t_manifest = time.monotonic()
     except KeyboardInterrupt:
         interrupted = True
-    finally:
-        complete = len(done) == len(chunks)
-        n_done = sum(r["rows"] for r in done.values())
-        n_failed = sum(r["n_failed"] for r in done.values())
-        note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command to resume"
-                if interrupted else f"{n_done} runs, {n_failed} failed -> {out}")
-        prog.close(note)
-        ds.write_json_atomic(manifest("complete" if complete else "incomplete"), manifest_path)
+    except BaseException:
+        if manifest_old is None and not done:  # failed before its first chunk: leave nothing behind
+            prog.close("failed before the first chunk; nothing kept")
+            _remove_fresh(out, created)
+        else:
+            prog.close(f"failed: {len(done)}/{len(chunks)} chunks kept in {out}")
+            ds.write_json_atomic(manifest("incomplete"), manifest_path)
+        raise
+    complete = len(done) == len(chunks)
+    n_done = sum(r["rows"] for r in done.values())
+    n_failed = sum(r["n_failed"] for r in done.values())
+    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command to resume"
+            if interrupted else f"{n_done} runs, {n_failed} failed -> {out}")
+    prog.close(note)
+    ds.write_json_atomic(manifest("complete" if complete else "incomplete"), manifest_path)
     return CampaignResult(out_dir=out, n_runs=n_runs, n_done=n_done, n_failed=n_failed, chunks_total=len(chunks),
                           chunks_run=ran, chunks_skipped=skipped, wall_s=time.monotonic() - t_start,
                           interrupted=interrupted)
+
+
+def _remove_fresh(out: Path, created: list[Path]) -> None:
+    """Undo a campaign that failed before its first chunk: its manifest, its temporaries and the
+    folders it created (each only when empty); nothing else is touched."""
+    (out / ds.MANIFEST).unlink(missing_ok=True)
+    ds.clean_temporaries(out)
+    remove_created(created)
 
 
 def _units(spec: Spec) -> dict:

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import math
 import sys
 import traceback
 from pathlib import Path
 
 from mc.case import CaseError
+from mc.paths import check_output_file, write_atomic_with
 
 __all__ = ["add_cli", "cmd_run", "cmd_rerun", "main"]
 
@@ -92,6 +92,8 @@ def _jsonable(v):
 def cmd_rerun(ns: argparse.Namespace) -> int:
     from .api import compare_rerun, rerun
     from .execute import _history_arrays
+    if ns.out:
+        check_output_file(ns.out)   # before the run: a bad path must not cost a simulation
     try:
         row, out = rerun(ns.campaign, ns.run, full=bool(ns.out))
     except CaseError as exc:
@@ -116,16 +118,13 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
                 return 1
         n_t = len(next(iter(arrays.values())))
         df = pd.DataFrame({"run_id": np.full(n_t, ns.run, dtype=np.int64), **arrays})
-        Path(ns.out).parent.mkdir(parents=True, exist_ok=True)
         import pyarrow as pa
         import pyarrow.parquet as pq
         table = pa.Table.from_pandas(df, preserve_index=False)
         units = getattr(out, "units", None) or {}
         table = table.replace_schema_metadata({**(table.schema.metadata or {}),
                                                b"tether_mc.units": json.dumps(units).encode()})
-        tmp = f"{ns.out}.tmp-{os.getpid()}"
-        pq.write_table(table, tmp)
-        os.replace(tmp, ns.out)
+        write_atomic_with(ns.out, lambda tmp: pq.write_table(table, tmp))
     if ns.json:
         print(json.dumps({"run_id": ns.run, "row": {k: _jsonable(v) for k, v in row.items()},
                           "rerun_summary": summ, "stored": stored, "identical": stored and not diffs,

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import subprocess
 import sys
 import time
@@ -29,6 +28,8 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from mc.paths import is_temporary, write_bytes_atomic
 
 from .types import HISTORY_KEYS, HISTORY_UNITS, OUTPUT_UNITS, SUMMARY_KEYS
 
@@ -87,13 +88,7 @@ def history_table(hist: dict[str, np.ndarray] | None, schema: pa.Schema) -> pa.T
 
 # --- atomic writes ----------------------------------------------------------------------------------
 def _atomic_bytes(data: bytes, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_bytes_atomic(data, path)
 
 
 def write_parquet_atomic(table: pa.Table, path: Path) -> dict:
@@ -131,9 +126,12 @@ def sha256_file(path: Path) -> str:
 
 
 def clean_temporaries(out: Path) -> None:
+    """Delete the temporaries a killed writer left behind (only names of :func:`mc.paths.is_temporary`)."""
     for d in (out, out / SUMMARY_DIR, out / HISTORY_DIR, out / CHUNK_DIR):
         if d.is_dir():
             for p in d.glob(".*.tmp-*"):
+                if not is_temporary(p.name) or not p.is_file():
+                    continue
                 try:
                     p.unlink()
                 except OSError:
@@ -165,22 +163,33 @@ def load_chunk_records(out: Path) -> dict[int, dict]:
 
 def verify_chunk(out: Path, rec: dict, run_start: int, run_stop: int, want_history: bool) -> bool:
     """True when the chunk's record matches the expected run range and its parts' checksums."""
+    return chunk_problem(out, rec, run_start, run_stop, want_history) is None
+
+
+def chunk_problem(out: Path, rec: dict, run_start: int, run_stop: int, want_history: bool) -> str | None:
+    """Why a chunk's record cannot be trusted (its parts missing, truncated or corrupted), or None."""
     out = Path(out)
     try:
         if (rec["run_start"], rec["run_stop"]) != (run_start, run_stop):
-            return False
+            return f"record covers runs {rec['run_start']}..{rec['run_stop'] - 1}, expected {run_start}..{run_stop - 1}"
         if rec["summary"]["rows"] != run_stop - run_start:
-            return False
+            return f"summary holds {rec['summary']['rows']} rows, expected {run_stop - run_start}"
         parts = [rec["summary"]] + ([rec["history"]] if want_history else [])
         for part in parts:
             if part is None:
-                return False
+                return "record lacks a part"
             p = out / part["file"]
-            if not p.is_file() or p.stat().st_size != part["bytes"] or sha256_file(p) != part["sha256"]:
-                return False
-        return True
-    except (KeyError, TypeError, OSError):
-        return False
+            if not p.is_file():
+                return f"{part['file']} is missing"
+            if p.stat().st_size != part["bytes"]:
+                return f"{part['file']} has {p.stat().st_size} bytes, the record says {part['bytes']} (truncated?)"
+            if sha256_file(p) != part["sha256"]:
+                return f"{part['file']}: sha256 checksum mismatch (corrupted)"
+        return None
+    except (KeyError, TypeError) as exc:
+        return f"malformed record ({type(exc).__name__}: {exc})"
+    except OSError as exc:
+        return f"unreadable part ({exc.strerror or exc})"
 
 
 # --- reading ----------------------------------------------------------------------------------------

@@ -308,7 +308,20 @@ def normalise_backend(backend: str | None, scheduler: str | None) -> str:
         b = "dask"
     if b not in BACKENDS:
         raise CampaignError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    if scheduler:
+        check_scheduler_address(scheduler)
     return b
+
+
+def check_scheduler_address(address: str) -> None:
+    """A dask scheduler address must read ``[tcp|tls|inproc|ucx]://host:port`` (or ``host:port``);
+    checked before anything is written."""
+    import re
+    if str(address).startswith("inproc://"):   # an in-process cluster (tests, notebooks)
+        return
+    m = re.fullmatch(r"(?:(tcp|tls|ucx|ws|wss)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})", str(address))
+    if not m or not 0 < int(m.group(3)) < 65536:
+        raise CampaignError(f"--scheduler: {address!r}: expected an address tcp://host:port")
 
 
 @contextmanager
@@ -318,7 +331,7 @@ def _dask_client(scheduler: str | None, jobs: int):
     if scheduler:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise CampaignError(f"--scheduler: cannot connect to {scheduler}: {one_line(exc)}") from None
     else:
         cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,

@@ -69,9 +69,19 @@ def n_runs(spec: Spec, n: int, design: str) -> int:
     return n * (2 * g + 2 if spec.second_order else g + 2)
 
 
+MAX_RUNS = 10_000_000
+"""Most runs one campaign may plan: the sample table is held in memory (~8 bytes per input column and
+run, ~2 GiB at this size for the default spec); beyond it, split the campaign (seeds / --out)."""
+
+
 def _check_n(spec: Spec, n: int, design: str) -> None:
     if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 1:
         raise SpecError(f"{spec.origin}: n: expected a run count >= 1, got {n!r}")
+    runs = n_runs(spec, int(n), design)
+    if runs > MAX_RUNS:
+        gib = runs * max(1, len(spec.input_columns())) * 8 / 2**30
+        raise SpecError(f"{spec.origin}: n: {runs} runs exceed the limit of {MAX_RUNS} per campaign (the sample "
+                        f"table alone would need ~{gib:.0f} GiB); split it into several campaigns")
     if design == "saltelli":
         if spec.dimension == 0:
             raise SpecError(f"{spec.origin}: params: saltelli needs at least one dispersed parameter")

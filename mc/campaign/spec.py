@@ -68,6 +68,7 @@ import numpy as np
 from scipy import stats
 
 from mc.case import Case, CaseError, builtin_case_names, case_from_dict, load_case
+from mc.paths import read_input_text
 
 __all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec",
            "VECTOR_FIELDS", "DIST_KINDS"]
@@ -590,9 +591,7 @@ def _check_range(p: ParamSpec, md, where: str) -> None:
 def load_spec(path: str | Path, base: str | Case | None = None) -> Spec:
     """Read and validate a dispersion spec file.  ``base`` overrides the spec's ``base`` key."""
     p = Path(path)
-    if not p.is_file():
-        raise SpecError(f"{p}: file not found")
-    return parse_spec(p.read_text(), str(p), base=base)
+    return parse_spec(read_input_text(p, "file", SpecError), str(p), base=base)
 
 
 def parse_spec(text: str, origin: str = "<string>", base: str | Case | None = None) -> Spec:

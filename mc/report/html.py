@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mc.paths import OwnedDir
+
 from .check import CheckResult, evaluate
 from .dataset import Campaign, load_campaign
 from .envelopes import compute_envelopes, load_nominal
@@ -177,11 +179,28 @@ def _sens_html(sens, sens_figs, top=10) -> str:
     return "".join(parts)
 
 
-def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, simulate_nominal: bool = True,
-                max_failure_rate: float = 0.01, confidence: float = 0.95, n_boot: int = 100,
-                memory_budget_mb: float = 512.0, n_worst: int = 10, campaign_arg: str | None = None,
-                log=None) -> ReportResult:
-    """Write ``out_dir/index.html`` and its PNGs.  Raises CaseError for bad input."""
+REPORT_MANIFEST = ".mc-report.json"
+"""The report's own manifest in its --out folder: the files it wrote (name -> sha256)."""
+
+
+def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportResult:
+    """Write ``out_dir/index.html`` and its PNGs.  Raises CaseError/PathError for bad input.
+
+    The --out folder belongs to the report (:class:`mc.paths.OwnedDir`): it must be new, empty, or
+    hold an earlier report's manifest.  The new files are written into a staging folder and moved in
+    only when the report is complete; the earlier report's files that are not written again are
+    deleted, and nothing that the report's manifest does not list is ever deleted or replaced.  A
+    failed report leaves the earlier one intact, and no new folder behind.
+    """
+    with OwnedDir(out_dir, REPORT_MANIFEST, owner="mc report") as stage:
+        return _render_report(campaign_dir, Path(out_dir), stage, requirements_path, **kw)
+
+
+def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None, *, nominal=None,
+                   simulate_nominal: bool = True, max_failure_rate: float = 0.01, confidence: float = 0.95,
+                   n_boot: int = 100, memory_budget_mb: float = 512.0, n_worst: int = 10,
+                   campaign_arg: str | None = None, log=None) -> ReportResult:
+    """The report's files, written into ``stage`` (their final folder is ``out``)."""
     from . import plots
     from .sensitivity import sensitivity
 
@@ -189,10 +208,6 @@ def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, 
     log = log or (lambda msg: print(msg, file=sys.stderr))
     reqs = load_requirements(requirements_path)
     camp = load_campaign(campaign_dir)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    for old in out.glob("*.png"):
-        old.unlink()
     notes = []
     res = evaluate(camp, reqs, max_failure_rate, confidence)
     worst, what = worst_runs(camp, reqs, n_worst)
@@ -223,23 +238,23 @@ def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, 
             plots.plt.close("all")
             return []
 
-    env_figs = figs("envelopes", plots.plot_envelopes, envs, out, w_orb, failed_ids=failed_ids,
+    env_figs = figs("envelopes", plots.plot_envelopes, envs, stage, w_orb, failed_ids=failed_ids,
                     worst_ids=worst["run_id"].to_numpy())
-    hist_figs = figs("histograms", plots.plot_histograms, camp.summary, camp.ok, reqs, out,
+    hist_figs = figs("histograms", plots.plot_histograms, camp.summary, camp.ok, reqs, stage,
                      extra=("tension_min_after_deploy_N", "tension_max_N", "omega_final_rel",
                             "alpha_max_all_deg", "alpha_prev_dev_max_all_deg", "wall_s"))
     sens_figs, scat_figs = [], []
     if sens is not None:
         for o, t in sens.tables.items():
-            sens_figs += figs(f"tornado {o}", plots.plot_tornado, t, o, out, confidence=confidence)
+            sens_figs += figs(f"tornado {o}", plots.plot_tornado, t, o, stage, confidence=confidence)
         for o, t in sens.sobol.items():
-            sens_figs += figs(f"Sobol {o}", plots.plot_sobol, t, o, out)
+            sens_figs += figs(f"Sobol {o}", plots.plot_sobol, t, o, stage)
         spin = [c for c in reqs.criteria if "omega_final" in c.columns]
         bands = spin[0].thresholds() if spin else []
         passed = np.ones(camp.n, bool)
         for c in reqs.criteria:
             passed &= c.passes(camp.summary)
-        scat_figs = figs("scatter", plots.plot_scatter, camp.summary, camp.ok, sens.ranking("omega_final")[:6], out,
+        scat_figs = figs("scatter", plots.plot_scatter, camp.summary, camp.ok, sens.ranking("omega_final")[:6], stage,
                          output="omega_final", bands=bands, passed=passed)
     phases["figures"] = time.perf_counter() - tp
     images = [f for f, _ in env_figs + hist_figs + sens_figs + scat_figs]
@@ -275,7 +290,7 @@ Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code>.</p>
 </body></html>
 """
     index = out / "index.html"
-    index.write_text(doc, encoding="utf-8")
+    (stage / "index.html").write_text(doc, encoding="utf-8")
     wall = time.perf_counter() - t0
     log(f"mc report: wrote {index} ({len(images)} figures, {wall:.1f} s: "
         + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items()) + f"); verdict {verdict}")

@@ -38,12 +38,13 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
-import tomllib
 import traceback
 from pathlib import Path
 from typing import Any
 
 from mc.case import CaseError, parse_override
+from mc.errors import McError
+from mc.paths import OwnedDir, check_output_dir, check_output_file, read_toml, write_text_atomic
 
 __all__ = ["load_pipeline", "run_pipeline", "mc_command", "STAGES"]
 
@@ -120,12 +121,7 @@ def _apply_overrides(data: dict, overrides) -> dict:
 
 def load_pipeline(path, overrides=None) -> dict:
     p = Path(path)
-    if not p.is_file():
-        raise CaseError(f"{p}: pipeline file not found")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{p}: invalid TOML: {exc}") from None
+    data = read_toml(p, "pipeline file", CaseError)
     data = _apply_overrides(data, overrides)
     origin = str(p)
     bad = set(data) - {"name", "stages", "description", *STAGES}
@@ -194,9 +190,23 @@ def _stage_run(c: dict) -> int:
     return 0
 
 
+def check_pipeline_outputs(cfg: dict) -> None:
+    """Every stage's output path is usable (PathError otherwise), checked before the first stage runs."""
+    from .html import REPORT_MANIFEST
+    st = cfg["stages"]
+    if "run" in st and "command" not in cfg["run"]:
+        check_output_dir(cfg["run"]["out"], f"{cfg['origin']}: run.out")
+    if "report" in st:
+        OwnedDir(cfg["report"]["out"], REPORT_MANIFEST, owner="mc report",
+                 what=f"{cfg['origin']}: report.out").check()
+    if "check" in st and cfg["check"].get("json"):
+        check_output_file(cfg["check"]["json"], f"{cfg['origin']}: check.json")
+
+
 def run_pipeline(path, overrides=None) -> int:
     """Execute the stages; return the check's exit code (0/1), or 2 when any stage broke."""
     cfg = load_pipeline(path, overrides)
+    check_pipeline_outputs(cfg)
     _say(f"{cfg['origin']}: {' -> '.join(cfg['stages'])} ({cfg['name']})")
     for st in cfg["stages"]:
         c = cfg[st]
@@ -219,12 +229,11 @@ def run_pipeline(path, overrides=None) -> int:
                          "(to be set from the measured failure rate of the default spec plus a margin)")
                 res = check(c["campaign"], c.get("requirements"), c["max_failure_rate"], c.get("confidence", 0.95))
                 if c.get("json"):
-                    Path(c["json"]).parent.mkdir(parents=True, exist_ok=True)
-                    Path(c["json"]).write_text(res.to_json())
+                    write_text_atomic(res.to_json(), c["json"])
                 _say(f"check: exit {res.exit_code}")
                 return res.exit_code
-        except CaseError as exc:
-            _say(f"{st}: error: {exc}")
+        except McError as exc:
+            _say(f"{st}: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
             return 2
         except Exception:  # a crashed stage is a broken pipeline, never a verdict
             _say(f"{st}: crashed:\n{traceback.format_exc()}")

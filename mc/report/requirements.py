@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -40,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from mc.case import CaseError
+from mc.paths import read_toml
 
 __all__ = ["Criterion", "ToleranceSpec", "Requirements", "load_requirements", "requirements_from_dict",
            "default_requirements_path", "OPS", "REDUCES"]
@@ -324,10 +324,5 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
 def load_requirements(path: str | Path | None = None) -> Requirements:
     """Parse and validate a requirements TOML; :class:`CaseError` names file and key."""
     p = Path(path) if path is not None else default_requirements_path()
-    if not p.is_file():
-        raise CaseError(f"{p}: requirements file not found")
-    try:
-        data = tomllib.loads(p.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{p}: invalid TOML: {exc}") from None
+    data = read_toml(p, "requirements file", CaseError)
     return requirements_from_dict(data, str(p))
