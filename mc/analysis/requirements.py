@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mc.case import CaseError
+from mc.model.case import CaseError
 from mc.paths import read_toml
 
 __all__ = ["Criterion", "ToleranceSpec", "Requirements", "load_requirements", "requirements_from_dict",

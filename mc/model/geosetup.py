@@ -10,8 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .case import MU_EARTH_M3PS2, Case
-from .core import geocentric as g
+from ..constants import MU_EARTH_M3PS2
+from .case import Case
+from ..core import geocentric as g
 from .nominal import NominalProgram
 
 __all__ = ["GeoSetup", "build_setup", "inertia_diag", "body_frames", "separation"]
@@ -149,7 +150,8 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     params[g.P_ME] = case.m_e_kg
     params[g.P_PG] = case.p_g_kgps2
     params[g.P_WG] = case.w_g_kgps
-    params[g.P_UCLAMP] = 1.0 if case.brake_only_force else 0.0
+    params[g.P_UMIN] = case.U_min_N
+    params[g.P_UMAX] = case.U_max_N
     params[g.P_STOPSLACK] = 1.0 if case.reel_stop_on_slack else 0.0
     t_settle = program.summary.t99_s if t_settle_s is None else t_settle_s
     params[g.P_TSETTLE] = t_settle
