@@ -19,6 +19,7 @@ from typing import Any
 
 from ..constants import MU_EARTH_M3PS2, R_EARTH_M
 from ..errors import InputError
+from ..paths import read_input_text
 
 __all__ = [
     "Case",
@@ -276,9 +277,7 @@ def load_case(name_or_path: str | Path) -> Case:
     s = str(name_or_path)
     p = Path(s)
     if s.endswith(".toml") or p.exists():
-        if not p.exists():
-            raise CaseError(f"{s}: file not found")
-        origin, text = str(p), p.read_text()
+        origin, text = str(p), read_input_text(p, "file", CaseError)
     else:
         res = _case_dir() / f"{s}.toml"
         if not res.is_file():

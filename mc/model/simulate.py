@@ -21,6 +21,7 @@ from ..core.dopri5 import integrate
 from ..core.status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
+from mc.paths import check_output_file, write_atomic_with
 
 __all__ = ["run_case", "SimResult", "nominal_program_for", "derived_channels", "write_history",
            "FORMED_RULE"]
@@ -199,7 +200,7 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
 
 
 def write_history(res: SimResult, case: Case, path) -> None:
-    import os
+    """Write the full time history (atomic, through :mod:`mc.paths`)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
     table = pa.table({k: np.asarray(v) for k, v in res.full.items()})
@@ -207,9 +208,7 @@ def write_history(res: SimResult, case: Case, path) -> None:
             b"tether_mc.case": json.dumps(asdict(case)).encode(),
             b"tether_mc.summary": json.dumps(_clean(res.summary)).encode()}
     table = table.replace_schema_metadata(meta)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    write_atomic_with(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def _clean(d):
