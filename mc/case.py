@@ -139,8 +139,15 @@ class Case:
     # --- run control --------------------------------------------------------------------------
     t_end_s: float = _p(2000.0, "s", "our choice: > t99 of the nominal program plus several tension "
                         "oscillation periods (issue 3 asks >= 1500 s)", "end time of the simulation", positive=True)
-    n_out: int = _p(401, "-", "our choice: common output grid for Monte Carlo envelopes",
-                    "number of points of the output time grid", positive=True, kind=int)
+    n_out: int = _p(0, "-", "our choice: 0 selects the two-step grid below (dense during deployment)",
+                    "number of points of a uniform output grid on [0, t_end]; 0: steps dt_out_deploy_s up to "
+                    "t_settle, then dt_out_settled_s", nonneg=True, kind=int)
+    dt_out_deploy_s: float = _p(0.5, "s", "our choice: resolves the stick-slip cycles and snap loads of the "
+                                "deployment phase (interval extremes are kept anyway)",
+                                "largest output step up to t_settle (with n_out = 0)", positive=True)
+    dt_out_settled_s: float = _p(10.0, "s", "our choice: several points per tension oscillation period of the "
+                                 "settled triangle (interval extremes are kept anyway)",
+                                 "largest output step after t_settle (with n_out = 0)", positive=True)
     rtol: float = _p(1e-7, "-", "our choice: the tolerance sweep of benchmarks/bench_simulate.py (docs/MODEL.md); "
                      "at 1e-6 one stick-slipping run in 100 ends on a different branch",
                      "relative tolerance of the integrator", positive=True)
@@ -207,6 +214,8 @@ def _coerce(key: str, value: Any, origin: str):
             raise CaseError(f"{origin}: {key}: expected an integer, got {value!r}")
         if md["positive"] and value <= 0:
             raise CaseError(f"{origin}: {key}: must be > 0, got {value!r}")
+        if md["nonneg"] and value < 0:
+            raise CaseError(f"{origin}: {key}: must be >= 0, got {value!r}")
         return int(value)
     if vec == 0:
         return num(value)
@@ -231,8 +240,8 @@ def _check_consistency(case: Case, origin: str) -> None:
         raise CaseError(f"{origin}: l0_m: initial tether length must be below L_d_m ({case.l0_m} >= {case.L_d_m})")
     if case.t_e_s >= case.t_end_s:
         raise CaseError(f"{origin}: t_e_s: cut-off time must precede t_end_s ({case.t_e_s} >= {case.t_end_s})")
-    if case.n_out < 2:
-        raise CaseError(f"{origin}: n_out: need at least 2 output points, got {case.n_out}")
+    if case.n_out == 1:
+        raise CaseError(f"{origin}: n_out: need 0 (two-step grid) or at least 2 output points, got 1")
     for i, a in enumerate(case.inertia_asym):
         if a >= 2.0:
             raise CaseError(f"{origin}: inertia_asym[{i}]: must be < 2 so that J_y > 0, got {a}")

@@ -65,6 +65,23 @@ class GeoSetup:
     atol: np.ndarray       # float64 (N_STATE,)
     n_hat_orbit: np.ndarray  # orbit normal (3,)
     t_settle_s: float
+    t_out: np.ndarray = None  # float64 output grid, s (also appended to params for the observer)
+
+
+def output_grid(case: Case, t_settle_s: float) -> np.ndarray:
+    """Output times, s.  ``n_out >= 2``: n_out uniform points on [0, t_end].  ``n_out = 0`` (default): a
+    step of at most dt_out_deploy_s up to t_settle (where separation, thrust and the reels' stick-slip
+    happen), t_settle itself a grid point, then at most dt_out_settled_s to t_end.  The observer keeps the
+    minimum and maximum of the tensions and angles over every interval, so a coarse step loses no peak."""
+    if case.n_out >= 2:
+        return np.linspace(0.0, case.t_end_s, case.n_out)
+    ts = min(max(float(t_settle_s), 0.0), case.t_end_s)
+    n1 = max(int(math.ceil(ts / case.dt_out_deploy_s - 1e-9)), 1) if ts > 0 else 0
+    n2 = max(int(math.ceil((case.t_end_s - ts) / case.dt_out_settled_s - 1e-9)), 1) if case.t_end_s > ts else 0
+    parts = [np.linspace(0.0, ts, n1 + 1)] if n1 else [np.zeros(1)]
+    if n2:
+        parts.append(np.linspace(ts, case.t_end_s, n2 + 1)[1:])
+    return np.concatenate(parts)
 
 
 def separation(case: Case, centres, E, J):
@@ -131,7 +148,9 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     ci, si = math.cos(math.radians(case.inclination_deg)), math.sin(math.radians(case.inclination_deg))
     R0 = case.R0_m
     tab = np.concatenate([program.l_m, program.ldot_mps], axis=1)
-    params = np.zeros(g.N_PARAMS_FIXED + tab.size)
+    t_settle = program.summary.t99_s if t_settle_s is None else t_settle_s
+    t_out = output_grid(case, t_settle)
+    params = np.zeros(g.N_PARAMS_FIXED + tab.size + 1 + t_out.size)
     params[g.P_MU] = MU_EARTH_M3PS2
     params[g.P_R0] = R0
     params[g.P_NORB] = math.sqrt(MU_EARTH_M3PS2 / R0 ** 3)
@@ -151,12 +170,14 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     params[g.P_WG] = case.w_g_kgps
     params[g.P_UCLAMP] = 1.0 if case.brake_only_force else 0.0
     params[g.P_STOPSLACK] = 1.0 if case.reel_stop_on_slack else 0.0
-    t_settle = program.summary.t99_s if t_settle_s is None else t_settle_s
     params[g.P_TSETTLE] = t_settle
     params[g.P_TAB_T0] = program.t_s[0]
     params[g.P_TAB_DT] = program.t_s[1] - program.t_s[0]
     params[g.P_TAB_N] = len(program.t_s)
-    params[g.P_TAB:] = tab.ravel()
+    params[g.P_TAB:g.P_TAB + tab.size] = tab.ravel()
+    og = g.out_grid_offset(params)                 # the output grid for the observer's interval extremes
+    params[og] = t_out.size
+    params[og + 1:og + 1 + t_out.size] = t_out
 
     y0 = np.zeros(g.N_STATE)
     for k in range(3):
@@ -197,4 +218,4 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     for k in range(3):
         atol[g.OFF_REEL + 2 * k] = case.atol_pos_m
         atol[g.OFF_REEL + 2 * k + 1] = case.atol_pos_m * 1e-2
-    return GeoSetup(params, y0, modes0, atol, orbital_frame(case)[:, 2].copy(), float(t_settle))
+    return GeoSetup(params, y0, modes0, atol, orbital_frame(case)[:, 2].copy(), float(t_settle), t_out)

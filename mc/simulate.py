@@ -23,6 +23,7 @@ from .core.dopri5 import integrate
 from .core.status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
+from .outputs import HISTORY, SUMMARY
 
 __all__ = ["run_case", "Runner", "SimResult", "nominal_program_for", "add_cli", "derived_channels",
            "FORMED_RULE"]
@@ -102,9 +103,9 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
 
 def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     setup = build_setup(case, program, t_settle_s=t_settle_s)
-    t_out = np.linspace(0.0, case.t_end_s, case.n_out)
-    y_out = np.empty((case.n_out, g.N_STATE))
-    stats = np.zeros(g.N_STATS)
+    t_out = setup.t_out
+    y_out = np.empty((t_out.size, g.N_STATE))
+    stats = np.zeros(g.ext_stats_size(t_out.size))
     g.init_stats(stats)
     modes = setup.modes0.copy()
     t_stops = np.array([case.t_e_s])
@@ -113,64 +114,132 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
         models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out,
         case.rtol, setup.atol, -1.0, -1.0, MAX_RHS_EVALS, MAX_EVENTS, stats, y_out)
     wall = time.perf_counter() - t0
-    return setup, t_out, y_out, stats, dict(status=int(status), t_reached=float(t_reached), steps=int(n_acc),
-                                             rejected=int(n_rej), rhs_evals=int(n_rhs), events=int(n_ev),
-                                             wall_s=wall)
+    return setup, t_out, y_out, stats, dict(status=int(status), t_reached=float(t_reached), n_accepted=int(n_acc),
+                                             n_rejected=int(n_rej), n_rhs=int(n_rhs), n_events=int(n_ev),
+                                             wall=wall)
+
+
+def _stat_index(src: str) -> int:
+    """``S_NAME`` or ``S_NAME+k`` (mc.outputs sources) -> index into the stats array."""
+    name, _, k = src.partition("+")
+    return getattr(g, name) + (int(k) if k else 0)
+
+
+def _interval_extremes(stats, t, ch, setup) -> dict:
+    """History channels of the interval extremes (mc.outputs ``ext:`` sources), each merged with the grid
+    sample at its right end, so that an interval no step ended in still holds the sampled value.
+    Tensions in N, angles in deg.  NaN beyond the time the integration reached."""
+    n = t.size
+    ext = stats[g.S_EXT:g.S_EXT + 2 * g.N_EXT_CH * n].reshape(n, g.N_EXT_CH, 2)
+    samples = {g.EXT_T: ch["T"], g.EXT_ALPHA: np.radians(ch["alpha"]), g.EXT_APREV: np.radians(ch["alpha_prev"])}
+    out = {}
+    for o in HISTORY:
+        if not o.source.startswith("ext:"):
+            continue
+        _, chan, side = o.source.split(":")
+        c = _stat_index(chan)
+        base, k = (g.EXT_T, c - g.EXT_T) if c < g.EXT_ALPHA else (
+            (g.EXT_ALPHA, c - g.EXT_ALPHA) if c < g.EXT_APREV else (g.EXT_APREV, c - g.EXT_APREV))
+        smp = samples[base][:, k]
+        ok = np.isfinite(smp)
+        if side == "min":
+            v = np.where(ok, np.fmin(ext[:, c, 0], smp), np.nan)
+        else:
+            v = np.where(ok, np.fmax(ext[:, c, 1], smp), np.nan)
+        out[o.name] = np.degrees(v) if o.conv == "deg" else v
+    return out
+
+
+def _fold_samples(stats, t, ch, t_settle):
+    """Fold the grid samples (dense output between steps) into the running extremes, so that the summary's
+    peaks are the maxima over exactly the states the histories hold (step ends, events, grid points)."""
+    T = ch["T"]
+    a = np.radians(ch["alpha"])
+    dev = np.abs(np.radians(ch["alpha_prev"]) - math.pi / 3)
+    ok = np.all(np.isfinite(T), axis=1) & np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(dev), axis=1)
+    if not ok.any():
+        return
+    after = ok & (t > t_settle)
+    stats[g.S_TMAX] = max(stats[g.S_TMAX], T[ok].max())
+    stats[g.S_ALPHA_MAX_ALL] = max(stats[g.S_ALPHA_MAX_ALL], a[ok].max())
+    stats[g.S_APREV_DEV_MAX_ALL] = max(stats[g.S_APREV_DEV_MAX_ALL], dev[ok].max())
+    for k in range(3):
+        i = int(np.flatnonzero(ok)[np.argmax(T[ok, k])])
+        if T[i, k] > stats[g.S_TMAX_K + k]:
+            stats[g.S_TMAX_K + k] = T[i, k]
+            stats[g.S_TMAX_T_K + k] = t[i]
+    if after.any():
+        stats[g.S_ALPHA_MAX_AFTER] = max(stats[g.S_ALPHA_MAX_AFTER], a[after].max())
+        stats[g.S_APREV_DEV_MAX_AFTER] = max(stats[g.S_APREV_DEV_MAX_AFTER], dev[after].max())
+        stats[g.S_TMIN_AFTER] = min(stats[g.S_TMIN_AFTER], T[after].min())
 
 
 def run_case(case: Case, program: NominalProgram | None = None, *, history: bool = True,
              full: bool = False, t_settle_s: float | None = None) -> SimResult:
     """Simulate one deployment (eqs 4.1-4.10, 5.1-5.4) and extract its outputs.
 
-    Never raises for a numerical failure: the integrator's status code becomes ``status`` and
-    ``fail_reason`` and the outputs that could not be computed are NaN.
+    The summary and the histories are built from the output contract (mc.outputs): every column it
+    lists, nothing else.  Never raises for a numerical failure: the integrator's status code becomes
+    ``status`` and ``fail_reason`` and the outputs that could not be computed are NaN.
     """
     if program is None:
         program = nominal_program_for(case)
     setup, t, y_out, stats, info = _simulate(case, program, t_settle_s=t_settle_s)
     ch = derived_channels(y_out, t, setup)
+    _fold_samples(stats, t, ch, setup.t_settle_s)
     status = info["status"]
+    ok = status == OK
     L_d = case.L_d_m
     side_end = ch["side"][-1]
-    deg = math.degrees
-    s = dict(status=status, fail_reason="" if status == OK else describe(status))
-    s["omega_final"] = float(ch["omega"][-1])
-    s["omega_final_rel"] = float(ch["omega_rel"][-1])
+    restarts = stats[g.S_UNLOCKS]
+    derived = dict(omega_final=float(ch["omega"][-1]) if ok else math.nan,
+                   omega_final_rel=float(ch["omega_rel"][-1]) if ok else math.nan,
+                   stickslip_duration_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T])
+                   if restarts > 0 else 0.0)
     for k in range(3):
-        s[f"side_final_{k + 1}"] = float(side_end[k])
-    s["alpha_max_deg"] = deg(stats[g.S_ALPHA_MAX_AFTER])
-    s["alpha_prev_dev_max_deg"] = deg(stats[g.S_APREV_DEV_MAX_AFTER])
-    s["alpha_max_all_deg"] = deg(stats[g.S_ALPHA_MAX_ALL])
-    s["alpha_prev_dev_max_all_deg"] = deg(stats[g.S_APREV_DEV_MAX_ALL])
-    s["wrap_max_after_deg"] = deg(stats[g.S_WRAP_MAX_AFTER])
-    s["tension_max_N"] = float(stats[g.S_TMAX])
-    s["tension_min_after_deploy_N"] = float(stats[g.S_TMIN_AFTER]) if math.isfinite(stats[g.S_TMIN_AFTER]) else math.nan
-    s["slack_events_after_deploy"] = int(stats[g.S_SLACK_AFTER])
-    s["slack_events_total"] = int(stats[g.S_SLACK_ALL])
-    s["first_slack_s"] = float(stats[g.S_FIRST_SLACK_T])
-    s["last_slack_s"] = float(stats[g.S_LAST_SLACK_T])
-    s["reel_stops"] = int(stats[g.S_LOCKS])
-    s["reel_restarts"] = int(stats[g.S_UNLOCKS])
-    s["body_rate_max_radps"] = float(stats[g.S_WMAX])
-    s["dist_min_m"] = float(stats[g.S_DMIN])
-    s["t_settle_s"] = setup.t_settle_s
-    if status != OK:
-        for key in ("omega_final", "omega_final_rel", "side_final_1", "side_final_2", "side_final_3"):
-            s[key] = math.nan
-    sides_ok = bool(np.all(np.abs(side_end - L_d) <= SIDE_TOL_REL * L_d)) if status == OK else False
-    s["formed"] = bool(status == OK and sides_ok and s["slack_events_after_deploy"] == 0
-                       and s["wrap_max_after_deg"] < WRAP_MAX_DEG)
-    s.update(steps=info["steps"], rejected=info["rejected"], rhs_evals=info["rhs_evals"],
-             events=info["events"], t_reached_s=info["t_reached"], wall_s=info["wall_s"])
+        derived[f"side_final_{k + 1}"] = float(side_end[k]) if ok else math.nan
+    sides_ok = bool(np.all(np.abs(side_end - L_d) <= SIDE_TOL_REL * L_d)) if ok else False
+    derived["formed"] = bool(ok and sides_ok and stats[g.S_SLACK_AFTER] == 0
+                             and math.degrees(stats[g.S_WRAP_MAX_AFTER]) < WRAP_MAX_DEG)
+    s = {}
+    for o in SUMMARY:
+        kind, _, src = o.source.partition(":")
+        if o.name == "fail_reason":
+            v = "" if ok else describe(status)
+        elif kind == "stats":
+            x = float(stats[_stat_index(src)])
+            if o.conv == "deg":
+                v = float(np.degrees(x))
+            elif o.conv == "count":
+                v = int(x)
+            elif o.conv == "time":
+                v = x if x >= 0.0 else math.nan
+            else:
+                v = x if math.isfinite(x) else math.nan
+        elif kind == "derived":
+            v = derived[src]
+        elif kind == "integrator":
+            v = info[src]
+        elif kind == "setup":
+            v = float(getattr(setup, src))
+        else:  # pragma: no cover - the contract test lists the kinds
+            raise AssertionError(o.source)
+        s[o.name] = v
     hist = {}
     if history:
-        hist["t"] = t
-        for k in range(3):
-            hist[f"alpha_{k + 1}"] = ch["alpha"][:, k]
-            hist[f"alpha_prev_{k + 1}"] = ch["alpha_prev"][:, k]
-            hist[f"T_{k + 1}"] = ch["T"][:, k]
-            hist[f"L_{k + 1}"] = y_out[:, g.OFF_REEL + 2 * k]
-        hist["omega"] = ch["omega"]
+        ext = _interval_extremes(stats, t, ch, setup)
+        for o in HISTORY:
+            kind, _, src = o.source.partition(":")
+            if kind == "ext":
+                hist[o.name] = ext[o.name]
+            elif src == "t_out":
+                hist[o.name] = t
+            elif src == "omega":
+                hist[o.name] = ch["omega"]
+            elif src.startswith("L_"):
+                hist[o.name] = y_out[:, g.OFF_REEL + 2 * (int(src[2:]) - 1)]
+            else:  # pragma: no cover
+                raise AssertionError(o.source)
     full_d, units = {}, {}
 
     def put(name, values, unit):

@@ -138,24 +138,30 @@ _OUTPUT_COLS = ("omega_final", "omega_final_rel", "side_final_1", "side_final_2"
 
 
 def history_block(summary: pd.DataFrame, t: np.ndarray, rng: np.random.Generator) -> dict:
-    """Per-run traces (runs, n_t) float32 for every channel, consistent with the summary."""
+    """Per-run traces (runs, n_t) of every history channel of the output contract (mc/outputs.py), in its
+    units and dtypes, consistent with the summary (angles in deg; interval extremes around a sample)."""
+    from mc.outputs import HISTORY_BY_NAME
     nb, nt = len(summary), t.size
     tt = t[None, :]
     om_f = np.nan_to_num(summary["omega_final"].to_numpy(float), nan=OMEGA_NOM)[:, None]
-    amax = np.radians(np.nan_to_num(summary["alpha_max_deg"].to_numpy(float), nan=10.0))[:, None]
+    amax = np.nan_to_num(summary["alpha_max_deg"].to_numpy(float), nan=10.0)[:, None]
     L = 0.25 + (L_D - 0.25) * (1.0 - np.exp(-tt / (250.0 * (1.0 + 0.05 * rng.standard_normal((nb, 1))))))
     out = {}
     for k in (1, 2, 3):
         ph = rng.uniform(0, 2 * np.pi, (nb, 1))
-        out[f"alpha_{k}"] = amax * np.exp(-tt / 700.0) * np.sin(2 * np.pi * tt / 310.0 + ph)
-        out[f"alpha_prev_{k}"] = np.pi / 3 + 0.5 * amax * np.exp(-tt / 900.0) * np.cos(2 * np.pi * tt / 270.0 + ph)
+        a = np.abs(amax * np.exp(-tt / 700.0) * np.sin(2 * np.pi * tt / 310.0 + ph))
+        ap = 60.0 + 0.5 * amax * np.exp(-tt / 900.0) * np.cos(2 * np.pi * tt / 270.0 + ph)
+        for name, v in ((f"alpha_{k}", a), (f"alpha_prev_{k}", ap)):
+            out[f"{name}_min"] = v - 0.02 * np.abs(v)
+            out[f"{name}_max"] = v + 0.02 * np.abs(v)
     for k in (1, 2, 3):
         Lk = L * (1.0 + 0.001 * rng.standard_normal((nb, 1)))
         out[f"L_{k}"] = Lk
-        out[f"T_{k}"] = 0.01 + 3.0 * (om_f ** 2) * Lk * (1.0 + 0.3 * np.exp(-tt / 400.0)
-                                                          * np.sin(2 * np.pi * tt / 120.0 + k))
+        T = 0.01 + 3.0 * (om_f ** 2) * Lk * (1.0 + 0.3 * np.exp(-tt / 400.0) * np.sin(2 * np.pi * tt / 120.0 + k))
+        out[f"T_{k}_min"] = 0.9 * T
+        out[f"T_{k}_max"] = 1.1 * T
     out["omega"] = om_f + (0.1 - om_f) * np.exp(-tt / 200.0)
-    return {c: v.astype(np.float32) for c, v in out.items()}
+    return {c: v.astype(HISTORY_BY_NAME[c].dtype) for c, v in out.items()}
 
 
 def make_fake_campaign(path, n: int = 200, *, seed: int = 0, n_t: int = 41, violate: dict | None = None,
@@ -201,14 +207,15 @@ def make_fake_campaign(path, n: int = 200, *, seed: int = 0, n_t: int = 41, viol
             tab = tab[keep]
             if shuffle_history_rows:
                 tab = tab.sample(frac=1.0, random_state=j)
-            schema = pa.schema([("run_id", pa.int64())] + [(c, pa.float32()) for c in tab.columns if c != "run_id"])
+            schema = pa.schema([("run_id", pa.int64())] + [(c, pa.from_numpy_dtype(tab[c].dtype))
+                                                            for c in tab.columns if c != "run_id"])
             pq.write_table(pa.Table.from_pandas(tab, schema=schema, preserve_index=False),
                            path / "histories" / f"part-{j:05d}.parquet", row_group_size=20000)
     nominal_path = None
     if nominal:
         nom = pd.DataFrame({"omega_final": [OMEGA_NOM], "alpha_max_deg": [0.0]})
         tr = history_block(nom, t.astype(float), np.random.default_rng(12345))
-        tr = {c: (v * 0 + (np.pi / 3 if c.startswith("alpha_prev") else 0.0)).astype(np.float32)
+        tr = {c: (v * 0 + (60.0 if c.startswith("alpha_prev") else 0.0)).astype(v.dtype)
               if c.startswith("alpha") else v for c, v in tr.items()}
         cols = {"run_id": np.full(n_t, -1, np.int64), "t": t}
         cols.update({c: v.ravel() for c, v in tr.items()})

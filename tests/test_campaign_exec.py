@@ -113,7 +113,7 @@ class BadOutputRunner:
         if case.name.endswith("#1"):
             del out.summary["omega_final"]
         if case.name.endswith("#2"):
-            out.history.pop("T_2")
+            out.history.pop("T_2_max")
         if case.name.endswith("#3"):
             return "not an output"
         return out
@@ -139,7 +139,7 @@ def test_bad_output_and_budget_are_failed_rows(spec, tmp_path):
     s = read_summary(out).set_index("run_id")
     assert res.n_failed == 3
     assert s.loc[1, "status"] == STATUS_BAD_OUTPUT and "omega_final" in s.loc[1, "fail_reason"]
-    assert s.loc[2, "status"] == STATUS_BAD_OUTPUT and "T_2" in s.loc[2, "fail_reason"]
+    assert s.loc[2, "status"] == STATUS_BAD_OUTPUT and "T_2_max" in s.loc[2, "fail_reason"]
     assert s.loc[3, "status"] == STATUS_BAD_OUTPUT
     out2 = tmp_path / "b"
     res = run(spec, out2, n=4, runner=FakeRunner(slow_ids=frozenset({2}), slow_s=0.3), run_budget_s=0.2)

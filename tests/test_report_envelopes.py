@@ -38,9 +38,9 @@ def test_streamed_quantiles_match_numpy(camp, budget_mb):
     envs = compute_envelopes(c, memory_budget_mb=budget_mb)
     assert set(envs) == set(HISTORY_CHANNELS)
     ok_ids = c.summary["run_id"][c.ok].to_numpy()
-    for ch in ("alpha_1", "T_3", "omega", "L_2"):
+    for ch in ("alpha_1_max", "T_3_max", "omega", "L_2"):
         full = _full_matrix(camp["path"], ch)
-        m = full.loc[ok_ids].to_numpy(np.float32)  # completed runs only
+        m = full.loc[ok_ids].to_numpy()  # completed runs only, in the stored dtype
         assert not np.isnan(m).any()
         e = envs[ch]
         np.testing.assert_array_equal(e.t, full.columns.to_numpy(float))
@@ -53,7 +53,7 @@ def test_streamed_quantiles_match_numpy(camp, budget_mb):
         # failed runs are kept aside as traces (truncated -> NaN tail), not in the bands
         assert set(e.traces) == {4, 60, 61}
         tr = e.traces[60]
-        row = full.loc[60].to_numpy(np.float32)
+        row = full.loc[60].to_numpy()
         np.testing.assert_array_equal(np.isnan(tr), np.isnan(row))
         np.testing.assert_array_equal(tr[~np.isnan(tr)], row[~np.isnan(row)])
 
@@ -83,18 +83,21 @@ def test_units_from_schema_metadata(tmp_path):
     info = make_fake_campaign(tmp_path / "c", 10, n_t=5, nominal=False)
     for f in (tmp_path / "c" / "histories").glob("*.parquet"):
         t = pq.read_table(f)
-        t = t.replace_schema_metadata({"units": json.dumps({"alpha_1": "deg"})})
+        t = t.replace_schema_metadata({"units": json.dumps({"alpha_1_max": "rad"})})
         pq.write_table(t, f)
-    envs = compute_envelopes(load_campaign(info["path"]), ["alpha_1", "alpha_2"])
-    assert envs["alpha_1"].unit == "deg" and envs["alpha_2"].unit == "rad"
+    envs = compute_envelopes(load_campaign(info["path"]), ["alpha_1_max", "alpha_2_max"])
+    # the file's metadata wins; else the output contract's unit (degrees)
+    assert envs["alpha_1_max"].unit == "rad" and envs["alpha_2_max"].unit == "deg"
 
 
 def test_plan_passes_respects_budget():
     p = plan_passes(100000, 401, list(HISTORY_CHANNELS), 512.0)
-    assert all(len(ch) * 100000 * (j1 - j0) * 4 <= 512 * 2 ** 20 for ch, j0, j1 in p)
-    assert sum(len(ch) for ch, _, _ in p) == 13 and len(p) == 5
+    assert all(len(ch) * 100000 * (j1 - j0) * 8 <= 512 * 2 ** 20 for ch, j0, j1 in p)
+    assert sum(len(ch) for ch, _, _ in p) == len(HISTORY_CHANNELS) and len(p) == len(HISTORY_CHANNELS)
+    p = plan_passes(20000, 401, list(HISTORY_CHANNELS), 512.0)
+    assert all(len(ch) * 20000 * (j1 - j0) * 8 <= 512 * 2 ** 20 for ch, j0, j1 in p) and len(p) == 3  # 8 + 8 + 6
     p = plan_passes(1_000_000, 401, ["omega"], 100.0)
-    assert len(p) > 1 and all((j1 - j0) * 4e6 <= 100 * 2 ** 20 for _, j0, j1 in p)
+    assert len(p) > 1 and all((j1 - j0) * 8e6 <= 100 * 2 ** 20 for _, j0, j1 in p)
     assert p[0][1] == 0 and p[-1][2] == 401
 
 

@@ -30,7 +30,9 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .types import HISTORY_KEYS, HISTORY_UNITS, OUTPUT_UNITS, SUMMARY_KEYS
+from mc.outputs import HISTORY, SUMMARY
+
+from .types import HISTORY_UNITS
 
 __all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "summary_schema", "history_schema",
            "summary_table", "history_table", "write_parquet_atomic", "write_json_atomic", "sha256_file",
@@ -43,27 +45,38 @@ SUMMARY_DIR = "summary"
 HISTORY_DIR = "histories"
 CHUNK_DIR = "chunks"
 
-_ARROW = {"float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
+_ARROW = {"float64": pa.float64(), "float32": pa.float32(), "int64": pa.int64(), "int32": pa.int32(),
+          "bool": pa.bool_(), "string": pa.string()}
+
+
+def _field(name: str, dtype, unit: str, description: str = "") -> pa.Field:
+    """A Parquet field carrying its SI unit (and description) in the field metadata."""
+    md = {"unit": unit}
+    if description:
+        md["description"] = description
+    return pa.field(name, dtype, metadata=md)
 
 
 def utc_now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
-# --- schemas --------------------------------------------------------------------------------------
+# --- schemas (from the output contract, mc/outputs.py) ----------------------------------------------
 def summary_schema(input_columns: list[str], input_units: dict[str, str]) -> pa.Schema:
-    fields = [pa.field("run_id", pa.int64()), pa.field("seed", pa.int64()), pa.field("status", pa.int32()),
-              pa.field("fail_reason", pa.string())]
-    fields += [pa.field(c, pa.float64()) for c in input_columns]
-    fields += [pa.field(k, _ARROW[t]) for k, (t, _u) in SUMMARY_KEYS.items()]
-    fields.append(pa.field("extra_json", pa.string()))
-    units = {**{c: input_units[c] for c in input_columns}, **OUTPUT_UNITS}
-    units = {f.name: units.get(f.name, "-") for f in fields}
+    meta = [o for o in SUMMARY if o.group == "meta"]
+    fields = [_field("run_id", pa.int64(), "-", "index of the run in the campaign design"),
+              _field("seed", pa.int64(), "-", "random seed of the run's draw")]
+    fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in meta]
+    fields += [_field(c, pa.float64(), input_units[c], "dispersed input") for c in input_columns]
+    fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in SUMMARY if o.group != "meta"]
+    fields.append(_field("extra_json", pa.string(), "-", "runner keys outside the output contract (test hooks)"))
+    units = {f.name: f.metadata[b"unit"].decode() for f in fields}
     return pa.schema(fields, metadata={"units": json.dumps(units), "mc_format": str(FORMAT)})
 
 
 def history_schema() -> pa.Schema:
-    fields = [pa.field("run_id", pa.int32())] + [pa.field(k, pa.float32()) for k in HISTORY_KEYS]
+    fields = [_field("run_id", pa.int32(), "-", "index of the run")]
+    fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in HISTORY]
     return pa.schema(fields, metadata={"units": json.dumps(HISTORY_UNITS), "mc_format": str(FORMAT)})
 
 

@@ -26,6 +26,8 @@ import numpy as np
 
 from mc.case import CaseError
 
+from mc.outputs import HISTORY
+
 from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
                     STATUS_OVER_BUDGET, SUMMARY_KEYS)
 
@@ -147,7 +149,9 @@ def parse_history(text) -> HistoryPolicy:
 
 
 # --- one run, one chunk -------------------------------------------------------------------------------
-_INT_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t == "int64"}
+_INT_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t in ("int64", "int32")}
+_HIST_DTYPE = {o.name: np.dtype(o.dtype) for o in HISTORY}
+"""History channels' storage dtypes from the output contract (float64 for interval extremes: exact peaks)."""
 _BOOL_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t == "bool"}
 
 
@@ -291,9 +295,9 @@ def execute_chunk(task: ChunkTask) -> ChunkResult:
         if hist_parts:
             history = {"run_id": np.concatenate([r for r, _ in hist_parts])}
             for k in HISTORY_KEYS:
-                history[k] = np.concatenate([h[k] for _, h in hist_parts]).astype(np.float32)
+                history[k] = np.concatenate([h[k] for _, h in hist_parts]).astype(_HIST_DTYPE[k])
         else:
-            history = {"run_id": np.empty(0, np.int32), **{k: np.empty(0, np.float32) for k in HISTORY_KEYS}}
+            history = {"run_id": np.empty(0, np.int32), **{k: np.empty(0, _HIST_DTYPE[k]) for k in HISTORY_KEYS}}
     return ChunkResult(index=task.index, records=records, history=history, wall_s=time.perf_counter() - t0,
                        n_failed=sum(r["status"] != 0 for r in records),
                        host=f"{socket.gethostname()}:{os.getpid()}")

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mc.outputs import SUMMARY
+
 from .types import RunOutput
 
 __all__ = ["FakeRunner", "run_id_of"]
@@ -87,12 +89,18 @@ class FakeRunner:
             "rhs_evals": 6000 + 6 * (rid % 7),
             "wall_s": 1e-3 + self.busy_s,   # nominal, deterministic (tests compare it)
         }
+        for o in SUMMARY:   # every other contract column: a deterministic made-up value
+            if o.name not in summary:
+                summary[o.name] = (rid % 5 if o.dtype.startswith("int") else
+                                   (rid % 2 == 0) if o.dtype == "bool" else float(rid % 11) * 0.1)
         if self.echo:
             summary["case_json"] = json.dumps(dataclasses.asdict(case))
         hist = {"t": t, "omega": omega_final * (1.0 - np.exp(-t / 100.0))}
         for k in (1, 2, 3):
-            hist[f"alpha_{k}"] = alpha_max * np.sin(t / 50.0 + k) * np.exp(-t / 500.0)
-            hist[f"alpha_prev_{k}"] = 0.5 * hist[f"alpha_{k}"]
-            hist[f"T_{k}"] = F[k - 1] * (1.0 + 0.1 * np.cos(t / 30.0))
+            a = alpha_max * np.sin(t / 50.0 + k) * np.exp(-t / 500.0)
+            T = F[k - 1] * (1.0 + 0.1 * np.cos(t / 30.0))
+            for name, v in ((f"alpha_{k}", a), (f"alpha_prev_{k}", 60.0 + 0.5 * a), (f"T_{k}", T)):
+                hist[f"{name}_min"] = v - 0.01 * abs(v)
+                hist[f"{name}_max"] = v + 0.01 * abs(v)
             hist[f"L_{k}"] = case.l0_m + (case.L_d_m - case.l0_m) * (1.0 - np.exp(-t / 200.0))
         return RunOutput(summary=summary, history=hist)

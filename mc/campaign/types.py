@@ -12,6 +12,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from mc.outputs import HISTORY, SUMMARY
+
 __all__ = [
     "RunOutput", "CampaignResult", "Runner",
     "STATUS_OK", "STATUS_EXCEPTION", "STATUS_INVALID_CASE", "STATUS_OVER_BUDGET", "STATUS_BAD_OUTPUT",
@@ -27,37 +29,16 @@ STATUS_BAD_OUTPUT = 103     # the runner returned something that breaks the RunO
 CAMPAIGN_STATUS = {STATUS_EXCEPTION: "exception", STATUS_INVALID_CASE: "invalid_case",
                    STATUS_OVER_BUDGET: "over_budget", STATUS_BAD_OUTPUT: "bad_output"}
 
-# --- the runner's summary contract: key -> (arrow type name, SI unit) ---------------------------
-SUMMARY_KEYS: dict[str, tuple[str, str]] = {
-    "omega_final": ("float64", "1/s"),
-    "omega_final_rel": ("float64", "-"),
-    "side_final_1": ("float64", "m"),
-    "side_final_2": ("float64", "m"),
-    "side_final_3": ("float64", "m"),
-    "alpha_max_deg": ("float64", "deg"),
-    "alpha_prev_dev_max_deg": ("float64", "deg"),
-    "alpha_max_all_deg": ("float64", "deg"),
-    "alpha_prev_dev_max_all_deg": ("float64", "deg"),
-    "tension_max_N": ("float64", "N"),
-    "tension_min_after_deploy_N": ("float64", "N"),
-    "slack_events_after_deploy": ("int64", "count"),
-    "dist_min_m": ("float64", "m"),
-    "formed": ("bool", "-"),
-    "steps": ("int64", "count"),
-    "rejected": ("int64", "count"),
-    "rhs_evals": ("int64", "count"),
-    "wall_s": ("float64", "s"),
-}
-"""Required scalar outputs (besides status and fail_reason).  Extra keys go to ``extra_json``."""
+# --- the runner's summary contract: derived from the one output contract (mc/outputs.py) -------
+SUMMARY_KEYS: dict[str, tuple[str, str]] = {o.name: (o.dtype, o.unit) for o in SUMMARY if o.group != "meta"}
+"""Required scalar outputs (besides status and fail_reason): name -> (Arrow type name, SI unit).
+Keys a runner returns beyond the contract (test hooks such as the fake runner's case_json) go to
+``extra_json``; model outputs never do."""
 
-HISTORY_KEYS: tuple[str, ...] = ("t", "alpha_1", "alpha_2", "alpha_3", "alpha_prev_1", "alpha_prev_2",
-                                 "alpha_prev_3", "T_1", "T_2", "T_3", "L_1", "L_2", "L_3", "omega")
-HISTORY_UNITS = {"run_id": "-", "t": "s", "omega": "1/s",
-                 **{f"alpha_{i}": "deg" for i in (1, 2, 3)}, **{f"alpha_prev_{i}": "deg" for i in (1, 2, 3)},
-                 **{f"T_{i}": "N" for i in (1, 2, 3)}, **{f"L_{i}": "m" for i in (1, 2, 3)}}
+HISTORY_KEYS: tuple[str, ...] = tuple(o.name for o in HISTORY)
+HISTORY_UNITS = {"run_id": "-", **{o.name: o.unit for o in HISTORY}}
 
-OUTPUT_UNITS = {"run_id": "-", "seed": "-", "status": "-", "fail_reason": "-", "extra_json": "-",
-                **{k: u for k, (_, u) in SUMMARY_KEYS.items()}}
+OUTPUT_UNITS = {"run_id": "-", "seed": "-", "extra_json": "-", **{o.name: o.unit for o in SUMMARY}}
 
 NONDETERMINISTIC_COLUMNS = ("wall_s",)
 """Summary columns that legitimately differ between two executions of the same run."""

@@ -98,7 +98,30 @@ S_UNLOCKS = 14             # count of reel restarts
 S_WMAX = 15                # 1/s, max body rate magnitude
 S_FIRST_SLACK_T = 16       # s, time of the first taut -> slack switch, -1 if never
 S_LAST_SLACK_T = 17        # s, time of the last taut -> slack switch, -1 if never
-N_STATS = 18
+# per tether / reel k (3 values each, index + k): stick-slip and what the reel mechanism must deliver
+S_STOPS_K = 18             # count of stops of reel k (L' = 0, by L' <= 0 or on slack)
+S_RESTARTS_K = 21          # count of restarts of reel k (T_k > U_k while stopped)
+S_SLACK_K = 24             # count of taut -> slack switches of tether k
+S_TMAX_K = 27              # N, peak tension T_k (4.2)
+S_TMAX_T_K = 30            # s, time of that peak
+S_UPUSH_MAX_K = 33         # N, peak pushing control force max(-U_k, 0) of (4.5) while reel k pays out
+S_UBRAKE_MAX_K = 36        # N, peak braking control force max(U_k, 0) of (4.5) while reel k pays out
+S_LDOT_MAX_K = 39          # m/s, peak payout rate L_k'
+S_POWER_MAX_K = 42         # W, peak mechanical power |U_k L_k'| at the reel
+S_FIRST_STOP_T = 45        # s, time of the first reel stop (any reel), -1 if never
+S_LAST_RESTART_T = 46      # s, time of the last reel restart (any reel), -1 if never
+N_STATS = 47
+"""Length of the scalar statistics; per-output-interval extremes follow (S_EXT)."""
+
+# ---- per-output-interval extremes (observe), after the scalars -----------------------------------
+# The output grid t_0 < t_1 < ... < t_{n-1} is appended to params after the program table
+# (out_grid_offset); an observation at t goes to the interval i with t_{i-1} < t <= t_i (i = 0: t <= t_0).
+# stats[S_EXT + 2 (N_EXT_CH i + c)] is the minimum, the next entry the maximum, of channel c.
+S_EXT = N_STATS
+EXT_T = 0                  # N, tension T_k (3 channels)
+EXT_ALPHA = 3              # rad, alpha_k (4.10)
+EXT_APREV = 6              # rad, alpha_k^(k-1) (4.10)
+N_EXT_CH = 9
 
 
 @njit(cache=True, nogil=True)
@@ -112,6 +135,52 @@ def init_stats(stats):
         stats[S_LOCK_T + k] = -1.0
     stats[S_FIRST_SLACK_T] = -1.0
     stats[S_LAST_SLACK_T] = -1.0
+    stats[S_FIRST_STOP_T] = -1.0
+    stats[S_LAST_RESTART_T] = -1.0
+    for k in range(3):
+        stats[S_TMAX_T_K + k] = -1.0
+    for i in range(S_EXT, stats.size - 1, 2):     # interval extremes: min +inf, max -inf
+        stats[i] = np.inf
+        stats[i + 1] = -np.inf
+
+
+def ext_stats_size(n_grid):
+    """Length of a stats array holding the scalars and the extremes of n_grid output intervals."""
+    return S_EXT + 2 * N_EXT_CH * n_grid
+
+
+@njit(cache=True, nogil=True)
+def out_grid_offset(params):
+    """Index in params of n_grid (the output grid follows it), or -1 when params carry no grid."""
+    o = P_TAB + 6 * int(params[P_TAB_N])
+    if params.size <= o:
+        return -1
+    return o
+
+
+@njit(cache=True, nogil=True)
+def _out_interval(t, params, o, n):
+    """Smallest i with t <= t_i on the grid params[o+1 : o+1+n] (n - 1 beyond its end)."""
+    lo = 0
+    hi = n - 1
+    if t > params[o + 1 + hi]:
+        return hi
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if params[o + 1 + mid] < t:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def _ext_put(stats, base, c, v):
+    i = base + 2 * c
+    if v < stats[i]:
+        stats[i] = v
+    if v > stats[i + 1]:
+        stats[i + 1] = v
 
 
 @njit(cache=True, nogil=True)
@@ -356,6 +425,7 @@ def geo_on_event(j, t, y, modes, params, stats, work):
         if modes[MODE_TAUT + k] == 1:
             modes[MODE_TAUT + k] = 0
             stats[S_SLACK_ALL] += 1.0
+            stats[S_SLACK_K + k] += 1.0
             if stats[S_FIRST_SLACK_T] < 0.0:
                 stats[S_FIRST_SLACK_T] = t
             stats[S_LAST_SLACK_T] = t
@@ -364,8 +434,7 @@ def geo_on_event(j, t, y, modes, params, stats, work):
             if modes[MODE_REEL_FREE + k] == 1 and params[P_STOPSLACK] != 0.0:   # "if T_k <= 0 ... stops"
                 modes[MODE_REEL_FREE + k] = 0
                 y[OFF_REEL + 2 * k + 1] = 0.0
-                stats[S_LOCK_T + k] = t
-                stats[S_LOCKS] += 1.0
+                _count_stop(k, t, stats)
         else:
             modes[MODE_TAUT + k] = 1
             if modes[MODE_REEL_FREE + k] == 0:
@@ -373,18 +442,35 @@ def geo_on_event(j, t, y, modes, params, stats, work):
                 T = params[P_CS] * (work[27 + k] - y[OFF_REEL + 2 * k]) / y[OFF_REEL + 2 * k]
                 if T - control_force(k, t, y, params) > EV_EPS_FORCE_N:
                     modes[MODE_REEL_FREE + k] = 1
-                    stats[S_UNLOCKS] += 1.0
+                    _count_restart(k, t, stats)
     elif j < 6:
         k = j - 3
         modes[MODE_REEL_FREE + k] = 0
         y[OFF_REEL + 2 * k + 1] = 0.0
-        stats[S_LOCK_T + k] = t
-        stats[S_LOCKS] += 1.0
+        _count_stop(k, t, stats)
     else:
         k = j - 6
         modes[MODE_REEL_FREE + k] = 1
         y[OFF_REEL + 2 * k + 1] = 0.0
-        stats[S_UNLOCKS] += 1.0
+        _count_restart(k, t, stats)
+
+
+@njit(cache=True, nogil=True)
+def _count_stop(k, t, stats):
+    """Statistics of a stop of reel k at t."""
+    stats[S_LOCK_T + k] = t
+    stats[S_LOCKS] += 1.0
+    stats[S_STOPS_K + k] += 1.0
+    if stats[S_FIRST_STOP_T] < 0.0:
+        stats[S_FIRST_STOP_T] = t
+
+
+@njit(cache=True, nogil=True)
+def _count_restart(k, t, stats):
+    """Statistics of a restart of reel k at t (a stop followed by a restart is one stick-slip cycle)."""
+    stats[S_UNLOCKS] += 1.0
+    stats[S_RESTARTS_K + k] += 1.0
+    stats[S_LAST_RESTART_T] = t
 
 
 @njit(cache=True, nogil=True)
@@ -430,10 +516,18 @@ def alpha_angles(y, params, work, out):
 
 @njit(cache=True, nogil=True)
 def geo_observe(t, y, modes, params, stats, work):
-    """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...)."""
+    """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...),
+    the reel demand of (4.5) while a reel pays out, and the extremes of the current output interval
+    when params carry an output grid and stats has room for it (ext_stats_size)."""
     tether_geometry(y, params, work)
     alpha_angles(y, params, work, work[48:57])
     after = t >= params[P_TSETTLE]
+    ext = -1
+    og = out_grid_offset(params)
+    if og >= 0:
+        n_grid = int(params[og])
+        if n_grid > 0 and stats.size >= S_EXT + 2 * N_EXT_CH * n_grid:
+            ext = S_EXT + 2 * N_EXT_CH * _out_interval(t, params, og, n_grid)
     for k in range(3):
         a = work[48 + k]
         dev = abs(work[51 + k] - math.pi / 3)
@@ -447,6 +541,25 @@ def geo_observe(t, y, modes, params, stats, work):
             T = 0.0
         if T > stats[S_TMAX]:
             stats[S_TMAX] = T
+        if T > stats[S_TMAX_K + k]:
+            stats[S_TMAX_K + k] = T
+            stats[S_TMAX_T_K + k] = t
+        if ext >= 0:
+            _ext_put(stats, ext, EXT_T + k, T)
+            _ext_put(stats, ext, EXT_ALPHA + k, a)
+            _ext_put(stats, ext, EXT_APREV + k, work[51 + k])
+        if modes[MODE_REEL_FREE + k] == 1:
+            U = control_force(k, t, y, params)
+            ld = y[OFF_REEL + 2 * k + 1]
+            if -U > stats[S_UPUSH_MAX_K + k]:
+                stats[S_UPUSH_MAX_K + k] = -U
+            if U > stats[S_UBRAKE_MAX_K + k]:
+                stats[S_UBRAKE_MAX_K + k] = U
+            if ld > stats[S_LDOT_MAX_K + k]:
+                stats[S_LDOT_MAX_K + k] = ld
+            pw = abs(U * ld)
+            if pw > stats[S_POWER_MAX_K + k]:
+                stats[S_POWER_MAX_K + k] = pw
         if after:
             if a > stats[S_ALPHA_MAX_AFTER]:
                 stats[S_ALPHA_MAX_AFTER] = a

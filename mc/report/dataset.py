@@ -15,21 +15,15 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from mc.case import CaseError, MU_EARTH_M3PS2, R_EARTH_M
+from mc.outputs import HISTORY, SUMMARY
 
 __all__ = ["Campaign", "load_campaign", "KNOWN_OUTPUTS", "META_COLUMNS", "HISTORY_CHANNELS",
            "omega_orb", "derived_columns"]
 
 META_COLUMNS = ("run_id", "seed", "status", "fail_reason")
-KNOWN_OUTPUTS = (
-    "omega_final", "omega_final_rel", "side_final_1", "side_final_2", "side_final_3",
-    "alpha_max_deg", "alpha_prev_dev_max_deg", "alpha_max_all_deg", "alpha_prev_dev_max_all_deg",
-    "tension_max_N", "tension_min_after_deploy_N", "slack_events_after_deploy", "dist_min_m",
-    "formed", "steps", "rejected", "rhs_evals", "wall_s",
-    # derived here (see derived_columns)
-    "side_spread",
-)
-HISTORY_CHANNELS = tuple([f"alpha_{k}" for k in (1, 2, 3)] + [f"alpha_prev_{k}" for k in (1, 2, 3)]
-                         + [f"T_{k}" for k in (1, 2, 3)] + [f"L_{k}" for k in (1, 2, 3)] + ["omega"])
+KNOWN_OUTPUTS = tuple(o.name for o in SUMMARY if o.group != "meta") + ("side_spread",)
+"""Outputs of the contract (mc/outputs.py) plus the report-derived ``side_spread`` (derived_columns)."""
+HISTORY_CHANNELS = tuple(o.name for o in HISTORY if o.name != "t")
 DEFAULT_ALTITUDE_M = 500e3
 
 

@@ -29,7 +29,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
+
+from mc.outputs import HISTORY
 
 from .dataset import HISTORY_CHANNELS, Campaign
 
@@ -39,6 +42,7 @@ __all__ = ["Envelope", "compute_envelopes", "time_grid", "load_nominal", "QUANTI
 QUANTILES = (0.005, 0.05, 0.25, 0.5, 0.75, 0.95, 0.995)
 BANDS = ((0.99, 0.005, 0.995), (0.90, 0.05, 0.95), (0.50, 0.25, 0.75))
 _BATCH = 1 << 18
+_ITEM = 8
 
 
 @dataclass
@@ -91,13 +95,14 @@ def _locate(grid: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def plan_passes(n_rows: int, n_t: int, channels: list[str], memory_budget_mb: float) -> list[tuple[list[str], int, int]]:
-    """Passes [(channels, j0, j1)] whose float32 (n_rows x (j1-j0) x len(channels)) matrices fit the budget."""
+    """Passes [(channels, j0, j1)] whose (n_rows x (j1-j0) x len(channels)) matrices fit the budget (planned at
+    8 bytes a value: the interval extremes are float64 so that envelopes of peaks are exact)."""
     budget = max(memory_budget_mb, 1.0) * 2 ** 20
-    per_ch = max(n_rows, 1) * n_t * 4
+    per_ch = max(n_rows, 1) * n_t * _ITEM
     if per_ch <= budget:
         g = max(1, int(budget // per_ch))
         return [(channels[i:i + g], 0, n_t) for i in range(0, len(channels), g)]
-    nb = max(1, int(budget // (max(n_rows, 1) * 4)))
+    nb = max(1, int(budget // (max(n_rows, 1) * _ITEM)))
     return [([c], j0, min(n_t, j0 + nb)) for c in channels for j0 in range(0, n_t, nb)]
 
 
@@ -156,10 +161,11 @@ def compute_envelopes(campaign: Campaign, channels=None, *, memory_budget_mb: fl
     n_t, n_ok, n_hl = grid.size, ok_ids.size, hl.size
     res = {c: dict(q=np.full((len(quantiles), n_t), np.nan), mn=np.full(n_t, np.nan),
                    mx=np.full(n_t, np.nan), cnt=np.zeros(n_t, np.int64),
-                   tr=np.full((n_hl, n_t), np.nan, np.float32)) for c in channels}
+                   tr=np.full((n_hl, n_t), np.nan)) for c in channels}
     for chans, j0, j1 in plan_passes(n_ok, n_t, channels, memory_budget_mb):
         width = j1 - j0
-        mats = {c: np.full((n_ok, width), np.nan, np.float32) for c in chans}
+        mats = {c: np.full((n_ok, width), np.nan, np.float64 if schema.field(c).type == pa.float64() else np.float32)
+                for c in chans}
         for f in files:
             for b in _iter(f, ["run_id", "t", *chans]):
                 rid = b.column(0).to_numpy(zero_copy_only=False).astype(np.int64, copy=False)
@@ -198,13 +204,13 @@ def compute_envelopes(campaign: Campaign, channels=None, *, memory_budget_mb: fl
     return out
 
 
-DOCUMENTED_UNITS = {**{f"alpha_{k}": "rad" for k in (1, 2, 3)}, **{f"alpha_prev_{k}": "rad" for k in (1, 2, 3)},
-                    **{f"T_{k}": "N" for k in (1, 2, 3)}, **{f"L_{k}": "m" for k in (1, 2, 3)}, "omega": "1/s", "t": "s"}
+DOCUMENTED_UNITS = {"t": "s", **{o.name: o.unit for o in HISTORY}}
+"""Units of the history channels (the output contract), used when a file's metadata lacks them."""
 
 
 def history_units(schema) -> dict:
     """Units of the history columns: the schema metadata ``units`` (JSON) when present, else the
-    documented ones (angles in radians)."""
+    contract's (angles in degrees)."""
     units = dict(DOCUMENTED_UNITS)
     try:
         md = schema.metadata or {}

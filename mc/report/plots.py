@@ -19,10 +19,11 @@ __all__ = ["plot_envelopes", "plot_histograms", "plot_scatter", "plot_tornado", 
 DPI = 90
 # figure name -> (title, channels, display unit)
 ENVELOPE_GROUPS = {
-    "alpha": ("tether angle alpha_k to the satellite axis", ["alpha_1", "alpha_2", "alpha_3"], "deg"),
-    "alpha_prev": ("angle alpha_prev_k to the previous tether", ["alpha_prev_1", "alpha_prev_2", "alpha_prev_3"],
-                   "deg"),
-    "tension": ("tether tension T_k", ["T_1", "T_2", "T_3"], "N"),
+    "alpha": ("max of tether angle alpha_k to the satellite axis per output interval",
+              ["alpha_1_max", "alpha_2_max", "alpha_3_max"], "deg"),
+    "alpha_prev": ("max of angle alpha_prev_k to the previous tether per output interval",
+                   ["alpha_prev_1_max", "alpha_prev_2_max", "alpha_prev_3_max"], "deg"),
+    "tension": ("peak tether tension T_k per output interval", ["T_1_max", "T_2_max", "T_3_max"], "N"),
     "length": ("tether length L_k", ["L_1", "L_2", "L_3"], "m"),
     "omega": ("formation spin omega (absolute)", ["omega"], "1/s"),
 }
