@@ -13,7 +13,7 @@ import pytest
 from mc import outputs
 from mc.campaign import run_campaign
 from mc.campaign.fake import FakeRunner
-from mc.case import load_case
+from mc.model.case import load_case
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE_KINDS = ("stats", "ext", "derived", "integrator", "setup")
@@ -39,7 +39,7 @@ def test_contract_entries_are_complete_and_resolvable():
 
 @pytest.fixture(scope="module")
 def short_run():
-    from mc.simulate import run_case
+    from mc.model.simulate import run_case
     case = load_case("nominal").replace(t_end_s=600.0)
     return case, run_case(case)
 
@@ -84,7 +84,7 @@ def test_interval_extremes_hold_the_run_peaks(short_run):
 def test_paper_table_reel_push_demand():
     """paper_table at t = 25 s: reel 1 lags its program, so (4.5) asks it to push tether out (U < 0);
     the peak push force is recorded (the issue's reading: about 214 N)."""
-    from mc.simulate import run_case
+    from mc.model.simulate import run_case
     r = run_case(load_case("paper_table").replace(t_end_s=200.0))
     push = [r.summary[f"reel_push_max_{k}_N"] for k in (1, 2, 3)]
     assert max(push) > 100.0
@@ -115,8 +115,8 @@ def test_campaign_schemas_come_from_the_contract(tmp_path):
 
 
 def test_report_labels_come_from_the_contract():
-    from mc.report.dataset import HISTORY_CHANNELS, KNOWN_OUTPUTS
-    from mc.report.envelopes import DOCUMENTED_UNITS
+    from mc.analysis.dataset import HISTORY_CHANNELS, KNOWN_OUTPUTS
+    from mc.analysis.envelopes import DOCUMENTED_UNITS
     assert set(HISTORY_CHANNELS) | {"t"} == set(outputs.history_names())
     assert set(KNOWN_OUTPUTS) - {"side_spread"} == set(outputs.summary_names()) - {"status", "fail_reason"}
     assert all(DOCUMENTED_UNITS[c] == outputs.unit_of(c) for c in HISTORY_CHANNELS)
@@ -127,8 +127,8 @@ def test_report_labels_come_from_the_contract():
 def test_campaign_envelope_max_equals_summary_max(tmp_path):
     """Acceptance: the max of the tension envelope over a campaign equals the max of tension_max_N over
     its runs to 1e-9 relative; the same for alpha after t_settle."""
-    from mc.report.dataset import load_campaign
-    from mc.report.envelopes import compute_envelopes
+    from mc.analysis.dataset import load_campaign
+    from mc.analysis.envelopes import compute_envelopes
     spec = ROOT / "dispersions" / "default.toml"
     base = load_case("nominal").replace(t_end_s=600.0)
     run_campaign(spec, 4, tmp_path / "c", base=base, progress="none", chunk_size=2)
