@@ -23,6 +23,7 @@ from ..core.status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
 from mc.outputs import HISTORY, SUMMARY
+from mc.paths import check_output_file, write_atomic_with
 
 __all__ = ["run_case", "Runner", "SimResult", "nominal_program_for", "derived_channels", "write_history",
            "FORMED_RULE"]
@@ -281,7 +282,7 @@ class Runner:
 
 
 def write_history(res: SimResult, case: Case, path) -> None:
-    import os
+    """Write the full time history (atomic, through :mod:`mc.paths`)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
     table = pa.table({k: np.asarray(v) for k, v in res.full.items()})
@@ -289,9 +290,7 @@ def write_history(res: SimResult, case: Case, path) -> None:
             b"tether_mc.case": json.dumps(asdict(case)).encode(),
             b"tether_mc.summary": json.dumps(_clean(res.summary)).encode()}
     table = table.replace_schema_metadata(meta)
-    tmp = f"{path}.tmp-{os.getpid()}"
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    write_atomic_with(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def _clean(d):
