@@ -278,8 +278,7 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
     info = {"status": rec["status"], "fail_reason": rec["fail_reason"], "history": None, "program": None}
     if hist is not None:
         n = hist["t"].size
-        cols = {"run_id": np.full(n, ds.NOMINAL_RUN_ID, dtype=np.int32),
-                **{k: np.asarray(v, dtype=np.float32) for k, v in hist.items()}}
+        cols = {"run_id": np.full(n, ds.NOMINAL_RUN_ID, dtype=np.int32), **hist}  # cast by the schema
         info["history"] = ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL)
     if isinstance(runner, SimulatorRunner):
         runner.program().write_parquet(out / ds.PROGRAM)
