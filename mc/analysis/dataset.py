@@ -12,8 +12,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 
+from mc.campaign.dataset import history_schema
 from mc.constants import MU_EARTH_M3PS2, R_EARTH_M
 from mc.errors import DatasetError, PathError
 from mc.outputs import HISTORY, SUMMARY
@@ -79,6 +81,26 @@ class Campaign:
     def omega_orb(self) -> float:
         return omega_orb(self.altitude_m())
 
+    def summary_table(self) -> pa.Table:
+        """The summary (one row per run, sorted by run_id) as a pyarrow Table."""
+        return pa.Table.from_pandas(self.summary, preserve_index=False)
+
+    def histories_table(self, run_ids=None, columns=None) -> pa.Table:
+        """Time histories (long table: run_id, t, channels) of the runs that kept them, as a pyarrow
+        Table; ``run_ids`` and ``columns`` restrict what is read."""
+        cols = None if columns is None else list(dict.fromkeys(["run_id", "t", *columns]))
+        filt = None if run_ids is None else [("run_id", "in", [int(i) for i in run_ids])]
+        tabs = [pq.read_table(f, columns=cols, filters=filt) for f in self.history_files]
+        if not tabs:
+            empty = history_schema().empty_table()
+            return empty if cols is None else empty.select(cols)
+        return pa.concat_tables(tabs)
+
+    def histories(self, run_ids=None, columns=None) -> pd.DataFrame:
+        """:meth:`histories_table` as a pandas DataFrame sorted by run_id and t."""
+        df = self.histories_table(run_ids, columns).to_pandas()
+        return df.sort_values(["run_id", "t"], kind="stable").reset_index(drop=True)
+
     def units(self) -> dict:
         u = self.manifest.get("units")
         return u if isinstance(u, dict) else {}
@@ -107,7 +129,11 @@ def _part_files(path: Path, sub: str, manifest: dict) -> list[Path]:
 
 
 def load_campaign(path: str | Path) -> Campaign:
-    """Read a campaign directory; :class:`DatasetError` (one line) when it is missing or empty."""
+    """Open a campaign dataset (manifest, summary as pandas; histories on demand, pandas or pyarrow).
+
+    Raises :class:`mc.errors.PathError` when the directory is missing and :class:`mc.errors.DatasetError`
+    (one line) when it holds no readable summary.
+    """
     p = Path(path)
     if not p.is_dir():
         raise PathError(f"{p}: campaign directory not found")

@@ -115,7 +115,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     checked after each run (over budget -> status 102).
 
     Ctrl-C stops cleanly: finished chunks are kept and ``interrupted`` is set in the result.
-    Validation errors (:class:`mc.model.case.CaseError`) are raised before anything is written.
+    Validation errors (:class:`mc.errors.InputError`) are raised before anything is written.
     """
     t_start = time.monotonic()
     spec = spec_path if isinstance(spec_path, Spec) else load_spec(spec_path, base=base)

@@ -68,12 +68,33 @@ def _program_key(case: Case) -> Case:
 
 @dataclass
 class SimResult:
-    """Output of one run: ``summary`` scalars, ``history`` on the output grid (campaign channels),
-    ``full`` every channel on the output grid (for ``mc simulate --out``)."""
+    """The result of one run (:func:`run_case`).
+
+    summary: output name -> scalar, one entry per column of the output contract
+             (:data:`mc.outputs.SUMMARY`: unit and description of each); ``status`` 0 means the
+             integration reached t_end, otherwise ``fail_reason`` says why (:mod:`mc.core.status`).
+    history: channel name -> array on the output grid (:data:`mc.outputs.HISTORY`; empty with
+             ``history=False``).
+    full:    with ``full=True``, every state and derived channel on the output grid (``mc simulate --out``).
+    units:   channel name -> SI unit of ``full``.
+    """
     summary: dict
     history: dict
     full: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when the integration reached t_end (status 0)."""
+        return self.summary["status"] == OK
+
+    def history_frame(self):
+        """``history`` as a pandas DataFrame (one row per output time), units in ``.attrs["units"]``."""
+        import pandas as pd
+        from ..outputs import unit_of
+        df = pd.DataFrame({k: np.asarray(v) for k, v in self.history.items()})
+        df.attrs["units"] = {c: unit_of(c) for c in df.columns}
+        return df
 
 
 def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
