@@ -29,7 +29,12 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
+
+from mc.campaign.dataset import NOMINAL, NOMINAL_RUN_ID
+from mc.errors import DatasetError, PathError
+from mc.outputs import HISTORY
 
 from .dataset import HISTORY_CHANNELS, Campaign
 
@@ -39,6 +44,7 @@ __all__ = ["Envelope", "compute_envelopes", "time_grid", "load_nominal", "QUANTI
 QUANTILES = (0.005, 0.05, 0.25, 0.5, 0.75, 0.95, 0.995)
 BANDS = ((0.99, 0.005, 0.995), (0.90, 0.05, 0.95), (0.50, 0.25, 0.75))
 _BATCH = 1 << 18
+_ITEM = 8
 
 
 @dataclass
@@ -91,13 +97,14 @@ def _locate(grid: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def plan_passes(n_rows: int, n_t: int, channels: list[str], memory_budget_mb: float) -> list[tuple[list[str], int, int]]:
-    """Passes [(channels, j0, j1)] whose float32 (n_rows x (j1-j0) x len(channels)) matrices fit the budget."""
+    """Passes [(channels, j0, j1)] whose (n_rows x (j1-j0) x len(channels)) matrices fit the budget (planned at
+    8 bytes a value: the interval extremes are float64 so that envelopes of peaks are exact)."""
     budget = max(memory_budget_mb, 1.0) * 2 ** 20
-    per_ch = max(n_rows, 1) * n_t * 4
+    per_ch = max(n_rows, 1) * n_t * _ITEM
     if per_ch <= budget:
         g = max(1, int(budget // per_ch))
         return [(channels[i:i + g], 0, n_t) for i in range(0, len(channels), g)]
-    nb = max(1, int(budget // (max(n_rows, 1) * 4)))
+    nb = max(1, int(budget // (max(n_rows, 1) * _ITEM)))
     return [([c], j0, min(n_t, j0 + nb)) for c in channels for j0 in range(0, n_t, nb)]
 
 
@@ -156,10 +163,11 @@ def compute_envelopes(campaign: Campaign, channels=None, *, memory_budget_mb: fl
     n_t, n_ok, n_hl = grid.size, ok_ids.size, hl.size
     res = {c: dict(q=np.full((len(quantiles), n_t), np.nan), mn=np.full(n_t, np.nan),
                    mx=np.full(n_t, np.nan), cnt=np.zeros(n_t, np.int64),
-                   tr=np.full((n_hl, n_t), np.nan, np.float32)) for c in channels}
+                   tr=np.full((n_hl, n_t), np.nan)) for c in channels}
     for chans, j0, j1 in plan_passes(n_ok, n_t, channels, memory_budget_mb):
         width = j1 - j0
-        mats = {c: np.full((n_ok, width), np.nan, np.float32) for c in chans}
+        mats = {c: np.full((n_ok, width), np.nan, np.float64 if schema.field(c).type == pa.float64() else np.float32)
+                for c in chans}
         for f in files:
             for b in _iter(f, ["run_id", "t", *chans]):
                 rid = b.column(0).to_numpy(zero_copy_only=False).astype(np.int64, copy=False)
@@ -198,13 +206,13 @@ def compute_envelopes(campaign: Campaign, channels=None, *, memory_budget_mb: fl
     return out
 
 
-DOCUMENTED_UNITS = {**{f"alpha_{k}": "rad" for k in (1, 2, 3)}, **{f"alpha_prev_{k}": "rad" for k in (1, 2, 3)},
-                    **{f"T_{k}": "N" for k in (1, 2, 3)}, **{f"L_{k}": "m" for k in (1, 2, 3)}, "omega": "1/s", "t": "s"}
+DOCUMENTED_UNITS = {"t": "s", **{o.name: o.unit for o in HISTORY}}
+"""Units of the history channels (the output contract), used when a file's metadata lacks them."""
 
 
 def history_units(schema) -> dict:
     """Units of the history columns: the schema metadata ``units`` (JSON) when present, else the
-    documented ones (angles in radians)."""
+    contract's (angles in degrees)."""
     units = dict(DOCUMENTED_UNITS)
     try:
         md = schema.metadata or {}
@@ -219,78 +227,29 @@ def history_units(schema) -> dict:
 def _nominal_on_grid(nominal, grid, channels):
     if nominal is None or len(grid) == 0:
         return None
-    try:
-        t = np.asarray(nominal["t"], float)
-        order = np.argsort(t)
-        out = {}
-        for c in channels:
-            if c in nominal:
-                y = np.asarray(nominal[c], float)[order]
-                v = np.interp(grid.astype(float), t[order], y, left=np.nan, right=np.nan)
-                out[c] = v
-        return out
-    except Exception:
-        return None
+    t = np.asarray(nominal["t"], float)
+    order = np.argsort(t)
+    return {c: np.interp(grid.astype(float), t[order], np.asarray(nominal[c], float)[order], left=np.nan,
+                         right=np.nan) for c in channels if c in nominal}
 
 
-def load_nominal(path=None, campaign: Campaign | None = None, *, simulate: bool = True):
-    """The nominal history (DataFrame with t and channels) or None; never raises.
+def load_nominal(path=None, campaign: Campaign | None = None):
+    """The nominal history (DataFrame: t and channels) and a note saying where it came from.
 
-    Order: ``path``; ``<campaign>/nominal.parquet``; else, if ``simulate``, run the base case
-    with ``mc.model.simulate.run_case`` (which may not exist yet: then None).
-    Returns (DataFrame | None, note).
+    From ``path`` when given, else from the campaign's ``nominal.parquet`` (the undispersed base case,
+    flown by the campaign's runner and stored with run_id -1).  The report never runs the simulator: a
+    campaign without a stored nominal gets no overlay, and the note says so.
     """
-    cands = []
-    if path:
-        cands.append(Path(path))
-    if campaign is not None:
-        cands.append(campaign.path / "nominal.parquet")
-    for p in cands:
-        if p.is_file():
-            try:
-                df = pq.read_table(p).to_pandas()
-                if "run_id" in df and (df["run_id"] == -1).any():
-                    df = df[df["run_id"] == -1]
-                elif "run_id" in df:
-                    df = df[df["run_id"] == df["run_id"].iloc[0]]
-                if "t" in df:
-                    return df.reset_index(drop=True), f"nominal from {p}"
-            except Exception as exc:
-                return None, f"nominal {p} unreadable: {exc}".splitlines()[0]
-        elif path and p == Path(path):
-            return None, f"nominal {p}: not found"
-    if not simulate or campaign is None:
+    if path is None and campaign is None:
         return None, "no nominal overlay"
-    try:
-        from mc.model.case import load_case
-        from mc.model.simulate import run_case  # noqa: provided by the simulator (may be absent)
-        case = campaign.base_case() or load_case("paper_table")
-        base = case.name
-        r = run_case(case)
-        df = _as_history_frame(r)
-        if df is None:
-            return None, "nominal: mc.model.simulate.run_case returned no history"
-        return df, f"nominal simulated from base case {base!r}"
-    except Exception as exc:  # the simulator may be missing or broken: never fail the report
-        return None, f"nominal overlay skipped ({type(exc).__name__}: {exc})".splitlines()[0]
-
-
-def _as_history_frame(r):
-    cand = [r]
-    for attr in ("history", "histories", "hist", "df"):
-        if hasattr(r, attr):
-            cand.append(getattr(r, attr))
-        if isinstance(r, dict) and attr in r:
-            cand.append(r[attr])
-    if isinstance(r, tuple):
-        cand.extend(r)
-    for c in cand:
-        if isinstance(c, pd.DataFrame) and "t" in c:
-            return c
-        if isinstance(c, dict) and "t" in c:
-            try:
-                return pd.DataFrame({k: np.asarray(v) for k, v in c.items()
-                                     if np.ndim(v) == 1 and len(v) == len(c["t"])})
-            except Exception:
-                continue
-    return None
+    p = Path(path) if path is not None else campaign.path / NOMINAL
+    if not p.is_file():
+        if path is not None:
+            raise PathError(f"{p}: nominal history not found")
+        return None, f"no nominal overlay: the campaign stored no {NOMINAL}"
+    df = pq.read_table(p).to_pandas()
+    if "run_id" in df:
+        df = df[df["run_id"] == NOMINAL_RUN_ID]
+    if "t" not in df or df.empty:
+        raise DatasetError(f"{p}: no nominal history (run_id {NOMINAL_RUN_ID}, column t)")
+    return df.reset_index(drop=True), f"nominal from {p}"

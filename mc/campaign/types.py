@@ -1,19 +1,21 @@
 """Data types shared by the campaign modules: the runner's output contract and campaign results.
 
-A *runner* is any callable ``runner(case: Case) -> RunOutput``; the real one is
-:func:`mc.model.simulate.run_case`.  The campaign accepts any object with ``.summary`` and
-``.history`` attributes of the shape documented on :class:`RunOutput`.
+A *runner* is any callable ``runner(case: Case) -> RunOutput`` (:data:`Runner`); the default one,
+:class:`mc.campaign.execute.SimulatorRunner`, flies every case on the base case's nominal program.  The
+campaign accepts any object with ``.summary`` and ``.history`` attributes of the shape documented on
+:class:`RunOutput`.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
+from mc.outputs import HISTORY, SUMMARY
+
 __all__ = [
-    "RunOutput", "CampaignResult", "Runner",
+    "RunOutput", "Runner",
     "STATUS_OK", "STATUS_EXCEPTION", "STATUS_INVALID_CASE", "STATUS_OVER_BUDGET", "STATUS_BAD_OUTPUT",
     "CAMPAIGN_STATUS", "SUMMARY_KEYS", "HISTORY_KEYS", "OUTPUT_UNITS", "NONDETERMINISTIC_COLUMNS",
 ]
@@ -27,42 +29,24 @@ STATUS_BAD_OUTPUT = 103     # the runner returned something that breaks the RunO
 CAMPAIGN_STATUS = {STATUS_EXCEPTION: "exception", STATUS_INVALID_CASE: "invalid_case",
                    STATUS_OVER_BUDGET: "over_budget", STATUS_BAD_OUTPUT: "bad_output"}
 
-# --- the runner's summary contract: key -> (arrow type name, SI unit) ---------------------------
-SUMMARY_KEYS: dict[str, tuple[str, str]] = {
-    "omega_final": ("float64", "1/s"),
-    "omega_final_rel": ("float64", "-"),
-    "side_final_1": ("float64", "m"),
-    "side_final_2": ("float64", "m"),
-    "side_final_3": ("float64", "m"),
-    "alpha_max_deg": ("float64", "deg"),
-    "alpha_prev_dev_max_deg": ("float64", "deg"),
-    "alpha_max_all_deg": ("float64", "deg"),
-    "alpha_prev_dev_max_all_deg": ("float64", "deg"),
-    "tension_max_N": ("float64", "N"),
-    "tension_min_after_deploy_N": ("float64", "N"),
-    "slack_events_after_deploy": ("int64", "count"),
-    "dist_min_m": ("float64", "m"),
-    "formed": ("bool", "-"),
-    "steps": ("int64", "count"),
-    "rejected": ("int64", "count"),
-    "rhs_evals": ("int64", "count"),
-    "wall_s": ("float64", "s"),
-}
-"""Required scalar outputs (besides status and fail_reason).  Extra keys go to ``extra_json``."""
+# --- the runner's summary contract: derived from the one output contract (mc/outputs.py) -------
+SUMMARY_KEYS: dict[str, tuple[str, str]] = {o.name: (o.dtype, o.unit) for o in SUMMARY if o.group != "meta"}
+"""Required scalar outputs (besides status and fail_reason): name -> (Arrow type name, SI unit).
+Keys a runner returns beyond the contract (test hooks such as the fake runner's case_json) go to
+``extra_json``; model outputs never do."""
 
-HISTORY_KEYS: tuple[str, ...] = ("t", "alpha_1", "alpha_2", "alpha_3", "alpha_prev_1", "alpha_prev_2",
-                                 "alpha_prev_3", "T_1", "T_2", "T_3", "L_1", "L_2", "L_3", "omega")
-HISTORY_UNITS = {"run_id": "-", "t": "s", "omega": "1/s",
-                 **{f"alpha_{i}": "deg" for i in (1, 2, 3)}, **{f"alpha_prev_{i}": "deg" for i in (1, 2, 3)},
-                 **{f"T_{i}": "N" for i in (1, 2, 3)}, **{f"L_{i}": "m" for i in (1, 2, 3)}}
+HISTORY_KEYS: tuple[str, ...] = tuple(o.name for o in HISTORY)
+HISTORY_UNITS = {"run_id": "-", **{o.name: o.unit for o in HISTORY}}
 
-OUTPUT_UNITS = {"run_id": "-", "seed": "-", "status": "-", "fail_reason": "-", "extra_json": "-",
-                **{k: u for k, (_, u) in SUMMARY_KEYS.items()}}
+OUTPUT_UNITS = {"run_id": "-", "seed": "-", "extra_json": "-", **{o.name: o.unit for o in SUMMARY}}
 
 NONDETERMINISTIC_COLUMNS = ("wall_s",)
 """Summary columns that legitimately differ between two executions of the same run."""
 
 Runner = Callable[[Any], Any]
+"""The one runner concept: ``runner(case) -> RunOutput``, picklable (it travels to the workers).  The
+campaign also flies the undispersed base case with it once, and stores that run as the dataset's
+nominal (see :mod:`mc.campaign.dataset`)."""
 
 
 @dataclass
@@ -75,29 +59,3 @@ class RunOutput:
     """
     summary: dict[str, Any]
     history: dict[str, np.ndarray] = field(default_factory=dict)
-
-
-@dataclass
-class CampaignResult:
-    """Outcome of :func:`mc.campaign.run_campaign`."""
-    out_dir: Path
-    n_runs: int
-    n_done: int            # runs present in the dataset (complete chunks)
-    n_failed: int          # of those, status != 0
-    chunks_total: int
-    chunks_run: int        # computed by this call
-    chunks_skipped: int    # already complete (verified by checksum) and kept
-    wall_s: float
-    interrupted: bool = False
-
-    @property
-    def complete(self) -> bool:
-        return self.n_done == self.n_runs
-
-    def summary(self):
-        from .dataset import read_summary
-        return read_summary(self.out_dir)
-
-    def histories(self, run_ids=None):
-        from .dataset import read_histories
-        return read_histories(self.out_dir, run_ids)

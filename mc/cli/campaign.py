@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import math
 import sys
 import traceback
 from pathlib import Path
 
-from mc.model.case import CaseError
+from mc.errors import McError
+from mc.paths import check_output_file, write_atomic_with
 
 __all__ = ["add_cli", "cmd_run", "cmd_rerun", "main"]
 
@@ -71,7 +71,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
                            scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size, history=ns.history,
                            progress=None if ns.progress == "auto" else ns.progress,
                            run_budget_s=ns.run_budget, base=ns.base)
-    except CaseError as exc:
+    except McError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2
     if res.interrupted:
@@ -92,9 +92,11 @@ def _jsonable(v):
 def cmd_rerun(ns: argparse.Namespace) -> int:
     from ..campaign.api import compare_rerun, rerun
     from ..campaign.execute import _history_arrays
+    if ns.out:
+        check_output_file(ns.out)   # before the run: a bad path must not cost a simulation
     try:
         row, out = rerun(ns.campaign, ns.run, full=bool(ns.out))
-    except CaseError as exc:
+    except McError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2
     except Exception:  # noqa: BLE001 - the runner raised: show the whole traceback, it is a debugging tool
@@ -116,16 +118,13 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
                 return 1
         n_t = len(next(iter(arrays.values())))
         df = pd.DataFrame({"run_id": np.full(n_t, ns.run, dtype=np.int64), **arrays})
-        Path(ns.out).parent.mkdir(parents=True, exist_ok=True)
         import pyarrow as pa
         import pyarrow.parquet as pq
         table = pa.Table.from_pandas(df, preserve_index=False)
         units = getattr(out, "units", None) or {}
         table = table.replace_schema_metadata({**(table.schema.metadata or {}),
                                                b"tether_mc.units": json.dumps(units).encode()})
-        tmp = f"{ns.out}.tmp-{os.getpid()}"
-        pq.write_table(table, tmp)
-        os.replace(tmp, ns.out)
+        write_atomic_with(ns.out, lambda tmp: pq.write_table(table, tmp))
     if ns.json:
         print(json.dumps({"run_id": ns.run, "row": {k: _jsonable(v) for k, v in row.items()},
                           "rerun_summary": summ, "stored": stored, "identical": stored and not diffs,
