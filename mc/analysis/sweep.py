@@ -27,6 +27,8 @@ import pandas as pd
 from scipy import stats
 
 from mc.errors import InputError
+from mc.outputs import REGIME_COLUMN, STICKSLIP_RULE
+from mc.paths import OwnedDir, write_text_atomic
 
 from .dataset import load_campaign
 from .requirements import Requirements, requirements_from_dict
@@ -35,8 +37,9 @@ from .stats import cp_lower, cp_upper
 __all__ = ["SweepAnalysis", "analyse_sweep", "make_sweep_report", "STICKSLIP_COLUMN", "PERCENTILES"]
 
 SWEEP_MANIFEST = "sweep.json"
-STICKSLIP_COLUMN = "reel_restarts"
-STICKSLIP_RULE = "a run is in reel stick-slip when a reel stopped and restarted (reel_restarts > 0)"
+REPORT_MANIFEST = ".mc-sweep-report.json"
+REPORT_OWNER = "mc sweep-report"
+STICKSLIP_COLUMN = REGIME_COLUMN
 PERCENTILES = (5, 50, 95)
 PAIRED_OUTPUTS = {"fail_overall": ("overall failure indicator", "-"),
                   "stickslip": ("stick-slip indicator", "-"),
@@ -386,10 +389,19 @@ def _html_table(df: pd.DataFrame) -> str:
 def make_sweep_report(sweep_dir, out_dir) -> Path:
     """Write ``out_dir/index.html`` (figures, per-point table, paired differences, recommended region)
     and ``out_dir/sweep_summary.json``; returns the HTML path."""
-    import html as _h
     an = analyse_sweep(sweep_dir)
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    with OwnedDir(out_dir, REPORT_MANIFEST, owner=REPORT_OWNER) as stage:
+        _write_report(an, stage)
+    return Path(out_dir) / "index.html"
+
+
+def check_report_dir(out_dir) -> None:
+    """Refuse a report folder that is not ours before any work (mc sweep checks it before running)."""
+    OwnedDir(out_dir, REPORT_MANIFEST, owner=REPORT_OWNER).check()
+
+
+def _write_report(an: SweepAnalysis, out: Path) -> None:
+    import html as _h
     figs = _plots(an, out)
     man = an.manifest
     cl = f"{an.confidence:.0%}"
@@ -453,12 +465,10 @@ parameters that follow each point's own nominal program: {_h.escape(json.dumps(r
 <h2>Sweep file</h2><pre>{_h.escape(man['sweep']['text'])}</pre>
 <p>code revision {_h.escape(str(man.get('software', {}).get('git_revision')))}</p>
 </body></html>"""
-    path = out / "index.html"
-    path.write_text(doc)
+    write_text_atomic(doc, out / "index.html")
     summ = {"sweep": str(an.path), "confidence": an.confidence, "max_failure_rate": an.max_failure_rate,
             "points": json.loads(an.points.drop(columns=[c for c in an.points if c.endswith("__text")])
                                  .to_json(orient="records")),
             "paired": json.loads(an.paired.to_json(orient="records")) if not an.paired.empty else [],
             "recommended": an.recommended["label"].tolist() if "verdict" in an.points else []}
-    (out / "sweep_summary.json").write_text(json.dumps(summ, indent=1))
-    return path
+    write_text_atomic(json.dumps(summ, indent=1), out / "sweep_summary.json")

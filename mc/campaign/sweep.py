@@ -50,7 +50,8 @@ from typing import Any
 
 import numpy as np
 
-from mc.model.case import Case, CaseError, case_from_dict, load_case
+from mc.model.case import Case, CaseError, case_from_dict
+from mc.paths import check_output_dir, make_dirs, write_json_atomic
 
 from . import dataset as ds
 from .api import run_campaign
@@ -368,6 +369,10 @@ def _nominal_summary(case: Case) -> dict:
     return {k: s[k] for k in NOMINAL_FIELDS if k in s}
 
 
+def _write_manifest(obj: dict, path: Path) -> None:
+    write_json_atomic(obj, path, default=ds._json_default)
+
+
 def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", resume: bool = True,
               runner=None, progress=None, run_budget_s: float | None = None, nominal=None) -> dict:
     """Run (or resume) every design point's campaign under ``out_dir``; returns the sweep manifest.
@@ -378,7 +383,7 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
     Interrupted (Ctrl-C): the manifest says ``incomplete``; the same call resumes.
     """
     sweep = sweep_or_path if isinstance(sweep_or_path, Sweep) else load_sweep(sweep_or_path)
-    out = Path(out_dir)
+    out = check_output_dir(out_dir)
     mpath = out / SWEEP_MANIFEST
     ident = sweep.identity()
     old = None
@@ -395,7 +400,7 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
     elif out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise CampaignError(f"{out}: exists and is not a sweep (no {SWEEP_MANIFEST}); choose another --out")
     nominal = nominal or _nominal_summary
-    out.mkdir(parents=True, exist_ok=True)
+    make_dirs(out / POINTS_DIR)
     prov, versions = ds.git_revision(), ds.software_versions()
     created = (old or {}).get("created_utc") or ds.utc_now()
     old_pts = {p["index"]: p for p in (old or {}).get("points", [])}
@@ -423,14 +428,14 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
                 "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
                 "points": pts}
 
-    ds.write_json_atomic(manifest("running"), mpath)
+    _write_manifest(manifest("running"), mpath)
     interrupted = False
     t0 = time.monotonic()
     try:
         for p, rec in zip(sweep.points, pts):
             if rec["nominal"] is None:
                 rec["nominal"] = {k: float(v) for k, v in nominal(p.case).items()}
-                ds.write_json_atomic(manifest("running"), mpath)
+                _write_manifest(manifest("running"), mpath)
             if progress != "none":
                 print(f"[mc sweep] point {p.index + 1}/{len(sweep.points)} {rec['label']}", file=sys.stderr)
             res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], seed=sweep.seed,
@@ -439,7 +444,7 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
                                progress=progress, run_budget_s=run_budget_s)
             rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
             rec["status"] = "complete" if res.complete and not res.interrupted else "incomplete"
-            ds.write_json_atomic(manifest("running"), mpath)
+            _write_manifest(manifest("running"), mpath)
             if res.interrupted:
                 interrupted = True
                 break
@@ -450,5 +455,5 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
         m = manifest("complete" if done else "incomplete")
         m["interrupted"] = interrupted
         m["wall_s_last_call"] = round(time.monotonic() - t0, 3)
-        ds.write_json_atomic(m, mpath)
+        _write_manifest(m, mpath)
     return m

@@ -52,11 +52,13 @@ def _validate_requirements(sw) -> None:
 
 
 def cmd_sweep(ns: argparse.Namespace) -> int:
-    from mc.analysis.sweep import make_sweep_report
+    from mc.analysis.sweep import check_report_dir, make_sweep_report
     from mc.campaign.sweep import load_sweep, run_sweep
     try:
         sw = load_sweep(ns.sweep)
         _validate_requirements(sw)
+        if not ns.no_report:
+            check_report_dir(ns.report or Path(ns.out) / "report")
         m = run_sweep(sw, ns.out, jobs=ns.jobs, backend=ns.backend, run_budget_s=ns.run_budget,
                       progress=None if ns.progress == "auto" else ns.progress)
     except InputError as exc:
@@ -66,7 +68,11 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     done = sum(p["status"] == "complete" for p in m["points"])
     print(f"{ns.out}: {done}/{n_pts} points complete, n = {m['n']} runs each ({m['status']})")
     if not ns.no_report:
-        path = make_sweep_report(ns.out, ns.report or Path(ns.out) / "report")
+        try:
+            path = make_sweep_report(ns.out, ns.report or Path(ns.out) / "report")
+        except InputError as exc:
+            print(f"mc sweep: {str(exc).splitlines()[0]}", file=sys.stderr)
+            return 2
         print(f"report: {path}")
     return 130 if m.get("interrupted") else 0
 
