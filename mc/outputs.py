@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 __all__ = ["Output", "SUMMARY", "HISTORY", "SUMMARY_BY_NAME", "HISTORY_BY_NAME", "summary_names",
            "history_names", "unit_of", "label_of", "describe", "REGIME_COLUMN", "STICKSLIP_RULE",
-           "TETHERS", "KEY_OUTPUTS", "DIAGNOSTICS"]
+           "TETHERS", "KEY_OUTPUTS", "DIAGNOSTICS", "EXTREME_KEEP_BITS", "round_outward"]
 
 TETHERS = (1, 2, 3)
 
@@ -39,12 +39,19 @@ class Output:
     conv: str = ""        # deg | count | time | "" (stats sources only)
     label: str = ""       # short label for plots and tables (default: the name)
     group: str = "output"  # meta | output | stickslip | reel | cost (report sections)
+    keep_bits: int = 0    # float64 stored with this many mantissa bits, rounded outward (0: all 52)
 
     @property
     def title(self) -> str:
         """Plot label with unit, e.g. ``peak tension (N)``."""
         lab = self.label or self.name
         return lab if self.unit in ("-", "count", "") else f"{lab} ({self.unit})"
+
+
+EXTREME_KEEP_BITS = 31
+"""Mantissa bits the dataset keeps of an interval extreme (of 52): the stored maximum is rounded up and the
+minimum down to 31 bits, so an envelope of peaks is never below the true one and exceeds it by at most
+2^-31 = 4.7e-10 relative, while the zeroed low bits compress (N = 5000 runs stay under 500 MB)."""
 
 
 def _per(fmt_name, dtype, unit, fmt_desc, source, conv="", label="", group="output"):
@@ -59,7 +66,7 @@ def _per(fmt_name, dtype, unit, fmt_desc, source, conv="", label="", group="outp
         else:
             src = source.format(k=k)
         out.append(Output(fmt_name.format(k=k), dtype, unit, fmt_desc.format(k=k), src, conv,
-                          label.format(k=k), group))
+                          label.format(k=k), group, EXTREME_KEEP_BITS if src.startswith("ext:") else 0))
     return out
 
 
@@ -101,15 +108,18 @@ SUMMARY: tuple[Output, ...] = tuple([
            "stats:S_LAST_SLACK_T", "time", label="last slack", group="stickslip"),
     Output("reel_stops", "int64", "count", "reel stops (L' = 0) over the reels and the run", "stats:S_LOCKS", "count",
            label="reel stops", group="stickslip"),
-    Output("reel_restarts", "int64", "count", "reel restarts (T_k > U_k while stopped) over the reels: the number "
-           "of stick-slip cycles", "stats:S_UNLOCKS", "count", label="stick-slip cycles", group="stickslip"),
+    Output("reel_restarts", "int64", "count", "reel restarts (T_k > U_k while stopped) over the reels",
+           "stats:S_UNLOCKS", "count", label="reel restarts", group="stickslip"),
     *_per("reel_stops_{k}", "int64", "count", "stops of reel {k}", "stats:S_STOPS_K", "count",
           label="stops reel {k}", group="stickslip"),
     *_per("reel_restarts_{k}", "int64", "count", "restarts of reel {k}", "stats:S_RESTARTS_K", "count",
           label="restarts reel {k}", group="stickslip"),
-    Output("stickslip_duration_s", "float64", "s", "duration of the stick-slip phase: last reel restart minus "
-           "first reel stop (0: no restart)", "derived:stickslip_duration_s", label="stick-slip phase duration",
+    Output("stickslip_duration_s", "float64", "s", "duration of the stick-slip phase: last minus first taut -> "
+           "slack switch (0: no slack)", "derived:stickslip_duration_s", label="stick-slip phase duration",
            group="stickslip"),
+    Output("reel_cycling_span_s", "float64", "s", "last reel restart minus first reel stop (0: no restart); "
+           "includes the ordinary stop/restart of a braked reel near L_d", "derived:reel_cycling_span_s",
+           label="reel stop/restart span", group="stickslip"),
     *_per("tension_peak_{k}_N", "float64", "N", "peak tension of tether {k}", "stats:S_TMAX_K",
           label="peak tension tether {k}", group="stickslip"),
     *_per("tension_peak_t_{k}_s", "float64", "s", "time of the peak tension of tether {k}", "stats:S_TMAX_T_K",
@@ -163,12 +173,14 @@ SUMMARY_BY_NAME = {o.name: o for o in SUMMARY}
 HISTORY_BY_NAME = {o.name: o for o in HISTORY}
 assert len(SUMMARY_BY_NAME) == len(SUMMARY) and len(HISTORY_BY_NAME) == len(HISTORY)
 
-REGIME_COLUMN = "reel_restarts"
-STICKSLIP_RULE = "a run is in the stick-slip regime when a reel stopped and restarted (reel_restarts > 0)"
+REGIME_COLUMN = "slack_events_total"
+STICKSLIP_RULE = ("a run stick-slips when a tether goes slack during the run (slack_events_total > 0): slack "
+                  "stops its reel, re-tensioning restarts it (docs/MODEL.md, findings 1 and 4); a braked reel's "
+                  "ordinary stops and restarts without slack do not count")
 KEY_OUTPUTS = ("omega_final", "alpha_max_deg", "alpha_prev_dev_max_deg", "tension_max_N",
                "tension_min_after_deploy_N", "side_final_1")
 """Outputs the report's "what drives the results" section explains."""
-DIAGNOSTICS = ("reel_restarts", "stickslip_duration_s", "tension_max_N", "slack_events_total")
+DIAGNOSTICS = ("slack_events_total", "stickslip_duration_s", "tension_max_N", "reel_restarts")
 """Internal diagnostics ranked beside the inputs as drivers."""
 
 
@@ -194,3 +206,18 @@ def label_of(name: str) -> str:
 def describe(name: str) -> str:
     o = SUMMARY_BY_NAME.get(name) or HISTORY_BY_NAME.get(name)
     return o.description if o else ""
+
+
+def round_outward(values, keep_bits: int, side: str):
+    """float64 values with only ``keep_bits`` mantissa bits, rounded away from the inside of the envelope:
+    ``side='max'`` towards +inf, ``'min'`` towards -inf (relative change < 2^-keep_bits; NaN and inf kept)."""
+    import numpy as np
+    a = np.ascontiguousarray(values, dtype=np.float64)
+    drop = 52 - int(keep_bits)
+    if drop <= 0:
+        return a.copy()
+    u = a.view(np.uint64)
+    mask = np.uint64((1 << drop) - 1)
+    magnitude_up = (a >= 0) == (side == "max")        # rounding the magnitude up moves away from 0
+    r = np.where(magnitude_up, (u + mask) & ~mask, u & ~mask).view(np.float64)
+    return np.where(np.isfinite(a), r, a)

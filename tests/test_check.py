@@ -205,7 +205,7 @@ def test_pass_and_zero_failure_small_n(tmp_path):
     small = make_fake_campaign(tmp_path / "small", 200, histories=False, nominal=False)
     res = check(small["path"], REQ, 0.01, 0.95, print_table=False)
     assert res.overall.k == 0 and res.exit_code == 1  # 200 < 299 runs: cannot claim 1 %
-    assert "zero failures" in res.table()
+    assert res.verdict == "INCONCLUSIVE" and "99 further clean runs would PASS" in res.table()
     assert check(small["path"], REQ, 0.02, 0.95, print_table=False).exit_code == 0
 
 
@@ -244,3 +244,37 @@ def test_cli_exit_codes(bad_campaign, tmp_path, capsys):
     empty = tmp_path / "empty_campaign"
     empty.mkdir()
     assert report_main(["check", str(empty)]) == 2
+
+
+@pytest.mark.parametrize("n, k, verdict, code", [(40, 0, "INCONCLUSIVE", 1), (300, 0, "PASS", 0), (40, 5, "FAIL", 1)])
+def test_three_state_verdict_cli(tmp_path, capsys, n, k, verdict, code):
+    """Acceptance: at 1 % and 95 %, 0/40 is INCONCLUSIVE (exit 1), 0/300 PASS (exit 0), 5/40 FAIL (exit 1);
+    printed, in the JSON, with the further clean runs that would decide it."""
+    info = make_fake_campaign(tmp_path / "c", n, histories=False, nominal=False,
+                              violate={"failed": list(range(k))})
+    d = str(info["path"])
+    assert report_main(["check", d, "--requirements", str(REQ), "--max-failure-rate", "0.01",
+                        "--confidence", "0.95"]) == code
+    out = capsys.readouterr().out
+    assert f"verdict: {verdict}" in out and "above ?" not in out and "below ?" not in out
+    assert report_main(["check", d, "--requirements", str(REQ), "--max-failure-rate", "0.01", "--json"]) == code
+    js = json.loads(capsys.readouterr().out)
+    assert js["verdict"] == verdict and js["exit_code"] == code and js["overall"]["k"] == k
+    if verdict == "INCONCLUSIVE":
+        assert js["runs_to_pass"] == 259        # 0/299 is the first PASS at 1 %, 95 %
+        assert "259 further clean runs would PASS" in out
+    else:
+        assert js["runs_to_pass"] == (0 if verdict == "PASS" else js["runs_to_pass"])
+
+
+def test_verdict_states_and_runs_to_decide():
+    from mc.analysis.stats import clean_runs_to_pass, failures_to_fail, verdict
+    assert verdict(0, 298, 0.01) == "INCONCLUSIVE" and verdict(0, 299, 0.01) == "PASS"
+    assert clean_runs_to_pass(0, 40, 0.01) == 259 and clean_runs_to_pass(0, 298, 0.01) == 1
+    for k, n in [(0, 40), (1, 40), (3, 500), (0, 0)]:
+        m = clean_runs_to_pass(k, n, 0.01)
+        assert verdict(k, n + m, 0.01) == "PASS" and (m == 0 or verdict(k, n + m - 1, 0.01) != "PASS")
+        j = failures_to_fail(k, n, 0.01)
+        assert verdict(k + j, n + j, 0.01) == "FAIL" and (j == 0 or verdict(k + j - 1, n + j - 1, 0.01) != "FAIL")
+    # FAIL exactly when the lower bound exceeds the allowed rate
+    assert verdict(5, 40, 0.01) == "FAIL" and cp_lower(5, 40) > 0.01

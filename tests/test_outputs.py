@@ -78,7 +78,8 @@ def test_interval_extremes_hold_the_run_peaks(short_run):
     assert s["reel_stops"] == sum(s[f"reel_stops_{k}"] for k in (1, 2, 3))
     assert s["reel_restarts"] == sum(s[f"reel_restarts_{k}"] for k in (1, 2, 3))
     assert s["slack_events_total"] == sum(s[f"slack_events_{k}"] for k in (1, 2, 3))
-    assert (s["stickslip_duration_s"] > 0) == (s["reel_restarts"] > 0)
+    assert (s["stickslip_duration_s"] > 0) <= (s["slack_events_total"] > 1)
+    assert (s["reel_cycling_span_s"] > 0) == (s["reel_restarts"] > 0)
 
 
 def test_paper_table_reel_push_demand():
@@ -137,9 +138,21 @@ def test_campaign_envelope_max_equals_summary_max(tmp_path):
     envs = compute_envelopes(camp)
     s = camp.summary
     tmax = max(np.nanmax(envs[f"T_{k}_max"].max) for k in (1, 2, 3))
-    assert tmax == pytest.approx(s["tension_max_N"].max(), rel=1e-9)
+    assert tmax == pytest.approx(s["tension_max_N"].max(), rel=1e-9) and tmax >= s["tension_max_N"].max()
     ts = float(s["t_settle_s"].iloc[0])
     e = envs["alpha_1_max"]
     after = e.t > ts + 1e-3   # float32 time column
     amax = max(np.nanmax(envs[f"alpha_{k}_max"].max[after]) for k in (1, 2, 3))
     assert amax == pytest.approx(s["alpha_max_deg"].max(), rel=1e-9)
+
+
+def test_round_outward_keeps_envelopes_conservative():
+    rng = np.random.default_rng(3)
+    a = np.concatenate([rng.normal(0, 10, 10000), [0.0, -0.0, np.nan, np.inf, 1e-300]])
+    for side in ("max", "min"):
+        r = outputs.round_outward(a, outputs.EXTREME_KEEP_BITS, side)
+        fin = np.isfinite(a)
+        assert np.all(r[fin] >= a[fin]) if side == "max" else np.all(r[fin] <= a[fin])
+        rel = np.abs(r[fin] - a[fin]) / np.maximum(np.abs(a[fin]), 1e-300)
+        assert rel.max() <= 2.0 ** -outputs.EXTREME_KEEP_BITS < 1e-9
+        assert np.isnan(r[~fin][0]) and r[~fin][1] == np.inf

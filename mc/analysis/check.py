@@ -1,9 +1,11 @@
 """Verdict of a campaign against its requirements (``mc check``).
 
 For each criterion and overall (a run fails overall when it fails any criterion): failures
-k of n, the point rate k/n, the one-sided Clopper-Pearson upper bound at the confidence and,
-when k = 0, the number of runs needed to claim the allowed rate.  The campaign passes when
-the overall upper bound is strictly below the allowed failure rate.
+k of n, the point rate k/n, the one-sided Clopper-Pearson bounds at the confidence and,
+when k = 0, the number of runs needed to claim the allowed rate.  The verdict has three states
+(mc.analysis.stats.verdict): PASS when the overall upper bound is strictly below the allowed
+failure rate, FAIL when the lower bound is above it, INCONCLUSIVE otherwise (with the number
+of further clean runs that would make it a PASS).  Exit code 0 only for PASS.
 """
 from __future__ import annotations
 
@@ -19,7 +21,8 @@ from mc.model.case import CaseError
 
 from .dataset import Campaign, load_campaign
 from .requirements import Requirements, load_requirements
-from .stats import cp_upper, runs_needed, runs_needed_tolerance, tolerance_bound
+from .stats import (FAIL, INCONCLUSIVE, PASS, clean_runs_to_pass, cp_lower, cp_upper, failures_to_fail,
+                    runs_needed, runs_needed_tolerance, tolerance_bound, verdict)
 
 __all__ = ["CriterionResult", "ToleranceResult", "CheckResult", "check", "evaluate", "format_table"]
 
@@ -37,6 +40,8 @@ class CriterionResult:
     upper: float
     runs_needed: int | None  # only when k == 0
     failed_run_ids: tuple[int, ...] = ()
+    lower: float = 0.0        # one-sided Clopper-Pearson lower bound
+    verdict: str = INCONCLUSIVE
 
     @property
     def passed(self) -> bool:  # per-criterion, informational
@@ -58,13 +63,13 @@ class ToleranceResult:
     def text(self) -> str:
         word = "above" if self.side == "lower" else "below"
         if self.bound is None:
-            return (f"{self.coverage:.0%} of deployments end with {self.column} {word} ?: "
-                    f"need >= {self.runs_needed} runs, have {self.n}")
+            return (f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
+                    f"undetermined, needs >= {self.runs_needed} runs, have {self.n}")
         which = "smallest" if self.side == "lower" else "largest"
         if not math.isfinite(self.bound):
-            return (f"{self.coverage:.0%} of deployments end with {self.column} {word} ?: no finite bound at "
-                    f"{self.confidence:.0%} confidence (order statistic r={self.order} of n={self.n} is a "
-                    f"failed run, counted as the worst value)")
+            return (f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
+                    f"no finite bound (order statistic r={self.order} of n={self.n} is a failed run, counted "
+                    f"as the worst value)")
         return (f"{self.coverage:.0%} of deployments end with {self.column} {word} {self.bound:.6g} "
                 f"at {self.confidence:.0%} confidence (order statistic r={self.order} {which} of n={self.n})")
 
@@ -82,12 +87,41 @@ class CheckResult:
     manifest: dict = field(default_factory=dict)
 
     @property
+    def verdict(self) -> str:
+        """PASS, FAIL or INCONCLUSIVE on the overall failure rate."""
+        return verdict(self.overall.k, self.overall.n, self.max_failure_rate, self.confidence)
+
+    @property
     def passed(self) -> bool:
-        return self.overall.upper < self.max_failure_rate
+        return self.verdict == PASS
+
+    @property
+    def runs_to_pass(self) -> int:
+        """Further runs, all clean, that would make the verdict a PASS (0 when it is one)."""
+        return clean_runs_to_pass(self.overall.k, self.overall.n, self.max_failure_rate, self.confidence)
+
+    @property
+    def failures_to_fail(self) -> int:
+        """Further runs, all failing, that would make the verdict a FAIL (0 when it is one)."""
+        return failures_to_fail(self.overall.k, self.overall.n, self.max_failure_rate, self.confidence)
 
     @property
     def exit_code(self) -> int:
+        """0 for PASS; 1 for FAIL and for INCONCLUSIVE (a gate must not pass on missing evidence)."""
         return EXIT_PASS if self.passed else EXIT_FAIL
+
+    def verdict_line(self) -> str:
+        """One line: the verdict, the bounds against the allowed rate and what would decide it."""
+        cl = f"{self.confidence:.0%}"
+        o = self.overall
+        head = (f"verdict: {self.verdict}: overall failure rate {o.k}/{o.n}, {cl} bounds "
+                f"[{_pct(o.lower)}, {_pct(o.upper)}] vs allowed {_pct(self.max_failure_rate)}")
+        if self.verdict == PASS:
+            return head + f" (upper bound < allowed)"
+        if self.verdict == FAIL:
+            return head + f" (lower bound > allowed)"
+        return (head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "
+                f"{self.failures_to_fail} further failures would FAIL")
 
     def to_dict(self) -> dict:
         def crit(c: CriterionResult):
@@ -96,7 +130,8 @@ class CheckResult:
             return d
         return dict(campaign=self.campaign, requirements=self.requirements, n=self.n,
                     max_failure_rate=self.max_failure_rate, confidence=self.confidence,
-                    passed=self.passed, exit_code=self.exit_code,
+                    verdict=self.verdict, passed=self.passed, exit_code=self.exit_code,
+                    runs_to_pass=self.runs_to_pass, failures_to_fail=self.failures_to_fail,
                     overall=crit(self.overall), criteria=[crit(c) for c in self.criteria],
                     tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances])
 
@@ -122,7 +157,8 @@ def _result(name, label, reason, fail_mask, run_ids, confidence, max_rate) -> Cr
         name=name, label=label, reason=reason, k=k, n=n, rate=(k / n if n else math.nan),
         upper=cp_upper(k, n, confidence),
         runs_needed=runs_needed(max_rate, confidence) if k == 0 else None,
-        failed_run_ids=tuple(int(r) for r in run_ids[fail_mask]))
+        failed_run_ids=tuple(int(r) for r in run_ids[fail_mask]),
+        lower=cp_lower(k, n, confidence), verdict=verdict(k, n, max_rate, confidence))
 
 
 def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0.01,
@@ -179,10 +215,11 @@ def _pct(x: float) -> str:
 
 def format_table(res: CheckResult) -> str:
     cl = f"{res.confidence:.0%}"
-    head = ("criterion", "k", "n", "rate", f"upper {cl}", f"runs for {_pct(res.max_failure_rate)} @ k=0")
+    head = ("criterion", "k", "n", "rate", f"lower {cl}", f"upper {cl}", "verdict",
+            f"runs for {_pct(res.max_failure_rate)} @ k=0")
     rows = []
     for c in res.criteria + [res.overall]:
-        rows.append((c.name, str(c.k), str(c.n), _pct(c.rate), _pct(c.upper),
+        rows.append((c.name, str(c.k), str(c.n), _pct(c.rate), _pct(c.lower), _pct(c.upper), c.verdict,
                      str(c.runs_needed) if c.runs_needed is not None else "-"))
     w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     line = lambda r: "  ".join(s.ljust(w[i]) if i == 0 else s.rjust(w[i]) for i, s in enumerate(r))
@@ -194,13 +231,7 @@ def format_table(res: CheckResult) -> str:
     out.append(line(rows[-1]))
     for t in res.tolerances:
         out.append("tolerance: " + t.text)
-    verdict = "PASS" if res.passed else "FAIL"
-    rel = "<" if res.passed else ">="
-    extra = ""
-    if not res.passed and res.overall.k == 0:
-        extra = f" (zero failures, but n={res.n} < {res.overall.runs_needed} runs needed)"
-    out.append(f"verdict: {verdict}: overall failure rate upper bound {_pct(res.overall.upper)} {rel} "
-               f"allowed {_pct(res.max_failure_rate)} at {cl} confidence{extra}")
+    out.append(res.verdict_line())
     return "\n".join(out)
 
 

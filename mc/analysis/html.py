@@ -32,7 +32,7 @@ table{border-collapse:collapse;margin:.6em 0;font-size:.86em} th,td{border:1px s
 th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 tr.fail td{background:#fdecea} tr.pass td{background:#edf7ed} tr.overall td{font-weight:600}
 .verdict{display:inline-block;padding:6px 14px;border-radius:4px;font-weight:700;font-size:1.2em;color:#fff}
-.verdict.PASS{background:#2e7d32} .verdict.FAIL{background:#c62828}
+.verdict.PASS{background:#2e7d32} .verdict.FAIL{background:#c62828} .verdict.INCONCLUSIVE{background:#ef6c00}
 figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee} figcaption{font-size:.85em;color:#555}
 pre{background:#f7f7f7;padding:8px;overflow-x:auto;font-size:.8em} code{font-size:.9em}
 .note{color:#666;font-size:.85em} .small{font-size:.8em}
@@ -85,23 +85,33 @@ def _pct(x: float) -> str:
 
 
 def _verdict_html(res: CheckResult) -> str:
-    v = "PASS" if res.passed else "FAIL"
+    v = res.verdict
     rows = []
     for c in res.criteria + [res.overall]:
         cls = "overall " if c.name == "overall" else ""
-        cls += "pass" if c.upper < res.max_failure_rate else "fail"  # this criterion alone would pass
+        cls += {"PASS": "pass", "FAIL": "fail"}.get(c.verdict, "")  # this criterion alone
         rows.append(f"<tr class='{cls}'><td>{E(c.name)}</td><td>{E(c.label)}</td><td class=num>{c.k}</td>"
-                    f"<td class=num>{c.n}</td><td class=num>{_pct(c.rate)}</td><td class=num>{_pct(c.upper)}</td>"
+                    f"<td class=num>{c.n}</td><td class=num>{_pct(c.rate)}</td><td class=num>{_pct(c.lower)}</td>"
+                    f"<td class=num>{_pct(c.upper)}</td><td>{E(c.verdict)}</td>"
                     f"<td class=num>{c.runs_needed if c.runs_needed is not None else '-'}</td>"
                     f"<td class=small>{E(c.reason)}</td></tr>")
     tol = "".join(f"<li>{E(t.text)}</li>" for t in res.tolerances)
-    return (f"<p><span class='verdict {v}'>{v}</span> overall failure-rate upper bound "
-            f"<b>{_pct(res.overall.upper)}</b> {'&lt;' if res.passed else '&ge;'} allowed "
-            f"<b>{_pct(res.max_failure_rate)}</b> at {res.confidence:.0%} confidence "
-            f"(one-sided Clopper-Pearson; failed integrations count as failures of every criterion). "
-            f"Green rows: that criterion's own upper bound is below the allowed rate.</p>"
+    o = res.overall
+    if v == "PASS":
+        why = f"upper bound <b>{_pct(o.upper)}</b> &lt; allowed <b>{_pct(res.max_failure_rate)}</b>"
+    elif v == "FAIL":
+        why = f"lower bound <b>{_pct(o.lower)}</b> &gt; allowed <b>{_pct(res.max_failure_rate)}</b>"
+    else:
+        why = (f"bounds [{_pct(o.lower)}, {_pct(o.upper)}] contain the allowed <b>{_pct(res.max_failure_rate)}</b>: "
+               f"<b>{res.runs_to_pass}</b> further clean runs would make it a PASS, "
+               f"{res.failures_to_fail} further failures a FAIL")
+    return (f"<p><span class='verdict {v}'>{v}</span> overall {o.k} failing of {o.n} runs; {why} at "
+            f"{res.confidence:.0%} confidence (one-sided Clopper-Pearson; PASS: upper bound below the allowed rate, "
+            f"FAIL: lower bound above it, else INCONCLUSIVE; failed integrations count as failures of every "
+            f"criterion).</p>"
             f"<table><tr><th>criterion</th><th>requirement</th><th>k</th><th>n</th><th>rate</th>"
-            f"<th>upper {res.confidence:.0%}</th><th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
+            f"<th>lower {res.confidence:.0%}</th><th>upper {res.confidence:.0%}</th><th>verdict</th>"
+            f"<th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
             f"<th>reason</th></tr>{''.join(rows)}</table>"
             + (f"<p>Distribution-free tolerance bounds (order statistics):</p><ul>{tol}</ul>" if tol else ""))
 
@@ -261,7 +271,7 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
     arg = campaign_arg or str(campaign_dir)
     tau_note = (f"omega_orb = {w_orb:.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
                 f"tau = omega_orb t on the top axis.")
-    verdict = "PASS" if res.passed else "FAIL"
+    verdict = res.verdict
     doc = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{E(camp.name)}: dispersion report ({verdict})</title>
 <meta name="viewport" content="width=device-width, initial-scale=1"><style>{CSS}</style></head>

@@ -8,7 +8,10 @@ import numpy as np
 from scipy import stats
 
 __all__ = ["cp_upper", "cp_lower", "runs_needed", "order_stat_index", "tolerance_bound",
-           "runs_needed_tolerance"]
+           "runs_needed_tolerance", "PASS", "FAIL", "INCONCLUSIVE", "verdict", "clean_runs_to_pass",
+           "failures_to_fail"]
+
+PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 
 
 def cp_upper(k: int, n: int, confidence: float = 0.95) -> float:
@@ -91,3 +94,41 @@ def tolerance_bound(values, coverage: float = 0.99, confidence: float = 0.95, si
     xs = np.sort(x)
     bound = xs[r - 1] if side == "lower" else xs[n - r]
     return float(bound), r, n
+
+
+def verdict(k: int, n: int, allowed: float, confidence: float = 0.95) -> str:
+    """Three-state verdict on a failure rate p from k failures in n runs against ``allowed``:
+
+    PASS when the one-sided Clopper-Pearson upper bound at ``confidence`` is below ``allowed``
+    (p < allowed is shown), FAIL when the lower bound is above it (p > allowed is shown), else
+    INCONCLUSIVE: the data do not decide either way (e.g. 0 failures in 40 runs at 1 %).
+    """
+    if cp_upper(k, n, confidence) < allowed:
+        return PASS
+    if cp_lower(k, n, confidence) > allowed:
+        return FAIL
+    return INCONCLUSIVE
+
+
+def clean_runs_to_pass(k: int, n: int, allowed: float, confidence: float = 0.95) -> int:
+    """Smallest m >= 0 such that k failures in n + m runs (m further clean runs) give PASS."""
+    if cp_upper(k, n, confidence) < allowed:
+        return 0
+    lo, hi = 0, 1                        # invariant: lo does not pass, hi is a candidate
+    while cp_upper(k, n + hi, confidence) >= allowed:
+        lo, hi = hi, 2 * hi
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if cp_upper(k, n + mid, confidence) < allowed:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def failures_to_fail(k: int, n: int, allowed: float, confidence: float = 0.95) -> int:
+    """Smallest j >= 0 such that j further runs, all failing, give FAIL."""
+    j = 0
+    while cp_lower(k + j, n + j, confidence) <= allowed:
+        j += 1
+    return j

@@ -40,6 +40,9 @@ __all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "sum
            "read_summary", "read_histories", "git_revision", "software_versions", "utc_now"]
 
 FORMAT = 1
+PARQUET_ZSTD_LEVEL = 9
+"""zstd level of the part files; with byte-stream-split float columns (their bytes grouped by significance)
+the interval extremes' zeroed low mantissa bits cost next to nothing (measured: 93 KB per 2000-s run)."""
 MANIFEST = "manifest.json"
 SUMMARY_DIR = "summary"
 HISTORY_DIR = "histories"
@@ -106,7 +109,10 @@ def _atomic_bytes(data: bytes, path: Path) -> None:
 def write_parquet_atomic(table: pa.Table, path: Path) -> dict:
     """Write a parquet file atomically; returns {file, sha256, bytes, rows}."""
     buf = pa.BufferOutputStream()
-    pq.write_table(table, buf, compression="zstd")
+    floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+    pq.write_table(table, buf, compression="zstd", compression_level=PARQUET_ZSTD_LEVEL,
+                   use_byte_stream_split=floats or False,
+                   use_dictionary=[f.name for f in table.schema if f.name not in floats] or False)
     data = buf.getvalue().to_pybytes()
     _atomic_bytes(data, path)
     return {"file": f"{path.parent.name}/{path.name}", "sha256": hashlib.sha256(data).hexdigest(),

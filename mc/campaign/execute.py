@@ -26,7 +26,7 @@ import numpy as np
 
 from mc.model.case import CaseError
 
-from mc.outputs import HISTORY
+from mc.outputs import HISTORY, HISTORY_BY_NAME, round_outward
 
 from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
                     STATUS_OVER_BUDGET, SUMMARY_KEYS)
@@ -152,6 +152,15 @@ def parse_history(text) -> HistoryPolicy:
 _INT_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t in ("int64", "int32")}
 _HIST_DTYPE = {o.name: np.dtype(o.dtype) for o in HISTORY}
 """History channels' storage dtypes from the output contract (float64 for interval extremes: exact peaks)."""
+
+
+def _stored(name: str, values: np.ndarray) -> np.ndarray:
+    """A history channel as the dataset stores it: the contract's dtype, and the interval extremes rounded
+    outward to the contract's mantissa bits (mc.outputs.EXTREME_KEEP_BITS)."""
+    o = HISTORY_BY_NAME[name]
+    if o.keep_bits:
+        return round_outward(values, o.keep_bits, o.source.rsplit(":", 1)[1])
+    return values.astype(_HIST_DTYPE[name])
 _BOOL_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t == "bool"}
 
 
@@ -295,7 +304,7 @@ def execute_chunk(task: ChunkTask) -> ChunkResult:
         if hist_parts:
             history = {"run_id": np.concatenate([r for r, _ in hist_parts])}
             for k in HISTORY_KEYS:
-                history[k] = np.concatenate([h[k] for _, h in hist_parts]).astype(_HIST_DTYPE[k])
+                history[k] = _stored(k, np.concatenate([h[k] for _, h in hist_parts]))
         else:
             history = {"run_id": np.empty(0, np.int32), **{k: np.empty(0, _HIST_DTYPE[k]) for k in HISTORY_KEYS}}
     return ChunkResult(index=task.index, records=records, history=history, wall_s=time.perf_counter() - t0,

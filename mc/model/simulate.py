@@ -194,7 +194,9 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
     restarts = stats[g.S_UNLOCKS]
     derived = dict(omega_final=float(ch["omega"][-1]) if ok else math.nan,
                    omega_final_rel=float(ch["omega_rel"][-1]) if ok else math.nan,
-                   stickslip_duration_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T])
+                   stickslip_duration_s=float(stats[g.S_LAST_SLACK_T] - stats[g.S_FIRST_SLACK_T])
+                   if stats[g.S_SLACK_ALL] > 0 else 0.0,
+                   reel_cycling_span_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T])
                    if restarts > 0 else 0.0)
     for k in range(3):
         derived[f"side_final_{k + 1}"] = float(side_end[k]) if ok else math.nan
