@@ -194,7 +194,7 @@ REPORT_MANIFEST = ".mc-report.json"
 
 
 def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportResult:
-    """Write ``out_dir/index.html`` and its PNGs.  Raises CaseError/PathError for bad input.
+    """Write ``out_dir/index.html`` and its PNGs.  Raises :class:`mc.errors.McError` for bad input.
 
     The --out folder belongs to the report (:class:`mc.paths.OwnedDir`): it must be new, empty, or
     hold an earlier report's manifest.  The new files are written into a staging folder and moved in
@@ -207,7 +207,7 @@ def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportRe
 
 
 def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None, *, nominal=None,
-                   simulate_nominal: bool = True, max_failure_rate: float = 0.01, confidence: float = 0.95,
+                   max_failure_rate: float = 0.01, confidence: float = 0.95,
                    n_boot: int = 100, memory_budget_mb: float = 512.0, n_worst: int = 10,
                    campaign_arg: str | None = None, log=None) -> ReportResult:
     """The report's files, written into ``stage`` (their final folder is ``out``)."""
@@ -230,7 +230,7 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
         sens, _ = None, notes.append(f"sensitivity failed: {exc}")
     # envelopes (streamed)
     phases["sensitivity"], tp = time.perf_counter() - tp, time.perf_counter()
-    nom_df, nom_note = load_nominal(nominal, camp, simulate=simulate_nominal)
+    nom_df, nom_note = load_nominal(nominal, camp)
     notes.append(nom_note)
     envs = compute_envelopes(camp, highlight_ids=worst["run_id"].to_numpy(), nominal=nom_df,
                              memory_budget_mb=memory_budget_mb)
