@@ -251,3 +251,36 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path):
         pd.testing.assert_frame_equal(a, b)
     ra, rb = analyse_sweep(ref).points, analyse_sweep(out).points
     pd.testing.assert_frame_equal(ra.drop(columns=["status"]), rb.drop(columns=["status"]))
+
+
+def test_pipeline_sweep_stage_is_a_pipeline_of_its_own(tmp_path):
+    from mc.cli.pipeline import load_pipeline
+    cfg = load_pipeline(ROOT / "pipelines" / "tension_floor_sweep.toml")
+    assert cfg["stages"] == ["sweep"] and cfg["sweep"]["out"] == "runs/sweeps/tension_floor"
+    bad = tmp_path / "p.toml"
+    bad.write_text('stages = ["sweep", "check"]\n[sweep]\nsweep = "x.toml"\nout = "o"\n'
+                   '[check]\ncampaign = "o"\nmax_failure_rate = 0.1\n')
+    with pytest.raises(Exception, match="pipeline of its own"):
+        load_pipeline(bad)
+
+
+@pytest.mark.slow
+def test_pipeline_sweep_stage_runs_the_real_simulator(tmp_path):
+    """Two points of one real run each: the stage runs mc sweep and returns the report's verdict."""
+    from mc.cli.pipeline import run_pipeline
+    (tmp_path / "sw.toml").write_text(textwrap.dedent(f"""
+        dispersions = "{ROOT / 'dispersions' / 'default.toml'}"
+        n = 1
+        requirements = "{ROOT / 'pipelines' / 'requirements.toml'}"
+        follow_nominal = {{ omega_nominal = "omega_final" }}
+        max_failure_rate = 0.99
+        confidence = 0.5
+        [design.params.T_min_N]
+        values = [0.2, 0.3]
+        """))
+    (tmp_path / "p.toml").write_text(f'stages = ["sweep"]\n[sweep]\nsweep = "{tmp_path / "sw.toml"}"\n'
+                                     f'out = "{tmp_path / "out"}"\n')
+    rc = run_pipeline(tmp_path / "p.toml")
+    summ = json.loads((tmp_path / "out" / "report" / "sweep_summary.json").read_text())
+    assert rc == (0 if summ["recommended"] else 1)
+    assert [p["n"] for p in summ["points"]] == [1, 1]

@@ -29,6 +29,17 @@ Syntax::
     confidence = 0.95
     placeholder = false                # true: max_failure_rate not yet measured (warns)
 
+A design study is the one-stage pipeline ``stages = ["sweep"]``::
+
+    [sweep]                            # `mc sweep SWEEP --out OUT --jobs K [--report R]`
+    sweep = "sweeps/tension_floor.toml"
+    out = "runs/sweeps/{name}"
+    jobs = 2
+    # report = "reports/sweeps/{name}"  # default OUT/report
+
+Its verdict: 0 when the sweep report recommends at least one design point (every requirement passes
+at the sweep's confidence), 1 when none does, 2 when the stage broke.
+
 Relative paths are relative to the working directory (the repository root for ``make``).
 The return value is the check's exit code (0 pass, 1 fail); any broken stage (mc run
 failing, a bad requirements file, a missing campaign) returns 2, never a verdict.
@@ -48,8 +59,9 @@ from mc.paths import OwnedDir, check_output_dir, check_output_file, read_toml, w
 
 __all__ = ["load_pipeline", "run_pipeline", "mc_command", "STAGES"]
 
-STAGES = ("run", "report", "check")
+STAGES = ("run", "report", "check", "sweep")
 _KEYS = {
+    "sweep": {"sweep": str, "out": str, "jobs": int, "report": str},
     "run": {"spec": str, "n": int, "seed": int, "jobs": int, "out": str, "resume": bool, "design": str,
             "command": list, "args": list},
     "report": {"campaign": str, "out": str, "requirements": str, "nominal": str,
@@ -57,7 +69,8 @@ _KEYS = {
     "check": {"campaign": str, "requirements": str, "max_failure_rate": float, "confidence": float,
               "placeholder": bool, "json": str},
 }
-_REQUIRED = {"run": ("spec", "n", "out"), "report": ("campaign", "out"), "check": ("campaign", "max_failure_rate")}
+_REQUIRED = {"run": ("spec", "n", "out"), "report": ("campaign", "out"), "check": ("campaign", "max_failure_rate"),
+             "sweep": ("sweep", "out")}
 
 
 def mc_command() -> list[str]:
@@ -126,14 +139,16 @@ def load_pipeline(path, overrides=None) -> dict:
     origin = str(p)
     bad = set(data) - {"name", "stages", "description", *STAGES}
     if bad:
-        raise InputError(f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [report], [check])")
+        raise InputError(f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [report], [check], [sweep])")
     name = data.get("name", p.stem)
     if not isinstance(name, str) or not name:
         raise InputError(f"{origin}: name: expected a string")
-    stages = data.get("stages", list(STAGES))
+    stages = data.get("stages", ["run", "report", "check"])
     if not isinstance(stages, list) or not stages or any(s not in STAGES for s in stages):
         raise InputError(f"{origin}: stages: expected a list drawn from {', '.join(STAGES)}, got {stages!r}")
-    if stages[-1] != "check":
+    if "sweep" in stages and stages != ["sweep"]:
+        raise InputError(f"{origin}: stages: a design sweep is a pipeline of its own: stages = [\"sweep\"]")
+    if stages[-1] not in ("check", "sweep"):
         raise InputError(f"{origin}: stages: the last stage must be 'check' (the pipeline's verdict)")
     cfg = {"name": name, "stages": stages, "origin": origin}
     for st in STAGES:
@@ -190,6 +205,28 @@ def _stage_run(c: dict) -> int:
     return 0
 
 
+def _stage_sweep(c: dict) -> int:
+    """mc sweep, then the verdict of its report: 0 some design point recommended, 1 none."""
+    import json
+    report = c.get("report") or str(Path(c["out"]) / "report")
+    cmd = mc_command() + ["sweep", c["sweep"], "--out", c["out"], "--report", report]
+    if "jobs" in c:
+        cmd += ["--jobs", str(c["jobs"])]
+    _say("sweep: " + " ".join(cmd))
+    try:
+        rc = subprocess.call(cmd)
+    except OSError as exc:
+        _say(f"sweep: cannot start: {exc}")
+        return 2
+    summary = Path(report) / "sweep_summary.json"
+    if rc != 0 or not summary.is_file():
+        _say(f"sweep: exited {rc}: stage broken")
+        return 2
+    rec = json.loads(summary.read_text()).get("recommended", [])
+    _say(f"sweep: recommended design points: {', '.join(rec) if rec else 'none'}")
+    return 0 if rec else 1
+
+
 def check_pipeline_outputs(cfg: dict) -> None:
     """Every stage's output path is usable (PathError otherwise), checked before the first stage runs."""
     from mc.analysis.html import REPORT_MANIFEST
@@ -199,6 +236,10 @@ def check_pipeline_outputs(cfg: dict) -> None:
     if "report" in st:
         OwnedDir(cfg["report"]["out"], REPORT_MANIFEST, owner="mc report",
                  what=f"{cfg['origin']}: report.out").check()
+    if "sweep" in st:
+        from mc.analysis.sweep import check_report_dir
+        check_output_dir(cfg["sweep"]["out"], f"{cfg['origin']}: sweep.out")
+        check_report_dir(cfg["sweep"].get("report") or Path(cfg["sweep"]["out"]) / "report")
     if "check" in st and cfg["check"].get("json"):
         check_output_file(cfg["check"]["json"], f"{cfg['origin']}: check.json")
 
@@ -211,6 +252,8 @@ def run_pipeline(path, overrides=None) -> int:
     for st in cfg["stages"]:
         c = cfg[st]
         try:
+            if st == "sweep":
+                return _stage_sweep(c)
             if st == "run":
                 rc = _stage_run(c)
                 if rc:
