@@ -34,7 +34,8 @@ from .dataset import load_campaign
 from .requirements import Requirements, requirements_from_dict
 from .stats import cp_lower, cp_upper
 
-__all__ = ["SweepAnalysis", "analyse_sweep", "make_sweep_report", "STICKSLIP_COLUMN", "PERCENTILES"]
+__all__ = ["SweepAnalysis", "analyse_sweep", "make_sweep_report", "format_sweep_table", "STICKSLIP_COLUMN",
+           "PERCENTILES"]
 
 SWEEP_MANIFEST = "sweep.json"
 REPORT_MANIFEST = ".mc-sweep-report.json"
@@ -384,6 +385,35 @@ def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
 
 def _html_table(df: pd.DataFrame) -> str:
     return df.to_html(index=False, float_format=lambda v: f"{v:.4g}", na_rep="-", border=0, classes="t")
+
+
+def format_sweep_table(an: SweepAnalysis) -> str:
+    """Plain-text summary (what ``mc sweep`` and ``mc sweep-report`` print): one line per point, then the
+    paired differences with their CRN variance ratios."""
+    cl = f"{an.confidence:.0%}"
+    out = [f"sweep {an.path} (n = {an.manifest['n']} per point; failure bounds two-sided {cl} Clopper-Pearson; "
+           f"verdict: one-sided {cl} bound vs allowed {an.max_failure_rate:g})",
+           f"{'point':<22} {'n':>4} {'fail':>5} {'rate [CI]':>20} {'verdict':>12} {'stick-slip':>11} "
+           f"{'spin vs own p5/p50/p95 %':>26} {'T_max p95 N':>11} {'alpha p95 deg':>13}"]
+    for _, r in an.points.iterrows():
+        if not r.get("n"):
+            out.append(f"{r['label']:<22} {0:>4}  (no runs yet)")
+            continue
+        out.append(f"{r['label']:<22} {int(r['n']):>4} {int(r['k_overall']):>5} "
+                   f"{r['rate_overall']:>6.3f} [{r['lo_overall']:.3f}, {r['hi_overall']:.3f}] {r['verdict']:>12} "
+                   f"{int(r['k_stickslip']):>5}/{int(r['n_stickslip']):<5} "
+                   f"{r['spin_rel_pct_p5']:>8.2f} {r['spin_rel_pct_p50']:>8.2f} {r['spin_rel_pct_p95']:>8.2f} "
+                   f"{r['tension_max_N_p95']:>11.3f} {r['alpha_max_deg_p95']:>13.2f}")
+    if not an.paired.empty:
+        out.append("paired differences b - a over common run ids (mean [t interval]; CRN variance ratio "
+                   "var(b - a) / (var a + var b)):")
+        for (a, b), g in an.paired.groupby(["label_a", "label_b"], sort=False):
+            cells = [f"{r['output']} {r['mean_diff']:+.4g} [{r['ci_low']:.4g}, {r['ci_high']:.4g}] "
+                     f"ratio {r['variance_ratio']:.3g}" for _, r in g.iterrows()]
+            out.append(f"  {a} -> {b}: " + "; ".join(cells))
+    rec = an.recommended["label"].tolist() if "verdict" in an.points else []
+    out.append(f"recommended (every requirement passes at {cl}): {', '.join(rec) if rec else 'none'}")
+    return "\n".join(out)
 
 
 def make_sweep_report(sweep_dir, out_dir) -> Path:

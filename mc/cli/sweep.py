@@ -74,6 +74,8 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
             print(f"mc sweep: {str(exc).splitlines()[0]}", file=sys.stderr)
             return 2
         print(f"report: {path}")
+    from mc.analysis.sweep import analyse_sweep, format_sweep_table
+    print(format_sweep_table(analyse_sweep(ns.out)))
     return 130 if m.get("interrupted") else 0
 
 
@@ -85,4 +87,6 @@ def cmd_sweep_report(ns: argparse.Namespace) -> int:
         print(f"mc sweep-report: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
     print(f"report: {path}")
+    from mc.analysis.sweep import analyse_sweep, format_sweep_table
+    print(format_sweep_table(analyse_sweep(ns.sweep_dir)))
     return 0
