@@ -80,10 +80,26 @@ class CheckResult:
     overall: CriterionResult
     tolerances: list[ToleranceResult] = field(default_factory=list)
     manifest: dict = field(default_factory=dict)
+    incomplete: str = ""            # one line when the campaign holds fewer runs than planned
+    allow_incomplete: bool = False  # judge the runs done as if they were the campaign (asked explicitly)
+
+    @property
+    def bound_passes(self) -> bool:
+        """The statistical criterion alone: overall upper bound < allowed rate."""
+        return self.overall.upper < self.max_failure_rate
 
     @property
     def passed(self) -> bool:
-        return self.overall.upper < self.max_failure_rate
+        """A PASS needs the bound below the allowed rate and a complete campaign (unless
+        ``allow_incomplete``): runs that were never made must not pass by being left out."""
+        return self.bound_passes and (not self.incomplete or self.allow_incomplete)
+
+    @property
+    def verdict(self) -> str:
+        """PASS, FAIL, or INCONCLUSIVE (an incomplete campaign whose runs done would pass)."""
+        if self.passed:
+            return "PASS"
+        return "INCONCLUSIVE" if self.bound_passes else "FAIL"
 
     @property
     def exit_code(self) -> int:
@@ -96,7 +112,8 @@ class CheckResult:
             return d
         return dict(campaign=self.campaign, requirements=self.requirements, n=self.n,
                     max_failure_rate=self.max_failure_rate, confidence=self.confidence,
-                    passed=self.passed, exit_code=self.exit_code,
+                    passed=self.passed, verdict=self.verdict, exit_code=self.exit_code,
+                    incomplete=self.incomplete, allow_incomplete=self.allow_incomplete,
                     overall=crit(self.overall), criteria=[crit(c) for c in self.criteria],
                     tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances])
 
@@ -126,7 +143,7 @@ def _result(name, label, reason, fail_mask, run_ids, confidence, max_rate) -> Cr
 
 
 def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0.01,
-             confidence: float = 0.95) -> CheckResult:
+             confidence: float = 0.95, *, allow_incomplete: bool = False) -> CheckResult:
     if not 0 < max_failure_rate < 1:
         raise CaseError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
     if not 0 < confidence < 1:
@@ -153,11 +170,12 @@ def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0
                                     runs_needed=runs_needed_tolerance(t.coverage, t.confidence)))
     return CheckResult(campaign=str(campaign.path), requirements=reqs.path, n=len(df),
                        max_failure_rate=max_failure_rate, confidence=confidence, criteria=results,
-                       overall=overall, tolerances=tols, manifest=campaign.manifest)
+                       overall=overall, tolerances=tols, manifest=campaign.manifest,
+                       incomplete=campaign.incomplete, allow_incomplete=allow_incomplete)
 
 
 def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, confidence: float = 0.95,
-          *, print_table: bool = True, file=None) -> CheckResult:
+          *, print_table: bool = True, file=None, allow_incomplete: bool = False) -> CheckResult:
     """Evaluate a campaign directory against a requirements TOML and print the verdict table.
 
     Raises :class:`mc.model.case.CaseError` for bad input (missing campaign, bad TOML, unknown column).
@@ -165,7 +183,7 @@ def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, 
     """
     reqs = load_requirements(requirements_path)
     camp = load_campaign(campaign_dir)
-    res = evaluate(camp, reqs, max_failure_rate, confidence)
+    res = evaluate(camp, reqs, max_failure_rate, confidence, allow_incomplete=allow_incomplete)
     if print_table:
         print(format_table(res), file=file or sys.stdout)
     return res
@@ -186,7 +204,8 @@ def format_table(res: CheckResult) -> str:
                      str(c.runs_needed) if c.runs_needed is not None else "-"))
     w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     line = lambda r: "  ".join(s.ljust(w[i]) if i == 0 else s.rjust(w[i]) for i, s in enumerate(r))
-    out = [f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
+    out = [incomplete_banner(res)] if res.incomplete else []
+    out += [f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
            f"seed={res.manifest.get('seed', '?')})  requirements {res.requirements}",
            line(head), line(tuple("-" * x for x in w))]
     out += [line(r) for r in rows[:-1]]
@@ -194,14 +213,24 @@ def format_table(res: CheckResult) -> str:
     out.append(line(rows[-1]))
     for t in res.tolerances:
         out.append("tolerance: " + t.text)
-    verdict = "PASS" if res.passed else "FAIL"
-    rel = "<" if res.passed else ">="
+    verdict = res.verdict
+    rel = "<" if res.bound_passes else ">="
     extra = ""
-    if not res.passed and res.overall.k == 0:
+    if not res.bound_passes and res.overall.k == 0:
         extra = f" (zero failures, but n={res.n} < {res.overall.runs_needed} runs needed)"
+    if res.incomplete:
+        extra += (" (judged on the runs done: --allow-incomplete)" if res.allow_incomplete
+                  else " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)")
     out.append(f"verdict: {verdict}: overall failure rate upper bound {_pct(res.overall.upper)} {rel} "
                f"allowed {_pct(res.max_failure_rate)} at {cl} confidence{extra}")
     return "\n".join(out)
+
+
+def incomplete_banner(res: CheckResult) -> str:
+    """The line that heads ``mc check`` and ``mc report`` for an incomplete campaign."""
+    how = ("verdict on the runs done, as asked (--allow-incomplete)" if res.allow_incomplete
+           else "no PASS until it is complete (resume it with the same mc run command)")
+    return f"{res.incomplete}: {how}"
 
 
 def check_exit_code(campaign_dir, requirements_path=None, max_failure_rate=0.01, confidence=0.95) -> int:

@@ -66,6 +66,26 @@ class Campaign:
         return len(self.summary)
 
     @property
+    def completeness(self) -> tuple[int, int | None, str]:
+        """(runs done, runs planned or None, manifest status): what the campaign holds vs. what it planned."""
+        m = self.manifest
+        planned = m.get("n_runs")
+        planned = int(planned) if isinstance(planned, (int, float)) and not isinstance(planned, bool) else None
+        return self.n, planned, str(m.get("status", "") or "")
+
+    @property
+    def incomplete(self) -> str:
+        """One line when the campaign is incomplete (fewer runs than planned, or its manifest does not say
+        complete: interrupted, or still running), else ''."""
+        done, planned, status = self.completeness
+        short = planned is not None and done < planned
+        unfinished = status not in ("", "complete")
+        if not (short or unfinished):
+            return ""
+        of = f"{done} of {planned} planned runs done" if planned is not None else f"{done} runs, planned unknown"
+        return f"INCOMPLETE campaign: {of} (manifest status {status or '?'})"
+
+    @property
     def design(self) -> str:
         return str(self.manifest.get("design", "random"))
 

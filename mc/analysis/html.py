@@ -16,7 +16,7 @@ import pandas as pd
 
 from mc.paths import OwnedDir
 
-from .check import CheckResult, evaluate
+from .check import CheckResult, evaluate, incomplete_banner
 from .dataset import Campaign, load_campaign
 from .envelopes import compute_envelopes, load_nominal
 from .requirements import Requirements, load_requirements
@@ -32,7 +32,8 @@ table{border-collapse:collapse;margin:.6em 0;font-size:.86em} th,td{border:1px s
 th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 tr.fail td{background:#fdecea} tr.pass td{background:#edf7ed} tr.overall td{font-weight:600}
 .verdict{display:inline-block;padding:6px 14px;border-radius:4px;font-weight:700;font-size:1.2em;color:#fff}
-.verdict.PASS{background:#2e7d32} .verdict.FAIL{background:#c62828}
+.verdict.PASS{background:#2e7d32} .verdict.FAIL{background:#c62828} .verdict.INCONCLUSIVE{background:#ef6c00}
+.banner{background:#fff3e0;border:2px solid #ef6c00;padding:8px 12px;font-weight:600}
 figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee} figcaption{font-size:.85em;color:#555}
 pre{background:#f7f7f7;padding:8px;overflow-x:auto;font-size:.8em} code{font-size:.9em}
 .note{color:#666;font-size:.85em} .small{font-size:.8em}
@@ -85,7 +86,7 @@ def _pct(x: float) -> str:
 
 
 def _verdict_html(res: CheckResult) -> str:
-    v = "PASS" if res.passed else "FAIL"
+    v = res.verdict
     rows = []
     for c in res.criteria + [res.overall]:
         cls = "overall " if c.name == "overall" else ""
@@ -96,7 +97,7 @@ def _verdict_html(res: CheckResult) -> str:
                     f"<td class=small>{E(c.reason)}</td></tr>")
     tol = "".join(f"<li>{E(t.text)}</li>" for t in res.tolerances)
     return (f"<p><span class='verdict {v}'>{v}</span> overall failure-rate upper bound "
-            f"<b>{_pct(res.overall.upper)}</b> {'&lt;' if res.passed else '&ge;'} allowed "
+            f"<b>{_pct(res.overall.upper)}</b> {'&lt;' if res.bound_passes else '&ge;'} allowed "
             f"<b>{_pct(res.max_failure_rate)}</b> at {res.confidence:.0%} confidence "
             f"(one-sided Clopper-Pearson; failed integrations count as failures of every criterion). "
             f"Green rows: that criterion's own upper bound is below the allowed rate.</p>"
@@ -104,6 +105,11 @@ def _verdict_html(res: CheckResult) -> str:
             f"<th>upper {res.confidence:.0%}</th><th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
             f"<th>reason</th></tr>{''.join(rows)}</table>"
             + (f"<p>Distribution-free tolerance bounds (order statistics):</p><ul>{tol}</ul>" if tol else ""))
+
+
+def _incomplete_html(res: CheckResult) -> str:
+    """The banner at the top of the report of an incomplete campaign (empty otherwise)."""
+    return f"<p class=banner>{E(incomplete_banner(res))}</p>\n" if res.incomplete else ""
 
 
 def _identity_html(camp: Campaign) -> str:
@@ -199,7 +205,7 @@ def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportRe
 def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None, *, nominal=None,
                    simulate_nominal: bool = True, max_failure_rate: float = 0.01, confidence: float = 0.95,
                    n_boot: int = 100, memory_budget_mb: float = 512.0, n_worst: int = 10,
-                   campaign_arg: str | None = None, log=None) -> ReportResult:
+                   campaign_arg: str | None = None, log=None, allow_incomplete: bool = False) -> ReportResult:
     """The report's files, written into ``stage`` (their final folder is ``out``)."""
     from . import plots
     from .sensitivity import sensitivity
@@ -209,7 +215,9 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
     reqs = load_requirements(requirements_path)
     camp = load_campaign(campaign_dir)
     notes = []
-    res = evaluate(camp, reqs, max_failure_rate, confidence)
+    res = evaluate(camp, reqs, max_failure_rate, confidence, allow_incomplete=allow_incomplete)
+    if res.incomplete:
+        log(f"mc report: {incomplete_banner(res)}")
     worst, what = worst_runs(camp, reqs, n_worst)
     phases = {"load+check": time.perf_counter() - t0}
     tp = time.perf_counter()
@@ -261,13 +269,13 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
     arg = campaign_arg or str(campaign_dir)
     tau_note = (f"omega_orb = {w_orb:.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
                 f"tau = omega_orb t on the top axis.")
-    verdict = "PASS" if res.passed else "FAIL"
+    verdict = res.verdict
     doc = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{E(camp.name)}: dispersion report ({verdict})</title>
 <meta name="viewport" content="width=device-width, initial-scale=1"><style>{CSS}</style></head>
 <body>
 <h1>Dispersion report: {E(camp.name)}</h1>
-<p class=note>tether-mc Monte Carlo campaign of the deployment of the rotating triangular tethered formation.
+{_incomplete_html(res)}<p class=note>tether-mc Monte Carlo campaign of the deployment of the rotating triangular tethered formation.
 Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code>.</p>
 <h2 id="identity">Campaign</h2>
 {_identity_html(camp)}

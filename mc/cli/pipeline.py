@@ -28,6 +28,7 @@ Syntax::
     max_failure_rate = 0.01
     confidence = 0.95
     placeholder = false                # true: max_failure_rate not yet measured (warns)
+    allow_incomplete = false           # true: judge an incomplete campaign on the runs done (else never PASS)
 
 Relative paths are relative to the working directory (the repository root for ``make``).
 The return value is the check's exit code (0 pass, 1 fail); any broken stage (mc run
@@ -53,9 +54,10 @@ _KEYS = {
     "run": {"spec": str, "n": int, "seed": int, "jobs": int, "out": str, "resume": bool, "design": str,
             "command": list, "args": list},
     "report": {"campaign": str, "out": str, "requirements": str, "nominal": str, "simulate_nominal": bool,
-               "n_boot": int, "max_failure_rate": float, "confidence": float, "memory_mb": float},
+               "n_boot": int, "max_failure_rate": float, "confidence": float, "memory_mb": float,
+               "allow_incomplete": bool},
     "check": {"campaign": str, "requirements": str, "max_failure_rate": float, "confidence": float,
-              "placeholder": bool, "json": str},
+              "placeholder": bool, "json": str, "allow_incomplete": bool},
 }
 _REQUIRED = {"run": ("spec", "n", "out"), "report": ("campaign", "out"), "check": ("campaign", "max_failure_rate")}
 
@@ -221,13 +223,15 @@ def run_pipeline(path, overrides=None) -> int:
                             simulate_nominal=c.get("simulate_nominal", True),
                             max_failure_rate=c.get("max_failure_rate", cfg["check"].get("max_failure_rate", 0.01)),
                             confidence=c.get("confidence", cfg["check"].get("confidence", 0.95)),
-                            n_boot=c.get("n_boot", 100), memory_budget_mb=c.get("memory_mb", 512.0))
+                            n_boot=c.get("n_boot", 100), memory_budget_mb=c.get("memory_mb", 512.0),
+                            allow_incomplete=c.get("allow_incomplete", False))
             else:
                 from ..analysis.check import check
                 if c.get("placeholder"):
                     _say(f"warning: check.max_failure_rate = {c['max_failure_rate']} is a PLACEHOLDER "
                          "(to be set from the measured failure rate of the default spec plus a margin)")
-                res = check(c["campaign"], c.get("requirements"), c["max_failure_rate"], c.get("confidence", 0.95))
+                res = check(c["campaign"], c.get("requirements"), c["max_failure_rate"], c.get("confidence", 0.95),
+                            allow_incomplete=c.get("allow_incomplete", False))
                 if c.get("json"):
                     write_text_atomic(res.to_json(), c["json"])
                 _say(f"check: exit {res.exit_code}")

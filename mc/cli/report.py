@@ -24,7 +24,7 @@ def cmd_check(args) -> int:
     from ..analysis.check import check
     try:
         res = check(args.campaign, args.requirements, args.max_failure_rate, args.confidence,
-                    print_table=not args.json)
+                    print_table=not args.json, allow_incomplete=args.allow_incomplete)
     except (CaseError, FileNotFoundError) as exc:
         return _err("check", exc)
     if args.json:
@@ -37,6 +37,7 @@ def cmd_report(args) -> int:
     try:
         r = make_report(args.campaign, args.out, args.requirements, nominal=args.nominal,
                         simulate_nominal=not args.no_nominal_sim, max_failure_rate=args.max_failure_rate,
+                        allow_incomplete=args.allow_incomplete,
                         confidence=args.confidence, n_boot=args.n_boot, memory_budget_mb=args.memory_mb)
     except (CaseError, FileNotFoundError) as exc:
         return _err("report", exc)
@@ -73,6 +74,12 @@ def _rate(s: str) -> float:
     return x
 
 
+def _add_allow_incomplete(p) -> None:
+    p.add_argument("--allow-incomplete", action="store_true",
+                   help="judge an incomplete campaign (fewer runs than planned) on the runs done; without it such "
+                        "a verdict is never PASS")
+
+
 def add_cli(subparsers) -> None:
     """Register check / report / sensitivity / pipeline on an argparse sub-parsers object."""
     p = subparsers.add_parser("check", help="verdict of a campaign against its requirements (exit 0 pass, 1 fail, 2 bad input)",
@@ -83,6 +90,7 @@ def add_cli(subparsers) -> None:
     p.add_argument("--max-failure-rate", type=_rate, default=0.01, help="allowed failure rate (default 0.01)")
     p.add_argument("--confidence", type=_rate, default=0.95, help="confidence level (default 0.95)")
     p.add_argument("--json", action="store_true", help="print the result as JSON instead of the table")
+    _add_allow_incomplete(p)
     p.set_defaults(func=cmd_check)
 
     p = subparsers.add_parser("report", help="HTML report of a campaign (envelopes, histograms, sensitivity, verdict)")
@@ -96,6 +104,7 @@ def add_cli(subparsers) -> None:
     p.add_argument("--confidence", type=_rate, default=0.95)
     p.add_argument("--n-boot", type=int, default=100, help="bootstrap resamples for the sensitivity CIs")
     p.add_argument("--memory-mb", type=float, default=512.0, help="memory budget of the streamed envelopes")
+    _add_allow_incomplete(p)
     p.set_defaults(func=cmd_report)
 
     p = subparsers.add_parser("sensitivity", help="rank correlations / PRCC (and Sobol for Saltelli designs)")
