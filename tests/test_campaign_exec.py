@@ -15,7 +15,7 @@ from mc.model.case import builtin_case_names
 from mc.campaign import (CampaignError, compare_rerun, read_histories, read_manifest, read_summary, rerun,
                          run_campaign, sample, load_spec)
 from mc.campaign.fake import FakeRunner
-from mc.campaign.types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_OVER_BUDGET,
+from mc.campaign.types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_WATCHDOG,
                                SUMMARY_KEYS)
 
 BASE = "nominal" if "nominal" in builtin_case_names() else "paper_table"
@@ -141,11 +141,12 @@ def test_bad_output_and_budget_are_failed_rows(spec, tmp_path):
     assert s.loc[1, "status"] == STATUS_BAD_OUTPUT and "omega_final" in s.loc[1, "fail_reason"]
     assert s.loc[2, "status"] == STATUS_BAD_OUTPUT and "T_2_max" in s.loc[2, "fail_reason"]
     assert s.loc[3, "status"] == STATUS_BAD_OUTPUT
-    out2 = tmp_path / "b"
-    res = run(spec, out2, n=4, runner=FakeRunner(slow_ids=frozenset({2}), slow_s=0.3), run_budget_s=0.2)
+    out2 = tmp_path / "b"   # the wall-clock watchdog of a chunk: the last resort, recorded as such
+    res = run(spec, out2, n=4, runner=FakeRunner(slow_ids=frozenset({1}), slow_s=0.3), chunk_watchdog_s=0.2,
+              chunk_size=4)
     s = read_summary(out2).set_index("run_id")
-    assert res.n_failed == 1 and s.loc[2, "status"] == STATUS_OVER_BUDGET and "over budget" in s.loc[2, "fail_reason"]
-    assert np.isfinite(s.loc[2, "omega_final"])  # outputs kept
+    assert res.n_failed == 2 and list(s["status"]) == [0, 0, STATUS_WATCHDOG, STATUS_WATCHDOG]
+    assert "watchdog expired" in s.loc[2, "fail_reason"] and "last resort" in s.loc[3, "fail_reason"]
 
 
 def test_history_retention(spec, tmp_path):

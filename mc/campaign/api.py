@@ -1,6 +1,7 @@
 """Python API: :func:`run_campaign` and :func:`rerun`."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import sys
@@ -24,6 +25,42 @@ from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS, CampaignResult
 __all__ = ["run_campaign", "rerun", "default_chunk_size", "compare_rerun", "load_campaign_spec"]
 
 _MANIFEST_EVERY_S = 5.0
+
+
+_BUDGET_FIELDS = ("max_rhs_evals", "max_events")
+_BUDGET_KEYS = {"rhs": "max_rhs_evals", "events": "max_events", "max_rhs_evals": "max_rhs_evals",
+                "max_events": "max_events"}
+
+
+def parse_run_budget(budget) -> dict:
+    """``--run-budget``: ``N`` (right-hand-side evaluations per run) or ``rhs=N,events=M``; a dict with
+    case field names passes through.  Returns case fields -> int ({} for None)."""
+    if budget is None or budget == "":
+        return {}
+    items = []
+    if isinstance(budget, dict):
+        items = list(budget.items())
+    elif isinstance(budget, (int, float)) and not isinstance(budget, bool):
+        items = [("rhs", budget)]
+    elif isinstance(budget, str):
+        for part in budget.split(","):
+            k, sep, v = part.partition("=")
+            items.append(("rhs", k) if not sep else (k.strip(), v))
+    else:
+        raise CampaignError(f"--run-budget: expected N or rhs=N,events=M, got {budget!r}")
+    out = {}
+    for k, v in items:
+        field = _BUDGET_KEYS.get(str(k).strip())
+        try:
+            x = float(v)
+            ok = math.isfinite(x) and x.is_integer() and x >= 1
+        except (TypeError, ValueError):
+            ok = False
+        if field is None or not ok:
+            raise CampaignError(f"--run-budget: {budget!r}: expected N or rhs=N,events=M with counts >= 1 "
+                                f"(right-hand-side evaluations, located events per run)")
+        out[field] = int(x)
+    return out
 
 
 def default_chunk_size(n_runs: int) -> int:
@@ -74,7 +111,8 @@ def _rows_of(samples: pd.DataFrame, a: int, b: int) -> list[dict]:
 def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: str | None = None, jobs: int = 1,
                  backend: str = "loky", scheduler: str | None = None, resume: bool = True,
                  chunk_size: int | None = None, history="all", runner=None, progress=None,
-                 run_budget_s: float | None = None, base: str | Case | None = None) -> CampaignResult:
+                 run_budget=None, base: str | Case | None = None,
+                 chunk_watchdog_s: float | None = None) -> CampaignResult:
     """Run (or resume) a Monte Carlo campaign and write the dataset ``out_dir``.
 
     spec_path: a dispersion spec file (or a parsed :class:`Spec`); base overrides its ``base``.
@@ -86,14 +124,21 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     history: all | none | failed | first:K | ids:i,j (joined with '+') or a list of run ids.
     runner: callable(Case) -> RunOutput (default :class:`SimulatorRunner`: mc.model.simulate against the
     nominal program of the undispersed base case).  progress: None (tqdm on a
-    TTY, log lines otherwise), 'tqdm', 'log', 'none'.  run_budget_s: per-run wall-clock budget,
-    checked after each run (over budget -> status 102).
+    TTY, log lines otherwise), 'tqdm', 'log', 'none'.  run_budget: deterministic per-run budgets inside
+    the integrator, ``"N"`` (right-hand-side evaluations) or ``"rhs=N,events=M"`` (or a dict with
+    ``max_rhs_evals`` / ``max_events``): they become fields of the base case, so they are part of the
+    campaign's identity and ``mc rerun`` reproduces them.  chunk_watchdog_s: wall-clock watchdog of a
+    chunk (the last resort, off by default): once expired, the chunk's remaining runs are recorded as
+    not run (status 102 watchdog).
 
     Ctrl-C stops cleanly: finished chunks are kept and ``interrupted`` is set in the result.
     Validation errors (:class:`mc.model.case.CaseError`) are raised before anything is written.
     """
     t_start = time.monotonic()
     spec = spec_path if isinstance(spec_path, Spec) else load_spec(spec_path, base=base)
+    budget = parse_run_budget(run_budget)
+    if budget:
+        spec = dataclasses.replace(spec, base=spec.base.replace(**budget))
     design = resolve_design(spec, design)
     seed = resolve_seed(spec, seed)
     policy = parse_history(history)
@@ -101,8 +146,9 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or (jobs < 1 and jobs != -1):
         raise CampaignError(f"--jobs: expected a positive integer (or -1: all cores), got {jobs!r}")
     jobs = (os.cpu_count() or 1) if jobs == -1 else int(jobs)
-    if run_budget_s is not None and not (isinstance(run_budget_s, (int, float)) and run_budget_s > 0):
-        raise CampaignError(f"--run-budget: expected seconds > 0, got {run_budget_s!r}")
+    if chunk_watchdog_s is not None and (isinstance(chunk_watchdog_s, bool) or not isinstance(
+            chunk_watchdog_s, (int, float)) or not chunk_watchdog_s > 0 or not math.isfinite(chunk_watchdog_s)):
+        raise CampaignError(f"--chunk-watchdog: expected seconds > 0, got {chunk_watchdog_s!r}")
     out = check_output_dir(out_dir)      # before the sampling and any run
     samples = sample(spec, seed, n, design)
     n_runs = len(samples)
@@ -176,7 +222,9 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
             "saltelli_problem": saltelli_problem(spec) if design == "saltelli" else None,
             "second_order": spec.second_order if design == "saltelli" else None,
             "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
-            "execution": {"backend": backend, "jobs": jobs, "scheduler": scheduler, "run_budget_s": run_budget_s},
+            "execution": {"backend": backend, "jobs": jobs, "scheduler": scheduler,
+                          "run_budget": {k: getattr(spec.base, k) for k in _BUDGET_FIELDS},
+                          "chunk_watchdog_s": chunk_watchdog_s},
             "counts": {"runs_done": sum(r["rows"] for r in recs), "runs_failed": sum(r["n_failed"] for r in recs),
                        "chunks_done": len(recs)},
             "chunks": recs,
@@ -201,7 +249,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
                 except CaseError as exc:
                     cases.append(str(exc))
             yield ChunkTask(index=k, run_ids=list(range(a, b)), cases=cases, runner=runner, history=policy,
-                            budget_s=run_budget_s)
+                            watchdog_s=chunk_watchdog_s)
 
     prog = Progress(n_runs, initial=sum(r["rows"] for r in done.values()),
                     failed=sum(r["n_failed"] for r in done.values()), mode=progress)

@@ -6,8 +6,12 @@ workers.  Backends: sequential (jobs=1), ``loky`` processes, ``threads`` (the re
 nogil numba kernel), ``dask`` (joblib's dask backend on a dask.distributed Client: a LocalCluster of
 ``jobs`` workers, or ``scheduler="tcp://host:port"``).
 
-Whatever a runner does (raise, return garbage, overrun its budget) becomes a failed row; nothing
-a single run does stops the campaign.
+Whatever a runner does (raise, return garbage) becomes a failed row; nothing a single run does stops
+the campaign.  Runs are bounded by deterministic budgets inside the integrator (the case's
+``max_rhs_evals`` / ``max_events``, set for a campaign by ``mc run --run-budget``), so a run gets the
+same status on any machine.  The wall-clock watchdog of a chunk (``--chunk-watchdog``, off by default)
+is only the last resort: once it has expired, the chunk's remaining runs are not started and are
+recorded as such (status 102 watchdog, machine-dependent by nature).
 """
 from __future__ import annotations
 
@@ -29,7 +33,7 @@ from mc.model.case import CaseError
 from mc.outputs import HISTORY
 
 from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
-                    STATUS_OVER_BUDGET, SUMMARY_KEYS)
+                    STATUS_WATCHDOG, SUMMARY_KEYS)
 
 __all__ = ["HistoryPolicy", "parse_history", "ChunkTask", "execute_chunk", "run_one", "iter_chunk_results",
            "Progress", "resolve_runner", "SimulatorRunner", "BACKENDS", "one_line"]
@@ -220,8 +224,7 @@ def _history_arrays(history) -> tuple[dict | None, str | None]:
     return arrays, None
 
 
-def run_one(runner, case, run_id: int, *, budget_s: float | None = None,
-            want_history: bool = True) -> tuple[dict, dict | None, Any]:
+def run_one(runner, case, run_id: int, *, want_history: bool = True) -> tuple[dict, dict | None, Any]:
     """Run one case with fault isolation: (record, history arrays or None, raw output or None)."""
     t0 = time.perf_counter()
     if isinstance(case, str):  # the parent could not build the case
@@ -244,9 +247,6 @@ def run_one(runner, case, run_id: int, *, budget_s: float | None = None,
                  "wall_s": rec.get("wall_s") or elapsed}, None, out)
     if rec.get("wall_s") is None:
         rec["wall_s"] = elapsed
-    if budget_s is not None and elapsed > budget_s and rec["status"] == 0:
-        rec["status"] = STATUS_OVER_BUDGET
-        rec["fail_reason"] = f"over budget: {elapsed:.3g} s > {budget_s:g} s"
     return rec, hist, out
 
 
@@ -257,7 +257,7 @@ class ChunkTask:
     cases: list                       # Case, or the one-line error text when the case was invalid
     runner: Any = None                # None: mc.model.simulate.run_case, imported in the worker
     history: HistoryPolicy = field(default_factory=HistoryPolicy)
-    budget_s: float | None = None
+    watchdog_s: float | None = None   # wall-clock watchdog of the whole chunk (last resort), None: off
 
 
 @dataclass
@@ -280,11 +280,16 @@ def execute_chunk(task: ChunkTask) -> ChunkResult:
         runner, runner_error = None, one_line(exc)
     records, hist_parts = [], []
     for rid, case in zip(task.run_ids, task.cases):
+        elapsed = time.perf_counter() - t0
         if runner_error is not None:
             rec, hist = {"status": STATUS_EXCEPTION, "fail_reason": f"runner unavailable: {runner_error}"}, None
+        elif task.watchdog_s is not None and elapsed > task.watchdog_s:
+            rec, hist = {"status": STATUS_WATCHDOG,
+                         "fail_reason": f"not run: the chunk's wall-clock watchdog expired ({elapsed:.3g} s > "
+                                        f"{task.watchdog_s:g} s; last resort, machine-dependent)"}, None
         else:
             want = task.history.keep(rid, True) or task.history.keep(rid, False)
-            rec, hist, _ = run_one(runner, case, rid, budget_s=task.budget_s, want_history=want)
+            rec, hist, _ = run_one(runner, case, rid, want_history=want)
         rec["run_id"] = rid
         records.append(rec)
         if hist is not None and task.history.keep(rid, rec["status"] != 0):

@@ -46,8 +46,13 @@ def add_cli(subparsers) -> None:
     p.add_argument("--chunk-size", type=int, default=None, help="runs per chunk (default: min(50, max(5, ceil(runs/32))))")
     p.add_argument("--history", default="all",
                    help="keep time histories of: all | none | failed | first:K | ids:i,j,k (join with '+')")
-    p.add_argument("--run-budget", type=float, default=None, metavar="S",
-                   help="per-run wall-clock budget in s; a run over it is a failed row (status 102)")
+    p.add_argument("--run-budget", default=None, metavar="N|rhs=N,events=M",
+                   help="deterministic per-run budgets inside the integrator: right-hand-side evaluations (and "
+                        "located events); a run that exhausts one is a failed row (status 2 / 4) on any machine. "
+                        "Default: the case's max_rhs_evals / max_events")
+    p.add_argument("--chunk-watchdog", type=float, default=None, metavar="S",
+                   help="last resort, off by default: wall-clock seconds per chunk after which its remaining runs "
+                        "are not started (status 102 watchdog; machine-dependent)")
     p.add_argument("--base", default=None, help="override the spec's base case (built-in name or case file)")
     p.add_argument("--progress", choices=("auto", "tqdm", "log", "none"), default="auto",
                    help="progress display (auto: a bar on a TTY, log lines otherwise)")
@@ -70,7 +75,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
         res = run_campaign(ns.spec, ns.n, ns.out, seed=ns.seed, design=ns.design, jobs=ns.jobs, backend=ns.backend,
                            scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size, history=ns.history,
                            progress=None if ns.progress == "auto" else ns.progress,
-                           run_budget_s=ns.run_budget, base=ns.base)
+                           run_budget=ns.run_budget, base=ns.base, chunk_watchdog_s=ns.chunk_watchdog)
     except CaseError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2

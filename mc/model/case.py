@@ -157,6 +157,20 @@ class Case:
                            "velocities and reel rates get 1e-2 of it per second, DCM entries and body rates "
                            "1e-3 of it (per m, per s), see docs/MODEL.md",
                            "absolute tolerance on positions relative to the reference orbit", positive=True)
+    # --- per-run budgets: deterministic (counts, not seconds), so a run gets the same status on any machine
+    max_rhs_evals: int = _p(100_000_000, "-", "our choice: ~37x the ~2.7e6 evaluations of the paper_table run "
+                            "at the default tolerance (docs/MODEL.md cost figures); a run that needs more is a "
+                            "failed row (status 2 max_rhs_evals), never an endless one",
+                            "budget of right-hand-side evaluations of one geocentric run", positive=True, kind=int)
+    max_events: int = _p(2_000_000, "-", "our choice: ~18x the ~1.1e5 located mode switches of the paper_table "
+                         "run; more means chatter (Zeno-like), a failed row (status 4 too_many_events)",
+                         "budget of located events (reel lock/unlock, taut/slack) of one geocentric run",
+                         positive=True, kind=int)
+    nominal_max_rhs_evals: int = _p(1_000_000, "-", "our choice: ~9x the ~1.1e5 evaluations of the built-in "
+                                    "cases' nominal programs (t_end_s = 2000 s); SciPy DOP853 spends ~10 us each, "
+                                    "so a program that cannot be built fails in ~10 s with a one-line error",
+                                    "budget of right-hand-side evaluations of the nominal program (planar "
+                                    "Lagrange model)", positive=True, kind=int)
 
     # ------------------------------------------------------------------------------------------
     @property
@@ -212,6 +226,8 @@ def _coerce(key: str, value: Any, origin: str):
             raise CaseError(f"{origin}: {key}: expected true or false, got {value!r}")
         return value
     if kind is int:
+        if isinstance(value, float) and value.is_integer():   # 5e6 in TOML is a float
+            value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):
             raise CaseError(f"{origin}: {key}: expected an integer, got {value!r}")
         if md["positive"] and value <= 0:

@@ -38,10 +38,23 @@ from numba import njit
 from scipy.integrate import solve_ivp
 
 from .case import Case
+from ..errors import InputError
 from mc.paths import write_atomic_with
 
 __all__ = ["NominalProgram", "compute_nominal", "closed_form_after_cutoff", "aperiodicity",
            "initial_state_planar", "AperiodicityWarning"]
+
+
+class NominalError(InputError):
+    """The nominal program of a case cannot be built (budget exhausted, non-finite state): one line, exit 2."""
+
+
+class _BudgetExhausted(Exception):
+    pass
+
+
+class _NonFinite(Exception):
+    pass
 
 
 class AperiodicityWarning(UserWarning):
@@ -284,7 +297,20 @@ def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = No
     (the geocentric reel controller (4.5) interpolates them).
     """
     t_end = case.t_end_s if t_end_s is None else t_end_s
-    rhs, sides = _make_rhs(case)
+    rhs_raw, sides = _make_rhs(case)
+    budget = int(case.nominal_max_rhs_evals)
+    count = [0, 0.0]
+
+    def rhs(t, y, thrust_on):   # the budget is a count (deterministic), not seconds
+        count[0] += 1
+        count[1] = t
+        if count[0] > budget:
+            raise _BudgetExhausted
+        dydt = rhs_raw(t, y, thrust_on)
+        if not np.all(np.isfinite(dydt)):
+            raise _NonFinite
+        return dydt
+
     y0 = initial_state_planar(case)
     n = int(round(t_end / dt_s)) + 1
     t_grid = np.linspace(0.0, t_end, n)
@@ -294,10 +320,20 @@ def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = No
         sel = t_grid[(t_grid >= ta) & (t_grid <= tb)]
         if not on:
             sel = sel[sel > ta]
-        sol = solve_ivp(rhs, (ta, tb), y0, method="DOP853", rtol=rtol, atol=atol, t_eval=sel,
-                        args=(1 if on else 0,), dense_output=False)
+        try:
+            sol = solve_ivp(rhs, (ta, tb), y0, method="DOP853", rtol=rtol, atol=atol, t_eval=sel,
+                            args=(1 if on else 0,), dense_output=False)
+        except _BudgetExhausted:
+            raise NominalError(f"case {case.name!r}: nominal program: budget of {budget} right-hand-side "
+                               f"evaluations (nominal_max_rhs_evals) exhausted at t = {count[1]:.4g} s of "
+                               f"{t_end:g} s; check the case (thrust_N, L_d_m, l0_m ...) or raise "
+                               f"nominal_max_rhs_evals") from None
+        except _NonFinite:
+            raise NominalError(f"case {case.name!r}: nominal program: the state became NaN or infinite at "
+                               f"t = {count[1]:.4g} s; check the case") from None
         if sol.status != 0:
-            raise RuntimeError(f"nominal program integration failed: {sol.message}")
+            raise NominalError(f"case {case.name!r}: nominal program: integration failed at t = {sol.t[-1]:.4g} s: "
+                               f"{sol.message}")
         segs.append(sol.y.T)
         y0 = sol.y[:, -1] if sol.t[-1] == tb else None
         if y0 is None:  # pragma: no cover - t_eval always contains tb here

@@ -28,10 +28,10 @@ from mc.paths import check_output_file, write_atomic_with
 __all__ = ["run_case", "Runner", "SimResult", "nominal_program_for", "derived_channels", "write_history",
            "FORMED_RULE"]
 
-MAX_RHS_EVALS = 100_000_000
-"""Per-run budget of right-hand-side evaluations (~100x the nominal run's cost)."""
-MAX_EVENTS = 2_000_000
-"""Per-run budget of located mode switches (a Zeno-like chatter ends the run as a failure)."""
+MAX_RHS_EVALS = Case().max_rhs_evals
+"""Default per-run budget of right-hand-side evaluations (the case field ``max_rhs_evals`` rules a run)."""
+MAX_EVENTS = Case().max_events
+"""Default per-run budget of located events (the case field ``max_events`` rules a run)."""
 SIDE_TOL_REL = 0.01
 """formed: every final side within 1 % of L_d (issue 3)."""
 WRAP_MAX_DEG = 90.0
@@ -58,7 +58,7 @@ def nominal_program_for(case: Case) -> NominalProgram:
 
 PROGRAM_FIELDS = ("masses_kg", "altitude_m", "L_d_m", "l0_m", "theta0_deg", "v_sep_mps", "dv_r1_mps", "dv_r3_mps",
                   "omega0_radps", "thrust_N", "phi_deg", "t_e_s", "isp_mps", "p_kgps2", "w_kgps", "T_min_N",
-                  "t_end_s")
+                  "t_end_s", "nominal_max_rhs_evals")
 """Case fields the nominal program (planar Lagrange model) depends on."""
 
 
@@ -112,7 +112,7 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     t0 = time.perf_counter()
     status, t_reached, n_acc, n_rej, n_rhs, n_ev = integrate(
         models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out,
-        case.rtol, setup.atol, -1.0, -1.0, MAX_RHS_EVALS, MAX_EVENTS, stats, y_out)
+        case.rtol, setup.atol, -1.0, -1.0, case.max_rhs_evals, case.max_events, stats, y_out)
     wall = time.perf_counter() - t0
     return setup, t_out, y_out, stats, dict(status=int(status), t_reached=float(t_reached), n_accepted=int(n_acc),
                                              n_rejected=int(n_rej), n_rhs=int(n_rhs), n_events=int(n_ev),
