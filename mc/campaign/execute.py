@@ -258,6 +258,7 @@ class ChunkTask:
     runner: Any = None                # None: mc.model.simulate.run_case, imported in the worker
     history: HistoryPolicy = field(default_factory=HistoryPolicy)
     watchdog_s: float | None = None   # wall-clock watchdog of the whole chunk (last resort), None: off
+    parent_pid: int = field(default_factory=os.getpid)   # the campaign's main process (workers die with it)
 
 
 @dataclass
@@ -270,8 +271,43 @@ class ChunkResult:
     host: str
 
 
+_WATCHED: dict[int, bool] = {}
+PARENT_POLL_S = 0.5
+"""How often a worker process checks that the campaign's main process is still alive."""
+
+
+def _parent_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - alive, but not ours
+        return True
+    return True
+
+
+def watch_parent(parent_pid: int) -> None:
+    """In a worker process (loky, dask): a daemon thread that ends the process as soon as the campaign's
+    main process is gone (SIGKILL, OOM killer), so that no worker outlives it.  Nothing in-process."""
+    if parent_pid == os.getpid() or parent_pid in _WATCHED:
+        return
+    _WATCHED[parent_pid] = True
+    import threading
+    first_ppid = os.getppid()
+
+    def loop():
+        while True:
+            time.sleep(PARENT_POLL_S)
+            ppid = os.getppid()
+            if not _parent_alive(parent_pid) or (ppid != first_ppid and ppid == 1):
+                os._exit(1)
+
+    threading.Thread(target=loop, name="mc-parent-watch", daemon=True).start()
+
+
 def execute_chunk(task: ChunkTask) -> ChunkResult:
     """Run every case of a chunk (in a worker); never raises for a run's sake."""
+    watch_parent(task.parent_pid)
     t0 = time.perf_counter()
     try:
         runner = resolve_runner(task.runner)
