@@ -32,14 +32,23 @@ nominal: $(STAMP)
 simulate: $(STAMP)
 	$(BIN)/mc simulate --case nominal --out runs/simulate_nominal.parquet
 
-# The main job: run -> report -> check (pipelines/dispersion.toml); exit status = the verdict's.
+# make turns any failing recipe into its own exit status 2, so a FAIL (1) could not be told from broken
+# input (2) by make's status.  The pipeline's own code is therefore printed as the recipe's last line
+# ("mc pipeline exited N: ..."); scripts that gate on it call `$(BIN)/mc pipeline ...` directly, as
+# .ci/run does (README, "Exit codes").
+VERDICT = case $$rc in 0) echo PASS;; 1) echo "not a PASS (FAIL or INCONCLUSIVE)";; \
+          2) echo "broken input";; *) echo "interrupted or crashed";; esac
+
+# The main job: run -> report -> check (pipelines/dispersion.toml).
 dispersion: $(STAMP)
-	$(BIN)/mc pipeline pipelines/dispersion.toml --set run.n=$(N) --set run.jobs=$(JOBS) \
-	    --set run.spec=$(SPEC) --set run.seed=$(SEED) --set name=$(NAME)
+	@$(BIN)/mc pipeline pipelines/dispersion.toml --set run.n=$(N) --set run.jobs=$(JOBS) \
+	    --set run.spec=$(SPEC) --set run.seed=$(SEED) --set name=$(NAME); rc=$$?; \
+	echo "mc pipeline exited $$rc: $$($(VERDICT))"; exit $$rc
 
 # CI's regression gate on the default design (pipelines/ci.toml).
 ci-dispersion: $(STAMP)
-	$(BIN)/mc pipeline pipelines/ci.toml --set run.jobs=$(JOBS)
+	@$(BIN)/mc pipeline pipelines/ci.toml --set run.jobs=$(JOBS); rc=$$?; \
+	echo "mc pipeline exited $$rc: $$($(VERDICT))"; exit $$rc
 
 # A Saltelli campaign and its variance-based sensitivity.
 sensitivity: $(STAMP)

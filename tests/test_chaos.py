@@ -1,0 +1,127 @@
+"""Chaos test: a campaign SIGKILLed at random moments (one of them in the middle of a chunk write), resumed
+each time, ends identical to an uninterrupted one; chunk files truncated or corrupted on disk are caught by
+their checksums, re-run, and the log says so.  Marked slow; CI runs it (.ci/run)."""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from mc.campaign import read_histories, read_manifest, read_summary, run_campaign
+from mc.campaign.fake import FakeRunner
+
+pytestmark = pytest.mark.slow
+
+SPEC = """base = "nominal"
+design = "lhs"
+[params]
+masses_kg = { dist = "normal", sigma_rel = 0.01, truncate_sigma = 3 }
+cm_offset_dir = { dist = "sphere" }
+t_e_s = { dist = "uniform", half_width = 1 }
+"""
+N, CHUNK, SEED = 60, 4, 5
+N_CHUNKS = N // CHUNK
+SCRIPT = f"""
+import sys
+from mc.campaign import run_campaign
+from mc.campaign.fake import FakeRunner
+run_campaign(sys.argv[1], {N}, sys.argv[2], seed={SEED}, chunk_size={CHUNK}, runner=FakeRunner(sleep_s=0.02),
+             progress="log")
+"""
+
+
+def _records(out: Path) -> int:
+    d = out / "chunks"
+    return len(list(d.glob("chunk-*.json"))) if d.is_dir() else 0
+
+
+def _run(script, spec, out, env=None, kill_after_s=None):
+    """One `mc run`-like process; SIGKILLed after kill_after_s (measured from its first chunk record),
+    or left to end by itself.  Returns (returncode, stderr)."""
+    proc = subprocess.Popen([sys.executable, str(script), str(spec), str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, start_new_session=True, env={**os.environ, **(env or {})})
+    try:
+        if kill_after_s is not None:
+            n0, t0 = _records(out), time.monotonic()
+            while _records(out) == n0:                 # wait until this process has written a chunk
+                assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+                assert time.monotonic() - t0 < 60, "no progress"
+                time.sleep(0.005)
+            time.sleep(kill_after_s)
+            if proc.poll() is None:
+                os.kill(proc.pid, signal.SIGKILL)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, err.decode()
+
+
+def _same(out: Path, ref: Path) -> None:
+    a, b = read_summary(out), read_summary(ref)
+    assert a["run_id"].tolist() == list(range(N))              # none lost, none duplicated
+    pd.testing.assert_frame_equal(a, b)
+    pd.testing.assert_frame_equal(read_histories(out), read_histories(ref))
+    assert not [p for p in out.rglob("*") if ".tmp-" in p.name]  # no stray temporaries
+    m = read_manifest(out)
+    assert m["status"] == "complete" and sum(c["rows"] for c in m["chunks"]) == N
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    d = tmp_path_factory.mktemp("chaos")
+    spec = d / "spec.toml"
+    spec.write_text(SPEC)
+    script = d / "campaign.py"
+    script.write_text(SCRIPT)
+    ref = d / "ref"
+    run_campaign(spec, N, ref, seed=SEED, chunk_size=CHUNK, runner=FakeRunner(), progress="none")
+    return d, spec, script, ref
+
+
+def test_sigkill_at_random_moments_and_mid_write_then_resume_is_identical(setup):
+    d, spec, script, ref = setup
+    rng = random.Random(int(os.environ.get("MC_CHAOS_SEED", "20261215")))
+    out = d / "killed"
+    kills = 0
+    for _ in range(3):                                  # three kills at random moments
+        rc, _ = _run(script, spec, out, kill_after_s=rng.uniform(0.0, 0.25))
+        if rc == -signal.SIGKILL:
+            kills += 1
+    assert 0 < _records(out) < N_CHUNKS
+    # one kill in the middle of a chunk write: the process SIGKILLs itself with half of the N-th atomic
+    # write on disk (write 1 is the manifest, then 3 per chunk: history part, summary part, record)
+    j = rng.randrange(0, 2)
+    before = _records(out)
+    rc, _ = _run(script, spec, out, env={"MC_FAULT_KILL_AT_WRITE": str(1 + 3 * j + rng.choice((1, 2)))})
+    assert rc == -signal.SIGKILL and kills + 1 >= 3
+    assert [p for p in out.rglob("*") if ".tmp-" in p.name]       # a half-written temporary is left ...
+    assert _records(out) == before + j                              # ... and its chunk does not count
+    rc, err = _run(script, spec, out)                                # resume to the end
+    assert rc == 0, err[-2000:]
+    _same(out, ref)
+
+
+def test_truncated_and_corrupted_chunk_files_are_detected_and_rerun(setup):
+    d, spec, script, ref = setup
+    out = d / "corrupt"
+    rc, err = _run(script, spec, out)
+    assert rc == 0, err
+    summ = out / "summary" / "part-00002.parquet"
+    summ.write_bytes(summ.read_bytes()[:100])                        # truncated
+    hist = out / "histories" / "part-00005.parquet"
+    data = bytearray(hist.read_bytes())
+    data[len(data) // 2] ^= 0xFF                                     # one flipped byte, same size
+    hist.write_bytes(bytes(data))
+    rc, err = _run(script, spec, out)
+    assert rc == 0, err
+    assert "chunk 2: summary/part-00002.parquet has 100 bytes" in err and "re-running the chunk" in err
+    assert "chunk 5: histories/part-00005.parquet: sha256 checksum mismatch (corrupted)" in err
+    _same(out, ref)
