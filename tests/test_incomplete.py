@@ -73,7 +73,7 @@ def test_check_json_carries_the_completeness(interrupted, capsys):
 
 def test_report_banner_at_the_top(interrupted, tmp_path, capsys):
     out = tmp_path / "rep"
-    rc = main(["report", *_args(interrupted), "--out", str(out), "--no-nominal-sim", "--n-boot", "10"])
+    rc = main(["report", *_args(interrupted), "--out", str(out), "--n-boot", "10"])
     assert rc == 0
     html = (out / "index.html").read_text()
     body = html[html.index("<body>"):]

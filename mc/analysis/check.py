@@ -1,9 +1,11 @@
 """Verdict of a campaign against its requirements (``mc check``).
 
 For each criterion and overall (a run fails overall when it fails any criterion): failures
-k of n, the point rate k/n, the one-sided Clopper-Pearson upper bound at the confidence and,
-when k = 0, the number of runs needed to claim the allowed rate.  The campaign passes when
-the overall upper bound is strictly below the allowed failure rate.
+k of n, the point rate k/n, the one-sided Clopper-Pearson bounds at the confidence and,
+when k = 0, the number of runs needed to claim the allowed rate.  The verdict has three states
+(mc.analysis.stats.verdict): PASS when the overall upper bound is strictly below the allowed
+failure rate, FAIL when the lower bound is above it, INCONCLUSIVE otherwise (with the number
+of further clean runs that would make it a PASS).  Exit code 0 only for PASS.
 """
 from __future__ import annotations
 
@@ -15,11 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mc.model.case import CaseError
+from mc.errors import InputError
 
 from .dataset import Campaign, load_campaign
 from .requirements import Requirements, load_requirements
-from .stats import cp_upper, runs_needed, runs_needed_tolerance, tolerance_bound
+from .stats import (FAIL, INCONCLUSIVE, PASS, clean_runs_to_pass, cp_lower, cp_upper, failures_to_fail,
+                    runs_needed, runs_needed_tolerance, tolerance_bound, verdict)
 
 __all__ = ["CriterionResult", "ToleranceResult", "CheckResult", "check", "evaluate", "format_table"]
 
@@ -37,6 +40,8 @@ class CriterionResult:
     upper: float
     runs_needed: int | None  # only when k == 0
     failed_run_ids: tuple[int, ...] = ()
+    lower: float = 0.0        # one-sided Clopper-Pearson lower bound
+    verdict: str = INCONCLUSIVE
 
     @property
     def passed(self) -> bool:  # per-criterion, informational
@@ -58,13 +63,13 @@ class ToleranceResult:
     def text(self) -> str:
         word = "above" if self.side == "lower" else "below"
         if self.bound is None:
-            return (f"{self.coverage:.0%} of deployments end with {self.column} {word} ?: "
-                    f"need >= {self.runs_needed} runs, have {self.n}")
+            return (f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
+                    f"undetermined, needs >= {self.runs_needed} runs, have {self.n}")
         which = "smallest" if self.side == "lower" else "largest"
         if not math.isfinite(self.bound):
-            return (f"{self.coverage:.0%} of deployments end with {self.column} {word} ?: no finite bound at "
-                    f"{self.confidence:.0%} confidence (order statistic r={self.order} of n={self.n} is a "
-                    f"failed run, counted as the worst value)")
+            return (f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
+                    f"no finite bound (order statistic r={self.order} of n={self.n} is a failed run, counted "
+                    f"as the worst value)")
         return (f"{self.coverage:.0%} of deployments end with {self.column} {word} {self.bound:.6g} "
                 f"at {self.confidence:.0%} confidence (order statistic r={self.order} {which} of n={self.n})")
 
@@ -84,26 +89,55 @@ class CheckResult:
     allow_incomplete: bool = False  # judge the runs done as if they were the campaign (asked explicitly)
 
     @property
-    def bound_passes(self) -> bool:
-        """The statistical criterion alone: overall upper bound < allowed rate."""
-        return self.overall.upper < self.max_failure_rate
-
-    @property
-    def passed(self) -> bool:
-        """A PASS needs the bound below the allowed rate and a complete campaign (unless
-        ``allow_incomplete``): runs that were never made must not pass by being left out."""
-        return self.bound_passes and (not self.incomplete or self.allow_incomplete)
+    def statistical_verdict(self) -> str:
+        """PASS, FAIL or INCONCLUSIVE on the overall failure rate of the runs present."""
+        return verdict(self.overall.k, self.overall.n, self.max_failure_rate, self.confidence)
 
     @property
     def verdict(self) -> str:
-        """PASS, FAIL, or INCONCLUSIVE (an incomplete campaign whose runs done would pass)."""
-        if self.passed:
-            return "PASS"
-        return "INCONCLUSIVE" if self.bound_passes else "FAIL"
+        """The statistical verdict, except that an incomplete campaign is never a PASS (INCONCLUSIVE)
+        unless ``allow_incomplete``: runs that were never made must not pass by being left out."""
+        v = self.statistical_verdict
+        if v == PASS and self.incomplete and not self.allow_incomplete:
+            return INCONCLUSIVE
+        return v
+
+    @property
+    def passed(self) -> bool:
+        return self.verdict == PASS
+
+    @property
+    def runs_to_pass(self) -> int:
+        """Further runs, all clean, that would make the verdict a PASS (0 when it is one)."""
+        return clean_runs_to_pass(self.overall.k, self.overall.n, self.max_failure_rate, self.confidence)
+
+    @property
+    def failures_to_fail(self) -> int:
+        """Further runs, all failing, that would make the verdict a FAIL (0 when it is one)."""
+        return failures_to_fail(self.overall.k, self.overall.n, self.max_failure_rate, self.confidence)
 
     @property
     def exit_code(self) -> int:
+        """0 for PASS; 1 for FAIL and for INCONCLUSIVE (a gate must not pass on missing evidence)."""
         return EXIT_PASS if self.passed else EXIT_FAIL
+
+    def verdict_line(self) -> str:
+        """One line: the verdict, the bounds against the allowed rate and what would decide it."""
+        cl = f"{self.confidence:.0%}"
+        o = self.overall
+        head = (f"verdict: {self.verdict}: overall failure rate {o.k}/{o.n}, {cl} bounds "
+                f"[{_pct(o.lower)}, {_pct(o.upper)}] vs allowed {_pct(self.max_failure_rate)}")
+        if self.incomplete:
+            head += (" (judged on the runs done: --allow-incomplete)" if self.allow_incomplete else
+                     " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)")
+        if self.verdict == PASS:
+            return head + f" (upper bound < allowed)"
+        if self.verdict == FAIL:
+            return head + f" (lower bound > allowed)"
+        if self.statistical_verdict == PASS:
+            return head + " (upper bound < allowed on the runs done)"
+        return (head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "
+                f"{self.failures_to_fail} further failures would FAIL")
 
     def to_dict(self) -> dict:
         def crit(c: CriterionResult):
@@ -112,8 +146,9 @@ class CheckResult:
             return d
         return dict(campaign=self.campaign, requirements=self.requirements, n=self.n,
                     max_failure_rate=self.max_failure_rate, confidence=self.confidence,
-                    passed=self.passed, verdict=self.verdict, exit_code=self.exit_code,
+                    verdict=self.verdict, passed=self.passed, exit_code=self.exit_code,
                     incomplete=self.incomplete, allow_incomplete=self.allow_incomplete,
+                    runs_to_pass=self.runs_to_pass, failures_to_fail=self.failures_to_fail,
                     overall=crit(self.overall), criteria=[crit(c) for c in self.criteria],
                     tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances])
 
@@ -139,15 +174,16 @@ def _result(name, label, reason, fail_mask, run_ids, confidence, max_rate) -> Cr
         name=name, label=label, reason=reason, k=k, n=n, rate=(k / n if n else math.nan),
         upper=cp_upper(k, n, confidence),
         runs_needed=runs_needed(max_rate, confidence) if k == 0 else None,
-        failed_run_ids=tuple(int(r) for r in run_ids[fail_mask]))
+        failed_run_ids=tuple(int(r) for r in run_ids[fail_mask]),
+        lower=cp_lower(k, n, confidence), verdict=verdict(k, n, max_rate, confidence))
 
 
 def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0.01,
              confidence: float = 0.95, *, allow_incomplete: bool = False) -> CheckResult:
     if not 0 < max_failure_rate < 1:
-        raise CaseError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
+        raise InputError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
     if not 0 < confidence < 1:
-        raise CaseError(f"--confidence: must be in (0, 1), got {confidence}")
+        raise InputError(f"--confidence: must be in (0, 1), got {confidence}")
     df = campaign.summary
     run_ids = df["run_id"].to_numpy()
     any_fail = np.zeros(len(df), bool)
@@ -161,7 +197,7 @@ def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0
     tols = []
     for t in reqs.tolerances:
         if t.column not in df:
-            raise CaseError(f"{reqs.path}: tolerance.{t.column}: column not in the campaign summary")
+            raise InputError(f"{reqs.path}: tolerance.{t.column}: column not in the campaign summary")
         vals = np.asarray(df[t.column], dtype=float).copy()
         vals[~campaign.ok] = np.nan  # failed runs count as worst
         b, r, n = tolerance_bound(vals, t.coverage, t.confidence, t.side)
@@ -178,7 +214,7 @@ def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, 
           *, print_table: bool = True, file=None, allow_incomplete: bool = False) -> CheckResult:
     """Evaluate a campaign directory against a requirements TOML and print the verdict table.
 
-    Raises :class:`mc.model.case.CaseError` for bad input (missing campaign, bad TOML, unknown column).
+    Raises :class:`mc.errors.InputError` for bad input (missing campaign, bad TOML, unknown column).
     ``result.exit_code`` is 0 when the overall upper bound < ``max_failure_rate``, else 1.
     """
     reqs = load_requirements(requirements_path)
@@ -197,10 +233,11 @@ def _pct(x: float) -> str:
 
 def format_table(res: CheckResult) -> str:
     cl = f"{res.confidence:.0%}"
-    head = ("criterion", "k", "n", "rate", f"upper {cl}", f"runs for {_pct(res.max_failure_rate)} @ k=0")
+    head = ("criterion", "k", "n", "rate", f"lower {cl}", f"upper {cl}", "verdict",
+            f"runs for {_pct(res.max_failure_rate)} @ k=0")
     rows = []
     for c in res.criteria + [res.overall]:
-        rows.append((c.name, str(c.k), str(c.n), _pct(c.rate), _pct(c.upper),
+        rows.append((c.name, str(c.k), str(c.n), _pct(c.rate), _pct(c.lower), _pct(c.upper), c.verdict,
                      str(c.runs_needed) if c.runs_needed is not None else "-"))
     w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     line = lambda r: "  ".join(s.ljust(w[i]) if i == 0 else s.rjust(w[i]) for i, s in enumerate(r))
@@ -213,16 +250,7 @@ def format_table(res: CheckResult) -> str:
     out.append(line(rows[-1]))
     for t in res.tolerances:
         out.append("tolerance: " + t.text)
-    verdict = res.verdict
-    rel = "<" if res.bound_passes else ">="
-    extra = ""
-    if not res.bound_passes and res.overall.k == 0:
-        extra = f" (zero failures, but n={res.n} < {res.overall.runs_needed} runs needed)"
-    if res.incomplete:
-        extra += (" (judged on the runs done: --allow-incomplete)" if res.allow_incomplete
-                  else " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)")
-    out.append(f"verdict: {verdict}: overall failure rate upper bound {_pct(res.overall.upper)} {rel} "
-               f"allowed {_pct(res.max_failure_rate)} at {cl} confidence{extra}")
+    out.append(res.verdict_line())
     return "\n".join(out)
 
 
@@ -237,6 +265,6 @@ def check_exit_code(campaign_dir, requirements_path=None, max_failure_rate=0.01,
     """Convenience for scripts: 0 pass, 1 fail, 2 bad input (message on stderr)."""
     try:
         return check(campaign_dir, requirements_path, max_failure_rate, confidence).exit_code
-    except CaseError as exc:
+    except InputError as exc:
         print(f"mc check: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -90,19 +90,29 @@ def _verdict_html(res: CheckResult) -> str:
     rows = []
     for c in res.criteria + [res.overall]:
         cls = "overall " if c.name == "overall" else ""
-        cls += "pass" if c.upper < res.max_failure_rate else "fail"  # this criterion alone would pass
+        cls += {"PASS": "pass", "FAIL": "fail"}.get(c.verdict, "")  # this criterion alone
         rows.append(f"<tr class='{cls}'><td>{E(c.name)}</td><td>{E(c.label)}</td><td class=num>{c.k}</td>"
-                    f"<td class=num>{c.n}</td><td class=num>{_pct(c.rate)}</td><td class=num>{_pct(c.upper)}</td>"
+                    f"<td class=num>{c.n}</td><td class=num>{_pct(c.rate)}</td><td class=num>{_pct(c.lower)}</td>"
+                    f"<td class=num>{_pct(c.upper)}</td><td>{E(c.verdict)}</td>"
                     f"<td class=num>{c.runs_needed if c.runs_needed is not None else '-'}</td>"
                     f"<td class=small>{E(c.reason)}</td></tr>")
     tol = "".join(f"<li>{E(t.text)}</li>" for t in res.tolerances)
-    return (f"<p><span class='verdict {v}'>{v}</span> overall failure-rate upper bound "
-            f"<b>{_pct(res.overall.upper)}</b> {'&lt;' if res.bound_passes else '&ge;'} allowed "
-            f"<b>{_pct(res.max_failure_rate)}</b> at {res.confidence:.0%} confidence "
-            f"(one-sided Clopper-Pearson; failed integrations count as failures of every criterion). "
-            f"Green rows: that criterion's own upper bound is below the allowed rate.</p>"
+    o = res.overall
+    if v == "PASS":
+        why = f"upper bound <b>{_pct(o.upper)}</b> &lt; allowed <b>{_pct(res.max_failure_rate)}</b>"
+    elif v == "FAIL":
+        why = f"lower bound <b>{_pct(o.lower)}</b> &gt; allowed <b>{_pct(res.max_failure_rate)}</b>"
+    else:
+        why = (f"bounds [{_pct(o.lower)}, {_pct(o.upper)}] contain the allowed <b>{_pct(res.max_failure_rate)}</b>: "
+               f"<b>{res.runs_to_pass}</b> further clean runs would make it a PASS, "
+               f"{res.failures_to_fail} further failures a FAIL")
+    return (f"<p><span class='verdict {v}'>{v}</span> overall {o.k} failing of {o.n} runs; {why} at "
+            f"{res.confidence:.0%} confidence (one-sided Clopper-Pearson; PASS: upper bound below the allowed rate, "
+            f"FAIL: lower bound above it, else INCONCLUSIVE; failed integrations count as failures of every "
+            f"criterion).</p>"
             f"<table><tr><th>criterion</th><th>requirement</th><th>k</th><th>n</th><th>rate</th>"
-            f"<th>upper {res.confidence:.0%}</th><th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
+            f"<th>lower {res.confidence:.0%}</th><th>upper {res.confidence:.0%}</th><th>verdict</th>"
+            f"<th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
             f"<th>reason</th></tr>{''.join(rows)}</table>"
             + (f"<p>Distribution-free tolerance bounds (order statistics):</p><ul>{tol}</ul>" if tol else ""))
 
@@ -190,7 +200,7 @@ REPORT_MANIFEST = ".mc-report.json"
 
 
 def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportResult:
-    """Write ``out_dir/index.html`` and its PNGs.  Raises CaseError/PathError for bad input.
+    """Write ``out_dir/index.html`` and its PNGs.  Raises :class:`mc.errors.McError` for bad input.
 
     The --out folder belongs to the report (:class:`mc.paths.OwnedDir`): it must be new, empty, or
     hold an earlier report's manifest.  The new files are written into a staging folder and moved in
@@ -203,7 +213,7 @@ def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportRe
 
 
 def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None, *, nominal=None,
-                   simulate_nominal: bool = True, max_failure_rate: float = 0.01, confidence: float = 0.95,
+                   max_failure_rate: float = 0.01, confidence: float = 0.95,
                    n_boot: int = 100, memory_budget_mb: float = 512.0, n_worst: int = 10,
                    campaign_arg: str | None = None, log=None, allow_incomplete: bool = False) -> ReportResult:
     """The report's files, written into ``stage`` (their final folder is ``out``)."""
@@ -228,7 +238,7 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
         sens, _ = None, notes.append(f"sensitivity failed: {exc}")
     # envelopes (streamed)
     phases["sensitivity"], tp = time.perf_counter() - tp, time.perf_counter()
-    nom_df, nom_note = load_nominal(nominal, camp, simulate=simulate_nominal)
+    nom_df, nom_note = load_nominal(nominal, camp)
     notes.append(nom_note)
     envs = compute_envelopes(camp, highlight_ids=worst["run_id"].to_numpy(), nominal=nom_df,
                              memory_budget_mb=memory_budget_mb)

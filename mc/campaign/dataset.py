@@ -7,6 +7,9 @@ Layout::
     summary/part-00000.parquet ...     one row per run (run_id, seed, status, fail_reason, inputs, outputs)
     histories/part-00000.parquet ...   float32 long table (run_id, t, alpha_1..3, ...), if retained
     chunks/chunk-00000.json ...        completion record of each chunk (the truth used by --resume)
+    nominal.parquet                    the undispersed base case flown by the campaign's runner (history
+                                       table, run_id -1): the report's nominal overlay
+    program.parquet                    the nominal program every run flies (real simulator only)
 
 Every file is written under a hidden temporary name in its final folder and then ``os.replace``d,
 so a reader (or a resume after SIGKILL) never sees a half-written part.  Part files hold the SI unit
@@ -32,18 +35,26 @@ import pyarrow.parquet as pq
 from mc.outputs import HISTORY, SUMMARY
 from mc.paths import is_temporary, write_bytes_atomic
 
+from ..version import __version__
 from .types import HISTORY_UNITS
 
-__all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "summary_schema", "history_schema",
+__all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "NOMINAL", "PROGRAM", "NOMINAL_RUN_ID", "summary_schema", "history_schema",
            "summary_table", "history_table", "write_parquet_atomic", "write_json_atomic", "sha256_file",
            "part_name", "chunk_record_path", "load_chunk_records", "verify_chunk", "read_manifest",
            "read_summary", "read_histories", "git_revision", "software_versions", "utc_now"]
 
 FORMAT = 1
+PARQUET_ZSTD_LEVEL = 9
+"""zstd level of the part files; with byte-stream-split float columns (their bytes grouped by significance)
+the interval extremes' zeroed low mantissa bits cost next to nothing (measured: 93 KB per 2000-s run)."""
 MANIFEST = "manifest.json"
 SUMMARY_DIR = "summary"
 HISTORY_DIR = "histories"
 CHUNK_DIR = "chunks"
+NOMINAL = "nominal.parquet"
+PROGRAM = "program.parquet"
+NOMINAL_RUN_ID = -1
+"""run_id of the nominal run in ``nominal.parquet``."""
 
 _ARROW = {"float64": pa.float64(), "float32": pa.float32(), "int64": pa.int64(), "int32": pa.int32(),
           "bool": pa.bool_(), "string": pa.string()}
@@ -106,7 +117,10 @@ def _atomic_bytes(data: bytes, path: Path) -> None:
 def write_parquet_atomic(table: pa.Table, path: Path) -> dict:
     """Write a parquet file atomically; returns {file, sha256, bytes, rows}."""
     buf = pa.BufferOutputStream()
-    pq.write_table(table, buf, compression="zstd")
+    floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
+    pq.write_table(table, buf, compression="zstd", compression_level=PARQUET_ZSTD_LEVEL,
+                   use_byte_stream_split=floats or False,
+                   use_dictionary=[f.name for f in table.schema if f.name not in floats] or False)
     data = buf.getvalue().to_pybytes()
     _atomic_bytes(data, path)
     return {"file": f"{path.parent.name}/{path.name}", "sha256": hashlib.sha256(data).hexdigest(),
@@ -256,8 +270,7 @@ def git_revision() -> dict:
 
 
 def software_versions() -> dict:
-    import mc
-    v = {"mc": mc.__version__, "python": sys.version.split()[0]}
+    v = {"mc": __version__, "python": sys.version.split()[0]}
     for dist in ("numpy", "numba", "scipy", "pandas", "pyarrow", "joblib", "dask", "distributed", "SALib"):
         try:
             v[dist] = _md.version(dist)

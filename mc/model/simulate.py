@@ -1,9 +1,8 @@
 """One geocentric deployment: set-up -> numba integrator -> per-run outputs (the solver layer).
 
-``run_case(case, program=None)`` is the runner the campaign engine calls.  The nominal program the
-reels track is, by default, computed from ``case`` itself; a campaign passes the program designed once
-from its undispersed base case (:class:`Runner`), because the controller does not know the dispersed
-truth.
+``run_case(case, program=None)`` flies one case.  The nominal program the reels track is, by default,
+computed from ``case`` itself; a campaign passes the program designed once from its undispersed base
+case (``mc.campaign.SimulatorRunner``), because the controller does not know the dispersed truth.
 """
 from __future__ import annotations
 
@@ -25,7 +24,7 @@ from .nominal import NominalProgram, compute_nominal
 from mc.outputs import HISTORY, SUMMARY
 from mc.paths import check_output_file, write_atomic_with
 
-__all__ = ["run_case", "Runner", "SimResult", "nominal_program_for", "derived_channels", "write_history",
+__all__ = ["run_case", "SimResult", "nominal_program_for", "derived_channels", "write_history",
            "FORMED_RULE"]
 
 MAX_RHS_EVALS = Case().max_rhs_evals
@@ -69,12 +68,33 @@ def _program_key(case: Case) -> Case:
 
 @dataclass
 class SimResult:
-    """Output of one run: ``summary`` scalars, ``history`` on the output grid (campaign channels),
-    ``full`` every channel on the output grid (for ``mc simulate --out``)."""
+    """The result of one run (:func:`run_case`).
+
+    summary: output name -> scalar, one entry per column of the output contract
+             (:data:`mc.outputs.SUMMARY`: unit and description of each); ``status`` 0 means the
+             integration reached t_end, otherwise ``fail_reason`` says why (:mod:`mc.core.status`).
+    history: channel name -> array on the output grid (:data:`mc.outputs.HISTORY`; empty with
+             ``history=False``).
+    full:    with ``full=True``, every state and derived channel on the output grid (``mc simulate --out``).
+    units:   channel name -> SI unit of ``full``.
+    """
     summary: dict
     history: dict
     full: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when the integration reached t_end (status 0)."""
+        return self.summary["status"] == OK
+
+    def history_frame(self):
+        """``history`` as a pandas DataFrame (one row per output time), units in ``.attrs["units"]``."""
+        import pandas as pd
+        from ..outputs import unit_of
+        df = pd.DataFrame({k: np.asarray(v) for k, v in self.history.items()})
+        df.attrs["units"] = {c: unit_of(c) for c in df.columns}
+        return df
 
 
 def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
@@ -194,7 +214,9 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
     restarts = stats[g.S_UNLOCKS]
     derived = dict(omega_final=float(ch["omega"][-1]) if ok else math.nan,
                    omega_final_rel=float(ch["omega_rel"][-1]) if ok else math.nan,
-                   stickslip_duration_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T])
+                   stickslip_duration_s=float(stats[g.S_LAST_SLACK_T] - stats[g.S_FIRST_SLACK_T])
+                   if stats[g.S_SLACK_ALL] > 0 else 0.0,
+                   reel_cycling_span_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T])
                    if restarts > 0 else 0.0)
     for k in range(3):
         derived[f"side_final_{k + 1}"] = float(side_end[k]) if ok else math.nan
@@ -267,18 +289,6 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
         put("omega_radps", ch["omega"], "1/s (absolute)")
         put("omega_rel_radps", ch["omega_rel"], "1/s (relative to the orbital frame)")
     return SimResult(s, hist, full_d, units)
-
-
-@dataclass(frozen=True)
-class Runner:
-    """Picklable campaign runner: simulates dispersed cases against one fixed nominal program."""
-    program: NominalProgram
-    history: bool = True
-    full: bool = False
-
-    def __call__(self, case: Case) -> SimResult:
-        return run_case(case, self.program, history=self.history, full=self.full,
-                        t_settle_s=self.program.summary.t99_s)
 
 
 def write_history(res: SimResult, case: Case, path) -> None:
