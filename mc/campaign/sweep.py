@@ -374,7 +374,7 @@ def _write_manifest(obj: dict, path: Path) -> None:
 
 
 def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", resume: bool = True,
-              runner=None, progress=None, run_budget_s: float | None = None, nominal=None) -> dict:
+              runner=None, progress=None, run_budget=None, nominal=None) -> dict:
     """Run (or resume) every design point's campaign under ``out_dir``; returns the sweep manifest.
 
     runner: as for :func:`run_campaign` (default: the real simulator against each point's own nominal
@@ -441,7 +441,7 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
             res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], seed=sweep.seed,
                                design=sweep.dispersion_design, jobs=jobs, backend=backend, resume=True,
                                chunk_size=sweep.chunk_size, history=sweep.history, runner=runner,
-                               progress=progress, run_budget_s=run_budget_s)
+                               progress=progress, run_budget=run_budget)
             rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
             rec["status"] = "complete" if res.complete and not res.interrupted else "incomplete"
             _write_manifest(manifest("running"), mpath)

@@ -24,7 +24,8 @@ def add_cli(subparsers) -> None:
     p.add_argument("--out", required=True, help="sweep directory, e.g. runs/sweeps/NAME")
     p.add_argument("--jobs", type=int, default=1, help="parallel workers per point campaign (default 1)")
     p.add_argument("--backend", choices=("loky", "threads", "dask"), default="loky")
-    p.add_argument("--run-budget", type=float, default=None, metavar="S", help="per-run wall-clock budget, s")
+    p.add_argument("--run-budget", default=None, metavar="N|rhs=N,events=M",
+                   help="deterministic per-run budgets (right-hand-side evaluations, located events), as for mc run")
     p.add_argument("--report", default=None, help="report directory (default OUT/report)")
     p.add_argument("--no-report", action="store_true", help="do not write the report")
     p.add_argument("--progress", choices=("auto", "tqdm", "log", "none"), default="auto")
@@ -59,7 +60,7 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         _validate_requirements(sw)
         if not ns.no_report:
             check_report_dir(ns.report or Path(ns.out) / "report")
-        m = run_sweep(sw, ns.out, jobs=ns.jobs, backend=ns.backend, run_budget_s=ns.run_budget,
+        m = run_sweep(sw, ns.out, jobs=ns.jobs, backend=ns.backend, run_budget=ns.run_budget,
                       progress=None if ns.progress == "auto" else ns.progress)
     except InputError as exc:
         print(f"mc sweep: {str(exc).splitlines()[0]}", file=sys.stderr)
