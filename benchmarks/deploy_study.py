@@ -1,4 +1,4 @@
-"""Parameter study of the faithful geocentric model on the paper's case (issue 3).
+"""Parameter study of the faithful geocentric model on the paper's case (docs/MODEL.md section 5).
 
 Maps where the triangle forms over the quantities the paper leaves open or that plausibly decide it:
 the tension floor T_min of the nominal program, the satellite diameter D, the initial tether length

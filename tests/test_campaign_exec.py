@@ -45,6 +45,7 @@ def run(spec, out, n=24, **kw):
     kw.setdefault("runner", FakeRunner())
     kw.setdefault("progress", "none")
     kw.setdefault("chunk_size", 5)
+    kw.setdefault("resume", True)  # the tests below call it again on the same folder to continue
     return run_campaign(spec, n, out, **kw)
 
 
@@ -287,6 +288,9 @@ def test_cli_run_and_rerun(spec, tmp_path, capsys, monkeypatch):
     assert "7/7 runs" in cap.out and "[mc run]" in cap.err
     assert len(read_summary(out)) == 7 and read_manifest(out)["design"] == "sobol"
     ns = ap.parse_args(["run", str(spec), "-n", "7", "--out", str(out), "--seed", "4"])
+    assert ns.func(ns) == 2
+    assert "--resume" in capsys.readouterr().err  # an existing campaign needs --resume
+    ns = ap.parse_args(["run", str(spec), "-n", "7", "--out", str(out), "--seed", "4", "--resume"])
     assert ns.func(ns) == 2
     assert "seed" in capsys.readouterr().err
     hist = tmp_path / "h.parquet"

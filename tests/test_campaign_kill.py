@@ -29,7 +29,7 @@ import sys
 from mc.campaign import run_campaign
 from mc.campaign.fake import FakeRunner
 run_campaign(sys.argv[1], {n}, sys.argv[2], seed=11, chunk_size={chunk}, runner=FakeRunner(sleep_s=0.03),
-             progress="none")
+             progress="none", resume=True)
 """.format(n=N, chunk=CHUNK)
 
 
@@ -74,7 +74,7 @@ def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
     done2 = len(list((out / "chunks").glob("chunk-*.json")))
     assert done1 < done2 < N // CHUNK
 
-    res = run_campaign(spec, N, out, seed=11, runner=FakeRunner(), progress="none")
+    res = run_campaign(spec, N, out, seed=11, runner=FakeRunner(), progress="none", resume=True)
     assert res.complete and res.chunks_skipped >= done2 and res.chunks_run == N // CHUNK - res.chunks_skipped
 
     ref = tmp_path / "ref"

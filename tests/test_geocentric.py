@@ -119,7 +119,7 @@ def test_angular_momentum_about_earth_conserved_thrust_off(base, program):
     case, setup = _spun_up(base, program)
     modes = setup.modes0.copy()
     H0 = angular_momentum_earth(setup.y0, 0.0, setup.params)
-    # at the default tolerance (rtol 1e-6); issue 3 requires a relative drift < 1e-8
+    # at the default tolerance (rtol 1e-6); the bound asked of the geocentric model: relative drift < 1e-8
     (status, t_r, *_), y_out, modes, _ = run(setup, 5.0, modes=modes, rtol=case.rtol)
     assert status == 0
     H1 = angular_momentum_earth(y_out[-1], 5.0, setup.params)

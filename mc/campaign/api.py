@@ -97,7 +97,7 @@ def _rows_of(samples: pd.DataFrame, a: int, b: int) -> list[dict]:
 
 
 def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: str | None = None, jobs: int = 1,
-                 backend: str = "loky", scheduler: str | None = None, resume: bool = True,
+                 backend: str = "loky", scheduler: str | None = None, resume: bool = False,
                  chunk_size: int | None = None, history="all", runner=None, progress=None,
                  run_budget_s: float | None = None, base: str | Case | None = None) -> CampaignResult:
     """Run (or resume) a Monte Carlo campaign and write the dataset ``out_dir``.
@@ -261,7 +261,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     complete = len(done) == len(chunks)
     n_done = sum(r["rows"] for r in done.values())
     n_failed = sum(r["n_failed"] for r in done.values())
-    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command to resume"
+    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command with --resume to continue"
             if interrupted else f"{n_done} runs, {n_failed} failed -> {out}")
     prog.close(note)
     ds.write_json_atomic(manifest("complete" if complete else "incomplete"), manifest_path)

@@ -27,7 +27,7 @@ def add_cli(subparsers) -> None:
     p = subparsers.add_parser(
         "run", help="run a Monte Carlo campaign from a dispersion spec",
         description="Run (or resume) a Monte Carlo campaign; writes OUT/manifest.json, OUT/summary/*.parquet, "
-                    "OUT/histories/*.parquet.  Re-running the same command resumes: complete chunks are kept.")
+                    "OUT/histories/*.parquet.  The same command with --resume continues it: complete chunks are kept.")
     p.add_argument("spec", help="dispersion spec (dispersions/*.toml)")
     p.add_argument("-n", "--n", type=int, required=True,
                    help="number of runs (saltelli: base samples N, a power of 2; runs = N*(2G+2) or N*(G+2))")
@@ -39,10 +39,10 @@ def add_cli(subparsers) -> None:
                    help="loky processes, threads (nogil simulator), or dask (LocalCluster of --jobs workers)")
     p.add_argument("--scheduler", default=None, help="dask scheduler address tcp://host:port (implies --backend dask)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--resume", dest="resume", action="store_true", default=True,
-                   help="continue an existing identical campaign (the default)")
+    g.add_argument("--resume", dest="resume", action="store_true", default=False,
+                   help="continue an existing identical campaign (without it, an existing campaign is refused)")
     g.add_argument("--no-resume", dest="resume", action="store_false",
-                   help="refuse to touch an existing campaign")
+                   help="refuse to touch an existing campaign (the default)")
     p.add_argument("--chunk-size", type=int, default=None, help="runs per chunk (default: min(50, max(5, ceil(runs/32))))")
     p.add_argument("--history", default="all",
                    help="keep time histories of: all | none | failed | first:K | ids:i,j,k (join with '+')")

@@ -45,9 +45,10 @@ work)) plug in without per-call allocation.
 
 Numba cache caveat: numba's cache invalidation only looks at the timestamp of the file
 that defines a cached function, but compiled callers (this file, dopri5.py) embed the code
-of their callees. ``_drop_stale_caches()`` below therefore deletes the in-tree cache index
+of their callees. ``drop_stale_caches()`` below therefore deletes the in-tree cache index
 of models.py and dopri5.py when any mc/core/*.py is newer than it (the next call
-recompiles). With a cache outside the tree (NUMBA_CACHE_DIR) delete it by hand after
+recompiles). Importing this module changes nothing on disk: the model layer calls it once per
+process before its first integration (mc.model.simulate), and tests/conftest.py before the tests. With a cache outside the tree (NUMBA_CACHE_DIR) delete it by hand after
 editing a model file.
 """
 from pathlib import Path
@@ -69,7 +70,9 @@ from .geocentric import (N_EVENTS as GEO_N_EVENTS, N_WORK as GEO_N_WORK, geo_eve
 MODEL_GEOCENTRIC = 10
 
 
-def _drop_stale_caches():
+def drop_stale_caches():
+    """Delete the cache index of models.py and dopri5.py when a core source file is newer (see above);
+    call it before the first call of a jitted function in the process."""
     core = Path(__file__).resolve().parent
     cache = core / "__pycache__"
     try:
@@ -80,12 +83,9 @@ def _drop_stale_caches():
     except (OSError, ValueError):
         pass
 
-
-_drop_stale_caches()
-
 __all__ = [
     "MODEL_HARMONIC", "MODEL_KEPLER", "MODEL_BOUNCE", "MODEL_BLOWUP", "MODEL_POISON", "MODEL_GEOCENTRIC",
-    "rhs", "n_events", "n_work", "events", "on_event", "on_stop", "observe", "post_step",
+    "rhs", "n_events", "n_work", "events", "on_event", "on_stop", "observe", "post_step", "drop_stale_caches",
 ]
 
 _JIT = dict(cache=True, nogil=True)

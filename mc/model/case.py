@@ -140,7 +140,7 @@ class Case:
                              vec=3, nonneg=True)
     # --- run control --------------------------------------------------------------------------
     t_end_s: float = _p(2000.0, "s", "our choice: > t99 of the nominal program plus several tension "
-                        "oscillation periods (issue 3 asks >= 1500 s)", "end time of the simulation", positive=True)
+                        "oscillation periods, so that the settled formation is seen (>= 1500 s)", "end time of the simulation", positive=True)
     n_out: int = _p(0, "-", "our choice: 0 selects the two-step grid below (dense during deployment)",
                     "number of points of a uniform output grid on [0, t_end]; 0: steps dt_out_deploy_s up to "
                     "t_settle, then dt_out_settled_s", nonneg=True, kind=int)

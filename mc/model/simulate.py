@@ -32,7 +32,7 @@ MAX_RHS_EVALS = 100_000_000
 MAX_EVENTS = 2_000_000
 """Per-run budget of located mode switches (a Zeno-like chatter ends the run as a failure)."""
 SIDE_TOL_REL = 0.01
-"""formed: every final side within 1 % of L_d (issue 3)."""
+"""formed: every final side within 1 % of L_d (docs/MODEL.md, definition of **formed**)."""
 WRAP_MAX_DEG = 90.0
 """formed: a tether never makes more than 90 deg with the outward normal at its attachment point
 after deployment (beyond it the straight tether would pass through the sphere: the model is invalid)."""
@@ -121,7 +121,12 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
                 wrap_back=np.degrees(ang[:, 6:9]), side=side, T=T, omega=om, omega_rel=om_rel)
 
 
+_fresh_core_cache = functools.lru_cache(maxsize=1)(models.drop_stale_caches)
+"""Once per process, before the first integration (numba loads its disk cache on the first call)."""
+
+
 def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
+    _fresh_core_cache()
     setup = build_setup(case, program, t_settle_s=t_settle_s)
     t_out = setup.t_out
     y_out = np.empty((t_out.size, g.N_STATE))
