@@ -10,7 +10,7 @@ NAME    ?= default
 SEED    ?= 20230501
 PYTEST_ARGS ?=
 
-.PHONY: venv test test-all nominal simulate dispersion ci-dispersion sensitivity clean
+.PHONY: venv lint test test-all nominal simulate dispersion ci-dispersion sensitivity clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -19,6 +19,16 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 venv: $(STAMP)
+
+# Ruff (pyproject.toml [tool.ruff]): the whole tree is linted; the files below are also held to
+# `ruff format`. The rest keeps its older layout for now: reformatting it rewrites ~5400 lines, which
+# is done once the parallel branches have landed rather than under them.
+FORMATTED := examples tests/test_layers.py tests/test_examples.py tests/conftest.py mc/__init__.py \
+             mc/version.py mc/constants.py mc/model/__init__.py
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check $(FORMATTED)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)

@@ -21,7 +21,6 @@ Prints one line per figure written and headline numbers per case.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 

@@ -4,6 +4,7 @@ the test suite runs it (tests/test_examples.py), so it stays short: a 300 s depl
 campaign of 6 runs.  A real study uses the full window (t_end_s = 3000 s) and hundreds of runs
 (``make dispersion``).
 """
+
 import sys
 import tempfile
 from pathlib import Path
@@ -24,8 +25,10 @@ print(f"case {case.name}: masses {case.masses_kg} kg, design side L_d = {case.L_
 
 # %% One run: summary scalars (units in mc.outputs) and time histories on the output grid.
 res = mc.run_case(case)
-print(f"one run: ok={res.ok}, final spin {res.summary['omega_final']:.4f} 1/s, "
-      f"peak tension {res.summary['tension_max_N']:.3f} N")
+print(
+    f"one run: ok={res.ok}, final spin {res.summary['omega_final']:.4f} 1/s, "
+    f"peak tension {res.summary['tension_max_N']:.3f} N"
+)
 hist = res.history_frame()
 
 # %% A small campaign: the default dispersion spec around this shortened case, 6 runs.
@@ -42,7 +45,7 @@ print(f"verdict: {'PASS' if verdict.passed else 'not PASS'} (exit code {verdict.
 # %% One plot: tether 1's length in the single run and in every campaign run.
 fig, ax = plt.subplots(figsize=(6, 3.5))
 h = data.histories(columns=["L_1"])
-for rid, g in h.groupby("run_id"):
+for _, g in h.groupby("run_id"):
     ax.plot(g["t"], g["L_1"], color="0.7", lw=0.8)
 ax.plot(hist["t"], hist["L_1"], color="k", lw=1.5, label="one run (undispersed)")
 ax.set_xlabel("t (s)")

@@ -17,35 +17,42 @@ table :data:`mc.errors.EXIT_CODES`).
 
 Importing :mod:`mc` is cheap: each name loads its layer on first use.
 """
+
 from __future__ import annotations
 
 from .version import __version__
 
-__all__ = ["load_case", "run_case", "load_spec", "run_campaign", "open_campaign", "check", "make_report",
-           "__version__"]
+__all__ = ["load_case", "run_case", "load_spec", "run_campaign", "open_campaign", "check", "make_report", "__version__"]
 
 
 def __getattr__(name):  # lazy (PEP 562): ``import mc`` must not load numba, pandas or matplotlib
     if name == "load_case":
         from .model.case import load_case
+
         return load_case
     if name == "run_case":
         from .model.simulate import run_case
+
         return run_case
     if name == "load_spec":
         from .campaign.spec import load_spec
+
         return load_spec
     if name == "run_campaign":
         from .campaign.api import run_campaign
+
         return run_campaign
     if name == "open_campaign":
         from .analysis.dataset import load_campaign
+
         return load_campaign
     if name == "check":
         from .analysis.check import check
+
         return check
     if name == "make_report":
         from .analysis.html import make_report
+
         return make_report
     raise AttributeError(f"module 'mc' has no attribute {name!r}")
 

@@ -32,7 +32,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from .errors import InputError, PathError
+from .errors import PathError
 
 __all__ = ["check_output_file", "check_output_dir", "make_dirs", "remove_created", "write_bytes_atomic",
            "write_text_atomic", "write_json_atomic", "write_atomic_with", "read_toml", "read_input_text",

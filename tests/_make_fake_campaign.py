@@ -144,7 +144,7 @@ def history_block(summary: pd.DataFrame, t: np.ndarray, rng: np.random.Generator
     """Per-run traces (runs, n_t) of every history channel of the output contract (mc/outputs.py), in its
     units and dtypes, consistent with the summary (angles in deg; interval extremes around a sample)."""
     from mc.outputs import HISTORY_BY_NAME
-    nb, nt = len(summary), t.size
+    nb = len(summary)
     tt = t[None, :]
     om_f = np.nan_to_num(summary["omega_final"].to_numpy(float), nan=OMEGA_NOM)[:, None]
     amax = np.nan_to_num(summary["alpha_max_deg"].to_numpy(float), nan=10.0)[:, None]

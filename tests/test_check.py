@@ -2,6 +2,7 @@
 tolerance bounds) and `mc check` on synthetic campaigns with known k and n."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -109,7 +110,7 @@ def test_requirements_file_parses():
     assert c.thresholds() == [495.0, 505.0]
     assert reqs.criterion("final_spin").thresholds() == pytest.approx([0.01493 * 0.8, 0.01493 * 1.2])
     assert all(c.reason for c in reqs.criteria)
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         c.op = "<"  # frozen
 
 
@@ -211,7 +212,6 @@ def test_pass_and_zero_failure_small_n(tmp_path):
 
 def test_nan_output_with_status_ok_fails(tmp_path):
     info = make_fake_campaign(tmp_path / "c", 50, histories=False, nominal=False)
-    import pandas as pd
     import pyarrow.parquet as pq
     f = sorted((tmp_path / "c" / "summary").glob("*.parquet"))[0]
     df = pq.read_table(f).to_pandas()

@@ -1,4 +1,5 @@
 """The examples run as documented (README "From Python")."""
+
 import os
 import subprocess
 import sys
@@ -9,8 +10,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_quickstart_runs(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    r = subprocess.run([sys.executable, str(ROOT / "examples" / "quickstart.py"), str(tmp_path)], cwd=ROOT,
-                       env=env, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "quickstart.py"), str(tmp_path)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     assert "campaign: 6 runs, 0 failed" in r.stdout
     assert "verdict: not PASS (exit code 1)" in r.stdout  # a 300 s window cannot form the triangle

@@ -47,7 +47,7 @@ def energy(y, t, params, modes):
     work = np.zeros(64)
     g.tether_geometry(y, params, work)
     e = 0.0
-    for k, (R, V, E, w) in enumerate(_absolute(y, t, params)):
+    for k, (R, V, _E, w) in enumerate(_absolute(y, t, params)):
         m = params[g.P_MASS + k]
         J = params[g.P_J + 3 * k:g.P_J + 3 * k + 3]
         e += 0.5 * m * V @ V - MU_EARTH_M3PS2 * m / np.linalg.norm(R) + 0.5 * w @ (J * w)

@@ -10,6 +10,7 @@ campaign's dataset readers (:mod:`mc.campaign.dataset`, which itself imports gro
 ``python tests/test_layers.py [ROOT]`` prints the module map (which module imports which, with
 layers) of the checkout at ROOT (default: this one).
 """
+
 from __future__ import annotations
 
 import ast
@@ -23,9 +24,18 @@ ANALYSIS_MAY_IMPORT = {"mc.campaign.dataset"}
 ROOT = Path(__file__).resolve().parents[1]
 
 # where the files were before the layering (commit 73a1bba), to print the map of that checkout
-_OLD = {"mc.case": "model", "mc.nominal": "model", "mc.geosetup": "model", "mc.simulate": "model",
-        "mc.cli": "face", "mc.campaign.cli": "face", "mc.campaign.__main__": "face", "mc.report.cli": "face",
-        "mc.report.pipeline": "face", "mc.report.__main__": "face"}
+_OLD = {
+    "mc.case": "model",
+    "mc.nominal": "model",
+    "mc.geosetup": "model",
+    "mc.simulate": "model",
+    "mc.cli": "face",
+    "mc.campaign.cli": "face",
+    "mc.campaign.__main__": "face",
+    "mc.report.cli": "face",
+    "mc.report.pipeline": "face",
+    "mc.report.__main__": "face",
+}
 
 
 def layer_of(mod: str) -> str:
@@ -34,8 +44,7 @@ def layer_of(mod: str) -> str:
         return _OLD[mod]
     if mod in ("mc", "mc.__main__") or parts[1] == "cli":
         return "face"
-    packages = {"core": "core", "model": "model", "campaign": "campaign", "analysis": "analysis",
-                "report": "analysis"}
+    packages = {"core": "core", "model": "model", "campaign": "campaign", "analysis": "analysis", "report": "analysis"}
     return packages.get(parts[1], "ground")  # ground: mc/errors.py, mc/constants.py, ...
 
 
@@ -57,7 +66,7 @@ def imports_of(mod: str, path: Path, known: set[str]) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = pkg.split(".")
-                base = base[:len(base) - node.level + 1]
+                base = base[: len(base) - node.level + 1]
                 src = ".".join(base + ([node.module] if node.module else []))
             else:
                 src = node.module or ""

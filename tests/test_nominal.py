@@ -6,7 +6,7 @@ import pytest
 
 from mc.model.case import load_case
 from mc.model.nominal import (aperiodicity, closed_form_after_cutoff, compute_nominal, initial_state_planar,
-                        planar_rhs, _make_rhs)
+                        _make_rhs)
 
 
 @pytest.fixture(scope="module")

@@ -710,7 +710,7 @@ def _check_whole(spec: Spec) -> None:
 
     for a, b in CROSS_LIMITS:
         if a in by or b in by:
-            (alo, ahi), (blo, bhi) = rng_of(a), rng_of(b)
+            (_, ahi), (blo, _) = rng_of(a), rng_of(b)
             if ahi >= blo:
                 key = a if a in by else b
                 raise SpecError(f"{o}: params.{key}: {a} can be drawn >= {b} (max {a} {ahi} >= min {b} {blo}); "

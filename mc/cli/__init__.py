@@ -12,7 +12,6 @@ import os
 import sys
 import warnings
 from dataclasses import asdict
-from pathlib import Path
 
 from ..errors import EXIT_INTERRUPTED, McError
 from ..model.case import apply_overrides, load_case, param_table

@@ -196,7 +196,6 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     modes0[g.MODE_THRUST] = 1
     for k in range(3):
         j = (k + 1) % 3
-        ok, oj = g.SAT_STRIDE * k, g.SAT_STRIDE * j
         dr = work[18 + 3 * k:21 + 3 * k]
         wk_in = E[k] @ w[k]
         wj_in = E[j] @ w[j]

@@ -22,7 +22,7 @@ from ..core.status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
 from mc.outputs import HISTORY, SUMMARY
-from mc.paths import check_output_file, write_atomic_with
+from mc.paths import write_atomic_with
 
 __all__ = ["run_case", "SimResult", "nominal_program_for", "derived_channels", "write_history",
            "FORMED_RULE"]
