@@ -116,9 +116,9 @@ class CheckResult:
         head = (f"verdict: {self.verdict}: overall failure rate {o.k}/{o.n}, {cl} bounds "
                 f"[{_pct(o.lower)}, {_pct(o.upper)}] vs allowed {_pct(self.max_failure_rate)}")
         if self.verdict == PASS:
-            return head + f" (upper bound < allowed)"
+            return head + " (upper bound < allowed)"
         if self.verdict == FAIL:
-            return head + f" (lower bound > allowed)"
+            return head + " (lower bound > allowed)"
         return (head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "
                 f"{self.failures_to_fail} further failures would FAIL")
 
