@@ -1,7 +1,6 @@
 """Design sweeps (mc sweep): common random numbers, per-point programs, recovery of a known failure
 curve by the sweep report's statistics, resume after SIGKILL, and the one-line error contract."""
 import json
-import math
 import os
 import signal
 import subprocess
