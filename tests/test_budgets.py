@@ -13,7 +13,7 @@ from mc.campaign.api import parse_run_budget
 from mc.campaign.execute import CampaignError
 from mc.cli import main
 from mc.core.status import MAX_RHS_EVALS, TOO_MANY_EVENTS
-from mc.model.case import Case, load_case
+from mc.model.case import Case
 
 
 def _simulate_json(capsys, *sets):
@@ -75,4 +75,4 @@ def test_campaign_budget_is_in_the_identity_and_rerun_reproduces_it(tmp_path):
     row, again = rerun(out, 1)
     assert again.summary["status"] == MAX_RHS_EVALS and again.summary["rhs_evals"] == row["rhs_evals"]
     with pytest.raises(CampaignError, match="base case"):   # another budget is another campaign
-        run_campaign(spec, 2, out, seed=1, run_budget="rhs=30000", progress="none")
+        run_campaign(spec, 2, out, seed=1, run_budget="rhs=30000", progress="none", resume=True)

@@ -33,7 +33,7 @@ import sys
 from mc.campaign import run_campaign
 from mc.campaign.fake import FakeRunner
 run_campaign(sys.argv[1], {N}, sys.argv[2], seed={SEED}, chunk_size={CHUNK}, runner=FakeRunner(sleep_s=0.02),
-             progress="log")
+             progress="log", resume=True)
 """
 
 

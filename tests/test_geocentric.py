@@ -47,7 +47,7 @@ def energy(y, t, params, modes):
     work = np.zeros(64)
     g.tether_geometry(y, params, work)
     e = 0.0
-    for k, (R, V, E, w) in enumerate(_absolute(y, t, params)):
+    for k, (R, V, _E, w) in enumerate(_absolute(y, t, params)):
         m = params[g.P_MASS + k]
         J = params[g.P_J + 3 * k:g.P_J + 3 * k + 3]
         e += 0.5 * m * V @ V - MU_EARTH_M3PS2 * m / np.linalg.norm(R) + 0.5 * w @ (J * w)
@@ -119,7 +119,7 @@ def test_angular_momentum_about_earth_conserved_thrust_off(base, program):
     case, setup = _spun_up(base, program)
     modes = setup.modes0.copy()
     H0 = angular_momentum_earth(setup.y0, 0.0, setup.params)
-    # at the default tolerance (rtol 1e-6); issue 3 requires a relative drift < 1e-8
+    # at the default tolerance (rtol 1e-6); the bound asked of the geocentric model: relative drift < 1e-8
     (status, t_r, *_), y_out, modes, _ = run(setup, 5.0, modes=modes, rtol=case.rtol)
     assert status == 0
     H1 = angular_momentum_earth(y_out[-1], 5.0, setup.params)

@@ -13,7 +13,6 @@ import json
 import math
 import sys
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -131,9 +130,9 @@ class CheckResult:
             head += (" (judged on the runs done: --allow-incomplete)" if self.allow_incomplete else
                      " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)")
         if self.verdict == PASS:
-            return head + f" (upper bound < allowed)"
+            return head + " (upper bound < allowed)"
         if self.verdict == FAIL:
-            return head + f" (lower bound > allowed)"
+            return head + " (lower bound > allowed)"
         if self.statistical_verdict == PASS:
             return head + " (upper bound < allowed on the runs done)"
         return (head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "

@@ -134,7 +134,7 @@ def _rows_of(samples: pd.DataFrame, a: int, b: int) -> list[dict]:
 
 
 def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: str | None = None, jobs: int = 1,
-                 backend: str = "loky", scheduler: str | None = None, resume: bool = True,
+                 backend: str = "loky", scheduler: str | None = None, resume: bool = False,
                  chunk_size: int | None = None, history="all", runner=None, progress=None,
                  run_budget=None, base: str | Case | None = None,
                  chunk_watchdog_s: float | None = None) -> CampaignResult:
@@ -284,10 +284,8 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     interrupted = False
     ran = 0
     t_manifest = time.monotonic()
+    nominal = (manifest_old or {}).get("nominal")
     try:
-        nominal = (manifest_old or {}).get("nominal")
-        if nominal is None or not (out / ds.NOMINAL).is_file():
-            nominal = _fly_nominal(out, spec, runner, hschema)
         for res in iter_chunk_results(tasks(), jobs=jobs, backend=backend, scheduler=scheduler):
             k, a, b = chunks[res.index]
             done[k] = _write_chunk(out, res, a, b, samples, seed, schema, hschema, policy, prov, versions)
@@ -296,6 +294,8 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
             if time.monotonic() - t_manifest > _MANIFEST_EVERY_S:
                 ds.write_json_atomic(manifest("running"), manifest_path)
                 t_manifest = time.monotonic()
+        if len(done) == len(chunks) and (nominal is None or not (out / ds.NOMINAL).is_file()):
+            nominal = _fly_nominal(out, spec, runner, hschema)  # once, when the campaign is complete
     except KeyboardInterrupt:
         interrupted = True
     except BaseException:
@@ -309,7 +309,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     complete = len(done) == len(chunks)
     n_done = sum(r["rows"] for r in done.values())
     n_failed = sum(r["n_failed"] for r in done.values())
-    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command to resume"
+    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command with --resume to continue"
             if interrupted else f"{n_done} runs, {n_failed} failed -> {out}")
     prog.close(note)
     ds.write_json_atomic(manifest("complete" if complete else "incomplete"), manifest_path)
@@ -319,7 +319,8 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
 
 
 def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
-    """Fly the undispersed base case with the campaign's runner and store it in the dataset (history as
+    """Fly the undispersed base case with the campaign's runner (after the last chunk, so that a resumed
+    campaign writes its chunks exactly as an uninterrupted one) and store it in the dataset (history as
     ``nominal.parquet``, run_id -1; the real simulator's program as ``program.parquet``), so that the
     analysis overlays the nominal without running the simulator.  Returns the manifest's record."""
     rec, hist, _ = run_one(runner, spec.base, ds.NOMINAL_RUN_ID, want_history=True)

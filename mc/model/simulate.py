@@ -22,7 +22,7 @@ from ..core.status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
 from mc.outputs import HISTORY, SUMMARY
-from mc.paths import check_output_file, write_atomic_with
+from mc.paths import write_atomic_with
 
 __all__ = ["run_case", "SimResult", "nominal_program_for", "derived_channels", "write_history",
            "FORMED_RULE"]
@@ -32,7 +32,7 @@ MAX_RHS_EVALS = Case().max_rhs_evals
 MAX_EVENTS = Case().max_events
 """Default per-run budget of located events (the case field ``max_events`` rules a run)."""
 SIDE_TOL_REL = 0.01
-"""formed: every final side within 1 % of L_d (issue 3)."""
+"""formed: every final side within 1 % of L_d (docs/MODEL.md, definition of **formed**)."""
 WRAP_MAX_DEG = 90.0
 """formed: a tether never makes more than 90 deg with the outward normal at its attachment point
 after deployment (beyond it the straight tether would pass through the sphere: the model is invalid)."""
@@ -121,7 +121,12 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
                 wrap_back=np.degrees(ang[:, 6:9]), side=side, T=T, omega=om, omega_rel=om_rel)
 
 
+_fresh_core_cache = functools.lru_cache(maxsize=1)(models.drop_stale_caches)
+"""Once per process, before the first integration (numba loads its disk cache on the first call)."""
+
+
 def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
+    _fresh_core_cache()
     setup = build_setup(case, program, t_settle_s=t_settle_s)
     t_out = setup.t_out
     y_out = np.empty((t_out.size, g.N_STATE))
