@@ -9,7 +9,7 @@ from scipy import stats
 
 __all__ = ["cp_upper", "cp_lower", "runs_needed", "order_stat_index", "tolerance_bound",
            "runs_needed_tolerance", "PASS", "FAIL", "INCONCLUSIVE", "verdict", "clean_runs_to_pass",
-           "failures_to_fail"]
+           "failures_to_fail", "SequentialTest"]
 
 PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 
@@ -132,3 +132,62 @@ def failures_to_fail(k: int, n: int, allowed: float, confidence: float = 0.95) -
     while cp_lower(k + j, n + j, confidence) <= allowed:
         j += 1
     return j
+
+
+# ---- sequential (anytime-valid) verdict ---------------------------------------------------------------
+SEQ_PRIOR_A = 0.1
+"""Shape a of the beta-binomial mixture's Beta(a, b) prior, b = a (1 - allowed) / allowed (prior mean =
+the allowed rate).  a < 1 puts most prior mass near p = 0, so a clean campaign reaches PASS within ~12 %
+of the fixed-N minimum (334 against 299 runs at 1 %, 95 %), while the tail keeps a bad design's FAIL quick
+(~50 runs at a true rate of 10 %).  Chosen once from those two figures, not tuned on outcomes."""
+
+
+class SequentialTest:
+    """Anytime-valid verdict on a Bernoulli failure rate p against ``allowed`` (looks after every chunk).
+
+    Beta-binomial mixture martingale (Robbins 1970; Howard, Ramdas, McAuliffe & Sekhon 2021, "Time-uniform,
+    nonparametric, nonasymptotic confidence sequences", section on the beta-binomial mixture):
+
+        M_n = [B(a + k, b + n - k) / B(a, b)] / [p0^k (1 - p0)^(n - k)],   p0 = allowed,
+
+    is a non-negative martingale with mean 1 when p = p0, so by Ville's inequality P(sup_n M_n >= 1/alpha)
+    <= alpha, alpha = 1 - confidence, however often one looks.  PASS when k/n < p0 and M_n >= 1/alpha,
+    FAIL when k/n > p0 and M_n >= 1/alpha, else INCONCLUSIVE.  For p > p0 a PASS needs M_n(p) >= M_n(p0)
+    (the likelihood falls with p above k/n), so the false-PASS rate is <= alpha for every p >= p0
+    (tests/test_sequential.py checks it by simulation).  Runs must be i.i.d. (design random) and looked at
+    in run order (a completed prefix), never in order of completion.
+    """
+
+    def __init__(self, allowed: float, confidence: float = 0.95, a: float = SEQ_PRIOR_A, b: float | None = None):
+        if not 0 < allowed < 1 or not 0 < confidence < 1:
+            raise ValueError("allowed and confidence must be in (0, 1)")
+        self.allowed, self.confidence = float(allowed), float(confidence)
+        self.a = float(a)
+        self.b = float(b) if b is not None else self.a * (1.0 - allowed) / allowed
+        self.threshold = math.log(1.0 / (1.0 - confidence))
+
+    def log_evidence(self, k, n):
+        """log M_n (vectorised over k, n)."""
+        from scipy.special import betaln
+        k = np.asarray(k, dtype=float)
+        n = np.asarray(n, dtype=float)
+        p0 = self.allowed
+        return (betaln(self.a + k, self.b + n - k) - betaln(self.a, self.b)
+                - (k * math.log(p0) + (n - k) * math.log1p(-p0)))
+
+    def verdict(self, k: int, n: int) -> str:
+        if n <= 0:
+            return INCONCLUSIVE
+        if self.log_evidence(k, n) >= self.threshold:
+            if k < self.allowed * n:
+                return PASS
+            if k > self.allowed * n:
+                return FAIL
+        return INCONCLUSIVE
+
+    def runs_to_pass_clean(self, k: int = 0, n: int = 0) -> int:
+        """Further clean runs after (k, n) until PASS (looking after every run)."""
+        m = 0
+        while self.verdict(k, n + m) != PASS:
+            m += 1
+        return m

@@ -39,6 +39,7 @@ class CampaignResult:
     chunks_skipped: int    # already complete (verified by checksum) and kept
     wall_s: float
     interrupted: bool = False
+    stopped: bool = False   # stopped early by the sequential rule (run_campaign(stop=...))
 
     @property
     def complete(self) -> bool:
@@ -99,7 +100,8 @@ def _rows_of(samples: pd.DataFrame, a: int, b: int) -> list[dict]:
 def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: str | None = None, jobs: int = 1,
                  backend: str = "loky", scheduler: str | None = None, resume: bool = True,
                  chunk_size: int | None = None, history="all", runner=None, progress=None,
-                 run_budget_s: float | None = None, base: str | Case | None = None) -> CampaignResult:
+                 run_budget_s: float | None = None, base: str | Case | None = None,
+                 stop=None) -> CampaignResult:
     """Run (or resume) a Monte Carlo campaign and write the dataset ``out_dir``.
 
     spec_path: a dispersion spec file (or a parsed :class:`Spec`); base overrides its ``base``.
@@ -113,6 +115,10 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     nominal program of the undispersed base case).  progress: None (tqdm on a
     TTY, log lines otherwise), 'tqdm', 'log', 'none'.  run_budget_s: per-run wall-clock budget,
     checked after each run (over budget -> status 102).
+    stop: sequential stopping (``mc run --until-decided``): ``stop(out_dir, n_prefix) -> bool`` is called
+    after each chunk with the number of runs in the longest completed prefix of chunks (runs 0..n_prefix-1;
+    looks in run order, never in order of completion, so slow failing runs cannot be left out); True stops
+    the campaign there (manifest status "stopped", ``CampaignResult.stopped``).
 
     Ctrl-C stops cleanly: finished chunks are kept and ``interrupted`` is set in the result.
     Validation errors (:class:`mc.errors.InputError`) are raised before anything is written.
@@ -234,13 +240,17 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     prog = Progress(n_runs, initial=sum(r["rows"] for r in done.values()),
                     failed=sum(r["n_failed"] for r in done.values()), mode=progress)
     interrupted = False
+    stopped = False
     ran = 0
     t_manifest = time.monotonic()
     try:
         nominal = (manifest_old or {}).get("nominal")
         if nominal is None or not (out / ds.NOMINAL).is_file():
             nominal = _fly_nominal(out, spec, runner, hschema)
-        for res in iter_chunk_results(tasks(), jobs=jobs, backend=backend, scheduler=scheduler):
+        results = iter_chunk_results(tasks(), jobs=jobs, backend=backend, scheduler=scheduler)
+        if stop is not None and _prefix_runs(done, chunks) and stop(out, _prefix_runs(done, chunks)):
+            stopped = True
+        for res in (() if stopped else results):
             k, a, b = chunks[res.index]
             done[k] = _write_chunk(out, res, a, b, samples, seed, schema, hschema, policy, prov, versions)
             ran += 1
@@ -248,6 +258,12 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
             if time.monotonic() - t_manifest > _MANIFEST_EVERY_S:
                 ds.write_json_atomic(manifest("running"), manifest_path)
                 t_manifest = time.monotonic()
+            if stop is not None and len(done) < len(chunks):
+                m = _prefix_runs(done, chunks)
+                if m and stop(out, m):
+                    stopped = True
+                    break
+        results.close()
     except KeyboardInterrupt:
         interrupted = True
     except BaseException:
@@ -262,12 +278,24 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     n_done = sum(r["rows"] for r in done.values())
     n_failed = sum(r["n_failed"] for r in done.values())
     note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command to resume"
-            if interrupted else f"{n_done} runs, {n_failed} failed -> {out}")
+            if interrupted else f"{n_done} runs, {n_failed} failed -> {out}"
+            + (" (stopped: decided)" if stopped else ""))
     prog.close(note)
-    ds.write_json_atomic(manifest("complete" if complete else "incomplete"), manifest_path)
+    ds.write_json_atomic(manifest("complete" if complete else ("stopped" if stopped else "incomplete")),
+                         manifest_path)
     return CampaignResult(out_dir=out, n_runs=n_runs, n_done=n_done, n_failed=n_failed, chunks_total=len(chunks),
                           chunks_run=ran, chunks_skipped=skipped, wall_s=time.monotonic() - t_start,
-                          interrupted=interrupted)
+                          interrupted=interrupted, stopped=stopped)
+
+
+def _prefix_runs(done: dict, chunks: list) -> int:
+    """Runs in the longest prefix of complete chunks (0, 1, ... without a gap)."""
+    m = 0
+    for k, _a, b in chunks:
+        if k not in done:
+            break
+        m = b
+    return m
 
 
 def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:

@@ -51,6 +51,13 @@ def add_cli(subparsers) -> None:
     p.add_argument("--base", default=None, help="override the spec's base case (built-in name or case file)")
     p.add_argument("--progress", choices=("auto", "tqdm", "log", "none"), default="auto",
                    help="progress display (auto: a bar on a TTY, log lines otherwise)")
+    q = p.add_argument_group("sequential stopping (--until-decided)")
+    q.add_argument("--until-decided", action="store_true",
+                   help="run chunk after chunk (at most -n runs) until the requirements' verdict is PASS or FAIL "
+                        "by an anytime-valid test (beta-binomial mixture, Howard et al. 2021); needs --design random")
+    q.add_argument("--requirements", default=None, help="requirements TOML (default pipelines/requirements.toml)")
+    q.add_argument("--max-failure-rate", type=float, default=0.01, help="allowed failure rate (default 0.01)")
+    q.add_argument("--confidence", type=float, default=0.95, help="confidence (default 0.95)")
     p.set_defaults(func=cmd_run, handler=cmd_run)
 
     r = subparsers.add_parser(
@@ -64,13 +71,59 @@ def add_cli(subparsers) -> None:
     r.set_defaults(func=cmd_rerun, handler=cmd_rerun)
 
 
+def sequential_stop(requirements, max_failure_rate: float, confidence: float, log=None):
+    """``(stop, state)`` for ``run_campaign(stop=...)``: after each chunk, the failures k among the first n runs
+    (every requirement, failed integrations included) decide by :class:`mc.analysis.stats.SequentialTest`;
+    ``state`` holds the last k, n and verdict."""
+    import numpy as np
+    from ..analysis.dataset import derived_columns
+    from ..analysis.requirements import load_requirements
+    from ..analysis.stats import INCONCLUSIVE, SequentialTest
+    from ..campaign.dataset import read_summary
+    reqs = load_requirements(requirements)
+    try:
+        test = SequentialTest(max_failure_rate, confidence)
+    except ValueError as exc:
+        from mc.errors import InputError
+        raise InputError(f"--max-failure-rate/--confidence: {exc}") from None
+    state = {"k": 0, "n": 0, "verdict": INCONCLUSIVE, "allowed": max_failure_rate, "confidence": confidence,
+             "method": "beta-binomial mixture martingale (Howard et al. 2021), Beta(a, b) prior",
+             "prior_a": test.a, "prior_b": test.b, "requirements": str(reqs.path), "looks": []}
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+
+    def stop(out, n_prefix: int) -> bool:
+        df = read_summary(out)
+        df = derived_columns(df[df["run_id"] < n_prefix].reset_index(drop=True))
+        fail = np.zeros(len(df), bool)
+        for c in reqs.criteria:
+            fail |= ~c.passes(df)
+        k, n = int(fail.sum()), len(df)
+        v = test.verdict(k, n)
+        state.update(k=k, n=n, verdict=v)
+        state["looks"].append([n, k])
+        log(f"[mc run] sequential look: {k} failing of the first {n} runs -> {v}")
+        return v != INCONCLUSIVE
+
+    return stop, state
+
+
 def cmd_run(ns: argparse.Namespace) -> int:
     from ..campaign.api import run_campaign
+    stop, state = None, None
     try:
+        if ns.until_decided:
+            from ..campaign.sampling import resolve_design
+            from ..campaign.spec import load_spec
+            design = resolve_design(load_spec(ns.spec, base=ns.base), ns.design)
+            if design != "random":
+                from mc.errors import InputError
+                raise InputError(f"--until-decided: the sequential test needs i.i.d. runs (--design random), "
+                                 f"the campaign's design is {design}")
+            stop, state = sequential_stop(ns.requirements, ns.max_failure_rate, ns.confidence)
         res = run_campaign(ns.spec, ns.n, ns.out, seed=ns.seed, design=ns.design, jobs=ns.jobs, backend=ns.backend,
                            scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size, history=ns.history,
                            progress=None if ns.progress == "auto" else ns.progress,
-                           run_budget_s=ns.run_budget, base=ns.base)
+                           run_budget_s=ns.run_budget, base=ns.base, stop=stop)
     except McError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2
@@ -78,7 +131,16 @@ def cmd_run(ns: argparse.Namespace) -> int:
         return 130
     print(f"{res.out_dir}: {res.n_done}/{res.n_runs} runs, {res.n_failed} failed "
           f"({res.chunks_run} chunks run, {res.chunks_skipped} kept) in {res.wall_s:.1f} s")
-    return 0
+    if state is None:
+        return 0
+    if not res.stopped and res.complete:     # the last look: all N runs
+        stop(res.out_dir, res.n_runs)
+    write_atomic_with(Path(res.out_dir) / "sequential.json",
+                      lambda tmp: Path(tmp).write_text(json.dumps(state, indent=1) + "\n"))
+    print(f"sequential verdict: {state['verdict']}: {state['k']} failing of the first {state['n']} runs "
+          f"(allowed {state['allowed']:g}, confidence {state['confidence']:g}, anytime-valid"
+          + (f"; N = {res.n_runs} reached undecided" if state["verdict"] == "INCONCLUSIVE" else "") + ")")
+    return 0 if state["verdict"] == "PASS" else 1
 
 
 def _jsonable(v):
