@@ -8,7 +8,6 @@ import sys
 import time
 
 import psutil
-import pytest
 
 SCRIPT = """
 import sys

@@ -135,7 +135,7 @@ def _rows_of(samples: pd.DataFrame, a: int, b: int) -> list[dict]:
 
 
 def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: str | None = None, jobs: int = 1,
-                 backend: str = "loky", scheduler: str | None = None, resume: bool = True,
+                 backend: str = "loky", scheduler: str | None = None, resume: bool = False,
                  chunk_size: int | None = None, history="all", runner=None, progress=None,
                  run_budget=None, base: str | Case | None = None,
                  chunk_watchdog_s: float | None = None, stop=None) -> CampaignResult:
@@ -290,10 +290,8 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     stopped = False
     ran = 0
     t_manifest = time.monotonic()
+    nominal = (manifest_old or {}).get("nominal")
     try:
-        nominal = (manifest_old or {}).get("nominal")
-        if nominal is None or not (out / ds.NOMINAL).is_file():
-            nominal = _fly_nominal(out, spec, runner, hschema)
         results = iter_chunk_results(tasks(), jobs=jobs, backend=backend, scheduler=scheduler)
         if stop is not None and _prefix_runs(done, chunks) and stop(out, _prefix_runs(done, chunks)):
             stopped = True
@@ -311,6 +309,8 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
                     stopped = True
                     break
         results.close()
+        if (len(done) == len(chunks) or stopped) and (nominal is None or not (out / ds.NOMINAL).is_file()):
+            nominal = _fly_nominal(out, spec, runner, hschema)  # once, when the campaign is complete or decided
     except KeyboardInterrupt:
         interrupted = True
     except BaseException:
@@ -324,7 +324,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     complete = len(done) == len(chunks)
     n_done = sum(r["rows"] for r in done.values())
     n_failed = sum(r["n_failed"] for r in done.values())
-    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command to resume"
+    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command with --resume to continue"
             if interrupted else f"{n_done} runs, {n_failed} failed -> {out}"
             + (" (stopped: decided)" if stopped else ""))
     prog.close(note)
@@ -346,7 +346,8 @@ def _prefix_runs(done: dict, chunks: list) -> int:
 
 
 def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
-    """Fly the undispersed base case with the campaign's runner and store it in the dataset (history as
+    """Fly the undispersed base case with the campaign's runner (after the last chunk, so that a resumed
+    campaign writes its chunks exactly as an uninterrupted one) and store it in the dataset (history as
     ``nominal.parquet``, run_id -1; the real simulator's program as ``program.parquet``), so that the
     analysis overlays the nominal without running the simulator.  Returns the manifest's record."""
     rec, hist, _ = run_one(runner, spec.base, ds.NOMINAL_RUN_ID, want_history=True)
