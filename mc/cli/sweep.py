@@ -25,7 +25,7 @@ def add_cli(subparsers) -> None:
     p.add_argument("--jobs", type=int, default=1, help="parallel workers per point campaign (default 1)")
     p.add_argument("--backend", choices=("loky", "threads", "dask"), default="loky")
     p.add_argument("--run-budget", default=None, metavar="N|rhs=N,events=M",
-                   help="deterministic per-run budgets (right-hand-side evaluations, located events), as for mc run")
+                   help="deterministic per-run integrator budgets, as for mc run")
     p.add_argument("--report", default=None, help="report directory (default OUT/report)")
     p.add_argument("--no-report", action="store_true", help="do not write the report")
     p.add_argument("--progress", choices=("auto", "tqdm", "log", "none"), default="auto")
