@@ -13,7 +13,6 @@ import json
 import math
 import sys
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -85,11 +84,22 @@ class CheckResult:
     overall: CriterionResult
     tolerances: list[ToleranceResult] = field(default_factory=list)
     manifest: dict = field(default_factory=dict)
+    incomplete: str = ""            # one line when the campaign holds fewer runs than planned
+    allow_incomplete: bool = False  # judge the runs done as if they were the campaign (asked explicitly)
+
+    @property
+    def statistical_verdict(self) -> str:
+        """PASS, FAIL or INCONCLUSIVE on the overall failure rate of the runs present."""
+        return verdict(self.overall.k, self.overall.n, self.max_failure_rate, self.confidence)
 
     @property
     def verdict(self) -> str:
-        """PASS, FAIL or INCONCLUSIVE on the overall failure rate."""
-        return verdict(self.overall.k, self.overall.n, self.max_failure_rate, self.confidence)
+        """The statistical verdict, except that an incomplete campaign is never a PASS (INCONCLUSIVE)
+        unless ``allow_incomplete``: runs that were never made must not pass by being left out."""
+        v = self.statistical_verdict
+        if v == PASS and self.incomplete and not self.allow_incomplete:
+            return INCONCLUSIVE
+        return v
 
     @property
     def passed(self) -> bool:
@@ -116,10 +126,15 @@ class CheckResult:
         o = self.overall
         head = (f"verdict: {self.verdict}: overall failure rate {o.k}/{o.n}, {cl} bounds "
                 f"[{_pct(o.lower)}, {_pct(o.upper)}] vs allowed {_pct(self.max_failure_rate)}")
+        if self.incomplete:
+            head += (" (judged on the runs done: --allow-incomplete)" if self.allow_incomplete else
+                     " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)")
         if self.verdict == PASS:
-            return head + f" (upper bound < allowed)"
+            return head + " (upper bound < allowed)"
         if self.verdict == FAIL:
-            return head + f" (lower bound > allowed)"
+            return head + " (lower bound > allowed)"
+        if self.statistical_verdict == PASS:
+            return head + " (upper bound < allowed on the runs done)"
         return (head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "
                 f"{self.failures_to_fail} further failures would FAIL")
 
@@ -131,6 +146,7 @@ class CheckResult:
         return dict(campaign=self.campaign, requirements=self.requirements, n=self.n,
                     max_failure_rate=self.max_failure_rate, confidence=self.confidence,
                     verdict=self.verdict, passed=self.passed, exit_code=self.exit_code,
+                    incomplete=self.incomplete, allow_incomplete=self.allow_incomplete,
                     runs_to_pass=self.runs_to_pass, failures_to_fail=self.failures_to_fail,
                     overall=crit(self.overall), criteria=[crit(c) for c in self.criteria],
                     tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances])
@@ -162,7 +178,7 @@ def _result(name, label, reason, fail_mask, run_ids, confidence, max_rate) -> Cr
 
 
 def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0.01,
-             confidence: float = 0.95) -> CheckResult:
+             confidence: float = 0.95, *, allow_incomplete: bool = False) -> CheckResult:
     if not 0 < max_failure_rate < 1:
         raise InputError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
     if not 0 < confidence < 1:
@@ -189,11 +205,12 @@ def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0
                                     runs_needed=runs_needed_tolerance(t.coverage, t.confidence)))
     return CheckResult(campaign=str(campaign.path), requirements=reqs.path, n=len(df),
                        max_failure_rate=max_failure_rate, confidence=confidence, criteria=results,
-                       overall=overall, tolerances=tols, manifest=campaign.manifest)
+                       overall=overall, tolerances=tols, manifest=campaign.manifest,
+                       incomplete=campaign.incomplete, allow_incomplete=allow_incomplete)
 
 
 def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, confidence: float = 0.95,
-          *, print_table: bool = True, file=None) -> CheckResult:
+          *, print_table: bool = True, file=None, allow_incomplete: bool = False) -> CheckResult:
     """Evaluate a campaign directory against a requirements TOML and print the verdict table.
 
     Raises :class:`mc.errors.InputError` for bad input (missing campaign, bad TOML, unknown column).
@@ -201,7 +218,7 @@ def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, 
     """
     reqs = load_requirements(requirements_path)
     camp = load_campaign(campaign_dir)
-    res = evaluate(camp, reqs, max_failure_rate, confidence)
+    res = evaluate(camp, reqs, max_failure_rate, confidence, allow_incomplete=allow_incomplete)
     if print_table:
         print(format_table(res), file=file or sys.stdout)
     return res
@@ -223,7 +240,8 @@ def format_table(res: CheckResult) -> str:
                      str(c.runs_needed) if c.runs_needed is not None else "-"))
     w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     line = lambda r: "  ".join(s.ljust(w[i]) if i == 0 else s.rjust(w[i]) for i, s in enumerate(r))
-    out = [f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
+    out = [incomplete_banner(res)] if res.incomplete else []
+    out += [f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
            f"seed={res.manifest.get('seed', '?')})  requirements {res.requirements}",
            line(head), line(tuple("-" * x for x in w))]
     out += [line(r) for r in rows[:-1]]
@@ -233,6 +251,13 @@ def format_table(res: CheckResult) -> str:
         out.append("tolerance: " + t.text)
     out.append(res.verdict_line())
     return "\n".join(out)
+
+
+def incomplete_banner(res: CheckResult) -> str:
+    """The line that heads ``mc check`` and ``mc report`` for an incomplete campaign."""
+    how = ("verdict on the runs done, as asked (--allow-incomplete)" if res.allow_incomplete
+           else "no PASS until it is complete (resume it with the same mc run command)")
+    return f"{res.incomplete}: {how}"
 
 
 def check_exit_code(campaign_dir, requirements_path=None, max_failure_rate=0.01, confidence=0.95) -> int:

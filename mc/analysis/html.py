@@ -16,7 +16,7 @@ import pandas as pd
 
 from mc.paths import OwnedDir
 
-from .check import CheckResult, evaluate
+from .check import CheckResult, evaluate, incomplete_banner
 from .dataset import Campaign, load_campaign
 from .envelopes import compute_envelopes, load_nominal
 from .requirements import Requirements, load_requirements
@@ -33,6 +33,7 @@ th{background:#f3f3f3;text-align:left} td.num{text-align:right;font-variant-nume
 tr.fail td{background:#fdecea} tr.pass td{background:#edf7ed} tr.overall td{font-weight:600}
 .verdict{display:inline-block;padding:6px 14px;border-radius:4px;font-weight:700;font-size:1.2em;color:#fff}
 .verdict.PASS{background:#2e7d32} .verdict.FAIL{background:#c62828} .verdict.INCONCLUSIVE{background:#ef6c00}
+.banner{background:#fff3e0;border:2px solid #ef6c00;padding:8px 12px;font-weight:600}
 figure{margin:1em 0} figure img{max-width:100%;border:1px solid #eee} figcaption{font-size:.85em;color:#555}
 pre{background:#f7f7f7;padding:8px;overflow-x:auto;font-size:.8em} code{font-size:.9em}
 .note{color:#666;font-size:.85em} .small{font-size:.8em}
@@ -114,6 +115,11 @@ def _verdict_html(res: CheckResult) -> str:
             f"<th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
             f"<th>reason</th></tr>{''.join(rows)}</table>"
             + (f"<p>Distribution-free tolerance bounds (order statistics):</p><ul>{tol}</ul>" if tol else ""))
+
+
+def _incomplete_html(res: CheckResult) -> str:
+    """The banner at the top of the report of an incomplete campaign (empty otherwise)."""
+    return f"<p class=banner>{E(incomplete_banner(res))}</p>\n" if res.incomplete else ""
 
 
 def _identity_html(camp: Campaign) -> str:
@@ -209,7 +215,7 @@ def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportRe
 def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None, *, nominal=None,
                    max_failure_rate: float = 0.01, confidence: float = 0.95,
                    n_boot: int = 100, memory_budget_mb: float = 512.0, n_worst: int = 10,
-                   campaign_arg: str | None = None, log=None) -> ReportResult:
+                   campaign_arg: str | None = None, log=None, allow_incomplete: bool = False) -> ReportResult:
     """The report's files, written into ``stage`` (their final folder is ``out``)."""
     from . import plots
     from .sensitivity import sensitivity
@@ -219,7 +225,9 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
     reqs = load_requirements(requirements_path)
     camp = load_campaign(campaign_dir)
     notes = []
-    res = evaluate(camp, reqs, max_failure_rate, confidence)
+    res = evaluate(camp, reqs, max_failure_rate, confidence, allow_incomplete=allow_incomplete)
+    if res.incomplete:
+        log(f"mc report: {incomplete_banner(res)}")
     worst, what = worst_runs(camp, reqs, n_worst)
     phases = {"load+check": time.perf_counter() - t0}
     tp = time.perf_counter()
@@ -277,7 +285,7 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
 <meta name="viewport" content="width=device-width, initial-scale=1"><style>{CSS}</style></head>
 <body>
 <h1>Dispersion report: {E(camp.name)}</h1>
-<p class=note>tether-mc Monte Carlo campaign of the deployment of the rotating triangular tethered formation.
+{_incomplete_html(res)}<p class=note>tether-mc Monte Carlo campaign of the deployment of the rotating triangular tethered formation.
 Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code>.</p>
 <h2 id="identity">Campaign</h2>
 {_identity_html(camp)}

@@ -6,8 +6,12 @@ workers.  Backends: sequential (jobs=1), ``loky`` processes, ``threads`` (the re
 nogil numba kernel), ``dask`` (joblib's dask backend on a dask.distributed Client: a LocalCluster of
 ``jobs`` workers, or ``scheduler="tcp://host:port"``).
 
-Whatever a runner does (raise, return garbage, overrun its budget) becomes a failed row; nothing
-a single run does stops the campaign.
+Whatever a runner does (raise, return garbage) becomes a failed row; nothing a single run does stops
+the campaign.  Runs are bounded by deterministic budgets inside the integrator (the case's
+``max_rhs_evals`` / ``max_events``, set for a campaign by ``mc run --run-budget``), so a run gets the
+same status on any machine.  The wall-clock watchdog of a chunk (``--chunk-watchdog``, off by default)
+is only the last resort: once it has expired, the chunk's remaining runs are not started and are
+recorded as such (status 102 watchdog, machine-dependent by nature).
 """
 from __future__ import annotations
 
@@ -29,7 +33,7 @@ from mc.errors import InputError
 from mc.outputs import HISTORY, HISTORY_BY_NAME, round_outward
 
 from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
-                    STATUS_OVER_BUDGET, SUMMARY_KEYS)
+                    STATUS_WATCHDOG, SUMMARY_KEYS)
 
 __all__ = ["HistoryPolicy", "parse_history", "ChunkTask", "execute_chunk", "run_one", "iter_chunk_results",
            "Progress", "SimulatorRunner", "BACKENDS", "one_line"]
@@ -223,8 +227,7 @@ def _history_arrays(history) -> tuple[dict | None, str | None]:
     return arrays, None
 
 
-def run_one(runner, case, run_id: int, *, budget_s: float | None = None,
-            want_history: bool = True) -> tuple[dict, dict | None, Any]:
+def run_one(runner, case, run_id: int, *, want_history: bool = True) -> tuple[dict, dict | None, Any]:
     """Run one case with fault isolation: (record, history arrays or None, raw output or None)."""
     t0 = time.perf_counter()
     if isinstance(case, str):  # the parent could not build the case
@@ -247,9 +250,6 @@ def run_one(runner, case, run_id: int, *, budget_s: float | None = None,
                  "wall_s": rec.get("wall_s") or elapsed}, None, out)
     if rec.get("wall_s") is None:
         rec["wall_s"] = elapsed
-    if budget_s is not None and elapsed > budget_s and rec["status"] == 0:
-        rec["status"] = STATUS_OVER_BUDGET
-        rec["fail_reason"] = f"over budget: {elapsed:.3g} s > {budget_s:g} s"
     return rec, hist, out
 
 
@@ -260,7 +260,8 @@ class ChunkTask:
     cases: list                       # Case, or the one-line error text when the case was invalid
     runner: Any                       # callable(Case) -> RunOutput (see mc.campaign.types.Runner)
     history: HistoryPolicy = field(default_factory=HistoryPolicy)
-    budget_s: float | None = None
+    watchdog_s: float | None = None   # wall-clock watchdog of the whole chunk (last resort), None: off
+    parent_pid: int = field(default_factory=os.getpid)   # the campaign's main process (workers die with it)
 
 
 @dataclass
@@ -273,13 +274,54 @@ class ChunkResult:
     host: str
 
 
+_WATCHED: dict[int, bool] = {}
+PARENT_POLL_S = 0.5
+"""How often a worker process checks that the campaign's main process is still alive."""
+
+
+def _parent_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # pragma: no cover - alive, but not ours
+        return True
+    return True
+
+
+def watch_parent(parent_pid: int) -> None:
+    """In a worker process (loky, dask): a daemon thread that ends the process as soon as the campaign's
+    main process is gone (SIGKILL, OOM killer), so that no worker outlives it.  Nothing in-process."""
+    if parent_pid == os.getpid() or parent_pid in _WATCHED:
+        return
+    _WATCHED[parent_pid] = True
+    import threading
+    first_ppid = os.getppid()
+
+    def loop():
+        while True:
+            time.sleep(PARENT_POLL_S)
+            ppid = os.getppid()
+            if not _parent_alive(parent_pid) or (ppid != first_ppid and ppid == 1):
+                os._exit(1)
+
+    threading.Thread(target=loop, name="mc-parent-watch", daemon=True).start()
+
+
 def execute_chunk(task: ChunkTask) -> ChunkResult:
     """Run every case of a chunk (in a worker); never raises for a run's sake."""
+    watch_parent(task.parent_pid)
     t0 = time.perf_counter()
     records, hist_parts = [], []
     for rid, case in zip(task.run_ids, task.cases):
-        want = task.history.keep(rid, True) or task.history.keep(rid, False)
-        rec, hist, _ = run_one(task.runner, case, rid, budget_s=task.budget_s, want_history=want)
+        elapsed = time.perf_counter() - t0
+        if task.watchdog_s is not None and elapsed > task.watchdog_s:
+            rec, hist = {"status": STATUS_WATCHDOG,
+                         "fail_reason": f"not run: the chunk's wall-clock watchdog expired ({elapsed:.3g} s > "
+                                        f"{task.watchdog_s:g} s; last resort, machine-dependent)"}, None
+        else:
+            want = task.history.keep(rid, True) or task.history.keep(rid, False)
+            rec, hist, _ = run_one(task.runner, case, rid, want_history=want)
         rec["run_id"] = rid
         records.append(rec)
         if hist is not None and task.history.keep(rid, rec["status"] != 0):
