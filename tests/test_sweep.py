@@ -1,6 +1,7 @@
 """Design sweeps (mc sweep): common random numbers, per-point programs, recovery of a known failure
 curve by the sweep report's statistics, resume after SIGKILL, and the one-line error contract."""
 import json
+import math
 import os
 import signal
 import subprocess
@@ -283,3 +284,17 @@ def test_pipeline_sweep_stage_runs_the_real_simulator(tmp_path):
     summ = json.loads((tmp_path / "out" / "report" / "sweep_summary.json").read_text())
     assert rc == (0 if summ["recommended"] else 1)
     assert [p["n"] for p in summ["points"]] == [1, 1]
+
+
+def test_a_point_whose_program_never_settles_reports_its_final_state():
+    """T_min = 0.4 N: the nominal program stops short of L_d (468 m, docs/MODEL.md finding 2), its t99 is
+    NaN; the output grid must still reach t_end (it once collapsed to t = 0, the initial state)."""
+    from mc.model.case import load_case
+    from mc.model.geosetup import output_grid
+    from mc.model.simulate import run_case
+    case = load_case("nominal").replace(T_min_N=0.4)
+    t = output_grid(case, math.nan)
+    assert t[0] == 0.0 and t[-1] == case.t_end_s and np.all(np.diff(t) > 0)
+    s = run_case(case, history=False).summary
+    assert math.isnan(s["t_settle_s"]) and not s["formed"]
+    assert 460.0 < s["side_final_1"] < 475.0 and 0.01 < s["omega_final"] < 0.02

@@ -76,7 +76,10 @@ def output_grid(case: Case, t_settle_s: float) -> np.ndarray:
     minimum and maximum of the tensions and angles over every interval, so a coarse step loses no peak."""
     if case.n_out >= 2:
         return np.linspace(0.0, case.t_end_s, case.n_out)
-    ts = min(max(float(t_settle_s), 0.0), case.t_end_s)
+    ts = float(t_settle_s)
+    if not math.isfinite(ts):   # a program that never settles (t99 NaN): the whole run is deployment
+        ts = case.t_end_s
+    ts = min(max(ts, 0.0), case.t_end_s)
     n1 = max(int(math.ceil(ts / case.dt_out_deploy_s - 1e-9)), 1) if ts > 0 else 0
     n2 = max(int(math.ceil((case.t_end_s - ts) / case.dt_out_settled_s - 1e-9)), 1) if case.t_end_s > ts else 0
     parts = [np.linspace(0.0, ts, n1 + 1)] if n1 else [np.zeros(1)]
