@@ -27,34 +27,22 @@ __all__ = ["load_case", "run_case", "load_spec", "run_campaign", "open_campaign"
 
 def __getattr__(name):  # lazy (PEP 562): ``import mc`` must not load numba, pandas or matplotlib
     if name == "load_case":
-        from .model.case import load_case
-
-        return load_case
-    if name == "run_case":
-        from .model.simulate import run_case
-
-        return run_case
-    if name == "load_spec":
-        from .campaign.spec import load_spec
-
-        return load_spec
-    if name == "run_campaign":
-        from .campaign.api import run_campaign
-
-        return run_campaign
-    if name == "open_campaign":
-        from .analysis.dataset import load_campaign
-
-        return load_campaign
-    if name == "check":
-        from .analysis.check import check
-
-        return check
-    if name == "make_report":
-        from .analysis.html import make_report
-
-        return make_report
-    raise AttributeError(f"module 'mc' has no attribute {name!r}")
+        from .model.case import load_case as obj
+    elif name == "run_case":
+        from .model.simulate import run_case as obj
+    elif name == "load_spec":
+        from .campaign.spec import load_spec as obj
+    elif name == "run_campaign":
+        from .campaign.api import run_campaign as obj
+    elif name == "open_campaign":
+        from .analysis.dataset import load_campaign as obj
+    elif name == "check":
+        from .analysis.check import check as obj
+    elif name == "make_report":
+        from .analysis.html import make_report as obj
+    else:
+        raise AttributeError(f"module 'mc' has no attribute {name!r}")
+    return obj
 
 
 def __dir__():

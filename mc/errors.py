@@ -9,12 +9,14 @@ EXIT_OK = 0
 EXIT_NOT_PASS = 1
 EXIT_INPUT = 2
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
 
 EXIT_CODES = {
     EXIT_OK: "success; for a verdict: PASS",
     EXIT_NOT_PASS: "the verdict is not a PASS (FAIL, INCONCLUSIVE or an incomplete campaign), or a rerun differs",
     EXIT_INPUT: "broken input: a bad case, spec, requirements, pipeline, option or path; nothing was written",
     EXIT_INTERRUPTED: "interrupted (Ctrl-C / SIGTERM); finished chunks are kept and --resume continues",
+    EXIT_BROKEN_PIPE: "stdout closed under the command (`mc params | head`): 128 + SIGPIPE, as Unix tools report",
 }
 
 

@@ -107,7 +107,7 @@ def test_bad_base_case(tmp_path):
 
 
 def test_cli_bad_spec_exit_2(tmp_path, capsys):
-    from mc.cli.campaign import main
+    from mc.cli import main
     p = write(tmp_path, "[params.masses_kg]\ndist = \"normal\"\nsigma = 0.1\n")
     rc = main(["run", str(p), "-n", "3", "--out", str(tmp_path / "o")])
     err = capsys.readouterr().err.strip()

@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from _make_fake_campaign import make_fake_campaign
-from mc.cli.report import main as report_main
+from mc.cli import main as report_main
 from mc.analysis.html import make_report
 
 ROOT = Path(__file__).resolve().parents[1]

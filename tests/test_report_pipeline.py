@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from mc.errors import McError
-from mc.cli.report import main as report_main
+from mc.cli import main as report_main
 from mc.cli.pipeline import load_pipeline, mc_command, run_pipeline
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,7 +10,7 @@ from scipy import stats
 
 from _make_fake_campaign import make_fake_campaign, make_saltelli_campaign
 from mc.errors import McError
-from mc.cli.report import main as report_main
+from mc.cli import main as report_main
 from mc.analysis.sensitivity import prcc, rank_correlations, sensitivity
 
 

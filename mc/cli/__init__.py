@@ -13,12 +13,9 @@ import sys
 import warnings
 from dataclasses import asdict
 
-from ..errors import EXIT_INTERRUPTED, McError
+from ..errors import EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, McError
 from ..model.case import apply_overrides, load_case, param_table
 from ..paths import check_output_file
-
-EXIT_BROKEN_PIPE = 141
-"""stdout closed under us (``| head``): 128 + SIGPIPE, as a tool killed by the broken pipe reports."""
 
 
 class _Parser(argparse.ArgumentParser):

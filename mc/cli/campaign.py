@@ -2,7 +2,7 @@
 
 The main CLI (mc/cli/__init__.py) calls :func:`add_cli` on its subparsers; each subcommand sets
 ``func`` (and ``handler``) to a function taking the argparse namespace and returning the exit
-code.  :func:`main` is a standalone entry (tests).
+code.
 
 Exit codes: 0 done (failed runs are data, not errors), 1 rerun differs / runner raised,
 2 bad spec or options (one line on stderr, nothing written), 130 interrupted (finished chunks kept).
@@ -18,7 +18,7 @@ import traceback
 from mc.errors import McError
 from mc.paths import check_output_file, write_atomic_with
 
-__all__ = ["add_cli", "cmd_run", "cmd_rerun", "main"]
+__all__ = ["add_cli", "cmd_run", "cmd_rerun"]
 
 
 def add_cli(subparsers) -> None:
@@ -144,11 +144,3 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
         else:
             print("  reproduced bit for bit" if not diffs else f"  {len(diffs)} output(s) differ from the stored row")
     return 1 if diffs else 0
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="mc")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_cli(sub)
-    ns = ap.parse_args(argv)
-    return ns.func(ns)

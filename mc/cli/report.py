@@ -2,7 +2,7 @@
 
 The main CLI (mc/cli/__init__.py) calls :func:`add_cli` on its sub-parsers; each sub-parser gets
 ``func=<handler>``: ``handler(args) -> int`` (0 pass/ok, 1 requirement not met, 2 bad input:
-one line on stderr).  :func:`main` runs them stand-alone (tests).
+one line on stderr).
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import sys
 
 from mc.errors import McError
 
-__all__ = ["add_cli", "cmd_check", "cmd_report", "cmd_sensitivity", "cmd_pipeline", "main"]
+__all__ = ["add_cli", "cmd_check", "cmd_report", "cmd_sensitivity", "cmd_pipeline"]
 
 
 def _err(cmd: str, exc: BaseException) -> int:
@@ -121,15 +121,3 @@ def add_cli(subparsers) -> None:
     p.add_argument("--set", action="append", metavar="STAGE.KEY=VALUE",
                    help="override a stage parameter, e.g. --set run.n=100 (repeatable)")
     p.set_defaults(func=cmd_pipeline)
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="mc")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_cli(sub)
-    args = ap.parse_args(argv)
-    return args.func(args)
-
-
-if __name__ == "__main__":
-    sys.exit(main())
