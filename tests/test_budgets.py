@@ -12,7 +12,7 @@ from mc.campaign import read_manifest, read_summary, rerun, run_campaign
 from mc.campaign.api import parse_run_budget
 from mc.campaign.execute import CampaignError
 from mc.cli import main
-from mc.core.status import MAX_RHS_EVALS, TOO_MANY_EVENTS
+from mc.status import MAX_RHS_EVALS, TOO_MANY_EVENTS
 from mc.model.case import Case
 
 

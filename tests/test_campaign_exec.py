@@ -15,8 +15,8 @@ from mc.model.case import builtin_case_names
 from mc.campaign import (CampaignError, compare_rerun, read_histories, read_manifest, read_summary, rerun,
                          run_campaign, sample, load_spec)
 from mc.campaign.fake import FakeRunner
-from mc.campaign.types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_WATCHDOG,
-                               SUMMARY_KEYS)
+from mc.campaign.types import HISTORY_KEYS, SUMMARY_KEYS
+from mc.status import BAD_OUTPUT, RUNNER_EXCEPTION, WATCHDOG
 
 BASE = "nominal" if "nominal" in builtin_case_names() else "paper_table"
 SPEC = f"""base = "{BASE}"
@@ -125,7 +125,7 @@ def test_runner_exception_is_a_failed_row(spec, tmp_path):
     res = run(spec, out, n=8, runner=FakeRunner(raise_ids=frozenset({3}), fail_ids=frozenset({5})))
     assert res.complete and res.n_failed == 2
     s = read_summary(out).set_index("run_id")
-    assert s.loc[3, "status"] == STATUS_EXCEPTION
+    assert s.loc[3, "status"] == RUNNER_EXCEPTION
     assert s.loc[3, "fail_reason"] == "RuntimeError: fake failure in run 3"
     assert np.isnan(s.loc[3, "omega_final"])
     assert s.loc[5, "status"] == 3 and s.loc[5, "fail_reason"] == "fake: integration failure"
@@ -139,14 +139,14 @@ def test_bad_output_and_budget_are_failed_rows(spec, tmp_path):
     res = run(spec, out, n=6, runner=BadOutputRunner())
     s = read_summary(out).set_index("run_id")
     assert res.n_failed == 3
-    assert s.loc[1, "status"] == STATUS_BAD_OUTPUT and "omega_final" in s.loc[1, "fail_reason"]
-    assert s.loc[2, "status"] == STATUS_BAD_OUTPUT and "T_2_max" in s.loc[2, "fail_reason"]
-    assert s.loc[3, "status"] == STATUS_BAD_OUTPUT
+    assert s.loc[1, "status"] == BAD_OUTPUT and "omega_final" in s.loc[1, "fail_reason"]
+    assert s.loc[2, "status"] == BAD_OUTPUT and "T_2_max" in s.loc[2, "fail_reason"]
+    assert s.loc[3, "status"] == BAD_OUTPUT
     out2 = tmp_path / "b"   # the wall-clock watchdog of a chunk: the last resort, recorded as such
     res = run(spec, out2, n=4, runner=FakeRunner(slow_ids=frozenset({1}), slow_s=0.3), chunk_watchdog_s=0.2,
               chunk_size=4)
     s = read_summary(out2).set_index("run_id")
-    assert res.n_failed == 2 and list(s["status"]) == [0, 0, STATUS_WATCHDOG, STATUS_WATCHDOG]
+    assert res.n_failed == 2 and list(s["status"]) == [0, 0, WATCHDOG, WATCHDOG]
     assert "watchdog expired" in s.loc[2, "fail_reason"] and "last resort" in s.loc[3, "fail_reason"]
 
 

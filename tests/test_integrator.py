@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mc.core import dopri5, models, status
+from mc import status
+from mc.core import dopri5, models
 from mc.core.dopri5 import integrate, integrate_fixed, solve
 from mc.core.models import MODEL_BLOWUP, MODEL_BOUNCE, MODEL_HARMONIC, MODEL_KEPLER, MODEL_POISON
 
@@ -292,7 +293,10 @@ def test_status_messages():
     codes = (status.OK, status.STEP_UNDERFLOW, status.MAX_RHS_EVALS, status.NONFINITE_STATE,
              status.TOO_MANY_EVENTS, status.INVALID_INPUT)
     assert codes == (0, 1, 2, 3, 4, 5)
-    assert set(status.STATUS_MESSAGES) == set(codes)
+    campaign = (status.RUNNER_EXCEPTION, status.INVALID_CASE, status.WATCHDOG, status.BAD_OUTPUT)
+    assert campaign == (100, 101, 102, 103)  # stored in datasets: the numbers never change
+    assert set(status.STATUS_MESSAGES) == set(codes) | set(campaign)  # every code named, one table
+    assert len({status.name(c) for c in status.STATUS_MESSAGES}) == len(status.STATUS_MESSAGES)
     assert status.describe(1).startswith("1 step_underflow:")
     assert status.name(4) == "too_many_events" and status.name(99) == "unknown"
 

@@ -32,8 +32,9 @@ from mc.errors import InputError
 
 from mc.outputs import HISTORY, HISTORY_BY_NAME, round_outward
 
-from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
-                    STATUS_WATCHDOG, SUMMARY_KEYS)
+from mc.status import BAD_OUTPUT, INVALID_CASE, RUNNER_EXCEPTION, WATCHDOG
+
+from .types import HISTORY_KEYS, SUMMARY_KEYS
 
 __all__ = ["HistoryPolicy", "parse_history", "ChunkTask", "execute_chunk", "run_one", "iter_chunk_results",
            "Progress", "SimulatorRunner", "BACKENDS", "one_line"]
@@ -231,11 +232,11 @@ def run_one(runner, case, run_id: int, *, want_history: bool = True) -> tuple[di
     """Run one case with fault isolation: (record, history arrays or None, raw output or None)."""
     t0 = time.perf_counter()
     if isinstance(case, str):  # the parent could not build the case
-        return {"status": STATUS_INVALID_CASE, "fail_reason": case[:300]}, None, None
+        return {"status": INVALID_CASE, "fail_reason": case[:300]}, None, None
     try:
         out = runner(case)
     except Exception as exc:  # noqa: BLE001 - fault isolation is the point
-        return ({"status": STATUS_EXCEPTION, "fail_reason": one_line(exc),
+        return ({"status": RUNNER_EXCEPTION, "fail_reason": one_line(exc),
                  "wall_s": time.perf_counter() - t0}, None, None)
     elapsed = time.perf_counter() - t0
     rec, problem = _normalise_summary(getattr(out, "summary", None))
@@ -246,7 +247,7 @@ def run_one(runner, case, run_id: int, *, want_history: bool = True) -> tuple[di
             problem = hproblem
     if problem is not None:
         keep = {k: v for k, v in rec.items() if k not in ("status", "fail_reason")}
-        return ({**keep, "status": STATUS_BAD_OUTPUT, "fail_reason": f"bad output: {problem}"[:300],
+        return ({**keep, "status": BAD_OUTPUT, "fail_reason": f"bad output: {problem}"[:300],
                  "wall_s": rec.get("wall_s") or elapsed}, None, out)
     if rec.get("wall_s") is None:
         rec["wall_s"] = elapsed
@@ -316,7 +317,7 @@ def execute_chunk(task: ChunkTask) -> ChunkResult:
     for rid, case in zip(task.run_ids, task.cases):
         elapsed = time.perf_counter() - t0
         if task.watchdog_s is not None and elapsed > task.watchdog_s:
-            rec, hist = {"status": STATUS_WATCHDOG,
+            rec, hist = {"status": WATCHDOG,
                          "fail_reason": f"not run: the chunk's wall-clock watchdog expired ({elapsed:.3g} s > "
                                         f"{task.watchdog_s:g} s; last resort, machine-dependent)"}, None
         else:

@@ -16,18 +16,8 @@ from mc.outputs import HISTORY, SUMMARY
 
 __all__ = [
     "RunOutput", "Runner",
-    "STATUS_OK", "STATUS_EXCEPTION", "STATUS_INVALID_CASE", "STATUS_WATCHDOG", "STATUS_BAD_OUTPUT",
-    "CAMPAIGN_STATUS", "SUMMARY_KEYS", "HISTORY_KEYS", "OUTPUT_UNITS", "NONDETERMINISTIC_COLUMNS",
+    "SUMMARY_KEYS", "HISTORY_KEYS", "OUTPUT_UNITS", "NONDETERMINISTIC_COLUMNS",
 ]
-
-# --- campaign-level status codes (the simulator uses 0 = ok and its own codes 1..99) ------------
-STATUS_OK = 0
-STATUS_EXCEPTION = 100      # the runner raised; fail_reason = the exception's one-line text
-STATUS_INVALID_CASE = 101   # the drawn parameters do not make a valid Case (should not happen: spec checks)
-STATUS_WATCHDOG = 102       # not run: its chunk's wall-clock watchdog had expired (the last resort; machine-dependent)
-STATUS_BAD_OUTPUT = 103     # the runner returned something that breaks the RunOutput contract
-CAMPAIGN_STATUS = {STATUS_EXCEPTION: "exception", STATUS_INVALID_CASE: "invalid_case",
-                   STATUS_WATCHDOG: "watchdog", STATUS_BAD_OUTPUT: "bad_output"}
 
 # --- the runner's summary contract: derived from the one output contract (mc/outputs.py) -------
 SUMMARY_KEYS: dict[str, tuple[str, str]] = {o.name: (o.dtype, o.unit) for o in SUMMARY if o.group != "meta"}

@@ -24,7 +24,7 @@ from numba import njit
 
 from . import tableau as _tb
 from .models import rhs, n_events as _n_events, n_work as _n_work, events, on_event, on_stop, observe, post_step
-from .status import (OK, STEP_UNDERFLOW, MAX_RHS_EVALS, NONFINITE_STATE, TOO_MANY_EVENTS,
+from ..status import (OK, STEP_UNDERFLOW, MAX_RHS_EVALS, NONFINITE_STATE, TOO_MANY_EVENTS,
                      INVALID_INPUT, describe)
 
 # ---------------------------------------------------------------- named constants
@@ -238,7 +238,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     Returns
     -------
     (status, t_reached, n_accepted, n_rejected, n_rhs, n_events) -- status codes in
-    mc.core.status; n_events counts located events (including one that caused
+    mc.status; n_events counts located events (including one that caused
     TOO_MANY_EVENTS).
 
     Work arrays (stages, scratch of models.n_work(model) floats) are allocated once per

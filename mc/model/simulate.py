@@ -18,7 +18,7 @@ from .case import Case
 from ..core import geocentric as g
 from ..core import models
 from ..core.dopri5 import integrate
-from ..core.status import OK, describe
+from ..status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
 from mc.outputs import HISTORY, SUMMARY
@@ -72,7 +72,7 @@ class SimResult:
 
     summary: output name -> scalar, one entry per column of the output contract
              (:data:`mc.outputs.SUMMARY`: unit and description of each); ``status`` 0 means the
-             integration reached t_end, otherwise ``fail_reason`` says why (:mod:`mc.core.status`).
+             integration reached t_end, otherwise ``fail_reason`` says why (:mod:`mc.status`).
     history: channel name -> array on the output grid (:data:`mc.outputs.HISTORY`; empty with
              ``history=False``).
     full:    with ``full=True``, every state and derived channel on the output grid (``mc simulate --out``).
