@@ -14,6 +14,7 @@ import json
 import math
 import sys
 import traceback
+from pathlib import Path
 
 from mc.errors import McError
 from mc.paths import check_output_file, write_atomic_with
