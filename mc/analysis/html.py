@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import html
 import json
+import logging
 import math
 import shlex
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -221,13 +221,13 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
     from .sensitivity import sensitivity
 
     t0 = time.perf_counter()
-    log = log or (lambda msg: print(msg, file=sys.stderr))
+    log = log or logging.getLogger(__name__).info
     reqs = load_requirements(requirements_path)
     camp = load_campaign(campaign_dir)
     notes = []
     res = evaluate(camp, reqs, max_failure_rate, confidence, allow_incomplete=allow_incomplete)
     if res.incomplete:
-        log(f"mc report: {incomplete_banner(res)}")
+        log(incomplete_banner(res))
     worst, what = worst_runs(camp, reqs, n_worst)
     phases = {"load+check": time.perf_counter() - t0}
     tp = time.perf_counter()
@@ -310,6 +310,6 @@ Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code>.</p>
     index = out / "index.html"
     (stage / "index.html").write_text(doc, encoding="utf-8")
     wall = time.perf_counter() - t0
-    log(f"mc report: wrote {index} ({len(images)} figures, {wall:.1f} s: "
+    log(f"wrote {index} ({len(images)} figures, {wall:.1f} s: "
         + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items()) + f"); verdict {verdict}")
     return ReportResult(index=index, images=images, check=res, notes=notes, wall_s=wall)

@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +24,8 @@ from .spec import Spec, case_to_dict, load_spec, parse_spec
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
 
 __all__ = ["run_campaign", "CampaignResult", "rerun", "default_chunk_size", "compare_rerun", "load_campaign_spec"]
+
+log = logging.getLogger(__name__)
 
 _MANIFEST_EVERY_S = 5.0
 
@@ -217,9 +219,9 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
     if manifest_old is not None:
         old_sw = manifest_old.get("software", {})
         if (old_sw.get("git_revision"), old_sw.get("mc")) != (prov["revision"], versions["mc"]):
-            print(f"[mc run] warning: resuming {out} with code revision {prov['revision']} (mc {versions['mc']}); "
-                  f"the campaign started with {old_sw.get('git_revision')} (mc {old_sw.get('mc')}); "
-                  f"each chunk records its own revision", file=sys.stderr)
+            log.warning("resuming %s with code revision %s (mc %s); the campaign started with %s (mc %s); "
+                        "each chunk records its own revision", out, prov["revision"], versions["mc"],
+                        old_sw.get("git_revision"), old_sw.get("mc"))
     records = ds.load_chunk_records(out)
     done: dict[int, dict] = {}
     for k, a, b in chunks:
@@ -229,7 +231,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
             if problem is None:
                 done[k] = rec
             else:
-                print(f"[mc run] chunk {k}: {problem}; re-running the chunk", file=sys.stderr)
+                log.warning("chunk %d: %s; re-running the chunk", k, problem)
                 ds.chunk_record_path(out, k).unlink(missing_ok=True)
     skipped = len(done)
 

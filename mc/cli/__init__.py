@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import os
 import sys
@@ -119,6 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
                  "triangular tethered formation (Zabolotnov & Chen 2023)")
     from ..version import __version__
     ap.add_argument("--version", action="version", version=f"tether-mc {__version__}")
+    ap.add_argument("-v", "--verbose", action="count", default=0, help="more log messages (-vv: debug)")
+    ap.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors in the log")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("params", help="list every case parameter with unit, default and source")
@@ -147,6 +150,28 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+class _LogFormat(logging.Formatter):
+    """``[mc.campaign.api] message`` for information, ``[...] warning: message`` above it."""
+
+    def format(self, record):
+        level = "" if record.levelno == logging.INFO else f"{record.levelname.lower()}: "
+        return f"[{record.name}] {level}{record.getMessage()}"
+
+
+def _configure_logging(verbose: int, quiet: bool) -> None:
+    """The ``mc`` loggers go to stderr (info by default; -q warnings; -v/-vv debug).  Progress bars and
+    lines are not log messages: they stay as they are."""
+    logger = logging.getLogger("mc")
+    for h in [h for h in logger.handlers if getattr(h, "mc_cli", False)]:
+        logger.removeHandler(h)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.mc_cli = True
+    handler.setFormatter(_LogFormat())
+    logger.addHandler(handler)
+    logger.setLevel(logging.WARNING if quiet else logging.DEBUG if verbose else logging.INFO)
+    logger.propagate = False
+
+
 def _silence_stdout() -> None:
     """After a closed pipe (``mc ... | head``): send what is left to /dev/null, so that neither our
     output nor the interpreter's final flush raises again."""
@@ -167,6 +192,7 @@ def main(argv=None) -> int:
     try:
         ap = build_parser()
         args = ap.parse_args(argv)
+        _configure_logging(args.verbose, args.quiet)
     except BrokenPipeError:  # --help into a closed pipe
         _silence_stdout()
         return EXIT_BROKEN_PIPE

@@ -36,6 +36,7 @@ failing, a bad requirements file, a missing campaign) returns 2, never a verdict
 """
 from __future__ import annotations
 
+import logging
 import shutil
 import subprocess
 import sys
@@ -159,7 +160,7 @@ def load_pipeline(path, overrides=None) -> dict:
 
 
 def _say(msg: str) -> None:
-    print(f"[pipeline] {msg}", file=sys.stderr, flush=True)
+    logging.getLogger(__name__).info(msg)
 
 
 def _stage_run(c: dict) -> int:
