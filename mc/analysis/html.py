@@ -208,7 +208,11 @@ def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportRe
     deleted, and nothing that the report's manifest does not list is ever deleted or replaced.  A
     failed report leaves the earlier one intact, and no new folder behind.
     """
-    with OwnedDir(out_dir, REPORT_MANIFEST, owner="mc report") as stage:
+    owned = OwnedDir(out_dir, REPORT_MANIFEST, owner="mc report")
+    owned.check()                                   # before any work, and before anything is created:
+    load_requirements(kw.get("requirements_path", requirements_path))   # bad inputs leave --out untouched
+    load_campaign(campaign_dir)
+    with owned as stage:
         return _render_report(campaign_dir, Path(out_dir), stage, requirements_path, **kw)
 
 
