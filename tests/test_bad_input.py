@@ -356,6 +356,8 @@ ROWS = [
     ("pipe-unknown-top", {"p.toml": "frobs = 1\n" + PIPE_OK}, PIPE, 2, "frobs: unknown key (expected name, stages"),
     ("pipe-name-bad", {"p.toml": "name = 3\n" + PIPE_OK}, PIPE, 2, "name: expected a string"),
     ("pipe-stages-bad", {"p.toml": 'stages = ["run", "deploy"]\n' + PIPE_OK}, PIPE, 2, "stages: expected a list"),
+    ("pipe-sweep-mixed", {"p.toml": 'stages = ["sweep", "check"]\n[sweep]\nsweep = "s.toml"\nout = "o"\n' + PIPE_OK},
+     PIPE, 2, "a design sweep is a pipeline of its own"),
     ("pipe-last-not-check", {"p.toml": 'stages = ["run", "report"]\n' + PIPE_OK}, PIPE, 2, "the last stage must be"),
     ("pipe-stage-not-table", {"p.toml": 'run = 3\n[check]\ncampaign = "c"\nmax_failure_rate = 0.5\n'}, PIPE, 2,
      "run: expected a table"),
