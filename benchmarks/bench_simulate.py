@@ -42,7 +42,9 @@ from numba import njit
 from scipy.integrate import solve_ivp
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+if not os.environ.get("PYTHONPATH"):
+    # PYTHONPATH=/work/wt-base runs this script against another checkout (side-by-side figures)
+    sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import mc.simulate as sim  # noqa: E402
@@ -113,9 +115,9 @@ def ns_per_call(loop, ts, ys, modes, params, target_s=0.25):
     loop(ts[:2], ys[:2], modes, params, 1)                    # compile
     n_rep = 1
     while True:
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         loop(ts, ys, modes, params, n_rep)
-        dt = time.perf_counter() - t0
+        dt = time.thread_time() - t0
         if dt > target_s or n_rep > 1 << 20:
             return dt / (n_rep * len(ts)) * 1e9
         n_rep *= 4
@@ -252,6 +254,79 @@ def section_cases(names, repeat, quick, notes):
     print("  estimate of the tight run's own error.")
     print()
     return rows
+
+
+# ---------------------------------------------------------------- section 0
+def section_acceptance(n_runs, seed, repeat):
+    """The figures issue 10 accepts on, measured in this one process: cost ratios of the median
+    dispersed run and of paper_table to the nominal run, us per accepted step of the nominal run
+    against 6 x one geo_rhs call, and steps / RHS evaluations / located events per run."""
+    from mc.campaign import case_for_run, load_spec, sample
+    import mc
+    print("=" * 118)
+    print(f"0. acceptance figures (issue 10), package {Path(mc.__file__).resolve().parent}")
+    print("=" * 118)
+    print("   integrator time of run_case(case, program, history=False) after JIT: CPU time of the calling thread")
+    print(f"   (time.thread_time, robust to other processes on a shared machine) ; per run the best of {repeat} repeats")
+    real_integrate = sim.integrate
+    clock = {}
+
+    def timed_integrate(*args, **kw):
+        c0 = time.thread_time()
+        out = real_integrate(*args, **kw)
+        clock["cpu"] = time.thread_time() - c0
+        return out
+
+    def best(case, program):
+        runs = []
+        for _ in range(repeat):
+            s = dict(sim.run_case(case, program, history=False).summary)
+            s["wall_s"] = clock["cpu"]
+            runs.append(s)
+        return min(runs, key=lambda s: s["wall_s"])
+
+    sim.integrate = timed_integrate
+
+    rows = {}
+    for name in ("nominal", "paper_table"):
+        case = load_case(name)
+        program = sim.nominal_program_for(case)
+        sim.run_case(case, program, history=False)                 # warm-up: JIT / cache load
+        rows[name] = (case, program, best(case, program))
+    spec = load_spec(str(ROOT / "dispersions" / "default.toml"))
+    df = sample(spec, seed, n_runs)
+    program = sim.nominal_program_for(spec.base)
+    disp = [best(case_for_run(spec, df.iloc[i]), program) for i in range(n_runs)]
+    nom = rows["nominal"][2]
+    col = lambda key: np.array([float(s[key]) for s in disp])
+    sim.integrate = real_integrate
+    print(f"   {'run':<34}{'CPU s':>9}{'steps':>10}{'rejected':>10}{'rhs evals':>11}{'events':>9}"
+          f"{'us/step':>9}{'x nominal':>10}")
+    for name in ("nominal", "paper_table"):
+        s = rows[name][2]
+        print(f"   {name:<34}{s['wall_s']:>9.4f}{s['steps']:>10d}{s['rejected']:>10d}{s['rhs_evals']:>11d}"
+              f"{s['events']:>9d}{s['wall_s'] / s['steps'] * 1e6:>9.3f}{s['wall_s'] / nom['wall_s']:>10.2f}")
+    med = {k: float(np.median(col(k))) for k in ("wall_s", "steps", "rejected", "rhs_evals", "events")}
+    print(f"   {f'{n_runs} x default.toml seed {seed}, median':<34}{med['wall_s']:>9.4f}{med['steps']:>10.0f}"
+          f"{med['rejected']:>10.0f}{med['rhs_evals']:>11.0f}{med['events']:>9.0f}"
+          f"{med['wall_s'] / med['steps'] * 1e6:>9.3f}{med['wall_s'] / nom['wall_s']:>10.2f}")
+    print(f"   {'   (min / max CPU s)':<34}{col('wall_s').min():>9.4f} / {col('wall_s').max():.4f};  "
+          f"failed runs {sum(s['status'] != 0 for s in disp)}")
+    case, program, _ = rows["nominal"]
+    setup = build_setup(case, program)
+    ts, ys = grid_states(case, setup)
+    ns_all = ns_per_call(_rhs_loop, ts, ys, np.ones(g.N_MODES, np.int64), setup.params)
+    ns_ev = ns_per_call(_events_loop, ts, ys, np.array([0, 1, 1, 1, 0, 0, 0], np.int64), setup.params)
+    us_step = nom["wall_s"] / nom["steps"] * 1e6
+    print()
+    print(f"   one geo_rhs call (all modes on): {ns_all:.0f} ns; one geo_events call: {ns_ev:.0f} ns")
+    print(f"   ACCEPT dispersed median / nominal      = {med['wall_s'] / nom['wall_s']:6.2f}   (target <= 3)")
+    print(f"   ACCEPT paper_table / nominal           = {rows['paper_table'][2]['wall_s'] / nom['wall_s']:6.2f}"
+          f"   (target <= 5)")
+    print(f"   ACCEPT nominal us/step / (6 x geo_rhs) = {us_step / (6 * ns_all * 1e-3):6.2f}   (target <= 1.3; "
+          f"{us_step:.3f} us per step, 6 x rhs = {6 * ns_all * 1e-3:.3f} us)")
+    print(f"   nominal run {nom['wall_s']:.4f} s CPU (must not exceed 73a1bba's in the same session)")
+    print()
 
 
 # ---------------------------------------------------------------- section 2
@@ -438,6 +513,12 @@ def main(argv=None) -> int:
     ap.add_argument("--window", type=float, default=None, help="solve_ivp window, s (default 200; --quick 50)")
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--rtol-only", action="store_true", help="also sweep rtol/100 with the atol left unchanged")
+    ap.add_argument("--acceptance", action="store_true",
+                    help="only section 0, the acceptance figures of issue 10 (about 1 min)")
+    ap.add_argument("--acc-runs", type=int, default=24, help="dispersed runs in section 0 (default 24)")
+    ap.add_argument("--acc-seed", type=int, default=99, help="their seed (default 99)")
+    ap.add_argument("--acc-repeat", type=int, default=3, help="repeats per run in section 0, best taken")
+    ap.add_argument("--skip-acceptance", action="store_true")
     ap.add_argument("--skip-cases", action="store_true")
     ap.add_argument("--skip-scipy", action="store_true")
     ap.add_argument("--skip-sweep", action="store_true")
@@ -454,6 +535,11 @@ def main(argv=None) -> int:
     print()
     notes: list[str] = []
     t0 = time.perf_counter()
+    if a.acceptance or not a.skip_acceptance:
+        section_acceptance(a.acc_runs, a.acc_seed, a.acc_repeat)
+    if a.acceptance:
+        print(f"total {time.perf_counter() - t0:.0f} s")
+        return 0
     if not a.skip_cases:
         section_cases(names, repeat, a.quick, notes)
     if not a.skip_scipy:

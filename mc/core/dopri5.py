@@ -23,7 +23,8 @@ import numpy as np
 from numba import njit
 
 from . import tableau as _tb
-from .models import rhs, n_events as _n_events, n_work as _n_work, events, on_event, on_stop, observe, post_step
+from .models import (rhs, n_events as _n_events, n_work as _n_work, events, event_one, on_event,
+                     on_stop, observe, post_step)
 from .status import (OK, STEP_UNDERFLOW, MAX_RHS_EVALS, NONFINITE_STATE, TOO_MANY_EVENTS,
                      INVALID_INPUT, describe)
 
@@ -35,8 +36,10 @@ ERROR_EXPONENT = float(_tb.ERROR_EXPONENT + 0.75 * _tb.BETA)   # HNW DOPRI5 expo
 BETA = float(_tb.BETA)
 ERR_OLD_MIN = float(_tb.ERR_OLD_MIN)
 MIN_STEP_ULPS = 10.0       # STEP_UNDERFLOW when |h| < 10 ulp(t)  (SciPy: 10*|nextafter(t)-t|)
-EVENT_TOL_ULPS = 4.0       # event bracket is shrunk to <= 4 ulp(t_new) in time
-EVENT_MAX_ITER = 200       # iteration cap of the Illinois root finder (never reached in practice)
+EPS = float(np.finfo(np.float64).eps)   # unit roundoff u (2.2e-16)
+EVENT_TOL_U = 100.0        # event time tolerance 100 u (|t| + |h|), SUNDIALS' (docs/MODEL.md)
+EVENT_MAX_ITER = 200       # iteration cap of the root finder (never reached in practice)
+DENSE_ERR_RATIO = 1.0      # bound of |dense output - re-taken step| / err at a switch (measured)
 STAGE_RHS = 6              # rhs evaluations per step attempt (FSAL)
 _H1_EXPONENT = 1.0 / (_tb.ERROR_ORDER + 1)   # initial-step formula, HNW II.4 (4.14)
 
@@ -164,49 +167,196 @@ def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1
 
 
 @njit(**_JIT)
-def _locate(model, k, t, h, y, K, modes, params, ga, gb, yint, gtmp, tol, work):
-    """Earliest crossing of event k on the dense output of the step [t, t+h]:
-    Illinois (modified regula falsi) on x in [0, 1] with g_k(x=0) = ga > 0 and
-    g_k(x=1) = gb <= 0 (Dowell & Jarratt 1971). Returns the right end x of the final
-    bracket (the side with g_k <= 0) once the bracket is narrower than tol (time units)."""
+def _locate(model, k, t, h, y, K, modes, params, ga, gb, xb, tol_x, yint, gtmp, work):
+    """Earliest crossing of event k on the dense output of the step [t, t+h]: Illinois
+    (modified regula falsi, Dowell & Jarratt 1971) on x in [0, 1], g_k(x=0) = ga > 0,
+    g_k(x=xb) = gb <= 0 (xb <= 1).  Each iterate is kept at least tol_x/2 inside the bracket, so that
+    once the secant point has converged the bracket closes on the next evaluation (as
+    SUNDIALS' rootfinder does).  Only g_k is evaluated (event_one).  (Anderson-Bjorck's
+    scaling was measured too: as fast on smooth g, 3x slower on the bouncing ball's C1 kink.)
+    Returns (x, n_iter): x the right end of the final bracket (the side with g_k <= 0) once the
+    bracket is narrower than tol_x."""
     a = 0.0
     fa = ga
-    b = 1.0
+    b = xb
     fb = gb
     side = 0
-    ah = abs(h)
-    for _ in range(EVENT_MAX_ITER):
-        if (b - a) * ah <= tol:
+    it = 0
+    while it < EVENT_MAX_ITER:
+        w = b - a
+        if w <= tol_x:
             break
-        x = b - fb * (b - a) / (fb - fa)
+        x = b - fb * w / (fb - fa)
+        m = 0.5 * tol_x
+        if w > 2.0 * tol_x:
+            m = min(m, 0.5 * w)
+        else:
+            m = 0.5 * w
+        if not (x >= a + m):
+            x = a + m
+        if not (x <= b - m):
+            x = b - m
         if not (x > a and x < b):
-            x = 0.5 * (a + b)
-            if not (x > a and x < b):
-                break
+            break
         _dense(y, K, h, x, yint)
-        events(model, t + x * h, yint, modes, params, gtmp, work)
-        fx = gtmp[k]
+        fx = event_one(model, k, t + x * h, yint, modes, params, gtmp, work)
+        it += 1
         if fx <= 0.0:
+            if side == -1:
+                fa *= 0.5          # b moved twice in a row: halve the stale end (Illinois)
             b = x
             fb = fx
+            side = -1
             if fx == 0.0:
                 break
-            if side == -1:
-                fa *= 0.5
-            side = -1
         else:
-            a = x
-            fa = fx
             if side == 1:
                 fb *= 0.5
+            a = x
+            fa = fx
             side = 1
-    return b
+    return b, it
+
+
+@njit(**_JIT)
+def _attempt_step(model, t, h_abs, target, min_step, y, f, modes, params, K, ytmp, y_new, work,
+                  rtol, atol, err_old, max_rhs, n_rhs):
+    """Step attempts from (t, y) until one is accepted (HNW II.4 controller with the PI term).
+
+    Returns (status, t_new, h, h_next, err_old, n_rhs, n_rejected) with h the accepted step,
+    h_next the proposal for the next one."""
+    rejected = False
+    nonfinite = False
+    n_rej = 0
+    while True:
+        if max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs:
+            return MAX_RHS_EVALS, t, 0.0, h_abs, err_old, n_rhs, n_rej
+        if h_abs < min_step:
+            st = NONFINITE_STATE if nonfinite else STEP_UNDERFLOW
+            return st, t, 0.0, h_abs, err_old, n_rhs, n_rej
+        t_new = t + h_abs
+        if t_new >= target:
+            t_new = target
+        h = t_new - t
+        _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
+        n_rhs += STAGE_RHS
+        err = _error_norm(y, y_new, K, h, rtol, atol)
+        if not math.isfinite(err):
+            # NaN/inf somewhere in the stages: strong reduction, fail only on underflow
+            n_rej += 1
+            rejected = True
+            nonfinite = True
+            h_abs = MIN_FACTOR * h
+            continue
+        if err < 1.0:
+            if err == 0.0:
+                factor = MAX_FACTOR
+            else:
+                factor = SAFETY * err ** ERROR_EXPONENT
+                if BETA != 0.0:
+                    factor *= err_old ** BETA
+                factor = min(MAX_FACTOR, factor)
+            if rejected:
+                factor = min(1.0, factor)
+            return OK, t_new, h, h * factor, max(err, ERR_OLD_MIN), n_rhs, n_rej
+        n_rej += 1
+        rejected = True
+        nonfinite = False
+        h_abs = h * max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+
+
+@njit(**_JIT)
+def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, tol_x, yint, gtmp, work):
+    """Earliest crossing among the armed events that crossed in the step (g_k > 0 at t,
+    g_k <= 0 at t + h): returns (j, x, n_iter), x in (0, 1]; j = -1 if none crossed (ties ->
+    lowest index).  The first crossed event is located on [0, 1]; each further one is first
+    evaluated at the current earliest x and located on [0, x] only if it has crossed there."""
+    j_first = -1
+    x_first = 1.0
+    n_it = 0
+    for k in range(g_new.size):
+        if armed[k] and g_new[k] <= 0.0:
+            if j_first < 0:
+                xk, it = _locate(model, k, t, h, y, K, modes, params, g_cur[k], g_new[k], 1.0,
+                                 tol_x, yint, gtmp, work)
+                n_it += it
+                j_first = k
+                x_first = xk
+                continue
+            _dense(y, K, h, x_first, yint)
+            gk = event_one(model, k, t + x_first * h, yint, modes, params, gtmp, work)
+            n_it += 1
+            if gk > 0.0:
+                continue                   # crosses after the earliest one found so far
+            xk, it = _locate(model, k, t, h, y, K, modes, params, g_cur[k], gk, x_first,
+                             tol_x, yint, gtmp, work)
+            n_it += it
+            if xk < x_first:
+                x_first = xk
+                j_first = k
+    return j_first, x_first, n_it
+
+
+@njit(**_JIT)
+def _move_to_switch(model, t, h, x, err, switch_dense, y, f, K, modes, params, ytmp, y_new, work):
+    """Move the end of the accepted step [t, t + h] back to the switch t* = t + x h.
+
+    The state at t* is the step's dense output when switch_dense is set and the step's own
+    error estimate err (its scaled norm, <= 1 for an accepted step) times DENSE_ERR_RATIO is
+    <= 1: the 4th-order interpolant then lies within the tolerance of the 5th-order solution
+    at t* (docs/MODEL.md "Numerical soundness": |dense - re-taken| / err stayed below
+    DENSE_ERR_RATIO at every one of ~1.1e5 switches of paper_table).  No rhs evaluation is
+    needed: the derivative is recomputed after the handler.  Otherwise the step is re-taken
+    from t with h* = t* - t (5th order, STAGE_RHS evaluations; K then holds its stages).
+    y_new holds the full step's end on entry.
+
+    Returns (status, t_star, h_grid, retaken, n_rhs): h_grid the step whose K serves the grid
+    output up to t*."""
+    t_star = t + x * h
+    if t_star <= t:
+        t_star = np.nextafter(t, np.inf)
+        x = (t_star - t) / h
+    if switch_dense and err * DENSE_ERR_RATIO <= 1.0:
+        _dense(y, K, h, x, y_new)
+        return OK, t_star, h, False, 0
+    hs = t_star - t
+    _dp_step(model, t, hs, t_star, y, f, modes, params, K, ytmp, y_new, work)
+    for i in range(y.size):
+        if not math.isfinite(y_new[i]):
+            return NONFINITE_STATE, t_star, hs, True, STAGE_RHS
+    return OK, t_star, hs, True, STAGE_RHS
+
+
+@njit(**_JIT)
+def _handle_events(model, j_fire, t, y, modes, params, stats, armed, g_at, fire, gtmp, work,
+                   n_ev, max_events):
+    """Call on_event for j_fire, then for every other event armed in the step whose g is still
+    <= 0 at t (re-evaluated after each handler), in index order.  fire[k] marks the handled
+    ones.  Returns (status, n_ev)."""
+    ne = g_at.size
+    for k in range(ne):
+        fire[k] = (k == j_fire) or (armed[k] and g_at[k] <= 0.0)
+    n_ev += 1
+    if max_events >= 0 and n_ev > max_events:
+        return TOO_MANY_EVENTS, n_ev
+    on_event(model, j_fire, t, y, modes, params, stats, work)
+    for k in range(ne):
+        if k != j_fire and fire[k]:
+            events(model, t, y, modes, params, gtmp, work, False)
+            if gtmp[k] <= 0.0:
+                n_ev += 1
+                if max_events >= 0 and n_ev > max_events:
+                    return TOO_MANY_EVENTS, n_ev
+                on_event(model, k, t, y, modes, params, stats, work)
+            else:
+                fire[k] = False
+    return OK, n_ev
 
 
 # ---------------------------------------------------------------- driver
 @njit(**_JIT)
 def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h0, h_max,
-              max_rhs, max_events, stats, y_out):
+              max_rhs, max_events, stats, y_out, switch_dense=True):
     """Adaptive DOPRI5 integration of model ``model`` from (t0, y0) to t_end.
 
     Parameters
@@ -234,6 +384,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     stats : float64[r]   running statistics, updated by observe(model, ...) and
                          on_event(model, ...) only.
     y_out : float64[q, n] output (filled with NaN first).
+    switch_dense : bool  state at a located switch from the dense output where the step's
+                         error estimate allows (default); False: always re-take the step.
 
     Returns
     -------
@@ -245,14 +397,18 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     call; the step loop allocates nothing.
 
     Events: with modes fixed, g = events(model, t, y, ...) is evaluated after each accepted
-    step; event j fires if g_j > 0 at the step start and g_j <= 0 at its end. The earliest
-    crossing t* (smallest over the fired events, ties -> lowest index) is located on the
-    dense output to EVENT_TOL_ULPS ulps, the step is re-taken from its start with
-    h = t* - t so that y(t*) is 5th-order accurate, grid points up to t* are emitted,
-    post_step and observe are called, then on_event(model, j, ...). Other events that were
-    armed in that step and still have g <= 0 at t* (re-evaluated after each handler) are
-    handled at the same time in index order. Then observe is called again and f and g are
-    recomputed (an event whose g stays <= 0 is not armed for the next step: no chatter).
+    step; event j fires if it is armed (g_j > 0 at the step start) and g_j <= 0 at its end.
+    The crossings are located on the dense output (only the crossed g_k are evaluated,
+    models.event_one) to a time tolerance of EVENT_TOL_U unit roundoffs of |t| + |h|
+    (SUNDIALS' choice, docs/MODEL.md "Numerical soundness"); the earliest t* (ties -> lowest
+    index) ends the step: its state is the dense output where the step's own error weights
+    show it accurate (_move_to_switch), else the step is re-taken to t*.  Grid points up to t*
+    are emitted, post_step and observe are called, then on_event(model, j, ...). Other events
+    that were armed in that step and still have g <= 0 at t* (re-evaluated after each handler)
+    are handled at the same time in index order. Then f and g are recomputed and observe is
+    called again.  An event whose g is <= 0 after the handlers is not armed (no chatter), nor
+    is a handled event whose handler left its g unchanged, until g > 0 at the end of a later
+    step.  The next step starts from the step-size proposal of the step that crossed.
     """
     n = y0.size
     n_out = t_out.size
@@ -287,6 +443,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     g_cur = np.ones(ne1)
     g_new = np.ones(ne1)
     g_tmp = np.ones(ne1)
+    armed = np.zeros(ne1, dtype=np.bool_)
     fire = np.zeros(ne1, dtype=np.bool_)
     work = np.empty(max(_n_work(model), 1))
 
@@ -304,9 +461,13 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             for i in range(n):
                 y_out[i_out, i] = y[i]
         i_out += 1
-    observe(model, t, y, modes, params, stats, work)
+    # "fresh": work holds what the last rhs/events/observe call computed for the state now
+    # passed (the model may then skip recomputing it, e.g. the tether geometry)
     if ne > 0:
-        events(model, t, y, modes, params, g_cur, work)
+        events(model, t, y, modes, params, g_cur, work, True)
+        for k in range(ne):
+            armed[k] = g_cur[k] > 0.0
+    observe(model, t, y, modes, params, stats, work, True)
     i_stop = 0
     while i_stop < n_stops and t_stops[i_stop] <= t0:
         i_stop += 1
@@ -332,92 +493,49 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             h_abs = h_max
         if h_abs < min_step:
             h_abs = min_step
-        rejected = False
-        nonfinite = False
-        # ---- step attempts
-        while True:
-            if max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs:
-                status = MAX_RHS_EVALS
-                break
-            if h_abs < min_step:
-                status = NONFINITE_STATE if nonfinite else STEP_UNDERFLOW
-                break
-            t_new = t + h_abs
-            if t_new >= target:
-                t_new = target
-            h = t_new - t
-            _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
-            n_rhs += STAGE_RHS
-            err = _error_norm(y, y_new, K, h, rtol, atol)
-            if not math.isfinite(err):
-                # NaN/inf somewhere in the stages: strong reduction, fail only on underflow
-                n_rej += 1
-                rejected = True
-                nonfinite = True
-                h_abs = MIN_FACTOR * h
-                continue
-            if err < 1.0:
-                if err == 0.0:
-                    factor = MAX_FACTOR
-                else:
-                    factor = SAFETY * err ** ERROR_EXPONENT
-                    if BETA != 0.0:
-                        factor *= err_old ** BETA
-                    factor = min(MAX_FACTOR, factor)
-                if rejected:
-                    factor = min(1.0, factor)
-                h_abs = h * factor
-                err_old = max(err, ERR_OLD_MIN)
-                break
-            n_rej += 1
-            rejected = True
-            nonfinite = False
-            h_abs = h * max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+        status, t_new, h, h_abs, err_step, n_rhs, rej = _attempt_step(
+            model, t, h_abs, target, min_step, y, f, modes, params, K, ytmp, y_new, work,
+            rtol, atol, err_old, max_rhs, n_rhs)
+        n_rej += rej
+        err_old = err_step
         if status != OK:
             break
 
         # ---- projection, then events on the accepted step (modes held fixed)
-        post_step(model, y_new, params)
+        fresh = not post_step(model, y_new, params)      # K[6] = f(t_new, y_new) was the last rhs
         j_fire = -1
+        f_stale = False                                    # K[6] is not f(t_new, y_new)
         if ne > 0:
-            events(model, t_new, y_new, modes, params, g_new, work)
-            x_best = 2.0
-            tscale = max(abs(t_new), h)
-            tol = EVENT_TOL_ULPS * (np.nextafter(tscale, np.inf) - tscale)
+            events(model, t_new, y_new, modes, params, g_new, work, fresh)
+            crossed = False
             for k in range(ne):
-                if g_cur[k] > 0.0 and g_new[k] <= 0.0:
-                    xk = _locate(model, k, t, h, y, K, modes, params, g_cur[k], g_new[k],
-                                 yint, g_tmp, tol, work)
-                    if xk < x_best:
-                        x_best = xk
-                        j_fire = k
-            if j_fire >= 0 and x_best < 1.0:
-                t_star = t + x_best * h
-                if t_star < t_new:
-                    if t_star <= t:
-                        t_star = np.nextafter(t, np.inf)
-                    # re-take the step to t* for a 5th-order state at the event
-                    h = t_star - t
-                    t_new = t_star
-                    _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
-                    n_rhs += STAGE_RHS
-                    for i in range(n):
-                        if not math.isfinite(y_new[i]):
-                            status = NONFINITE_STATE
+                if armed[k] and g_new[k] <= 0.0:
+                    crossed = True
+            if crossed:
+                tol_x = EVENT_TOL_U * EPS * (abs(t_new) + h) / h
+                j_fire, x_best, _ = _earliest_crossing(model, t, h, y, K, modes, params, armed,
+                                                       g_cur, g_new, tol_x, yint, g_tmp, work)
+                if x_best < 1.0:
+                    status, t_new, h, retaken, nr = _move_to_switch(
+                        model, t, h, x_best, err_step, switch_dense, y, f, K, modes, params,
+                        ytmp, y_new, work)
+                    n_rhs += nr
                     if status != OK:
                         break
-                    post_step(model, y_new, params)
-                    events(model, t_new, y_new, modes, params, g_new, work)
-                    # The located t* comes from the 4th-order interpolant; the re-taken
-                    # 5th-order state may not have crossed yet.  Fire only events that
-                    # have crossed at the accurate state (a handler must see its state on
-                    # the far side of its switching surface); otherwise accept the step
-                    # to t* and let the next, very short, bracket catch the crossing.
+                    f_stale = not retaken
+                    if retaken:
+                        post_step(model, y_new, params)
+                    events(model, t_new, y_new, modes, params, g_new, work, False)
+                    # A handler must see its state on the far side of its switching surface:
+                    # fire only events crossed at the state actually taken (after a re-taken
+                    # step or the projection it may not have crossed yet; then the step to t*
+                    # is accepted and the next, very short, bracket catches the crossing).
                     j_fire = -1
                     for k in range(ne):
-                        if g_cur[k] > 0.0 and g_new[k] <= 0.0:
+                        if armed[k] and g_new[k] <= 0.0:
                             j_fire = k
                             break
+                fresh = True                               # events(t_new, y_new) was the last call
 
         # ---- accept: grid output, advance (FSAL)
         while i_out < n_out and t_out[i_out] <= t_new:
@@ -432,29 +550,13 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         for i in range(n):
             f[i] = K[6, i]
         n_acc += 1
-        observe(model, t, y, modes, params, stats, work)
+        observe(model, t, y, modes, params, stats, work, fresh)
 
         # ---- event handlers at t (g_new holds the pre-handler event values at t)
         handled = False
         if j_fire >= 0:
-            for k in range(ne):
-                fire[k] = (k == j_fire) or (g_cur[k] > 0.0 and g_new[k] <= 0.0)
-            n_ev += 1
-            if max_events >= 0 and n_ev > max_events:
-                status = TOO_MANY_EVENTS
-                break
-            on_event(model, j_fire, t, y, modes, params, stats, work)
-            for k in range(ne):
-                if k != j_fire and fire[k]:
-                    events(model, t, y, modes, params, g_tmp, work)
-                    if g_tmp[k] <= 0.0:
-                        n_ev += 1
-                        if max_events >= 0 and n_ev > max_events:
-                            status = TOO_MANY_EVENTS
-                            break
-                        on_event(model, k, t, y, modes, params, stats, work)
-                    else:
-                        fire[k] = False
+            status, n_ev = _handle_events(model, j_fire, t, y, modes, params, stats, armed,
+                                          g_new, fire, g_tmp, work, n_ev, max_events)
             if status != OK:
                 break
             handled = True
@@ -464,7 +566,6 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             i_stop += 1
             handled = True
         if handled:
-            observe(model, t, y, modes, params, stats, work)
             rhs(model, t, y, modes, params, f, work)
             n_rhs += 1
             for i in range(n):
@@ -473,18 +574,24 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             if status != OK:
                 break
             if ne > 0:
-                events(model, t, y, modes, params, g_cur, work)
-                if j_fire >= 0:
+                events(model, t, y, modes, params, g_cur, work, True)
+                for k in range(ne):
                     # A handled event whose handler left its g unchanged (e.g. an apex
                     # counter, or a bounce that only reverses the velocity) stays disarmed
                     # until g > 0 at the end of a later step: the located t* may lie a few
                     # ulps before the crossing, and re-arming on g = +tiny would fire the
                     # same event again immediately.
-                    for k in range(ne):
-                        if fire[k] and g_cur[k] == g_new[k]:
-                            g_cur[k] = 0.0
+                    armed[k] = g_cur[k] > 0.0 and not (j_fire >= 0 and fire[k]
+                                                       and g_cur[k] == g_new[k])
+            observe(model, t, y, modes, params, stats, work, True)
         elif ne > 0:
+            if f_stale:
+                # moved back to a switch that the state taken there has not crossed: derivative
+                rhs(model, t, y, modes, params, f, work)
+                n_rhs += 1
             g_cur, g_new = g_new, g_cur
+            for k in range(ne):
+                armed[k] = g_cur[k] > 0.0
 
     return status, t, n_acc, n_rej, n_rhs, n_ev
 
@@ -552,7 +659,8 @@ class Solution:
 
 
 def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None,
-          rtol=1e-6, atol=1e-9, h0=0.0, h_max=0.0, max_rhs=0, max_events=-1, stats=None):
+          rtol=1e-6, atol=1e-9, h0=0.0, h_max=0.0, max_rhs=0, max_events=-1, stats=None,
+          switch_dense=True):
     """Convenience wrapper around :func:`integrate` (not jitted). Converts arguments to
     the canonical dtypes (one numba specialisation), broadcasts a scalar atol, defaults
     t_out to [t0, t_end], modes to int64 zeros(1) and stats to zeros(4); copies modes."""
@@ -571,6 +679,6 @@ def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=
     st, tr, na, nr, nf, nev = integrate(int(model), y0, modes, params, float(t0),
                                         float(t_end), t_stops, t_out, float(rtol), atol,
                                         float(h0), float(h_max), int(max_rhs),
-                                        int(max_events), stats, y_out)
+                                        int(max_events), stats, y_out, bool(switch_dense))
     return Solution(int(st), float(tr), int(na), int(nr), int(nf), int(nev), t_out, y_out,
                     modes, stats)

@@ -36,8 +36,19 @@ from numba import njit
 N_STATE = 60
 N_MODES = 7
 N_EVENTS = 9
+# ---- scratch (work) array layout: what rhs/events/observe leave there for the state they were given
+W_FRONT = 0         # 9 values: front attachments r_{k,k+1} in inertial axes, relative to CM k, m
+W_BACK = 9          # 9 values: back attachments r_{k,k-1} in inertial axes, relative to CM k, m
+W_DR = 18           # 9 values: tether vectors Delta r_k (4.3), m
+W_LEN = 27          # 3 values: |Delta r_k|, m
+W_FORCE = 30        # 9 values: tether forces on each CM, inertial, N (rhs only)
+W_TORQUE = 39       # 9 values: tether torques on each body, inertial, N m (rhs only)
+W_ALPHA = 48        # 3 values: alpha_k (4.10), rad (observe / alpha_angles)
+W_ALPHA_PREV = 51   # 3 values: alpha_k^(k-1), rad
+W_WRAP = 54         # 3 values: angle between Delta r'_{k-1} and the outward normal at the back attachment, rad
+W_ANGLES = W_ALPHA  # the 9 angles of alpha_angles as one block
 N_WORK = 64
-"""Length of the scratch array (tether geometry 0:30, forces 30:48, angles 48:57)."""
+"""Length of the scratch array (tether geometry W_FRONT..W_LEN+3, forces, angles; spare at the end)."""
 MODE_THRUST = 0
 MODE_TAUT = 1
 MODE_REEL_FREE = 4
@@ -170,27 +181,43 @@ def _mat_vec(y, e_off, a0, a1, a2, out, o):
 
 @njit(cache=True, nogil=True)
 def tether_geometry(y, params, work):
-    """Attachment points in inertial axes and the tether vectors Delta r_k (4.3).
-
-    work layout: [0:9] front attachments r_{k,k+1} (inertial, relative to CM k),
-    [9:18] back attachments r_{k,k-1}, [18:27] Delta r_k, [27:30] |Delta r_k|.
-    """
+    """Attachment points in inertial axes and the tether vectors Delta r_k (4.3) into work:
+    W_FRONT front attachments r_{k,k+1} (inertial, relative to CM k), W_BACK back attachments
+    r_{k,k-1}, W_DR Delta r_k, W_LEN |Delta r_k|."""
     for k in range(3):
         eo = SAT_STRIDE * k + OFF_E
         _mat_vec(y, eo, params[P_AFRONT + 3 * k], params[P_AFRONT + 3 * k + 1], params[P_AFRONT + 3 * k + 2],
-                 work, 3 * k)
+                 work, W_FRONT + 3 * k)
         _mat_vec(y, eo, params[P_ABACK + 3 * k], params[P_ABACK + 3 * k + 1], params[P_ABACK + 3 * k + 2],
-                 work, 9 + 3 * k)
+                 work, W_BACK + 3 * k)
     for k in range(3):
-        j = (k + 1) % 3
-        ok = SAT_STRIDE * k
-        oj = SAT_STRIDE * j
-        s = 0.0
-        for c in range(3):
-            d = (y[oj + c] + work[9 + 3 * j + c]) - (y[ok + c] + work[3 * k + c])
-            work[18 + 3 * k + c] = d
-            s += d * d
-        work[27 + k] = math.sqrt(s)
+        _tether_vector(k, y, work)
+
+
+@njit(cache=True, nogil=True)
+def _tether_vector(k, y, work):
+    """Delta r_k and |Delta r_k| from the attachments already in work."""
+    j = (k + 1) % 3
+    ok = SAT_STRIDE * k
+    oj = SAT_STRIDE * j
+    s = 0.0
+    for c in range(3):
+        d = (y[oj + c] + work[W_BACK + 3 * j + c]) - (y[ok + c] + work[W_FRONT + 3 * k + c])
+        work[W_DR + 3 * k + c] = d
+        s += d * d
+    work[W_LEN + k] = math.sqrt(s)
+
+
+@njit(cache=True, nogil=True)
+def tether_geometry_one(k, y, params, work):
+    """tether_geometry for tether k alone (front attachment of k, back attachment of k+1, Delta r_k);
+    the other tethers' entries in work are left as they were."""
+    j = (k + 1) % 3
+    _mat_vec(y, SAT_STRIDE * k + OFF_E, params[P_AFRONT + 3 * k], params[P_AFRONT + 3 * k + 1],
+             params[P_AFRONT + 3 * k + 2], work, W_FRONT + 3 * k)
+    _mat_vec(y, SAT_STRIDE * j + OFF_E, params[P_ABACK + 3 * j], params[P_ABACK + 3 * j + 1],
+             params[P_ABACK + 3 * j + 2], work, W_BACK + 3 * j)
+    _tether_vector(k, y, work)
 
 
 @njit(cache=True, nogil=True)
@@ -200,7 +227,7 @@ def tension(k, y, modes, params, work):
     if modes[MODE_TAUT + k] == 0:
         return 0.0
     L = y[OFF_REEL + 2 * k]
-    return params[P_CS] * (work[27 + k] - L) / L
+    return params[P_CS] * (work[W_LEN + k] - L) / L
 
 
 @njit(cache=True, nogil=True)
@@ -223,36 +250,36 @@ def geo_rhs(t, y, modes, params, dydt, work):
     work: float64 scratch of at least 60 entries (no allocation in the hot loop).
     """
     tether_geometry(y, params, work)
-    # forces (inertial) on each CM in work[30:39], torques (inertial) in work[39:48]
-    for i in range(30, 48):
+    # forces (inertial) on each CM in work[W_FORCE:], torques (inertial) in work[W_TORQUE:]
+    for i in range(W_FORCE, W_TORQUE + 9):
         work[i] = 0.0
     for k in range(3):
         T = tension(k, y, modes, params, work)
         if T != 0.0:
             j = (k + 1) % 3
-            inv = T / work[27 + k]
-            fx = work[18 + 3 * k] * inv
-            fy = work[18 + 3 * k + 1] * inv
-            fz = work[18 + 3 * k + 2] * inv
+            inv = T / work[W_LEN + k]
+            fx = work[W_DR + 3 * k] * inv
+            fy = work[W_DR + 3 * k + 1] * inv
+            fz = work[W_DR + 3 * k + 2] * inv
             # on k: +T e_k at r_{k,k+1}; on j: -T e_k at r_{j,k}   (4.1), (4.7)
-            work[30 + 3 * k] += fx
-            work[31 + 3 * k] += fy
-            work[32 + 3 * k] += fz
-            work[30 + 3 * j] -= fx
-            work[31 + 3 * j] -= fy
-            work[32 + 3 * j] -= fz
-            ax = work[3 * k]
-            ay = work[3 * k + 1]
-            az = work[3 * k + 2]
-            work[39 + 3 * k] += ay * fz - az * fy
-            work[40 + 3 * k] += az * fx - ax * fz
-            work[41 + 3 * k] += ax * fy - ay * fx
-            bx = work[9 + 3 * j]
-            by = work[9 + 3 * j + 1]
-            bz = work[9 + 3 * j + 2]
-            work[39 + 3 * j] -= by * fz - bz * fy
-            work[40 + 3 * j] -= bz * fx - bx * fz
-            work[41 + 3 * j] -= bx * fy - by * fx
+            work[W_FORCE + 3 * k] += fx
+            work[W_FORCE + 1 + 3 * k] += fy
+            work[W_FORCE + 2 + 3 * k] += fz
+            work[W_FORCE + 3 * j] -= fx
+            work[W_FORCE + 1 + 3 * j] -= fy
+            work[W_FORCE + 2 + 3 * j] -= fz
+            ax = work[W_FRONT + 3 * k]
+            ay = work[W_FRONT + 3 * k + 1]
+            az = work[W_FRONT + 3 * k + 2]
+            work[W_TORQUE + 3 * k] += ay * fz - az * fy
+            work[W_TORQUE + 1 + 3 * k] += az * fx - ax * fz
+            work[W_TORQUE + 2 + 3 * k] += ax * fy - ay * fx
+            bx = work[W_BACK + 3 * j]
+            by = work[W_BACK + 3 * j + 1]
+            bz = work[W_BACK + 3 * j + 2]
+            work[W_TORQUE + 3 * j] -= by * fz - bz * fy
+            work[W_TORQUE + 1 + 3 * j] -= bz * fx - bx * fz
+            work[W_TORQUE + 2 + 3 * j] -= bx * fy - by * fx
         # reel (4.4)-(4.5) with the brake-only rule
         o = OFF_REEL + 2 * k
         if modes[MODE_REEL_FREE + k] == 1:
@@ -282,9 +309,9 @@ def geo_rhs(t, y, modes, params, dydt, work):
         fq = q * (3.0 + 3.0 * q + q * q) / (1.0 + sq)
         g = fq / sq
         m = params[P_MASS + k]
-        Fx = work[30 + 3 * k]
-        Fy = work[31 + 3 * k]
-        Fz = work[32 + 3 * k]
+        Fx = work[W_FORCE + 3 * k]
+        Fy = work[W_FORCE + 1 + 3 * k]
+        Fz = work[W_FORCE + 2 + 3 * k]
         eo = o + OFF_E
         if thrust:
             fb0 = params[P_FDIR + 3 * k]
@@ -300,9 +327,9 @@ def geo_rhs(t, y, modes, params, dydt, work):
         dydt[o + 4] = k3 * (-py + g * (ry + py)) + Fy / m
         dydt[o + 5] = k3 * (-pz + g * (rz + pz)) + Fz / m
         # Euler's equations (4.6): torque to body axes M_b = E^T M_in
-        Mx = work[39 + 3 * k]
-        My = work[40 + 3 * k]
-        Mz = work[41 + 3 * k]
+        Mx = work[W_TORQUE + 3 * k]
+        My = work[W_TORQUE + 1 + 3 * k]
+        Mz = work[W_TORQUE + 2 + 3 * k]
         mbx = y[eo] * Mx + y[eo + 3] * My + y[eo + 6] * Mz
         mby = y[eo + 1] * Mx + y[eo + 4] * My + y[eo + 7] * Mz
         mbz = y[eo + 2] * Mx + y[eo + 5] * My + y[eo + 8] * Mz
@@ -327,24 +354,56 @@ def geo_rhs(t, y, modes, params, dydt, work):
 
 
 @njit(cache=True, nogil=True)
-def geo_events(t, y, modes, params, g, work):
-    """Event functions (fire when g goes from > 0 to <= 0); inactive ones are +1."""
-    tether_geometry(y, params, work)
+def geo_events(t, y, modes, params, g, work, fresh=False):
+    """Event functions (fire when g goes from > 0 to <= 0); inactive ones are +1.
+    fresh: work already holds tether_geometry(y) (left there by geo_rhs/geo_events/geo_observe)."""
+    if not fresh:
+        tether_geometry(y, params, work)
     for k in range(3):
-        o = OFF_REEL + 2 * k
-        stretch = work[27 + k] - y[o]
-        taut = modes[MODE_TAUT + k] == 1
-        g[k] = stretch + EV_EPS_STRETCH_M if taut else -stretch + EV_EPS_STRETCH_M
-        if modes[MODE_REEL_FREE + k] == 1:
-            g[3 + k] = y[o + 1] + EV_EPS_RATE_MPS
-            g[6 + k] = 1.0
-        else:
-            g[3 + k] = 1.0
-            if taut:
-                T = params[P_CS] * stretch / y[o]
-                g[6 + k] = control_force(k, t, y, params) - T + EV_EPS_FORCE_N
-            else:
-                g[6 + k] = 1.0
+        g[k] = _g_taut(k, y, modes, params, work)
+        g[3 + k] = _g_stop(k, y, modes)
+        g[6 + k] = _g_restart(k, t, y, modes, params, work)
+
+
+@njit(cache=True, nogil=True)
+def _g_taut(k, y, modes, params, work):
+    """Event k: taut -> slack (stretch + eps) or slack -> taut (-stretch + eps), m."""
+    stretch = work[W_LEN + k] - y[OFF_REEL + 2 * k]
+    if modes[MODE_TAUT + k] == 1:
+        return stretch + EV_EPS_STRETCH_M
+    return -stretch + EV_EPS_STRETCH_M
+
+
+@njit(cache=True, nogil=True)
+def _g_stop(k, y, modes):
+    """Event 3 + k: a paying-out reel stops (L' + eps), m/s; +1 when the reel is stopped."""
+    if modes[MODE_REEL_FREE + k] == 1:
+        return y[OFF_REEL + 2 * k + 1] + EV_EPS_RATE_MPS
+    return 1.0
+
+
+@njit(cache=True, nogil=True)
+def _g_restart(k, t, y, modes, params, work):
+    """Event 6 + k: a stopped reel of a taut tether restarts (U - T + eps), N; +1 otherwise."""
+    if modes[MODE_REEL_FREE + k] == 1 or modes[MODE_TAUT + k] == 0:
+        return 1.0
+    o = OFF_REEL + 2 * k
+    T = params[P_CS] * (work[W_LEN + k] - y[o]) / y[o]
+    return control_force(k, t, y, params) - T + EV_EPS_FORCE_N
+
+
+@njit(cache=True, nogil=True)
+def geo_event_one(j, t, y, modes, params, work):
+    """Event function j alone (the root finder's iterations): only tether j mod 3's geometry."""
+    k = j % 3
+    if j >= 3 and j < 6:
+        return _g_stop(k, y, modes)
+    if j >= 6 and (modes[MODE_REEL_FREE + k] == 1 or modes[MODE_TAUT + k] == 0):
+        return 1.0
+    tether_geometry_one(k, y, params, work)
+    if j < 3:
+        return _g_taut(k, y, modes, params, work)
+    return _g_restart(k, t, y, modes, params, work)
 
 
 @njit(cache=True, nogil=True)
@@ -370,7 +429,7 @@ def geo_on_event(j, t, y, modes, params, stats, work):
             modes[MODE_TAUT + k] = 1
             if modes[MODE_REEL_FREE + k] == 0:
                 tether_geometry(y, params, work)
-                T = params[P_CS] * (work[27 + k] - y[OFF_REEL + 2 * k]) / y[OFF_REEL + 2 * k]
+                T = params[P_CS] * (work[W_LEN + k] - y[OFF_REEL + 2 * k]) / y[OFF_REEL + 2 * k]
                 if T - control_force(k, t, y, params) > EV_EPS_FORCE_N:
                     modes[MODE_REEL_FREE + k] = 1
                     stats[S_UNLOCKS] += 1.0
@@ -413,11 +472,11 @@ def alpha_angles(y, params, work, out):
         ex0 = y[eo]
         ex1 = y[eo + 3]
         ex2 = y[eo + 6]
-        out[k] = _angle(work[18 + 3 * k], work[19 + 3 * k], work[20 + 3 * k], ex0, ex1, ex2)
+        out[k] = _angle(work[W_DR + 3 * k], work[W_DR + 3 * k + 1], work[W_DR + 3 * k + 2], ex0, ex1, ex2)
         p = (k + 2) % 3
-        bx = -work[18 + 3 * p]
-        by = -work[19 + 3 * p]
-        bz = -work[20 + 3 * p]
+        bx = -work[W_DR + 3 * p]
+        by = -work[W_DR + 3 * p + 1]
+        bz = -work[W_DR + 3 * p + 2]
         out[3 + k] = _angle(bx, by, bz, ex0, ex1, ex2)
         # outward normal at the back attachment: body (cos 60, sin 60, 0)
         c = 0.5
@@ -429,15 +488,17 @@ def alpha_angles(y, params, work, out):
 
 
 @njit(cache=True, nogil=True)
-def geo_observe(t, y, modes, params, stats, work):
-    """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...)."""
-    tether_geometry(y, params, work)
-    alpha_angles(y, params, work, work[48:57])
+def geo_observe(t, y, modes, params, stats, work, fresh=False):
+    """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...).
+    fresh: work already holds tether_geometry(y)."""
+    if not fresh:
+        tether_geometry(y, params, work)
+    alpha_angles(y, params, work, work[W_ANGLES:W_ANGLES + 9])
     after = t >= params[P_TSETTLE]
     for k in range(3):
-        a = work[48 + k]
-        dev = abs(work[51 + k] - math.pi / 3)
-        wrap = max(a, work[54 + k])
+        a = work[W_ALPHA + k]
+        dev = abs(work[W_ALPHA_PREV + k] - math.pi / 3)
+        wrap = max(a, work[W_WRAP + k])
         if a > stats[S_ALPHA_MAX_ALL]:
             stats[S_ALPHA_MAX_ALL] = a
         if dev > stats[S_APREV_DEV_MAX_ALL]:
@@ -501,10 +562,34 @@ def orthonormalize(y, off):
 
 
 @njit(cache=True, nogil=True)
+def dcm_drift(y, off):
+    """max |E^T E - I| (entrywise) of the DCM at y[off:off+9]: its distance from orthonormality."""
+    s00 = y[off] ** 2 + y[off + 3] ** 2 + y[off + 6] ** 2
+    s11 = y[off + 1] ** 2 + y[off + 4] ** 2 + y[off + 7] ** 2
+    s22 = y[off + 2] ** 2 + y[off + 5] ** 2 + y[off + 8] ** 2
+    s01 = y[off] * y[off + 1] + y[off + 3] * y[off + 4] + y[off + 6] * y[off + 7]
+    s02 = y[off] * y[off + 2] + y[off + 3] * y[off + 5] + y[off + 6] * y[off + 8]
+    s12 = y[off + 1] * y[off + 2] + y[off + 4] * y[off + 5] + y[off + 7] * y[off + 8]
+    return max(abs(s00 - 1.0), abs(s11 - 1.0), abs(s22 - 1.0), abs(s01), abs(s02), abs(s12))
+
+
+DCM_DRIFT_MAX = 1e-13
+"""A DCM is re-orthonormalised once max|E^T E - I| exceeds this (~450 ulp): far below the DCM atol
+(1e-9) and the 1e-12 of the orthonormality test, so the projection stays an O(round-off) correction,
+and most steps skip it (their geometry, computed in the FSAL stage, then serves events/observe)."""
+
+
+@njit(cache=True, nogil=True)
 def geo_post_step(y, params):
-    """Orthonormality correction of the three DCMs after each accepted step (section 4, [19])."""
+    """Orthonormality correction of the three DCMs after an accepted step (section 4, [19]), each only
+    when its drift exceeds DCM_DRIFT_MAX. Returns True when y was changed."""
+    changed = False
     for k in range(3):
-        orthonormalize(y, SAT_STRIDE * k + OFF_E)
+        off = SAT_STRIDE * k + OFF_E
+        if dcm_drift(y, off) > DCM_DRIFT_MAX:
+            orthonormalize(y, off)
+            changed = True
+    return changed
 
 
 @njit(cache=True, nogil=True)

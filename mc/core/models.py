@@ -2,7 +2,7 @@
 
 The integrator never receives a Python/numba function as an argument (a first-class
 function argument would defeat numba's ``cache=True`` disk cache and force one
-specialisation per model); instead it receives an integer ``model`` and calls the eight
+specialisation per model); instead it receives an integer ``model`` and calls the nine
 dispatch functions below, each an if/elif chain on ``model``.
 
 Interface a model implements (all arrays are C-contiguous; ``y``, ``dydt``, ``g`` float64,
@@ -16,8 +16,9 @@ n_work() -> int
     Size of the float64 scratch array ``work`` the model needs (allocated once per
     integrate call and passed to rhs/events/on_event/observe; contents are undefined
     between calls -- no allocation in the hot loop).
-events(t, y, modes, params, g, work)
-    Fill g[0:n_events]. Event j fires in a step when g_j > 0 at the start of the step
+events(t, y, modes, params, g, work[, fresh])
+    Fill g[0:n_events]. ``fresh`` (dispatch argument): work holds what the previous
+    rhs/events/observe call computed for this same y, which the model may reuse. Event j fires in a step when g_j > 0 at the start of the step
     ("armed") and g_j <= 0 at its end. Return a positive constant to make an event
     inactive (e.g. depending on modes).
 on_event(j, t, y, modes, params, stats, work)
@@ -26,18 +27,20 @@ on_event(j, t, y, modes, params, stats, work)
     recomputes f.
 on_stop(i, t, y, modes, params)
     Called when the integrator lands exactly on t_stops[i] (e.g. engine cut-off).
-observe(t, y, modes, params, stats, work)
+event_one(k, t, y, modes, params, work) -> float   (optional)
+    Event function k alone, for the root finder; the default evaluates all of them.
+observe(t, y, modes, params, stats, work[, fresh])
     Called at t0, after every accepted step and after every event/stop handler; update
     running statistics (maxima, minima) in ``stats``. Must be cheap; must not write
     beyond stats.size.
-post_step(y, params)
+post_step(y, params) -> bool
     Projection after each accepted step (e.g. re-orthonormalising direction-cosine
-    matrices). The FSAL derivative is NOT recomputed after it (the change is assumed to
+    matrices); returns True when it changed y. The FSAL derivative is NOT recomputed after it (the change is assumed to
     be of the order of the local error).
 
 Adding a model (e.g. MODEL_GEOCENTRIC = 10 implemented in mc/core/geocentric.py):
 import its functions at the top of this file and add ONE ``elif model == MODEL_...:``
-branch to each of the eight dispatch functions (the places are marked ``# <- add``).
+branch to each of the nine dispatch functions (the places are marked ``# <- add``).
 
 Note: the agreed interface had no ``work`` argument and no ``stats`` in on_event; both were
 added so that the geocentric kernels (geo_rhs(..., dydt, work), geo_on_event(..., stats,
@@ -63,8 +66,8 @@ from .testmodels import (
     blowup_rhs, poison_rhs,
 )
 
-from .geocentric import (N_EVENTS as GEO_N_EVENTS, N_WORK as GEO_N_WORK, geo_events, geo_observe,
-                         geo_on_event, geo_on_stop, geo_post_step, geo_rhs)
+from .geocentric import (N_EVENTS as GEO_N_EVENTS, N_WORK as GEO_N_WORK, geo_event_one, geo_events,
+                         geo_observe, geo_on_event, geo_on_stop, geo_post_step, geo_rhs)
 
 MODEL_GEOCENTRIC = 10
 
@@ -133,14 +136,24 @@ def n_work(model):
 
 
 @njit(**_JIT)
-def events(model, t, y, modes, params, g, work):
-    """Fill g[0:n_events(model)] with the event functions at (t, y)."""
+def events(model, t, y, modes, params, g, work, fresh):
+    """Fill g[0:n_events(model)] with the event functions at (t, y). fresh: work already holds
+    what the previous rhs/events/observe call computed for this very y (may be reused)."""
     if model == MODEL_HARMONIC:
         harmonic_events(t, y, modes, params, g)
     elif model == MODEL_BOUNCE:
         bounce_events(t, y, modes, params, g)
     elif model == MODEL_GEOCENTRIC:
-        geo_events(t, y, modes, params, g, work)
+        geo_events(t, y, modes, params, g, work, fresh)
+
+
+@njit(**_JIT)
+def event_one(model, k, t, y, modes, params, g, work):
+    """Event function k alone at (t, y) (for the root finder; g is scratch of n_events)."""
+    if model == MODEL_GEOCENTRIC:
+        return geo_event_one(k, t, y, modes, params, work)
+    events(model, t, y, modes, params, g, work, False)
+    return g[k]
 
 
 @njit(**_JIT)
@@ -164,8 +177,8 @@ def on_stop(model, i, t, y, modes, params):
 
 
 @njit(**_JIT)
-def observe(model, t, y, modes, params, stats, work):
-    """Update running statistics after an accepted step / event / stop."""
+def observe(model, t, y, modes, params, stats, work, fresh):
+    """Update running statistics after an accepted step / event / stop (fresh: as in events)."""
     if model == MODEL_HARMONIC:
         harmonic_observe(t, y, modes, params, stats)
     elif model == MODEL_KEPLER:
@@ -173,11 +186,12 @@ def observe(model, t, y, modes, params, stats, work):
     elif model == MODEL_BOUNCE:
         bounce_observe(t, y, modes, params, stats)
     elif model == MODEL_GEOCENTRIC:
-        geo_observe(t, y, modes, params, stats, work)
+        geo_observe(t, y, modes, params, stats, work, fresh)
 
 
 @njit(**_JIT)
 def post_step(model, y, params):
-    """Projection of the accepted state (no-op for the test models)."""
+    """Projection of the accepted state (no-op for the test models); True if y was changed."""
     if model == MODEL_GEOCENTRIC:
-        geo_post_step(y, params)
+        return geo_post_step(y, params)
+    return False
