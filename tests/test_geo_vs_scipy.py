@@ -20,12 +20,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mc.case import load_case
+from mc.model.case import load_case
 from mc.core import geocentric as g
 from mc.core import models
 from mc.core.dopri5 import integrate
-from mc.geosetup import build_setup
-from mc.simulate import nominal_program_for
+from mc.model.geosetup import build_setup
+from mc.model.simulate import nominal_program_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from reference_rhs import ReferenceModel  # noqa: E402
@@ -74,8 +74,8 @@ def _perturbed_state(rng, y0, params, L_scale):
         # strain 1e-3..1e-2, stretched or slack: T = C_s (|d| - L)/L is computed with a cancellation
         # that amplifies round-off by |d|/||d| - L| <= 1e3 (an implementation-independent floor)
         strain = rng.choice((-1.0, 1.0)) * rng.uniform(1e-3, 1e-2)
-        y[54 + 2 * k] = work[27 + k] / (1.0 + strain)
-        y[55 + 2 * k] = rng.normal(0.0, 0.3)
+        y[g.OFF_REEL + 2 * k] = work[g.W_LEN + k] / (1.0 + strain)
+        y[g.OFF_REEL + 2 * k + 1] = rng.normal(0.0, 0.3)
     return y
 
 
@@ -83,7 +83,8 @@ def _perturbed_state(rng, y0, params, L_scale):
 @pytest.mark.parametrize("name, over", [
     ("nominal", {}),
     ("paper_perturbed", {}),                                          # unequal masses, CM offsets, J asymmetry
-    ("nominal", {"inclination_deg": 51.6, "brake_only_force": True}),  # inclined orbit, U >= 0 clamp
+    ("nominal", {"inclination_deg": 51.6, "U_min_N": 0.0}),       # inclined orbit, a pure brake U >= 0
+    ("nominal", {"U_min_N": -0.05, "U_max_N": 0.3}),             # both reel force limits active
 ])
 def test_numpy_rhs_equals_geo_rhs(name, over):
     case, s = _setup(name, **over)
@@ -241,8 +242,8 @@ def _spinning_locked_state(case, s):
     rc = np.linalg.norm(y[0:3])
     T_eq = case.masses_kg[0] * (w_in @ w_in) * rc / math.sqrt(3.0)
     for k in range(3):
-        y[54 + 2 * k] = work[27 + k] / (1.0 + T_eq / s.params[g.P_CS])
-        y[55 + 2 * k] = 0.0
+        y[g.OFF_REEL + 2 * k] = work[g.W_LEN + k] / (1.0 + T_eq / s.params[g.P_CS])
+        y[g.OFF_REEL + 2 * k + 1] = 0.0
     modes = np.array([0, 1, 1, 1, 0, 0, 0], dtype=np.int64)
     return y, modes, T_eq
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import subprocess
 import sys
 import time
@@ -30,7 +29,10 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .types import HISTORY_KEYS, HISTORY_UNITS, OUTPUT_UNITS, SUMMARY_KEYS
+from mc.outputs import HISTORY, SUMMARY
+from mc.paths import is_temporary, write_bytes_atomic
+
+from .types import HISTORY_UNITS
 
 __all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "summary_schema", "history_schema",
            "summary_table", "history_table", "write_parquet_atomic", "write_json_atomic", "sha256_file",
@@ -43,27 +45,38 @@ SUMMARY_DIR = "summary"
 HISTORY_DIR = "histories"
 CHUNK_DIR = "chunks"
 
-_ARROW = {"float64": pa.float64(), "int64": pa.int64(), "bool": pa.bool_()}
+_ARROW = {"float64": pa.float64(), "float32": pa.float32(), "int64": pa.int64(), "int32": pa.int32(),
+          "bool": pa.bool_(), "string": pa.string()}
+
+
+def _field(name: str, dtype, unit: str, description: str = "") -> pa.Field:
+    """A Parquet field carrying its SI unit (and description) in the field metadata."""
+    md = {"unit": unit}
+    if description:
+        md["description"] = description
+    return pa.field(name, dtype, metadata=md)
 
 
 def utc_now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
-# --- schemas --------------------------------------------------------------------------------------
+# --- schemas (from the output contract, mc/outputs.py) ----------------------------------------------
 def summary_schema(input_columns: list[str], input_units: dict[str, str]) -> pa.Schema:
-    fields = [pa.field("run_id", pa.int64()), pa.field("seed", pa.int64()), pa.field("status", pa.int32()),
-              pa.field("fail_reason", pa.string())]
-    fields += [pa.field(c, pa.float64()) for c in input_columns]
-    fields += [pa.field(k, _ARROW[t]) for k, (t, _u) in SUMMARY_KEYS.items()]
-    fields.append(pa.field("extra_json", pa.string()))
-    units = {**{c: input_units[c] for c in input_columns}, **OUTPUT_UNITS}
-    units = {f.name: units.get(f.name, "-") for f in fields}
+    meta = [o for o in SUMMARY if o.group == "meta"]
+    fields = [_field("run_id", pa.int64(), "-", "index of the run in the campaign design"),
+              _field("seed", pa.int64(), "-", "random seed of the run's draw")]
+    fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in meta]
+    fields += [_field(c, pa.float64(), input_units[c], "dispersed input") for c in input_columns]
+    fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in SUMMARY if o.group != "meta"]
+    fields.append(_field("extra_json", pa.string(), "-", "runner keys outside the output contract (test hooks)"))
+    units = {f.name: f.metadata[b"unit"].decode() for f in fields}
     return pa.schema(fields, metadata={"units": json.dumps(units), "mc_format": str(FORMAT)})
 
 
 def history_schema() -> pa.Schema:
-    fields = [pa.field("run_id", pa.int32())] + [pa.field(k, pa.float32()) for k in HISTORY_KEYS]
+    fields = [_field("run_id", pa.int32(), "-", "index of the run")]
+    fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in HISTORY]
     return pa.schema(fields, metadata={"units": json.dumps(HISTORY_UNITS), "mc_format": str(FORMAT)})
 
 
@@ -87,13 +100,7 @@ def history_table(hist: dict[str, np.ndarray] | None, schema: pa.Schema) -> pa.T
 
 # --- atomic writes ----------------------------------------------------------------------------------
 def _atomic_bytes(data: bytes, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}"
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
+    write_bytes_atomic(data, path)
 
 
 def write_parquet_atomic(table: pa.Table, path: Path) -> dict:
@@ -131,9 +138,12 @@ def sha256_file(path: Path) -> str:
 
 
 def clean_temporaries(out: Path) -> None:
+    """Delete the temporaries a killed writer left behind (only names of :func:`mc.paths.is_temporary`)."""
     for d in (out, out / SUMMARY_DIR, out / HISTORY_DIR, out / CHUNK_DIR):
         if d.is_dir():
             for p in d.glob(".*.tmp-*"):
+                if not is_temporary(p.name) or not p.is_file():
+                    continue
                 try:
                     p.unlink()
                 except OSError:
@@ -165,22 +175,33 @@ def load_chunk_records(out: Path) -> dict[int, dict]:
 
 def verify_chunk(out: Path, rec: dict, run_start: int, run_stop: int, want_history: bool) -> bool:
     """True when the chunk's record matches the expected run range and its parts' checksums."""
+    return chunk_problem(out, rec, run_start, run_stop, want_history) is None
+
+
+def chunk_problem(out: Path, rec: dict, run_start: int, run_stop: int, want_history: bool) -> str | None:
+    """Why a chunk's record cannot be trusted (its parts missing, truncated or corrupted), or None."""
     out = Path(out)
     try:
         if (rec["run_start"], rec["run_stop"]) != (run_start, run_stop):
-            return False
+            return f"record covers runs {rec['run_start']}..{rec['run_stop'] - 1}, expected {run_start}..{run_stop - 1}"
         if rec["summary"]["rows"] != run_stop - run_start:
-            return False
+            return f"summary holds {rec['summary']['rows']} rows, expected {run_stop - run_start}"
         parts = [rec["summary"]] + ([rec["history"]] if want_history else [])
         for part in parts:
             if part is None:
-                return False
+                return "record lacks a part"
             p = out / part["file"]
-            if not p.is_file() or p.stat().st_size != part["bytes"] or sha256_file(p) != part["sha256"]:
-                return False
-        return True
-    except (KeyError, TypeError, OSError):
-        return False
+            if not p.is_file():
+                return f"{part['file']} is missing"
+            if p.stat().st_size != part["bytes"]:
+                return f"{part['file']} has {p.stat().st_size} bytes, the record says {part['bytes']} (truncated?)"
+            if sha256_file(p) != part["sha256"]:
+                return f"{part['file']}: sha256 checksum mismatch (corrupted)"
+        return None
+    except (KeyError, TypeError) as exc:
+        return f"malformed record ({type(exc).__name__}: {exc})"
+    except OSError as exc:
+        return f"unreadable part ({exc.strerror or exc})"
 
 
 # --- reading ----------------------------------------------------------------------------------------

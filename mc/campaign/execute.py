@@ -24,7 +24,9 @@ from typing import Any, Iterable, Iterator
 
 import numpy as np
 
-from mc.case import CaseError
+from mc.model.case import CaseError
+
+from mc.outputs import HISTORY
 
 from .types import (HISTORY_KEYS, STATUS_BAD_OUTPUT, STATUS_EXCEPTION, STATUS_INVALID_CASE,
                     STATUS_OVER_BUDGET, SUMMARY_KEYS)
@@ -41,11 +43,11 @@ class CampaignError(CaseError):
 
 
 def resolve_runner(runner):
-    """The runner to call; None means the real simulator (:func:`mc.simulate.run_case`), imported
+    """The runner to call; None means the real simulator (:func:`mc.model.simulate.run_case`), imported
     where the run happens."""
     if runner is not None:
         return runner
-    from mc.simulate import run_case  # noqa: PLC0415 - resolved lazily, in the worker
+    from mc.model.simulate import run_case  # noqa: PLC0415 - resolved lazily, in the worker
     return run_case
 
 
@@ -53,8 +55,8 @@ def resolve_runner(runner):
 class SimulatorRunner:
     """The campaign's default runner: the real simulator flying each dispersed case against the
     nominal program designed once from the campaign's *undispersed* base case (the controller does
-    not know the dispersed truth).  Uses ``mc.simulate.Runner`` when the simulator provides it, else
-    ``mc.simulate.run_case(case)``.  Picklable and small: the program is built (and cached) in each
+    not know the dispersed truth).  Uses ``mc.model.simulate.Runner`` when the simulator provides it, else
+    ``mc.model.simulate.run_case(case)``.  Picklable and small: the program is built (and cached) in each
     worker process on first use."""
     base: Any
     history: bool = True
@@ -66,7 +68,7 @@ class SimulatorRunner:
 
 @functools.lru_cache(maxsize=4)
 def _simulator(base, history: bool, full: bool = False):
-    import mc.simulate as sim  # noqa: PLC0415 - lazily, in the worker
+    import mc.model.simulate as sim  # noqa: PLC0415 - lazily, in the worker
     if hasattr(sim, "Runner") and hasattr(sim, "nominal_program_for"):
         return sim.Runner(program=sim.nominal_program_for(base), history=history, full=full)
     return sim.run_case
@@ -147,7 +149,9 @@ def parse_history(text) -> HistoryPolicy:
 
 
 # --- one run, one chunk -------------------------------------------------------------------------------
-_INT_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t == "int64"}
+_INT_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t in ("int64", "int32")}
+_HIST_DTYPE = {o.name: np.dtype(o.dtype) for o in HISTORY}
+"""History channels' storage dtypes from the output contract (float64 for interval extremes: exact peaks)."""
 _BOOL_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t == "bool"}
 
 
@@ -251,7 +255,7 @@ class ChunkTask:
     index: int
     run_ids: list[int]
     cases: list                       # Case, or the one-line error text when the case was invalid
-    runner: Any = None                # None: mc.simulate.run_case, imported in the worker
+    runner: Any = None                # None: mc.model.simulate.run_case, imported in the worker
     history: HistoryPolicy = field(default_factory=HistoryPolicy)
     budget_s: float | None = None
 
@@ -291,9 +295,9 @@ def execute_chunk(task: ChunkTask) -> ChunkResult:
         if hist_parts:
             history = {"run_id": np.concatenate([r for r, _ in hist_parts])}
             for k in HISTORY_KEYS:
-                history[k] = np.concatenate([h[k] for _, h in hist_parts]).astype(np.float32)
+                history[k] = np.concatenate([h[k] for _, h in hist_parts]).astype(_HIST_DTYPE[k])
         else:
-            history = {"run_id": np.empty(0, np.int32), **{k: np.empty(0, np.float32) for k in HISTORY_KEYS}}
+            history = {"run_id": np.empty(0, np.int32), **{k: np.empty(0, _HIST_DTYPE[k]) for k in HISTORY_KEYS}}
     return ChunkResult(index=task.index, records=records, history=history, wall_s=time.perf_counter() - t0,
                        n_failed=sum(r["status"] != 0 for r in records),
                        host=f"{socket.gethostname()}:{os.getpid()}")
@@ -308,7 +312,20 @@ def normalise_backend(backend: str | None, scheduler: str | None) -> str:
         b = "dask"
     if b not in BACKENDS:
         raise CampaignError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    if scheduler:
+        check_scheduler_address(scheduler)
     return b
+
+
+def check_scheduler_address(address: str) -> None:
+    """A dask scheduler address must read ``[tcp|tls|inproc|ucx]://host:port`` (or ``host:port``);
+    checked before anything is written."""
+    import re
+    if str(address).startswith("inproc://"):   # an in-process cluster (tests, notebooks)
+        return
+    m = re.fullmatch(r"(?:(tcp|tls|ucx|ws|wss)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})", str(address))
+    if not m or not 0 < int(m.group(3)) < 65536:
+        raise CampaignError(f"--scheduler: {address!r}: expected an address tcp://host:port")
 
 
 @contextmanager
@@ -318,7 +335,7 @@ def _dask_client(scheduler: str | None, jobs: int):
     if scheduler:
         try:
             client = Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise CampaignError(f"--scheduler: cannot connect to {scheduler}: {one_line(exc)}") from None
     else:
         cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,

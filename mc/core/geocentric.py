@@ -68,29 +68,34 @@ EV_EPS_FORCE_N = 1e-9
 """Force hysteresis of the restart switch T > U, N."""
 
 # ---- parameter vector layout --------------------------------------------------------------------
+# reference orbit
 P_MU = 0            # m^3/s^2
 P_R0 = 1            # m, reference orbit radius
 P_NORB = 2          # 1/s, reference orbit rate
-P_COSI = 3
-P_SINI = 4
+P_COSI = 3          # cos of the inclination
+P_SINI = 4          # sin of the inclination
+# the three bodies
 P_MASS = 5          # 3 values, kg
 P_J = 8             # 9 values: Jx, Jy, Jz per satellite, kg m^2 (principal axes)
 P_AFRONT = 17       # 9 values: r_{k,k+1} in body axes of k, m
 P_ABACK = 26        # 9 values: r_{k,k-1} in body axes of k, m
-P_FDIR = 35         # 9 values: thrust vector F_k in body axes of k, N
-P_TE = 44           # s
-P_CS = 45           # N, C_s = E S
-P_ME = 46           # kg
-P_PG = 47           # kg/s^2
-P_WG = 48           # kg/s
-P_TSETTLE = 49      # s, start of the "settled" part of the run (statistics after deployment)
-P_UCLAMP = 54       # 1: the reel force U_k is a brake, U_k >= 0 (D10); 0: U_k of (4.5) unclamped
-P_STOPSLACK = 53    # 1: a reel stops when its tether goes slack (section 4, literal); 0: only when L' <= 0
-P_TAB_T0 = 50       # s, first time of the nominal program table
-P_TAB_DT = 51       # s, its uniform step
-P_TAB_N = 52        # number of rows
-P_TAB = 56          # then n rows of (l_1, l_2, l_3, l_1', l_2', l_3')
-N_PARAMS_FIXED = 56
+P_FDIR = 35         # 9 values: thrust vector F_k in body axes of k, N (on until the stop t_e, MODE_THRUST)
+# tethers and reels (4.2), (4.4)-(4.5)
+P_CS = 44           # N, C_s = E S
+P_ME = 45           # kg
+P_PG = 46           # kg/s^2
+P_WG = 47           # kg/s
+P_UMIN = 48         # N, lower limit of the reel force U_k of (4.5) (-inf: the paper; 0: a pure brake, D10)
+P_UMAX = 49         # N, upper limit of U_k (+inf: the paper), docs/MODEL.md D12
+P_STOPSLACK = 50    # 1: a reel stops when its tether goes slack (section 4, literal); 0: only when L' <= 0
+# statistics
+P_TSETTLE = 51      # s, start of the "settled" part of the run (statistics after deployment)
+# nominal program table
+P_TAB_T0 = 52       # s, first time of the nominal program table
+P_TAB_DT = 53       # s, its uniform step
+P_TAB_N = 54        # number of rows
+P_TAB = 55          # then n rows of (l_1, l_2, l_3, l_1', l_2', l_3'); then the output grid (out_grid_offset)
+N_PARAMS_FIXED = 55
 
 # ---- running statistics layout (observe) ---------------------------------------------------------
 S_ALPHA_MAX_ALL = 0        # rad, max alpha_k over the run
@@ -109,7 +114,30 @@ S_UNLOCKS = 14             # count of reel restarts
 S_WMAX = 15                # 1/s, max body rate magnitude
 S_FIRST_SLACK_T = 16       # s, time of the first taut -> slack switch, -1 if never
 S_LAST_SLACK_T = 17        # s, time of the last taut -> slack switch, -1 if never
-N_STATS = 18
+# per tether / reel k (3 values each, index + k): stick-slip and what the reel mechanism must deliver
+S_STOPS_K = 18             # count of stops of reel k (L' = 0, by L' <= 0 or on slack)
+S_RESTARTS_K = 21          # count of restarts of reel k (T_k > U_k while stopped)
+S_SLACK_K = 24             # count of taut -> slack switches of tether k
+S_TMAX_K = 27              # N, peak tension T_k (4.2)
+S_TMAX_T_K = 30            # s, time of that peak
+S_UPUSH_MAX_K = 33         # N, peak pushing control force max(-U_k, 0) of (4.5) while reel k pays out
+S_UBRAKE_MAX_K = 36        # N, peak braking control force max(U_k, 0) of (4.5) while reel k pays out
+S_LDOT_MAX_K = 39          # m/s, peak payout rate L_k'
+S_POWER_MAX_K = 42         # W, peak mechanical power |U_k L_k'| at the reel
+S_FIRST_STOP_T = 45        # s, time of the first reel stop (any reel), -1 if never
+S_LAST_RESTART_T = 46      # s, time of the last reel restart (any reel), -1 if never
+N_STATS = 47
+"""Length of the scalar statistics; per-output-interval extremes follow (S_EXT)."""
+
+# ---- per-output-interval extremes (observe), after the scalars -----------------------------------
+# The output grid t_0 < t_1 < ... < t_{n-1} is appended to params after the program table
+# (out_grid_offset); an observation at t goes to the interval i with t_{i-1} < t <= t_i (i = 0: t <= t_0).
+# stats[S_EXT + 2 (N_EXT_CH i + c)] is the minimum, the next entry the maximum, of channel c.
+S_EXT = N_STATS
+EXT_T = 0                  # N, tension T_k (3 channels)
+EXT_ALPHA = 3              # rad, alpha_k (4.10)
+EXT_APREV = 6              # rad, alpha_k^(k-1) (4.10)
+N_EXT_CH = 9
 
 
 @njit(cache=True, nogil=True)
@@ -123,6 +151,52 @@ def init_stats(stats):
         stats[S_LOCK_T + k] = -1.0
     stats[S_FIRST_SLACK_T] = -1.0
     stats[S_LAST_SLACK_T] = -1.0
+    stats[S_FIRST_STOP_T] = -1.0
+    stats[S_LAST_RESTART_T] = -1.0
+    for k in range(3):
+        stats[S_TMAX_T_K + k] = -1.0
+    for i in range(S_EXT, stats.size - 1, 2):     # interval extremes: min +inf, max -inf
+        stats[i] = np.inf
+        stats[i + 1] = -np.inf
+
+
+def ext_stats_size(n_grid):
+    """Length of a stats array holding the scalars and the extremes of n_grid output intervals."""
+    return S_EXT + 2 * N_EXT_CH * n_grid
+
+
+@njit(cache=True, nogil=True)
+def out_grid_offset(params):
+    """Index in params of n_grid (the output grid follows it), or -1 when params carry no grid."""
+    o = P_TAB + 6 * int(params[P_TAB_N])
+    if params.size <= o:
+        return -1
+    return o
+
+
+@njit(cache=True, nogil=True)
+def _out_interval(t, params, o, n):
+    """Smallest i with t <= t_i on the grid params[o+1 : o+1+n] (n - 1 beyond its end)."""
+    lo = 0
+    hi = n - 1
+    if t > params[o + 1 + hi]:
+        return hi
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if params[o + 1 + mid] < t:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, nogil=True)
+def _ext_put(stats, base, c, v):
+    i = base + 2 * c
+    if v < stats[i]:
+        stats[i] = v
+    if v > stats[i + 1]:
+        stats[i + 1] = v
 
 
 @njit(cache=True, nogil=True)
@@ -232,14 +306,18 @@ def tension(k, y, modes, params, work):
 
 @njit(cache=True, nogil=True)
 def control_force(k, t, y, params):
-    """Reel control force U_k of (4.5), N, on the nominal program l_k(t), l_k'(t).
+    """Reel control force U_k of (4.5), N, on the nominal program l_k(t), l_k'(t), saturated to
+    params[P_UMIN] <= U_k <= params[P_UMAX] (docs/MODEL.md D12): every real mechanism saturates.
 
-    With params[P_UCLAMP] = 1 the force is a brake's, U_k >= 0: the mechanism "only brakes the
-    tether" (section 4) and cannot push it out (docs/MODEL.md D10)."""
+    U_k > 0 brakes the pay-out, U_k < 0 pushes tether out.  The paper's (4.5) is the limits
+    (-inf, +inf), which leave U_k unchanged bit for bit; P_UMIN = 0 is a pure brake that "only brakes
+    the tether" (section 4, D10)."""
     l, ld = nominal_program(t, params, k)
     U = params[P_PG] * (y[OFF_REEL + 2 * k] - l) + params[P_WG] * (y[OFF_REEL + 2 * k + 1] - ld)
-    if U < 0.0 and params[P_UCLAMP] != 0.0:
-        return 0.0
+    if U < params[P_UMIN]:
+        return params[P_UMIN]
+    if U > params[P_UMAX]:
+        return params[P_UMAX]
     return U
 
 
@@ -415,6 +493,7 @@ def geo_on_event(j, t, y, modes, params, stats, work):
         if modes[MODE_TAUT + k] == 1:
             modes[MODE_TAUT + k] = 0
             stats[S_SLACK_ALL] += 1.0
+            stats[S_SLACK_K + k] += 1.0
             if stats[S_FIRST_SLACK_T] < 0.0:
                 stats[S_FIRST_SLACK_T] = t
             stats[S_LAST_SLACK_T] = t
@@ -423,8 +502,7 @@ def geo_on_event(j, t, y, modes, params, stats, work):
             if modes[MODE_REEL_FREE + k] == 1 and params[P_STOPSLACK] != 0.0:   # "if T_k <= 0 ... stops"
                 modes[MODE_REEL_FREE + k] = 0
                 y[OFF_REEL + 2 * k + 1] = 0.0
-                stats[S_LOCK_T + k] = t
-                stats[S_LOCKS] += 1.0
+                _count_stop(k, t, stats)
         else:
             modes[MODE_TAUT + k] = 1
             if modes[MODE_REEL_FREE + k] == 0:
@@ -432,18 +510,35 @@ def geo_on_event(j, t, y, modes, params, stats, work):
                 T = params[P_CS] * (work[W_LEN + k] - y[OFF_REEL + 2 * k]) / y[OFF_REEL + 2 * k]
                 if T - control_force(k, t, y, params) > EV_EPS_FORCE_N:
                     modes[MODE_REEL_FREE + k] = 1
-                    stats[S_UNLOCKS] += 1.0
+                    _count_restart(k, t, stats)
     elif j < 6:
         k = j - 3
         modes[MODE_REEL_FREE + k] = 0
         y[OFF_REEL + 2 * k + 1] = 0.0
-        stats[S_LOCK_T + k] = t
-        stats[S_LOCKS] += 1.0
+        _count_stop(k, t, stats)
     else:
         k = j - 6
         modes[MODE_REEL_FREE + k] = 1
         y[OFF_REEL + 2 * k + 1] = 0.0
-        stats[S_UNLOCKS] += 1.0
+        _count_restart(k, t, stats)
+
+
+@njit(cache=True, nogil=True)
+def _count_stop(k, t, stats):
+    """Statistics of a stop of reel k at t."""
+    stats[S_LOCK_T + k] = t
+    stats[S_LOCKS] += 1.0
+    stats[S_STOPS_K + k] += 1.0
+    if stats[S_FIRST_STOP_T] < 0.0:
+        stats[S_FIRST_STOP_T] = t
+
+
+@njit(cache=True, nogil=True)
+def _count_restart(k, t, stats):
+    """Statistics of a restart of reel k at t (a stop followed by a restart is one stick-slip cycle)."""
+    stats[S_UNLOCKS] += 1.0
+    stats[S_RESTARTS_K + k] += 1.0
+    stats[S_LAST_RESTART_T] = t
 
 
 @njit(cache=True, nogil=True)
@@ -487,14 +582,30 @@ def alpha_angles(y, params, work, out):
         out[6 + k] = _angle(bx, by, bz, n0, n1, n2)
 
 
+def alpha_angles_of(y, params, work):
+    """The nine angles of alpha_angles (rad) at y, as a new array (plain Python; for output channels).
+    Leaves tether_geometry(y) in work."""
+    tether_geometry(y, params, work)
+    alpha_angles(y, params, work, work[W_ANGLES:W_ANGLES + 9])
+    return work[W_ANGLES:W_ANGLES + 9].copy()
+
+
 @njit(cache=True, nogil=True)
 def geo_observe(t, y, modes, params, stats, work, fresh=False):
-    """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...).
+    """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...),
+    the reel demand of (4.5) while a reel pays out, and the extremes of the current output interval
+    when params carry an output grid and stats has room for it (ext_stats_size).
     fresh: work already holds tether_geometry(y)."""
     if not fresh:
         tether_geometry(y, params, work)
     alpha_angles(y, params, work, work[W_ANGLES:W_ANGLES + 9])
     after = t >= params[P_TSETTLE]
+    ext = -1
+    og = out_grid_offset(params)
+    if og >= 0:
+        n_grid = int(params[og])
+        if n_grid > 0 and stats.size >= S_EXT + 2 * N_EXT_CH * n_grid:
+            ext = S_EXT + 2 * N_EXT_CH * _out_interval(t, params, og, n_grid)
     for k in range(3):
         a = work[W_ALPHA + k]
         dev = abs(work[W_ALPHA_PREV + k] - math.pi / 3)
@@ -508,6 +619,25 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
             T = 0.0
         if T > stats[S_TMAX]:
             stats[S_TMAX] = T
+        if T > stats[S_TMAX_K + k]:
+            stats[S_TMAX_K + k] = T
+            stats[S_TMAX_T_K + k] = t
+        if ext >= 0:
+            _ext_put(stats, ext, EXT_T + k, T)
+            _ext_put(stats, ext, EXT_ALPHA + k, a)
+            _ext_put(stats, ext, EXT_APREV + k, work[W_ALPHA_PREV + k])
+        if modes[MODE_REEL_FREE + k] == 1:
+            U = control_force(k, t, y, params)
+            ld = y[OFF_REEL + 2 * k + 1]
+            if -U > stats[S_UPUSH_MAX_K + k]:
+                stats[S_UPUSH_MAX_K + k] = -U
+            if U > stats[S_UBRAKE_MAX_K + k]:
+                stats[S_UBRAKE_MAX_K + k] = U
+            if ld > stats[S_LDOT_MAX_K + k]:
+                stats[S_LDOT_MAX_K + k] = ld
+            pw = abs(U * ld)
+            if pw > stats[S_POWER_MAX_K + k]:
+                stats[S_POWER_MAX_K + k] = pw
         if after:
             if a > stats[S_ALPHA_MAX_AFTER]:
                 stats[S_ALPHA_MAX_AFTER] = a

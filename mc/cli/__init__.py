@@ -8,12 +8,18 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import warnings
 from dataclasses import asdict
 from pathlib import Path
 
-from .case import CaseError, apply_overrides, load_case, param_table
+from ..model.case import CaseError, apply_overrides, load_case, param_table
+from ..errors import EXIT_INTERRUPTED, McError
+from ..paths import check_output_file
+
+EXIT_BROKEN_PIPE = 141
+"""stdout closed under us (``| head``): 128 + SIGPIPE, as a tool killed by the broken pipe reports."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,14 +62,15 @@ def cmd_params(args) -> int:
 
 
 def cmd_nominal(args) -> int:
-    from .nominal import AperiodicityWarning, compute_nominal
+    from ..model.nominal import AperiodicityWarning, compute_nominal
     case = _resolve_case(args, "paper_table")
+    if args.out:
+        check_output_file(args.out)   # before the computation
     prog = compute_nominal(case)
     s = prog.summary
     if not s.aperiodic:
         warnings.warn(s.aperiodicity_message, AperiodicityWarning, stacklevel=1)
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         prog.write_parquet(args.out)
     d = asdict(s)
     d["case"] = case.name
@@ -89,10 +96,32 @@ def cmd_nominal(args) -> int:
     return 0
 
 
+def cmd_simulate(args) -> int:
+    from ..model.simulate import _clean, run_case, write_history
+    case = _resolve_case(args, "nominal")
+    if args.out:
+        check_output_file(args.out)   # before the run: a bad path must not cost a simulation
+    res = run_case(case, full=bool(args.out))
+    if args.out:
+        write_history(res, case, args.out)
+    s = res.summary
+    out = _clean(s)
+    out["side_final_m"] = [out.pop(f"side_final_{k}") for k in (1, 2, 3)]
+    out["case"] = case.name
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"geocentric run of case '{case.name}': status {s['status']} {s['fail_reason']}")
+    for k, v in out.items():
+        if k not in ("case", "status", "fail_reason"):
+            print(f"  {k:<28} {v}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="mc", description="tether-mc: Monte Carlo dispersion pipeline for a rotating "
                  "triangular tethered formation (Zabolotnov & Chen 2023)")
-    from . import __version__
+    from .. import __version__
     ap.add_argument("--version", action="version", version=f"tether-mc {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -107,26 +136,56 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_nominal)
 
-    from .campaign.cli import add_cli as add_campaign
-    from .report.cli import add_cli as add_report
-    from .simulate import add_cli as add_simulate
-    add_simulate(sub)
+    p = sub.add_parser("simulate", help="simulate one deployment with the geocentric model (4.1-4.10)")
+    _add_case_args(p)
+    p.add_argument("--out", default=None, help="write the full time history (Parquet)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=cmd_simulate)
+
+    from .campaign import add_cli as add_campaign
+    from .report import add_cli as add_report
     add_campaign(sub)
     add_report(sub)
     return ap
 
 
-def main(argv=None) -> int:
-    ap = build_parser()
-    args = ap.parse_args(argv)
+def _silence_stdout() -> None:
+    """After a closed pipe (``mc ... | head``): send what is left to /dev/null, so that neither our
+    output nor the interpreter's final flush raises again."""
     try:
-        return int(args.func(args) or 0)
-    except CaseError as exc:
-        print(f"mc {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # pragma: no cover - stdout is not a real file
+        pass
+
+
+def main(argv=None) -> int:
+    """Parse, dispatch, and turn every user-facing error into one line on stderr and its exit code.
+
+    A closed stdout (``mc params | head``) ends the command quietly with 141 (128 + SIGPIPE, what a
+    tool killed by the broken pipe reports), as other Unix tools do.
+    """
+    try:
+        ap = build_parser()
+        args = ap.parse_args(argv)
+    except BrokenPipeError:  # --help into a closed pipe
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
+    try:
+        rc = int(args.func(args) or 0)
+        sys.stdout.flush()
+        return rc
+    except McError as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"mc {args.command}: error: {msg}", file=sys.stderr)
+        return exc.exit_code
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover
