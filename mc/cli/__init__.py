@@ -14,8 +14,8 @@ import warnings
 from dataclasses import asdict
 from pathlib import Path
 
-from ..model.case import CaseError, apply_overrides, load_case, param_table
 from ..errors import EXIT_INTERRUPTED, McError
+from ..model.case import apply_overrides, load_case, param_table
 from ..paths import check_output_file
 
 EXIT_BROKEN_PIPE = 141
@@ -121,7 +121,7 @@ def cmd_simulate(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="mc", description="tether-mc: Monte Carlo dispersion pipeline for a rotating "
                  "triangular tethered formation (Zabolotnov & Chen 2023)")
-    from .. import __version__
+    from ..version import __version__
     ap.add_argument("--version", action="version", version=f"tether-mc {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
