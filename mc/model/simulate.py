@@ -68,12 +68,33 @@ def _program_key(case: Case) -> Case:
 
 @dataclass
 class SimResult:
-    """Output of one run: ``summary`` scalars, ``history`` on the output grid (campaign channels),
-    ``full`` every channel on the output grid (for ``mc simulate --out``)."""
+    """The result of one run (:func:`run_case`).
+
+    summary: output name -> scalar, one entry per column of the output contract
+             (:data:`mc.outputs.SUMMARY`: unit and description of each); ``status`` 0 means the
+             integration reached t_end, otherwise ``fail_reason`` says why (:mod:`mc.core.status`).
+    history: channel name -> array on the output grid (:data:`mc.outputs.HISTORY`; empty with
+             ``history=False``).
+    full:    with ``full=True``, every state and derived channel on the output grid (``mc simulate --out``).
+    units:   channel name -> SI unit of ``full``.
+    """
     summary: dict
     history: dict
     full: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        """True when the integration reached t_end (status 0)."""
+        return self.summary["status"] == OK
+
+    def history_frame(self):
+        """``history`` as a pandas DataFrame (one row per output time), units in ``.attrs["units"]``."""
+        import pandas as pd
+        from ..outputs import unit_of
+        df = pd.DataFrame({k: np.asarray(v) for k, v in self.history.items()})
+        df.attrs["units"] = {c: unit_of(c) for c in df.columns}
+        return df
 
 
 def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
@@ -192,7 +213,9 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
     restarts = stats[g.S_UNLOCKS]
     derived = dict(omega_final=float(ch["omega"][-1]) if ok else math.nan,
                    omega_final_rel=float(ch["omega_rel"][-1]) if ok else math.nan,
-                   stickslip_duration_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T])
+                   stickslip_duration_s=float(stats[g.S_LAST_SLACK_T] - stats[g.S_FIRST_SLACK_T])
+                   if stats[g.S_SLACK_ALL] > 0 else 0.0,
+                   reel_cycling_span_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T])
                    if restarts > 0 else 0.0)
     for k in range(3):
         derived[f"side_final_{k + 1}"] = float(side_end[k]) if ok else math.nan
