@@ -47,12 +47,19 @@ if not os.environ.get("PYTHONPATH"):
     sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-import mc.model.simulate as sim  # noqa: E402
-from mc.model.case import load_case  # noqa: E402
+import mc  # noqa: E402
+
+if (Path(mc.__file__).parent / "model").is_dir():
+    import mc.model.simulate as sim  # noqa: E402
+    from mc.model.case import load_case  # noqa: E402
+    from mc.model.geosetup import build_setup  # noqa: E402
+else:                                    # the pre-layering tree (73a1bba), for side-by-side figures
+    import mc.simulate as sim  # noqa: E402
+    from mc.case import load_case  # noqa: E402
+    from mc.geosetup import build_setup  # noqa: E402
 from mc.core import geocentric as g  # noqa: E402
 from mc.core import models  # noqa: E402
 from mc.core.dopri5 import integrate  # noqa: E402
-from mc.model.geosetup import build_setup  # noqa: E402
 from reference_rhs import ReferenceModel  # noqa: E402
 
 CASES = ("nominal", "paper_perturbed", "paper_table")
@@ -125,8 +132,10 @@ def ns_per_call(loop, ts, ys, modes, params, target_s=0.25):
 
 def grid_states(case, setup):
     """States on the output grid of a plain run (for the RHS loop)."""
-    t_out = np.linspace(0.0, case.t_end_s, case.n_out)
-    y_out = np.empty((case.n_out, g.N_STATE))
+    t_out = getattr(setup, "t_out", None)          # the run's own grid (73a1bba: n_out uniform points)
+    if t_out is None:
+        t_out = np.linspace(0.0, case.t_end_s, case.n_out)
+    y_out = np.empty((t_out.size, g.N_STATE))
     stats = np.zeros(g.N_STATS)
     g.init_stats(stats)
     integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, case.t_end_s,

@@ -211,3 +211,27 @@ def test_reel_force_saturates_at_the_case_limits(base, program, U_min, U_max):
         assert U == min(max(raw, U_min), U_max)
         seen["low" if raw < U_min else "high" if raw > U_max else "mid"] += 1
     assert sum(v > 0 for v in seen.values()) >= (1 if U_min == -math.inf else 2)
+
+
+def test_stick_slip_switch_states_dense_vs_retaken(base, program):
+    """paper_table's first 20 s hold ~2e4 reel stick-slip switches.  Taking the state at a switch from
+    the dense output where its error bound allows (default) and re-taking every switch step (the
+    reference path) give the same switches and snap load, the former at a fraction of the cost.
+    (The state itself is not compared: 2e4 switches amplify any difference far beyond the tolerance,
+    and do so the same way for a tolerance change; docs/MODEL.md "Numerical soundness".)"""
+    setup = build_setup(base, program)
+    out = []
+    for dense in (True, False):
+        stats = np.zeros(g.N_STATS)
+        g.init_stats(stats)
+        y_out = np.empty((1, g.N_STATE))
+        res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 20.0,
+                        np.array([base.t_e_s]), np.array([20.0]), base.rtol, setup.atol, -1.0, -1.0, 0, -1,
+                        stats, y_out, dense)
+        out.append((res, stats))
+    (ra, sa), (rb, sb) = out
+    assert ra[0] == rb[0] == 0
+    assert ra[5] > 10_000 and abs(ra[5] - rb[5]) <= 0.01 * rb[5]          # located switches
+    assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)            # the snap load
+    assert sa[g.S_LOCKS] == pytest.approx(sb[g.S_LOCKS], rel=0.01)
+    assert ra[4] < 0.7 * rb[4]                                               # rhs evaluations

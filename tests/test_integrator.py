@@ -322,3 +322,33 @@ def test_dispatch_sizes():
 def test_module_constants():
     assert dopri5.MIN_STEP_ULPS == 10.0 and dopri5.STAGE_RHS == 6
     assert dopri5.ERROR_EXPONENT == pytest.approx(-0.2)
+
+
+# ---------------------------------------------------------------- state at a located switch
+@pytest.mark.parametrize("rtol", [1e-6, 1e-9])
+def test_switch_state_from_dense_output_agrees_with_retaken_step(rtol):
+    # harmonic zero crossings (smooth g, exact answer): the dense state at the switch and the
+    # re-taken 5th-order step locate the same crossings, both within the tolerance of the exact one
+    kw = dict(modes=[1, 0], params=[1.0], rtol=rtol, atol=rtol * 1e-2)
+    for k in range(3):
+        a = solve(MODEL_HARMONIC, [1.0, 0.0], 20.0, max_events=k, **kw)
+        b = solve(MODEL_HARMONIC, [1.0, 0.0], 20.0, max_events=k, switch_dense=False, **kw)
+        exact = np.pi / 2 + 2 * np.pi * k
+        assert a.status == b.status == status.TOO_MANY_EVENTS
+        assert abs(a.t_reached - exact) < 10 * rtol and abs(b.t_reached - exact) < 10 * rtol
+    a = solve(MODEL_HARMONIC, [1.0, 0.0], 20.0, t_out=[20.0], **kw)
+    b = solve(MODEL_HARMONIC, [1.0, 0.0], 20.0, t_out=[20.0], switch_dense=False, **kw)
+    assert a.n_events == b.n_events == 3
+    np.testing.assert_allclose(a.y_out[0], harmonic_exact(np.array([20.0]), 1.0)[0], atol=100 * rtol)
+    assert a.n_rhs <= b.n_rhs
+
+
+def test_bounce_with_retaken_switch_steps():
+    # the reference path (every switch re-taken) keeps the exact impact times
+    z0, T = 1.0, 2.0
+    t_imp = impact_times(z0, G, E_REST, T)
+    for k, tk in enumerate(t_imp):
+        s = solve(MODEL_BOUNCE, [z0, 0.0], T, modes=[1, 0, 0], params=[G, E_REST],
+                  rtol=1e-9, atol=1e-12, max_events=k, switch_dense=False)
+        assert s.status == status.TOO_MANY_EVENTS
+        assert s.t_reached == pytest.approx(tk, abs=1e-10)

@@ -105,3 +105,14 @@ def test_step_control_constants():
     from scipy.integrate._ivp import rk
     assert (tb.SAFETY, tb.MIN_FACTOR, tb.MAX_FACTOR) == (rk.SAFETY, rk.MIN_FACTOR, rk.MAX_FACTOR)
     assert tb.ERROR_EXPONENT == pytest.approx(-0.2)
+
+
+def test_dense_output_is_c1_hermite_at_both_ends():
+    """The continuous extension reproduces y, f at x = 0 and the 5th-order y_new = y + h sum b_i k_i
+    and f_new = k_7 (FSAL) at x = 1.  Its deviation from the step's own solution therefore vanishes
+    quadratically at both ends, which the integrator's error bound of a dense state at a switch uses
+    (mc.core.dopri5._dense_switch_weight)."""
+    k = np.arange(1, P.shape[1] + 1)
+    np.testing.assert_allclose(P.sum(axis=1), B, atol=1e-15)            # b_i(1) = b_i
+    np.testing.assert_allclose(P[:, 0], np.eye(7)[0], atol=1e-15)       # b_i'(0): f at x = 0
+    np.testing.assert_allclose((P * k).sum(axis=1), np.eye(7)[6], atol=1e-14)   # b_i'(1): k_7

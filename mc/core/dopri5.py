@@ -40,6 +40,8 @@ EPS = float(np.finfo(np.float64).eps)   # unit roundoff u (2.2e-16)
 EVENT_TOL_U = 100.0        # event time tolerance 100 u (|t| + |h|), SUNDIALS' (docs/MODEL.md)
 EVENT_MAX_ITER = 200       # iteration cap of the root finder (never reached in practice)
 DENSE_ERR_RATIO = 1.0      # bound of |dense output - re-taken step| / err at a switch (measured)
+DENSE_SWITCH_ERR = 0.01    # dense state at a switch when its error bound is <= this (x tolerance)
+RETAKE_MARGIN = 0.01       # otherwise re-take the step to (1 + this) (t* - t) and locate again
 STAGE_RHS = 6              # rhs evaluations per step attempt (FSAL)
 _H1_EXPONENT = 1.0 / (_tb.ERROR_ORDER + 1)   # initial-step formula, HNW II.4 (4.14)
 
@@ -97,18 +99,21 @@ def _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work):
 def _error_norm(y, y_new, K, h, rtol, atol):
     """RMS norm of the embedded error estimate h*sum E_i k_i scaled by
     sc_i = atol_i + rtol*max(|y_i|, |y_new_i|)  (HNW eq. (4.11); SciPy rk.py).
-    Returns inf if y_new is not finite."""
+    Returns inf if y_new is not finite (checked once after the branch-free loop:
+    0 * y_new_i is NaN exactly when y_new_i is not finite)."""
     n = y.size
     s = 0.0
+    nan_probe = 0.0
     for i in range(n):
         yn = y_new[i]
-        if not math.isfinite(yn):
-            return np.inf
+        nan_probe += 0.0 * yn
         e = h * (_E1 * K[0, i] + _E3 * K[2, i] + _E4 * K[3, i] + _E5 * K[4, i]
                  + _E6 * K[5, i] + _E7 * K[6, i])
         sc = atol[i] + rtol * max(abs(y[i]), abs(yn))
         r = e / sc
         s += r * r
+    if not (nan_probe == 0.0):
+        return np.inf
     return math.sqrt(s / n)
 
 
@@ -298,33 +303,83 @@ def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, to
 
 
 @njit(**_JIT)
-def _move_to_switch(model, t, h, x, err, switch_dense, y, f, K, modes, params, ytmp, y_new, work):
-    """Move the end of the accepted step [t, t + h] back to the switch t* = t + x h.
+def _dense_switch_weight(x):
+    """16 x^2 (1 - x)^2: the dense output reproduces y, f at x = 0 and the 5th-order y_new, f_new
+    at x = 1 (tableau.P; tests/test_tableau.py), so its deviation from the step's 5th-order
+    solution vanishes quadratically at both ends; 1 at x = 1/2."""
+    u = x * (1.0 - x)
+    return 16.0 * u * u
 
-    The state at t* is the step's dense output when switch_dense is set and the step's own
-    error estimate err (its scaled norm, <= 1 for an accepted step) times DENSE_ERR_RATIO is
-    <= 1: the 4th-order interpolant then lies within the tolerance of the 5th-order solution
-    at t* (docs/MODEL.md "Numerical soundness": |dense - re-taken| / err stayed below
-    DENSE_ERR_RATIO at every one of ~1.1e5 switches of paper_table).  No rhs evaluation is
-    needed: the derivative is recomputed after the handler.  Otherwise the step is re-taken
-    from t with h* = t* - t (5th order, STAGE_RHS evaluations; K then holds its stages).
-    y_new holds the full step's end on entry.
 
-    Returns (status, t_star, h_grid, retaken, n_rhs): h_grid the step whose K serves the grid
-    output up to t*."""
-    t_star = t + x * h
-    if t_star <= t:
-        t_star = np.nextafter(t, np.inf)
-        x = (t_star - t) / h
-    if switch_dense and err * DENSE_ERR_RATIO <= 1.0:
-        _dense(y, K, h, x, y_new)
-        return OK, t_star, h, False, 0
-    hs = t_star - t
-    _dp_step(model, t, hs, t_star, y, f, modes, params, K, ytmp, y_new, work)
-    for i in range(y.size):
-        if not math.isfinite(y_new[i]):
-            return NONFINITE_STATE, t_star, hs, True, STAGE_RHS
-    return OK, t_star, hs, True, STAGE_RHS
+@njit(**_JIT)
+def _end_at_switch(model, t, h, t_new, err, fresh, switch_dense, y, f, K, modes, params, armed,
+                   g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs):
+    """Events on the accepted step [t, t_new = t + h] (y_new, K its end and stages): evaluate g
+    at the end; if an armed event crossed, move the step's end back to the earliest crossing t*.
+
+    The state at t* is the step's dense output when its deviation from the 5th-order solution,
+    bounded by err * DENSE_ERR_RATIO * _dense_switch_weight(x) (err: the step's scaled error
+    norm, <= 1), is <= DENSE_SWITCH_ERR (no rhs evaluation: f is recomputed after the handler).
+    Otherwise the step is re-taken from t to just past the switch, t + (1 + RETAKE_MARGIN)(t* - t),
+    and the crossing located again on that shorter, more accurate step, where it lies at
+    x ~ 1/(1 + RETAKE_MARGIN), so that its dense state is taken (one re-take, no extra step).  If
+    the re-taken step has not crossed (its 5th-order state differs from the first interpolant),
+    it is accepted as it is and a later step finds the crossing.
+
+    Returns (status, j_fire, t_new, h, f_stale, n_rhs): j_fire the event to handle at t_new
+    (-1: none), h the step whose K serves the grid output up to t_new, f_stale when K[6] is not
+    f(t_new, y_new).  On return g_new holds g(t_new, y_new) and work what events left there."""
+    ne = g_new.size
+    f_stale = False
+    for sweep in range(2):
+        events(model, t_new, y_new, modes, params, g_new, work, fresh)
+        crossed = False
+        for k in range(ne):
+            if armed[k] and g_new[k] <= 0.0:
+                crossed = True
+        if not crossed:
+            return OK, -1, t_new, h, f_stale, n_rhs
+        tol_x = EVENT_TOL_U * EPS * (abs(t_new) + h) / h
+        j_fire, x, _ = _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new,
+                                          tol_x, yint, g_tmp, work)
+        if x >= 1.0:
+            return OK, j_fire, t_new, h, f_stale, n_rhs
+        t_star = t + x * h
+        if t_star <= t:
+            t_star = np.nextafter(t, np.inf)
+            x = (t_star - t) / h
+        x_past = x * (1.0 + RETAKE_MARGIN)
+        dense_ok = (err * DENSE_ERR_RATIO * _dense_switch_weight(x) <= DENSE_SWITCH_ERR
+                    or sweep == 1 or x_past >= 1.0
+                    or (max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs))
+        if switch_dense and dense_ok:
+            _dense(y, K, h, x, y_new)
+            events(model, t_star, y_new, modes, params, g_new, work, False)
+            # A handler must see its state on the far side of its switching surface (the same
+            # arithmetic as in _locate, so the located event has crossed there).
+            for k in range(ne):
+                if armed[k] and g_new[k] <= 0.0:
+                    return OK, k, t_star, h, True, n_rhs
+            return OK, -1, t_star, h, True, n_rhs
+        # re-take the step to just past the switch (5th order), then locate again on it
+        if not switch_dense:
+            x_past = x                     # the plain re-take to t* (reference path)
+        t_new = t + x_past * h
+        h = t_new - t
+        _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
+        n_rhs += STAGE_RHS
+        for i in range(y.size):
+            if not math.isfinite(y_new[i]):
+                return NONFINITE_STATE, -1, t_new, h, False, n_rhs
+        err = _error_norm(y, y_new, K, h, rtol, atol)
+        fresh = not post_step(model, y_new, params)
+        if not switch_dense:
+            events(model, t_new, y_new, modes, params, g_new, work, fresh)
+            for k in range(ne):
+                if armed[k] and g_new[k] <= 0.0:
+                    return OK, k, t_new, h, False, n_rhs
+            return OK, -1, t_new, h, False, n_rhs
+    return OK, -1, t_new, h, f_stale, n_rhs
 
 
 @njit(**_JIT)
@@ -402,7 +457,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     models.event_one) to a time tolerance of EVENT_TOL_U unit roundoffs of |t| + |h|
     (SUNDIALS' choice, docs/MODEL.md "Numerical soundness"); the earliest t* (ties -> lowest
     index) ends the step: its state is the dense output where the step's own error weights
-    show it accurate (_move_to_switch), else the step is re-taken to t*.  Grid points up to t*
+    show it accurate, else the step is re-taken to just past t* and the crossing located
+    again on it (_end_at_switch).  Grid points up to t*
     are emitted, post_step and observe are called, then on_event(model, j, ...). Other events
     that were armed in that step and still have g <= 0 at t* (re-evaluated after each handler)
     are handled at the same time in index order. Then f and g are recomputed and observe is
@@ -506,36 +562,12 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         j_fire = -1
         f_stale = False                                    # K[6] is not f(t_new, y_new)
         if ne > 0:
-            events(model, t_new, y_new, modes, params, g_new, work, fresh)
-            crossed = False
-            for k in range(ne):
-                if armed[k] and g_new[k] <= 0.0:
-                    crossed = True
-            if crossed:
-                tol_x = EVENT_TOL_U * EPS * (abs(t_new) + h) / h
-                j_fire, x_best, _ = _earliest_crossing(model, t, h, y, K, modes, params, armed,
-                                                       g_cur, g_new, tol_x, yint, g_tmp, work)
-                if x_best < 1.0:
-                    status, t_new, h, retaken, nr = _move_to_switch(
-                        model, t, h, x_best, err_step, switch_dense, y, f, K, modes, params,
-                        ytmp, y_new, work)
-                    n_rhs += nr
-                    if status != OK:
-                        break
-                    f_stale = not retaken
-                    if retaken:
-                        post_step(model, y_new, params)
-                    events(model, t_new, y_new, modes, params, g_new, work, False)
-                    # A handler must see its state on the far side of its switching surface:
-                    # fire only events crossed at the state actually taken (after a re-taken
-                    # step or the projection it may not have crossed yet; then the step to t*
-                    # is accepted and the next, very short, bracket catches the crossing).
-                    j_fire = -1
-                    for k in range(ne):
-                        if armed[k] and g_new[k] <= 0.0:
-                            j_fire = k
-                            break
-                fresh = True                               # events(t_new, y_new) was the last call
+            status, j_fire, t_new, h, f_stale, n_rhs = _end_at_switch(
+                model, t, h, t_new, err_step, fresh, switch_dense, y, f, K, modes, params, armed,
+                g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs)
+            if status != OK:
+                break
+            fresh = True                                   # events(t_new, y_new) was the last call
 
         # ---- accept: grid output, advance (FSAL)
         while i_out < n_out and t_out[i_out] <= t_new:
