@@ -66,7 +66,7 @@ _JIT = dict(cache=True, nogil=True)
 
 
 # ---------------------------------------------------------------- building blocks
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work):
     """One DOPRI5 step from (t, y) with f = f(t, y): fills the stage rows K[0..6]
     (K[6] = f(t_new, y_new), the FSAL stage) and y_new (5th order). HNW Table 5.2."""
@@ -95,7 +95,7 @@ def _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work):
     rhs(model, t_new, y_new, modes, params, K[6], work)
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _error_norm(y, y_new, K, h, rtol, atol):
     """RMS norm of the embedded error estimate h*sum E_i k_i scaled by
     sc_i = atol_i + rtol*max(|y_i|, |y_new_i|)  (HNW eq. (4.11); SciPy rk.py).
@@ -223,7 +223,7 @@ def _locate(model, k, t, h, y, K, modes, params, ga, gb, xb, tol_x, yint, gtmp, 
     return b, it
 
 
-@njit(**_JIT)
+@njit(inline="always", **_JIT)
 def _attempt_step(model, t, h_abs, target, min_step, y, f, modes, params, K, ytmp, y_new, work,
                   rtol, atol, err_old, max_rhs, n_rhs):
     """Step attempts from (t, y) until one is accepted (HNW II.4 controller with the PI term).
@@ -312,10 +312,10 @@ def _dense_switch_weight(x):
 
 
 @njit(**_JIT)
-def _end_at_switch(model, t, h, t_new, err, fresh, switch_dense, y, f, K, modes, params, armed,
+def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params, armed,
                    g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs):
-    """Events on the accepted step [t, t_new = t + h] (y_new, K its end and stages): evaluate g
-    at the end; if an armed event crossed, move the step's end back to the earliest crossing t*.
+    """An armed event crossed in the accepted step [t, t_new = t + h] (y_new, K its end and
+    stages, g_new = g(t_new, y_new)): move the step's end back to the earliest crossing t*.
 
     The state at t* is the step's dense output when its deviation from the 5th-order solution,
     bounded by err * DENSE_ERR_RATIO * _dense_switch_weight(x) (err: the step's scaled error
@@ -331,14 +331,16 @@ def _end_at_switch(model, t, h, t_new, err, fresh, switch_dense, y, f, K, modes,
     f(t_new, y_new).  On return g_new holds g(t_new, y_new) and work what events left there."""
     ne = g_new.size
     f_stale = False
+    fresh = False
     for sweep in range(2):
-        events(model, t_new, y_new, modes, params, g_new, work, fresh)
-        crossed = False
-        for k in range(ne):
-            if armed[k] and g_new[k] <= 0.0:
-                crossed = True
-        if not crossed:
-            return OK, -1, t_new, h, f_stale, n_rhs
+        if sweep == 1:
+            events(model, t_new, y_new, modes, params, g_new, work, fresh)
+            crossed = False
+            for k in range(ne):
+                if armed[k] and g_new[k] <= 0.0:
+                    crossed = True
+            if not crossed:
+                return OK, -1, t_new, h, f_stale, n_rhs
         tol_x = EVENT_TOL_U * EPS * (abs(t_new) + h) / h
         j_fire, x, _ = _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new,
                                           tol_x, yint, g_tmp, work)
@@ -562,11 +564,17 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         j_fire = -1
         f_stale = False                                    # K[6] is not f(t_new, y_new)
         if ne > 0:
-            status, j_fire, t_new, h, f_stale, n_rhs = _end_at_switch(
-                model, t, h, t_new, err_step, fresh, switch_dense, y, f, K, modes, params, armed,
-                g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs)
-            if status != OK:
-                break
+            events(model, t_new, y_new, modes, params, g_new, work, fresh)
+            crossed = False
+            for k in range(ne):
+                if armed[k] and g_new[k] <= 0.0:
+                    crossed = True
+            if crossed:
+                status, j_fire, t_new, h, f_stale, n_rhs = _end_at_switch(
+                    model, t, h, t_new, err_step, switch_dense, y, f, K, modes, params, armed,
+                    g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs)
+                if status != OK:
+                    break
             fresh = True                                   # events(t_new, y_new) was the last call
 
         # ---- accept: grid output, advance (FSAL)

@@ -438,9 +438,20 @@ def geo_events(t, y, modes, params, g, work, fresh=False):
     if not fresh:
         tether_geometry(y, params, work)
     for k in range(3):
-        g[k] = _g_taut(k, y, modes, params, work)
-        g[3 + k] = _g_stop(k, y, modes)
-        g[6 + k] = _g_restart(k, t, y, modes, params, work)
+        o = OFF_REEL + 2 * k
+        stretch = work[W_LEN + k] - y[o]
+        taut = modes[MODE_TAUT + k] == 1
+        g[k] = stretch + EV_EPS_STRETCH_M if taut else -stretch + EV_EPS_STRETCH_M
+        if modes[MODE_REEL_FREE + k] == 1:
+            g[3 + k] = y[o + 1] + EV_EPS_RATE_MPS
+            g[6 + k] = 1.0
+        else:
+            g[3 + k] = 1.0
+            if taut:
+                T = params[P_CS] * stretch / y[o]
+                g[6 + k] = control_force(k, t, y, params) - T + EV_EPS_FORCE_N
+            else:
+                g[6 + k] = 1.0
 
 
 @njit(cache=True, nogil=True)
