@@ -10,7 +10,7 @@ NAME    ?= default
 SEED    ?= 20230501
 PYTEST_ARGS ?=
 
-.PHONY: venv test test-all nominal simulate dispersion ci-dispersion sensitivity clean
+.PHONY: venv lint test test-all nominal simulate dispersion ci-dispersion sensitivity clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -19,6 +19,16 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 venv: $(STAMP)
+
+# Ruff (pyproject.toml [tool.ruff]): the whole tree is linted; the files below are also held to
+# `ruff format`. The rest keeps its older layout for now: reformatting it rewrites ~5400 lines, which
+# is done once the parallel branches have landed rather than under them.
+FORMATTED := examples tests/test_layers.py tests/test_examples.py tests/conftest.py mc/__init__.py \
+             mc/version.py mc/constants.py mc/model/__init__.py
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check $(FORMATTED)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
@@ -32,14 +42,23 @@ nominal: $(STAMP)
 simulate: $(STAMP)
 	$(BIN)/mc simulate --case nominal --out runs/simulate_nominal.parquet
 
-# The main job: run -> report -> check (pipelines/dispersion.toml); exit status = the verdict's.
+# make turns any failing recipe into its own exit status 2, so a FAIL (1) could not be told from broken
+# input (2) by make's status.  The pipeline's own code is therefore printed as the recipe's last line
+# ("mc pipeline exited N: ..."); scripts that gate on it call `$(BIN)/mc pipeline ...` directly, as
+# .ci/run does (README, "Exit codes").
+VERDICT = case $$rc in 0) echo PASS;; 1) echo "not a PASS (FAIL or INCONCLUSIVE)";; \
+          2) echo "broken input";; *) echo "interrupted or crashed";; esac
+
+# The main job: run -> report -> check (pipelines/dispersion.toml).
 dispersion: $(STAMP)
-	$(BIN)/mc pipeline pipelines/dispersion.toml --set run.n=$(N) --set run.jobs=$(JOBS) \
-	    --set run.spec=$(SPEC) --set run.seed=$(SEED) --set name=$(NAME)
+	@$(BIN)/mc pipeline pipelines/dispersion.toml --set run.n=$(N) --set run.jobs=$(JOBS) \
+	    --set run.spec=$(SPEC) --set run.seed=$(SEED) --set name=$(NAME); rc=$$?; \
+	echo "mc pipeline exited $$rc: $$($(VERDICT))"; exit $$rc
 
 # CI's regression gate on the default design (pipelines/ci.toml).
 ci-dispersion: $(STAMP)
-	$(BIN)/mc pipeline pipelines/ci.toml --set run.jobs=$(JOBS)
+	@$(BIN)/mc pipeline pipelines/ci.toml --set run.jobs=$(JOBS); rc=$$?; \
+	echo "mc pipeline exited $$rc: $$($(VERDICT))"; exit $$rc
 
 # A Saltelli campaign and its variance-based sensitivity.
 sensitivity: $(STAMP)

@@ -195,7 +195,6 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     modes0[g.MODE_THRUST] = 1
     for k in range(3):
         j = (k + 1) % 3
-        ok, oj = g.SAT_STRIDE * k, g.SAT_STRIDE * j
         dr = work[g.W_DR + 3 * k:g.W_DR + 3 * k + 3]
         wk_in = E[k] @ w[k]
         wj_in = E[j] @ w[j]
