@@ -74,8 +74,8 @@ def _perturbed_state(rng, y0, params, L_scale):
         # strain 1e-3..1e-2, stretched or slack: T = C_s (|d| - L)/L is computed with a cancellation
         # that amplifies round-off by |d|/||d| - L| <= 1e3 (an implementation-independent floor)
         strain = rng.choice((-1.0, 1.0)) * rng.uniform(1e-3, 1e-2)
-        y[54 + 2 * k] = work[27 + k] / (1.0 + strain)
-        y[55 + 2 * k] = rng.normal(0.0, 0.3)
+        y[g.OFF_REEL + 2 * k] = work[g.W_LEN + k] / (1.0 + strain)
+        y[g.OFF_REEL + 2 * k + 1] = rng.normal(0.0, 0.3)
     return y
 
 
@@ -242,8 +242,8 @@ def _spinning_locked_state(case, s):
     rc = np.linalg.norm(y[0:3])
     T_eq = case.masses_kg[0] * (w_in @ w_in) * rc / math.sqrt(3.0)
     for k in range(3):
-        y[54 + 2 * k] = work[27 + k] / (1.0 + T_eq / s.params[g.P_CS])
-        y[55 + 2 * k] = 0.0
+        y[g.OFF_REEL + 2 * k] = work[g.W_LEN + k] / (1.0 + T_eq / s.params[g.P_CS])
+        y[g.OFF_REEL + 2 * k + 1] = 0.0
     modes = np.array([0, 1, 1, 1, 0, 0, 0], dtype=np.int64)
     return y, modes, T_eq
 
