@@ -183,8 +183,11 @@ def analyse_sweep(sweep_dir) -> SweepAnalysis:
         om = np.where(ok, pd.to_numeric(df["omega_final"], errors="coerce").to_numpy(dtype=float), np.nan)
         run["omega_final"] = om
         run["spin_rel_pct"] = 100.0 * (om / row["nominal_omega_final"] - 1.0)
-        for col in ("tension_max_N", "alpha_max_deg"):
-            run[col] = np.where(ok, pd.to_numeric(df[col], errors="coerce").to_numpy(dtype=float), np.nan)
+        run["tension_max_N"] = np.where(ok, pd.to_numeric(df["tension_max_N"], errors="coerce").to_numpy(float), np.nan)
+        # "after deployment" is undefined when the point's program never settles (t_settle NaN): no value, not 0
+        settled = np.isfinite(_extra(df, "t_settle_s")) if "t_settle_s" in df else np.ones(n, bool)
+        run["alpha_max_deg"] = np.where(ok & settled, pd.to_numeric(df["alpha_max_deg"], errors="coerce")
+                                        .to_numpy(float), np.nan)
         for col in ("omega_final", "spin_rel_pct", "tension_max_N", "alpha_max_deg"):
             x = run[col].to_numpy()
             x = x[np.isfinite(x)]
@@ -347,7 +350,8 @@ def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
         plt.close(fig)
         figs.append((name, f"5th, 50th and 95th percentiles of the completed runs against {p}: final spin "
                            f"(absolute, triangles: each point's nominal program), final spin relative to the "
-                           f"point's own nominal program, peak tension, max alpha after deployment."))
+                           f"point's own nominal program, peak tension, max alpha after deployment (no value at a point whose "
+                           f"program never settles: t_settle undefined)."))
         # paired differences
         pr = an.paired[an.paired["param"] == p] if not an.paired.empty else an.paired
         if not pr.empty:

@@ -305,9 +305,9 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
     raw_params = tomllib.loads(spec0.text).get("params", {})
     for name in names:
         t = raw_params.get(name)
-        if t is None:
+        if not isinstance(t, dict):      # absent (or malformed, which the spec parser has refused)
             continue
-        keys = set(t) if isinstance(t, dict) else set()
+        keys = set(t)
         if t.get("dist", "normal") in ("fixed", "const") or keys & _ABSOLUTE_SPEC_KEYS:
             raise SweepError(f"{origin}: design.params.{name}: the spec {spec0.origin} sets it absolutely "
                              f"({', '.join(sorted(keys & _ABSOLUTE_SPEC_KEYS)) or 'fixed'}); a design parameter "
