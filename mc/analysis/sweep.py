@@ -291,12 +291,14 @@ def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
             g = g.sort_values(p)
             x, labels = _x_positions(g, p)
             names = ["overall"] + [c for c in an.criteria if (g.get(f"k_{c}", pd.Series([0])) > 0).any()]
+            span = (np.nanmax(x) - np.nanmin(x)) if len(x) > 1 else 1.0
             for j, c in enumerate(names):
                 if f"rate_{c}" not in g:
                     continue
                 y = g[f"rate_{c}"].to_numpy()
                 err = np.vstack([y - g[f"lo_{c}"].to_numpy(), g[f"hi_{c}"].to_numpy() - y])
-                ax.errorbar(x + 0.0 * j, y, yerr=err, fmt=line_style, capsize=3, lw=2.2 if c == "overall" else 1,
+                dx = 0.006 * span * (j - (len(names) - 1) / 2)   # side by side: equal curves stay visible
+                ax.errorbar(x + dx, y, yerr=err, fmt=line_style, capsize=3, lw=2.2 if c == "overall" else 1,
                             label=f"{c}{' ' + gname if gname else ''}")
             xaxis(ax, p, labels)
         ax.axhline(an.max_failure_rate, color="k", ls="--", lw=1, label=f"allowed {an.max_failure_rate:g}")
