@@ -47,6 +47,34 @@ def _sha(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
+def _chunk_record(index: int, a: int, b: int, summary_file: Path, n_failed: int) -> dict:
+    """A chunk's record as mc.campaign writes it into the manifest."""
+    part = {"file": f"summary/{summary_file.name}", "sha256": _sha(summary_file),
+            "bytes": summary_file.stat().st_size, "rows": b - a}
+    return {"index": index, "run_start": a, "run_stop": b, "rows": b - a, "n_failed": n_failed,
+            "summary": part, "history": None}
+
+
+def real_manifest(path: Path, *, n: int, seed: int, design: str, chunk_size: int, inputs: list[str],
+                  chunks: list[dict], histories: bool, saltelli_problem=None, second_order=None) -> dict:
+    """The keys of the manifest that mc.campaign.run_campaign writes (the one dataset dialect), for a
+    synthetic campaign whose files this module writes itself."""
+    from mc.campaign.dataset import FORMAT, software_versions
+    text = "# synthetic campaign (tests/_make_fake_campaign.py)\nbase = \"paper_table\"\n"
+    n_runs = sum(c["rows"] for c in chunks)
+    return {
+        "format": FORMAT, "name": path.name, "status": "complete", "n": n, "n_runs": n_runs, "design": design,
+        "seed": seed, "chunk_size": chunk_size, "n_chunks": len(chunks), "history": "all" if histories else "none",
+        "spec": {"origin": "synthetic", "name": path.name, "base": "paper_table", "text": text},
+        "base_case": case_to_dict(load_case("paper_table")),
+        "columns": {"inputs": list(inputs), "outputs": [], "unit_columns": [], "nondeterministic": ["wall_s"]},
+        "saltelli_problem": saltelli_problem, "second_order": second_order,
+        "software": {**software_versions(), "git_revision": None, "git_dirty": None},
+        "counts": {"runs_done": n_runs, "runs_failed": sum(c["n_failed"] for c in chunks), "chunks_done": len(chunks)},
+        "chunks": chunks, "nominal": None,
+    }
+
+
 def sample_inputs(n: int, rng: np.random.Generator) -> pd.DataFrame:
     d = {}
     for k in (1, 2, 3):
@@ -187,7 +215,7 @@ def make_fake_campaign(path, n: int = 200, *, seed: int = 0, n_t: int = 41, viol
         f = path / "summary" / f"part-{j:05d}.parquet"
         part = df.iloc[s:s + chunk_size]
         pq.write_table(pa.Table.from_pandas(part, preserve_index=False), f)
-        chunks.append({"file": f"summary/part-{j:05d}.parquet", "rows": len(part), "sha256": _sha(f)})
+        chunks.append(_chunk_record(j, s, s + len(part), f, int((part["status"] != 0).sum())))
     t = np.linspace(0.0, T_END, n_t).astype(np.float32)
     if histories:
         (path / "histories").mkdir(exist_ok=True)
@@ -225,17 +253,8 @@ def make_fake_campaign(path, n: int = 200, *, seed: int = 0, n_t: int = 41, viol
         nominal_path = path / "nominal.parquet"
         pq.write_table(pa.Table.from_pandas(pd.DataFrame(cols), preserve_index=False), nominal_path)
     inputs = list(x.columns)
-    manifest = {
-        "spec_text": "# synthetic campaign (tests/_make_fake_campaign.py)\nbase = \"paper_table\"\n",
-        "spec": {"base": "paper_table", "dispersions": {c: "synthetic" for c in inputs}},
-        "base_case": case_to_dict(load_case("paper_table")), "seed": seed, "n": n, "design": design, "chunk_size": chunk_size,
-        "package_version": "0.1.0", "git_revision": None,
-        "versions": {"numpy": np.__version__, "pandas": pd.__version__, "pyarrow": pa.__version__},
-        "chunks": chunks, "input_columns": inputs,
-        "units": {"omega_final": "1/s", "side_final_1": "m", "side_final_2": "m", "side_final_3": "m",
-                  "alpha_max_deg": "deg", "alpha_prev_dev_max_deg": "deg", "tension_max_N": "N",
-                  "tension_min_after_deploy_N": "N", "dist_min_m": "m", "t_e_s": "s", "thrust_N_1": "N"},
-    }
+    manifest = real_manifest(path, n=n, seed=seed, design=design, chunk_size=chunk_size, inputs=inputs,
+                             chunks=chunks, histories=histories)
     (path / "manifest.json").write_text(json.dumps(manifest, indent=1))
     return {"path": path, "n": n, "violate": violate, "t": t, "nominal": nominal_path, "summary": df}
 
@@ -283,9 +302,10 @@ def make_saltelli_campaign(path, N: int = 1024, *, seed: int = 1, calc_second_or
     df["formed"] = True
     f = path / "summary" / "part-00000.parquet"
     pq.write_table(pa.Table.from_pandas(df, preserve_index=False), f)
-    manifest = {"spec": {"design": "saltelli", "second_order": calc_second_order}, "design": "saltelli", "seed": seed, "n": n, "chunk_size": n,
-                "chunks": [{"file": "summary/part-00000.parquet", "rows": n, "sha256": _sha(f)}],
-                "input_columns": problem["names"] + (["E_Pa"] if extra_constant else [])}
+    manifest = real_manifest(path, n=n, seed=seed, design="saltelli", chunk_size=n,
+                             inputs=problem["names"] + (["E_Pa"] if extra_constant else []),
+                             chunks=[_chunk_record(0, 0, n, f, 0)], histories=False,
+                             saltelli_problem=problem, second_order=calc_second_order)
     (path / "manifest.json").write_text(json.dumps(manifest))
     return {"path": path, "n": n, "N": N, "problem": problem}
 

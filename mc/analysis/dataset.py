@@ -121,15 +121,11 @@ class Campaign:
         df = self.histories_table(run_ids, columns).to_pandas()
         return df.sort_values(["run_id", "t"], kind="stable").reset_index(drop=True)
 
-    def units(self) -> dict:
-        u = self.manifest.get("units")
-        return u if isinstance(u, dict) else {}
-
 
 def _read_manifest(path: Path) -> dict:
     mf = path / "manifest.json"
     if not mf.is_file():
-        return {}
+        raise DatasetError(f"{path}: no manifest.json (not a campaign written by mc run)")
     try:
         data = json.loads(mf.read_text())
     except (OSError, json.JSONDecodeError) as exc:
@@ -139,13 +135,13 @@ def _read_manifest(path: Path) -> dict:
     return data
 
 
-def _part_files(path: Path, sub: str, manifest: dict) -> list[Path]:
-    files = sorted((path / sub).glob("part-*.parquet"))
-    if not files and sub == "summary":
-        chunks = manifest.get("chunks") or []
-        files = [path / c["file"] for c in chunks if isinstance(c, dict) and "file" in c
-                 and (path / c["file"]).is_file()]
-    return files
+MANIFEST_KEYS = ("status", "n", "n_runs", "design", "seed", "chunk_size", "base_case", "spec", "software",
+                 "chunks", "columns")
+"""Keys of ``manifest.json`` (written by :func:`mc.campaign.run_campaign`) that the analysis reads."""
+
+
+def _part_files(path: Path, sub: str) -> list[Path]:
+    return sorted((path / sub).glob("part-*.parquet"))
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -158,7 +154,10 @@ def load_campaign(path: str | Path) -> Campaign:
     if not p.is_dir():
         raise PathError(f"{p}: campaign directory not found")
     manifest = _read_manifest(p)
-    files = _part_files(p, "summary", manifest)
+    missing = [k for k in MANIFEST_KEYS if k not in manifest]
+    if missing:
+        raise DatasetError(f"{p / 'manifest.json'}: {missing[0]}: missing (not a campaign written by mc run)")
+    files = _part_files(p, "summary")
     if not files:
         raise DatasetError(f"{p}: no summary/part-*.parquet (not a campaign, or nothing run yet)")
     try:
@@ -173,12 +172,7 @@ def load_campaign(path: str | Path) -> Campaign:
     if "status" not in df:
         df["status"] = 0
     derived_columns(df)
-    inputs = manifest.get("input_columns")
-    if isinstance(inputs, list) and inputs:
-        inputs = [c for c in inputs if c in df.columns]
-    else:
-        inputs = [c for c in df.columns if c not in META_COLUMNS and c not in KNOWN_OUTPUTS
-                  and pd.api.types.is_numeric_dtype(df[c])]
+    inputs = [c for c in manifest["columns"]["inputs"] if c in df.columns]
     outputs = [c for c in df.columns if c in KNOWN_OUTPUTS]
     return Campaign(path=p, manifest=manifest, summary=df, input_columns=list(inputs),
-                    output_columns=outputs, history_files=_part_files(p, "histories", manifest))
+                    output_columns=outputs, history_files=_part_files(p, "histories"))

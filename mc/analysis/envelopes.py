@@ -212,15 +212,8 @@ DOCUMENTED_UNITS = {"t": "s", **{o.name: o.unit for o in HISTORY}}
 def history_units(schema) -> dict:
     """Units of the history columns: the schema metadata ``units`` (JSON) when present, else the
     contract's (angles in degrees)."""
-    units = dict(DOCUMENTED_UNITS)
-    try:
-        md = schema.metadata or {}
-        raw = md.get(b"units")
-        if raw:
-            units.update({k: str(v) for k, v in json.loads(raw).items()})
-    except Exception:
-        pass
-    return units
+    raw = (schema.metadata or {}).get(b"units")
+    return {**DOCUMENTED_UNITS, **({k: str(v) for k, v in json.loads(raw).items()} if raw else {})}
 
 
 def _nominal_on_grid(nominal, grid, channels):

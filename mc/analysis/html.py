@@ -3,7 +3,6 @@ external resources, no scripts) with its PNG figures beside it."""
 from __future__ import annotations
 
 import html
-import json
 import logging
 import math
 import shlex
@@ -124,25 +123,21 @@ def _incomplete_html(res: CheckResult) -> str:
 
 def _identity_html(camp: Campaign) -> str:
     m = camp.manifest
-    sw = m.get("software") if isinstance(m.get("software"), dict) else {}
-    keys = [("campaign", str(camp.path)), ("runs (summary rows)", camp.n), ("n (manifest)", m.get("n", "?")),
-            ("design", m.get("design", "?")), ("seed", m.get("seed", "?")), ("base case", m.get("base_case", "?")),
-            ("chunk size", m.get("chunk_size", "?")), ("package version", m.get("package_version", sw.get("mc", "?"))),
-            ("git revision", (m.get("git_revision") or sw.get("git_revision") or "unknown")
-             + (" (dirty tree)" if sw.get("git_dirty") else "")),
+    sw = m["software"]
+    keys = [("campaign", str(camp.path)), ("runs (summary rows)", camp.n), ("n (manifest)", m["n"]),
+            ("design", m["design"]), ("seed", m["seed"]), ("base case", m["base_case"]["name"]),
+            ("chunk size", m["chunk_size"]), ("package version", sw["mc"]),
+            ("git revision", (sw["git_revision"] or "unknown") + (" (dirty tree)" if sw["git_dirty"] else "")),
             ("completed runs", int(camp.ok.sum())), ("failed runs", int((~camp.ok).sum())),
             ("history files", len(camp.history_files))]
     rows = "".join(f"<tr><th>{E(k)}</th><td>{_fmt(v) if not isinstance(v, str) else E(v)}</td></tr>" for k, v in keys)
-    vers = m.get("versions") or {k: v for k, v in sw.items() if k not in ("git_revision", "git_dirty")}
-    vtxt = ", ".join(f"{E(str(k))} {E(str(v))}" for k, v in vers.items()) if isinstance(vers, dict) else "?"
-    chunks = m.get("chunks") if isinstance(m.get("chunks"), list) else []
-    ch = "".join(f"<tr><td>{E(str(c.get('file', '?')))}</td><td class=num>{_fmt(c.get('rows', '?'))}</td>"
-                 f"<td><code>{E(str(c.get('sha256', '?'))[:16])}</code></td></tr>"
-                 for c in chunks[:50] if isinstance(c, dict))
+    vers = {k: v for k, v in sw.items() if k not in ("git_revision", "git_dirty")}
+    vtxt = ", ".join(f"{E(str(k))} {E(str(v))}" for k, v in vers.items())
+    chunks = m["chunks"]
+    ch = "".join(f"<tr><td>{E(c['summary']['file'])}</td><td class=num>{_fmt(c['rows'])}</td>"
+                 f"<td><code>{E(c['summary']['sha256'][:16])}</code></td></tr>" for c in chunks[:50])
     more = f"<p class=note>... and {len(chunks) - 50} more chunks</p>" if len(chunks) > 50 else ""
-    spec = m.get("spec_text")
-    if not isinstance(spec, str):
-        spec = json.dumps(m.get("spec", {}), indent=1, default=str)
+    spec = m["spec"]["text"]
     return (f"<table>{rows}<tr><th>versions</th><td class=small>{vtxt}</td></tr></table>"
             f"<details><summary>dispersion spec</summary><pre>{E(spec)}</pre></details>"
             + (f"<details><summary>summary chunks ({len(chunks)})</summary><table><tr><th>file</th><th>rows</th>"

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from mc.errors import InputError
+from mc.errors import DatasetError, InputError
 
 from .dataset import Campaign, load_campaign
 
@@ -89,30 +89,12 @@ def _bootstrap(X, y, n_boot, confidence, rng):
 
 
 def _saltelli_problem(campaign: Campaign, kept: list[str]):
-    """(problem, second_order hint | None, how).  The SALib problem recorded in the manifest
-    (``saltelli_problem`` / ``problem``: unit columns and factor groups), else the campaign
-    engine's rebuilt from the manifest's spec text (when mc.campaign is importable), else the
-    varying input columns."""
+    """(problem, second_order, how): the SALib problem the campaign sampled, as its manifest records it
+    (``saltelli_problem``: unit columns and factor groups; ``second_order``)."""
     m = campaign.manifest
-    spec = m.get("spec") if isinstance(m.get("spec"), dict) else {}
-    hint = None
-    for d in (m, spec, spec.get("parsed") if isinstance(spec.get("parsed"), dict) else {}):
-        for key in ("calc_second_order", "second_order"):
-            if hint is None and isinstance(d.get(key), bool):
-                hint = d[key]
-    for d in (m, spec):
-        p = None
-        for key in ("saltelli_problem", "problem"):
-            if isinstance(d, dict) and isinstance(d.get(key), dict):
-                p = d[key]
-                break
-        if isinstance(p, dict) and isinstance(p.get("names"), list) and p["names"]:
-            p = dict(p)
-            p.setdefault("num_vars", len(p["names"]))
-            p.setdefault("bounds", [[0.0, 1.0]] * len(p["names"]))
-            return p, hint, "problem from the manifest"
-    return ({"num_vars": len(kept), "names": list(kept), "bounds": [[0.0, 1.0]] * len(kept)}, hint,
-            "problem inferred from the varying input columns")
+    if not m.get("saltelli_problem"):
+        raise DatasetError(f"{campaign.path}: manifest: saltelli_problem missing for a saltelli design")
+    return dict(m["saltelli_problem"]), bool(m["second_order"]), "problem from the manifest"
 
 
 def sobol_indices(campaign: Campaign, output: str, inputs: list[str], *, seed: int = 0,

@@ -263,10 +263,6 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
                        "chunks_done": len(recs)},
             "chunks": recs,
             "nominal": nominal,
-            # flat aliases read by mc.analysis
-            "input_columns": spec.input_columns(), "output_columns": list(SUMMARY_KEYS), "spec_text": spec.text,
-            "problem": saltelli_problem(spec) if design == "saltelli" else None,
-            "calc_second_order": spec.second_order if design == "saltelli" else None,
         }
 
     ds.write_json_atomic(manifest("running"), manifest_path)
