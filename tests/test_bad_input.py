@@ -118,7 +118,7 @@ ROWS = [
     ("rerun-run-out-of-range", {}, ["rerun", "../../camp", "--run", "99"], 2, "expected a run id in 0..7"),
     ("rerun-not-a-campaign", {"d/x": "x"}, ["rerun", "d", "--run", "0"], 2, "not a campaign"),
     ("check-missing-campaign", {}, ["check", "nope"], 2, "campaign directory not found"),
-    ("check-empty-campaign", {"e/x": "x"}, ["check", "e"], 2, "no summary/part-*.parquet"),
+    ("check-empty-campaign", {"e/x": "x"}, ["check", "e"], 2, "no manifest.json"),
     ("check-bad-manifest", {"m/manifest.json": "{not json"}, ["check", "m"], 2, "unreadable manifest"),
     ("check-rate-out-of-range", {}, ["check", "../../camp", "--max-failure-rate", "2"], 2, "expected a number in (0, 1)"),
     ("check-confidence-bad", {}, ["check", "../../camp", "--confidence", "x"], 2, "expected a number in (0, 1)"),

@@ -318,8 +318,9 @@ def test_saltelli_campaign_manifest(spec, tmp_path):
     out = tmp_path / "s"
     res = run(spec, out, n=2, design="saltelli", chunk_size=50)
     m = read_manifest(out)
-    g = len(set(m["problem"]["groups"])) if m["problem"].get("groups") else m["problem"]["num_vars"]
-    assert res.n_runs == 2 * (g + 2) == m["n_runs"] and m["calc_second_order"] is False
+    p = m["saltelli_problem"]
+    g = len(set(p["groups"])) if p.get("groups") else p["num_vars"]
+    assert res.n_runs == 2 * (g + 2) == m["n_runs"] and m["second_order"] is False
     row, out_ = rerun(out, res.n_runs - 1, runner=FakeRunner())
     assert compare_rerun(row, out_) == []
 

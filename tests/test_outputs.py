@@ -97,7 +97,7 @@ def test_campaign_schemas_come_from_the_contract(tmp_path):
     summ = pq.read_schema(next((tmp_path / "c" / "summary").glob("*.parquet")))
     hist = pq.read_schema(next((tmp_path / "c" / "histories").glob("*.parquet")))
     manifest = json.loads((tmp_path / "c" / "manifest.json").read_text())
-    inputs = set(manifest["input_columns"])
+    inputs = set(manifest["columns"]["inputs"])
     for f in summ:
         unit = f.metadata[b"unit"].decode()
         if f.name in ("run_id", "seed", "extra_json") or f.name in inputs:
