@@ -1,7 +1,8 @@
 """Wall time and peak memory of `mc report` on a synthetic campaign (default N = 5000 runs,
-401 time points) written in a temporary directory.
+1116 time points: the default output grid of `nominal`, 0.5 s to t_settle = 481 s and 10 s after, with
+every history channel of the output contract) written in a temporary directory.
 
-    .venv/bin/python benchmarks/bench_report.py [-n 5000] [--n-t 401] [--memory-mb 512] [--keep DIR]
+    .venv/bin/python benchmarks/bench_report.py [-n 5000] [--n-t 1116] [--memory-mb 512] [--keep DIR]
 
 The report runs in a child process (``python -m mc report ...``, the same handler as
 ``mc report``); its peak resident memory is ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss``.
@@ -25,7 +26,7 @@ from _make_fake_campaign import make_fake_campaign  # noqa: E402
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-n", type=int, default=5000)
-    ap.add_argument("--n-t", type=int, default=401)
+    ap.add_argument("--n-t", type=int, default=1116)
     ap.add_argument("--memory-mb", type=float, default=512.0)
     ap.add_argument("--n-boot", type=int, default=100)
     ap.add_argument("--keep", default=None, help="write the campaign and report here instead of a temp dir")
@@ -45,7 +46,9 @@ def main() -> int:
         rc = subprocess.call(cmd, cwd=ROOT, stdout=subprocess.DEVNULL)
         wall = time.perf_counter() - t0
         peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # Linux: KiB
-        print(f"campaign: N={a.n} runs x {a.n_t} time points, {size:.0f} MiB of parquet, written in {t_gen:.1f} s")
+        print(f"campaign: N={a.n} runs x {a.n_t} time points, {size:.0f} MiB of parquet "
+              f"({size * 2 ** 20 / a.n / 1e3:.0f} kB per run; synthetic values, not rounded like the real "
+              f"dataset's extremes), written in {t_gen:.1f} s")
         print(f"mc report: exit {rc}, wall {wall:.1f} s, peak RSS {peak_mb:.0f} MiB "
               f"(envelope memory budget {a.memory_mb:g} MB)")
         return rc

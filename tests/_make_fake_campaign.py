@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mc.campaign.spec import case_to_dict
+from mc.campaign.api import _base_case_table
 from mc.model.case import load_case
 
 OMEGA_NOM = 0.0151
@@ -95,6 +96,18 @@ def outputs_from_inputs(x: pd.DataFrame, rng: np.random.Generator) -> pd.DataFra
         "rhs_evals": rng.integers(12000, 24000, n),
         "wall_s": rng.uniform(1.0, 3.0, n),
     })
+    # stick-slip diagnostics and reel demand (mc/outputs.py), driven by the thrust scatter as in the real
+    # campaigns: most runs slack during deployment
+    spread = x[["thrust_N_1", "thrust_N_2", "thrust_N_3"]].to_numpy().std(axis=1)
+    slack = np.where(spread > 0.01, rng.poisson(3e4, n), 0).astype(np.int64)
+    out["slack_events_total"] = slack
+    out["stickslip_duration_s"] = np.where(slack > 0, rng.uniform(100.0, 200.0, n), 0.0)
+    out["reel_restarts"] = slack + rng.integers(50, 250, n)
+    for k in (1, 2, 3):
+        out[f"reel_push_max_{k}_N"] = np.where(slack > 0, rng.uniform(200.0, 400.0, n), 1e-4)
+        out[f"reel_brake_max_{k}_N"] = rng.uniform(1.0, 5.0, n)
+        out[f"reel_rate_max_{k}_mps"] = rng.uniform(4.0, 11.0, n)
+        out[f"reel_power_max_{k}_W"] = rng.uniform(4.0, 3000.0, n)
     return out
 
 
@@ -228,7 +241,7 @@ def make_fake_campaign(path, n: int = 200, *, seed: int = 0, n_t: int = 41, viol
     manifest = {
         "spec_text": "# synthetic campaign (tests/_make_fake_campaign.py)\nbase = \"paper_table\"\n",
         "spec": {"base": "paper_table", "dispersions": {c: "synthetic" for c in inputs}},
-        "base_case": case_to_dict(load_case("paper_table")), "seed": seed, "n": n, "design": design, "chunk_size": chunk_size,
+        "base_case": case_to_dict(load_case("paper_table")), "base_case_table": _base_case_table(load_case("paper_table")), "seed": seed, "n": n, "design": design, "chunk_size": chunk_size,
         "package_version": "0.1.0", "git_revision": None,
         "versions": {"numpy": np.__version__, "pandas": pd.__version__, "pyarrow": pa.__version__},
         "chunks": chunks, "input_columns": inputs,

@@ -139,3 +139,16 @@ def test_report_renders_in_chromium(report, chromium, tmp_path):
     if keep:
         Path(keep).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(shot, keep)
+
+
+def test_report_sections_for_an_engineer(report):
+    """Drivers section (inputs and internal diagnostics, regimes, the PRCC rule), reel demand against the
+    requirements' mechanism limits, base case table, worst runs with failing criteria first."""
+    info, out, r = report
+    text = (out / "index.html").read_text()
+    assert "What drives the results" in text and "strongest driver" in text
+    assert "PRCC is shown when there are &gt;= 10 completed runs per varying input" in text
+    assert "drivers_spearman.png" in text and "drivers_regime.png" in text
+    assert "Reel demand" in text and "reel_force_limit_N = 10" in text
+    assert "differ from the paper" in text
+    assert "failing criteria" in text and "deployment phase on its own axis" in text

@@ -97,3 +97,8 @@ def test_engine_stops_on_a_decision(tmp_path):
     stop, state = sequential_stop(req, 0.01, 0.95, log=lambda m: None)
     res = run_campaign(spec, 400, tmp_path / "good", runner=FakeRunner(), chunk_size=10, progress="none", stop=stop)
     assert res.stopped and state["verdict"] == "PASS" and state["n"] == 340 and res.n_done == 340
+    # a campaign stopped by the sequential rule is decided, not incomplete: mc check judges its runs
+    from mc.analysis.check import check
+    (tmp_path / "good" / "sequential.json").write_text(json.dumps(state))
+    res = check(tmp_path / "good", req, 0.01, 0.95, print_table=False)
+    assert not res.incomplete and res.verdict == "PASS" and res.overall.n == 340

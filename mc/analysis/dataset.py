@@ -76,10 +76,21 @@ class Campaign:
         done, planned, status = self.completeness
         short = planned is not None and done < planned
         unfinished = status not in ("", "complete")
+        if status == "stopped" and self.sequential.get("verdict") in ("PASS", "FAIL"):
+            return ""   # stopped on purpose by `mc run --until-decided`: decided, not cut short
         if not (short or unfinished):
             return ""
         of = f"{done} of {planned} planned runs done" if planned is not None else f"{done} runs, planned unknown"
         return f"INCOMPLETE campaign: {of} (manifest status {status or '?'})"
+
+    @property
+    def sequential(self) -> dict:
+        """The record of ``mc run --until-decided`` (OUT/sequential.json: looks, k, n, verdict), or {}."""
+        try:
+            d = json.loads((self.path / "sequential.json").read_text())
+            return d if isinstance(d, dict) else {}
+        except (OSError, ValueError):
+            return {}
 
     @property
     def design(self) -> str:

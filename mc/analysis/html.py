@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mc.outputs import label_of
 from mc.paths import OwnedDir
 
 from .check import CheckResult, evaluate, incomplete_banner
@@ -126,7 +127,9 @@ def _identity_html(camp: Campaign) -> str:
     m = camp.manifest
     sw = m.get("software") if isinstance(m.get("software"), dict) else {}
     keys = [("campaign", str(camp.path)), ("runs (summary rows)", camp.n), ("n (manifest)", m.get("n", "?")),
-            ("design", m.get("design", "?")), ("seed", m.get("seed", "?")), ("base case", m.get("base_case", "?")),
+            ("design", m.get("design", "?")), ("seed", m.get("seed", "?")),
+            ("base case", (m.get("base_case") or {}).get("name", "?") if isinstance(m.get("base_case"), dict)
+             else m.get("base_case", "?")),
             ("chunk size", m.get("chunk_size", "?")), ("package version", m.get("package_version", sw.get("mc", "?"))),
             ("git revision", (m.get("git_revision") or sw.get("git_revision") or "unknown")
              + (" (dirty tree)" if sw.get("git_dirty") else "")),
@@ -154,25 +157,102 @@ def _figs(items) -> str:
                    for f, cap in items)
 
 
-def _worst_html(rows: pd.DataFrame, what: str, camp: Campaign, campaign_arg: str, out_dir: Path) -> str:
-    cols = ["run_id", "margin", "status", "fail_reason"] + [c for c in camp.input_columns if c in rows]
-    head = "".join(f"<th>{E(c)}</th>" for c in cols + ["rerun"])
-    body = []
+WORST_OUTPUTS = ("omega_final", "alpha_max_deg", "alpha_prev_dev_max_deg", "tension_max_N", "slack_events_total",
+                 "stickslip_duration_s")
+"""Key outputs shown for each worst run (the inputs are folded away below them)."""
+
+
+def _worst_html(rows: pd.DataFrame, what: str, camp: Campaign, campaign_arg: str, out_dir: Path,
+                reqs: Requirements | None = None) -> str:
+    outs = [c for c in WORST_OUTPUTS if c in rows]
+    head = ("<th>rerun</th><th>run_id</th><th>failing criteria</th><th>margin</th>"
+            + "".join(f"<th>{E(label_of(c))}</th>" for c in outs))
+    body, inputs = [], []
+    ins = [c for c in camp.input_columns if c in rows]
     for _, r in rows.iterrows():
         rid = int(r["run_id"])
         cmd = (f"mc rerun {shlex.quote(campaign_arg)} --run {rid} "
                f"--out {shlex.quote(str(out_dir / f'rerun-{rid}.parquet'))}")
-        cls = "fail" if int(r.get("status", 0) or 0) != 0 or not (r["margin"] > 0) else ""
-        cells = "".join(f"<td class=num>{_fmt(r[c])}</td>" if c not in ("fail_reason",) else f"<td>{E(str(r[c]))}</td>"
-                        for c in cols)
-        body.append(f"<tr class='{cls}'>{cells}<td><code>{E(cmd)}</code></td></tr>")
-    return (f"<p>Failed runs first, then the lowest {E(what)} (normalised: &gt; 0 passes).</p>"
-            f"<div style='overflow-x:auto'><table><tr>{head}</tr>{''.join(body)}</table></div>")
+        one = rows.loc[[_]]
+        failing = [c.name for c in (reqs.criteria if reqs is not None else []) if not bool(c.passes(one)[0])]
+        if int(r.get("status", 0) or 0) != 0:
+            failing = [f"status {int(r['status'])}: {r.get('fail_reason', '')}"] + [f for f in failing if f != "completed"]
+        cls = "fail" if failing else ""
+        cells = "".join(f"<td class=num>{_fmt(r[c])}</td>" for c in outs)
+        body.append(f"<tr class='{cls}'><td><code>{E(cmd)}</code></td><td class=num>{rid}</td>"
+                    f"<td>{E(', '.join(failing) or 'none')}</td><td class=num>{_fmt(r['margin'])}</td>{cells}</tr>")
+        inputs.append(f"<tr><td class=num>{rid}</td>" + "".join(f"<td class=num>{_fmt(r[c])}</td>" for c in ins) + "</tr>")
+    ihead = "<th>run_id</th>" + "".join(f"<th>{E(c)}</th>" for c in ins)
+    return (f"<p>Failed runs first, then the lowest {E(what)} (normalised: &gt; 0 passes). Rerun a run with the "
+            f"command in the first column (full time history to Parquet).</p>"
+            f"<div style='overflow-x:auto'><table><tr>{head}</tr>{''.join(body)}</table></div>"
+            f"<details><summary>their dispersed inputs ({len(ins)} columns)</summary><div style='overflow-x:auto'>"
+            f"<table><tr>{ihead}</tr>{''.join(inputs)}</table></div></details>")
 
 
-def _sens_html(sens, sens_figs, top=10) -> str:
+def _base_case_html(camp: Campaign) -> str:
+    """The campaign's base case as a parameter table (recorded by mc run in the manifest); the rows that
+    differ from the paper's Tables 1-2 are highlighted."""
+    table = camp.manifest.get("base_case_table")
+    base = camp.manifest.get("base_case") if isinstance(camp.manifest.get("base_case"), dict) else {}
+    if not isinstance(table, list):
+        return "<p class=note>base case table not recorded in the manifest (campaign made by an older mc run)</p>"
+    rows, diff = [], []
+    for r in table:
+        differs = bool(r.get("in_paper")) and r.get("paper") != r.get("value")
+        mark = (f"<b>differs</b> (paper: {E(json.dumps(r.get('paper')))})" if differs
+                else ("as in the paper" if r.get("in_paper") else "not in Tables 1-2"))
+        row = (f"<tr class='{'fail' if differs else ''}'><td>{E(str(r.get('name')))}</td>"
+               f"<td class=num>{E(json.dumps(r.get('value')))}</td><td>{E(str(r.get('unit', '')))}</td>"
+               f"<td>{mark}</td><td class=small>{E(str(r.get('source', '')))}</td></tr>")
+        rows.append(row)
+        if differs:
+            diff.append(row)
+    head = "<tr><th>parameter</th><th>value</th><th>unit</th><th>vs paper</th><th>source</th></tr>"
+    return (f"<p>Base case <b>{E(str(base.get('name', '?')))}</b>: {len(diff)} parameter(s) differ from the paper's "
+            f"Tables 1-2 (case <code>paper_table</code>)" + (":" if diff else ".") + "</p>"
+            + (f"<table>{head}{''.join(diff)}</table>" if diff else "")
+            + f"<details><summary>all {len(rows)} parameters</summary><table>{head}{''.join(rows)}</table></details>")
+
+
+REEL_LIMIT_PARAMS = ("reel_force_limit_N", "reel_power_limit_W")
+"""Mechanism limits a requirements file may set in [parameters]; runs whose reel demand exceeds them are
+flagged in the report (informative: not a pass/fail criterion unless a [[check]] says so)."""
+
+
+def _reel_html(camp: Campaign, reqs: Requirements) -> str:
+    df = camp.summary[camp.ok]
+    cols = {"push": [f"reel_push_max_{k}_N" for k in (1, 2, 3)], "brake": [f"reel_brake_max_{k}_N" for k in (1, 2, 3)],
+            "rate": [f"reel_rate_max_{k}_mps" for k in (1, 2, 3)], "power": [f"reel_power_max_{k}_W" for k in (1, 2, 3)]}
+    if not all(c in df for v in cols.values() for c in v) or df.empty:
+        return "<p class=note>no reel-demand columns in this campaign</p>"
+    peak = {k: df[v].to_numpy(float).max(axis=1) for k, v in cols.items()}
+    force = np.maximum(peak["push"], peak["brake"])
+    rows = "".join(f"<tr><td>{E(name)}</td><td class=num>{np.nanmedian(x):.4g}</td><td class=num>"
+                   f"{np.nanpercentile(x, 95):.4g}</td><td class=num>{np.nanmax(x):.4g}</td></tr>"
+                   for name, x in (("peak push force -U (N)", peak["push"]), ("peak brake force U (N)", peak["brake"]),
+                                   ("peak payout rate L' (m/s)", peak["rate"]), ("peak power |U L'| (W)", peak["power"])))
+    par = getattr(reqs, "parameters", {}) or {}
+    flags = []
+    for key, x in (("reel_force_limit_N", force), ("reel_power_limit_W", peak["power"])):
+        if isinstance(par.get(key), (int, float)):
+            over = df["run_id"].to_numpy()[x > float(par[key])]
+            flags.append(f"<p class='{'fail' if over.size else ''}'><b>{E(key)} = {par[key]:g}</b>: "
+                         f"{over.size} of {len(df)} completed runs exceed it"
+                         + (f" (runs {E(', '.join(map(str, over[:20])))}{' ...' if over.size > 20 else ''})"
+                            if over.size else "") + "</p>")
+    if not flags:
+        flags.append(f"<p class=note>no mechanism limit set: add {E(' / '.join(REEL_LIMIT_PARAMS))} to the "
+                     f"requirements' [parameters] to flag runs</p>")
+    return ("<p>What the reel mechanism must deliver (control force U_k of (4.5) while paying out, over the "
+            "three reels; completed runs):</p><table><tr><th>demand</th><th>median</th><th>95 %</th><th>max</th>"
+            f"</tr>{rows}</table>" + "".join(flags))
+
+
+def _sens_html(sens, sens_figs, top=10, prcc_ok: bool = True, rule: str = "") -> str:
     if sens is None:
         return "<p class=note>sensitivity not computed</p>"
+
     parts = [f"<p>{len(sens.inputs)} varying inputs"
              + (f"; constant inputs dropped: {E(', '.join(sens.dropped_constant))}" if sens.dropped_constant else "")
              + f". Spearman and PRCC with {sens.confidence:.0%} percentile-bootstrap intervals ({sens.n_boot} resamples)."
@@ -180,10 +260,11 @@ def _sens_html(sens, sens_figs, top=10) -> str:
     for o, t in sens.tables.items():
         rows = "".join(f"<tr><td>{E(r['input'])}</td><td class=num>{r['spearman']:+.3f}</td>"
                        f"<td class=num>[{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]</td>"
-                       f"<td class=num>{r['prcc']:+.3f}</td><td class=num>[{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]</td></tr>"
+                       + (f"<td class=num>{r['prcc']:+.3f}</td><td class=num>[{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]</td>"
+                          if prcc_ok else "") + "</tr>"
                        for _, r in t.head(top).iterrows())
         parts.append(f"<h3>{E(o)} (n={sens.n_used[o]})</h3><table><tr><th>input</th><th>Spearman</th><th>CI</th>"
-                     f"<th>PRCC</th><th>CI</th></tr>{rows}</table>")
+                     + ("<th>PRCC</th><th>CI</th>" if prcc_ok else "") + f"</tr>{rows}</table>")
         parts.append(_figs([fc for fc in sens_figs if fc[0] == f"tornado_{o}.png"]))
     for o, t in sens.sobol.items():
         rows = "".join(f"<tr><td>{E(r['input'])}</td><td class=num>{r['S1']:.3f} &plusmn; {r['S1_conf']:.3f}</td>"
@@ -192,6 +273,8 @@ def _sens_html(sens, sens_figs, top=10) -> str:
         parts.append(_figs([fc for fc in sens_figs if fc[0] == f"sobol_{o}.png"]))
     for n in sens.notes:
         parts.append(f"<p class=note>{E(n)}</p>")
+    if not prcc_ok:
+        parts.append(f"<p class=note>PRCC not shown: {E(rule)}</p>")
     return "".join(parts)
 
 
@@ -256,15 +339,28 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
             plots.plt.close("all")
             return []
 
+    ts_col = pd.to_numeric(camp.summary.get("t_settle_s", pd.Series(dtype=float)), errors="coerce")
+    t_settle = float(ts_col.median()) if ts_col.notna().any() else None
+    nom_summary = (camp.manifest.get("nominal") or {}).get("summary") if isinstance(camp.manifest.get("nominal"), dict) else None
     env_figs = figs("envelopes", plots.plot_envelopes, envs, stage, w_orb, failed_ids=failed_ids,
-                    worst_ids=worst["run_id"].to_numpy())
+                    worst_ids=worst["run_id"].to_numpy(), reqs=reqs, t_settle=t_settle)
     hist_figs = figs("histograms", plots.plot_histograms, camp.summary, camp.ok, reqs, stage,
-                     extra=("tension_min_after_deploy_N", "tension_max_N", "omega_final_rel",
-                            "alpha_max_all_deg", "alpha_prev_dev_max_all_deg", "wall_s"))
+                     extra=("tension_max_N", "tension_min_after_deploy_N", "slack_events_total",
+                            "stickslip_duration_s", "reel_restarts", "omega_final_rel",
+                            "alpha_max_all_deg", "alpha_prev_dev_max_all_deg", "wall_s"), nominal=nom_summary)
+    from .drivers import drivers, drivers_html
+    try:
+        drv = drivers(camp)
+        drv_figs = figs("drivers", plots.plot_drivers, drv, stage)
+    except Exception as exc:  # noqa: BLE001 - report what we can
+        drv, drv_figs = None, []
+        notes.append(f"drivers failed: {type(exc).__name__}: {exc}".splitlines()[0])
+    prcc_ok = drv.prcc_ok if drv is not None else True
     sens_figs, scat_figs = [], []
     if sens is not None:
         for o, t in sens.tables.items():
-            sens_figs += figs(f"tornado {o}", plots.plot_tornado, t, o, stage, confidence=confidence)
+            sens_figs += figs(f"tornado {o}", plots.plot_tornado, t, o, stage, confidence=confidence,
+                              show_prcc=prcc_ok)
         for o, t in sens.sobol.items():
             sens_figs += figs(f"Sobol {o}", plots.plot_sobol, t, o, stage)
         spin = [c for c in reqs.criteria if "omega_final" in c.columns]
@@ -275,7 +371,7 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
         scat_figs = figs("scatter", plots.plot_scatter, camp.summary, camp.ok, sens.ranking("omega_final")[:6], stage,
                          output="omega_final", bands=bands, passed=passed)
     phases["figures"] = time.perf_counter() - tp
-    images = [f for f, _ in env_figs + hist_figs + sens_figs + scat_figs]
+    images = [f for f, _ in env_figs + hist_figs + drv_figs + sens_figs + scat_figs]
     arg = campaign_arg or str(campaign_dir)
     tau_note = (f"omega_orb = {w_orb:.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
                 f"tau = omega_orb t on the top axis.")
@@ -289,20 +385,25 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
 Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code>.</p>
 <h2 id="identity">Campaign</h2>
 {_identity_html(camp)}
+{_base_case_html(camp)}
 <h2 id="verdict">Verdict</h2>
 <p class=small>requirements: <code>{E(reqs.path)}</code></p>
 {_verdict_html(res)}
+<h2 id="drivers">What drives the results</h2>
+{drivers_html(drv, _figs(drv_figs), E) if drv is not None else "<p class=note>not computed</p>"}
+<h2 id="reels">Reel demand</h2>
+{_reel_html(camp, reqs)}
 <h2 id="envelopes">Envelopes</h2>
 <p class=small>{E(tau_note)} {E(nom_note)}.</p>
 {_figs(env_figs) if env_figs else "<p class=note>no histories in this campaign</p>"}
 <h2 id="histograms">Outputs: histograms and ECDFs</h2>
-<p class=small>Completed runs only; requirement thresholds in red dashed lines.</p>
+<p class=small>Completed runs only; requirement thresholds in red dashed lines, the nominal run's value black dotted.</p>
 {_figs(hist_figs)}
 <h2 id="sensitivity">Sensitivity</h2>
-{_sens_html(sens, sens_figs)}
+{_sens_html(sens, sens_figs, prcc_ok=prcc_ok, rule=drv.rule if drv is not None else "")}
 {_figs(scat_figs)}
 <h2 id="worst">Worst runs</h2>
-{_worst_html(worst, what, camp, arg, out)}
+{_worst_html(worst, what, camp, arg, out, reqs)}
 <h2 id="notes">Notes</h2>
 <ul>{''.join(f'<li>{E(n)}</li>' for n in notes)}</ul>
 </body></html>

@@ -245,6 +245,7 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
             "spec": {"origin": spec.origin, "name": spec.name, "base": spec.base_name, "text": spec.text,
                      "parsed": _jsonish(spec.to_dict())},
             "base_case": _jsonish(case_to_dict(spec.base)),
+            "base_case_table": _base_case_table(spec.base),
             "seed": seed, "n": n, "n_runs": n_runs, "design": design, "chunk_size": chunk_size,
             "n_chunks": len(chunks), "history": policy.canonical(),
             "columns": {"inputs": spec.input_columns(), "outputs": list(SUMMARY_KEYS),
@@ -351,7 +352,8 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
     ``nominal.parquet``, run_id -1; the real simulator's program as ``program.parquet``), so that the
     analysis overlays the nominal without running the simulator.  Returns the manifest's record."""
     rec, hist, _ = run_one(runner, spec.base, ds.NOMINAL_RUN_ID, want_history=True)
-    info = {"status": rec["status"], "fail_reason": rec["fail_reason"], "history": None, "program": None}
+    info = {"status": rec["status"], "fail_reason": rec["fail_reason"], "history": None, "program": None,
+            "summary": _jsonish({k: rec.get(k) for k in SUMMARY_KEYS})}   # the report's nominal markers
     if hist is not None:
         n = hist["t"].size
         cols = {"run_id": np.full(n, ds.NOMINAL_RUN_ID, dtype=np.int32), **hist}  # cast by the schema
@@ -360,6 +362,26 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
         runner.program().write_parquet(out / ds.PROGRAM)
         info["program"] = ds.PROGRAM
     return info
+PAPER_CASE = "paper_table"
+"""The built-in case that holds the paper's Tables 1-2 as read in docs/MODEL.md."""
+
+
+def _base_case_table(base: Case) -> list[dict]:
+    """Rows (name, value, unit, source, paper) of the base case for the report: ``paper`` is the value of
+    Tables 1-2 (case paper_table) for the parameters those tables give, else None."""
+    import dataclasses
+    from mc.model.case import load_case
+    paper = case_to_dict(load_case(PAPER_CASE))
+    mine = case_to_dict(base)
+    rows = []
+    for f in dataclasses.fields(type(base)):
+        src = str(f.metadata.get("source", ""))
+        in_paper = "Table 1" in src or "Table 2" in src
+        rows.append({"name": f.name, "value": mine.get(f.name), "unit": f.metadata.get("unit", ""), "source": src,
+                     "paper": paper.get(f.name) if in_paper else None, "in_paper": in_paper})
+    return _jsonish(rows)
+
+
 def _remove_fresh(out: Path, created: list[Path]) -> None:
     """Undo a campaign that failed before its first chunk: its manifest, its temporaries and the
     folders it created (each only when empty); nothing else is touched."""
