@@ -164,7 +164,6 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
         ph = math.radians(case.phi_deg[k])
         # thrust in the body x-y plane at phi_k from x_k, turned away from the other tether (D2)
         params[g.P_FDIR + 3 * k:g.P_FDIR + 3 * k + 3] = case.thrust_N[k] * np.array([math.cos(ph), -math.sin(ph), 0.0])
-    params[g.P_TE] = case.t_e_s
     params[g.P_CS] = case.C_s_N
     params[g.P_ME] = case.m_e_kg
     params[g.P_PG] = case.p_g_kgps2
@@ -190,19 +189,19 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
         y0[o + g.OFF_W:o + g.OFF_W + 3] = w[k]
     # reels: unstretched tethers between the attachment points, paying out at the rate at which
     # the attachment points separate
-    work = np.zeros(64)
+    work = np.zeros(g.N_WORK)
     g.tether_geometry(y0, params, work)
     modes0 = np.zeros(g.N_MODES, dtype=np.int64)
     modes0[g.MODE_THRUST] = 1
     for k in range(3):
         j = (k + 1) % 3
-        dr = work[18 + 3 * k:21 + 3 * k]
+        dr = work[g.W_DR + 3 * k:g.W_DR + 3 * k + 3]
         wk_in = E[k] @ w[k]
         wj_in = E[j] @ w[j]
-        vel_front = v[k] + np.cross(wk_in, work[3 * k:3 * k + 3])
-        vel_back = v[j] + np.cross(wj_in, work[9 + 3 * j:12 + 3 * j])
-        rate = float(dr @ (vel_back - vel_front)) / work[27 + k]
-        y0[g.OFF_REEL + 2 * k] = work[27 + k]
+        vel_front = v[k] + np.cross(wk_in, work[g.W_FRONT + 3 * k:g.W_FRONT + 3 * k + 3])
+        vel_back = v[j] + np.cross(wj_in, work[g.W_BACK + 3 * j:g.W_BACK + 3 * j + 3])
+        rate = float(dr @ (vel_back - vel_front)) / work[g.W_LEN + k]
+        y0[g.OFF_REEL + 2 * k] = work[g.W_LEN + k]
         modes0[g.MODE_TAUT + k] = 1
         if rate > 0.0:
             y0[g.OFF_REEL + 2 * k + 1] = rate
