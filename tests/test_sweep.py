@@ -1,6 +1,7 @@
 """Design sweeps (mc sweep): common random numbers, per-point programs, recovery of a known failure
 curve by the sweep report's statistics, resume after SIGKILL, and the one-line error contract."""
 import json
+import math
 import os
 import signal
 import subprocess
@@ -250,3 +251,50 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path):
         pd.testing.assert_frame_equal(a, b)
     ra, rb = analyse_sweep(ref).points, analyse_sweep(out).points
     pd.testing.assert_frame_equal(ra.drop(columns=["status"]), rb.drop(columns=["status"]))
+
+
+def test_pipeline_sweep_stage_is_a_pipeline_of_its_own(tmp_path):
+    from mc.cli.pipeline import load_pipeline
+    cfg = load_pipeline(ROOT / "pipelines" / "tension_floor_sweep.toml")
+    assert cfg["stages"] == ["sweep"] and cfg["sweep"]["out"] == "runs/sweeps/tension_floor"
+    bad = tmp_path / "p.toml"
+    bad.write_text('stages = ["sweep", "check"]\n[sweep]\nsweep = "x.toml"\nout = "o"\n'
+                   '[check]\ncampaign = "o"\nmax_failure_rate = 0.1\n')
+    with pytest.raises(Exception, match="pipeline of its own"):
+        load_pipeline(bad)
+
+
+@pytest.mark.slow
+def test_pipeline_sweep_stage_runs_the_real_simulator(tmp_path):
+    """Two points of one real run each: the stage runs mc sweep and returns the report's verdict."""
+    from mc.cli.pipeline import run_pipeline
+    (tmp_path / "sw.toml").write_text(textwrap.dedent(f"""
+        dispersions = "{ROOT / 'dispersions' / 'default.toml'}"
+        n = 1
+        requirements = "{ROOT / 'pipelines' / 'requirements.toml'}"
+        follow_nominal = {{ omega_nominal = "omega_final" }}
+        max_failure_rate = 0.99
+        confidence = 0.5
+        [design.params.T_min_N]
+        values = [0.2, 0.3]
+        """))
+    (tmp_path / "p.toml").write_text(f'stages = ["sweep"]\n[sweep]\nsweep = "{tmp_path / "sw.toml"}"\n'
+                                     f'out = "{tmp_path / "out"}"\n')
+    rc = run_pipeline(tmp_path / "p.toml")
+    summ = json.loads((tmp_path / "out" / "report" / "sweep_summary.json").read_text())
+    assert rc == (0 if summ["recommended"] else 1)
+    assert [p["n"] for p in summ["points"]] == [1, 1]
+
+
+def test_a_point_whose_program_never_settles_reports_its_final_state():
+    """T_min = 0.4 N: the nominal program stops short of L_d (468 m, docs/MODEL.md finding 2), its t99 is
+    NaN; the output grid must still reach t_end (it once collapsed to t = 0, the initial state)."""
+    from mc.model.case import load_case
+    from mc.model.geosetup import output_grid
+    from mc.model.simulate import run_case
+    case = load_case("nominal").replace(T_min_N=0.4)
+    t = output_grid(case, math.nan)
+    assert t[0] == 0.0 and t[-1] == case.t_end_s and np.all(np.diff(t) > 0)
+    s = run_case(case, history=False).summary
+    assert math.isnan(s["t_settle_s"]) and not s["formed"]
+    assert 460.0 < s["side_final_1"] < 475.0 and 0.01 < s["omega_final"] < 0.02
