@@ -21,6 +21,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mc.campaign.spec import case_to_dict
+from mc.campaign.api import _base_case_table
 from mc.model.case import load_case
 
 OMEGA_NOM = 0.0151
@@ -67,6 +68,7 @@ def real_manifest(path: Path, *, n: int, seed: int, design: str, chunk_size: int
         "seed": seed, "chunk_size": chunk_size, "n_chunks": len(chunks), "history": "all" if histories else "none",
         "spec": {"origin": "synthetic", "name": path.name, "base": "paper_table", "text": text},
         "base_case": case_to_dict(load_case("paper_table")),
+        "base_case_table": _base_case_table(load_case("paper_table")),
         "columns": {"inputs": list(inputs), "outputs": [], "unit_columns": [], "nondeterministic": ["wall_s"]},
         "saltelli_problem": saltelli_problem, "second_order": second_order,
         "software": {**software_versions(), "git_revision": None, "git_dirty": None},
@@ -123,6 +125,18 @@ def outputs_from_inputs(x: pd.DataFrame, rng: np.random.Generator) -> pd.DataFra
         "rhs_evals": rng.integers(12000, 24000, n),
         "wall_s": rng.uniform(1.0, 3.0, n),
     })
+    # stick-slip diagnostics and reel demand (mc/outputs.py), driven by the thrust scatter as in the real
+    # campaigns: most runs slack during deployment
+    spread = x[["thrust_N_1", "thrust_N_2", "thrust_N_3"]].to_numpy().std(axis=1)
+    slack = np.where(spread > 0.01, rng.poisson(3e4, n), 0).astype(np.int64)
+    out["slack_events_total"] = slack
+    out["stickslip_duration_s"] = np.where(slack > 0, rng.uniform(100.0, 200.0, n), 0.0)
+    out["reel_restarts"] = slack + rng.integers(50, 250, n)
+    for k in (1, 2, 3):
+        out[f"reel_push_max_{k}_N"] = np.where(slack > 0, rng.uniform(200.0, 400.0, n), 1e-4)
+        out[f"reel_brake_max_{k}_N"] = rng.uniform(1.0, 5.0, n)
+        out[f"reel_rate_max_{k}_mps"] = rng.uniform(4.0, 11.0, n)
+        out[f"reel_power_max_{k}_W"] = rng.uniform(4.0, 3000.0, n)
     return out
 
 
