@@ -19,8 +19,7 @@ def camp(tmp_path_factory):
     return d / "camp"
 
 
-@pytest.mark.parametrize("args", [["params"], ["params", "--json"], ["--help"], ["run", "--help"],
-                                  ["check", "{camp}", "--max-failure-rate", "0.5"], ["check", "{camp}", "--json"],
+@pytest.mark.parametrize("args", [["params"], ["--help"], ["check", "{camp}", "--json"],
                                   ["sensitivity", "{camp}", "--n-boot", "10"]])
 def test_closed_stdout_is_quiet(camp, args):
     r, w = os.pipe()

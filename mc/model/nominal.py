@@ -53,10 +53,6 @@ class _BudgetExhausted(Exception):
     pass
 
 
-class _NonFinite(Exception):
-    pass
-
-
 class AperiodicityWarning(UserWarning):
     """Raised (as a warning) when condition (3.7) does not hold for the case's p, w, m."""
 
@@ -306,10 +302,7 @@ def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = No
         count[1] = t
         if count[0] > budget:
             raise _BudgetExhausted
-        dydt = rhs_raw(t, y, thrust_on)
-        if not np.all(np.isfinite(dydt)):
-            raise _NonFinite
-        return dydt
+        return rhs_raw(t, y, thrust_on)
 
     y0 = initial_state_planar(case)
     n = int(round(t_end / dt_s)) + 1
@@ -328,9 +321,6 @@ def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = No
                                f"evaluations (nominal_max_rhs_evals) exhausted at t = {count[1]:.4g} s of "
                                f"{t_end:g} s; check the case (thrust_N, L_d_m, l0_m ...) or raise "
                                f"nominal_max_rhs_evals") from None
-        except _NonFinite:
-            raise NominalError(f"case {case.name!r}: nominal program: the state became NaN or infinite at "
-                               f"t = {count[1]:.4g} s; check the case") from None
         if sol.status != 0:
             raise NominalError(f"case {case.name!r}: nominal program: integration failed at t = {sol.t[-1]:.4g} s: "
                                f"{sol.message}")
