@@ -100,7 +100,7 @@ class SimResult:
 def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
     """Derived channels on the grid: alpha, alpha_prev (deg), tensions (N), sides (m), spins (1/s)."""
     n = len(t)
-    work = np.zeros(64)
+    work = np.zeros(g.N_WORK)
     ang = np.full((n, 9), np.nan)
     side = np.full((n, 3), np.nan)
     T = np.full((n, 3), np.nan)
@@ -111,11 +111,10 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
     for i in np.flatnonzero(ok):
         y = y_out[i]
         g.tether_geometry(y, setup.params, work)
-        g.alpha_angles(y, setup.params, work, work[48:57])
-        ang[i] = work[48:57]
-        side[i] = work[27:30]
+        ang[i] = g.alpha_angles_of(y, setup.params, work)
+        side[i] = work[g.W_LEN:g.W_LEN + 3]
         L = y[g.OFF_REEL:g.OFF_REEL + 6:2]
-        T[i] = Cs * np.maximum(work[27:30] - L, 0.0) / L
+        T[i] = Cs * np.maximum(side[i] - L, 0.0) / L
         om[i], om_rel[i] = g.formation_spin(y, setup.params, setup.n_hat_orbit)
     return dict(alpha=np.degrees(ang[:, 0:3]), alpha_prev=np.degrees(ang[:, 3:6]),
                 wrap_back=np.degrees(ang[:, 6:9]), side=side, T=T, omega=om, omega_rel=om_rel)
