@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from mc.errors import InputError
+from mc.errors import EXIT_NOT_PASS, EXIT_OK, InputError
 
 from .dataset import Campaign, load_campaign
 from .requirements import Requirements, load_requirements
@@ -25,7 +25,6 @@ from .stats import (FAIL, INCONCLUSIVE, PASS, clean_runs_to_pass, cp_lower, cp_u
 
 __all__ = ["CriterionResult", "ToleranceResult", "CheckResult", "check", "evaluate", "format_table"]
 
-EXIT_PASS, EXIT_FAIL, EXIT_BAD_INPUT = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -118,7 +117,7 @@ class CheckResult:
     @property
     def exit_code(self) -> int:
         """0 for PASS; 1 for FAIL and for INCONCLUSIVE (a gate must not pass on missing evidence)."""
-        return EXIT_PASS if self.passed else EXIT_FAIL
+        return EXIT_OK if self.passed else EXIT_NOT_PASS
 
     def verdict_line(self) -> str:
         """One line: the verdict, the bounds against the allowed rate and what would decide it."""
@@ -256,14 +255,5 @@ def format_table(res: CheckResult) -> str:
 def incomplete_banner(res: CheckResult) -> str:
     """The line that heads ``mc check`` and ``mc report`` for an incomplete campaign."""
     how = ("verdict on the runs done, as asked (--allow-incomplete)" if res.allow_incomplete
-           else "no PASS until it is complete (resume it with the same mc run command)")
+           else "no PASS until it is complete (resume it: the same mc run command with --resume)")
     return f"{res.incomplete}: {how}"
-
-
-def check_exit_code(campaign_dir, requirements_path=None, max_failure_rate=0.01, confidence=0.95) -> int:
-    """Convenience for scripts: 0 pass, 1 fail, 2 bad input (message on stderr)."""
-    try:
-        return check(campaign_dir, requirements_path, max_failure_rate, confidence).exit_code
-    except InputError as exc:
-        print(f"mc check: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
