@@ -221,6 +221,11 @@ def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, 
     res = evaluate(camp, reqs, max_failure_rate, confidence, allow_incomplete=allow_incomplete)
     if print_table:
         print(format_table(res), file=file or sys.stdout)
+        seq = camp.sequential
+        if seq.get("verdict"):
+            print(f"sequential: mc run --until-decided stopped at {seq.get('n')} runs ({seq.get('k')} failing) with "
+                  f"the anytime-valid verdict {seq.get('verdict')} (allowed {seq.get('allowed')}, confidence "
+                  f"{seq.get('confidence')}; {camp.path / 'sequential.json'})", file=file or sys.stdout)
     return res
 
 

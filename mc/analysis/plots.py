@@ -70,7 +70,7 @@ def _limits_for(reqs, group: str) -> list[tuple[str, float, str]]:
 
 
 def _draw_limits(ax, limits, t_settle, t_end, show_label):
-    for kind, v, lab in limits:
+    for kind, v, _lab in limits:
         t0 = t_settle if kind.endswith("_after") or kind == "final_rel" else 0.0
         if t0 is None:
             t0 = 0.0
@@ -108,7 +108,7 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
                     continue
                 with np.errstate(all="ignore"):
                     nom = np.where(e.nominal > 0, e.nominal, np.nan)
-                    tf = lambda v: 100.0 * (v / nom - 1.0)   # monotone: quantiles transform exactly
+                    tf = lambda v, nom=nom: 100.0 * (v / nom - 1.0)   # monotone: quantiles transform exactly
             else:
                 tf = lambda v: v
             partner = envs.get(c.replace("_max", "_min")) if c.endswith("_max") else None
