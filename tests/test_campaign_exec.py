@@ -354,3 +354,18 @@ def test_rerun_with_base_override(tmp_path):
     row, out = rerun(tmp_path / "c", 4, runner=FakeRunner())
     assert compare_rerun(row, out) == []
     assert read_manifest(tmp_path / "c")["base_case"]["name"] == "paper_table"
+
+
+def test_the_campaign_stores_its_nominal_for_the_report(spec, tmp_path):
+    """The undispersed base case, flown once by the campaign's runner, is in the dataset (run_id -1),
+    so the report overlays it without running the simulator."""
+    from mc.analysis.dataset import load_campaign
+    from mc.analysis.envelopes import load_nominal
+    out = tmp_path / "c"
+    run(spec, out, n=6)
+    rec = read_manifest(out)["nominal"]
+    assert rec["status"] == 0 and rec["history"]["file"] == "nominal.parquet"
+    nom, note = load_nominal(None, load_campaign(out))
+    base = FakeRunner()(load_spec(spec).base)
+    assert "nominal.parquet" in note and (nom["run_id"] == -1).all()
+    np.testing.assert_allclose(nom["omega"], base.history["omega"], rtol=1e-6)

@@ -355,7 +355,8 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
     if hist is not None:
         n = hist["t"].size
         cols = {"run_id": np.full(n, ds.NOMINAL_RUN_ID, dtype=np.int32), **hist}  # cast by the schema
-        info["history"] = ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL)
+        info["history"] = {**ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL),
+                           "file": ds.NOMINAL}  # relative to the campaign folder
     if isinstance(runner, SimulatorRunner):
         runner.program().write_parquet(out / ds.PROGRAM)
         info["program"] = ds.PROGRAM
