@@ -353,8 +353,9 @@ class OwnedDir:
         self._created = make_dirs(self.path)
         stage = self.path / f".stage{TMP_MARK}{os.getpid()}"
         try:
-            if stage.exists():
-                shutil.rmtree(stage)
+            for old in self.path.glob(f".stage{TMP_MARK}*"):   # left by a killed run of this command
+                if old.is_dir() and not old.is_symlink():
+                    shutil.rmtree(old)
             stage.mkdir()
         except OSError as exc:
             remove_created(self._created)

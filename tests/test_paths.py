@@ -131,3 +131,14 @@ def test_os_errors_during_the_write_are_one_line(tmp_path, monkeypatch):
     monkeypatch.setattr(os, "access", lambda *a, **kw: False)
     with pytest.raises(PathError, match="not writable"):
         check_output_file(tmp_path / "y.bin")
+
+
+def test_owned_dir_removes_the_stage_of_a_killed_run(tmp_path):
+    out = tmp_path / "rep"
+    _owned(out, {"index.html": "v1"})
+    stale = out / ".stage.tmp-999999"
+    stale.mkdir()
+    (stale / "index.html").write_text("half")
+    _owned(out, {"index.html": "v2"})
+    assert sorted(p.name for p in out.iterdir()) == [".m.json", "index.html"]
+    assert (out / "index.html").read_text() == "v2"
