@@ -36,7 +36,7 @@ def main() -> int:
         camp, out = base / "runs" / "bench", base / "reports" / "bench"
         t0 = time.perf_counter()
         n_fail = max(1, a.n // 500)
-        make_fake_campaign(camp, a.n, n_t=a.n_t, chunk_size=1000, runs_per_history_file=1000,
+        make_fake_campaign(camp, a.n, n_t=a.n_t, chunk_size=1000,
                            violate={"failed": list(range(7, 7 + 37 * n_fail, 37)), "spin": [5]})
         t_gen = time.perf_counter() - t0
         size = sum(f.stat().st_size for f in camp.rglob("*.parquet")) / 2 ** 20

@@ -169,7 +169,7 @@ VIOL = {"failed": [3, 17], "spin": [5, 17], "slack": [8, 9], "spread": [10], "al
 @pytest.fixture(scope="module")
 def bad_campaign(tmp_path_factory):
     return make_fake_campaign(tmp_path_factory.mktemp("bad") / "runs" / "bad", 250, violate=VIOL,
-                              histories=False, nominal=False, chunk_size=60)
+                              histories=False, chunk_size=60)
 
 
 def test_known_k_and_n(bad_campaign, capsys):
@@ -195,7 +195,7 @@ def test_known_k_and_n(bad_campaign, capsys):
 
 
 def test_pass_and_zero_failure_small_n(tmp_path):
-    big = make_fake_campaign(tmp_path / "big", 400, histories=False, nominal=False, chunk_size=150)
+    big = make_fake_campaign(tmp_path / "big", 400, histories=False, chunk_size=150)
     res = check(big["path"], REQ, 0.01, 0.95, print_table=False)
     assert res.overall.k == 0 and res.overall.runs_needed == 299
     assert res.overall.upper == pytest.approx(1 - 0.05 ** (1 / 400))
@@ -203,7 +203,7 @@ def test_pass_and_zero_failure_small_n(tmp_path):
     # 99 % / 95 % order-statistic bound on the spin: n=400 >= 299 -> the minimum
     tol = [t for t in res.tolerances if t.column == "omega_final"][0]
     assert tol.order == 1 and tol.bound == pytest.approx(big["summary"]["omega_final"].min())
-    small = make_fake_campaign(tmp_path / "small", 200, histories=False, nominal=False)
+    small = make_fake_campaign(tmp_path / "small", 200, histories=False)
     res = check(small["path"], REQ, 0.01, 0.95, print_table=False)
     assert res.overall.k == 0 and res.exit_code == 1  # 200 < 299 runs: cannot claim 1 %
     assert res.verdict == "INCONCLUSIVE" and "99 further clean runs would PASS" in res.table()
@@ -211,7 +211,7 @@ def test_pass_and_zero_failure_small_n(tmp_path):
 
 
 def test_nan_output_with_status_ok_fails(tmp_path):
-    info = make_fake_campaign(tmp_path / "c", 50, histories=False, nominal=False)
+    info = make_fake_campaign(tmp_path / "c", 50, histories=False)
     import pyarrow.parquet as pq
     f = sorted((tmp_path / "c" / "summary").glob("*.parquet"))[0]
     df = pq.read_table(f).to_pandas()
@@ -250,7 +250,7 @@ def test_cli_exit_codes(bad_campaign, tmp_path, capsys):
 def test_three_state_verdict_cli(tmp_path, capsys, n, k, verdict, code):
     """Acceptance: at 1 % and 95 %, 0/40 is INCONCLUSIVE (exit 1), 0/300 PASS (exit 0), 5/40 FAIL (exit 1);
     printed, in the JSON, with the further clean runs that would decide it."""
-    info = make_fake_campaign(tmp_path / "c", n, histories=False, nominal=False,
+    info = make_fake_campaign(tmp_path / "c", n, histories=False,
                               violate={"failed": list(range(k))})
     d = str(info["path"])
     assert report_main(["check", d, "--requirements", str(REQ), "--max-failure-rate", "0.01",

@@ -17,7 +17,6 @@ from mc.analysis.envelopes import QUANTILES, compute_envelopes, load_nominal, pl
 @pytest.fixture(scope="module")
 def camp(tmp_path_factory):
     info = make_fake_campaign(tmp_path_factory.mktemp("env") / "c", 157, n_t=33, chunk_size=40,
-                              runs_per_history_file=23, shuffle_history_rows=True,
                               violate={"failed": [4, 60, 61]})
     return info
 
@@ -60,7 +59,7 @@ def test_streamed_quantiles_match_numpy(camp, budget_mb):
 
 def test_highlight_and_missing_points(tmp_path):
     """A completed run with missing points: nan-aware quantiles over the runs present."""
-    info = make_fake_campaign(tmp_path / "c", 30, n_t=11, nominal=True)
+    info = make_fake_campaign(tmp_path / "c", 30, n_t=11)
     f = sorted((tmp_path / "c" / "histories").glob("*.parquet"))[0]
     tab = pq.read_table(f)
     df = tab.to_pandas()
@@ -80,7 +79,7 @@ def test_highlight_and_missing_points(tmp_path):
 
 
 def test_units_from_schema_metadata(tmp_path):
-    info = make_fake_campaign(tmp_path / "c", 10, n_t=5, nominal=False)
+    info = make_fake_campaign(tmp_path / "c", 10, n_t=5)
     for f in (tmp_path / "c" / "histories").glob("*.parquet"):
         t = pq.read_table(f)
         t = t.replace_schema_metadata({"units": json.dumps({"alpha_1_max": "rad"})})
@@ -102,6 +101,6 @@ def test_plan_passes_respects_budget():
 
 
 def test_no_histories(tmp_path):
-    info = make_fake_campaign(tmp_path / "c", 10, histories=False, nominal=False)
+    info = make_fake_campaign(tmp_path / "c", 10, histories=False)
     assert compute_envelopes(load_campaign(info["path"])) == {}
     assert time_grid([]).size == 0

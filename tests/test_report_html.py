@@ -65,7 +65,7 @@ def chromium():
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     base = tmp_path_factory.mktemp("rep")
-    info = make_fake_campaign(base / "runs" / "fake", 160, n_t=61, chunk_size=50, runs_per_history_file=40,
+    info = make_fake_campaign(base / "runs" / "fake", 160, n_t=61, chunk_size=50,
                               violate={"failed": [3, 77], "spin": [5], "slack": [9]})
     out = base / "reports" / "fake"
     r = make_report(info["path"], out, REQ, nominal=info["nominal"], n_boot=30, campaign_arg="runs/fake")
@@ -99,7 +99,7 @@ def test_report_files(report):
 
 
 def test_report_cli_without_nominal_or_histories(tmp_path, capsys):
-    info = make_fake_campaign(tmp_path / "runs" / "x", 40, histories=False, nominal=False)
+    info = make_fake_campaign(tmp_path / "runs" / "x", 40, histories=False)
     out = tmp_path / "reports" / "x"
     rc = report_main(["report", str(info["path"]), "--out", str(out), "--n-boot", "10"])
     assert rc == 0 and (out / "index.html").is_file()

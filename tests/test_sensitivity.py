@@ -48,7 +48,7 @@ def test_prcc_matches_residual_definition():
 
 @pytest.fixture(scope="module")
 def fake(tmp_path_factory):
-    return make_fake_campaign(tmp_path_factory.mktemp("sens") / "c", 600, histories=False, nominal=False,
+    return make_fake_campaign(tmp_path_factory.mktemp("sens") / "c", 600, histories=False,
                               violate={"failed": [1, 2, 3]})
 
 

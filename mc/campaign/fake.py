@@ -1,7 +1,12 @@
 """A cheap, deterministic stand-in for :func:`mc.model.simulate.run_case` (tests and benchmarks).
 
 It lives in the package (not in tests/) so that process-pool and dask workers can import it.
-The summary values are smooth functions of the case (masses, spins, thrust, ...) so that
+:class:`FakeRunner` checks the campaign machinery (which values reach the runner, failures, budgets);
+:class:`SyntheticRunner` makes datasets for the analysis tests: plausible values for every column of
+the output contract with run-to-run scatter, and violations planted in given runs, so that a test knows
+the number of failures of each requirement exactly.
+
+FakeRunner's summary values are smooth functions of the case (masses, spins, thrust, ...) so that
 sensitivity tools see structure; ``echo = True`` adds the full received case as JSON
 (``case_json``, stored in the dataset's ``extra_json`` column) so tests can prove each dispersed
 value reached the runner.
@@ -20,7 +25,7 @@ from mc.outputs import SUMMARY
 
 from .types import RunOutput
 
-__all__ = ["FakeRunner", "run_id_of"]
+__all__ = ["FakeRunner", "SyntheticRunner", "VIOLATIONS", "run_id_of"]
 
 
 def run_id_of(case) -> int:
@@ -107,3 +112,153 @@ class FakeRunner:
                 hist[f"{name}_max"] = v + 0.01 * abs(v)
             hist[f"L_{k}"] = case.l0_m + (case.L_d_m - case.l0_m) * (1.0 - np.exp(-t / 200.0))
         return RunOutput(summary=summary, history=hist)
+
+
+OMEGA_NOM_RADPS = 0.0151
+"""SyntheticRunner's typical final spin (1/s), near the nominal programs' 0.0149."""
+
+VIOLATIONS = {
+    "failed": "status 3 (integration failure): no outputs, history truncated; fails every requirement",
+    "not_formed": "formed = False",
+    "short_tether": "all three sides 10 % short (equal, so the triangle stays equilateral)",
+    "spread": "side 1 is 2 % short, sides 2-3 at L_d: 2.04 % spread (the tether_length and equilateral checks)",
+    "spin": "omega_final 30 % below the typical final spin",
+    "alpha": "alpha_max_deg = 45",
+    "alpha_prev": "alpha_prev_dev_max_deg = 40",
+    "slack": "slack_events_after_deploy = 2",
+    "collision": "dist_min_m = 0.1",
+}
+"""Kinds of planted violation of :class:`SyntheticRunner` -> what the run reports."""
+
+
+@dataclass(frozen=True)
+class SyntheticRunner:
+    """Plausible outputs for every column of the output contract (mc/outputs.py), without simulating.
+
+    Each run's values are smooth functions of its case (final spin driven by the spin-up rate
+    omega0_radps[2], the mean thrust and the cut-off time t_e_s; alpha by dD_over_D; alpha_prev by
+    inertia_asym; stick-slip and reel demand by the thrust scatter) plus scatter from a generator seeded by
+    (seed, run id), so a run gives the same outputs whichever chunk or worker flies it.  ``violate`` plants
+    known violations: pairs (kind, run ids) with the kinds of :data:`VIOLATIONS`.  Histories: ``n_out``
+    points on [0, t_end_s] of every history channel, consistent with the summary (degrees for angles).
+    """
+    seed: int = 0
+    n_out: int = 41
+    violate: tuple = ()          # ((kind, (run ids...)), ...)
+
+    T_SETTLE_S = 250.0 * math.log(100.0)   # where the synthetic tether length reaches 0.99 L_d
+
+    def __post_init__(self):
+        for kind, _ in self.violate:
+            if kind not in VIOLATIONS:
+                raise ValueError(f"SyntheticRunner: unknown violation {kind!r} (one of {', '.join(VIOLATIONS)})")
+
+    def kinds(self, rid: int) -> set:
+        return {kind for kind, ids in self.violate if rid in ids}
+
+    def __call__(self, case) -> RunOutput:
+        rid = run_id_of(case)
+        rng = np.random.default_rng([self.seed, rid + 1])
+        F = np.asarray(case.thrust_N, dtype=float)
+        thrust = F.mean()
+        omega = OMEGA_NOM_RADPS * (1.0 + 0.6 * (case.omega0_radps[2] - 0.1) / 0.1 + 0.8 * (thrust - 1.0)
+                                   + 0.6 * (case.t_e_s - 150.0) / 150.0 + 0.004 * rng.standard_normal())
+        L_d = case.L_d_m
+        sides = L_d * (1.0 + 0.0015 * rng.standard_normal(3))
+        amax = 4.0 + 80.0 * float(np.mean(case.dD_over_D)) + abs(rng.normal(0, 1.0))
+        apmax = 2.0 + 60.0 * float(np.mean(case.inertia_asym)) + abs(rng.normal(0, 1.0))
+        slack = int(rng.poisson(3e4)) if F.std() > 0.01 else 0
+        s = {
+            "status": 0, "fail_reason": "",
+            "omega_final": omega, "omega_final_rel": omega - 1.1068e-3,
+            "side_final_1": sides[0], "side_final_2": sides[1], "side_final_3": sides[2],
+            "alpha_max_deg": amax, "alpha_prev_dev_max_deg": apmax,
+            "alpha_max_all_deg": amax + 20.0, "alpha_prev_dev_max_all_deg": apmax + 15.0,
+            "tension_max_N": 1.0 + 0.5 * (thrust - 1.0) + 0.05 * abs(rng.standard_normal()),
+            "tension_min_after_deploy_N": 0.05 + 2.0 * (omega - OMEGA_NOM_RADPS) + 0.002 * rng.standard_normal(),
+            "slack_events_after_deploy": 0,
+            "dist_min_m": 0.6 + 0.05 * rng.standard_normal(),
+            "formed": True,
+            "steps": int(rng.integers(2000, 4000)), "rejected": int(rng.integers(0, 50)),
+            "rhs_evals": int(rng.integers(12000, 24000)), "wall_s": float(rng.uniform(1.0, 3.0)),
+            "slack_events_total": slack,
+            "stickslip_duration_s": float(rng.uniform(100.0, 200.0)) if slack else 0.0,
+            "reel_restarts": slack + int(rng.integers(50, 250)),
+        }
+        s.update({
+            "wrap_max_after_deg": float(rng.uniform(20.0, 60.0)),
+            "first_slack_s": float(rng.uniform(5.0, 50.0)) if slack else math.nan,
+            "last_slack_s": float(rng.uniform(200.0, 300.0)) if slack else math.nan,
+            "reel_stops": s["reel_restarts"] + int(rng.integers(0, 3)),
+            "reel_cycling_span_s": float(rng.uniform(100.0, 250.0)),
+            "body_rate_max_radps": float(np.abs(case.omega0_radps).max() + abs(rng.normal(0.0, 0.01))),
+            "t_settle_s": self.T_SETTLE_S,   # the nominal program's t99: the same for every run
+            "events": slack + int(rng.integers(10, 100)),
+            "t_reached_s": float(case.t_end_s),
+        })
+        for k, share in zip((1, 2, 3), rng.dirichlet(np.ones(3))):
+            s[f"slack_events_{k}"] = int(round(slack * share))
+        for k in (1, 2, 3):
+            s[f"reel_push_max_{k}_N"] = float(rng.uniform(200.0, 400.0)) if slack else 1e-4
+            s[f"reel_brake_max_{k}_N"] = float(rng.uniform(1.0, 5.0))
+            s[f"reel_rate_max_{k}_mps"] = float(rng.uniform(4.0, 11.0))
+            s[f"reel_power_max_{k}_W"] = float(rng.uniform(4.0, 3000.0))
+        for o in SUMMARY:   # contract columns without a model here: a plausible deterministic value
+            if o.name not in s:
+                s[o.name] = (int(rng.integers(0, 5)) if o.dtype.startswith("int") else True if o.dtype == "bool"
+                             else float(rng.uniform(0.0, 1.0)))
+        kinds = self.kinds(rid)
+        self._plant(s, kinds, L_d)
+        hist = self._history(case, s, rng, truncated="failed" in kinds)
+        return RunOutput(summary=s, history=hist)
+
+    @staticmethod
+    def _plant(s: dict, kinds: set, L_d: float) -> None:
+        if "failed" in kinds:
+            keep = {"formed", "steps", "rejected", "rhs_evals", "wall_s", "slack_events_after_deploy"}
+            for o in SUMMARY:
+                if o.name not in keep and o.dtype.startswith("float"):
+                    s[o.name] = math.nan
+            s.update(status=3, fail_reason="max_steps exceeded (synthetic)", formed=False, t_settle_s=SyntheticRunner.T_SETTLE_S)
+        if "not_formed" in kinds:
+            s["formed"] = False
+        if "short_tether" in kinds:
+            s.update(side_final_1=0.9 * L_d, side_final_2=0.9 * L_d, side_final_3=0.9 * L_d)
+        if "spread" in kinds:
+            s.update(side_final_1=0.98 * L_d, side_final_2=L_d, side_final_3=L_d)
+        if "spin" in kinds:
+            s["omega_final"] = 0.7 * OMEGA_NOM_RADPS
+        if "alpha" in kinds:
+            s["alpha_max_deg"] = 45.0
+        if "alpha_prev" in kinds:
+            s["alpha_prev_dev_max_deg"] = 40.0
+        if "slack" in kinds:
+            s["slack_events_after_deploy"] = 2
+        if "collision" in kinds:
+            s["dist_min_m"] = 0.1
+
+    def _history(self, case, s: dict, rng, truncated: bool) -> dict:
+        from mc.outputs import HISTORY_BY_NAME
+        t = np.linspace(0.0, case.t_end_s, self.n_out)
+        if truncated:   # a failed run stops early
+            t = t[:self.n_out // 3 + (run_id_of(case) % max(1, self.n_out // 3))]
+        om_f = s["omega_final"] if math.isfinite(s["omega_final"]) else OMEGA_NOM_RADPS
+        amax = s["alpha_max_deg"] if math.isfinite(s["alpha_max_deg"]) else 10.0
+        L_d = case.L_d_m
+        L = case.l0_m + (L_d - case.l0_m) * (1.0 - np.exp(-t / (250.0 * (1.0 + 0.05 * rng.standard_normal()))))
+        h = {"t": t}
+        for k in (1, 2, 3):
+            ph = rng.uniform(0, 2 * np.pi)
+            a = np.abs(amax * np.exp(-t / 700.0) * np.sin(2 * np.pi * t / 310.0 + ph))
+            ap = 60.0 + 0.5 * amax * np.exp(-t / 900.0) * np.cos(2 * np.pi * t / 270.0 + ph)
+            for name, v in ((f"alpha_{k}", a), (f"alpha_prev_{k}", ap)):
+                h[f"{name}_min"] = v - 0.02 * np.abs(v)
+                h[f"{name}_max"] = v + 0.02 * np.abs(v)
+        for k in (1, 2, 3):
+            Lk = L * (1.0 + 0.001 * rng.standard_normal())
+            h[f"L_{k}"] = Lk
+            T = 0.01 + 3.0 * om_f ** 2 * Lk * (1.0 + 0.3 * np.exp(-t / 400.0) * np.sin(2 * np.pi * t / 120.0 + k))
+            h[f"T_{k}_min"] = 0.9 * T
+            h[f"T_{k}_max"] = 1.1 * T
+        h["omega"] = om_f + (0.1 - om_f) * np.exp(-t / 200.0)
+        return {c: (v if c == "t" else v.astype(HISTORY_BY_NAME[c].dtype)) for c, v in h.items()}
