@@ -102,3 +102,20 @@ def test_engine_stops_on_a_decision(tmp_path):
     (tmp_path / "good" / "sequential.json").write_text(json.dumps(state))
     res = check(tmp_path / "good", req, 0.01, 0.95, print_table=False)
     assert not res.incomplete and res.verdict == "PASS" and res.overall.n == 340
+
+
+def test_check_uses_the_sequential_verdict(tmp_path):
+    """A campaign run with --until-decided that ends undecided at N is not a PASS by a fixed-N bound on its
+    runs (that would inflate the false-PASS rate after the looks); a sequential PASS stays a PASS."""
+    from _make_fake_campaign import make_fake_campaign
+    from mc.analysis.check import check
+    req = tmp_path / "r.toml"
+    req.write_text('[[check]]\nname = "completed"\ncolumn = "status"\nop = "=="\nvalue = 0\nreason = "r"\n')
+    info = make_fake_campaign(tmp_path / "c", 200, histories=False, nominal=False, violate={"failed": [17]})
+    assert check(info["path"], req, 0.03, 0.95, print_table=False).verdict == "PASS"     # fixed N: 1/200
+    seq = {"k": 1, "n": 200, "verdict": "INCONCLUSIVE", "allowed": 0.03, "confidence": 0.95}
+    (tmp_path / "c" / "sequential.json").write_text(json.dumps(seq))
+    res = check(info["path"], req, 0.03, 0.95, print_table=False)
+    assert res.verdict == "INCONCLUSIVE" and res.exit_code == 1
+    (tmp_path / "c" / "sequential.json").write_text(json.dumps({**seq, "verdict": "PASS"}))
+    assert check(info["path"], req, 0.03, 0.95, print_table=False).verdict == "PASS"

@@ -86,6 +86,7 @@ class CheckResult:
     manifest: dict = field(default_factory=dict)
     incomplete: str = ""            # one line when the campaign holds fewer runs than planned
     allow_incomplete: bool = False  # judge the runs done as if they were the campaign (asked explicitly)
+    sequential: dict = field(default_factory=dict)  # OUT/sequential.json of mc run --until-decided, if any
 
     @property
     def statistical_verdict(self) -> str:
@@ -99,7 +100,22 @@ class CheckResult:
         v = self.statistical_verdict
         if v == PASS and self.incomplete and not self.allow_incomplete:
             return INCONCLUSIVE
+        if self.sequential.get("verdict") and v == PASS and self.sequential_verdict != PASS:
+            # a campaign that looked after every chunk is judged by its anytime-valid test: a fixed-N bound
+            # on its final runs after undecided looks would inflate the false-PASS rate
+            return INCONCLUSIVE
         return v
+
+    @property
+    def sequential_verdict(self) -> str:
+        """The anytime-valid verdict recorded by ``mc run --until-decided`` at this allowed rate and
+        confidence ('' when the campaign was not run so; INCONCLUSIVE when it was stopped at another rate)."""
+        seq = self.sequential
+        if not seq.get("verdict"):
+            return ""
+        same = (abs(float(seq.get("allowed", -1)) - self.max_failure_rate) < 1e-12
+                and abs(float(seq.get("confidence", -1)) - self.confidence) < 1e-12)
+        return str(seq["verdict"]) if same else INCONCLUSIVE
 
     @property
     def passed(self) -> bool:
@@ -206,7 +222,8 @@ def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0
     return CheckResult(campaign=str(campaign.path), requirements=reqs.path, n=len(df),
                        max_failure_rate=max_failure_rate, confidence=confidence, criteria=results,
                        overall=overall, tolerances=tols, manifest=campaign.manifest,
-                       incomplete=campaign.incomplete, allow_incomplete=allow_incomplete)
+                       incomplete=campaign.incomplete, allow_incomplete=allow_incomplete,
+                       sequential=campaign.sequential)
 
 
 def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, confidence: float = 0.95,

@@ -70,7 +70,7 @@ class FakeRunner:
         alpha_max = float(5.0 + 100.0 * dD.sum() + 20.0 * asym.sum() + 50.0 * abs(w0[0]) + 50.0 * abs(w0[1]))
         failed = rid in self.fail_ids
         below = bool(self.fail_if_below) and getattr(case, self.fail_if_below[0]) < getattr(case, self.fail_if_below[1])
-        n = self.n_out or case.n_out
+        n = self.n_out or case.n_out or 21   # case.n_out = 0: the two-step grid, not known here
         t = np.linspace(0.0, case.t_end_s, n)
         summary = {
             "status": 3 if failed else 0,

@@ -15,6 +15,10 @@ Syntax::
     resume = true                      # --resume / --no-resume
     # design = "lhs"                   # --design (default: the spec's)
     # args = ["--chunk-size", "50"]    # more mc run arguments
+    # until_decided = true             # `mc run --until-decided`: stop at the first PASS / FAIL (n = the
+    # requirements = "..."             #   maximum; design random), with these requirements, allowed rate
+    # max_failure_rate = 0.03          #   and confidence (give the check stage the same); `mc check` then
+    # confidence = 0.95                #   judges by the sequential verdict (OUT/sequential.json)
     # command = ["python", "tests/_make_fake_campaign.py", "{out}", "-n", "{n}"]  # replaces mc run
 
     [report]
@@ -65,7 +69,8 @@ STAGES = ("run", "report", "check", "sweep")
 _KEYS = {
     "sweep": {"sweep": str, "out": str, "jobs": int, "report": str},
     "run": {"spec": str, "n": int, "seed": int, "jobs": int, "out": str, "resume": bool, "design": str,
-            "command": list, "args": list},
+            "command": list, "args": list, "until_decided": bool, "requirements": str,
+            "max_failure_rate": float, "confidence": float},
     "report": {"campaign": str, "out": str, "requirements": str, "nominal": str,
                "n_boot": int, "max_failure_rate": float, "confidence": float, "memory_mb": float,
                "allow_incomplete": bool},
@@ -192,6 +197,12 @@ def _stage_run(c: dict) -> int:
             cmd += ["--design", c["design"]]
         if "resume" in c:
             cmd += ["--resume" if c["resume"] else "--no-resume"]
+        if c.get("until_decided"):     # sequential stopping; the verdict is the check stage's
+            cmd += ["--until-decided"]
+            for key, opt in (("requirements", "--requirements"), ("max_failure_rate", "--max-failure-rate"),
+                             ("confidence", "--confidence")):
+                if key in c:
+                    cmd += [opt, str(c[key])]
     cmd += [str(x).format(**fmt) for x in c.get("args", [])]
     _say("run: " + " ".join(cmd))
     try:
@@ -199,7 +210,8 @@ def _stage_run(c: dict) -> int:
     except OSError as exc:
         _say(f"run: cannot start: {exc}")
         return 2
-    if rc != 0:
+    decided = c.get("until_decided") and rc == 1 and (Path(c["out"]) / "sequential.json").is_file()
+    if rc != 0 and not decided:        # --until-decided exits 1 on FAIL / undecided: a verdict, not a break
         _say(f"run: exited {rc}: stage broken")
         return 2
     if not Path(c["out"]).is_dir():
