@@ -96,6 +96,8 @@ def check_output_file(path, what: str = "--out") -> Path:
     if str(path) == "" or p.name in ("", ".", ".."):
         raise PathError(f"{path!s}: {what}: expected a file name")
     st = _stat(p)
+    if st is None and os.path.islink(p):
+        raise PathError(f"{p}: {what}: is a symbolic link to a missing target; refusing to follow it")
     if st is not None:
         if not stat.S_ISREG(st.st_mode):
             raise PathError(f"{p}: {what}: exists and is {_kind(st.st_mode)}; refusing to replace it "
@@ -169,6 +171,12 @@ def is_temporary(name: str) -> bool:
     return name.startswith(".") and TMP_MARK in name
 
 
+def _through_links(path: Path) -> Path:
+    """A symbolic link to a regular file is written through (its target is replaced, the link stays):
+    the link is not ours to replace."""
+    return Path(os.path.realpath(path)) if os.path.islink(path) else path
+
+
 def _tmp_for(path: Path) -> Path:
     return path.parent / f".{path.name}{TMP_MARK}{os.getpid()}"
 
@@ -204,6 +212,7 @@ def write_bytes_atomic(data: bytes, path, *, mkdir: bool = True) -> Path:
     """Write ``data`` to ``path`` atomically (temporary file, fsync, rename); OS errors -> PathError."""
     p = Path(path)
     check_output_file(p)
+    p = _through_links(p)
     if mkdir:
         make_dirs(p.parent)
     tmp = _tmp_for(p)
@@ -237,6 +246,7 @@ def write_atomic_with(path, writer: Callable[[str], Any], *, mkdir: bool = True)
     ``writer(tmp_name)`` writes the temporary file, which is then renamed onto ``path``."""
     p = Path(path)
     check_output_file(p)
+    p = _through_links(p)
     if mkdir:
         make_dirs(p.parent)
     tmp = _tmp_for(p)

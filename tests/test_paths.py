@@ -142,3 +142,17 @@ def test_owned_dir_removes_the_stage_of_a_killed_run(tmp_path):
     _owned(out, {"index.html": "v2"})
     assert sorted(p.name for p in out.iterdir()) == [".m.json", "index.html"]
     assert (out / "index.html").read_text() == "v2"
+
+
+def test_a_link_to_a_file_is_written_through_and_kept(tmp_path):
+    target = tmp_path / "real.bin"
+    target.write_bytes(b"old")
+    link = tmp_path / "link.bin"
+    link.symlink_to(target)
+    write_bytes_atomic(b"new", link)
+    assert link.is_symlink() and target.read_bytes() == b"new"
+    dangling = tmp_path / "dangling.bin"
+    dangling.symlink_to(tmp_path / "nowhere" / "x.bin")
+    with pytest.raises(PathError):
+        write_bytes_atomic(b"x", dangling)
+    assert dangling.is_symlink()
