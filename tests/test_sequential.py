@@ -111,7 +111,7 @@ def test_check_uses_the_sequential_verdict(tmp_path):
     from mc.analysis.check import check
     req = tmp_path / "r.toml"
     req.write_text('[[check]]\nname = "completed"\ncolumn = "status"\nop = "=="\nvalue = 0\nreason = "r"\n')
-    info = make_fake_campaign(tmp_path / "c", 200, histories=False, nominal=False, violate={"failed": [17]})
+    info = make_fake_campaign(tmp_path / "c", 200, histories=False, violate={"failed": [17]})
     assert check(info["path"], req, 0.03, 0.95, print_table=False).verdict == "PASS"     # fixed N: 1/200
     seq = {"k": 1, "n": 200, "verdict": "INCONCLUSIVE", "allowed": 0.03, "confidence": 0.95}
     (tmp_path / "c" / "sequential.json").write_text(json.dumps(seq))
