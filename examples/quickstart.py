@@ -26,8 +26,8 @@ print(f"case {case.name}: masses {case.masses_kg} kg, design side L_d = {case.L_
 # %% One run: summary scalars (units in mc.outputs) and time histories on the output grid.
 res = mc.run_case(case)
 print(
-    f"one run: ok={res.ok}, final spin {res.summary['omega_final']:.4f} 1/s, "
-    f"peak tension {res.summary['tension_max_N']:.3f} N"
+    f"one run: ok={res.ok}, final spin {res.summary.omega_final:.4f} 1/s, "
+    f"peak tension {res.summary.tension_max_N:.3f} N"
 )
 hist = res.history_frame()
 

@@ -5,7 +5,7 @@ Physics after Zabolotnov & Chen, Izvestiya RAN. Theory and Control Systems, 2023
 The public API (everything else is internal; see README "From Python" and examples/quickstart.py):
 
     load_case(name_or_path)          a validated Case: built-in name (nominal, paper_table, ...) or TOML file
-    run_case(case)                   fly one deployment (geocentric model) -> SimResult (summary, histories)
+    run_case(case)                   fly one deployment (geocentric model) -> SimResult (.ok, .status, .summary, .history_frame())
     load_spec(path, base=None)       a validated dispersion spec (TOML) -> Spec
     run_campaign(spec, n, out_dir)   run (or resume) a Monte Carlo campaign into a dataset -> CampaignResult
     open_campaign(path)              read a campaign dataset -> Campaign (summary/histories as pandas or pyarrow)

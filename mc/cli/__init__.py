@@ -108,7 +108,7 @@ def cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"geocentric run of case '{case.name}': status {s['status']} {s['fail_reason']}")
+    print(f"geocentric run of case '{case.name}': status {res.status} {res.fail_reason}")
     for k, v in out.items():
         if k not in ("case", "status", "fail_reason"):
             print(f"  {k:<28} {v}")

@@ -10,7 +10,8 @@ import functools
 import json
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field, make_dataclass
 
 import numpy as np
 
@@ -66,27 +67,75 @@ def _program_key(case: Case) -> Case:
     return Case(**{f: getattr(case, f) for f in PROGRAM_FIELDS})
 
 
-@dataclass
+_PY_TYPE = {"float64": float, "float32": float, "int64": int, "int32": int, "bool": bool, "string": str}
+
+
+def _summary_doc() -> str:
+    lines = ["The scalar outputs of one run, one field per column of the output contract (mc.outputs.SUMMARY).",
+             "",
+             "Read a field as an attribute (``s.omega_final``) or as a mapping key (``s['omega_final']``,",
+             "``dict(s)``: the shape a campaign runner returns).  NaN where the run could not compute it.",
+             "",
+             "Fields (unit: description):"]
+    lines += [f"    {o.name} ({o.unit}): {o.description}" for o in SUMMARY]
+    return "\n".join(lines)
+
+
+class _MappingView(Mapping):
+    """Read-only mapping over a dataclass's fields (kept so that ``summary[name]`` still works)."""
+    __slots__ = ()
+
+    def __getitem__(self, key):
+        if key not in self.__dataclass_fields__:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self.__dataclass_fields__)
+
+    def __len__(self):
+        return len(self.__dataclass_fields__)
+
+
+RunSummary = make_dataclass("RunSummary", [(o.name, _PY_TYPE[o.dtype]) for o in SUMMARY],
+                            bases=(_MappingView,), frozen=True)
+RunSummary.__module__, RunSummary.__doc__ = __name__, _summary_doc()
+
+
+@dataclass(frozen=True)
 class SimResult:
     """The result of one run (:func:`run_case`).
 
-    summary: output name -> scalar, one entry per column of the output contract
-             (:data:`mc.outputs.SUMMARY`: unit and description of each); ``status`` 0 means the
-             integration reached t_end, otherwise ``fail_reason`` says why (:mod:`mc.status`).
-    history: channel name -> array on the output grid (:data:`mc.outputs.HISTORY`; empty with
-             ``history=False``).
+    summary: a :class:`RunSummary`, one field per column of the output contract
+             (:data:`mc.outputs.SUMMARY` gives the unit and description of each; e.g. ``omega_final``
+             in 1/s, ``side_final_k`` in m, ``alpha_max_deg`` in deg, ``tension_max_N`` in N);
+             ``status`` 0 means the integration reached t_end, otherwise ``fail_reason`` says why
+             (:mod:`mc.status`).
+    history: channel name -> array on the output grid (:data:`mc.outputs.HISTORY`: ``t`` in s,
+             ``L_k`` in m, ``omega`` in 1/s, ``T_k_min/max`` in N, ``alpha_k_min/max`` in deg; empty
+             with ``history=False``).  :meth:`history_frame` gives it as a DataFrame.
     full:    with ``full=True``, every state and derived channel on the output grid (``mc simulate --out``).
     units:   channel name -> SI unit of ``full``.
     """
-    summary: dict
+    summary: RunSummary
     history: dict
     full: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)
 
     @property
+    def status(self) -> int:
+        """The run's status code (0: reached t_end; :func:`mc.status.describe` names the others)."""
+        return int(self.summary.status)
+
+    @property
+    def fail_reason(self) -> str:
+        """One-line reason of a non-zero status ('' when ok)."""
+        return self.summary.fail_reason
+
+    @property
     def ok(self) -> bool:
         """True when the integration reached t_end (status 0)."""
-        return self.summary["status"] == OK
+        return self.status == OK
 
     def history_frame(self):
         """``history`` as a pandas DataFrame (one row per output time), units in ``.attrs["units"]``."""
@@ -202,8 +251,10 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
              full: bool = False, t_settle_s: float | None = None) -> SimResult:
     """Simulate one deployment (eqs 4.1-4.10, 5.1-5.4) and extract its outputs.
 
-    The summary and the histories are built from the output contract (mc.outputs): every column it
-    lists, nothing else.  Never raises for a numerical failure: the integrator's status code becomes
+    Returns a :class:`SimResult`: ``.ok`` / ``.status`` / ``.fail_reason``, ``.summary`` (a
+    :class:`RunSummary`: one typed field per output with its unit in the class docstring), ``.history``
+    and ``.history_frame()``.  The summary and the histories are built from the output contract
+    (mc.outputs): every column it lists, nothing else.  Never raises for a numerical failure: the integrator's status code becomes
     ``status`` and ``fail_reason`` and the outputs that could not be computed are NaN.
     """
     if program is None:
@@ -292,7 +343,7 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
             put(f"ldot_nom_{n}_mps", np.interp(t, program.t_s, program.ldot_mps[:, k]), "m/s")
         put("omega_radps", ch["omega"], "1/s (absolute)")
         put("omega_rel_radps", ch["omega_rel"], "1/s (relative to the orbital frame)")
-    return SimResult(s, hist, full_d, units)
+    return SimResult(RunSummary(**s), hist, full_d, units)
 
 
 def write_history(res: SimResult, case: Case, path) -> None:
