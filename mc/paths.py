@@ -208,14 +208,19 @@ def _fault_point() -> None:
             os.kill(os.getpid(), signal.SIGKILL)
 
 
-def write_bytes_atomic(data: bytes, path, *, mkdir: bool = True) -> Path:
-    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename); OS errors -> PathError."""
+def _prepare_atomic(path, mkdir: bool) -> tuple[Path, Path]:
+    """The checked target of an atomic write (links followed to their file) and its temporary name."""
     p = Path(path)
     check_output_file(p)
     p = _through_links(p)
     if mkdir:
         make_dirs(p.parent)
-    tmp = _tmp_for(p)
+    return p, _tmp_for(p)
+
+
+def write_bytes_atomic(data: bytes, path, *, mkdir: bool = True) -> Path:
+    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename); OS errors -> PathError."""
+    p, tmp = _prepare_atomic(path, mkdir)
     try:
         with open(tmp, "wb") as fh:
             half = len(data) // 2
@@ -244,12 +249,7 @@ def write_json_atomic(obj: Any, path, *, default=None, **kw) -> Path:
 def write_atomic_with(path, writer: Callable[[str], Any], *, mkdir: bool = True) -> Path:
     """Atomic write through a library writer that takes a file name (``pq.write_table(table, name)``):
     ``writer(tmp_name)`` writes the temporary file, which is then renamed onto ``path``."""
-    p = Path(path)
-    check_output_file(p)
-    p = _through_links(p)
-    if mkdir:
-        make_dirs(p.parent)
-    tmp = _tmp_for(p)
+    p, tmp = _prepare_atomic(path, mkdir)
     try:
         writer(str(tmp))
         with open(tmp, "rb+") as fh:
@@ -300,7 +300,8 @@ def read_toml(path, what: str = "file", error: type = PathError) -> dict:
 
 
 # --- a folder owned by one command ------------------------------------------------------------------
-def _sha256(path: Path) -> str:
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file, read in 1 MiB blocks."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
@@ -397,7 +398,7 @@ class OwnedDir:
                                 f"refusing to replace it")
         files = {}
         for name in new:
-            files[name] = _sha256(stage / name)
+            files[name] = sha256_file(stage / name)
             _commit(stage / name, self.path / name)
         for name in self.old_files:
             if name not in files and name != self.manifest:

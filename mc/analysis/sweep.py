@@ -306,11 +306,7 @@ def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
         ax.set_ylim(-0.02, 1.02)
         ax.set_title(f"failure rate vs {p}: k/n with two-sided {cl} Clopper-Pearson bounds", fontsize=10)
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-        fig.tight_layout()
-        name = f"failure_{p}.png"
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
-        figs.append((name, f"Failure rate per criterion and overall against {p}; the dashed line is the allowed "
+        figs.append((_save(fig, out, f"failure_{p}.png"), f"Failure rate per criterion and overall against {p}; the dashed line is the allowed "
                            f"rate; a point passes when its one-sided {cl} upper bound is below it."))
         # stick-slip
         fig, ax = plt.subplots(figsize=(7.5, 4.0))
@@ -324,11 +320,7 @@ def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
         ax.set_ylabel("fraction of runs in stick-slip (-)")
         ax.set_ylim(-0.02, 1.02)
         ax.set_title(f"reel stick-slip vs {p} ({cl} bounds)")
-        fig.tight_layout()
-        name = f"stickslip_{p}.png"
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
-        figs.append((name, f"Fraction of runs in reel stick-slip ({STICKSLIP_RULE}) against {p}."))
+        figs.append((_save(fig, out, f"stickslip_{p}.png"), f"Fraction of runs in reel stick-slip ({STICKSLIP_RULE}) against {p}."))
         # percentiles
         fig, axes = plt.subplots(2, 2, figsize=(10, 7))
         spec = [("omega_final", "final spin, absolute (1/s)"), ("spin_rel_pct", "final spin vs own nominal (%)"),
@@ -346,11 +338,7 @@ def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
             ax.set_ylabel(ylab)
             ax.legend(fontsize=7)
         fig.suptitle(f"percentiles over the dispersed runs vs {p}")
-        fig.tight_layout()
-        name = f"percentiles_{p}.png"
-        fig.savefig(out / name, dpi=90)
-        plt.close(fig)
-        figs.append((name, f"5th, 50th and 95th percentiles of the completed runs against {p}: final spin "
+        figs.append((_save(fig, out, f"percentiles_{p}.png"), f"5th, 50th and 95th percentiles of the completed runs against {p}: final spin "
                            f"(absolute, triangles: each point's nominal program), final spin relative to the "
                            f"point's own nominal program, peak tension, max alpha after deployment (no value at a point whose "
                            f"program never settles: t_settle undefined)."))
@@ -379,14 +367,19 @@ def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
                 ax.set_title(PAIRED_OUTPUTS[o][0], fontsize=9)
                 ax.legend(fontsize=7)
             fig.suptitle(f"paired differences between neighbouring {p} values, {cl} t intervals")
-            fig.tight_layout()
-            name = f"paired_{p}.png"
-            fig.savefig(out / name, dpi=90)
-            plt.close(fig)
-            figs.append((name, f"Mean paired difference (next point minus this one) over the same run ids, with "
+            figs.append((_save(fig, out, f"paired_{p}.png"), f"Mean paired difference (next point minus this one) over the same run ids, with "
                                f"its {cl} t interval (blue) and the interval the same n would give with "
                                f"independent draws (red)."))
     return figs
+
+
+def _save(fig, out: Path, name: str) -> str:
+    """Write one figure of the sweep report as ``out/name`` (PNG, 90 dpi), close it, return its name."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=90)
+    plt.close(fig)
+    return name
 
 
 def _html_table(df: pd.DataFrame) -> str:

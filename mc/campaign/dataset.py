@@ -33,7 +33,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from mc.outputs import HISTORY, SUMMARY
-from mc.paths import is_temporary, write_bytes_atomic
+from mc.paths import is_temporary, sha256_file, write_bytes_atomic
 
 from ..version import __version__
 from .types import HISTORY_UNITS
@@ -141,14 +141,6 @@ def _json_default(o):
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def clean_temporaries(out: Path) -> None:

@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from mc.model.case import Case, CaseError, case_from_dict
-from mc.paths import check_output_dir, make_dirs, write_json_atomic
+from mc.paths import check_output_dir, make_dirs, read_input_text, write_json_atomic
 
 from . import dataset as ds
 from .api import run_campaign
@@ -144,10 +144,8 @@ def _resolve(origin: str, ref: str) -> str:
 
 
 def load_sweep(path) -> Sweep:
-    p = Path(path)
-    if not p.is_file():
-        raise SweepError(f"{p}: file not found")
-    return parse_sweep(p.read_text(), str(p))
+    """Read and validate a sweep file; a missing, non-regular or binary file is one line (SweepError)."""
+    return parse_sweep(read_input_text(path, "sweep file", SweepError), str(path))
 
 
 def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[str, ...], list[dict]]:

@@ -204,11 +204,8 @@ def _stage_run(c: dict) -> int:
                 if key in c:
                     cmd += [opt, str(c[key])]
     cmd += [str(x).format(**fmt) for x in c.get("args", [])]
-    _say("run: " + " ".join(cmd))
-    try:
-        rc = subprocess.call(cmd)
-    except OSError as exc:
-        _say(f"run: cannot start: {exc}")
+    rc = _call("run", cmd)
+    if rc is None:
         return 2
     decided = c.get("until_decided") and rc == 1 and (Path(c["out"]) / "sequential.json").is_file()
     if rc != 0 and not decided:        # --until-decided exits 1 on FAIL / undecided: a verdict, not a break
@@ -220,6 +217,16 @@ def _stage_run(c: dict) -> int:
     return 0
 
 
+def _call(stage: str, cmd: list[str]) -> int | None:
+    """Run one stage's command (echoed first); its exit status, or None when it cannot start."""
+    _say(f"{stage}: " + " ".join(cmd))
+    try:
+        return subprocess.call(cmd)
+    except OSError as exc:
+        _say(f"{stage}: cannot start: {exc}")
+        return None
+
+
 def _stage_sweep(c: dict) -> int:
     """mc sweep, then the verdict of its report: 0 some design point recommended, 1 none."""
     import json
@@ -227,11 +234,8 @@ def _stage_sweep(c: dict) -> int:
     cmd = mc_command() + ["sweep", c["sweep"], "--out", c["out"], "--report", report]
     if "jobs" in c:
         cmd += ["--jobs", str(c["jobs"])]
-    _say("sweep: " + " ".join(cmd))
-    try:
-        rc = subprocess.call(cmd)
-    except OSError as exc:
-        _say(f"sweep: cannot start: {exc}")
+    rc = _call("sweep", cmd)
+    if rc is None:
         return 2
     summary = Path(report) / "sweep_summary.json"
     if rc != 0 or not summary.is_file():

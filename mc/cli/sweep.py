@@ -53,7 +53,7 @@ def _validate_requirements(sw) -> None:
 
 
 def cmd_sweep(ns: argparse.Namespace) -> int:
-    from mc.analysis.sweep import check_report_dir, make_sweep_report
+    from mc.analysis.sweep import check_report_dir
     from mc.campaign.sweep import load_sweep, run_sweep
     try:
         sw = load_sweep(ns.sweep)
@@ -69,25 +69,27 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     done = sum(p["status"] == "complete" for p in m["points"])
     print(f"{ns.out}: {done}/{n_pts} points complete, n = {m['n']} runs each ({m['status']})")
     if not ns.no_report:
-        try:
-            path = make_sweep_report(ns.out, ns.report or Path(ns.out) / "report")
-        except InputError as exc:
-            print(f"mc sweep: {str(exc).splitlines()[0]}", file=sys.stderr)
-            return 2
-        print(f"report: {path}")
-    from mc.analysis.sweep import analyse_sweep, format_sweep_table
-    print(format_sweep_table(analyse_sweep(ns.out)))
+        rc = _report_and_table("mc sweep", ns.out, ns.report)
+        if rc:
+            return rc
+    else:
+        from mc.analysis.sweep import analyse_sweep, format_sweep_table
+        print(format_sweep_table(analyse_sweep(ns.out)))
     return 130 if m.get("interrupted") else 0
 
 
-def cmd_sweep_report(ns: argparse.Namespace) -> int:
-    from mc.analysis.sweep import make_sweep_report
+def _report_and_table(prog: str, sweep_dir, report_dir) -> int:
+    """Write the sweep report (default SWEEP_DIR/report) and print its table; 2 on broken input."""
+    from mc.analysis.sweep import analyse_sweep, format_sweep_table, make_sweep_report
     try:
-        path = make_sweep_report(ns.sweep_dir, ns.out or Path(ns.sweep_dir) / "report")
+        path = make_sweep_report(sweep_dir, report_dir or Path(sweep_dir) / "report")
     except InputError as exc:
-        print(f"mc sweep-report: {str(exc).splitlines()[0]}", file=sys.stderr)
+        print(f"{prog}: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
     print(f"report: {path}")
-    from mc.analysis.sweep import analyse_sweep, format_sweep_table
-    print(format_sweep_table(analyse_sweep(ns.sweep_dir)))
+    print(format_sweep_table(analyse_sweep(sweep_dir)))
     return 0
+
+
+def cmd_sweep_report(ns: argparse.Namespace) -> int:
+    return _report_and_table("mc sweep-report", ns.sweep_dir, ns.out)
