@@ -172,16 +172,16 @@ def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1
 
 
 @njit(**_JIT)
-def _locate(model, k, t, h, y, K, modes, params, ga, gb, xb, tol_x, yint, gtmp, work):
+def _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x, yint, gtmp, work):
     """Earliest crossing of event k on the dense output of the step [t, t+h]: Illinois
-    (modified regula falsi, Dowell & Jarratt 1971) on x in [0, 1], g_k(x=0) = ga > 0,
-    g_k(x=xb) = gb <= 0 (xb <= 1).  Each iterate is kept at least tol_x/2 inside the bracket, so that
+    (modified regula falsi, Dowell & Jarratt 1971) on the bracket [xa, xb] of x in [0, 1],
+    g_k(xa) = ga > 0, g_k(xb) = gb <= 0.  Each iterate is kept at least tol_x/2 inside the bracket, so that
     once the secant point has converged the bracket closes on the next evaluation (as
     SUNDIALS' rootfinder does).  Only g_k is evaluated (event_one).  (Anderson-Bjorck's
     scaling was measured too: as fast on smooth g, 3x slower on the bouncing ball's C1 kink.)
     Returns (x, n_iter): x the right end of the final bracket (the side with g_k <= 0) once the
     bracket is narrower than tol_x."""
-    a = 0.0
+    a = xa
     fa = ga
     b = xb
     fb = gb
@@ -271,19 +271,35 @@ def _attempt_step(model, t, h_abs, target, min_step, y, f, modes, params, K, ytm
 
 
 @njit(**_JIT)
-def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, tol_x, yint, gtmp, work):
+def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, x_guess, tol_x, yint,
+                       gtmp, work):
     """Earliest crossing among the armed events that crossed in the step (g_k > 0 at t,
     g_k <= 0 at t + h): returns (j, x, n_iter), x in (0, 1]; j = -1 if none crossed (ties ->
-    lowest index).  The first crossed event is located on [0, 1]; each further one is first
-    evaluated at the current earliest x and located on [0, x] only if it has crossed there."""
+    lowest index).  The first crossed event is located on [0, 1] (first split at x_guess when
+    0 < x_guess < 1, a predicted crossing); each further one is first evaluated at the current
+    earliest x and located on [0, x] only if it has crossed there."""
     j_first = -1
     x_first = 1.0
     n_it = 0
     for k in range(g_new.size):
         if armed[k] and g_new[k] <= 0.0:
             if j_first < 0:
-                xk, it = _locate(model, k, t, h, y, K, modes, params, g_cur[k], g_new[k], 1.0,
-                                 tol_x, yint, gtmp, work)
+                xa = 0.0
+                ga = g_cur[k]
+                xb = 1.0
+                gb = g_new[k]
+                if x_guess > 0.0 and x_guess < 1.0:
+                    _dense(y, K, h, x_guess, yint)
+                    gg = event_one(model, k, t + x_guess * h, yint, modes, params, gtmp, work)
+                    n_it += 1
+                    if gg > 0.0:
+                        xa = x_guess
+                        ga = gg
+                    else:
+                        xb = x_guess
+                        gb = gg
+                xk, it = _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x,
+                                 yint, gtmp, work)
                 n_it += it
                 j_first = k
                 x_first = xk
@@ -293,7 +309,7 @@ def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, to
             n_it += 1
             if gk > 0.0:
                 continue                   # crosses after the earliest one found so far
-            xk, it = _locate(model, k, t, h, y, K, modes, params, g_cur[k], gk, x_first,
+            xk, it = _locate(model, k, t, h, y, K, modes, params, 0.0, g_cur[k], x_first, gk,
                              tol_x, yint, gtmp, work)
             n_it += it
             if xk < x_first:
@@ -342,8 +358,10 @@ def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params
             if not crossed:
                 return OK, -1, t_new, h, f_stale, n_rhs
         tol_x = EVENT_TOL_U * EPS * (abs(t_new) + h) / h
+        # on the re-taken step the crossing is expected at x = 1/(1 + RETAKE_MARGIN)
+        x_guess = -1.0 if sweep == 0 else 1.0 / (1.0 + RETAKE_MARGIN)
         j_fire, x, _ = _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new,
-                                          tol_x, yint, g_tmp, work)
+                                          x_guess, tol_x, yint, g_tmp, work)
         if x >= 1.0:
             return OK, j_fire, t_new, h, f_stale, n_rhs
         t_star = t + x * h
@@ -464,7 +482,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     are emitted, post_step and observe are called, then on_event(model, j, ...). Other events
     that were armed in that step and still have g <= 0 at t* (re-evaluated after each handler)
     are handled at the same time in index order. Then f and g are recomputed and observe is
-    called again.  An event whose g is <= 0 after the handlers is not armed (no chatter), nor
+    called (once per switch, after the handlers; after a stop it is called before and after).  An event whose g is <= 0 after the handlers is not armed (no chatter), nor
     is a handled event whose handler left its g unchanged, until g > 0 at the end of a later
     step.  The next step starts from the step-size proposal of the step that crossed.
     """
@@ -590,7 +608,10 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         for i in range(n):
             f[i] = K[6, i]
         n_acc += 1
-        observe(model, t, y, modes, params, stats, work, fresh)
+        if j_fire < 0:
+            # at a switch observe sees the state once, after the handlers (below): the left
+            # limit differs from it only in what the handlers change
+            observe(model, t, y, modes, params, stats, work, fresh)
 
         # ---- event handlers at t (g_new holds the pre-handler event values at t)
         handled = False

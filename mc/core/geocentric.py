@@ -569,10 +569,11 @@ def _angle(ax, ay, az, bx, by, bz):
 
 
 @njit(cache=True, nogil=True)
-def alpha_angles(y, params, work, out):
+def alpha_angles(y, params, work, out, wrap=True):
     """Angles (4.10): out[k] = alpha_k (between Delta r_k and e_xk), out[3+k] = alpha_k^(k-1) (between
     Delta r'_{k-1} = -Delta r_{k-1} and e_xk), out[6+k] = angle between Delta r'_{k-1} and the outward
-    normal of the sphere at the back attachment of k (rad).  Requires tether_geometry(y) in work."""
+    normal of the sphere at the back attachment of k (rad; only with wrap).  Requires tether_geometry(y)
+    in work."""
     for k in range(3):
         eo = SAT_STRIDE * k + OFF_E
         ex0 = y[eo]
@@ -584,6 +585,8 @@ def alpha_angles(y, params, work, out):
         by = -work[W_DR + 3 * p + 1]
         bz = -work[W_DR + 3 * p + 2]
         out[3 + k] = _angle(bx, by, bz, ex0, ex1, ex2)
+        if not wrap:
+            continue
         # outward normal at the back attachment: body (cos 60, sin 60, 0)
         c = 0.5
         s = 0.8660254037844386
@@ -609,8 +612,8 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
     fresh: work already holds tether_geometry(y)."""
     if not fresh:
         tether_geometry(y, params, work)
-    alpha_angles(y, params, work, work[W_ANGLES:W_ANGLES + 9])
     after = t >= params[P_TSETTLE]
+    alpha_angles(y, params, work, work[W_ANGLES:W_ANGLES + 9], after)    # wrap angles: after t_settle only
     ext = -1
     og = out_grid_offset(params)
     if og >= 0:
@@ -620,7 +623,6 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
     for k in range(3):
         a = work[W_ALPHA + k]
         dev = abs(work[W_ALPHA_PREV + k] - math.pi / 3)
-        wrap = max(a, work[W_WRAP + k])
         if a > stats[S_ALPHA_MAX_ALL]:
             stats[S_ALPHA_MAX_ALL] = a
         if dev > stats[S_APREV_DEV_MAX_ALL]:
@@ -654,6 +656,7 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
                 stats[S_ALPHA_MAX_AFTER] = a
             if dev > stats[S_APREV_DEV_MAX_AFTER]:
                 stats[S_APREV_DEV_MAX_AFTER] = dev
+            wrap = max(a, work[W_WRAP + k])
             if wrap > stats[S_WRAP_MAX_AFTER]:
                 stats[S_WRAP_MAX_AFTER] = wrap
             if T < stats[S_TMIN_AFTER]:

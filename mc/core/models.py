@@ -30,7 +30,8 @@ on_stop(i, t, y, modes, params)
 event_one(k, t, y, modes, params, work) -> float   (optional)
     Event function k alone, for the root finder; the default evaluates all of them.
 observe(t, y, modes, params, stats, work[, fresh])
-    Called at t0, after every accepted step and after every event/stop handler; update
+    Called at t0, after every accepted step and after every event/stop handler (at a
+    located switch only after the handlers, not also on the left limit); update
     running statistics (maxima, minima) in ``stats``. Must be cheap; must not write
     beyond stats.size.
 post_step(y, params) -> bool
