@@ -2,6 +2,12 @@
 
     .venv/bin/python benchmarks/bench_campaign.py --n 64
     .venv/bin/python benchmarks/bench_campaign.py --n 200 --fake --busy-ms 20   # engine overhead only
+    .venv/bin/python benchmarks/bench_campaign.py --n 500 --project 5000       # `make dispersion N=5000`
+
+--project N: one jobs=2 campaign of --n runs (after a warm-up campaign: worker start, JIT cache load),
+projected linearly to N runs, as `make dispersion N=...` runs them (mc pipeline: the run stage; the report
+and check stages are not included).  The load average is printed before and after: on a shared machine
+the figure is only as good as the machine was idle.
 
 Uses the real simulator (mc.model.simulate, against the base case's nominal program) when it imports and
 runs one case; otherwise the deterministic fake runner (mc.campaign.fake.FakeRunner), burning
@@ -17,6 +23,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -62,6 +70,9 @@ def main(argv=None) -> int:
     ap.add_argument("--chunk-size", type=int, default=None, help="default: n/16, at least 1")
     ap.add_argument("--fake", action="store_true", help="force the fake runner")
     ap.add_argument("--busy-ms", type=float, default=20.0, help="fake runner CPU per run (ms)")
+    ap.add_argument("--project", type=int, default=None, metavar="N",
+                    help="one jobs=2 campaign of --n runs, projected to N runs")
+    ap.add_argument("--seed", type=int, default=None, help="campaign seed (default: the spec's)")
     a = ap.parse_args(argv)
     base = None if "nominal" in builtin_case_names() else "paper_table"
     spec = load_spec(a.spec, base=base)
@@ -69,6 +80,8 @@ def main(argv=None) -> int:
     chunk = a.chunk_size or max(1, a.n // 16)
     print(f"spec {a.spec} (base {spec.base.name}), {what}")
     print(f"N = {a.n}, chunk size {chunk}, backend {a.backend}, {os.cpu_count()} CPUs visible")
+    if a.project:
+        return project(spec, a, runner, a.chunk_size)
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         w1, r1, med1 = measure(spec, a.n, 1, a.backend, runner, chunk, tmp, "j1")
@@ -79,6 +92,33 @@ def main(argv=None) -> int:
     print(f"jobs=2: {w2:8.2f} s for {a.n} runs  {a.n / w2:8.2f} runs/s  ({a.n / w2 / 2:.2f} runs/s per core), "
           f"median run {med2 * 1e3:.1f} ms, {r2.n_failed} failed  (warm-up {ww:.2f} s not counted)")
     print(f"speed-up jobs=2 vs jobs=1: {w1 / w2:.2f}x")
+    return 0
+
+
+def project(spec, a, runner, chunk) -> int:
+    """--project: the jobs=2 campaign of a.n runs and its linear projection to a.project runs."""
+    import mc
+    print(f"package {Path(mc.__file__).resolve().parent}")
+    print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        ww, _, _ = measure(spec, 8, 2, a.backend, runner, None, tmp, "warm")
+        out = tmp / "j2"
+        t0 = time.perf_counter()
+        res = run_campaign(spec, a.n, out, jobs=2, backend=a.backend, runner=runner, chunk_size=chunk,
+                           progress="none", history="all", **({} if a.seed is None else dict(seed=a.seed)))
+        wall = time.perf_counter() - t0
+        s = read_summary(out)
+    load = os.getloadavg()
+    per_run = s["wall_s"].to_numpy(float)
+    print(f"load average after:  {' '.join(f'{x:.2f}' for x in load)}")
+    print(f"jobs=2: {wall:.1f} s for {a.n} runs ({a.n / wall:.2f} runs/s), {res.n_failed} failed; warm-up "
+          f"{ww:.1f} s not counted")
+    print(f"  integrator time per run: median {np.median(per_run):.3f} s, mean {per_run.mean():.3f} s, "
+          f"max {per_run.max():.3f} s; sum / 2 jobs = {per_run.sum() / 2:.1f} s "
+          f"({100 * per_run.sum() / 2 / wall:.0f} % of the campaign wall time)")
+    print(f"PROJECTED N = {a.project}: {wall * a.project / a.n / 60:.1f} min on 2 jobs "
+          f"(target <= 12 min, aim 6)")
     return 0
 
 

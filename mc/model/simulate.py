@@ -135,8 +135,9 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     t_stops = np.array([case.t_e_s])
     t0 = time.perf_counter()
     status, t_reached, n_acc, n_rej, n_rhs, n_ev = integrate(
-        models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out,
-        case.rtol, setup.atol, -1.0, -1.0, case.max_rhs_evals, case.max_events, stats, y_out)
+        model=models.MODEL_GEOCENTRIC, y0=setup.y0, modes=modes, params=setup.params, t0=0.0,
+        t_end=case.t_end_s, t_stops=t_stops, t_out=t_out, rtol=case.rtol, atol=setup.atol, h0=-1.0,
+        h_max=-1.0, max_rhs=case.max_rhs_evals, max_events=case.max_events, stats=stats, y_out=y_out)
     wall = time.perf_counter() - t0
     return setup, t_out, y_out, stats, dict(status=int(status), t_reached=float(t_reached), n_accepted=int(n_acc),
                                              n_rejected=int(n_rej), n_rhs=int(n_rhs), n_events=int(n_ev),
