@@ -318,8 +318,9 @@ def test_saltelli_campaign_manifest(spec, tmp_path):
     out = tmp_path / "s"
     res = run(spec, out, n=2, design="saltelli", chunk_size=50)
     m = read_manifest(out)
-    g = len(set(m["problem"]["groups"])) if m["problem"].get("groups") else m["problem"]["num_vars"]
-    assert res.n_runs == 2 * (g + 2) == m["n_runs"] and m["calc_second_order"] is False
+    p = m["saltelli_problem"]
+    g = len(set(p["groups"])) if p.get("groups") else p["num_vars"]
+    assert res.n_runs == 2 * (g + 2) == m["n_runs"] and m["second_order"] is False
     row, out_ = rerun(out, res.n_runs - 1, runner=FakeRunner())
     assert compare_rerun(row, out_) == []
 
@@ -353,3 +354,18 @@ def test_rerun_with_base_override(tmp_path):
     row, out = rerun(tmp_path / "c", 4, runner=FakeRunner())
     assert compare_rerun(row, out) == []
     assert read_manifest(tmp_path / "c")["base_case"]["name"] == "paper_table"
+
+
+def test_the_campaign_stores_its_nominal_for_the_report(spec, tmp_path):
+    """The undispersed base case, flown once by the campaign's runner, is in the dataset (run_id -1),
+    so the report overlays it without running the simulator."""
+    from mc.analysis.dataset import load_campaign
+    from mc.analysis.envelopes import load_nominal
+    out = tmp_path / "c"
+    run(spec, out, n=6)
+    rec = read_manifest(out)["nominal"]
+    assert rec["status"] == 0 and rec["history"]["file"] == "nominal.parquet"
+    nom, note = load_nominal(None, load_campaign(out))
+    base = FakeRunner()(load_spec(spec).base)
+    assert "nominal.parquet" in note and (nom["run_id"] == -1).all()
+    np.testing.assert_allclose(nom["omega"], base.history["omega"], rtol=1e-6)

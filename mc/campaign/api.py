@@ -264,10 +264,6 @@ def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: st
                        "chunks_done": len(recs)},
             "chunks": recs,
             "nominal": nominal,
-            # flat aliases read by mc.analysis
-            "input_columns": spec.input_columns(), "output_columns": list(SUMMARY_KEYS), "spec_text": spec.text,
-            "problem": saltelli_problem(spec) if design == "saltelli" else None,
-            "calc_second_order": spec.second_order if design == "saltelli" else None,
         }
 
     ds.write_json_atomic(manifest("running"), manifest_path)
@@ -359,7 +355,8 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
     if hist is not None:
         n = hist["t"].size
         cols = {"run_id": np.full(n, ds.NOMINAL_RUN_ID, dtype=np.int32), **hist}  # cast by the schema
-        info["history"] = ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL)
+        info["history"] = {**ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL),
+                           "file": ds.NOMINAL}  # relative to the campaign folder
     if isinstance(runner, SimulatorRunner):
         runner.program().write_parquet(out / ds.PROGRAM)
         info["program"] = ds.PROGRAM
