@@ -47,8 +47,10 @@ W_ALPHA = 48        # 3 values: alpha_k (4.10), rad (observe / alpha_angles)
 W_ALPHA_PREV = 51   # 3 values: alpha_k^(k-1), rad
 W_WRAP = 54         # 3 values: angle between Delta r'_{k-1} and the outward normal at the back attachment, rad
 W_ANGLES = W_ALPHA  # the 9 angles of alpha_angles as one block
+W_OUT_CURSOR = 57   # 1 value: output interval of observe's previous call (a hint, checked on every use)
 N_WORK = 64
-"""Length of the scratch array (tether geometry W_FRONT..W_LEN+3, forces, angles; spare at the end)."""
+"""Length of the scratch array (tether geometry W_FRONT..W_LEN+3, forces, angles, the output-interval
+cursor; spare at the end)."""
 MODE_THRUST = 0
 MODE_TAUT = 1
 MODE_REEL_FREE = 4
@@ -191,6 +193,29 @@ def _out_interval(t, params, o, n):
 
 
 @njit(cache=True, nogil=True)
+def _out_interval_cursor(t, params, o, n, work):
+    """_out_interval (the same i) from a running index: observations come in time order, so the
+    interval of the previous call, kept in work[W_OUT_CURSOR], or the next one is the answer on almost
+    every call, without the binary search over the grid.  The kept value is only a hint (work is scratch:
+    uninitialised at the start of a run): it is used only where it satisfies t_{i-1} < t <= t_i
+    (i = n - 1: t_{n-2} < t), which defines _out_interval's answer uniquely; otherwise the binary search."""
+    c = work[W_OUT_CURSOR]
+    if c >= 0.0 and c <= n - 1:
+        i = int(c)
+        g0 = o + 1
+        if i == 0 or t > params[g0 + i - 1]:
+            if i < n - 1 and t > params[g0 + i]:
+                i += 1                          # one boundary crossed since the previous call
+                if i < n - 1 and t > params[g0 + i]:
+                    i = _out_interval(t, params, o, n)
+            work[W_OUT_CURSOR] = i
+            return i
+    i = _out_interval(t, params, o, n)
+    work[W_OUT_CURSOR] = i
+    return i
+
+
+@njit(cache=True, nogil=True)
 def _ext_put(stats, base, c, v):
     i = base + 2 * c
     if v < stats[i]:
@@ -200,24 +225,30 @@ def _ext_put(stats, base, c, v):
 
 
 @njit(cache=True, nogil=True)
-def nominal_program(t, params, k):
-    """Nominal l_k(t) (m) and l_k'(t) (m/s) interpolated from the program table (for (4.5)).
-
-    l is a cubic Hermite interpolant of the tabulated l, l' (C1 in time); l' is linear.
-    Outside the table the end values are held.
-    """
+def program_segment(t, params):
+    """Where t falls in the nominal program table: (a, u, hold) with a the params index of its row and
+    u in [0, 1) the fraction of the row step; hold: t is outside the table and row a's values are held.
+    One division per time, shared by the three tethers (program_at)."""
     n = int(params[P_TAB_N])
-    dt = params[P_TAB_DT]
-    s = (t - params[P_TAB_T0]) / dt
+    s = (t - params[P_TAB_T0]) / params[P_TAB_DT]
     if s <= 0.0:
-        return params[P_TAB + k], params[P_TAB + 3 + k]
+        return P_TAB, 0.0, True
     if s >= n - 1:
-        return params[P_TAB + 6 * (n - 1) + k], params[P_TAB + 6 * (n - 1) + 3 + k]
+        return P_TAB + 6 * (n - 1), 0.0, True
     i = int(s)
     if i > n - 2:
         i = n - 2
-    u = s - i
-    a = P_TAB + 6 * i
+    return P_TAB + 6 * i, s - i, False
+
+
+@njit(cache=True, nogil=True)
+def program_at(a, u, hold, params, k):
+    """Nominal l_k (m) and l_k' (m/s) on the segment (a, u, hold) of program_segment: l is a cubic
+    Hermite interpolant of the tabulated l, l' (C1 in time); l' is linear; outside the table the end
+    values are held."""
+    if hold:
+        return params[a + k], params[a + 3 + k]
+    dt = params[P_TAB_DT]
     l0 = params[a + k]
     d0 = params[a + 3 + k]
     l1 = params[a + 6 + k]
@@ -226,6 +257,17 @@ def nominal_program(t, params, k):
     u3 = u2 * u
     l = (2 * u3 - 3 * u2 + 1) * l0 + (u3 - 2 * u2 + u) * dt * d0 + (-2 * u3 + 3 * u2) * l1 + (u3 - u2) * dt * d1
     return l, d0 + u * (d1 - d0)
+
+
+@njit(cache=True, nogil=True)
+def nominal_program(t, params, k):
+    """Nominal l_k(t) (m) and l_k'(t) (m/s) interpolated from the program table (for (4.5)).
+
+    l is a cubic Hermite interpolant of the tabulated l, l' (C1 in time); l' is linear.
+    Outside the table the end values are held.
+    """
+    a, u, hold = program_segment(t, params)
+    return program_at(a, u, hold, params, k)
 
 
 @njit(cache=True, nogil=True)
@@ -312,7 +354,15 @@ def control_force(k, t, y, params):
     U_k > 0 brakes the pay-out, U_k < 0 pushes tether out.  The paper's (4.5) is the limits
     (-inf, +inf), which leave U_k unchanged bit for bit; P_UMIN = 0 is a pure brake that "only brakes
     the tether" (section 4, D10)."""
-    l, ld = nominal_program(t, params, k)
+    a, u, hold = program_segment(t, params)
+    return control_force_at(k, a, u, hold, y, params)
+
+
+@njit(cache=True, nogil=True)
+def control_force_at(k, a, u, hold, y, params):
+    """control_force on the program segment (a, u, hold) = program_segment(t, params) (computed once
+    per time for the three reels)."""
+    l, ld = program_at(a, u, hold, params, k)
     U = params[P_PG] * (y[OFF_REEL + 2 * k] - l) + params[P_WG] * (y[OFF_REEL + 2 * k + 1] - ld)
     if U < params[P_UMIN]:
         return params[P_UMIN]
@@ -331,6 +381,10 @@ def geo_rhs(t, y, modes, params, dydt, work):
     # forces (inertial) on each CM in work[W_FORCE:], torques (inertial) in work[W_TORQUE:]
     for i in range(W_FORCE, W_TORQUE + 9):
         work[i] = 0.0
+    seg = False                 # program_segment(t) computed (once, for the first reel paying out)
+    pa = P_TAB
+    pu = 0.0
+    ph = True
     for k in range(3):
         T = tension(k, y, modes, params, work)
         if T != 0.0:
@@ -362,7 +416,10 @@ def geo_rhs(t, y, modes, params, dydt, work):
         o = OFF_REEL + 2 * k
         if modes[MODE_REEL_FREE + k] == 1:
             dydt[o] = y[o + 1]
-            dydt[o + 1] = (T - control_force(k, t, y, params)) / params[P_ME]
+            if not seg:
+                pa, pu, ph = program_segment(t, params)
+                seg = True
+            dydt[o + 1] = (T - control_force_at(k, pa, pu, ph, y, params)) / params[P_ME]
         else:
             dydt[o] = 0.0
             dydt[o + 1] = 0.0
@@ -437,6 +494,10 @@ def geo_events(t, y, modes, params, g, work, fresh=False):
     fresh: work already holds tether_geometry(y) (left there by geo_rhs/geo_events/geo_observe)."""
     if not fresh:
         tether_geometry(y, params, work)
+    seg = False                 # program_segment(t) computed (once, for the first stopped taut reel)
+    pa = P_TAB
+    pu = 0.0
+    ph = True
     for k in range(3):
         o = OFF_REEL + 2 * k
         stretch = work[W_LEN + k] - y[o]
@@ -449,7 +510,10 @@ def geo_events(t, y, modes, params, g, work, fresh=False):
             g[3 + k] = 1.0
             if taut:
                 T = params[P_CS] * stretch / y[o]
-                g[6 + k] = control_force(k, t, y, params) - T + EV_EPS_FORCE_N
+                if not seg:
+                    pa, pu, ph = program_segment(t, params)
+                    seg = True
+                g[6 + k] = control_force_at(k, pa, pu, ph, y, params) - T + EV_EPS_FORCE_N
             else:
                 g[6 + k] = 1.0
 
@@ -619,7 +683,11 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
     if og >= 0:
         n_grid = int(params[og])
         if n_grid > 0 and stats.size >= S_EXT + 2 * N_EXT_CH * n_grid:
-            ext = S_EXT + 2 * N_EXT_CH * _out_interval(t, params, og, n_grid)
+            ext = S_EXT + 2 * N_EXT_CH * _out_interval_cursor(t, params, og, n_grid, work)
+    seg = False                 # program_segment(t) computed (once, for the first reel paying out)
+    pa = P_TAB
+    pu = 0.0
+    ph = True
     for k in range(3):
         a = work[W_ALPHA + k]
         dev = abs(work[W_ALPHA_PREV + k] - math.pi / 3)
@@ -640,7 +708,10 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
             _ext_put(stats, ext, EXT_ALPHA + k, a)
             _ext_put(stats, ext, EXT_APREV + k, work[W_ALPHA_PREV + k])
         if modes[MODE_REEL_FREE + k] == 1:
-            U = control_force(k, t, y, params)
+            if not seg:
+                pa, pu, ph = program_segment(t, params)
+                seg = True
+            U = control_force_at(k, pa, pu, ph, y, params)
             ld = y[OFF_REEL + 2 * k + 1]
             if -U > stats[S_UPUSH_MAX_K + k]:
                 stats[S_UPUSH_MAX_K + k] = -U
