@@ -76,3 +76,15 @@ def test_campaign_budget_is_in_the_identity_and_rerun_reproduces_it(tmp_path):
     assert again.summary["status"] == MAX_RHS_EVALS and again.summary["rhs_evals"] == row["rhs_evals"]
     with pytest.raises(CampaignError, match="base case"):   # another budget is another campaign
         run_campaign(spec, 2, out, seed=1, run_budget="rhs=30000", progress="none", resume=True)
+
+
+def test_nominal_run_is_stored_with_its_history_when_the_runs_keep_none(tmp_path):
+    """`mc run --history none` keeps no run histories, but the campaign's nominal run (the report's
+    overlay) is flown with its history: before, it was stored as status 103 'history lacks t'."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text('base = "nominal"\n[params]\nt_e_s = { dist = "uniform", half_width = 1 }\n')
+    out = tmp_path / "c"
+    run_campaign(spec, 1, out, seed=1, history="none", progress="none")
+    nom = read_manifest(out)["nominal"]
+    assert nom["status"] == 0, nom["fail_reason"]
+    assert nom["history"] is not None and (out / nom["history"]["file"]).is_file()

@@ -349,6 +349,8 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
     campaign writes its chunks exactly as an uninterrupted one) and store it in the dataset (history as
     ``nominal.parquet``, run_id -1; the real simulator's program as ``program.parquet``), so that the
     analysis overlays the nominal without running the simulator.  Returns the manifest's record."""
+    if isinstance(runner, SimulatorRunner) and not runner.history:   # stored whatever the runs' policy
+        runner = dataclasses.replace(runner, history=True)
     rec, hist, _ = run_one(runner, spec.base, ds.NOMINAL_RUN_ID, want_history=True)
     info = {"status": rec["status"], "fail_reason": rec["fail_reason"], "history": None, "program": None,
             "summary": _jsonish({k: rec.get(k) for k in SUMMARY_KEYS})}   # the report's nominal markers
