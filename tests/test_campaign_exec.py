@@ -329,10 +329,6 @@ def test_saltelli_campaign_manifest(spec, tmp_path):
 def test_real_simulator_identical_across_backends_and_rerun(tmp_path):
     """The real runner (mc.model.simulate via SimulatorRunner): same dataset sequentially, on threads and on
     loky processes; rerun reproduces a run bit for bit."""
-    try:
-        import mc.model.simulate  # noqa: F401
-    except Exception as exc:  # noqa: BLE001
-        pytest.skip(f"mc.model.simulate unavailable: {exc}")
     root = Path(__file__).resolve().parents[1]
     spec = root / "dispersions" / "default.toml"
     kw = dict(base=BASE, progress="none", history="first:2", chunk_size=2)

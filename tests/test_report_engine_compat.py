@@ -5,15 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-campaign_api = pytest.importorskip("mc.campaign.api", reason="campaign engine (mc.campaign) not available")
-fake = pytest.importorskip("mc.campaign.fake")
-
-from mc.analysis.check import check  # noqa: E402
-from mc.analysis.dataset import load_campaign  # noqa: E402
-from mc.analysis.envelopes import compute_envelopes  # noqa: E402
-from mc.analysis.sensitivity import sensitivity  # noqa: E402
+from mc.analysis.check import check
+from mc.analysis.dataset import load_campaign
+from mc.analysis.envelopes import compute_envelopes
+from mc.analysis.sensitivity import sensitivity
+from mc.campaign import api as campaign_api
+from mc.campaign import fake
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "dispersions" / "default.toml"
@@ -21,8 +19,6 @@ REQ = ROOT / "pipelines" / "requirements.toml"
 
 
 def _run(out, n, design, fail_ids=()):
-    if not SPEC.is_file():
-        pytest.skip("dispersions/default.toml not present")
     return campaign_api.run_campaign(SPEC, n, out, seed=3, design=design, jobs=1, backend="threads",
                                      runner=fake.FakeRunner(fail_ids=frozenset(fail_ids)), progress="none",
                                      base="paper_table")
