@@ -7,7 +7,6 @@ every history channel of the output contract) written in a temporary directory.
 The report runs in a child process (``python -m mc report ...``, the same handler as
 ``mc report``); its peak resident memory is ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss``.
 """
-
 from __future__ import annotations
 
 import argparse
@@ -37,39 +36,21 @@ def main() -> int:
         camp, out = base / "runs" / "bench", base / "reports" / "bench"
         t0 = time.perf_counter()
         n_fail = max(1, a.n // 500)
-        make_fake_campaign(
-            camp, a.n, n_t=a.n_t, chunk_size=1000, violate={"failed": list(range(7, 7 + 37 * n_fail, 37)), "spin": [5]}
-        )
+        make_fake_campaign(camp, a.n, n_t=a.n_t, chunk_size=1000,
+                           violate={"failed": list(range(7, 7 + 37 * n_fail, 37)), "spin": [5]})
         t_gen = time.perf_counter() - t0
-        size = sum(f.stat().st_size for f in camp.rglob("*.parquet")) / 2**20
-        cmd = [
-            sys.executable,
-            "-m",
-            "mc",
-            "report",
-            str(camp),
-            "--out",
-            str(out),
-            "--nominal",
-            str(camp / "nominal.parquet"),
-            "--memory-mb",
-            str(a.memory_mb),
-            "--n-boot",
-            str(a.n_boot),
-        ]
+        size = sum(f.stat().st_size for f in camp.rglob("*.parquet")) / 2 ** 20
+        cmd = [sys.executable, "-m", "mc", "report", str(camp), "--out", str(out), "--nominal",
+               str(camp / "nominal.parquet"), "--memory-mb", str(a.memory_mb), "--n-boot", str(a.n_boot)]
         t0 = time.perf_counter()
         rc = subprocess.call(cmd, cwd=ROOT, stdout=subprocess.DEVNULL)
         wall = time.perf_counter() - t0
         peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024  # Linux: KiB
-        print(
-            f"campaign: N={a.n} runs x {a.n_t} time points, {size:.0f} MiB of parquet "
-            f"({size * 2**20 / a.n / 1e3:.0f} kB per run; synthetic values, not rounded like the real "
-            f"dataset's extremes), written in {t_gen:.1f} s"
-        )
-        print(
-            f"mc report: exit {rc}, wall {wall:.1f} s, peak RSS {peak_mb:.0f} MiB "
-            f"(envelope memory budget {a.memory_mb:g} MB)"
-        )
+        print(f"campaign: N={a.n} runs x {a.n_t} time points, {size:.0f} MiB of parquet "
+              f"({size * 2 ** 20 / a.n / 1e3:.0f} kB per run; synthetic values, not rounded like the real "
+              f"dataset's extremes), written in {t_gen:.1f} s")
+        print(f"mc report: exit {rc}, wall {wall:.1f} s, peak RSS {peak_mb:.0f} MiB "
+              f"(envelope memory budget {a.memory_mb:g} MB)")
         return rc
 
 

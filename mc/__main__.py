@@ -1,5 +1,4 @@
 """``python -m mc ...``: the same command line as the ``mc`` script."""
-
 import sys
 
 from .cli import main

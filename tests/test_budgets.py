@@ -1,7 +1,6 @@
 """Per-run budgets are deterministic counts inside the integrators (RHS evaluations, located events):
 the same run gets the same status on any machine; they come from the case and from `mc run --run-budget`,
 are part of the campaign's identity, and the nominal program (SciPy DOP853) is bounded the same way."""
-
 from __future__ import annotations
 
 import json
@@ -27,7 +26,7 @@ def _simulate_json(capsys, *sets):
 
 def test_rhs_and_event_budgets_end_the_run_with_their_status(capsys):
     a = _simulate_json(capsys, "max_rhs_evals=20000")
-    b = _simulate_json(capsys, "max_rhs_evals=2e4")  # a TOML float that is an integer is accepted
+    b = _simulate_json(capsys, "max_rhs_evals=2e4")          # a TOML float that is an integer is accepted
     assert a["status"] == MAX_RHS_EVALS and "max_rhs_evals" in a["fail_reason"] and a["rhs_evals"] <= 20000
     assert {k: v for k, v in a.items() if k != "wall_s"} == {k: v for k, v in b.items() if k != "wall_s"}
     e = _simulate_json(capsys, "max_events=5")
@@ -51,15 +50,9 @@ def test_nominal_program_is_bounded_with_a_one_line_error(capsys, sets):
     assert time.perf_counter() - t0 < 20
 
 
-@pytest.mark.parametrize(
-    "text,expect",
-    [
-        (None, {}),
-        ("5e6", {"max_rhs_evals": 5_000_000}),
-        ("rhs=1000,events=7", {"max_rhs_evals": 1000, "max_events": 7}),
-        (300, {"max_rhs_evals": 300}),
-    ],
-)
+@pytest.mark.parametrize("text,expect", [(None, {}), ("5e6", {"max_rhs_evals": 5_000_000}),
+                                         ("rhs=1000,events=7", {"max_rhs_evals": 1000, "max_events": 7}),
+                                         (300, {"max_rhs_evals": 300})])
 def test_parse_run_budget(text, expect):
     assert parse_run_budget(text) == expect
 
@@ -81,7 +74,7 @@ def test_campaign_budget_is_in_the_identity_and_rerun_reproduces_it(tmp_path):
     assert man["base_case"]["max_rhs_evals"] == 20000 and man["execution"]["run_budget"]["max_rhs_evals"] == 20000
     row, again = rerun(out, 1)
     assert again.summary["status"] == MAX_RHS_EVALS and again.summary["rhs_evals"] == row["rhs_evals"]
-    with pytest.raises(CampaignError, match="base case"):  # another budget is another campaign
+    with pytest.raises(CampaignError, match="base case"):   # another budget is another campaign
         run_campaign(spec, 2, out, seed=1, run_budget="rhs=30000", progress="none", resume=True)
 
 

@@ -1,5 +1,4 @@
 """Geocentric model (eqs 4.1-4.10, 5.1-5.4): invariants, separation, symmetry, orthonormality."""
-
 import math
 
 import numpy as np
@@ -24,13 +23,12 @@ def program(base):
 
 
 def _absolute(y, t, params):
-    R = np.zeros(3)
-    V = np.zeros(3)
+    R = np.zeros(3); V = np.zeros(3)
     g.reference_orbit(t, params, R, V)
     out = []
     for k in range(3):
         o = g.SAT_STRIDE * k
-        out.append((R + y[o : o + 3], V + y[o + 3 : o + 6], y[o + 6 : o + 15].reshape(3, 3), y[o + 15 : o + 18]))
+        out.append((R + y[o:o + 3], V + y[o + 3:o + 6], y[o + 6:o + 15].reshape(3, 3), y[o + 15:o + 18]))
     return out
 
 
@@ -39,7 +37,7 @@ def angular_momentum_earth(y, t, params):
     H = np.zeros(3)
     for k, (R, V, E, w) in enumerate(_absolute(y, t, params)):
         m = params[g.P_MASS + k]
-        J = params[g.P_J + 3 * k : g.P_J + 3 * k + 3]
+        J = params[g.P_J + 3 * k:g.P_J + 3 * k + 3]
         H += m * np.cross(R, V) + E @ (J * w)
     return H
 
@@ -51,7 +49,7 @@ def energy(y, t, params, modes):
     e = 0.0
     for k, (R, V, _E, w) in enumerate(_absolute(y, t, params)):
         m = params[g.P_MASS + k]
-        J = params[g.P_J + 3 * k : g.P_J + 3 * k + 3]
+        J = params[g.P_J + 3 * k:g.P_J + 3 * k + 3]
         e += 0.5 * m * V @ V - MU_EARTH_M3PS2 * m / np.linalg.norm(R) + 0.5 * w @ (J * w)
         L = y[g.OFF_REEL + 2 * k]
         s = work[g.W_LEN + k] - L
@@ -62,51 +60,28 @@ def energy(y, t, params, modes):
 
 def run(setup, t_end, modes=None, rtol=1e-10, n_out=3, t_stops=None):
     modes = setup.modes0.copy() if modes is None else modes
-    stats = np.zeros(g.N_STATS)
-    g.init_stats(stats)
+    stats = np.zeros(g.N_STATS); g.init_stats(stats)
     t_out = np.linspace(0.0, t_end, n_out)
     y_out = np.empty((n_out, g.N_STATE))
     ts = np.array([]) if t_stops is None else np.asarray(t_stops, float)
-    res = integrate(
-        models.MODEL_GEOCENTRIC,
-        setup.y0,
-        modes,
-        setup.params,
-        0.0,
-        t_end,
-        ts,
-        t_out,
-        rtol,
-        setup.atol,
-        -1.0,
-        -1.0,
-        10_000_000,
-        1_000_000,
-        stats,
-        y_out,
-    )
+    res = integrate(models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, t_end, ts, t_out,
+                    rtol, setup.atol, -1.0, -1.0, 10_000_000, 1_000_000, stats, y_out)
     return res, y_out, modes, stats
 
 
 def _spun_up(base, program, **kw):
     """A perturbed 3-D state for invariant tests: 5 m tethers pre-stretched by 1e-4 and locked, thrust
     off, unequal masses, offsets and inertial asymmetry, satellites tumbling (omega0 = (0.1,-0.1,0.1))."""
-    case = base.replace(
-        masses_kg=(8.0, 10.0, 12.0),
-        omega0_radps=(0.1, -0.1, 0.1),
-        dD_over_D=(0.1, 0.1, 0.1),
-        cm_offset_dir=((0, 1, 0), (1, 1, 1), (0, 0, 1)),
-        inertia_asym=(0.1, 0.1, 0.1),
-        l0_m=5.0,
-        **kw,
-    )
+    case = base.replace(masses_kg=(8.0, 10.0, 12.0), omega0_radps=(0.1, -0.1, 0.1), dD_over_D=(0.1, 0.1, 0.1),
+                        cm_offset_dir=((0, 1, 0), (1, 1, 1), (0, 0, 1)), inertia_asym=(0.1, 0.1, 0.1),
+                        l0_m=5.0, **kw)
     s = build_setup(case, program)
     y0 = s.y0.copy()
-    y0[g.OFF_REEL :: 2] *= 1.0 - 1e-4
-    y0[g.OFF_REEL + 1 :: 2] = 0.0
+    y0[g.OFF_REEL::2] *= 1.0 - 1e-4
+    y0[g.OFF_REEL + 1::2] = 0.0
     modes = s.modes0.copy()
     modes[g.MODE_THRUST] = 0
-    modes[g.MODE_REEL_FREE : g.MODE_REEL_FREE + 3] = 0
+    modes[g.MODE_REEL_FREE:g.MODE_REEL_FREE + 3] = 0
     return case, type(s)(s.params, y0, modes, s.atol, s.n_hat_orbit, s.t_settle_s)
 
 
@@ -123,13 +98,8 @@ def test_separation_keeps_spins_without_offsets(base, program):
 
 def test_separation_conserves_momenta_with_offsets(base):
     m = np.array([8.0, 10.0, 12.0])
-    case = base.replace(
-        masses_kg=tuple(m),
-        omega0_radps=(0.1, -0.1, 0.1),
-        dD_over_D=(0.1, 0.05, 0.1),
-        cm_offset_dir=((0, 1, 0), (1, 1, 1), (0.3, -1, 0.2)),
-        inertia_asym=(0.1, 0.0, 0.1),
-    )
+    case = base.replace(masses_kg=tuple(m), omega0_radps=(0.1, -0.1, 0.1), dD_over_D=(0.1, 0.05, 0.1),
+                        cm_offset_dir=((0, 1, 0), (1, 1, 1), (0.3, -1, 0.2)), inertia_asym=(0.1, 0.0, 0.1))
     J = inertia_diag(case)
     centres, E = body_frames(case)
     rho, v, w, af, ab = separation(case, centres, E, J)
@@ -154,31 +124,31 @@ def test_angular_momentum_about_earth_conserved_thrust_off(base, program):
     assert status == 0
     H1 = angular_momentum_earth(y_out[-1], 5.0, setup.params)
     drift = np.linalg.norm(H1 - H0) / np.linalg.norm(H0)
-    assert drift < 1e-12  # measured 3e-16 (round-off of |H| ~ 1e12 kg m^2/s)
+    assert drift < 1e-12      # measured 3e-16 (round-off of |H| ~ 1e12 kg m^2/s)
 
 
 def test_linear_momentum_conserved_without_gravity(base, program):
     case, setup = _spun_up(base, program)
     params = setup.params.copy()
-    params[g.P_MU] = 0.0  # free space: only internal forces, thrust off
+    params[g.P_MU] = 0.0       # free space: only internal forces, thrust off
     modes = setup.modes0.copy()
-    m = params[g.P_MASS : g.P_MASS + 3]
-    P0 = sum(m[k] * setup.y0[18 * k + 3 : 18 * k + 6] for k in range(3))
+    m = params[g.P_MASS:g.P_MASS + 3]
+    P0 = sum(m[k] * setup.y0[18 * k + 3:18 * k + 6] for k in range(3))
     s2 = type(setup)(params, setup.y0, setup.modes0, setup.atol, setup.n_hat_orbit, setup.t_settle_s)
     (status, *_), y_out, _, _ = run(s2, 5.0, modes=modes, rtol=1e-9)
-    P1 = sum(m[k] * y_out[-1, 18 * k + 3 : 18 * k + 6] for k in range(3))
+    P1 = sum(m[k] * y_out[-1, 18 * k + 3:18 * k + 6] for k in range(3))
     assert status == 0 and np.allclose(P1, P0, atol=1e-12)
 
 
 def test_energy_conserved_reels_locked(base, program):
     case, setup = _spun_up(base, program)
     params = setup.params.copy()
-    params[g.P_ME] = 1e30  # reels that never move again: the system is conservative
+    params[g.P_ME] = 1e30      # reels that never move again: the system is conservative
     s2 = type(setup)(params, setup.y0, setup.modes0, setup.atol, setup.n_hat_orbit, setup.t_settle_s)
     modes = setup.modes0.copy()
     E0 = energy(setup.y0, 0.0, setup.params, modes)
     (status, *_), y_out, modes_end, stats = run(s2, 5.0, modes=modes.copy(), rtol=1e-10)
-    assert status == 0 and stats[g.S_SLACK_ALL] > 0  # the tethers did go slack and taut again
+    assert status == 0 and stats[g.S_SLACK_ALL] > 0      # the tethers did go slack and taut again
     E1 = energy(y_out[-1], 5.0, params, modes_end)
     # |E| ~ 1e9 J is gravitational; the relative motion holds ~1e-1 J: conserved to 1e-6 J
     assert abs(E1 - E0) < 1e-6
@@ -190,11 +160,11 @@ def test_orthonormality_after_correction(base, program):
     assert status == 0
     for y in y_out:
         for k in range(3):
-            E = y[18 * k + 6 : 18 * k + 15].reshape(3, 3)
+            E = y[18 * k + 6:18 * k + 15].reshape(3, 3)
             # dense output between steps is not projected: check at step ends below
     y_end = y_out[-1]
     for k in range(3):
-        E = y_end[18 * k + 6 : 18 * k + 15].reshape(3, 3)
+        E = y_end[18 * k + 6:18 * k + 15].reshape(3, 3)
         assert np.max(np.abs(E.T @ E - np.eye(3))) < 1e-12
 
 
@@ -219,7 +189,7 @@ def test_planar_symmetric_stays_planar_and_symmetric(base, program):
     for k in range(3):
         o = 18 * k
         assert np.max(np.abs(y_out[:, o + 2])) < 1e-9 and np.max(np.abs(y_out[:, o + 5])) < 1e-9
-        assert np.max(np.abs(y_out[:, o + 15 : o + 17])) < 1e-9
+        assert np.max(np.abs(y_out[:, o + 15:o + 17])) < 1e-9
     # three-fold symmetric: the three reels and sides agree (gravity gradient breaks it at ~1e-4 relative)
     L = y_out[:, 54::2]
     assert np.max(np.abs(L - L.mean(1, keepdims=True))) < 1e-3 * np.max(L)
@@ -255,29 +225,13 @@ def test_stick_slip_switch_states_dense_vs_retaken(base, program):
         stats = np.zeros(g.N_STATS)
         g.init_stats(stats)
         y_out = np.empty((1, g.N_STATE))
-        res = integrate(
-            models.MODEL_GEOCENTRIC,
-            setup.y0,
-            setup.modes0.copy(),
-            setup.params,
-            0.0,
-            20.0,
-            np.array([base.t_e_s]),
-            np.array([20.0]),
-            base.rtol,
-            setup.atol,
-            -1.0,
-            -1.0,
-            0,
-            -1,
-            stats,
-            y_out,
-            dense,
-        )
+        res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 20.0,
+                        np.array([base.t_e_s]), np.array([20.0]), base.rtol, setup.atol, -1.0, -1.0, 0, -1,
+                        stats, y_out, dense)
         out.append((res, stats))
     (ra, sa), (rb, sb) = out
     assert ra[0] == rb[0] == 0
-    assert ra[5] > 10_000 and abs(ra[5] - rb[5]) <= 0.01 * rb[5]  # located switches
-    assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)  # the snap load
+    assert ra[5] > 10_000 and abs(ra[5] - rb[5]) <= 0.01 * rb[5]          # located switches
+    assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)            # the snap load
     assert sa[g.S_LOCKS] == pytest.approx(sb[g.S_LOCKS], rel=0.01)
-    assert ra[4] < 0.7 * rb[4]  # rhs evaluations
+    assert ra[4] < 0.7 * rb[4]                                               # rhs evaluations

@@ -5,7 +5,6 @@ project's installer .ci/install-chromium.sh (installs as root, exits 0 otherwise
 only if chromium still cannot be found.  Set MC_REPORT_SCREENSHOT=/path.png to keep the
 page screenshot for a person to look at.
 """
-
 from __future__ import annotations
 
 import html
@@ -24,16 +23,8 @@ from mc.analysis.html import make_report
 
 ROOT = Path(__file__).resolve().parents[1]
 REQ = ROOT / "pipelines" / "requirements.toml"
-CHROMIUM_FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
+CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
 IMGCHECK_JS = """<script>
 window.addEventListener('load', function () {
@@ -66,19 +57,16 @@ def chromium():
             subprocess.run(["bash", str(script)], check=False, timeout=900)
         exe = find_chromium()
     if exe is None:
-        pytest.skip(
-            "chromium not found at /usr/bin/chromium nor on PATH, and .ci/install-chromium.sh "
-            "could not install it (not root or no apt-get)"
-        )
+        pytest.skip("chromium not found at /usr/bin/chromium nor on PATH, and .ci/install-chromium.sh "
+                    "could not install it (not root or no apt-get)")
     return exe
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     base = tmp_path_factory.mktemp("rep")
-    info = make_fake_campaign(
-        base / "runs" / "fake", 160, n_t=61, chunk_size=50, violate={"failed": [3, 77], "spin": [5], "slack": [9]}
-    )
+    info = make_fake_campaign(base / "runs" / "fake", 160, n_t=61, chunk_size=50,
+                              violate={"failed": [3, 77], "spin": [5], "slack": [9]})
     out = base / "reports" / "fake"
     r = make_report(info["path"], out, REQ, nominal=info["nominal"], n_boot=30, campaign_arg="runs/fake")
     return info, out, r
@@ -94,16 +82,8 @@ def test_report_files(report):
     for s in srcs:
         p = out / s
         assert p.is_file() and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", s
-    for must in (
-        "envelope_alpha.png",
-        "envelope_alpha_prev.png",
-        "envelope_tension.png",
-        "envelope_length.png",
-        "envelope_omega.png",
-        "hist_final_spin.png",
-        "tornado_omega_final.png",
-        "scatter_omega_final.png",
-    ):
+    for must in ("envelope_alpha.png", "envelope_alpha_prev.png", "envelope_tension.png", "envelope_length.png",
+                 "envelope_omega.png", "hist_final_spin.png", "tornado_omega_final.png", "scatter_omega_final.png"):
         assert must in srcs
     # self-contained: no external resources, no scripts
     assert "http://" not in text and "https://" not in text and "<script" not in text
@@ -140,19 +120,8 @@ def test_report_renders_in_chromium(report, chromium, tmp_path):
     page.write_text((out / "index.html").read_text().replace("</body>", IMGCHECK_JS + "</body>"))
     flags = CHROMIUM_FLAGS + [f"--user-data-dir={tmp_path / 'profile'}"]
     try:
-        dom = subprocess.run(
-            [
-                chromium,
-                *flags,
-                "--allow-file-access-from-files",
-                "--virtual-time-budget=15000",
-                "--dump-dom",
-                page.as_uri(),
-            ],
-            capture_output=True,
-            text=True,
-            timeout=180,
-        )
+        dom = subprocess.run([chromium, *flags, "--allow-file-access-from-files", "--virtual-time-budget=15000",
+                              "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=180)
     finally:
         page.unlink()
     m = re.search(r"IMGRESULT(.*?)ENDRESULT", dom.stdout, re.S)
@@ -162,20 +131,9 @@ def test_report_renders_in_chromium(report, chromium, tmp_path):
     bad = [x for x in res if not (x["complete"] and x["w"] > 0 and x["h"] > 0)]
     assert not bad, f"images that did not load: {bad}"
     shot = tmp_path / "report.png"
-    subprocess.run(
-        [
-            chromium,
-            *flags,
-            "--hide-scrollbars",
-            "--window-size=1200,2600",
-            "--virtual-time-budget=15000",
-            f"--screenshot={shot}",
-            (out / "index.html").as_uri(),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=180,
-    )
+    subprocess.run([chromium, *flags, "--hide-scrollbars", "--window-size=1200,2600",
+                    "--virtual-time-budget=15000", f"--screenshot={shot}", (out / "index.html").as_uri()],
+                   capture_output=True, text=True, timeout=180)
     assert shot.is_file() and shot.stat().st_size > 10000 and shot.read_bytes()[:4] == b"\x89PNG"
     keep = os.environ.get("MC_REPORT_SCREENSHOT")
     if keep:

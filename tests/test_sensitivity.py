@@ -1,5 +1,4 @@
 """Rank correlations, PRCC and Sobol indices (SALib on the Ishigami function)."""
-
 from __future__ import annotations
 
 import json
@@ -17,10 +16,10 @@ from mc.analysis.sensitivity import prcc, rank_correlations, sensitivity
 
 def ishigami_indices(a=7.0, b=0.1):
     """Analytic first-order and total indices of the Ishigami function."""
-    V = a**2 / 8 + b * math.pi**4 / 5 + b**2 * math.pi**8 / 18 + 0.5
-    V1 = 0.5 * (1 + b * math.pi**4 / 5) ** 2
-    V2 = a**2 / 8
-    V13 = b**2 * math.pi**8 * (1 / 18 - 1 / 50)
+    V = a ** 2 / 8 + b * math.pi ** 4 / 5 + b ** 2 * math.pi ** 8 / 18 + 0.5
+    V1 = 0.5 * (1 + b * math.pi ** 4 / 5) ** 2
+    V2 = a ** 2 / 8
+    V13 = b ** 2 * math.pi ** 8 * (1 / 18 - 1 / 50)
     return np.array([V1, V2, 0.0]) / V, np.array([V1 + V13, V2, V13]) / V
 
 
@@ -49,9 +48,8 @@ def test_prcc_matches_residual_definition():
 
 @pytest.fixture(scope="module")
 def fake(tmp_path_factory):
-    return make_fake_campaign(
-        tmp_path_factory.mktemp("sens") / "c", 600, histories=False, violate={"failed": [1, 2, 3]}
-    )
+    return make_fake_campaign(tmp_path_factory.mktemp("sens") / "c", 600, histories=False,
+                              violate={"failed": [1, 2, 3]})
 
 
 def test_sensitivity_on_campaign(fake):
@@ -91,7 +89,6 @@ def test_sobol_ishigami_via_salib(tmp_path):
 
 def test_sobol_skipped_with_failed_runs(tmp_path):
     import pyarrow.parquet as pq
-
     info = make_saltelli_campaign(tmp_path / "s", 256)
     f = tmp_path / "s" / "summary" / "part-00000.parquet"
     df = pq.read_table(f).to_pandas()
@@ -102,7 +99,8 @@ def test_sobol_skipped_with_failed_runs(tmp_path):
 
 
 def test_cli_sensitivity(fake, capsys, tmp_path):
-    assert report_main(["sensitivity", str(fake["path"]), "--outputs", "omega_final", "--n-boot", "30", "--json"]) == 0
+    assert report_main(["sensitivity", str(fake["path"]), "--outputs", "omega_final", "--n-boot", "30",
+                        "--json"]) == 0
     js = json.loads(capsys.readouterr().out)
     assert js["correlations"]["omega_final"][0]["input"] == "omega0_radps_3"
     assert report_main(["sensitivity", str(fake["path"]), "--n-boot", "10"]) == 0

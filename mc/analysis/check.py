@@ -7,7 +7,6 @@ when k = 0, the number of runs needed to claim the allowed rate.  The verdict ha
 failure rate, FAIL when the lower bound is above it, INCONCLUSIVE otherwise (with the number
 of further clean runs that would make it a PASS).  Exit code 0 only for PASS.
 """
-
 from __future__ import annotations
 
 import json
@@ -21,21 +20,11 @@ from mc.errors import EXIT_NOT_PASS, EXIT_OK, InputError
 
 from .dataset import Campaign, load_campaign
 from .requirements import Requirements, load_requirements
-from .stats import (
-    FAIL,
-    INCONCLUSIVE,
-    PASS,
-    clean_runs_to_pass,
-    cp_lower,
-    cp_upper,
-    failures_to_fail,
-    runs_needed,
-    runs_needed_tolerance,
-    tolerance_bound,
-    verdict,
-)
+from .stats import (FAIL, INCONCLUSIVE, PASS, clean_runs_to_pass, cp_lower, cp_upper, failures_to_fail,
+                    runs_needed, runs_needed_tolerance, tolerance_bound, verdict)
 
 __all__ = ["CriterionResult", "ToleranceResult", "CheckResult", "check", "evaluate", "format_table"]
+
 
 
 @dataclass(frozen=True)
@@ -49,7 +38,7 @@ class CriterionResult:
     upper: float
     runs_needed: int | None  # only when k == 0
     failed_run_ids: tuple[int, ...] = ()
-    lower: float = 0.0  # one-sided Clopper-Pearson lower bound
+    lower: float = 0.0        # one-sided Clopper-Pearson lower bound
     verdict: str = INCONCLUSIVE
 
     @property
@@ -72,21 +61,15 @@ class ToleranceResult:
     def text(self) -> str:
         word = "above" if self.side == "lower" else "below"
         if self.bound is None:
-            return (
-                f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
-                f"undetermined, needs >= {self.runs_needed} runs, have {self.n}"
-            )
+            return (f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
+                    f"undetermined, needs >= {self.runs_needed} runs, have {self.n}")
         which = "smallest" if self.side == "lower" else "largest"
         if not math.isfinite(self.bound):
-            return (
-                f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
-                f"no finite bound (order statistic r={self.order} of n={self.n} is a failed run, counted "
-                f"as the worst value)"
-            )
-        return (
-            f"{self.coverage:.0%} of deployments end with {self.column} {word} {self.bound:.6g} "
-            f"at {self.confidence:.0%} confidence (order statistic r={self.order} {which} of n={self.n})"
-        )
+            return (f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
+                    f"no finite bound (order statistic r={self.order} of n={self.n} is a failed run, counted "
+                    f"as the worst value)")
+        return (f"{self.coverage:.0%} of deployments end with {self.column} {word} {self.bound:.6g} "
+                f"at {self.confidence:.0%} confidence (order statistic r={self.order} {which} of n={self.n})")
 
 
 @dataclass
@@ -100,7 +83,7 @@ class CheckResult:
     overall: CriterionResult
     tolerances: list[ToleranceResult] = field(default_factory=list)
     manifest: dict = field(default_factory=dict)
-    incomplete: str = ""  # one line when the campaign holds fewer runs than planned
+    incomplete: str = ""            # one line when the campaign holds fewer runs than planned
     allow_incomplete: bool = False  # judge the runs done as if they were the campaign (asked explicitly)
     sequential: dict = field(default_factory=dict)  # OUT/sequential.json of mc run --until-decided, if any
 
@@ -129,10 +112,8 @@ class CheckResult:
         seq = self.sequential
         if not seq.get("verdict"):
             return ""
-        same = (
-            abs(float(seq.get("allowed", -1)) - self.max_failure_rate) < 1e-12
-            and abs(float(seq.get("confidence", -1)) - self.confidence) < 1e-12
-        )
+        same = (abs(float(seq.get("allowed", -1)) - self.max_failure_rate) < 1e-12
+                and abs(float(seq.get("confidence", -1)) - self.confidence) < 1e-12)
         return str(seq["verdict"]) if same else INCONCLUSIVE
 
     @property
@@ -158,50 +139,32 @@ class CheckResult:
         """One line: the verdict, the bounds against the allowed rate and what would decide it."""
         cl = f"{self.confidence:.0%}"
         o = self.overall
-        head = (
-            f"verdict: {self.verdict}: overall failure rate {o.k}/{o.n}, {cl} bounds "
-            f"[{_pct(o.lower)}, {_pct(o.upper)}] vs allowed {_pct(self.max_failure_rate)}"
-        )
+        head = (f"verdict: {self.verdict}: overall failure rate {o.k}/{o.n}, {cl} bounds "
+                f"[{_pct(o.lower)}, {_pct(o.upper)}] vs allowed {_pct(self.max_failure_rate)}")
         if self.incomplete:
-            head += (
-                " (judged on the runs done: --allow-incomplete)"
-                if self.allow_incomplete
-                else " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)"
-            )
+            head += (" (judged on the runs done: --allow-incomplete)" if self.allow_incomplete else
+                     " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)")
         if self.verdict == PASS:
             return head + " (upper bound < allowed)"
         if self.verdict == FAIL:
             return head + " (lower bound > allowed)"
         if self.statistical_verdict == PASS:
             return head + " (upper bound < allowed on the runs done)"
-        return (
-            head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "
-            f"{self.failures_to_fail} further failures would FAIL"
-        )
+        return (head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "
+                f"{self.failures_to_fail} further failures would FAIL")
 
     def to_dict(self) -> dict:
         def crit(c: CriterionResult):
             d = asdict(c)
             d["failed_run_ids"] = list(c.failed_run_ids[:100])
             return d
-
-        return dict(
-            campaign=self.campaign,
-            requirements=self.requirements,
-            n=self.n,
-            max_failure_rate=self.max_failure_rate,
-            confidence=self.confidence,
-            verdict=self.verdict,
-            passed=self.passed,
-            exit_code=self.exit_code,
-            incomplete=self.incomplete,
-            allow_incomplete=self.allow_incomplete,
-            runs_to_pass=self.runs_to_pass,
-            failures_to_fail=self.failures_to_fail,
-            overall=crit(self.overall),
-            criteria=[crit(c) for c in self.criteria],
-            tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances],
-        )
+        return dict(campaign=self.campaign, requirements=self.requirements, n=self.n,
+                    max_failure_rate=self.max_failure_rate, confidence=self.confidence,
+                    verdict=self.verdict, passed=self.passed, exit_code=self.exit_code,
+                    incomplete=self.incomplete, allow_incomplete=self.allow_incomplete,
+                    runs_to_pass=self.runs_to_pass, failures_to_fail=self.failures_to_fail,
+                    overall=crit(self.overall), criteria=[crit(c) for c in self.criteria],
+                    tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances])
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, default=_json_default)
@@ -222,28 +185,15 @@ def _result(name, label, reason, fail_mask, run_ids, confidence, max_rate) -> Cr
     n = int(fail_mask.size)
     k = int(fail_mask.sum())
     return CriterionResult(
-        name=name,
-        label=label,
-        reason=reason,
-        k=k,
-        n=n,
-        rate=(k / n if n else math.nan),
+        name=name, label=label, reason=reason, k=k, n=n, rate=(k / n if n else math.nan),
         upper=cp_upper(k, n, confidence),
         runs_needed=runs_needed(max_rate, confidence) if k == 0 else None,
         failed_run_ids=tuple(int(r) for r in run_ids[fail_mask]),
-        lower=cp_lower(k, n, confidence),
-        verdict=verdict(k, n, max_rate, confidence),
-    )
+        lower=cp_lower(k, n, confidence), verdict=verdict(k, n, max_rate, confidence))
 
 
-def evaluate(
-    campaign: Campaign,
-    reqs: Requirements,
-    max_failure_rate: float = 0.01,
-    confidence: float = 0.95,
-    *,
-    allow_incomplete: bool = False,
-) -> CheckResult:
+def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0.01,
+             confidence: float = 0.95, *, allow_incomplete: bool = False) -> CheckResult:
     if not 0 < max_failure_rate < 1:
         raise InputError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
     if not 0 < confidence < 1:
@@ -256,15 +206,8 @@ def evaluate(
         fail = ~c.passes(df)
         any_fail |= fail
         results.append(_result(c.name, c.label, c.reason, fail, run_ids, confidence, max_failure_rate))
-    overall = _result(
-        "overall",
-        "all criteria",
-        "a run passes only if it meets every criterion",
-        any_fail,
-        run_ids,
-        confidence,
-        max_failure_rate,
-    )
+    overall = _result("overall", "all criteria", "a run passes only if it meets every criterion",
+                      any_fail, run_ids, confidence, max_failure_rate)
     tols = []
     for t in reqs.tolerances:
         if t.column not in df:
@@ -272,44 +215,18 @@ def evaluate(
         vals = np.asarray(df[t.column], dtype=float).copy()
         vals[~campaign.ok] = np.nan  # failed runs count as worst
         b, r, n = tolerance_bound(vals, t.coverage, t.confidence, t.side)
-        tols.append(
-            ToleranceResult(
-                column=t.column,
-                side=t.side,
-                coverage=t.coverage,
-                confidence=t.confidence,
-                n=n,
-                bound=b,
-                order=r,
-                runs_needed=runs_needed_tolerance(t.coverage, t.confidence),
-            )
-        )
-    return CheckResult(
-        campaign=str(campaign.path),
-        requirements=reqs.path,
-        n=len(df),
-        max_failure_rate=max_failure_rate,
-        confidence=confidence,
-        criteria=results,
-        overall=overall,
-        tolerances=tols,
-        manifest=campaign.manifest,
-        incomplete=campaign.incomplete,
-        allow_incomplete=allow_incomplete,
-        sequential=campaign.sequential,
-    )
+        tols.append(ToleranceResult(column=t.column, side=t.side, coverage=t.coverage,
+                                    confidence=t.confidence, n=n, bound=b, order=r,
+                                    runs_needed=runs_needed_tolerance(t.coverage, t.confidence)))
+    return CheckResult(campaign=str(campaign.path), requirements=reqs.path, n=len(df),
+                       max_failure_rate=max_failure_rate, confidence=confidence, criteria=results,
+                       overall=overall, tolerances=tols, manifest=campaign.manifest,
+                       incomplete=campaign.incomplete, allow_incomplete=allow_incomplete,
+                       sequential=campaign.sequential)
 
 
-def check(
-    campaign_dir,
-    requirements_path=None,
-    max_failure_rate: float = 0.01,
-    confidence: float = 0.95,
-    *,
-    print_table: bool = True,
-    file=None,
-    allow_incomplete: bool = False,
-) -> CheckResult:
+def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, confidence: float = 0.95,
+          *, print_table: bool = True, file=None, allow_incomplete: bool = False) -> CheckResult:
     """Evaluate a campaign directory against a requirements TOML and print the verdict table.
 
     Raises :class:`mc.errors.InputError` for bad input (missing campaign, bad TOML, unknown column).
@@ -322,12 +239,9 @@ def check(
         print(format_table(res), file=file or sys.stdout)
         seq = camp.sequential
         if seq.get("verdict"):
-            print(
-                f"sequential: mc run --until-decided stopped at {seq.get('n')} runs ({seq.get('k')} failing) with "
-                f"the anytime-valid verdict {seq.get('verdict')} (allowed {seq.get('allowed')}, confidence "
-                f"{seq.get('confidence')}; {camp.path / 'sequential.json'})",
-                file=file or sys.stdout,
-            )
+            print(f"sequential: mc run --until-decided stopped at {seq.get('n')} runs ({seq.get('k')} failing) with "
+                  f"the anytime-valid verdict {seq.get('verdict')} (allowed {seq.get('allowed')}, confidence "
+                  f"{seq.get('confidence')}; {camp.path / 'sequential.json'})", file=file or sys.stdout)
     return res
 
 
@@ -339,39 +253,18 @@ def _pct(x: float) -> str:
 
 def format_table(res: CheckResult) -> str:
     cl = f"{res.confidence:.0%}"
-    head = (
-        "criterion",
-        "k",
-        "n",
-        "rate",
-        f"lower {cl}",
-        f"upper {cl}",
-        "verdict",
-        f"runs for {_pct(res.max_failure_rate)} @ k=0",
-    )
+    head = ("criterion", "k", "n", "rate", f"lower {cl}", f"upper {cl}", "verdict",
+            f"runs for {_pct(res.max_failure_rate)} @ k=0")
     rows = []
     for c in res.criteria + [res.overall]:
-        rows.append(
-            (
-                c.name,
-                str(c.k),
-                str(c.n),
-                _pct(c.rate),
-                _pct(c.lower),
-                _pct(c.upper),
-                c.verdict,
-                str(c.runs_needed) if c.runs_needed is not None else "-",
-            )
-        )
+        rows.append((c.name, str(c.k), str(c.n), _pct(c.rate), _pct(c.lower), _pct(c.upper), c.verdict,
+                     str(c.runs_needed) if c.runs_needed is not None else "-"))
     w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     line = lambda r: "  ".join(s.ljust(w[i]) if i == 0 else s.rjust(w[i]) for i, s in enumerate(r))
     out = [incomplete_banner(res)] if res.incomplete else []
-    out += [
-        f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
-        f"seed={res.manifest.get('seed', '?')})  requirements {res.requirements}",
-        line(head),
-        line(tuple("-" * x for x in w)),
-    ]
+    out += [f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
+           f"seed={res.manifest.get('seed', '?')})  requirements {res.requirements}",
+           line(head), line(tuple("-" * x for x in w))]
     out += [line(r) for r in rows[:-1]]
     out.append(line(tuple("-" * x for x in w)))
     out.append(line(rows[-1]))
@@ -383,9 +276,6 @@ def format_table(res: CheckResult) -> str:
 
 def incomplete_banner(res: CheckResult) -> str:
     """The line that heads ``mc check`` and ``mc report`` for an incomplete campaign."""
-    how = (
-        "verdict on the runs done, as asked (--allow-incomplete)"
-        if res.allow_incomplete
-        else "no PASS until it is complete (resume it: the same mc run command with --resume)"
-    )
+    how = ("verdict on the runs done, as asked (--allow-incomplete)" if res.allow_incomplete
+           else "no PASS until it is complete (resume it: the same mc run command with --resume)")
     return f"{res.incomplete}: {how}"

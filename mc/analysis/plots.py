@@ -1,6 +1,5 @@
 """PNG figures of the report (matplotlib, Agg backend).  Each function writes files into
 ``out_dir`` and returns a list of (file name, caption)."""
-
 from __future__ import annotations
 
 from pathlib import Path
@@ -16,21 +15,16 @@ from mc.outputs import label_of, unit_of  # noqa: E402
 
 from .envelopes import Envelope  # noqa: E402
 
-__all__ = ["plot_envelopes", "plot_histograms", "plot_scatter", "plot_tornado", "plot_sobol", "ENVELOPE_GROUPS"]
+__all__ = ["plot_envelopes", "plot_histograms", "plot_scatter", "plot_tornado", "plot_sobol",
+           "ENVELOPE_GROUPS"]
 
 DPI = 90
 # figure name -> (title, channels, display unit)
 ENVELOPE_GROUPS = {
-    "alpha": (
-        "tether angle alpha_k to the satellite axis (max per output interval)",
-        ["alpha_1_max", "alpha_2_max", "alpha_3_max"],
-        "deg",
-    ),
-    "alpha_prev": (
-        "angle alpha_prev_k to the previous tether (max and min per output interval)",
-        ["alpha_prev_1_max", "alpha_prev_2_max", "alpha_prev_3_max"],
-        "deg",
-    ),
+    "alpha": ("tether angle alpha_k to the satellite axis (max per output interval)",
+              ["alpha_1_max", "alpha_2_max", "alpha_3_max"], "deg"),
+    "alpha_prev": ("angle alpha_prev_k to the previous tether (max and min per output interval)",
+                   ["alpha_prev_1_max", "alpha_prev_2_max", "alpha_prev_3_max"], "deg"),
     "tension": ("tether tension T_k (peak per output interval)", ["T_1_max", "T_2_max", "T_3_max"], "N"),
     "length": ("unstretched tether length L_k", ["L_1", "L_2", "L_3"], "m"),
     "omega": ("formation spin: deviation from the nominal run", ["omega"], "%"),
@@ -80,36 +74,15 @@ def _draw_limits(ax, limits, t_settle, t_end, show_label):
         t0 = t_settle if kind.endswith("_after") or kind == "final_rel" else 0.0
         if t0 is None:
             t0 = 0.0
-        ys = {
-            "upper_after": [v],
-            "upper_all": [v],
-            "lower_after": [v],
-            "dev60_after": [60.0 - v, 60.0 + v],
-            "final_rel": [-v, v],
-        }[kind]
+        ys = {"upper_after": [v], "upper_all": [v], "lower_after": [v], "dev60_after": [60.0 - v, 60.0 + v],
+              "final_rel": [-v, v]}[kind]
         for i, y in enumerate(ys):
-            ax.plot(
-                [t0, t_end],
-                [y, y],
-                color="#d62728",
-                lw=1.3,
-                ls="--",
-                zorder=7,
-                label=("requirement" if show_label and i == 0 else None),
-            )
+            ax.plot([t0, t_end], [y, y], color="#d62728", lw=1.3, ls="--", zorder=7,
+                    label=("requirement" if show_label and i == 0 else None))
 
 
-def plot_envelopes(
-    envs: dict[str, Envelope],
-    out_dir,
-    omega_orb: float,
-    *,
-    failed_ids=(),
-    worst_ids=(),
-    max_traces: int = 10,
-    reqs=None,
-    t_settle: float | None = None,
-) -> list[tuple[str, str]]:
+def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, failed_ids=(), worst_ids=(),
+                   max_traces: int = 10, reqs=None, t_settle: float | None = None) -> list[tuple[str, str]]:
     """One figure per channel group: the deployment phase 0..t_settle on its own axis (left) beside the
     whole run (right), bands over completed runs, requirement limits and t_settle drawn.  Tensions and
     angles are the per-output-interval extremes, so the envelopes hold every peak whatever the output
@@ -122,9 +95,8 @@ def plot_envelopes(
         if not chans:
             continue
         limits = _limits_for(reqs, key) if reqs is not None else []
-        fig, axes = plt.subplots(
-            len(chans), 2, figsize=(11, 2.5 * len(chans) + 0.7), squeeze=False, gridspec_kw=dict(width_ratios=(1, 1.35))
-        )
+        fig, axes = plt.subplots(len(chans), 2, figsize=(11, 2.5 * len(chans) + 0.7), squeeze=False,
+                                 gridspec_kw=dict(width_ratios=(1, 1.35)))
         rel = key == "omega"
         for row, c in enumerate(chans):
             e = envs[c]
@@ -136,21 +108,15 @@ def plot_envelopes(
                     continue
                 with np.errstate(all="ignore"):
                     nom = np.where(e.nominal > 0, e.nominal, np.nan)
-                    tf = lambda v, nom=nom: 100.0 * (v / nom - 1.0)  # monotone: quantiles transform exactly
+                    tf = lambda v, nom=nom: 100.0 * (v / nom - 1.0)   # monotone: quantiles transform exactly
             else:
                 tf = lambda v: v
             partner = envs.get(c.replace("_max", "_min")) if c.endswith("_max") else None
             for col, ax in enumerate(axes[row]):
                 for lv, lo, hi in ((0.99, 0.005, 0.995), (0.90, 0.05, 0.95), (0.50, 0.25, 0.75)):
                     if lo in e.q and hi in e.q:
-                        ax.fill_between(
-                            t,
-                            tf(e.q[lo]),
-                            tf(e.q[hi]),
-                            color=_BAND_COLORS[lv],
-                            lw=0,
-                            label=f"{lv:.0%} band" if col == 0 else None,
-                        )
+                        ax.fill_between(t, tf(e.q[lo]), tf(e.q[hi]), color=_BAND_COLORS[lv], lw=0,
+                                        label=f"{lv:.0%} band" if col == 0 else None)
                 ax.plot(t, tf(e.max), color="#6baed6", lw=0.7, ls=":", label="min / max" if col == 0 else None)
                 ax.plot(t, tf(partner.min if partner is not None else e.min), color="#6baed6", lw=0.7, ls=":")
                 ax.plot(t, tf(e.median), color="#08306b", lw=1.3, label="median" if col == 0 else None, zorder=5)
@@ -159,30 +125,17 @@ def plot_envelopes(
                 nf = 0
                 for rid, tr in e.traces.items():
                     if rid in failed_ids and nf < max_traces:
-                        ax.plot(
-                            t,
-                            tf(tr),
-                            color="#d62728",
-                            lw=0.8,
-                            alpha=0.8,
-                            label="failed runs" if nf == 0 and col == 0 else None,
-                        )
+                        ax.plot(t, tf(tr), color="#d62728", lw=0.8, alpha=0.8,
+                                label="failed runs" if nf == 0 and col == 0 else None)
                         nf += 1
                 for i, rid in enumerate(w for w in worst_ids if w not in failed_ids and w in e.traces):
                     if i >= min(max_traces, 3):
                         break
-                    ax.plot(
-                        t,
-                        tf(e.traces[rid]),
-                        color="#ff7f0e",
-                        lw=0.5,
-                        alpha=0.55,
-                        label="worst runs" if i == 0 and col == 0 else None,
-                    )
+                    ax.plot(t, tf(e.traces[rid]), color="#ff7f0e", lw=0.5, alpha=0.55,
+                            label="worst runs" if i == 0 and col == 0 else None)
                 if ts is not None:
-                    ax.axvline(
-                        ts, color="#555", lw=1.0, ls="-.", zorder=6, label="t_settle" if col == 1 and row == 0 else None
-                    )
+                    ax.axvline(ts, color="#555", lw=1.0, ls="-.", zorder=6,
+                               label="t_settle" if col == 1 and row == 0 else None)
                 _draw_limits(ax, limits, ts if ts is not None else 0.0, t_end, col == 1 and row == 0)
                 if col == 0:
                     ax.set_xlim(0.0, ts if ts is not None else t_end)
@@ -191,15 +144,13 @@ def plot_envelopes(
                 else:
                     ax.set_xlim(0.0, t_end)
                     sel = slice(None)
-                if rel:  # y range from the later part: the separation transient (+200 %) dwarfs the shortfall
+                if rel:   # y range from the later part: the separation transient (+200 %) dwarfs the shortfall
                     tcut = (ts if ts is not None else t_end) * (0.25 if col == 0 else 0.5)
                     sel = (t >= tcut) & (t <= (ts if (col == 0 and ts is not None) else t_end))
                     lo_, hi_ = np.nanpercentile(np.concatenate([tf(e.q[0.005])[sel], tf(e.q[0.995])[sel]]), [1, 99])
                     span = max(hi_ - lo_, 1.0)
                     lims = [v for k_, v, _ in limits]
-                    ax.set_ylim(
-                        min(lo_, -max(lims, default=0)) - 0.1 * span, max(hi_, max(lims, default=0)) + 0.1 * span
-                    )
+                    ax.set_ylim(min(lo_, -max(lims, default=0)) - 0.1 * span, max(hi_, max(lims, default=0)) + 0.1 * span)
                 ax.tick_params(labelsize=7)
                 ax.grid(alpha=0.3)
             axes[row, 0].set_title("deployment phase 0 .. t_settle" if row == 0 else "", fontsize=8)
@@ -215,21 +166,13 @@ def plot_envelopes(
         h = fig.get_figheight()
         fig.subplots_adjust(left=0.07, right=0.99, top=1.0 - 1.0 / h, bottom=0.5 / h, hspace=0.18, wspace=0.12)
         lim_txt = "; requirement limits red dashed" if limits else ""
-        made.append(
-            (
-                _save(fig, out_dir, f"envelope_{key}.png"),
-                f"{title}: median, 50/90/99 % bands, min/max over completed runs"
-                + ("; spin in % of the nominal run at the same time" if rel else "; nominal dashed")
-                + f"{lim_txt}; t_settle dash-dotted; failed runs red, worst runs orange. Left: deployment "
-                f"phase on its own axis; right: the whole run."
-                + (
-                    " Tensions and angles are per-output-interval extremes kept by the integrator's observer, "
-                    "so peaks between output points are not lost."
-                    if not rel and key != "length"
-                    else ""
-                ),
-            )
-        )
+        made.append((_save(fig, out_dir, f"envelope_{key}.png"),
+                     f"{title}: median, 50/90/99 % bands, min/max over completed runs"
+                     + ("; spin in % of the nominal run at the same time" if rel else "; nominal dashed")
+                     + f"{lim_txt}; t_settle dash-dotted; failed runs red, worst runs orange. Left: deployment "
+                       f"phase on its own axis; right: the whole run."
+                     + (" Tensions and angles are per-output-interval extremes kept by the integrator's observer, "
+                        "so peaks between output points are not lost." if not rel and key != "length" else "")))
     return made
 
 
@@ -238,9 +181,8 @@ def _ecdf(ax, x, color):
     ax.step(xs, np.arange(1, xs.size + 1) / xs.size, where="post", color=color, lw=1.0)
 
 
-def plot_histograms(
-    summary: pd.DataFrame, ok: np.ndarray, reqs, out_dir, *, extra=(), nominal=None
-) -> list[tuple[str, str]]:
+def plot_histograms(summary: pd.DataFrame, ok: np.ndarray, reqs, out_dir, *, extra=(), nominal=None
+                    ) -> list[tuple[str, str]]:
     """Histogram + ECDF per requirement value (thresholds in red) and for ``extra`` columns; x label with
     the contract's unit, the nominal run's value (``nominal``: summary mapping) as a black dashed line."""
     out_dir = Path(out_dir)
@@ -261,11 +203,8 @@ def plot_histograms(
                 continue
             vals = c.values(summary)
             vals = vals[:, None] if vals.ndim == 1 else vals
-            labels = (
-                list(c.columns)
-                if c.reduce == "all"
-                else [f"{c.reduce}({', '.join(c.columns)})" if c.reduce != "spread" else "side spread max/min - 1"]
-            )
+            labels = list(c.columns) if c.reduce == "all" else [f"{c.reduce}({', '.join(c.columns)})" if c.reduce != "spread"
+                                                              else "side spread max/min - 1"]
             thr = c.thresholds()
             title = f"{c.name}: {c.label}"
         else:
@@ -278,14 +217,8 @@ def plot_histograms(
         fig, ax = plt.subplots(figsize=(6.4, 3.4))
         ax2 = ax.twinx()
         cols = list(c.columns) if c is not None else [name]
-        nom = [
-            float(nominal[col])
-            for col in cols
-            if nominal
-            and isinstance(nominal.get(col), (int, float))
-            and not isinstance(nominal.get(col), bool)
-            and np.isfinite(nominal.get(col))
-        ]
+        nom = [float(nominal[col]) for col in cols if nominal and isinstance(nominal.get(col), (int, float))
+               and not isinstance(nominal.get(col), bool) and np.isfinite(nominal.get(col))]
         if c is not None and c.reduce == "spread":
             nom = []
         if c is not None and c.reduce not in ("all",):
@@ -306,16 +239,8 @@ def plot_histograms(
             ax.plot([], [], color="#d62728", ls="--", label="requirement")
         for i, x in enumerate(nom):
             ax.axvline(x, color="k", lw=1.1, ls=":", label="nominal run" if i == 0 else None)
-        ax.set_xlabel(
-            label_of(cols[0])
-            if len(cols) == 1 or (c is not None and c.reduce == "all")
-            else (
-                "side spread max/min - 1"
-                if c.reduce == "spread"
-                else f"{c.reduce}({', '.join(cols)}) ({unit_of(cols[0])})"
-            ),
-            fontsize=8,
-        )
+        ax.set_xlabel(label_of(cols[0]) if len(cols) == 1 or (c is not None and c.reduce == "all")
+                      else ("side spread max/min - 1" if c.reduce == "spread" else f"{c.reduce}({', '.join(cols)}) ({unit_of(cols[0])})"), fontsize=8)
         ax2.set_ylim(0, 1.02)
         ax2.set_ylabel("ECDF", fontsize=8)
         ax.set_ylabel("runs", fontsize=8)
@@ -329,18 +254,8 @@ def plot_histograms(
     return made
 
 
-def plot_scatter(
-    summary: pd.DataFrame,
-    ok: np.ndarray,
-    inputs: list[str],
-    out_dir,
-    *,
-    output="omega_final",
-    bands=(),
-    passed=None,
-    max_points: int = 20000,
-    seed: int = 0,
-) -> list[tuple[str, str]]:
+def plot_scatter(summary: pd.DataFrame, ok: np.ndarray, inputs: list[str], out_dir, *, output="omega_final",
+                 bands=(), passed=None, max_points: int = 20000, seed: int = 0) -> list[tuple[str, str]]:
     """Scatter of the given inputs against ``output``; ``bands`` = horizontal requirement lines."""
     out_dir = Path(out_dir)
     if output not in summary or not inputs:
@@ -372,22 +287,17 @@ def plot_scatter(
         ax.set_xlabel(name, fontsize=8)
         ax.set_ylabel(output, fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in axes.ravel()[len(inputs) :]:
+    for ax in axes.ravel()[len(inputs):]:
         ax.axis("off")
     axes[0, 0].legend(fontsize=6, loc="best")
     fig.suptitle(f"most influential inputs (|Spearman|) against {output}", fontsize=9)
     fig.tight_layout()
-    return [
-        (
-            _save(fig, out_dir, f"scatter_{output}.png"),
-            f"{output} against its most influential inputs; requirement bounds dashed red",
-        )
-    ]
+    return [(_save(fig, out_dir, f"scatter_{output}.png"),
+             f"{output} against its most influential inputs; requirement bounds dashed red")]
 
 
-def plot_tornado(
-    table: pd.DataFrame, output: str, out_dir, *, top: int = 12, confidence=0.95, show_prcc: bool = True
-) -> list[tuple[str, str]]:
+def plot_tornado(table: pd.DataFrame, output: str, out_dir, *, top: int = 12, confidence=0.95,
+                 show_prcc: bool = True) -> list[tuple[str, str]]:
     out_dir = Path(out_dir)
     t = table.head(top).iloc[::-1]
     if t.empty:
@@ -395,15 +305,12 @@ def plot_tornado(
     yy = np.arange(len(t))
     fig, ax = plt.subplots(figsize=(6.4, 0.32 * len(t) + 1.3))
     h = 0.38
-
     def err(c):  # a percentile-bootstrap interval need not contain the estimate: clip at 0
         lo = np.clip(np.nan_to_num(t[c] - t[c + "_lo"]), 0, None)
         hi = np.clip(np.nan_to_num(t[c + "_hi"] - t[c]), 0, None)
         return [lo, hi]
-
-    ax.barh(
-        yy + h / 2, t["spearman"], h, color="#1f77b4", label="Spearman", xerr=err("spearman"), error_kw=dict(lw=0.8)
-    )
+    ax.barh(yy + h / 2, t["spearman"], h, color="#1f77b4", label="Spearman", xerr=err("spearman"),
+            error_kw=dict(lw=0.8))
     if show_prcc:
         ax.barh(yy - h / 2, t["prcc"], h, color="#ff7f0e", label="PRCC", xerr=err("prcc"), error_kw=dict(lw=0.8))
     ax.set_yticks(yy)
@@ -458,13 +365,9 @@ def plot_drivers(d, out_dir) -> list[tuple[str, str]]:
         axes[0, 0].legend(fontsize=6.5, loc="lower left")
         fig.suptitle("Spearman rank correlation of key outputs with inputs and internal diagnostics", fontsize=9)
         fig.subplots_adjust(left=0.12, right=0.99, top=0.84, bottom=0.1, wspace=0.75)
-        made.append(
-            (
-                _save(fig, out_dir, "drivers_spearman.png"),
-                "strongest rank correlations (top 8 by |rho|) of each key output; red: internal diagnostics "
-                "(stick-slip, peak tension), blue: dispersed inputs",
-            )
-        )
+        made.append((_save(fig, out_dir, "drivers_spearman.png"),
+                     "strongest rank correlations (top 8 by |rho|) of each key output; red: internal diagnostics "
+                     "(stick-slip, peak tension), blue: dispersed inputs"))
     if d.regime is not None and d.regime_table:
         outs = list(d.regime_table)
         fig, axes = plt.subplots(1, len(outs), figsize=(2.6 * len(outs) + 0.6, 3.2), squeeze=False)
@@ -472,9 +375,8 @@ def plot_drivers(d, out_dir) -> list[tuple[str, str]]:
             groups = [d.values[o][d.regime], d.values[o][~d.regime]]
             ax.boxplot([g[np.isfinite(g)] for g in groups], widths=0.55)
             ax.set_xticks([1, 2])
-            ax.set_xticklabels(
-                [f"stick-slip\n{d.regime.mean():.0%}", f"no stick-slip\n{(~d.regime).mean():.0%}"], fontsize=7
-            )
+            ax.set_xticklabels([f"stick-slip\n{d.regime.mean():.0%}", f"no stick-slip\n{(~d.regime).mean():.0%}"],
+                               fontsize=7)
             ax.set_title(label_of(o), fontsize=8)
             ax.tick_params(labelsize=7)
             ax.grid(alpha=0.3, axis="y")

@@ -27,7 +27,6 @@ A run fails a criterion when its status is non-zero, when the criterion's value 
 finite number (NaN from a failed integration), or when the comparison is false.  Failed
 runs are never dropped.
 """
-
 from __future__ import annotations
 
 import math
@@ -42,16 +41,8 @@ import pandas as pd
 from mc.errors import InputError
 from mc.paths import read_toml
 
-__all__ = [
-    "Criterion",
-    "ToleranceSpec",
-    "Requirements",
-    "load_requirements",
-    "requirements_from_dict",
-    "default_requirements_path",
-    "OPS",
-    "REDUCES",
-]
+__all__ = ["Criterion", "ToleranceSpec", "Requirements", "load_requirements", "requirements_from_dict",
+           "default_requirements_path", "OPS", "REDUCES"]
 
 OPS = ("<=", ">=", "<", ">", "==", "!=", "within_rel", "within_abs")
 REDUCES = ("all", "max", "min", "spread")
@@ -82,11 +73,8 @@ class Criterion:
     @property
     def label(self) -> str:
         """Human form, e.g. ``side_final_1..3 within 1 % of 500 (L_d_m)``."""
-        col = (
-            self.columns[0]
-            if len(self.columns) == 1
-            else (f"{self.reduce}({', '.join(self.columns)})" if self.reduce != "all" else ", ".join(self.columns))
-        )
+        col = self.columns[0] if len(self.columns) == 1 else (
+            f"{self.reduce}({', '.join(self.columns)})" if self.reduce != "all" else ", ".join(self.columns))
         ref = f" ({self.value_ref})" if self.value_ref else ""
         v = _fmt(self.value)
         if self.op == "within_rel":
@@ -195,7 +183,8 @@ class Requirements:
         raise KeyError(name)
 
     def by_column(self, column: str) -> list[Criterion]:
-        return [c for c in self.criteria if column in c.columns or (c.reduce == "spread" and column == "side_spread")]
+        return [c for c in self.criteria if column in c.columns or
+                (c.reduce == "spread" and column == "side_spread")]
 
 
 # ------------------------------------------------------------------------------------------
@@ -237,9 +226,8 @@ _TOL_KEYS = {"column", "side", "coverage", "confidence"}
 def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
     unknown = set(data) - {"parameters", "check", "tolerance", "title", "description"}
     if unknown:
-        raise InputError(
-            f"{origin}: {sorted(unknown)[0]}: unknown top-level key (expected [parameters], [[check]], [[tolerance]])"
-        )
+        raise InputError(f"{origin}: {sorted(unknown)[0]}: unknown top-level key "
+                        "(expected [parameters], [[check]], [[tolerance]])")
     params_raw = data.get("parameters", {})
     if not isinstance(params_raw, dict):
         raise InputError(f"{origin}: parameters: expected a table")
@@ -261,11 +249,9 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
         seen.add(name)
         bad = set(c) - _CHECK_KEYS
         if bad:
-            raise InputError(
-                f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_CHECK_KEYS))})"
-            )
+            raise InputError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_CHECK_KEYS))})")
         if ("column" in c) == ("columns" in c):
-            raise InputError(f'{where}: column: give exactly one of column = "..." or columns = [...]')
+            raise InputError(f"{where}: column: give exactly one of column = \"...\" or columns = [...]")
         cols = [c["column"]] if "column" in c else c["columns"]
         if not isinstance(cols, list) or not cols or not all(isinstance(x, str) and x for x in cols):
             raise InputError(f"{where}: column{'s' if 'columns' in c else ''}: expected column name(s), got {cols!r}")
@@ -309,19 +295,8 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
         unit = c.get("unit", "")
         if not isinstance(unit, str):
             raise InputError(f"{where}: unit: expected a string")
-        crits.append(
-            Criterion(
-                name=name,
-                columns=tuple(cols),
-                op=op,
-                value=value,
-                reason=reason.strip(),
-                tol=tol,
-                reduce=reduce,
-                unit=unit,
-                value_ref=ref,
-            )
-        )
+        crits.append(Criterion(name=name, columns=tuple(cols), op=op, value=value, reason=reason.strip(),
+                               tol=tol, reduce=reduce, unit=unit, value_ref=ref))
     tols = []
     tl = data.get("tolerance", [])
     if not isinstance(tl, list):
@@ -339,14 +314,10 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
         side = t.get("side", "lower")
         if side not in ("lower", "upper"):
             raise InputError(f"{where}: side: expected 'lower' or 'upper', got {side!r}")
-        tols.append(
-            ToleranceSpec(
-                column=col,
-                side=side,
-                coverage=_num(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
-                confidence=_num(t.get("confidence", 0.95), f"{where}: confidence", unit_interval=True),
-            )
-        )
+        tols.append(ToleranceSpec(column=col, side=side,
+                                  coverage=_num(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
+                                  confidence=_num(t.get("confidence", 0.95), f"{where}: confidence",
+                                                  unit_interval=True)))
     return Requirements(path=origin, criteria=tuple(crits), parameters=params, tolerances=tuple(tols))
 
 

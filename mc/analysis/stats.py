@@ -1,6 +1,5 @@
 """Small exact statistics for the verdict: Clopper-Pearson bounds, the number of runs needed
 to claim a failure rate, and distribution-free (order-statistic) tolerance bounds."""
-
 from __future__ import annotations
 
 import math
@@ -8,21 +7,9 @@ import math
 import numpy as np
 from scipy import stats
 
-__all__ = [
-    "cp_upper",
-    "cp_lower",
-    "runs_needed",
-    "order_stat_index",
-    "tolerance_bound",
-    "runs_needed_tolerance",
-    "PASS",
-    "FAIL",
-    "INCONCLUSIVE",
-    "verdict",
-    "clean_runs_to_pass",
-    "failures_to_fail",
-    "SequentialTest",
-]
+__all__ = ["cp_upper", "cp_lower", "runs_needed", "order_stat_index", "tolerance_bound",
+           "runs_needed_tolerance", "PASS", "FAIL", "INCONCLUSIVE", "verdict", "clean_runs_to_pass",
+           "failures_to_fail", "SequentialTest"]
 
 PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 
@@ -127,7 +114,7 @@ def clean_runs_to_pass(k: int, n: int, allowed: float, confidence: float = 0.95)
     """Smallest m >= 0 such that k failures in n + m runs (m further clean runs) give PASS."""
     if cp_upper(k, n, confidence) < allowed:
         return 0
-    lo, hi = 0, 1  # invariant: lo does not pass, hi is a candidate
+    lo, hi = 0, 1                        # invariant: lo does not pass, hi is a candidate
     while cp_upper(k, n + hi, confidence) >= allowed:
         lo, hi = hi, 2 * hi
     while hi - lo > 1:
@@ -182,13 +169,11 @@ class SequentialTest:
     def log_evidence(self, k, n):
         """log M_n (vectorised over k, n)."""
         from scipy.special import betaln
-
         k = np.asarray(k, dtype=float)
         n = np.asarray(n, dtype=float)
         p0 = self.allowed
-        return (
-            betaln(self.a + k, self.b + n - k) - betaln(self.a, self.b) - (k * math.log(p0) + (n - k) * math.log1p(-p0))
-        )
+        return (betaln(self.a + k, self.b + n - k) - betaln(self.a, self.b)
+                - (k * math.log(p0) + (n - k) * math.log1p(-p0)))
 
     def verdict(self, k: int, n: int) -> str:
         if n <= 0:

@@ -1,5 +1,4 @@
 """Python API: :func:`run_campaign` and :func:`rerun`."""
-
 from __future__ import annotations
 
 import dataclasses
@@ -18,18 +17,8 @@ from mc.model.case import Case, CaseError, case_from_dict
 from mc.paths import check_output_dir, make_dirs, remove_created
 
 from . import dataset as ds
-from .execute import (
-    CampaignError,
-    ChunkResult,
-    ChunkTask,
-    HistoryPolicy,
-    Progress,
-    SimulatorRunner,
-    iter_chunk_results,
-    normalise_backend,
-    parse_history,
-    run_one,
-)
+from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, SimulatorRunner,
+                      iter_chunk_results, normalise_backend, parse_history, run_one)
 from .sampling import case_for_run, resolve_design, resolve_seed, sample, saltelli_problem
 from .spec import Spec, case_to_dict, load_spec, parse_spec
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
@@ -42,12 +31,8 @@ _MANIFEST_EVERY_S = 5.0
 
 
 _BUDGET_FIELDS = ("max_rhs_evals", "max_events")
-_BUDGET_KEYS = {
-    "rhs": "max_rhs_evals",
-    "events": "max_events",
-    "max_rhs_evals": "max_rhs_evals",
-    "max_events": "max_events",
-}
+_BUDGET_KEYS = {"rhs": "max_rhs_evals", "events": "max_events", "max_rhs_evals": "max_rhs_evals",
+                "max_events": "max_events"}
 
 
 def parse_run_budget(budget) -> dict:
@@ -75,10 +60,8 @@ def parse_run_budget(budget) -> dict:
         except (TypeError, ValueError):
             ok = False
         if field is None or not ok:
-            raise CampaignError(
-                f"--run-budget: {budget!r}: expected N or rhs=N,events=M with counts >= 1 "
-                f"(right-hand-side evaluations, located events per run)"
-            )
+            raise CampaignError(f"--run-budget: {budget!r}: expected N or rhs=N,events=M with counts >= 1 "
+                                f"(right-hand-side evaluations, located events per run)")
         out[field] = int(x)
     return out
 
@@ -86,17 +69,16 @@ def parse_run_budget(budget) -> dict:
 @dataclass
 class CampaignResult:
     """Outcome of :func:`mc.campaign.run_campaign`."""
-
     out_dir: Path
     n_runs: int
-    n_done: int  # runs present in the dataset (complete chunks)
-    n_failed: int  # of those, status != 0
+    n_done: int            # runs present in the dataset (complete chunks)
+    n_failed: int          # of those, status != 0
     chunks_total: int
-    chunks_run: int  # computed by this call
-    chunks_skipped: int  # already complete (verified by checksum) and kept
+    chunks_run: int        # computed by this call
+    chunks_skipped: int    # already complete (verified by checksum) and kept
     wall_s: float
     interrupted: bool = False
-    stopped: bool = False  # stopped early by the sequential rule (run_campaign(stop=...))
+    stopped: bool = False   # stopped early by the sequential rule (run_campaign(stop=...))
 
     @property
     def complete(self) -> bool:
@@ -118,34 +100,20 @@ def _chunks(n_runs: int, size: int) -> list[tuple[int, int, int]]:
     return [(k, a, min(a + size, n_runs)) for k, a in enumerate(range(0, n_runs, size))]
 
 
-def _identity(spec: Spec, seed: int, n: int, design: str, n_runs: int, chunk_size: int, policy: HistoryPolicy) -> dict:
-    return {
-        "format": ds.FORMAT,
-        "spec_identity": spec.identity(),
-        "seed": seed,
-        "n": n,
-        "design": design,
-        "n_runs": n_runs,
-        "chunk_size": chunk_size,
-        "history": policy.canonical(),
-    }
+def _identity(spec: Spec, seed: int, n: int, design: str, n_runs: int, chunk_size: int,
+              policy: HistoryPolicy) -> dict:
+    return {"format": ds.FORMAT, "spec_identity": spec.identity(), "seed": seed, "n": n, "design": design,
+            "n_runs": n_runs, "chunk_size": chunk_size, "history": policy.canonical()}
 
 
 def _check_identity(out: Path, old: dict, new: dict, spec: Spec, manifest: dict) -> None:
     hint = "use the same options, or another --out"
     oid = manifest.get("identity", {})
-    for key, opt in (
-        ("seed", "--seed"),
-        ("n", "-n"),
-        ("design", "--design"),
-        ("chunk_size", "--chunk-size"),
-        ("history", "--history"),
-        ("format", "format"),
-    ):
+    for key, opt in (("seed", "--seed"), ("n", "-n"), ("design", "--design"), ("chunk_size", "--chunk-size"),
+                     ("history", "--history"), ("format", "format")):
         if oid.get(key) != new[key]:
-            raise CampaignError(
-                f"{out}: {key}: the campaign was made with {opt} {oid.get(key)!r}, not {new[key]!r}; {hint}"
-            )
+            raise CampaignError(f"{out}: {key}: the campaign was made with {opt} {oid.get(key)!r}, "
+                                f"not {new[key]!r}; {hint}")
     if oid.get("spec_identity") != new["spec_identity"]:
         what = "the spec"
         old_p = manifest.get("spec", {}).get("parsed", {}).get("params", {})
@@ -155,12 +123,12 @@ def _check_identity(out: Path, old: dict, new: dict, spec: Spec, manifest: dict)
             what = f"params.{diff[0]}"
         elif manifest.get("base_case") != _jsonish(case_to_dict(spec.base)):
             what = "the base case"
-        raise CampaignError(f"{out}: spec: differs from the campaign's spec ({what} changed); refusing to mix; {hint}")
+        raise CampaignError(f"{out}: spec: differs from the campaign's spec ({what} changed); "
+                            f"refusing to mix; {hint}")
 
 
 def _jsonish(obj):
     import json
-
     return json.loads(json.dumps(obj, default=ds._json_default))
 
 
@@ -168,25 +136,11 @@ def _rows_of(samples: pd.DataFrame, a: int, b: int) -> list[dict]:
     return samples.iloc[a:b].to_dict("records")
 
 
-def run_campaign(
-    spec_path,
-    n: int,
-    out_dir,
-    seed: int | None = None,
-    design: str | None = None,
-    jobs: int = 1,
-    backend: str = "loky",
-    scheduler: str | None = None,
-    resume: bool = False,
-    chunk_size: int | None = None,
-    history="all",
-    runner=None,
-    progress=None,
-    run_budget=None,
-    base: str | Case | None = None,
-    chunk_watchdog_s: float | None = None,
-    stop=None,
-) -> CampaignResult:
+def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: str | None = None, jobs: int = 1,
+                 backend: str = "loky", scheduler: str | None = None, resume: bool = False,
+                 chunk_size: int | None = None, history="all", runner=None, progress=None,
+                 run_budget=None, base: str | Case | None = None,
+                 chunk_watchdog_s: float | None = None, stop=None) -> CampaignResult:
     """Run (or resume) a Monte Carlo campaign and write the dataset ``out_dir``.
 
     spec_path: a dispersion spec file (or a parsed :class:`Spec`); base overrides its ``base``.
@@ -224,14 +178,10 @@ def run_campaign(
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or (jobs < 1 and jobs != -1):
         raise CampaignError(f"--jobs: expected a positive integer (or -1: all cores), got {jobs!r}")
     jobs = (os.cpu_count() or 1) if jobs == -1 else int(jobs)
-    if chunk_watchdog_s is not None and (
-        isinstance(chunk_watchdog_s, bool)
-        or not isinstance(chunk_watchdog_s, (int, float))
-        or not chunk_watchdog_s > 0
-        or not math.isfinite(chunk_watchdog_s)
-    ):
+    if chunk_watchdog_s is not None and (isinstance(chunk_watchdog_s, bool) or not isinstance(
+            chunk_watchdog_s, (int, float)) or not chunk_watchdog_s > 0 or not math.isfinite(chunk_watchdog_s)):
         raise CampaignError(f"--chunk-watchdog: expected seconds > 0, got {chunk_watchdog_s!r}")
-    out = check_output_dir(out_dir)  # before the sampling and any run
+    out = check_output_dir(out_dir)      # before the sampling and any run
     samples = sample(spec, seed, n, design)
     n_runs = len(samples)
     if runner is None:
@@ -245,9 +195,8 @@ def run_campaign(
         except (OSError, ValueError) as exc:
             raise CampaignError(f"{manifest_path}: unreadable manifest: {exc}") from None
         if not resume:
-            raise CampaignError(
-                f"{out}: already holds a campaign; pass --resume to continue it, or choose another --out"
-            )
+            raise CampaignError(f"{out}: already holds a campaign; pass --resume to continue it, "
+                                f"or choose another --out")
     elif out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise CampaignError(f"{out}: exists and is not a campaign (no {ds.MANIFEST}); choose another --out")
     if chunk_size is None:
@@ -261,7 +210,7 @@ def run_campaign(
 
     # ---- from here on we write ------------------------------------------------------------------
     chunks = _chunks(n_runs, chunk_size)
-    created = make_dirs(out)  # the folders this command made: removed again if it fails first
+    created = make_dirs(out)             # the folders this command made: removed again if it fails first
     for d in (ds.SUMMARY_DIR, ds.CHUNK_DIR) + ((ds.HISTORY_DIR,) if policy.any else ()):
         created += make_dirs(out / d)
     ds.clean_temporaries(out)
@@ -270,15 +219,9 @@ def run_campaign(
     if manifest_old is not None:
         old_sw = manifest_old.get("software", {})
         if (old_sw.get("git_revision"), old_sw.get("mc")) != (prov["revision"], versions["mc"]):
-            log.warning(
-                "resuming %s with code revision %s (mc %s); the campaign started with %s (mc %s); "
-                "each chunk records its own revision",
-                out,
-                prov["revision"],
-                versions["mc"],
-                old_sw.get("git_revision"),
-                old_sw.get("mc"),
-            )
+            log.warning("resuming %s with code revision %s (mc %s); the campaign started with %s (mc %s); "
+                        "each chunk records its own revision", out, prov["revision"], versions["mc"],
+                        old_sw.get("git_revision"), old_sw.get("mc"))
     records = ds.load_chunk_records(out)
     done: dict[int, dict] = {}
     for k, a, b in chunks:
@@ -299,50 +242,26 @@ def run_campaign(
     def manifest(status: str) -> dict:
         recs = [done[k] for k in sorted(done)]
         return {
-            "format": ds.FORMAT,
-            "name": out.name,
-            "status": status,
-            "created_utc": created_utc,
-            "updated_utc": ds.utc_now(),
-            "identity": identity,
-            "spec": {
-                "origin": spec.origin,
-                "name": spec.name,
-                "base": spec.base_name,
-                "text": spec.text,
-                "parsed": _jsonish(spec.to_dict()),
-            },
+            "format": ds.FORMAT, "name": out.name, "status": status, "created_utc": created_utc,
+            "updated_utc": ds.utc_now(), "identity": identity,
+            "spec": {"origin": spec.origin, "name": spec.name, "base": spec.base_name, "text": spec.text,
+                     "parsed": _jsonish(spec.to_dict())},
             "base_case": _jsonish(case_to_dict(spec.base)),
             "base_case_table": _base_case_table(spec.base),
-            "seed": seed,
-            "n": n,
-            "n_runs": n_runs,
-            "design": design,
-            "chunk_size": chunk_size,
-            "n_chunks": len(chunks),
-            "history": policy.canonical(),
-            "columns": {
-                "inputs": spec.input_columns(),
-                "outputs": list(SUMMARY_KEYS),
-                "unit_columns": [c for c, _ in spec.unit_columns()],
-                "nondeterministic": list(NONDETERMINISTIC_COLUMNS),
-            },
+            "seed": seed, "n": n, "n_runs": n_runs, "design": design, "chunk_size": chunk_size,
+            "n_chunks": len(chunks), "history": policy.canonical(),
+            "columns": {"inputs": spec.input_columns(), "outputs": list(SUMMARY_KEYS),
+                        "unit_columns": [c for c, _ in spec.unit_columns()],
+                        "nondeterministic": list(NONDETERMINISTIC_COLUMNS)},
             "units": _units(spec),
             "saltelli_problem": saltelli_problem(spec) if design == "saltelli" else None,
             "second_order": spec.second_order if design == "saltelli" else None,
             "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
-            "execution": {
-                "backend": backend,
-                "jobs": jobs,
-                "scheduler": scheduler,
-                "run_budget": {k: getattr(spec.base, k) for k in _BUDGET_FIELDS},
-                "chunk_watchdog_s": chunk_watchdog_s,
-            },
-            "counts": {
-                "runs_done": sum(r["rows"] for r in recs),
-                "runs_failed": sum(r["n_failed"] for r in recs),
-                "chunks_done": len(recs),
-            },
+            "execution": {"backend": backend, "jobs": jobs, "scheduler": scheduler,
+                          "run_budget": {k: getattr(spec.base, k) for k in _BUDGET_FIELDS},
+                          "chunk_watchdog_s": chunk_watchdog_s},
+            "counts": {"runs_done": sum(r["rows"] for r in recs), "runs_failed": sum(r["n_failed"] for r in recs),
+                       "chunks_done": len(recs)},
             "chunks": recs,
             "nominal": nominal,
         }
@@ -361,21 +280,11 @@ def run_campaign(
                     cases.append(case_for_run(spec, row))
                 except CaseError as exc:
                     cases.append(str(exc))
-            yield ChunkTask(
-                index=k,
-                run_ids=list(range(a, b)),
-                cases=cases,
-                runner=runner,
-                history=policy,
-                watchdog_s=chunk_watchdog_s,
-            )
+            yield ChunkTask(index=k, run_ids=list(range(a, b)), cases=cases, runner=runner, history=policy,
+                            watchdog_s=chunk_watchdog_s)
 
-    prog = Progress(
-        n_runs,
-        initial=sum(r["rows"] for r in done.values()),
-        failed=sum(r["n_failed"] for r in done.values()),
-        mode=progress,
-    )
+    prog = Progress(n_runs, initial=sum(r["rows"] for r in done.values()),
+                    failed=sum(r["n_failed"] for r in done.values()), mode=progress)
     interrupted = False
     stopped = False
     ran = 0
@@ -385,7 +294,7 @@ def run_campaign(
         results = iter_chunk_results(tasks(), jobs=jobs, backend=backend, scheduler=scheduler)
         if stop is not None and _prefix_runs(done, chunks) and stop(out, _prefix_runs(done, chunks)):
             stopped = True
-        for res in () if stopped else results:
+        for res in (() if stopped else results):
             k, a, b = chunks[res.index]
             done[k] = _write_chunk(out, res, a, b, samples, seed, schema, hschema, policy, prov, versions)
             ran += 1
@@ -414,25 +323,15 @@ def run_campaign(
     complete = len(done) == len(chunks)
     n_done = sum(r["rows"] for r in done.values())
     n_failed = sum(r["n_failed"] for r in done.values())
-    note = (
-        f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command with --resume to continue"
-        if interrupted
-        else f"{n_done} runs, {n_failed} failed -> {out}" + (" (stopped: decided)" if stopped else "")
-    )
+    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command with --resume to continue"
+            if interrupted else f"{n_done} runs, {n_failed} failed -> {out}"
+            + (" (stopped: decided)" if stopped else ""))
     prog.close(note)
-    ds.write_json_atomic(manifest("complete" if complete else ("stopped" if stopped else "incomplete")), manifest_path)
-    return CampaignResult(
-        out_dir=out,
-        n_runs=n_runs,
-        n_done=n_done,
-        n_failed=n_failed,
-        chunks_total=len(chunks),
-        chunks_run=ran,
-        chunks_skipped=skipped,
-        wall_s=time.monotonic() - t_start,
-        interrupted=interrupted,
-        stopped=stopped,
-    )
+    ds.write_json_atomic(manifest("complete" if complete else ("stopped" if stopped else "incomplete")),
+                         manifest_path)
+    return CampaignResult(out_dir=out, n_runs=n_runs, n_done=n_done, n_failed=n_failed, chunks_total=len(chunks),
+                          chunks_run=ran, chunks_skipped=skipped, wall_s=time.monotonic() - t_start,
+                          interrupted=interrupted, stopped=stopped)
 
 
 def _prefix_runs(done: dict, chunks: list) -> int:
@@ -450,29 +349,20 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
     campaign writes its chunks exactly as an uninterrupted one) and store it in the dataset (history as
     ``nominal.parquet``, run_id -1; the real simulator's program as ``program.parquet``), so that the
     analysis overlays the nominal without running the simulator.  Returns the manifest's record."""
-    if isinstance(runner, SimulatorRunner) and not runner.history:  # stored whatever the runs' policy
+    if isinstance(runner, SimulatorRunner) and not runner.history:   # stored whatever the runs' policy
         runner = dataclasses.replace(runner, history=True)
     rec, hist, _ = run_one(runner, spec.base, ds.NOMINAL_RUN_ID, want_history=True)
-    info = {
-        "status": rec["status"],
-        "fail_reason": rec["fail_reason"],
-        "history": None,
-        "program": None,
-        "summary": _jsonish({k: rec.get(k) for k in SUMMARY_KEYS}),
-    }  # the report's nominal markers
+    info = {"status": rec["status"], "fail_reason": rec["fail_reason"], "history": None, "program": None,
+            "summary": _jsonish({k: rec.get(k) for k in SUMMARY_KEYS})}   # the report's nominal markers
     if hist is not None:
         n = hist["t"].size
         cols = {"run_id": np.full(n, ds.NOMINAL_RUN_ID, dtype=np.int32), **hist}  # cast by the schema
-        info["history"] = {
-            **ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL),
-            "file": ds.NOMINAL,
-        }  # relative to the campaign folder
+        info["history"] = {**ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL),
+                           "file": ds.NOMINAL}  # relative to the campaign folder
     if isinstance(runner, SimulatorRunner):
         runner.program().write_parquet(out / ds.PROGRAM)
         info["program"] = ds.PROGRAM
     return info
-
-
 PAPER_CASE = "paper_table"
 """The built-in case that holds the paper's Tables 1-2 as read in docs/MODEL.md."""
 
@@ -482,23 +372,14 @@ def _base_case_table(base: Case) -> list[dict]:
     Tables 1-2 (case paper_table) for the parameters those tables give, else None."""
     import dataclasses
     from mc.model.case import load_case
-
     paper = case_to_dict(load_case(PAPER_CASE))
     mine = case_to_dict(base)
     rows = []
     for f in dataclasses.fields(type(base)):
         src = str(f.metadata.get("source", ""))
         in_paper = "Table 1" in src or "Table 2" in src
-        rows.append(
-            {
-                "name": f.name,
-                "value": mine.get(f.name),
-                "unit": f.metadata.get("unit", ""),
-                "source": src,
-                "paper": paper.get(f.name) if in_paper else None,
-                "in_paper": in_paper,
-            }
-        )
+        rows.append({"name": f.name, "value": mine.get(f.name), "unit": f.metadata.get("unit", ""), "source": src,
+                     "paper": paper.get(f.name) if in_paper else None, "in_paper": in_paper})
     return _jsonish(rows)
 
 
@@ -512,23 +393,11 @@ def _remove_fresh(out: Path, created: list[Path]) -> None:
 
 def _units(spec: Spec) -> dict:
     from .types import HISTORY_UNITS, OUTPUT_UNITS
-
     return {"summary": {**spec.input_units(), **OUTPUT_UNITS}, "histories": HISTORY_UNITS}
 
 
-def _write_chunk(
-    out: Path,
-    res: ChunkResult,
-    a: int,
-    b: int,
-    samples: pd.DataFrame,
-    seed: int,
-    schema,
-    hschema,
-    policy: HistoryPolicy,
-    prov: dict,
-    versions: dict,
-) -> dict:
+def _write_chunk(out: Path, res: ChunkResult, a: int, b: int, samples: pd.DataFrame, seed: int, schema,
+                 hschema, policy: HistoryPolicy, prov: dict, versions: dict) -> dict:
     ids = [r["run_id"] for r in res.records]
     if sorted(ids) != list(range(a, b)):  # pragma: no cover - a worker bug, never a run's
         raise RuntimeError(f"chunk {res.index}: got run ids {ids[:5]}..., expected {a}..{b - 1}")
@@ -536,24 +405,12 @@ def _write_chunk(
     rows = [{**inputs[r["run_id"]], **r, "seed": seed} for r in res.records]
     hist_part = None
     if policy.any:
-        hist_part = ds.write_parquet_atomic(
-            ds.history_table(res.history, hschema), out / ds.part_name(ds.HISTORY_DIR, res.index)
-        )
+        hist_part = ds.write_parquet_atomic(ds.history_table(res.history, hschema),
+                                            out / ds.part_name(ds.HISTORY_DIR, res.index))
     sum_part = ds.write_parquet_atomic(ds.summary_table(rows, schema), out / ds.part_name(ds.SUMMARY_DIR, res.index))
-    rec = {
-        "index": res.index,
-        "run_start": a,
-        "run_stop": b,
-        "rows": b - a,
-        "n_failed": res.n_failed,
-        "summary": sum_part,
-        "history": hist_part,
-        "wall_s": round(res.wall_s, 6),
-        "host": res.host,
-        "finished_utc": ds.utc_now(),
-        "git_revision": prov["revision"],
-        "mc": versions["mc"],
-    }
+    rec = {"index": res.index, "run_start": a, "run_stop": b, "rows": b - a, "n_failed": res.n_failed,
+           "summary": sum_part, "history": hist_part, "wall_s": round(res.wall_s, 6), "host": res.host,
+           "finished_utc": ds.utc_now(), "git_revision": prov["revision"], "mc": versions["mc"]}
     ds.write_json_atomic(rec, ds.chunk_record_path(out, res.index))
     return rec
 
@@ -574,10 +431,8 @@ def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
             raise
         raise CampaignError(f"{mp}: unreadable manifest: {exc}") from None
     if spec.identity() != man["identity"]["spec_identity"]:
-        raise CampaignError(
-            f"{mp}: spec: this version of mc parses the campaign's spec differently "
-            f"(identity mismatch); rerun with the revision {man['software'].get('git_revision')}"
-        )
+        raise CampaignError(f"{mp}: spec: this version of mc parses the campaign's spec differently "
+                            f"(identity mismatch); rerun with the revision {man['software'].get('git_revision')}")
     return man, spec
 
 
@@ -602,16 +457,13 @@ def rerun(campaign_dir, run_id: int, runner=None, full: bool = False) -> tuple[d
     part = Path(campaign_dir) / ds.part_name(ds.SUMMARY_DIR, k)
     if part.is_file():
         import pyarrow.parquet as pq
-
         tab = pq.read_table(part, filters=[("run_id", "=", run_id)]).to_pylist()
         if tab:
             row = tab[0]
             bad = [c for c in spec.input_columns() if row[c] != inputs[c]]
             if bad:
-                raise CampaignError(
-                    f"{part}: {bad[0]}: stored input {row[bad[0]]!r} differs from the value "
-                    f"regenerated from the manifest {inputs[bad[0]]!r}"
-                )
+                raise CampaignError(f"{part}: {bad[0]}: stored input {row[bad[0]]!r} differs from the value "
+                                    f"regenerated from the manifest {inputs[bad[0]]!r}")
     case = case_for_run(spec, inputs)
     if runner is None:
         runner = SimulatorRunner(spec.base, history=True, full=full)

@@ -16,7 +16,6 @@ so a reader (or a resume after SIGKILL) never sees a half-written part.  Part fi
 of every column in the parquet schema metadata (key ``units``, a JSON object column -> unit).  A
 chunk counts as done only when its record exists and the checksums of its parts match.
 """
-
 from __future__ import annotations
 
 import hashlib
@@ -39,33 +38,10 @@ from mc.paths import is_temporary, sha256_file, write_bytes_atomic
 from ..version import __version__
 from .types import HISTORY_UNITS
 
-__all__ = [
-    "FORMAT",
-    "MANIFEST",
-    "SUMMARY_DIR",
-    "HISTORY_DIR",
-    "CHUNK_DIR",
-    "NOMINAL",
-    "PROGRAM",
-    "NOMINAL_RUN_ID",
-    "summary_schema",
-    "history_schema",
-    "summary_table",
-    "history_table",
-    "write_parquet_atomic",
-    "write_json_atomic",
-    "sha256_file",
-    "part_name",
-    "chunk_record_path",
-    "load_chunk_records",
-    "verify_chunk",
-    "read_manifest",
-    "read_summary",
-    "read_histories",
-    "git_revision",
-    "software_versions",
-    "utc_now",
-]
+__all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "NOMINAL", "PROGRAM", "NOMINAL_RUN_ID", "summary_schema", "history_schema",
+           "summary_table", "history_table", "write_parquet_atomic", "write_json_atomic", "sha256_file",
+           "part_name", "chunk_record_path", "load_chunk_records", "verify_chunk", "read_manifest",
+           "read_summary", "read_histories", "git_revision", "software_versions", "utc_now"]
 
 FORMAT = 1
 PARQUET_ZSTD_LEVEL = 9
@@ -80,14 +56,8 @@ PROGRAM = "program.parquet"
 NOMINAL_RUN_ID = -1
 """run_id of the nominal run in ``nominal.parquet``."""
 
-_ARROW = {
-    "float64": pa.float64(),
-    "float32": pa.float32(),
-    "int64": pa.int64(),
-    "int32": pa.int32(),
-    "bool": pa.bool_(),
-    "string": pa.string(),
-}
+_ARROW = {"float64": pa.float64(), "float32": pa.float32(), "int64": pa.int64(), "int32": pa.int32(),
+          "bool": pa.bool_(), "string": pa.string()}
 
 
 def _field(name: str, dtype, unit: str, description: str = "") -> pa.Field:
@@ -105,10 +75,8 @@ def utc_now() -> str:
 # --- schemas (from the output contract, mc/outputs.py) ----------------------------------------------
 def summary_schema(input_columns: list[str], input_units: dict[str, str]) -> pa.Schema:
     meta = [o for o in SUMMARY if o.group == "meta"]
-    fields = [
-        _field("run_id", pa.int64(), "-", "index of the run in the campaign design"),
-        _field("seed", pa.int64(), "-", "random seed of the run's draw"),
-    ]
+    fields = [_field("run_id", pa.int64(), "-", "index of the run in the campaign design"),
+              _field("seed", pa.int64(), "-", "random seed of the run's draw")]
     fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in meta]
     fields += [_field(c, pa.float64(), input_units[c], "dispersed input") for c in input_columns]
     fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in SUMMARY if o.group != "meta"]
@@ -150,22 +118,13 @@ def write_parquet_atomic(table: pa.Table, path: Path) -> dict:
     """Write a parquet file atomically; returns {file, sha256, bytes, rows}."""
     buf = pa.BufferOutputStream()
     floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
-    pq.write_table(
-        table,
-        buf,
-        compression="zstd",
-        compression_level=PARQUET_ZSTD_LEVEL,
-        use_byte_stream_split=floats or False,
-        use_dictionary=[f.name for f in table.schema if f.name not in floats] or False,
-    )
+    pq.write_table(table, buf, compression="zstd", compression_level=PARQUET_ZSTD_LEVEL,
+                   use_byte_stream_split=floats or False,
+                   use_dictionary=[f.name for f in table.schema if f.name not in floats] or False)
     data = buf.getvalue().to_pybytes()
     _atomic_bytes(data, path)
-    return {
-        "file": f"{path.parent.name}/{path.name}",
-        "sha256": hashlib.sha256(data).hexdigest(),
-        "bytes": len(data),
-        "rows": table.num_rows,
-    }
+    return {"file": f"{path.parent.name}/{path.name}", "sha256": hashlib.sha256(data).hexdigest(),
+            "bytes": len(data), "rows": table.num_rows}
 
 
 def write_json_atomic(obj: Any, path: Path) -> None:
@@ -291,21 +250,12 @@ def git_revision() -> dict:
     """{'revision': sha or None, 'dirty': bool or None} of the checkout holding the mc package."""
     here = Path(__file__).resolve().parent
     try:
-        rev = (
-            subprocess.run(
-                ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
-            ).stdout.strip()
-            or None
-        )
+        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
+                             timeout=5).stdout.strip() or None
         if rev is None:
             return {"revision": None, "dirty": None}
-        st = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            timeout=5,
-        )
+        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                            capture_output=True, text=True, timeout=5)
         return {"revision": rev, "dirty": bool(st.stdout.strip()) if st.returncode == 0 else None}
     except (OSError, subprocess.SubprocessError):
         return {"revision": None, "dirty": None}

@@ -34,7 +34,6 @@ program summaries, per-point campaign counts) and ``OUT/points/pNNN/``, one ordi
 (:func:`mc.campaign.api.run_campaign`) per point.  Re-running resumes point by point and, inside a
 point, chunk by chunk with ``mc run``'s guarantees; a changed sweep file is refused.
 """
-
 from __future__ import annotations
 
 import dataclasses
@@ -59,18 +58,8 @@ from .execute import CampaignError
 from .sampling import resolve_design, resolve_seed
 from .spec import Spec, case_to_dict, load_spec
 
-__all__ = [
-    "SweepError",
-    "Sweep",
-    "SweepPoint",
-    "load_sweep",
-    "parse_sweep",
-    "run_sweep",
-    "point_spec",
-    "SWEEP_MANIFEST",
-    "POINTS_DIR",
-    "NOMINAL_FIELDS",
-]
+__all__ = ["SweepError", "Sweep", "SweepPoint", "load_sweep", "parse_sweep", "run_sweep", "point_spec",
+           "SWEEP_MANIFEST", "POINTS_DIR", "NOMINAL_FIELDS"]
 
 SWEEP_MANIFEST = "sweep.json"
 POINTS_DIR = "points"
@@ -79,21 +68,8 @@ DESIGN_KINDS = ("grid", "lhs", "sobol")
 NOMINAL_FIELDS = ("omega_final", "omega_final_rel", "t99_s", "tension_max_N", "l_te_m", "propellant_kg")
 """Nominal program summary fields a requirement parameter may follow (``follow_nominal``)."""
 
-_TOP_KEYS = {
-    "description",
-    "dispersions",
-    "base",
-    "n",
-    "seed",
-    "dispersion_design",
-    "history",
-    "chunk_size",
-    "requirements",
-    "max_failure_rate",
-    "confidence",
-    "follow_nominal",
-    "design",
-}
+_TOP_KEYS = {"description", "dispersions", "base", "n", "seed", "dispersion_design", "history", "chunk_size",
+             "requirements", "max_failure_rate", "confidence", "follow_nominal", "design"}
 _DESIGN_KEYS = {"kind", "n_points", "seed", "params"}
 _FORBIDDEN = {"name", "program_case"}
 _ABSOLUTE_SPEC_KEYS = {"mean", "low", "high", "value", "axis"}
@@ -106,8 +82,8 @@ class SweepError(CaseError):
 @dataclass(frozen=True)
 class SweepPoint:
     index: int
-    values: dict  # design parameter -> value as given to the Case (float or triple)
-    case: Case  # the point's undispersed base case
+    values: dict            # design parameter -> value as given to the Case (float or triple)
+    case: Case              # the point's undispersed base case
 
     @property
     def dirname(self) -> str:
@@ -139,18 +115,10 @@ class Sweep:
 
     def identity(self) -> str:
         """sha256 of what decides the sweep's data: spec identity per point, n, seed, design, history."""
-        blob = json.dumps(
-            {
-                "points": [[p.values, point_spec(self, p).identity()] for p in self.points],
-                "n": self.n,
-                "seed": self.seed,
-                "design": self.dispersion_design,
-                "history": self.history,
-                "chunk_size": self.chunk_size,
-            },
-            sort_keys=True,
-            default=_json_default,
-        )
+        blob = json.dumps({"points": [[p.values, point_spec(self, p).identity()] for p in self.points],
+                           "n": self.n, "seed": self.seed, "design": self.dispersion_design,
+                           "history": self.history, "chunk_size": self.chunk_size},
+                          sort_keys=True, default=_json_default)
         return hashlib.sha256(blob.encode()).hexdigest()
 
 
@@ -224,7 +192,6 @@ def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[
         rows = [dict(zip(names, combo)) for combo in itertools.product(*axes)]
         return kind, names, rows
     from scipy.stats import qmc
-
     n_points = design.get("n_points")
     if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 2:
         raise SweepError(f"{where}.n_points: expected an integer >= 2, got {n_points!r}")
@@ -248,12 +215,11 @@ def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[
         lows.append(math.log(lo) if lg else lo)
         highs.append(math.log(hi) if lg else hi)
         logs.append(lg)
-    rng = np.random.default_rng([seed, 0x535750])  # "SWP"
+    rng = np.random.default_rng([seed, 0x535750])   # "SWP"
     if kind == "lhs":
         U = qmc.LatinHypercube(len(names), rng=rng).random(n_points)
     else:
         import warnings
-
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             U = qmc.Sobol(len(names), scramble=True, rng=rng).random(n_points)
@@ -321,14 +287,13 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
         raise SweepError(f"{origin}: max_failure_rate, confidence: must be in (0, 1)")
     follow = data.get("follow_nominal", {})
     if not isinstance(follow, dict) or not all(isinstance(v, str) for v in follow.values()):
-        raise SweepError(f'{origin}: follow_nominal: expected {{ <requirements parameter> = "<nominal field>" }}')
+        raise SweepError(f"{origin}: follow_nominal: expected {{ <requirements parameter> = \"<nominal field>\" }}")
     for k, v in follow.items():
         if v not in NOMINAL_FIELDS:
-            raise SweepError(
-                f"{origin}: follow_nominal.{k}: {v!r} is not a nominal program field ({', '.join(NOMINAL_FIELDS)})"
-            )
+            raise SweepError(f"{origin}: follow_nominal.{k}: {v!r} is not a nominal program field "
+                             f"({', '.join(NOMINAL_FIELDS)})")
     if follow and not req_text:
-        raise SweepError(f'{origin}: follow_nominal: needs requirements = "..."')
+        raise SweepError(f"{origin}: follow_nominal: needs requirements = \"...\"")
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise SweepError(f"{origin}: description: expected a string")
@@ -338,25 +303,20 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
     raw_params = tomllib.loads(spec0.text).get("params", {})
     for name in names:
         t = raw_params.get(name)
-        if not isinstance(t, dict):  # absent (or malformed, which the spec parser has refused)
+        if not isinstance(t, dict):      # absent (or malformed, which the spec parser has refused)
             continue
         keys = set(t)
         if t.get("dist", "normal") in ("fixed", "const") or keys & _ABSOLUTE_SPEC_KEYS:
-            raise SweepError(
-                f"{origin}: design.params.{name}: the spec {spec0.origin} sets it absolutely "
-                f"({', '.join(sorted(keys & _ABSOLUTE_SPEC_KEYS)) or 'fixed'}); a design parameter "
-                f"may only be dispersed relative to the point's value (sigma, sigma_rel, half_width, "
-                f"truncate_sigma)"
-            )
+            raise SweepError(f"{origin}: design.params.{name}: the spec {spec0.origin} sets it absolutely "
+                             f"({', '.join(sorted(keys & _ABSOLUTE_SPEC_KEYS)) or 'fixed'}); a design parameter "
+                             f"may only be dispersed relative to the point's value (sigma, sigma_rel, half_width, "
+                             f"truncate_sigma)")
     from mc.model.simulate import PROGRAM_FIELDS
-
     if spec0.base.program_case and set(names) & set(PROGRAM_FIELDS):
         name = sorted(set(names) & set(PROGRAM_FIELDS))[0]
-        raise SweepError(
-            f"{origin}: design.params.{name}: the base case flies the program of case "
-            f"{spec0.base.program_case!r} (program_case), so a program parameter would not reach "
-            f"the controller; sweep from a base without program_case"
-        )
+        raise SweepError(f"{origin}: design.params.{name}: the base case flies the program of case "
+                         f"{spec0.base.program_case!r} (program_case), so a program parameter would not reach "
+                         f"the controller; sweep from a base without program_case")
     points = []
     for i, row in enumerate(rows):
         vals = {}
@@ -369,36 +329,17 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
             case = case_from_dict(vals, f"{origin}: design point {i}", spec0.base)
         except CaseError as exc:
             raise SweepError(str(exc)) from None
-        values = {
-            k: (list(getattr(case, k)) if isinstance(getattr(case, k), tuple) else getattr(case, k)) for k in names
-        }
+        values = {k: (list(getattr(case, k)) if isinstance(getattr(case, k), tuple) else getattr(case, k))
+                  for k in names}
         case = case.replace(name=f"{spec0.base.name}@{_point_label(values)}")
         points.append(SweepPoint(index=i, values=values, case=case))
     units = {k: fields[k].metadata["unit"] for k in names}
     name = Path(origin).stem if origin != "<string>" else "sweep"
-    sw = Sweep(
-        origin=origin,
-        text=text,
-        name=name,
-        spec_path=spec_path,
-        base=base,
-        n=n,
-        seed=seed,
-        dispersion_design=ddesign,
-        history=history,
-        chunk_size=chunk,
-        requirements_path=req_path,
-        requirements_text=req_text,
-        max_failure_rate=mfr,
-        confidence=conf,
-        follow_nominal=dict(follow),
-        kind=kind,
-        params=names,
-        units=units,
-        points=tuple(points),
-        description=desc,
-    )
-    for p in sw.points:  # every point's spec must validate against its base case
+    sw = Sweep(origin=origin, text=text, name=name, spec_path=spec_path, base=base, n=n, seed=seed,
+               dispersion_design=ddesign, history=history, chunk_size=chunk, requirements_path=req_path,
+               requirements_text=req_text, max_failure_rate=mfr, confidence=conf, follow_nominal=dict(follow),
+               kind=kind, params=names, units=units, points=tuple(points), description=desc)
+    for p in sw.points:       # every point's spec must validate against its base case
         try:
             point_spec(sw, p)
         except CaseError as exc:
@@ -411,7 +352,6 @@ def _point_label(values: dict) -> str:
         if isinstance(v, list):
             v = v[0] if len(set(v)) == 1 else v
         return f"{v:g}" if isinstance(v, float) else str(v)
-
     return ",".join(f"{k}={f(v)}" for k, v in values.items())
 
 
@@ -422,7 +362,6 @@ def point_spec(sweep: Sweep, point: SweepPoint) -> Spec:
 
 def _nominal_summary(case: Case) -> dict:
     from mc.model.simulate import nominal_program_for
-
     s = dataclasses.asdict(nominal_program_for(case).summary)
     return {k: s[k] for k in NOMINAL_FIELDS if k in s}
 
@@ -431,18 +370,8 @@ def _write_manifest(obj: dict, path: Path) -> None:
     write_json_atomic(obj, path, default=ds._json_default)
 
 
-def run_sweep(
-    sweep_or_path,
-    out_dir,
-    *,
-    jobs: int = 1,
-    backend: str = "loky",
-    resume: bool = True,
-    runner=None,
-    progress=None,
-    run_budget=None,
-    nominal=None,
-) -> dict:
+def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", resume: bool = True,
+              runner=None, progress=None, run_budget=None, nominal=None) -> dict:
     """Run (or resume) every design point's campaign under ``out_dir``; returns the sweep manifest.
 
     runner: as for :func:`run_campaign` (default: the real simulator against each point's own nominal
@@ -463,10 +392,8 @@ def run_sweep(
         if not resume:
             raise CampaignError(f"{out}: already holds a sweep; pass --resume to continue it, or another --out")
         if old.get("identity") != ident:
-            raise CampaignError(
-                f"{out}: the sweep file differs from the one this sweep was made with "
-                f"(points, spec, n, seed or design changed); refusing to mix; use another --out"
-            )
+            raise CampaignError(f"{out}: the sweep file differs from the one this sweep was made with "
+                                f"(points, spec, n, seed or design changed); refusing to mix; use another --out")
     elif out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise CampaignError(f"{out}: exists and is not a sweep (no {SWEEP_MANIFEST}); choose another --out")
     nominal = nominal or _nominal_summary
@@ -477,46 +404,26 @@ def run_sweep(
     pts = []
     for p in sweep.points:
         rec = old_pts.get(p.index) or {}
-        pts.append(
-            {
-                "index": p.index,
-                "dir": f"{POINTS_DIR}/{p.dirname}",
-                "values": p.values,
-                "label": _point_label(p.values),
-                "base_case": case_to_dict(p.case),
-                "nominal": rec.get("nominal"),
-                "status": rec.get("status", "pending"),
-                "counts": rec.get("counts"),
-            }
-        )
+        pts.append({"index": p.index, "dir": f"{POINTS_DIR}/{p.dirname}", "values": p.values,
+                    "label": _point_label(p.values), "base_case": case_to_dict(p.case),
+                    "nominal": rec.get("nominal"), "status": rec.get("status", "pending"),
+                    "counts": rec.get("counts")})
 
     def manifest(status: str) -> dict:
-        return {
-            "format": SWEEP_FORMAT,
-            "kind": "sweep",
-            "name": out.name,
-            "status": status,
-            "created_utc": created,
-            "updated_utc": ds.utc_now(),
-            "identity": ident,
-            "sweep": {"origin": sweep.origin, "name": sweep.name, "text": sweep.text, "description": sweep.description},
-            "spec": {"path": sweep.spec_path, "text": Path(sweep.spec_path).read_text()},
-            "requirements": {
-                "path": sweep.requirements_path,
-                "text": sweep.requirements_text,
-                "max_failure_rate": sweep.max_failure_rate,
-                "confidence": sweep.confidence,
-                "follow_nominal": sweep.follow_nominal,
-            },
-            "design": {"kind": sweep.kind, "params": list(sweep.params), "units": sweep.units},
-            "n": sweep.n,
-            "seed": sweep.seed,
-            "dispersion_design": sweep.dispersion_design,
-            "common_random_numbers": "run i of every point draws the same unit-hypercube sample "
-            "(same spec, seed, n and design)",
-            "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
-            "points": pts,
-        }
+        return {"format": SWEEP_FORMAT, "kind": "sweep", "name": out.name, "status": status,
+                "created_utc": created, "updated_utc": ds.utc_now(), "identity": ident,
+                "sweep": {"origin": sweep.origin, "name": sweep.name, "text": sweep.text,
+                          "description": sweep.description},
+                "spec": {"path": sweep.spec_path, "text": Path(sweep.spec_path).read_text()},
+                "requirements": {"path": sweep.requirements_path, "text": sweep.requirements_text,
+                                 "max_failure_rate": sweep.max_failure_rate, "confidence": sweep.confidence,
+                                 "follow_nominal": sweep.follow_nominal},
+                "design": {"kind": sweep.kind, "params": list(sweep.params), "units": sweep.units},
+                "n": sweep.n, "seed": sweep.seed, "dispersion_design": sweep.dispersion_design,
+                "common_random_numbers": "run i of every point draws the same unit-hypercube sample "
+                                         "(same spec, seed, n and design)",
+                "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
+                "points": pts}
 
     _write_manifest(manifest("running"), mpath)
     interrupted = False
@@ -528,21 +435,10 @@ def run_sweep(
                 _write_manifest(manifest("running"), mpath)
             if progress != "none":
                 print(f"[mc sweep] point {p.index + 1}/{len(sweep.points)} {rec['label']}", file=sys.stderr)
-            res = run_campaign(
-                point_spec(sweep, p),
-                sweep.n,
-                out / rec["dir"],
-                seed=sweep.seed,
-                design=sweep.dispersion_design,
-                jobs=jobs,
-                backend=backend,
-                resume=True,
-                chunk_size=sweep.chunk_size,
-                history=sweep.history,
-                runner=runner,
-                progress=progress,
-                run_budget=run_budget,
-            )
+            res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], seed=sweep.seed,
+                               design=sweep.dispersion_design, jobs=jobs, backend=backend, resume=True,
+                               chunk_size=sweep.chunk_size, history=sweep.history, runner=runner,
+                               progress=progress, run_budget=run_budget)
             rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
             rec["status"] = "complete" if res.complete and not res.interrupted else "incomplete"
             _write_manifest(manifest("running"), mpath)

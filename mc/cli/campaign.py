@@ -7,7 +7,6 @@ code.
 Exit codes: 0 done (failed runs are data, not errors), 1 rerun differs / runner raised,
 2 bad spec or options (one line on stderr, nothing written), 130 interrupted (finished chunks kept).
 """
-
 from __future__ import annotations
 
 import argparse
@@ -25,92 +24,51 @@ __all__ = ["add_cli", "cmd_run", "cmd_rerun"]
 
 def add_cli(subparsers) -> None:
     from ..campaign.sampling import DESIGNS
-
     p = subparsers.add_parser(
-        "run",
-        help="run a Monte Carlo campaign from a dispersion spec",
+        "run", help="run a Monte Carlo campaign from a dispersion spec",
         description="Run (or resume) a Monte Carlo campaign; writes OUT/manifest.json, OUT/summary/*.parquet, "
-        "OUT/histories/*.parquet.  The same command with --resume continues it: complete chunks are kept.",
-    )
+                    "OUT/histories/*.parquet.  The same command with --resume continues it: complete chunks are kept.")
     p.add_argument("spec", help="dispersion spec (dispersions/*.toml)")
-    p.add_argument(
-        "-n",
-        "--n",
-        type=int,
-        required=True,
-        help="number of runs (saltelli: base samples N, a power of 2; runs = N*(2G+2) or N*(G+2))",
-    )
+    p.add_argument("-n", "--n", type=int, required=True,
+                   help="number of runs (saltelli: base samples N, a power of 2; runs = N*(2G+2) or N*(G+2))")
     p.add_argument("--out", required=True, help="campaign directory, e.g. runs/NAME")
     p.add_argument("--seed", type=int, default=None, help="campaign seed (default: the spec's, else 0)")
     p.add_argument("--design", choices=DESIGNS, default=None, help="sampling design (default: the spec's, else random)")
     p.add_argument("--jobs", type=int, default=1, help="parallel workers (-1: all cores; default 1)")
-    p.add_argument(
-        "--backend",
-        choices=("loky", "threads", "dask"),
-        default="loky",
-        help="loky processes, threads (nogil simulator), or dask (LocalCluster of --jobs workers)",
-    )
+    p.add_argument("--backend", choices=("loky", "threads", "dask"), default="loky",
+                   help="loky processes, threads (nogil simulator), or dask (LocalCluster of --jobs workers)")
     p.add_argument("--scheduler", default=None, help="dask scheduler address tcp://host:port (implies --backend dask)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument(
-        "--resume",
-        dest="resume",
-        action="store_true",
-        default=False,
-        help="continue an existing identical campaign (without it, an existing campaign is refused)",
-    )
-    g.add_argument(
-        "--no-resume", dest="resume", action="store_false", help="refuse to touch an existing campaign (the default)"
-    )
-    p.add_argument(
-        "--chunk-size", type=int, default=None, help="runs per chunk (default: min(50, max(5, ceil(runs/32))))"
-    )
-    p.add_argument(
-        "--history",
-        default="all",
-        help="keep time histories of: all | none | failed | first:K | ids:i,j,k (join with '+')",
-    )
-    p.add_argument(
-        "--run-budget",
-        default=None,
-        metavar="N|rhs=N,events=M",
-        help="deterministic per-run budgets inside the integrator: right-hand-side evaluations (and "
-        "located events); a run that exhausts one is a failed row (status 2 / 4) on any machine. "
-        "Default: the case's max_rhs_evals / max_events",
-    )
-    p.add_argument(
-        "--chunk-watchdog",
-        type=float,
-        default=None,
-        metavar="S",
-        help="last resort, off by default: wall-clock seconds per chunk after which its remaining runs "
-        "are not started (status 102 watchdog; machine-dependent)",
-    )
+    g.add_argument("--resume", dest="resume", action="store_true", default=False,
+                   help="continue an existing identical campaign (without it, an existing campaign is refused)")
+    g.add_argument("--no-resume", dest="resume", action="store_false",
+                   help="refuse to touch an existing campaign (the default)")
+    p.add_argument("--chunk-size", type=int, default=None, help="runs per chunk (default: min(50, max(5, ceil(runs/32))))")
+    p.add_argument("--history", default="all",
+                   help="keep time histories of: all | none | failed | first:K | ids:i,j,k (join with '+')")
+    p.add_argument("--run-budget", default=None, metavar="N|rhs=N,events=M",
+                   help="deterministic per-run budgets inside the integrator: right-hand-side evaluations (and "
+                        "located events); a run that exhausts one is a failed row (status 2 / 4) on any machine. "
+                        "Default: the case's max_rhs_evals / max_events")
+    p.add_argument("--chunk-watchdog", type=float, default=None, metavar="S",
+                   help="last resort, off by default: wall-clock seconds per chunk after which its remaining runs "
+                        "are not started (status 102 watchdog; machine-dependent)")
     p.add_argument("--base", default=None, help="override the spec's base case (built-in name or case file)")
-    p.add_argument(
-        "--progress",
-        choices=("auto", "tqdm", "log", "none"),
-        default="auto",
-        help="progress display (auto: a bar on a TTY, log lines otherwise)",
-    )
+    p.add_argument("--progress", choices=("auto", "tqdm", "log", "none"), default="auto",
+                   help="progress display (auto: a bar on a TTY, log lines otherwise)")
     q = p.add_argument_group("sequential stopping (--until-decided)")
-    q.add_argument(
-        "--until-decided",
-        action="store_true",
-        help="run chunk after chunk (at most -n runs) until the requirements' verdict is PASS or FAIL "
-        "by an anytime-valid test (beta-binomial mixture, Howard et al. 2021); needs --design random",
-    )
+    q.add_argument("--until-decided", action="store_true",
+                   help="run chunk after chunk (at most -n runs) until the requirements' verdict is PASS or FAIL "
+                        "by an anytime-valid test (beta-binomial mixture, Howard et al. 2021); needs --design random")
     q.add_argument("--requirements", default=None, help="requirements TOML (default pipelines/requirements.toml)")
     q.add_argument("--max-failure-rate", type=float, default=0.01, help="allowed failure rate (default 0.01)")
     q.add_argument("--confidence", type=float, default=0.95, help="confidence (default 0.95)")
     p.set_defaults(func=cmd_run, handler=cmd_run)
 
     r = subparsers.add_parser(
-        "rerun",
-        help="reproduce one run of a campaign from its manifest",
+        "rerun", help="reproduce one run of a campaign from its manifest",
         description="Re-run run i of a campaign from its manifest (spec text, seed, N, design) and compare the "
-        "result with the stored row.",
-    )
+                    "result with the stored row.")
     r.add_argument("campaign", help="campaign directory (runs/NAME)")
     r.add_argument("--run", type=int, required=True, help="run id")
     r.add_argument("--out", default=None, help="write the run's time history to this parquet file")
@@ -127,26 +85,15 @@ def sequential_stop(requirements, max_failure_rate: float, confidence: float, lo
     from ..analysis.requirements import load_requirements
     from ..analysis.stats import INCONCLUSIVE, SequentialTest
     from ..campaign.dataset import read_summary
-
     reqs = load_requirements(requirements)
     try:
         test = SequentialTest(max_failure_rate, confidence)
     except ValueError as exc:
         from mc.errors import InputError
-
         raise InputError(f"--max-failure-rate/--confidence: {exc}") from None
-    state = {
-        "k": 0,
-        "n": 0,
-        "verdict": INCONCLUSIVE,
-        "allowed": max_failure_rate,
-        "confidence": confidence,
-        "method": "beta-binomial mixture martingale (Howard et al. 2021), Beta(a, b) prior",
-        "prior_a": test.a,
-        "prior_b": test.b,
-        "requirements": str(reqs.path),
-        "looks": [],
-    }
+    state = {"k": 0, "n": 0, "verdict": INCONCLUSIVE, "allowed": max_failure_rate, "confidence": confidence,
+             "method": "beta-binomial mixture martingale (Howard et al. 2021), Beta(a, b) prior",
+             "prior_a": test.a, "prior_b": test.b, "requirements": str(reqs.path), "looks": []}
     log = log or (lambda msg: print(msg, file=sys.stderr))
 
     def stop(out, n_prefix: int) -> bool:
@@ -167,62 +114,37 @@ def sequential_stop(requirements, max_failure_rate: float, confidence: float, lo
 
 def cmd_run(ns: argparse.Namespace) -> int:
     from ..campaign.api import run_campaign
-
     stop, state = None, None
     try:
         if ns.until_decided:
             from ..campaign.sampling import resolve_design
             from ..campaign.spec import load_spec
-
             design = resolve_design(load_spec(ns.spec, base=ns.base), ns.design)
             if design != "random":
                 from mc.errors import InputError
-
-                raise InputError(
-                    f"--until-decided: the sequential test needs i.i.d. runs (--design random), "
-                    f"the campaign's design is {design}"
-                )
+                raise InputError(f"--until-decided: the sequential test needs i.i.d. runs (--design random), "
+                                 f"the campaign's design is {design}")
             stop, state = sequential_stop(ns.requirements, ns.max_failure_rate, ns.confidence)
-        res = run_campaign(
-            ns.spec,
-            ns.n,
-            ns.out,
-            seed=ns.seed,
-            design=ns.design,
-            jobs=ns.jobs,
-            backend=ns.backend,
-            scheduler=ns.scheduler,
-            resume=ns.resume,
-            chunk_size=ns.chunk_size,
-            history=ns.history,
-            progress=None if ns.progress == "auto" else ns.progress,
-            run_budget=ns.run_budget,
-            base=ns.base,
-            chunk_watchdog_s=ns.chunk_watchdog,
-            stop=stop,
-        )
+        res = run_campaign(ns.spec, ns.n, ns.out, seed=ns.seed, design=ns.design, jobs=ns.jobs, backend=ns.backend,
+                           scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size, history=ns.history,
+                           progress=None if ns.progress == "auto" else ns.progress,
+                           run_budget=ns.run_budget, base=ns.base, chunk_watchdog_s=ns.chunk_watchdog, stop=stop)
     except McError as exc:
         print(str(exc).splitlines()[0], file=sys.stderr)
         return 2
     if res.interrupted:
         return 130
-    print(
-        f"{res.out_dir}: {res.n_done}/{res.n_runs} runs, {res.n_failed} failed "
-        f"({res.chunks_run} chunks run, {res.chunks_skipped} kept) in {res.wall_s:.1f} s"
-    )
+    print(f"{res.out_dir}: {res.n_done}/{res.n_runs} runs, {res.n_failed} failed "
+          f"({res.chunks_run} chunks run, {res.chunks_skipped} kept) in {res.wall_s:.1f} s")
     if state is None:
         return 0
-    if not res.stopped and res.complete:  # the last look: all N runs
+    if not res.stopped and res.complete:     # the last look: all N runs
         stop(res.out_dir, res.n_runs)
-    write_atomic_with(
-        Path(res.out_dir) / "sequential.json", lambda tmp: Path(tmp).write_text(json.dumps(state, indent=1) + "\n")
-    )
-    print(
-        f"sequential verdict: {state['verdict']}: {state['k']} failing of the first {state['n']} runs "
-        f"(allowed {state['allowed']:g}, confidence {state['confidence']:g}, anytime-valid"
-        + (f"; N = {res.n_runs} reached undecided" if state["verdict"] == "INCONCLUSIVE" else "")
-        + ")"
-    )
+    write_atomic_with(Path(res.out_dir) / "sequential.json",
+                      lambda tmp: Path(tmp).write_text(json.dumps(state, indent=1) + "\n"))
+    print(f"sequential verdict: {state['verdict']}: {state['k']} failing of the first {state['n']} runs "
+          f"(allowed {state['allowed']:g}, confidence {state['confidence']:g}, anytime-valid"
+          + (f"; N = {res.n_runs} reached undecided" if state["verdict"] == "INCONCLUSIVE" else "") + ")")
     return 0 if state["verdict"] == "PASS" else 1
 
 
@@ -237,9 +159,8 @@ def _jsonable(v):
 def cmd_rerun(ns: argparse.Namespace) -> int:
     from ..campaign.api import compare_rerun, rerun
     from ..campaign.execute import _history_arrays
-
     if ns.out:
-        check_output_file(ns.out)  # before the run: a bad path must not cost a simulation
+        check_output_file(ns.out)   # before the run: a bad path must not cost a simulation
     try:
         row, out = rerun(ns.campaign, ns.run, full=bool(ns.out))
     except McError as exc:
@@ -254,9 +175,8 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
     if ns.out:
         import numpy as np
         import pandas as pd
-
         full = getattr(out, "full", None)
-        if full:  # the simulator's full time history: every state and derived channel, SI units
+        if full:      # the simulator's full time history: every state and derived channel, SI units
             arrays = {k: np.asarray(v) for k, v in full.items()}
         else:
             arrays, problem = _history_arrays(getattr(out, "history", None))
@@ -267,28 +187,15 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
         df = pd.DataFrame({"run_id": np.full(n_t, ns.run, dtype=np.int64), **arrays})
         import pyarrow as pa
         import pyarrow.parquet as pq
-
         table = pa.Table.from_pandas(df, preserve_index=False)
         units = getattr(out, "units", None) or {}
-        table = table.replace_schema_metadata(
-            {**(table.schema.metadata or {}), b"tether_mc.units": json.dumps(units).encode()}
-        )
+        table = table.replace_schema_metadata({**(table.schema.metadata or {}),
+                                               b"tether_mc.units": json.dumps(units).encode()})
         write_atomic_with(ns.out, lambda tmp: pq.write_table(table, tmp))
     if ns.json:
-        print(
-            json.dumps(
-                {
-                    "run_id": ns.run,
-                    "row": {k: _jsonable(v) for k, v in row.items()},
-                    "rerun_summary": summ,
-                    "stored": stored,
-                    "identical": stored and not diffs,
-                    "differs": diffs,
-                },
-                indent=1,
-                default=str,
-            )
-        )
+        print(json.dumps({"run_id": ns.run, "row": {k: _jsonable(v) for k, v in row.items()},
+                          "rerun_summary": summ, "stored": stored, "identical": stored and not diffs,
+                          "differs": diffs}, indent=1, default=str))
     else:
         print(f"run {ns.run} of {ns.campaign}: status {summ.get('status')} {summ.get('fail_reason') or ''}".rstrip())
         keys = [k for k in summ if k != "case_json"]
