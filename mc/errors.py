@@ -36,3 +36,11 @@ class PathError(InputError):
 
 class DatasetError(McError):
     """A campaign dataset that is missing, unreadable or inconsistent."""
+
+
+def reject_unknown_keys(where: str, table: dict, allowed, error: type = InputError) -> None:
+    """Raise ``error`` (one line ``<where>: <key>: unknown key (expected one of ...)``) for the first key
+    of ``table`` (alphabetically) that is not in ``allowed``; the TOML loaders' one rule for stray keys."""
+    bad = sorted(set(table) - set(allowed))
+    if bad:
+        raise error(f"{where}: {bad[0]}: unknown key (expected one of {', '.join(sorted(allowed))})")

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mc.errors import InputError
+from mc.errors import InputError, reject_unknown_keys
 from mc.paths import read_toml
 
 __all__ = ["Criterion", "ToleranceSpec", "Requirements", "load_requirements", "requirements_from_dict",
@@ -247,9 +247,7 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
         if name in seen:
             raise InputError(f"{where}: name: duplicate check name")
         seen.add(name)
-        bad = set(c) - _CHECK_KEYS
-        if bad:
-            raise InputError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_CHECK_KEYS))})")
+        reject_unknown_keys(where, c, _CHECK_KEYS)
         if ("column" in c) == ("columns" in c):
             raise InputError(f"{where}: column: give exactly one of column = \"...\" or columns = [...]")
         cols = [c["column"]] if "column" in c else c["columns"]
@@ -305,9 +303,7 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
         where = f"{origin}: tolerance[{i}]"
         if not isinstance(t, dict):
             raise InputError(f"{where}: expected a table")
-        bad = set(t) - _TOL_KEYS
-        if bad:
-            raise InputError(f"{where}: {sorted(bad)[0]}: unknown key (expected one of {', '.join(sorted(_TOL_KEYS))})")
+        reject_unknown_keys(where, t, _TOL_KEYS)
         col = t.get("column")
         if not isinstance(col, str) or not col:
             raise InputError(f"{where}: column: expected a column name")

@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mc.errors import reject_unknown_keys
 from mc.model.case import Case, CaseError, case_from_dict
 from mc.paths import check_output_dir, make_dirs, read_input_text, write_json_atomic
 
@@ -152,9 +153,7 @@ def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[
     where = f"{origin}: design"
     if not isinstance(design, dict):
         raise SweepError(f"{where}: expected a table [design]")
-    bad = set(design) - _DESIGN_KEYS
-    if bad:
-        raise SweepError(f"{where}.{sorted(bad)[0]}: unknown key (allowed: {', '.join(sorted(_DESIGN_KEYS))})")
+    reject_unknown_keys(where, design, _DESIGN_KEYS, SweepError)
     kind = design.get("kind", "grid")
     if kind not in DESIGN_KINDS:
         raise SweepError(f"{where}.kind: expected one of {', '.join(DESIGN_KINDS)}, got {kind!r}")
@@ -237,9 +236,7 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SweepError(f"{origin}: invalid TOML: {exc}") from None
-    bad = set(data) - _TOP_KEYS
-    if bad:
-        raise SweepError(f"{origin}: {sorted(bad)[0]}: unknown key (allowed: {', '.join(sorted(_TOP_KEYS))})")
+    reject_unknown_keys(origin, data, _TOP_KEYS, SweepError)
     sp = data.get("dispersions")
     if not isinstance(sp, str) or not sp:
         raise SweepError(f"{origin}: dispersions: expected the path of a dispersion spec (dispersions/*.toml)")
