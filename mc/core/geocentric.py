@@ -747,19 +747,25 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
 
 
 @njit(cache=True, nogil=True)
+def _gram(y, off):
+    """The six distinct entries (00, 11, 22, 01, 02, 12) of S = E^T E for the DCM E at y[off:off+9]."""
+    s00 = y[off] ** 2 + y[off + 3] ** 2 + y[off + 6] ** 2
+    s11 = y[off + 1] ** 2 + y[off + 4] ** 2 + y[off + 7] ** 2
+    s22 = y[off + 2] ** 2 + y[off + 5] ** 2 + y[off + 8] ** 2
+    s01 = y[off] * y[off + 1] + y[off + 3] * y[off + 4] + y[off + 6] * y[off + 7]
+    s02 = y[off] * y[off + 2] + y[off + 3] * y[off + 5] + y[off + 6] * y[off + 8]
+    s12 = y[off + 1] * y[off + 2] + y[off + 4] * y[off + 5] + y[off + 7] * y[off + 8]
+    return s00, s11, s22, s01, s02, s12
+
+
+@njit(cache=True, nogil=True)
 def orthonormalize(y, off):
     """Optimal (nearest orthonormal, Frobenius norm) correction of the DCM at y[off:off+9] [19]:
     E <- E (E^T E)^(-1/2), evaluated by the Newton-Schulz / Bjorck iteration E <- E (3 I - E^T E)/2,
     which converges quadratically to the polar factor; two sweeps take an error of 1e-8 to round-off.
     Unlike Gram-Schmidt it treats the three axes alike."""
     for _ in range(2):
-        # S = E^T E
-        s00 = y[off] ** 2 + y[off + 3] ** 2 + y[off + 6] ** 2
-        s11 = y[off + 1] ** 2 + y[off + 4] ** 2 + y[off + 7] ** 2
-        s22 = y[off + 2] ** 2 + y[off + 5] ** 2 + y[off + 8] ** 2
-        s01 = y[off] * y[off + 1] + y[off + 3] * y[off + 4] + y[off + 6] * y[off + 7]
-        s02 = y[off] * y[off + 2] + y[off + 3] * y[off + 5] + y[off + 6] * y[off + 8]
-        s12 = y[off + 1] * y[off + 2] + y[off + 4] * y[off + 5] + y[off + 7] * y[off + 8]
+        s00, s11, s22, s01, s02, s12 = _gram(y, off)  # S = E^T E
         # X = (3 I - S)/2
         x00 = 0.5 * (3.0 - s00)
         x11 = 0.5 * (3.0 - s11)
@@ -779,12 +785,7 @@ def orthonormalize(y, off):
 @njit(cache=True, nogil=True)
 def dcm_drift(y, off):
     """max |E^T E - I| (entrywise) of the DCM at y[off:off+9]: its distance from orthonormality."""
-    s00 = y[off] ** 2 + y[off + 3] ** 2 + y[off + 6] ** 2
-    s11 = y[off + 1] ** 2 + y[off + 4] ** 2 + y[off + 7] ** 2
-    s22 = y[off + 2] ** 2 + y[off + 5] ** 2 + y[off + 8] ** 2
-    s01 = y[off] * y[off + 1] + y[off + 3] * y[off + 4] + y[off + 6] * y[off + 7]
-    s02 = y[off] * y[off + 2] + y[off + 3] * y[off + 5] + y[off + 6] * y[off + 8]
-    s12 = y[off + 1] * y[off + 2] + y[off + 4] * y[off + 5] + y[off + 7] * y[off + 8]
+    s00, s11, s22, s01, s02, s12 = _gram(y, off)
     return max(abs(s00 - 1.0), abs(s11 - 1.0), abs(s22 - 1.0), abs(s01), abs(s02), abs(s12))
 
 
