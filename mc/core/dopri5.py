@@ -8,7 +8,7 @@ step-size controller and the automatic initial step follow Hairer, Norsett & Wan
 Solving ODEs I, 2nd ed., Sec. II.4 (also scipy.integrate RK45). Coefficients are data in
 mc/core/tableau.py; the model is dispatched by integer id through mc/core/models.py.
 
-Public functions (all @njit(cache=True, nogil=True) except ``solve``):
+Public functions (numba kernels, mc/core/jit.py, except ``solve``):
 
 integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h0, h_max,
           max_rhs, max_events, stats, y_out)
@@ -25,6 +25,7 @@ from numba import njit
 from . import tableau as _tb
 from .models import (rhs, n_events as _n_events, n_work as _n_work, events, event_one, on_event,
                      on_stop, observe, post_step)
+from .jit import ALLOC, KERNEL
 from ..status import (OK, STEP_UNDERFLOW, MAX_RHS_EVALS, NONFINITE_STATE, TOO_MANY_EVENTS,
                      INVALID_INPUT, describe)
 
@@ -62,7 +63,7 @@ _E1, _E3, _E4, _E5, _E6, _E7 = (float(_tb.E[j]) for j in (0, 2, 3, 4, 5, 6))
 (_P70, _P71, _P72, _P73) = (float(v) for v in _tb.P[6])
 assert _tb.B[1] == 0.0 and _tb.E[1] == 0.0 and not _tb.P[1].any()   # stage 2 unused in B, E, P
 
-_JIT = dict(cache=True, nogil=True)
+_JIT = KERNEL
 
 
 # ---------------------------------------------------------------- building blocks
@@ -429,7 +430,7 @@ def _handle_events(model, j_fire, t, y, modes, params, stats, armed, g_at, fire,
 
 
 # ---------------------------------------------------------------- driver
-@njit(**_JIT)
+@njit(**ALLOC)
 def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h0, h_max,
               max_rhs, max_events, stats, y_out, switch_dense=True):
     """Adaptive DOPRI5 integration of model ``model`` from (t0, y0) to t_end.
@@ -657,7 +658,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     return status, t, n_acc, n_rej, n_rhs, n_ev
 
 
-@njit(**_JIT)
+@njit(**ALLOC)
 def integrate_fixed(model, y0, modes, params, t0, t_end, n_steps, y_end):
     """Fixed-step DOPRI5 (5th-order solution, no error control, no events/stops/observe;
     post_step is applied): n_steps steps of h = (t_end - t0)/n_steps, t_k = t0 + k h,

@@ -33,6 +33,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .jit import KERNEL
+
 N_STATE = 60
 N_MODES = 7
 N_EVENTS = 9
@@ -142,7 +144,7 @@ EXT_APREV = 6              # rad, alpha_k^(k-1) (4.10)
 N_EXT_CH = 9
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def init_stats(stats):
     """Initial values of the running statistics (maxima at 0, minima at +inf)."""
     for i in range(N_STATS):
@@ -167,7 +169,7 @@ def ext_stats_size(n_grid):
     return S_EXT + 2 * N_EXT_CH * n_grid
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def out_grid_offset(params):
     """Index in params of n_grid (the output grid follows it), or -1 when params carry no grid."""
     o = P_TAB + 6 * int(params[P_TAB_N])
@@ -176,7 +178,7 @@ def out_grid_offset(params):
     return o
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _out_interval(t, params, o, n):
     """Smallest i with t <= t_i on the grid params[o+1 : o+1+n] (n - 1 beyond its end)."""
     lo = 0
@@ -192,7 +194,7 @@ def _out_interval(t, params, o, n):
     return lo
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _out_interval_cursor(t, params, o, n, work):
     """_out_interval (the same i) from a running index: observations come in time order, so the
     interval of the previous call, kept in work[W_OUT_CURSOR], or the next one is the answer on almost
@@ -215,7 +217,7 @@ def _out_interval_cursor(t, params, o, n, work):
     return i
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _ext_put(stats, base, c, v):
     i = base + 2 * c
     if v < stats[i]:
@@ -224,7 +226,7 @@ def _ext_put(stats, base, c, v):
         stats[i + 1] = v
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def program_segment(t, params):
     """Where t falls in the nominal program table: (a, u, hold) with a the params index of its row and
     u in [0, 1) the fraction of the row step; hold: t is outside the table and row a's values are held.
@@ -241,7 +243,7 @@ def program_segment(t, params):
     return P_TAB + 6 * i, s - i, False
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def program_at(a, u, hold, params, k):
     """Nominal l_k (m) and l_k' (m/s) on the segment (a, u, hold) of program_segment: l is a cubic
     Hermite interpolant of the tabulated l, l' (C1 in time); l' is linear; outside the table the end
@@ -259,7 +261,7 @@ def program_at(a, u, hold, params, k):
     return l, d0 + u * (d1 - d0)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def nominal_program(t, params, k):
     """Nominal l_k(t) (m) and l_k'(t) (m/s) interpolated from the program table (for (4.5)).
 
@@ -270,7 +272,7 @@ def nominal_program(t, params, k):
     return program_at(a, u, hold, params, k)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def reference_orbit(t, params, R, V):
     """Exact circular reference orbit R_ref(t), V_ref(t) (m, m/s); OXY is the equator (section 4)."""
     R0 = params[P_R0]
@@ -287,7 +289,7 @@ def reference_orbit(t, params, R, V):
     V[2] = R0 * n * c * si
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _mat_vec(y, e_off, a0, a1, a2, out, o):
     """out[o:o+3] = E a for the row-major DCM stored at y[e_off:e_off+9]."""
     out[o] = y[e_off] * a0 + y[e_off + 1] * a1 + y[e_off + 2] * a2
@@ -295,7 +297,7 @@ def _mat_vec(y, e_off, a0, a1, a2, out, o):
     out[o + 2] = y[e_off + 6] * a0 + y[e_off + 7] * a1 + y[e_off + 8] * a2
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def tether_geometry(y, params, work):
     """Attachment points in inertial axes and the tether vectors Delta r_k (4.3) into work:
     W_FRONT front attachments r_{k,k+1} (inertial, relative to CM k), W_BACK back attachments
@@ -310,7 +312,7 @@ def tether_geometry(y, params, work):
         _tether_vector(k, y, work)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _tether_vector(k, y, work):
     """Delta r_k and |Delta r_k| from the attachments already in work."""
     j = (k + 1) % 3
@@ -324,7 +326,7 @@ def _tether_vector(k, y, work):
     work[W_LEN + k] = math.sqrt(s)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def tether_geometry_one(k, y, params, work):
     """tether_geometry for tether k alone (front attachment of k, back attachment of k+1, Delta r_k);
     the other tethers' entries in work are left as they were."""
@@ -336,7 +338,7 @@ def tether_geometry_one(k, y, params, work):
     _tether_vector(k, y, work)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def tension(k, y, modes, params, work):
     """Tension T_k of (4.2) in the mode held for the step (N); taut mode may be slightly negative
     inside the hysteresis band, slack mode is exactly 0."""
@@ -346,7 +348,7 @@ def tension(k, y, modes, params, work):
     return params[P_CS] * (work[W_LEN + k] - L) / L
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def control_force(k, t, y, params):
     """Reel control force U_k of (4.5), N, on the nominal program l_k(t), l_k'(t), saturated to
     params[P_UMIN] <= U_k <= params[P_UMAX] (docs/MODEL.md D12): every real mechanism saturates.
@@ -358,7 +360,7 @@ def control_force(k, t, y, params):
     return control_force_at(k, a, u, hold, y, params)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def control_force_at(k, a, u, hold, y, params):
     """control_force on the program segment (a, u, hold) = program_segment(t, params) (computed once
     per time for the three reels)."""
@@ -371,7 +373,7 @@ def control_force_at(k, a, u, hold, y, params):
     return U
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def geo_rhs(t, y, modes, params, dydt, work):
     """Right-hand side of (4.1), (4.4)-(4.8) in Encke form.  Fills dydt (N_STATE,).
 
@@ -488,7 +490,7 @@ def geo_rhs(t, y, modes, params, dydt, work):
             dydt[eo + 3 * r + 2] = e0 * wy - e1 * wx
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def geo_events(t, y, modes, params, g, work, fresh=False):
     """Event functions (fire when g goes from > 0 to <= 0); inactive ones are +1.
     fresh: work already holds tether_geometry(y) (left there by geo_rhs/geo_events/geo_observe)."""
@@ -518,7 +520,7 @@ def geo_events(t, y, modes, params, g, work, fresh=False):
                 g[6 + k] = 1.0
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _g_taut(k, y, modes, params, work):
     """Event k: taut -> slack (stretch + eps) or slack -> taut (-stretch + eps), m."""
     stretch = work[W_LEN + k] - y[OFF_REEL + 2 * k]
@@ -527,7 +529,7 @@ def _g_taut(k, y, modes, params, work):
     return -stretch + EV_EPS_STRETCH_M
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _g_stop(k, y, modes):
     """Event 3 + k: a paying-out reel stops (L' + eps), m/s; +1 when the reel is stopped."""
     if modes[MODE_REEL_FREE + k] == 1:
@@ -535,7 +537,7 @@ def _g_stop(k, y, modes):
     return 1.0
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _g_restart(k, t, y, modes, params, work):
     """Event 6 + k: a stopped reel of a taut tether restarts (U - T + eps), N; +1 otherwise."""
     if modes[MODE_REEL_FREE + k] == 1 or modes[MODE_TAUT + k] == 0:
@@ -545,7 +547,7 @@ def _g_restart(k, t, y, modes, params, work):
     return control_force(k, t, y, params) - T + EV_EPS_FORCE_N
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def geo_event_one(j, t, y, modes, params, work):
     """Event function j alone (the root finder's iterations): only tether j mod 3's geometry."""
     k = j % 3
@@ -559,7 +561,7 @@ def geo_event_one(j, t, y, modes, params, work):
     return _g_restart(k, t, y, modes, params, work)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def geo_on_event(j, t, y, modes, params, stats, work):
     """Apply event j: taut/slack switch (and the brake-only stop on slack, section 4), reel stop
     (L' = L'' = 0) or restart."""
@@ -598,7 +600,7 @@ def geo_on_event(j, t, y, modes, params, stats, work):
         _count_restart(k, t, stats)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _count_stop(k, t, stats):
     """Statistics of a stop of reel k at t."""
     stats[S_LOCK_T + k] = t
@@ -608,7 +610,7 @@ def _count_stop(k, t, stats):
         stats[S_FIRST_STOP_T] = t
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _count_restart(k, t, stats):
     """Statistics of a restart of reel k at t (a stop followed by a restart is one stick-slip cycle)."""
     stats[S_UNLOCKS] += 1.0
@@ -616,14 +618,14 @@ def _count_restart(k, t, stats):
     stats[S_LAST_RESTART_T] = t
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def geo_on_stop(i, t, y, modes, params):
     """Stop 0 is the engine cut-off t_e (3.2)."""
     if i == 0:
         modes[MODE_THRUST] = 0
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _angle(ax, ay, az, bx, by, bz):
     """Angle between two vectors (rad), atan2 form (accurate near 0 and pi)."""
     cx = ay * bz - az * by
@@ -632,7 +634,7 @@ def _angle(ax, ay, az, bx, by, bz):
     return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def alpha_angles(y, params, work, out, wrap=True):
     """Angles (4.10): out[k] = alpha_k (between Delta r_k and e_xk), out[3+k] = alpha_k^(k-1) (between
     Delta r'_{k-1} = -Delta r_{k-1} and e_xk), out[6+k] = angle between Delta r'_{k-1} and the outward
@@ -668,7 +670,7 @@ def alpha_angles_of(y, params, work):
     return work[W_ANGLES:W_ANGLES + 9].copy()
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def geo_observe(t, y, modes, params, stats, work, fresh=False):
     """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...),
     the reel demand of (4.5) while a reel pays out, and the extremes of the current output interval
@@ -746,7 +748,7 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
             stats[S_WMAX] = wm
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def _gram(y, off):
     """The six distinct entries (00, 11, 22, 01, 02, 12) of S = E^T E for the DCM E at y[off:off+9]."""
     s00 = y[off] ** 2 + y[off + 3] ** 2 + y[off + 6] ** 2
@@ -758,7 +760,7 @@ def _gram(y, off):
     return s00, s11, s22, s01, s02, s12
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def orthonormalize(y, off):
     """Optimal (nearest orthonormal, Frobenius norm) correction of the DCM at y[off:off+9] [19]:
     E <- E (E^T E)^(-1/2), evaluated by the Newton-Schulz / Bjorck iteration E <- E (3 I - E^T E)/2,
@@ -782,7 +784,7 @@ def orthonormalize(y, off):
             y[off + 3 * r + 2] = a0 * x02 + a1 * x12 + a2 * x22
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def dcm_drift(y, off):
     """max |E^T E - I| (entrywise) of the DCM at y[off:off+9]: its distance from orthonormality."""
     s00, s11, s22, s01, s02, s12 = _gram(y, off)
@@ -795,7 +797,7 @@ DCM_DRIFT_MAX = 1e-13
 and most steps skip it (their geometry, computed in the FSAL stage, then serves events/observe)."""
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def geo_post_step(y, params):
     """Orthonormality correction of the three DCMs after an accepted step (section 4, [19]), each only
     when its drift exceeds DCM_DRIFT_MAX. Returns True when y was changed."""
@@ -808,7 +810,7 @@ def geo_post_step(y, params):
     return changed
 
 
-@njit(cache=True, nogil=True)
+@njit(**KERNEL)
 def formation_spin(y, params, n_hat_orbit):
     """Formation spin about its centre of mass (1/s, absolute) and relative to the orbital frame.
 

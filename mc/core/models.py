@@ -60,6 +60,8 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from .jit import KERNEL
+
 from .testmodels import (
     MODEL_HARMONIC, MODEL_KEPLER, MODEL_BOUNCE, MODEL_BLOWUP, MODEL_POISON,
     harmonic_rhs, harmonic_events, harmonic_on_event, harmonic_observe,
@@ -92,7 +94,7 @@ __all__ = [
     "rhs", "n_events", "n_work", "events", "on_event", "on_stop", "observe", "post_step", "drop_stale_caches",
 ]
 
-_JIT = dict(cache=True, nogil=True)
+_JIT = KERNEL
 
 
 @njit(**_JIT)

@@ -28,13 +28,15 @@ MODEL_POISON    y' = 1 for t < params[0], NaN for t >= params[0]  (nonfinite rhs
 import numpy as np
 from numba import njit
 
+from .jit import KERNEL
+
 MODEL_HARMONIC = 0
 MODEL_KEPLER = 1
 MODEL_BOUNCE = 2
 MODEL_BLOWUP = 3
 MODEL_POISON = 4
 
-_JIT = dict(cache=True, nogil=True)
+_JIT = KERNEL
 
 
 # ------------------------------------------------------------------ harmonic oscillator
