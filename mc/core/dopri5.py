@@ -174,54 +174,81 @@ def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1
 
 @njit(**_JIT)
 def _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x, yint, gtmp, work):
-    """Earliest crossing of event k on the dense output of the step [t, t+h]: Illinois
-    (modified regula falsi, Dowell & Jarratt 1971) on the bracket [xa, xb] of x in [0, 1],
-    g_k(xa) = ga > 0, g_k(xb) = gb <= 0.  Each iterate is kept at least tol_x/2 inside the bracket, so that
-    once the secant point has converged the bracket closes on the next evaluation (as
-    SUNDIALS' rootfinder does).  Only g_k is evaluated (event_one).  (Anderson-Bjorck's
-    scaling was measured too: as fast on smooth g, 3x slower on the bouncing ball's C1 kink.)
-    Returns (x, n_iter): x the right end of the final bracket (the side with g_k <= 0) once the
-    bracket is narrower than tol_x."""
+    """A crossing of event k on the dense output of the step [t, t+h]: Brent's method (zeroin: inverse
+    quadratic interpolation and secant steps, safeguarded by bisection; Brent 1973, ch. 4; as
+    scipy.optimize.brentq) on the bracket [xa, xb] of x in [0, 1], g_k(xa) = ga > 0, g_k(xb) = gb <= 0.
+    Every iterate moves at least tol_x/2, so that once the interpolated point has converged the bracket
+    closes on the next evaluation (as SUNDIALS' rootfinder does).  The bisection safeguard bounds the
+    iterations where g is far from linear on the bracket, e.g. a tether that was just re-armed with
+    g ~ +1e-9 at x = 0, goes taut and slack again within the step (Illinois crawled away from x = 0 in
+    ~10 iterations there), and where g has reached its round-off floor.  Only g_k is evaluated
+    (event_one).
+    Returns (x, n_iter): x the end of the final bracket with g_k <= 0 (its right end) once the bracket
+    is narrower than tol_x."""
+    # b: the latest iterate, c: the opposite end of the bracket (sign change between b and c),
+    # a: the previous iterate (the third point of the inverse quadratic interpolation)
     a = xa
     fa = ga
     b = xb
     fb = gb
-    side = 0
+    c = a
+    fc = fa
+    d = b - a
+    e = d
+    half_tol = 0.5 * tol_x
     it = 0
     while it < EVENT_MAX_ITER:
-        w = b - a
-        if w <= tol_x:
+        if abs(fc) < abs(fb):              # b the end with the smaller |g|
+            a = b
+            b = c
+            c = a
+            fa = fb
+            fb = fc
+            fc = fa
+        m = 0.5 * (c - b)
+        if abs(m) <= half_tol or fb == 0.0:
             break
-        x = b - fb * w / (fb - fa)
-        m = 0.5 * tol_x
-        if w > 2.0 * tol_x:
-            m = min(m, 0.5 * w)
+        if abs(e) >= half_tol and abs(fa) > abs(fb):
+            s = fb / fa
+            if a == c:                     # secant
+                p = 2.0 * m * s
+                q = 1.0 - s
+            else:                          # inverse quadratic interpolation
+                q = fa / fc
+                r = fb / fc
+                p = s * (2.0 * m * q * (q - r) - (b - a) * (r - 1.0))
+                q = (q - 1.0) * (r - 1.0) * (s - 1.0)
+            if p > 0.0:
+                q = -q
+            else:
+                p = -p
+            if 2.0 * p < min(3.0 * m * q - abs(half_tol * q), abs(e * q)):
+                e = d
+                d = p / q
+            else:                          # interpolation too slow or outside: bisect
+                d = m
+                e = m
         else:
-            m = 0.5 * w
-        if not (x >= a + m):
-            x = a + m
-        if not (x <= b - m):
-            x = b - m
-        if not (x > a and x < b):
-            break
-        _dense(y, K, h, x, yint)
-        fx = event_one(model, k, t + x * h, yint, modes, params, gtmp, work)
+            d = m
+            e = m
+        a = b
+        fa = fb
+        if abs(d) > half_tol:
+            b = b + d
+        else:
+            b = b + (half_tol if m > 0.0 else -half_tol)
+        _dense(y, K, h, b, yint)
+        fb = event_one(model, k, t + b * h, yint, modes, params, gtmp, work)
         it += 1
-        if fx <= 0.0:
-            if side == -1:
-                fa *= 0.5          # b moved twice in a row: halve the stale end (Illinois)
-            b = x
-            fb = fx
-            side = -1
-            if fx == 0.0:
-                break
-        else:
-            if side == 1:
-                fb *= 0.5
-            a = x
-            fa = fx
-            side = 1
-    return b, it
+        if (fb > 0.0) == (fc > 0.0):       # the sign change is now between a and b
+            c = a
+            fc = fa
+            d = b - a
+            e = d
+    # the bracket is [min(b, c), max(b, c)], positive g on its left end, g <= 0 on its right end
+    if fb <= 0.0:
+        return b, it
+    return c, it
 
 
 @njit(inline="always", **_JIT)
@@ -273,49 +300,64 @@ def _attempt_step(model, t, h_abs, target, min_step, y, f, modes, params, K, ytm
 
 @njit(**_JIT)
 def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, x_guess, tol_x, yint,
-                       gtmp, work):
+                       gtmp, work, order, x_lin):
     """Earliest crossing among the armed events that crossed in the step (g_k > 0 at t,
     g_k <= 0 at t + h): returns (j, x, n_iter), x in (0, 1]; j = -1 if none crossed (ties ->
-    lowest index).  The first crossed event is located on [0, 1] (first split at x_guess when
-    0 < x_guess < 1, a predicted crossing); each further one is first evaluated at the current
-    earliest x and located on [0, x] only if it has crossed there."""
+    lowest index).  The crossed events are taken in the order of their linear estimate of the crossing,
+    x_lin = g(0) / (g(0) - g(1)) (free: both ends are known), so that where several cross in one step
+    (three reels stopping within a step in a symmetric formation) the earliest is usually located first:
+    it is located on [0, 1] (first split at x_guess when 0 < x_guess < 1, a predicted crossing), and
+    each further one is first evaluated at the current earliest x and located on [0, x] only if it has
+    crossed there.  order (int) and x_lin (float) are scratch of n_events."""
+    n_c = 0
+    for k in range(g_new.size):
+        if armed[k] and g_new[k] <= 0.0:
+            xl = g_cur[k] / (g_cur[k] - g_new[k])
+            i = n_c                            # insertion sort (at most n_events entries)
+            while i > 0 and x_lin[i - 1] > xl:
+                x_lin[i] = x_lin[i - 1]
+                order[i] = order[i - 1]
+                i -= 1
+            x_lin[i] = xl
+            order[i] = k
+            n_c += 1
     j_first = -1
     x_first = 1.0
     n_it = 0
-    for k in range(g_new.size):
-        if armed[k] and g_new[k] <= 0.0:
-            if j_first < 0:
-                xa = 0.0
-                ga = g_cur[k]
-                xb = 1.0
-                gb = g_new[k]
-                if x_guess > 0.0 and x_guess < 1.0:
-                    _dense(y, K, h, x_guess, yint)
-                    gg = event_one(model, k, t + x_guess * h, yint, modes, params, gtmp, work)
-                    n_it += 1
-                    if gg > 0.0:
-                        xa = x_guess
-                        ga = gg
-                    else:
-                        xb = x_guess
-                        gb = gg
-                xk, it = _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x,
-                                 yint, gtmp, work)
-                n_it += it
-                j_first = k
-                x_first = xk
-                continue
-            _dense(y, K, h, x_first, yint)
-            gk = event_one(model, k, t + x_first * h, yint, modes, params, gtmp, work)
-            n_it += 1
-            if gk > 0.0:
-                continue                   # crosses after the earliest one found so far
-            xk, it = _locate(model, k, t, h, y, K, modes, params, 0.0, g_cur[k], x_first, gk,
-                             tol_x, yint, gtmp, work)
+    for q in range(n_c):
+        k = order[q]
+        if j_first < 0:
+            xa = 0.0
+            ga = g_cur[k]
+            xb = 1.0
+            gb = g_new[k]
+            if x_guess > 0.0 and x_guess < 1.0:
+                _dense(y, K, h, x_guess, yint)
+                gg = event_one(model, k, t + x_guess * h, yint, modes, params, gtmp, work)
+                n_it += 1
+                if gg > 0.0:
+                    xa = x_guess
+                    ga = gg
+                else:
+                    xb = x_guess
+                    gb = gg
+            xk, it = _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x,
+                             yint, gtmp, work)
             n_it += it
-            if xk < x_first:
-                x_first = xk
-                j_first = k
+            j_first = k
+            x_first = xk
+            continue
+        _dense(y, K, h, x_first, yint)
+        gk = event_one(model, k, t + x_first * h, yint, modes, params, gtmp, work)
+        n_it += 1
+        if gk > 0.0:
+            continue                   # crosses after the earliest one found so far
+        xk, it = _locate(model, k, t, h, y, K, modes, params, 0.0, g_cur[k], x_first, gk,
+                         tol_x, yint, gtmp, work)
+        n_it += it
+        if xk < x_first or (xk == x_first and k < j_first):
+            x_first = xk
+            j_first = k
     return j_first, x_first, n_it
 
 
@@ -330,7 +372,8 @@ def _dense_switch_weight(x):
 
 @njit(**_JIT)
 def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params, armed,
-                   g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs):
+                   g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs, order,
+                   x_lin):
     """An armed event crossed in the accepted step [t, t_new = t + h] (y_new, K its end and
     stages, g_new = g(t_new, y_new)): move the step's end back to the earliest crossing t*.
 
@@ -362,7 +405,8 @@ def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params
         # on the re-taken step the crossing is expected at x = 1/(1 + RETAKE_MARGIN)
         x_guess = -1.0 if sweep == 0 else 1.0 / (1.0 + RETAKE_MARGIN)
         j_fire, x, _ = _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new,
-                                          x_guess, tol_x, yint, g_tmp, work)
+                                          x_guess, tol_x, yint, g_tmp, work,
+                                          order, x_lin)
         if x >= 1.0:
             return OK, j_fire, t_new, h, f_stale, n_rhs
         t_star = t + x * h
@@ -523,6 +567,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     armed = np.zeros(ne1, dtype=np.bool_)
     fire = np.zeros(ne1, dtype=np.bool_)
     work = np.empty(max(_n_work(model), 1))
+    order = np.zeros(ne1, dtype=np.int64)            # scratch of _earliest_crossing
+    x_lin = np.zeros(ne1)
 
     for i in range(n):
         y[i] = y0[i]
@@ -591,7 +637,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             if crossed:
                 status, j_fire, t_new, h, f_stale, n_rhs = _end_at_switch(
                     model, t, h, t_new, err_step, switch_dense, y, f, K, modes, params, armed,
-                    g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs)
+                    g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs,
+                    order, x_lin)
                 if status != OK:
                     break
             fresh = True                                   # events(t_new, y_new) was the last call
