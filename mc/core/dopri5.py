@@ -43,6 +43,8 @@ EVENT_MAX_ITER = 200       # iteration cap of the root finder (never reached in 
 DENSE_ERR_RATIO = 1.0      # bound of |dense output - re-taken step| / err at a switch (measured)
 DENSE_SWITCH_ERR = 0.01    # dense state at a switch when its error bound is <= this (x tolerance)
 RETAKE_MARGIN = 0.01       # otherwise re-take the step to (1 + this) (t* - t) and locate again
+ANTICIPATE_MARGIN = 0.02   # a step towards a predicted crossing ends (1 + this) past it
+ANTICIPATE_FD = 1e-3       # after a switch, g' by a forward difference over this fraction of the step
 STAGE_RHS = 6              # rhs evaluations per step attempt (FSAL)
 _H1_EXPONENT = 1.0 / (_tb.ERROR_ORDER + 1)   # initial-step formula, HNW II.4 (4.14)
 
@@ -448,6 +450,35 @@ def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params
 
 
 @njit(**_JIT)
+def _anticipate(armed, g0, g1, dt, ahead):
+    """Anticipated step from the events armed at both ends of an interval dt, g0 at its start and g1
+    at its end: where the line through them crosses zero, dt_c after the interval's end, the next step,
+    which starts ``ahead`` before that end (0: at it), is ended just past the crossing,
+    (1 + ANTICIPATE_MARGIN) (ahead + dt_c), so that the crossing falls at x ~ 1 / (1 + ANTICIPATE_MARGIN)
+    of that step, where the dense state is taken without a re-take (_end_at_switch).  Returns the
+    smallest such step, or -1.0 when no crossing is predicted.  A wrong prediction costs no accuracy:
+    the crossing is then located as any other."""
+    h_pred = -1.0
+    for k in range(g1.size):
+        if armed[k] and g0[k] > 0.0 and g1[k] < g0[k]:
+            hp = (ahead + dt * g1[k] / (g0[k] - g1[k])) * (1.0 + ANTICIPATE_MARGIN)
+            if hp > 0.0 and (h_pred < 0.0 or hp < h_pred):
+                h_pred = hp
+    return h_pred
+
+
+@njit(**_JIT)
+def _anticipate_after_switch(model, t, y, f, modes, params, armed, g_cur, g_tmp, ytmp, work, dt):
+    """_anticipate right after a switch, where g has no history in the new modes: g at t + dt on the
+    Euler step y + dt f (dt a small fraction of the next step, ANTICIPATE_FD) stands for g(t + dt)
+    (a forward difference for g').  Leaves the geometry of that state in work."""
+    for i in range(y.size):
+        ytmp[i] = y[i] + dt * f[i]
+    events(model, t + dt, ytmp, modes, params, g_tmp, work, False)
+    return _anticipate(armed, g_cur, g_tmp, dt, dt)
+
+
+@njit(**_JIT)
 def _handle_events(model, j_fire, t, y, modes, params, stats, armed, g_at, fire, gtmp, work,
                    n_ev, max_events):
     """Call on_event for j_fire, then for every other event armed in the step whose g is still
@@ -476,7 +507,7 @@ def _handle_events(model, j_fire, t, y, modes, params, stats, armed, g_at, fire,
 # ---------------------------------------------------------------- driver
 @njit(**ALLOC)
 def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h0, h_max,
-              max_rhs, max_events, stats, y_out, switch_dense=True):
+              max_rhs, max_events, stats, y_out, switch_dense=True, anticipate=True):
     """Adaptive DOPRI5 integration of model ``model`` from (t0, y0) to t_end.
 
     Parameters
@@ -605,6 +636,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         n_rhs += 1
     err_old = ERR_OLD_MIN
     status = OK
+    h_pred = -1.0                          # anticipated step to just past a predicted crossing
 
     while t < t_end:
         if i_stop < n_stops and t_stops[i_stop] < t_end:
@@ -616,6 +648,11 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             h_abs = h_max
         if h_abs < min_step:
             h_abs = min_step
+        h_ctrl = h_abs                      # the controller's proposal, before the anticipation
+        cut = h_pred > 0.0 and h_pred < h_abs
+        if cut:
+            h_abs = max(h_pred, min_step)
+        h_pred = -1.0
         status, t_new, h, h_abs, err_step, n_rhs, rej = _attempt_step(
             model, t, h_abs, target, min_step, y, f, modes, params, K, ytmp, y_new, work,
             rtol, atol, err_old, max_rhs, n_rhs)
@@ -623,6 +660,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         err_old = err_step
         if status != OK:
             break
+        if cut and rej == 0 and h_abs < h_ctrl:
+            h_abs = h_ctrl                  # a step cut short by the anticipation: the proposal before it
 
         # ---- projection, then events on the accepted step (modes held fixed)
         fresh = not post_step(model, y_new, params)      # K[6] = f(t_new, y_new) was the last rhs
@@ -693,6 +732,9 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                     armed[k] = g_cur[k] > 0.0 and not (j_fire >= 0 and fire[k]
                                                        and g_cur[k] == g_new[k])
             observe(model, t, y, modes, params, stats, work, True)
+            if anticipate and ne > 0:
+                h_pred = _anticipate_after_switch(model, t, y, f, modes, params, armed, g_cur, g_tmp,
+                                                  ytmp, work, ANTICIPATE_FD * h_abs)
         elif ne > 0:
             if f_stale:
                 # moved back to a switch that the state taken there has not crossed: derivative
@@ -701,6 +743,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             g_cur, g_new = g_new, g_cur
             for k in range(ne):
                 armed[k] = g_cur[k] > 0.0
+            if anticipate:
+                h_pred = _anticipate(armed, g_new, g_cur, h, 0.0)
 
     return status, t, n_acc, n_rej, n_rhs, n_ev
 
