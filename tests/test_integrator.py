@@ -356,3 +356,77 @@ def test_bounce_with_retaken_switch_steps():
                   rtol=1e-9, atol=1e-12, max_events=k, switch_dense=False)
         assert s.status == status.TOO_MANY_EVENTS
         assert s.t_reached == pytest.approx(tk, abs=1e-10)
+
+
+# ---------------------------------------------------------------- event location (Brent) and anticipation
+def _stages_for_quartic(coef, h):
+    """Stage rows K (7 x 1) whose dense output is y0 + sum_k coef[k] x^(k+1) (k = 0..3): the weights
+    b_i(x) of the continuous extension span x..x^4, so the stage values solve a small linear system."""
+    from mc.core import tableau
+    P = np.asarray(tableau.P, dtype=float)         # b_i(x) = sum_k P[i, k] x^(k+1)
+    k_rows, *_ = np.linalg.lstsq(P.T, np.asarray(coef, dtype=float) / h, rcond=None)
+    np.testing.assert_allclose(P.T @ k_rows * h, coef, rtol=0, atol=1e-12 * np.max(np.abs(coef)))
+    return k_rows.reshape(7, 1)
+
+
+@pytest.mark.parametrize("coef, g0, max_iter", [
+    # a tether just re-armed: g = 1e-9 at x = 0, a hump, slack again at x ~ 0.84 (the pattern on which
+    # Illinois, the previous root finder, crawled away from x = 0: 16 iterations; Brent 10)
+    ([4.0e-3, 2.0e-3, -8.0e-3, 0.0], 1e-9, 10),
+    ([-1.0, 0.0, 0.0, 0.0], 0.3, 2),               # linear: the secant point, then the closing step
+    ([0.0, 0.0, 0.0, -1.0], 1e-3, 13),             # flat start: 1e-3 - x^4, root at 0.178 (Illinois 17)
+    ([0.5, -2.0, 0.0, 0.0], 0.01, 9),              # a hump and a steep fall (Illinois 12)
+])
+def test_locate_brent_finds_the_root_of_the_dense_output_in_few_iterations(coef, g0, max_iter):
+    h, t = 0.01, 100.0
+    K = _stages_for_quartic(coef, h)
+    y = np.array([g0])
+    p = np.polynomial.Polynomial([g0] + list(coef))
+    roots = [r.real for r in p.roots() if abs(r.imag) < 1e-12 and 0.0 < r.real <= 1.0]
+    x_true = min(roots)
+    gb = p(1.0)
+    assert gb <= 0.0
+    tol_x = dopri5.EVENT_TOL_U * dopri5.EPS * (abs(t) + h) / h
+    x, n_it = dopri5._locate(MODEL_HARMONIC, 0, t, h, y, K, np.array([1, 0], np.int64), np.zeros(1),
+                              0.0, g0, 1.0, gb, tol_x, np.empty(1), np.ones(1), np.empty(1))
+    assert p(x) <= 0.0                             # the returned end has crossed
+    assert x_true <= x <= x_true + tol_x + 1e-15   # and lies within the tolerance past the root
+    assert n_it <= max_iter
+
+
+def test_anticipated_steps_keep_the_crossings_and_save_retakes():
+    # harmonic zero crossings: the predicted crossings end steps just past them; the same 32 events,
+    # the same accuracy against the exact solution, fewer rhs evaluations than without anticipation
+    for rtol in (1e-6, 1e-9):
+        kw = dict(modes=[1, 0], params=[1.0], rtol=rtol, atol=rtol * 1e-2, t_out=[200.0])
+        a = solve(MODEL_HARMONIC, [1.0, 0.0], 200.0, **kw)
+        b = solve(MODEL_HARMONIC, [1.0, 0.0], 200.0, anticipate=False, **kw)
+        exact = harmonic_exact(np.array([200.0]), 1.0)[0]
+        assert a.n_events == b.n_events == 32
+        assert np.max(np.abs(a.y_out[0] - exact)) < 50 * rtol
+        assert np.max(np.abs(a.y_out[0] - b.y_out[0])) < 5 * rtol
+        assert a.n_rhs < b.n_rhs
+    # and the impact times of the bouncing ball (a C1 kink at each impact) stay exact
+    t_imp = impact_times(1.0, G, E_REST, 2.0)
+    for k, tk in enumerate(t_imp):
+        s = solve(MODEL_BOUNCE, [1.0, 0.0], 2.0, modes=[1, 0, 0], params=[G, E_REST],
+                  rtol=1e-9, atol=1e-12, max_events=k)
+        assert s.status == status.TOO_MANY_EVENTS
+        assert s.t_reached == pytest.approx(tk, abs=1e-10)
+
+
+def test_core_kernels_are_compiled_without_reference_counting():
+    # mc/core/jit.py: every kernel but the two allocating drivers is compiled with _nrt=False (a call
+    # between NRT kernels costs an atomic incref/decref per array argument, ~50 ns); a new kernel
+    # decorated with plain @njit(cache=True) would silently bring that cost back
+    from numba.core.registry import CPUDispatcher
+    from mc.core import geocentric, jit, testmodels
+    assert jit.KERNEL["_nrt"] is False and "_nrt" not in jit.ALLOC
+    allocating = {"integrate", "integrate_fixed"}
+    seen = set()
+    for mod in (dopri5, models, geocentric, testmodels):
+        for name, obj in vars(mod).items():
+            if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
+                seen.add(name)
+                assert obj.targetoptions.get("_nrt", True) is (name in allocating), (mod.__name__, name)
+    assert allocating <= seen and {"geo_rhs", "geo_event_one", "_locate", "rhs", "harmonic_rhs"} <= seen

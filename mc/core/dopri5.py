@@ -537,6 +537,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     y_out : float64[q, n] output (filled with NaN first).
     switch_dense : bool  state at a located switch from the dense output where the step's
                          error estimate allows (default); False: always re-take the step.
+    anticipate : bool    end a step just past a crossing predicted from g's values (_anticipate,
+                         default); False: the step-size controller alone chooses every step.
 
     Returns
     -------
@@ -561,6 +563,12 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     called (once per switch, after the handlers; after a stop it is called before and after).  An event whose g is <= 0 after the handlers is not armed (no chatter), nor
     is a handled event whose handler left its g unchanged, until g > 0 at the end of a later
     step.  The next step starts from the step-size proposal of the step that crossed.
+
+    Anticipated steps: where the line through an armed event's g at the two ends of the last step
+    (after a switch: at t and on the Euler step over ANTICIPATE_FD of the next step) crosses zero
+    within the next step, that step ends (1 + ANTICIPATE_MARGIN) past the predicted crossing, so that
+    the crossing is located at x ~ 0.98, where the dense state is accurate enough to be taken; the
+    step after it starts again from the controller's proposal.  This only shortens steps.
     """
     n = y0.size
     n_out = t_out.size
@@ -813,7 +821,7 @@ class Solution:
 
 def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None,
           rtol=1e-6, atol=1e-9, h0=0.0, h_max=0.0, max_rhs=0, max_events=-1, stats=None,
-          switch_dense=True):
+          switch_dense=True, anticipate=True):
     """Convenience wrapper around :func:`integrate` (not jitted). Converts arguments to
     the canonical dtypes (one numba specialisation), broadcasts a scalar atol, defaults
     t_out to [t0, t_end], modes to int64 zeros(1) and stats to zeros(4); copies modes."""
@@ -832,6 +840,7 @@ def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=
     st, tr, na, nr, nf, nev = integrate(int(model), y0, modes, params, float(t0),
                                         float(t_end), t_stops, t_out, float(rtol), atol,
                                         float(h0), float(h_max), int(max_rhs),
-                                        int(max_events), stats, y_out, bool(switch_dense))
+                                        int(max_events), stats, y_out, bool(switch_dense),
+                                        bool(anticipate))
     return Solution(int(st), float(tr), int(na), int(nr), int(nf), int(nev), t_out, y_out,
                     modes, stats)
