@@ -699,8 +699,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                 _dense(y, K, h, (t_out[i_out] - t) / h, y_out[i_out])
             i_out += 1
         t = t_new
-        y, y_new = y_new, y
-        for i in range(n):
+        for i in range(n):              # copies, not a swap of y and y_new: no refcounting per step
+            y[i] = y_new[i]
             f[i] = K[6, i]
         n_acc += 1
         if j_fire < 0:
@@ -748,11 +748,12 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                 # moved back to a switch that the state taken there has not crossed: derivative
                 rhs(model, t, y, modes, params, f, work)
                 n_rhs += 1
-            g_cur, g_new = g_new, g_cur
             for k in range(ne):
-                armed[k] = g_cur[k] > 0.0
+                armed[k] = g_new[k] > 0.0
             if anticipate:
-                h_pred = _anticipate(armed, g_new, g_cur, h, 0.0)
+                h_pred = _anticipate(armed, g_cur, g_new, h, 0.0)
+            for k in range(ne):
+                g_cur[k] = g_new[k]
 
     return status, t, n_acc, n_rej, n_rhs, n_ev
 

@@ -194,7 +194,7 @@ def _out_interval(t, params, o, n):
     return lo
 
 
-@njit(**KERNEL)
+@njit(inline="always", **KERNEL)
 def _out_interval_cursor(t, params, o, n, work):
     """_out_interval (the same i) from a running index: observations come in time order, so the
     interval of the previous call, kept in work[W_OUT_CURSOR], or the next one is the answer on almost
@@ -634,7 +634,7 @@ def _angle(ax, ay, az, bx, by, bz):
     return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
-@njit(**KERNEL)
+@njit(inline="always", **KERNEL)
 def alpha_angles(y, params, work, out, wrap=True):
     """Angles (4.10): out[k] = alpha_k (between Delta r_k and e_xk), out[3+k] = alpha_k^(k-1) (between
     Delta r'_{k-1} = -Delta r_{k-1} and e_xk), out[6+k] = angle between Delta r'_{k-1} and the outward
