@@ -41,6 +41,9 @@ from mc.core import models  # noqa: E402
 from mc.core.jit import ALLOC  # noqa: E402
 from mc.model.case import load_case  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_simulate import _rhs_loop  # noqa: E402
+
 _JIT = dict(ALLOC, cache=False)   # the integrator driver's flags (mc/core/jit.py): its inlined pieces compile alike
 N_HOT = 8               # steps whose stages serve the _error_norm and _dense loops (in L1 cache)
 MODEL_NAN = -1          # unknown model id: models.rhs fills dydt with NaN (the stage combinations alone)
@@ -48,14 +51,7 @@ MODEL_NAN = -1          # unknown model id: models.rhs fills dydt with NaN (the 
 
 @njit(**_JIT)
 def _loop_rhs(ts, ys, modes, params, hs, n_rep):
-    d = np.empty(g.N_STATE)
-    w = np.empty(g.N_WORK)
-    acc = 0.0
-    for _ in range(n_rep):
-        for i in range(ys.shape[0]):
-            g.geo_rhs(ts[i], ys[i], modes, params, d, w)
-            acc += d[3]
-    return acc
+    return _rhs_loop(ts, ys, modes, params, n_rep)          # bench_simulate's geo_rhs loop
 
 
 def _make_dp_loop(model):
