@@ -138,12 +138,20 @@ def _loop_orth(ts, ys, modes, params, hs, n_rep):
 
 
 @njit(**_JIT)
-def _loop_events(ts, ys, modes, params, hs, n_rep):
+def _fresh_works(ts, ys, modes, params):
+    """One work array per state, holding the tether geometry geo_rhs leaves there (for fresh=True)."""
     m = ys.shape[0]
     ws = np.empty((m, g.N_WORK))
     d = np.empty(g.N_STATE)
     for i in range(m):
-        g.geo_rhs(ts[i], ys[i], modes, params, d, ws[i])      # leaves the geometry of ys[i] in ws[i]
+        g.geo_rhs(ts[i], ys[i], modes, params, d, ws[i])
+    return ws
+
+
+@njit(**_JIT)
+def _loop_events(ts, ys, modes, params, hs, n_rep):
+    m = ys.shape[0]
+    ws = _fresh_works(ts, ys, modes, params)
     gg = np.empty(g.N_EVENTS)
     acc = 0.0
     for _ in range(n_rep):
@@ -157,10 +165,7 @@ def _make_observe_loop(n_stats):
     @njit(**_JIT)
     def loop(ts, ys, modes, params, hs, n_rep):
         m = ys.shape[0]
-        ws = np.empty((m, g.N_WORK))
-        d = np.empty(g.N_STATE)
-        for i in range(m):
-            g.geo_rhs(ts[i], ys[i], modes, params, d, ws[i])
+        ws = _fresh_works(ts, ys, modes, params)
         stats = np.empty(n_stats)
         acc = 0.0
         for _ in range(n_rep):
