@@ -235,3 +235,30 @@ def test_stick_slip_switch_states_dense_vs_retaken(base, program):
     assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)            # the snap load
     assert sa[g.S_LOCKS] == pytest.approx(sb[g.S_LOCKS], rel=0.01)
     assert ra[4] < 0.7 * rb[4]                                               # rhs evaluations
+
+
+def test_stick_slip_micro_steps_keep_the_switches(base, program):
+    """The same window with and without micro-steps (mc.core.dopri5._micro_step: the ~1e-9 s step from a
+    tether's slack switch, where its reel stops, to its taut switch as one Heun-Euler step): the same
+    switches and snap load, fewer rhs evaluations (docs/MODEL.md "Numerical soundness")."""
+    setup = build_setup(base, program)
+    out = []
+    for micro in (True, False):
+        stats = np.zeros(g.N_STATS)
+        g.init_stats(stats)
+        y_out = np.empty((1, g.N_STATE))
+        res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 20.0,
+                        np.array([base.t_e_s]), np.array([20.0]), base.rtol, setup.atol, -1.0, -1.0, 0, -1,
+                        stats, y_out, True, True, micro)
+        out.append((res, stats, y_out[0].copy()))
+    (ra, sa, ya), (rb, sb, yb) = out
+    assert ra[0] == rb[0] == 0
+    assert ra[5] > 10_000 and abs(ra[5] - rb[5]) <= 0.01 * rb[5]          # located switches
+    assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)            # the snap load
+    assert sa[g.S_LOCKS] == pytest.approx(sb[g.S_LOCKS], rel=0.01)
+    assert sa[g.S_SLACK_ALL] == pytest.approx(sb[g.S_SLACK_ALL], rel=0.01)
+    # after 2e4 switches the states differ by a fraction of the error weights (measured 0.26: the same
+    # 21030 switches either way); a wrong micro-step would put the two on different switch sequences
+    scaled = np.abs(ya - yb) / (setup.atol + base.rtol * np.abs(yb))
+    assert scaled.max() < 10.0
+    assert ra[4] < 0.85 * rb[4]                                              # rhs evaluations

@@ -415,6 +415,40 @@ def test_anticipated_steps_keep_the_crossings_and_save_retakes():
         assert s.t_reached == pytest.approx(tk, abs=1e-10)
 
 
+def _micro(y0, h, w=1.0, t=0.3, rtol=1e-8, atol=1e-10):
+    y = np.array(y0, float)
+    f = np.array([y[1], -w * w * y[0]])
+    K = np.empty((7, 2))
+    y_new = np.empty(2)
+    err = dopri5._micro_step(MODEL_HARMONIC, t, h, t + h, y, f, np.array([0, 0], np.int64),
+                             np.array([w]), K, np.empty(2), y_new, np.empty(1), rtol,
+                             np.full(2, atol))
+    return y, f, K, y_new, err
+
+
+def test_micro_step_is_heun_and_its_dense_output_the_quadratic_interpolant():
+    # the micro-step (a Heun-Euler step for steps tiny against the controller's) on x'' = -x: y_new is
+    # Heun's y + h (f + k2)/2, the error estimate the scaled RMS of the Euler-Heun difference h (k2 - f)/2,
+    # and the DOPRI5 continuous extension on the stage rows it fills reproduces the quadratic interpolant
+    # y + h (x f + x^2 (k2 - f)/2) (exact for a linear f), y_new at x = 1
+    h, rtol, atol = 1e-3, 1e-8, 1e-10
+    y, f, K, y_new, err = _micro(([0.8, -0.6]), h, rtol=rtol, atol=atol)
+    k2 = np.array([y[1] + h * f[1], -(y[0] + h * f[0])])
+    np.testing.assert_allclose(y_new, y + 0.5 * h * (f + k2), rtol=0, atol=1e-16)
+    sc = atol + rtol * np.maximum(np.abs(y), np.abs(y_new))
+    assert err == pytest.approx(math.sqrt(np.mean((0.5 * h * (k2 - f) / sc) ** 2)), rel=1e-9)
+    out = np.empty(2)
+    for x in (0.0, 0.1, 0.5, 0.98, 1.0):
+        dopri5._dense(y, K, h, x, out)
+        np.testing.assert_allclose(out, y + h * (x * f + 0.5 * x * x * (k2 - f)), rtol=0, atol=1e-16)
+    # second order: the local error against the exact solution falls 8x per halving of h
+    errs = []
+    for hh in (1e-2, 5e-3, 2.5e-3):
+        y, f, K, y_new, _ = _micro([0.8, -0.6], hh)
+        errs.append(np.max(np.abs(y_new - harmonic_exact(np.array([hh]), 1.0, x0=y[0], v0=y[1])[0])))
+    assert 7.0 < errs[0] / errs[1] < 9.0 and 7.0 < errs[1] / errs[2] < 9.0
+
+
 def test_core_kernels_are_compiled_without_reference_counting():
     # mc/core/jit.py: every kernel but the two allocating drivers is compiled with _nrt=False (a call
     # between NRT kernels costs an atomic incref/decref per array argument, ~50 ns); a new kernel

@@ -46,6 +46,9 @@ RETAKE_MARGIN = 0.01       # otherwise re-take the step to (1 + this) (t* - t) a
 ANTICIPATE_MARGIN = 0.02   # a step towards a predicted crossing ends (1 + this) past it
 ANTICIPATE_FD = 1e-3       # after a switch, g' by a forward difference over this fraction of the step
 STAGE_RHS = 6              # rhs evaluations per step attempt (FSAL)
+MICRO_STEP_FRACTION = 1e-3  # an anticipated step <= this x the controller's proposal is a micro-step
+MICRO_ERR_MAX = 1e-3       # a micro-step is accepted when its Euler error estimate is <= this
+MICRO_RHS = 1              # rhs evaluations of a micro-step (f at its start is the FSAL stage)
 _H1_EXPONENT = 1.0 / (_tb.ERROR_ORDER + 1)   # initial-step formula, HNW II.4 (4.14)
 
 # Tableau entries as Python floats: numba freezes them as compile-time constants.
@@ -63,6 +66,7 @@ _E1, _E3, _E4, _E5, _E6, _E7 = (float(_tb.E[j]) for j in (0, 2, 3, 4, 5, 6))
 (_P50, _P51, _P52, _P53) = (float(v) for v in _tb.P[4])
 (_P60, _P61, _P62, _P63) = (float(v) for v in _tb.P[5])
 (_P70, _P71, _P72, _P73) = (float(v) for v in _tb.P[6])
+(_CS1, _CS2, _CS3, _CS4, _CS5, _CS6) = (float(_tb.C[i]) for i in range(1, 7))
 assert _tb.B[1] == 0.0 and _tb.E[1] == 0.0 and not _tb.P[1].any()   # stage 2 unused in B, E, P
 
 _JIT = KERNEL
@@ -96,6 +100,49 @@ def _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work):
         y_new[i] = y[i] + h * (_B1 * K[0, i] + _B3 * K[2, i] + _B4 * K[3, i]
                                + _B5 * K[4, i] + _B6 * K[5, i])
     rhs(model, t_new, y_new, modes, params, K[6], work)
+
+
+@njit(inline="always", **_JIT)
+def _micro_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work, rtol, atol):
+    """A micro-step: the Heun-Euler pair (order 2, embedded order 1) from (t, y) with f = f(t, y), for a
+    step that is tiny against the one the DOPRI5 controller proposes (an anticipated step to a switch
+    that another switch's handler made imminent, e.g. a tether going slack, its reel stopping and the
+    tether taut again ~1e-9 s later).  One rhs evaluation, k2 = f(t_new, y + h f);
+    y_new = y + h (f + k2)/2 (2nd order, local extrapolation as in DOPRI5).
+
+    The stage rows are filled as if f varied linearly over the step, K[s] = f + c_s (k2 - f) (c_s of
+    the tableau), so that everything the driver does with a DOPRI5 step works on the micro-step
+    unchanged: the 4th-order continuous extension integrates a linear f exactly, and so reproduces
+    the quadratic Heun interpolant y + h (x f + x^2 (k2 - f)/2), y_new at x = 1 included.  K[6] is
+    then k2, not f(t_new, y_new): the caller recomputes f (f_stale).
+
+    Returns the RMS norm of the Euler error estimate h (k2 - f)/2, scaled as in _error_norm (inf if
+    not finite)."""
+    n = y.size
+    for i in range(n):
+        ytmp[i] = y[i] + h * f[i]
+    rhs(model, t_new, ytmp, modes, params, K[1], work)
+    s = 0.0
+    nan_probe = 0.0
+    for i in range(n):
+        fi = f[i]
+        d = K[1, i] - fi
+        yn = y[i] + h * (fi + 0.5 * d)
+        y_new[i] = yn
+        nan_probe += 0.0 * yn
+        K[0, i] = fi
+        K[1, i] = fi + _CS1 * d
+        K[2, i] = fi + _CS2 * d
+        K[3, i] = fi + _CS3 * d
+        K[4, i] = fi + _CS4 * d
+        K[5, i] = fi + _CS5 * d
+        K[6, i] = fi + _CS6 * d
+        sc = atol[i] + rtol * max(abs(y[i]), abs(yn))
+        r = 0.5 * h * d / sc
+        s += r * r
+    if not (nan_probe == 0.0):
+        return np.inf
+    return math.sqrt(s / n)
 
 
 @njit(inline="always", **_JIT)
@@ -375,7 +422,7 @@ def _dense_switch_weight(x):
 @njit(**_JIT)
 def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params, armed,
                    g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs, order,
-                   x_lin):
+                   x_lin, f_stale):
     """An armed event crossed in the accepted step [t, t_new = t + h] (y_new, K its end and
     stages, g_new = g(t_new, y_new)): move the step's end back to the earliest crossing t*.
 
@@ -390,9 +437,9 @@ def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params
 
     Returns (status, j_fire, t_new, h, f_stale, n_rhs): j_fire the event to handle at t_new
     (-1: none), h the step whose K serves the grid output up to t_new, f_stale when K[6] is not
-    f(t_new, y_new).  On return g_new holds g(t_new, y_new) and work what events left there."""
+    f(t_new, y_new).  f_stale on entry: K[6] of the step is not f(t_new, y_new) (a micro-step); a re-take
+    replaces it by a DOPRI5 step.  On return g_new holds g(t_new, y_new) and work what events left there."""
     ne = g_new.size
-    f_stale = False
     fresh = False
     for sweep in range(2):
         if sweep == 1:
@@ -435,6 +482,7 @@ def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params
         h = t_new - t
         _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
         n_rhs += STAGE_RHS
+        f_stale = False
         for i in range(y.size):
             if not math.isfinite(y_new[i]):
                 return NONFINITE_STATE, -1, t_new, h, False, n_rhs
@@ -507,7 +555,7 @@ def _handle_events(model, j_fire, t, y, modes, params, stats, armed, g_at, fire,
 # ---------------------------------------------------------------- driver
 @njit(**ALLOC)
 def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h0, h_max,
-              max_rhs, max_events, stats, y_out, switch_dense=True, anticipate=True):
+              max_rhs, max_events, stats, y_out, switch_dense=True, anticipate=True, micro=True):
     """Adaptive DOPRI5 integration of model ``model`` from (t0, y0) to t_end.
 
     Parameters
@@ -539,6 +587,9 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                          error estimate allows (default); False: always re-take the step.
     anticipate : bool    end a step just past a crossing predicted from g's values (_anticipate,
                          default); False: the step-size controller alone chooses every step.
+    micro : bool         an anticipated step <= MICRO_STEP_FRACTION of the controller's proposal is
+                         a micro-step (_micro_step) where its error estimate allows (default);
+                         False: every step is a DOPRI5 step.
 
     Returns
     -------
@@ -569,6 +620,13 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     within the next step, that step ends (1 + ANTICIPATE_MARGIN) past the predicted crossing, so that
     the crossing is located at x ~ 0.98, where the dense state is accurate enough to be taken; the
     step after it starts again from the controller's proposal.  This only shortens steps.
+
+    Micro-steps: an anticipated step of at most MICRO_STEP_FRACTION of the controller's proposal
+    (in the reel stick-slip, the tether that goes taut again ~1e-9 s after it went slack and its
+    reel stopped) is first tried as a Heun-Euler step (_micro_step: one rhs evaluation instead of
+    six); it is taken when its Euler error estimate is <= MICRO_ERR_MAX, i.e. 1000 times inside the
+    tolerance that a DOPRI5 step must meet, and is otherwise replaced by a DOPRI5 step of the same
+    size.  It leaves the step-size controller's state (proposal, previous error) as it was.
     """
     n = y0.size
     n_out = t_out.size
@@ -661,20 +719,35 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         if cut:
             h_abs = max(h_pred, min_step)
         h_pred = -1.0
-        status, t_new, h, h_abs, err_step, n_rhs, rej = _attempt_step(
-            model, t, h_abs, target, min_step, y, f, modes, params, K, ytmp, y_new, work,
-            rtol, atol, err_old, max_rhs, n_rhs)
-        n_rej += rej
-        err_old = err_step
-        if status != OK:
-            break
-        if cut and rej == 0 and h_abs < h_ctrl:
-            h_abs = h_ctrl                  # a step cut short by the anticipation: the proposal before it
+        is_micro = False
+        if (micro and cut and h_abs <= MICRO_STEP_FRACTION * h_ctrl
+                and not (max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs)):
+            t_new = t + h_abs
+            if t_new >= target:
+                t_new = target
+            h = t_new - t
+            err_step = _micro_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work,
+                                   rtol, atol)
+            n_rhs += MICRO_RHS
+            is_micro = err_step <= MICRO_ERR_MAX    # else (or not finite): a DOPRI5 step instead
+        if is_micro:
+            h_abs = h_ctrl                  # the controller's state is left as it was
+        else:
+            status, t_new, h, h_abs, err_step, n_rhs, rej = _attempt_step(
+                model, t, h_abs, target, min_step, y, f, modes, params, K, ytmp, y_new, work,
+                rtol, atol, err_old, max_rhs, n_rhs)
+            n_rej += rej
+            err_old = err_step
+            if status != OK:
+                break
+            if cut and rej == 0 and h_abs < h_ctrl:
+                h_abs = h_ctrl              # a step cut short by the anticipation: the proposal before it
 
         # ---- projection, then events on the accepted step (modes held fixed)
-        fresh = not post_step(model, y_new, params)      # K[6] = f(t_new, y_new) was the last rhs
+        # fresh: K[6] = f(t_new, y_new) was the last rhs (a DOPRI5 step)
+        fresh = not post_step(model, y_new, params) and not is_micro
         j_fire = -1
-        f_stale = False                                    # K[6] is not f(t_new, y_new)
+        f_stale = is_micro                                 # K[6] is not f(t_new, y_new)
         if ne > 0:
             events(model, t_new, y_new, modes, params, g_new, work, fresh)
             crossed = False
@@ -685,7 +758,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                 status, j_fire, t_new, h, f_stale, n_rhs = _end_at_switch(
                     model, t, h, t_new, err_step, switch_dense, y, f, K, modes, params, armed,
                     g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs,
-                    order, x_lin)
+                    order, x_lin, f_stale)
                 if status != OK:
                     break
             fresh = True                                   # events(t_new, y_new) was the last call
@@ -822,7 +895,7 @@ class Solution:
 
 def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None,
           rtol=1e-6, atol=1e-9, h0=0.0, h_max=0.0, max_rhs=0, max_events=-1, stats=None,
-          switch_dense=True, anticipate=True):
+          switch_dense=True, anticipate=True, micro=True):
     """Convenience wrapper around :func:`integrate` (not jitted). Converts arguments to
     the canonical dtypes (one numba specialisation), broadcasts a scalar atol, defaults
     t_out to [t0, t_end], modes to int64 zeros(1) and stats to zeros(4); copies modes."""
@@ -842,6 +915,6 @@ def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=
                                         float(t_end), t_stops, t_out, float(rtol), atol,
                                         float(h0), float(h_max), int(max_rhs),
                                         int(max_events), stats, y_out, bool(switch_dense),
-                                        bool(anticipate))
+                                        bool(anticipate), bool(micro))
     return Solution(int(st), float(tr), int(na), int(nr), int(nf), int(nev), t_out, y_out,
                     modes, stats)
