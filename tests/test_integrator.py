@@ -449,6 +449,32 @@ def test_micro_step_is_heun_and_its_dense_output_the_quadratic_interpolant():
     assert 7.0 < errs[0] / errs[1] < 9.0 and 7.0 < errs[1] / errs[2] < 9.0
 
 
+def test_recurrence_prediction_needs_two_agreeing_intervals_of_the_same_kind():
+    # firings newest first: ..., 10.0 (long interval 5e-3 after 9.995), 10.0 + 1e-9 (short) -> the next
+    # firing is predicted one long interval after the newest: 10.000000001 + 5e-3
+    m = dopri5.ANTICIPATE_MARGIN
+    t1 = 10.0 + 1e-9
+    periodic = np.array([[t1, 10.0, 10.0 - 5e-3 + 1e-9, 10.0 - 5e-3, 10.0 - 10e-3 + 1e-9]])
+    armed = np.array([True])
+    t = 10.002
+    h = dopri5._anticipate_recurrence(armed, periodic, t, -1.0)
+    assert h == pytest.approx((t1 + (periodic[0, 1] - periodic[0, 2]) - t) * (1 + m), rel=1e-9)
+    assert dopri5._anticipate_recurrence(armed, periodic, t, 1e-4) == 1e-4        # an earlier one stays
+    assert dopri5._anticipate_recurrence(np.array([False]), periodic, t, -1.0) == -1.0
+    drifting = periodic.copy()
+    drifting[0, 4] -= 0.02 * 5e-3                   # the long intervals differ by 2 % > RECUR_TOL
+    assert dopri5._anticipate_recurrence(armed, drifting, t, -1.0) == -1.0
+    young = periodic.copy()
+    young[0, 4] = np.nan                            # fewer than five firings
+    assert dopri5._anticipate_recurrence(armed, young, t, -1.0) == -1.0
+    assert dopri5._anticipate_recurrence(armed, periodic, 10.006, -1.0) == -1.0    # predicted time passed
+    fire = np.array([True, False])
+    tf = np.full((2, dopri5.N_RECUR), np.nan)
+    for tk in (1.0, 2.0, 3.0):
+        dopri5._record_firings(fire, tk, tf)
+    assert list(tf[0, :3]) == [3.0, 2.0, 1.0] and np.isnan(tf[0, 3:]).all() and np.isnan(tf[1]).all()
+
+
 def test_core_kernels_are_compiled_without_reference_counting():
     # mc/core/jit.py: every kernel but the two allocating drivers is compiled with _nrt=False (a call
     # between NRT kernels costs an atomic incref/decref per array argument, ~50 ns); a new kernel

@@ -45,6 +45,8 @@ DENSE_SWITCH_ERR = 0.01    # dense state at a switch when its error bound is <= 
 RETAKE_MARGIN = 0.01       # otherwise re-take the step to (1 + this) (t* - t) and locate again
 ANTICIPATE_MARGIN = 0.02   # a step towards a predicted crossing ends (1 + this) past it
 ANTICIPATE_FD = 1e-3       # after a switch, g' by a forward difference over this fraction of the step
+RECUR_TOL = 0.01           # a recurring event's interval is predicted when its last two agree to this
+N_RECUR = 5                # firing times kept per event for the recurrence prediction
 STAGE_RHS = 6              # rhs evaluations per step attempt (FSAL)
 MICRO_STEP_FRACTION = 1e-3  # an anticipated step <= this x the controller's proposal is a micro-step
 MICRO_ERR_MAX = 1e-3       # a micro-step is accepted when its Euler error estimate is <= this
@@ -516,6 +518,42 @@ def _anticipate(armed, g0, g1, dt, ahead):
 
 
 @njit(**_JIT)
+def _anticipate_recurrence(armed, t_fire, t, h_pred):
+    """Anticipated step from the recurrence of an event's firings: t_fire[k, 0..4] are the last five
+    firing times of event k, newest first.  An event that alternates between two kinds of interval
+    (a tether's slack switch, then its taut switch ~1e-9 s later when the slack stopped its reel, then
+    the next slack switch a few ms later: the reel stick-slip) is predicted to fire again at
+    t_fire[k, 0] + (t_fire[k, 1] - t_fire[k, 2]), the interval of the same kind before, where that
+    interval and the one of the same kind before it agree to RECUR_TOL (in the stick-slip they agree
+    to 0.2 % in nine cycles of ten, docs/MODEL.md).  Returns min(h_pred, the step from t to just past
+    the earliest such prediction, (1 + ANTICIPATE_MARGIN) (t_pred - t)), h_pred < 0 meaning none yet.
+    Like _anticipate it only shortens steps and costs no accuracy when wrong."""
+    for k in range(armed.size):
+        if not armed[k]:
+            continue
+        i_same = t_fire[k, 1] - t_fire[k, 2]
+        i_before = t_fire[k, 3] - t_fire[k, 4]
+        if not (i_same > 0.0 and i_before > 0.0) or abs(i_same - i_before) > RECUR_TOL * i_same:
+            continue                            # fewer than five firings (NaN) or not recurring
+        dt = t_fire[k, 0] + i_same - t
+        if dt > 0.0:
+            hp = dt * (1.0 + ANTICIPATE_MARGIN)
+            if h_pred < 0.0 or hp < h_pred:
+                h_pred = hp
+    return h_pred
+
+
+@njit(**_JIT)
+def _record_firings(fire, t, t_fire):
+    """Shift in t as the newest firing time of every event handled at t (fire[k])."""
+    for k in range(fire.size):
+        if fire[k]:
+            for m in range(t_fire.shape[1] - 1, 0, -1):
+                t_fire[k, m] = t_fire[k, m - 1]
+            t_fire[k, 0] = t
+
+
+@njit(**_JIT)
 def _anticipate_after_switch(model, t, y, f, modes, params, armed, g_cur, g_tmp, ytmp, work, dt):
     """_anticipate right after a switch, where g has no history in the new modes: g at t + dt on the
     Euler step y + dt f (dt a small fraction of the next step, ANTICIPATE_FD) stands for g(t + dt)
@@ -619,7 +657,10 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     (after a switch: at t and on the Euler step over ANTICIPATE_FD of the next step) crosses zero
     within the next step, that step ends (1 + ANTICIPATE_MARGIN) past the predicted crossing, so that
     the crossing is located at x ~ 0.98, where the dense state is accurate enough to be taken; the
-    step after it starts again from the controller's proposal.  This only shortens steps.
+    step after it starts again from the controller's proposal.  An event whose firings recur with
+    two alternating intervals (_anticipate_recurrence: the reel stick-slip) is predicted one interval
+    of the same kind after its last firing, and the smaller of the two predictions is taken.  This
+    only shortens steps.
 
     Micro-steps: an anticipated step of at most MICRO_STEP_FRACTION of the controller's proposal
     (in the reel stick-slip, the tether that goes taut again ~1e-9 s after it went slack and its
@@ -666,6 +707,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     work = np.empty(max(_n_work(model), 1))
     order = np.zeros(ne1, dtype=np.int64)            # scratch of _earliest_crossing
     x_lin = np.zeros(ne1)
+    t_fire = np.full((ne1, N_RECUR), np.nan)         # last firing times per event, newest first
 
     for i in range(n):
         y[i] = y0[i]
@@ -789,6 +831,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             if status != OK:
                 break
             handled = True
+            if anticipate:
+                _record_firings(fire, t, t_fire)
         # ---- stop handlers
         while i_stop < n_stops and t_stops[i_stop] <= t:
             on_stop(model, i_stop, t, y, modes, params)
@@ -816,6 +860,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             if anticipate and ne > 0:
                 h_pred = _anticipate_after_switch(model, t, y, f, modes, params, armed, g_cur, g_tmp,
                                                   ytmp, work, ANTICIPATE_FD * h_abs)
+                h_pred = _anticipate_recurrence(armed, t_fire, t, h_pred)
         elif ne > 0:
             if f_stale:
                 # moved back to a switch that the state taken there has not crossed: derivative
@@ -825,6 +870,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
                 armed[k] = g_new[k] > 0.0
             if anticipate:
                 h_pred = _anticipate(armed, g_cur, g_new, h, 0.0)
+                h_pred = _anticipate_recurrence(armed, t_fire, t, h_pred)
             for k in range(ne):
                 g_cur[k] = g_new[k]
 
