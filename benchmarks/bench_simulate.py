@@ -118,7 +118,9 @@ def _events_loop(ts, ys, modes, params, n_rep):
     return acc
 
 
-def ns_per_call(loop, ts, ys, modes, params, target_s=0.25):
+def ns_per_call(loop, ts, ys, modes, params, target_s=0.25, repeat=5):
+    """ns per call: the repetition count calibrated to target_s of CPU, then the best of ``repeat``
+    timings at that count (a single timing on this shared machine varied by up to 1.7x between runs)."""
     loop(ts[:2], ys[:2], modes, params, 1)                    # compile
     n_rep = 1
     while True:
@@ -126,8 +128,13 @@ def ns_per_call(loop, ts, ys, modes, params, target_s=0.25):
         loop(ts, ys, modes, params, n_rep)
         dt = time.thread_time() - t0
         if dt > target_s or n_rep > 1 << 20:
-            return dt / (n_rep * len(ts)) * 1e9
+            break
         n_rep *= 4
+    for _ in range(repeat - 1):
+        t0 = time.thread_time()
+        loop(ts, ys, modes, params, n_rep)
+        dt = min(dt, time.thread_time() - t0)
+    return dt / (n_rep * len(ts)) * 1e9
 
 
 def grid_states(case, setup):
