@@ -96,11 +96,11 @@ def _real_steps(ts, ys, modes, params, hs):
 
 
 @njit(**_JIT)
-def _loop_err(ys, yn, Ks, hs, rtol, atol, n_rep):
+def _loop_err(ys, yn, Ks, hs, rtol, atol, sq, n_rep):
     acc = 0.0
     for _ in range(n_rep):
         for i in range(ys.shape[0]):
-            acc += dp._error_norm(ys[i], yn[i], Ks[i], hs[i], rtol, atol)
+            acc += dp._error_norm(ys[i], yn[i], Ks[i], hs[i], rtol, atol, sq)
     return acc
 
 
@@ -251,7 +251,8 @@ def main(argv=None) -> int:
         ("geo_rhs", ns_per_call(_loop_rhs, base, m, T), 6),
         ("_dp_step (6 rhs + combos)", ns_per_call(_loop_dp, base, m, T), 1),
         ("combos (+6 nan rhs)", ns_per_call(_loop_combos, base, m, T), 0),
-        ("_error_norm", ns_per_call(_loop_err, (ys8, yn, Ks, hs8, case.rtol, setup.atol), N_HOT, T), 1),
+        ("_error_norm", ns_per_call(_loop_err, (ys8, yn, Ks, hs8, case.rtol, setup.atol, np.empty(ys8.shape[1])),
+                                    N_HOT, T), 1),
         ("geo_post_step (drift check)", ns_per_call(_loop_post, base, m, T), 1),
         ("orthonormalize (one DCM)", ns_per_call(_loop_orth, base, m, T), 0),
         ("geo_events (fresh)", ns_per_call(_loop_events, base, m, T), 1),

@@ -148,23 +148,25 @@ def _micro_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work, r
 
 
 @njit(inline="always", **_JIT)
-def _error_norm(y, y_new, K, h, rtol, atol):
+def _error_norm(y, y_new, K, h, rtol, atol, sq):
     """RMS norm of the embedded error estimate h*sum E_i k_i scaled by
     sc_i = atol_i + rtol*max(|y_i|, |y_new_i|)  (HNW eq. (4.11); SciPy rk.py).
-    Returns inf if y_new is not finite (checked once after the branch-free loop:
-    0 * y_new_i is NaN exactly when y_new_i is not finite)."""
+    Two passes: the scaled squares into the scratch sq (n floats; a loop LLVM vectorises, divisions
+    included, under error_model="numpy"), then their sum, in index order.  Returns inf if y_new is
+    not finite (then the sum is not finite either: 0 * y_new_i is NaN exactly when y_new_i is not)."""
     n = y.size
-    s = 0.0
-    nan_probe = 0.0
     for i in range(n):
         yn = y_new[i]
-        nan_probe += 0.0 * yn
+        a = abs(y[i])
+        b = abs(yn)
         e = h * (_E1 * K[0, i] + _E3 * K[2, i] + _E4 * K[3, i] + _E5 * K[4, i]
                  + _E6 * K[5, i] + _E7 * K[6, i])
-        sc = atol[i] + rtol * max(abs(y[i]), abs(yn))
-        r = e / sc
-        s += r * r
-    if not (nan_probe == 0.0):
+        r = e / (atol[i] + rtol * (a if a > b else b))
+        sq[i] = r * r + 0.0 * yn
+    s = 0.0
+    for i in range(n):
+        s += sq[i]
+    if not math.isfinite(s):
         return np.inf
     return math.sqrt(s / n)
 
@@ -324,7 +326,7 @@ def _attempt_step(model, t, h_abs, target, min_step, y, f, modes, params, K, ytm
         h = t_new - t
         _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
         n_rhs += STAGE_RHS
-        err = _error_norm(y, y_new, K, h, rtol, atol)
+        err = _error_norm(y, y_new, K, h, rtol, atol, ytmp)
         if not math.isfinite(err):
             # NaN/inf somewhere in the stages: strong reduction, fail only on underflow
             n_rej += 1
@@ -488,7 +490,7 @@ def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params
         for i in range(y.size):
             if not math.isfinite(y_new[i]):
                 return NONFINITE_STATE, -1, t_new, h, False, n_rhs
-        err = _error_norm(y, y_new, K, h, rtol, atol)
+        err = _error_norm(y, y_new, K, h, rtol, atol, ytmp)
         fresh = not post_step(model, y_new, params)
         if not switch_dense:
             events(model, t_new, y_new, modes, params, g_new, work, fresh)
