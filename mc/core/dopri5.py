@@ -152,7 +152,9 @@ def _error_norm(y, y_new, K, h, rtol, atol, sq):
     """RMS norm of the embedded error estimate h*sum E_i k_i scaled by
     sc_i = atol_i + rtol*max(|y_i|, |y_new_i|)  (HNW eq. (4.11); SciPy rk.py).
     Two passes: the scaled squares into the scratch sq (n floats; a loop LLVM vectorises, divisions
-    included, under error_model="numpy"), then their sum, in index order.  Returns inf if y_new is
+    included, under error_model="numpy"), then their sum in four interleaved partial sums (component
+    4 m + r into sum r, then (s0 + s1) + (s2 + s3)): a fixed order, independent of the machine's
+    vector width, with four independent addition chains instead of one.  Returns inf if y_new is
     not finite (then the sum is not finite either: 0 * y_new_i is NaN exactly when y_new_i is not)."""
     n = y.size
     for i in range(n):
@@ -163,9 +165,19 @@ def _error_norm(y, y_new, K, h, rtol, atol, sq):
                  + _E6 * K[5, i] + _E7 * K[6, i])
         r = e / (atol[i] + rtol * (a if a > b else b))
         sq[i] = r * r + 0.0 * yn
-    s = 0.0
-    for i in range(n):
-        s += sq[i]
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    n4 = n - n % 4
+    for i in range(0, n4, 4):
+        s0 += sq[i]
+        s1 += sq[i + 1]
+        s2 += sq[i + 2]
+        s3 += sq[i + 3]
+    for i in range(n4, n):
+        s0 += sq[i]
+    s = (s0 + s1) + (s2 + s3)
     if not math.isfinite(s):
         return np.inf
     return math.sqrt(s / n)
