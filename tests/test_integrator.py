@@ -475,7 +475,7 @@ def test_recurrence_prediction_needs_two_agreeing_intervals_of_the_same_kind():
     assert list(tf[0, :3]) == [3.0, 2.0, 1.0] and np.isnan(tf[0, 3:]).all() and np.isnan(tf[1]).all()
 
 
-def test_core_kernels_are_compiled_without_reference_counting():
+def test_core_kernels_are_compiled_without_reference_counting_or_zero_division_tests():
     # mc/core/jit.py: every kernel but the two allocating drivers is compiled with _nrt=False (a call
     # between NRT kernels costs an atomic incref/decref per array argument, ~50 ns); a new kernel
     # decorated with plain @njit(cache=True) would silently bring that cost back
@@ -489,4 +489,7 @@ def test_core_kernels_are_compiled_without_reference_counting():
             if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
                 seen.add(name)
                 assert obj.targetoptions.get("_nrt", True) is (name in allocating), (mod.__name__, name)
+                # no per-division zero test (it blocks vectorisation; the core reports NaN/inf as
+                # NONFINITE_STATE instead of raising)
+                assert obj.targetoptions.get("error_model") == "numpy", (mod.__name__, name)
     assert allocating <= seen and {"geo_rhs", "geo_event_one", "_locate", "rhs", "harmonic_rhs"} <= seen
