@@ -262,3 +262,32 @@ def test_stick_slip_micro_steps_keep_the_switches(base, program):
     scaled = np.abs(ya - yb) / (setup.atol + base.rtol * np.abs(yb))
     assert scaled.max() < 10.0
     assert ra[4] < 0.85 * rb[4]                                              # rhs evaluations
+
+
+def test_grid_channels_equal_the_per_state_kernels(base, program):
+    """grid_channels (one kernel call for the whole output grid, as derived_channels uses it) gives bit for
+    bit what the per-state kernels give row by row (alpha_angles_of, the tether lengths, the tension law
+    (4.2), formation_spin), and leaves rows that are not finite untouched."""
+    setup = build_setup(base, program)
+    t_out = np.linspace(0.0, 30.0, 31)
+    y_out = np.empty((t_out.size, g.N_STATE))
+    stats = np.zeros(g.N_STATS)
+    g.init_stats(stats)
+    integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 30.0,
+              np.array([base.t_e_s]), t_out, base.rtol, setup.atol, -1.0, -1.0, 0, -1, stats, y_out)
+    y_out[7, 3] = np.nan
+    n = t_out.size
+    ang, side, T = np.full((n, 9), -7.0), np.full((n, 3), -7.0), np.full((n, 3), -7.0)
+    om, om_rel = np.full(n, -7.0), np.full(n, -7.0)
+    g.grid_channels(y_out, setup.params, setup.n_hat_orbit, np.zeros(g.N_WORK), ang, side, T, om, om_rel)
+    work = np.zeros(g.N_WORK)
+    for i in range(n):
+        if i == 7:
+            assert (ang[i] == -7.0).all() and (side[i] == -7.0).all() and om[i] == -7.0
+            continue
+        y = y_out[i]
+        np.testing.assert_array_equal(ang[i], g.alpha_angles_of(y, setup.params, work))
+        np.testing.assert_array_equal(side[i], work[g.W_LEN:g.W_LEN + 3])
+        L = y[g.OFF_REEL:g.OFF_REEL + 6:2]
+        np.testing.assert_array_equal(T[i], setup.params[g.P_CS] * np.maximum(side[i] - L, 0.0) / L)
+        assert (om[i], om_rel[i]) == g.formation_spin(y, setup.params, setup.n_hat_orbit)

@@ -671,6 +671,34 @@ def alpha_angles_of(y, params, work):
 
 
 @njit(**KERNEL)
+def grid_channels(y_out, params, n_hat_orbit, work, ang, side, tension, omega, omega_rel):
+    """Derived channels on the output grid, one call for all rows: for every row i of y_out whose entries
+    are all finite, ang[i] = the nine angles of alpha_angles (rad), side[i] = |Delta r_k| (m),
+    tension[i] = C_s max(|Delta r_k| - L_k, 0) / L_k (N, (4.2) as if taut), omega[i], omega_rel[i] =
+    formation_spin (1/s).  Other rows are left as they are.  work: scratch (N_WORK)."""
+    n = y_out.shape[1]
+    for i in range(y_out.shape[0]):
+        y = y_out[i]
+        finite = True
+        for j in range(n):
+            if not math.isfinite(y[j]):
+                finite = False
+                break
+        if not finite:
+            continue
+        tether_geometry(y, params, work)
+        alpha_angles(y, params, work, ang[i], True)
+        for k in range(3):
+            s = work[W_LEN + k]
+            L = y[OFF_REEL + 2 * k]
+            side[i, k] = s
+            tension[i, k] = params[P_CS] * max(s - L, 0.0) / L
+        w, w_rel = formation_spin(y, params, n_hat_orbit)
+        omega[i] = w
+        omega_rel[i] = w_rel
+
+
+@njit(**KERNEL)
 def geo_observe(t, y, modes, params, stats, work, fresh=False):
     """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...),
     the reel demand of (4.5) while a reel pays out, and the extremes of the current output interval

@@ -155,16 +155,8 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
     T = np.full((n, 3), np.nan)
     om = np.full(n, np.nan)
     om_rel = np.full(n, np.nan)
-    Cs = setup.params[g.P_CS]
-    ok = np.all(np.isfinite(y_out), axis=1)
-    for i in np.flatnonzero(ok):
-        y = y_out[i]
-        g.tether_geometry(y, setup.params, work)
-        ang[i] = g.alpha_angles_of(y, setup.params, work)
-        side[i] = work[g.W_LEN:g.W_LEN + 3]
-        L = y[g.OFF_REEL:g.OFF_REEL + 6:2]
-        T[i] = Cs * np.maximum(side[i] - L, 0.0) / L
-        om[i], om_rel[i] = g.formation_spin(y, setup.params, setup.n_hat_orbit)
+    g.grid_channels(np.ascontiguousarray(y_out, dtype=np.float64), setup.params,
+                    np.ascontiguousarray(setup.n_hat_orbit, dtype=np.float64), work, ang, side, T, om, om_rel)
     return dict(alpha=np.degrees(ang[:, 0:3]), alpha_prev=np.degrees(ang[:, 3:6]),
                 wrap_back=np.degrees(ang[:, 6:9]), side=side, T=T, omega=om, omega_rel=om_rel)
 
