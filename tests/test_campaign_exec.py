@@ -302,16 +302,36 @@ def test_cli_run_and_rerun(spec, tmp_path, capsys, monkeypatch):
     assert len(pd.read_parquet(hist)) == 21
 
 
+_RUN_TIMES: list = []
+
+
+@dataclass(frozen=True)
+class _TimedRunner(FakeRunner):
+    """FakeRunner that records (run id, start, end) of every run (threads backend: one shared list)."""
+
+    def __call__(self, case):
+        import time
+        from mc.campaign.fake import run_id_of
+        t0 = time.perf_counter()
+        out = FakeRunner.__call__(self, case)
+        _RUN_TIMES.append((run_id_of(case), t0, time.perf_counter()))
+        return out
+
+
 def test_slow_chunk_does_not_idle_the_other_worker(spec, tmp_path):
-    """Dynamic dispatch: while one worker sits in a 2 s run, the other takes the remaining chunks."""
-    import time
-    runner = FakeRunner(sleep_s=0.05, slow_ids=frozenset({0}), slow_s=2.0)
-    t0 = time.perf_counter()
+    """Dynamic dispatch: while one worker sits in a 2 s run, the other takes the remaining chunks.
+    Judged by what ran during the slow run, not by the campaign's wall time (which a loaded machine
+    stretches): with static halves the other worker could finish at most its own 20 runs meanwhile,
+    with dynamic dispatch it does nearly all the other 38 (38 x 0.05 s = 1.9 s < 2 s)."""
+    _RUN_TIMES.clear()
+    runner = _TimedRunner(sleep_s=0.05, slow_ids=frozenset({0}), slow_s=2.0)
     res = run(spec, tmp_path / "c", n=40, chunk_size=2, jobs=2, backend="threads", runner=runner)
-    wall = time.perf_counter() - t0
     assert res.complete
-    # static halves would take 2.0 + 19 * 0.05 = 2.95 s; dynamic dispatch about max(2.05, 1.9) s
-    assert wall < 2.6, wall
+    times = {rid: (a, b) for rid, a, b in _RUN_TIMES if rid >= 0}   # -1: a call on the base case
+    assert sorted(times) == list(range(40))
+    slow_start, slow_end = times[0]
+    during = [rid for rid, (a, b) in times.items() if rid != 0 and slow_start <= a and b <= slow_end]
+    assert len(during) >= 25, sorted(during)
 
 
 def test_saltelli_campaign_manifest(spec, tmp_path):
