@@ -213,6 +213,26 @@ def test_reel_force_saturates_at_the_case_limits(base, program, U_min, U_max):
     assert sum(v > 0 for v in seen.values()) >= (1 if U_min == -math.inf else 2)
 
 
+def _stick_slip_window(base, setup, switch_dense=True, micro=True):
+    """paper_table's first 20 s (~2e4 reel stick-slip switches): (integrate's result tuple, stats, y(20 s))."""
+    stats = np.zeros(g.N_STATS)
+    g.init_stats(stats)
+    y_out = np.empty((1, g.N_STATE))
+    res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 20.0,
+                    np.array([base.t_e_s]), np.array([20.0]), base.rtol, setup.atol, -1.0, -1.0, 0, -1,
+                    stats, y_out, switch_dense, True, micro)
+    return res, stats, y_out[0].copy()
+
+
+def _assert_same_switches(ra, sa, rb, sb):
+    """Two runs of _stick_slip_window: both succeeded, with the same switches (1 %), snap load (1e-3) and
+    reel stops (1 %)."""
+    assert ra[0] == rb[0] == 0
+    assert ra[5] > 10_000 and abs(ra[5] - rb[5]) <= 0.01 * rb[5]          # located switches
+    assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)            # the snap load
+    assert sa[g.S_LOCKS] == pytest.approx(sb[g.S_LOCKS], rel=0.01)
+
+
 def test_stick_slip_switch_states_dense_vs_retaken(base, program):
     """paper_table's first 20 s hold ~2e4 reel stick-slip switches.  Taking the state at a switch from
     the dense output where its error bound allows (default) and re-taking every switch step (the
@@ -220,20 +240,8 @@ def test_stick_slip_switch_states_dense_vs_retaken(base, program):
     (The state itself is not compared: 2e4 switches amplify any difference far beyond the tolerance,
     and do so the same way for a tolerance change; docs/MODEL.md "Numerical soundness".)"""
     setup = build_setup(base, program)
-    out = []
-    for dense in (True, False):
-        stats = np.zeros(g.N_STATS)
-        g.init_stats(stats)
-        y_out = np.empty((1, g.N_STATE))
-        res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 20.0,
-                        np.array([base.t_e_s]), np.array([20.0]), base.rtol, setup.atol, -1.0, -1.0, 0, -1,
-                        stats, y_out, dense)
-        out.append((res, stats))
-    (ra, sa), (rb, sb) = out
-    assert ra[0] == rb[0] == 0
-    assert ra[5] > 10_000 and abs(ra[5] - rb[5]) <= 0.01 * rb[5]          # located switches
-    assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)            # the snap load
-    assert sa[g.S_LOCKS] == pytest.approx(sb[g.S_LOCKS], rel=0.01)
+    (ra, sa, _), (rb, sb, _) = (_stick_slip_window(base, setup, switch_dense=dense) for dense in (True, False))
+    _assert_same_switches(ra, sa, rb, sb)
     assert ra[4] < 0.7 * rb[4]                                               # rhs evaluations
 
 
@@ -242,20 +250,8 @@ def test_stick_slip_micro_steps_keep_the_switches(base, program):
     tether's slack switch, where its reel stops, to its taut switch as one Heun-Euler step): the same
     switches and snap load, fewer rhs evaluations (docs/MODEL.md "Numerical soundness")."""
     setup = build_setup(base, program)
-    out = []
-    for micro in (True, False):
-        stats = np.zeros(g.N_STATS)
-        g.init_stats(stats)
-        y_out = np.empty((1, g.N_STATE))
-        res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 20.0,
-                        np.array([base.t_e_s]), np.array([20.0]), base.rtol, setup.atol, -1.0, -1.0, 0, -1,
-                        stats, y_out, True, True, micro)
-        out.append((res, stats, y_out[0].copy()))
-    (ra, sa, ya), (rb, sb, yb) = out
-    assert ra[0] == rb[0] == 0
-    assert ra[5] > 10_000 and abs(ra[5] - rb[5]) <= 0.01 * rb[5]          # located switches
-    assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)            # the snap load
-    assert sa[g.S_LOCKS] == pytest.approx(sb[g.S_LOCKS], rel=0.01)
+    (ra, sa, ya), (rb, sb, yb) = (_stick_slip_window(base, setup, micro=micro) for micro in (True, False))
+    _assert_same_switches(ra, sa, rb, sb)
     assert sa[g.S_SLACK_ALL] == pytest.approx(sb[g.S_SLACK_ALL], rel=0.01)
     # after 2e4 switches the states differ by a fraction of the error weights (measured 0.26: the same
     # 21030 switches either way); a wrong micro-step would put the two on different switch sequences
