@@ -475,6 +475,27 @@ def test_recurrence_prediction_needs_two_agreeing_intervals_of_the_same_kind():
     assert list(tf[0, :3]) == [3.0, 2.0, 1.0] and np.isnan(tf[0, 3:]).all() and np.isnan(tf[1]).all()
 
 
+def test_step_trace_records_every_accepted_step():
+    # harmonic zero crossings with a trace: one row per accepted step (time increasing to t_end, the
+    # steps summing to the interval), the 32 located events at the ends of their steps, the rhs count
+    # increasing to the total, and the same solution as without a trace
+    kw = dict(modes=[1, 0], params=[1.0], rtol=1e-8, atol=1e-10, t_out=[200.0])
+    tr = np.full((5000, dopri5.N_TRACE), np.nan)
+    a = solve(MODEL_HARMONIC, [1.0, 0.0], 200.0, trace=tr, **kw)
+    b = solve(MODEL_HARMONIC, [1.0, 0.0], 200.0, **kw)
+    assert np.array_equal(a.y_out, b.y_out) and a.n_accepted == b.n_accepted < 5000
+    rows = tr[:a.n_accepted]
+    assert np.isnan(tr[a.n_accepted:]).all()
+    assert np.all(np.diff(rows[:, dopri5.TR_T]) > 0) and rows[-1, dopri5.TR_T] == 200.0
+    assert rows[:, dopri5.TR_H].sum() == pytest.approx(200.0, rel=1e-12)
+    ev = rows[:, dopri5.TR_EVENT]
+    assert (ev == 0).sum() == a.n_events == 32 and set(np.unique(ev)) == {-1.0, 0.0}
+    np.testing.assert_allclose(np.cos(rows[ev == 0, dopri5.TR_T]), 0.0, atol=1e-7)    # x = cos t crosses 0
+    assert np.all(np.diff(rows[:, dopri5.TR_RHS]) > 0) and rows[-1, dopri5.TR_RHS] <= a.n_rhs
+    assert rows[:, dopri5.TR_REJECTED].sum() == a.n_rejected
+    assert ((rows[:, dopri5.TR_FLAGS].astype(int) & int(dopri5.TRF_ANTICIPATED)) != 0).sum() > 16
+
+
 def test_core_kernels_are_compiled_without_reference_counting_or_zero_division_tests():
     # mc/core/jit.py: every kernel but the two allocating drivers is compiled with _nrt=False (a call
     # between NRT kernels costs an atomic incref/decref per array argument, ~50 ns); a new kernel

@@ -53,6 +53,20 @@ MICRO_ERR_MAX = 1e-3       # a micro-step is accepted when its Euler error estim
 MICRO_RHS = 1              # rhs evaluations of a micro-step (f at its start is the FSAL stage)
 _H1_EXPONENT = 1.0 / (_tb.ERROR_ORDER + 1)   # initial-step formula, HNW II.4 (4.14)
 
+# ---- step trace (integrate(..., trace=...)): one row per accepted step, these columns
+TR_T = 0                   # s, time at the end of the step (at a switch: the switch)
+TR_H = 1                   # s, the step taken (to its switch, where one ended it)
+TR_H_CTRL = 2              # s, the step-size controller's proposal for it
+TR_EVENT = 3               # the event located at its end, -1 if none
+TR_FLAGS = 4               # sum of TRF_* below
+TR_RHS = 5                 # rhs evaluations so far (before the handlers at its end)
+TR_ERR = 6                 # its scaled error estimate (a micro-step's: the Euler estimate)
+TR_REJECTED = 7            # attempts rejected before it was accepted
+N_TRACE = 8
+TRF_ANTICIPATED = 1.0      # shortened to a predicted crossing
+TRF_MICRO = 2.0            # a micro-step
+TRF_RETAKEN = 4.0          # re-taken to just past its switch
+
 # Tableau entries as Python floats: numba freezes them as compile-time constants.
 _C2, _C3, _C4, _C5 = (float(_tb.C[i]) for i in (1, 2, 3, 4))
 _A21 = float(_tb.A[1, 0])
@@ -607,7 +621,8 @@ def _handle_events(model, j_fire, t, y, modes, params, stats, armed, g_at, fire,
 # ---------------------------------------------------------------- driver
 @njit(**ALLOC)
 def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h0, h_max,
-              max_rhs, max_events, stats, y_out, switch_dense=True, anticipate=True, micro=True):
+              max_rhs, max_events, stats, y_out, switch_dense=True, anticipate=True, micro=True,
+              trace=None):
     """Adaptive DOPRI5 integration of model ``model`` from (t0, y0) to t_end.
 
     Parameters
@@ -642,6 +657,9 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
     micro : bool         an anticipated step <= MICRO_STEP_FRACTION of the controller's proposal is
                          a micro-step (_micro_step) where its error estimate allows (default);
                          False: every step is a DOPRI5 step.
+    trace : None or float64[m, N_TRACE]
+                         diagnostics: row k describes accepted step k (columns TR_*) for the first
+                         m steps; None (default): nothing recorded.
 
     Returns
     -------
@@ -776,6 +794,7 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             h_abs = max(h_pred, min_step)
         h_pred = -1.0
         is_micro = False
+        rej = 0
         if (micro and cut and h_abs <= MICRO_STEP_FRACTION * h_ctrl
                 and not (max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs)):
             t_new = t + h_abs
@@ -804,6 +823,8 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         fresh = not post_step(model, y_new, params) and not is_micro
         j_fire = -1
         f_stale = is_micro                                 # K[6] is not f(t_new, y_new)
+        h_taken = h
+        t_begin = t
         if ne > 0:
             events(model, t_new, y_new, modes, params, g_new, work, fresh)
             crossed = False
@@ -831,6 +852,16 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
         for i in range(n):              # copies, not a swap of y and y_new: no refcounting per step
             y[i] = y_new[i]
             f[i] = K[6, i]
+        if trace is not None and n_acc < trace.shape[0]:
+            trace[n_acc, TR_T] = t
+            trace[n_acc, TR_H] = t - t_begin
+            trace[n_acc, TR_H_CTRL] = h_ctrl
+            trace[n_acc, TR_EVENT] = j_fire
+            trace[n_acc, TR_FLAGS] = ((TRF_ANTICIPATED if cut else 0.0) + (TRF_MICRO if is_micro else 0.0)
+                                      + (TRF_RETAKEN if h != h_taken else 0.0))
+            trace[n_acc, TR_RHS] = n_rhs
+            trace[n_acc, TR_ERR] = err_step
+            trace[n_acc, TR_REJECTED] = rej
         n_acc += 1
         if j_fire < 0:
             # at a switch observe sees the state once, after the handlers (below): the left
@@ -955,7 +986,7 @@ class Solution:
 
 def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None,
           rtol=1e-6, atol=1e-9, h0=0.0, h_max=0.0, max_rhs=0, max_events=-1, stats=None,
-          switch_dense=True, anticipate=True, micro=True):
+          switch_dense=True, anticipate=True, micro=True, trace=None):
     """Convenience wrapper around :func:`integrate` (not jitted). Converts arguments to
     the canonical dtypes (one numba specialisation), broadcasts a scalar atol, defaults
     t_out to [t0, t_end], modes to int64 zeros(1) and stats to zeros(4); copies modes."""
@@ -975,6 +1006,6 @@ def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=
                                         float(t_end), t_stops, t_out, float(rtol), atol,
                                         float(h0), float(h_max), int(max_rhs),
                                         int(max_events), stats, y_out, bool(switch_dense),
-                                        bool(anticipate), bool(micro))
+                                        bool(anticipate), bool(micro), trace)
     return Solution(int(st), float(tr), int(na), int(nr), int(nf), int(nev), t_out, y_out,
                     modes, stats)
