@@ -262,7 +262,7 @@ def test_stick_slip_micro_steps_keep_the_switches(base, program):
 
 def test_grid_channels_equal_the_per_state_kernels(base, program):
     """grid_channels (one kernel call for the whole output grid, as derived_channels uses it) gives bit for
-    bit what the per-state kernels give row by row (alpha_angles_of, the tether lengths, the tension law
+    bit what the per-state kernels give row by row (tether_geometry + alpha_angles, the tether lengths, the tension law
     (4.2), formation_spin), and leaves rows that are not finite untouched."""
     setup = build_setup(base, program)
     t_out = np.linspace(0.0, 30.0, 31)
@@ -282,7 +282,10 @@ def test_grid_channels_equal_the_per_state_kernels(base, program):
             assert (ang[i] == -7.0).all() and (side[i] == -7.0).all() and om[i] == -7.0
             continue
         y = y_out[i]
-        np.testing.assert_array_equal(ang[i], g.alpha_angles_of(y, setup.params, work))
+        g.tether_geometry(y, setup.params, work)
+        angles = np.empty(9)
+        g.alpha_angles(y, setup.params, work, angles, True)
+        np.testing.assert_array_equal(ang[i], angles)
         np.testing.assert_array_equal(side[i], work[g.W_LEN:g.W_LEN + 3])
         L = y[g.OFF_REEL:g.OFF_REEL + 6:2]
         np.testing.assert_array_equal(T[i], setup.params[g.P_CS] * np.maximum(side[i] - L, 0.0) / L)

@@ -662,14 +662,6 @@ def alpha_angles(y, params, work, out, wrap=True):
         out[6 + k] = _angle(bx, by, bz, n0, n1, n2)
 
 
-def alpha_angles_of(y, params, work):
-    """The nine angles of alpha_angles (rad) at y, as a new array (plain Python; for output channels).
-    Leaves tether_geometry(y) in work."""
-    tether_geometry(y, params, work)
-    alpha_angles(y, params, work, work[W_ANGLES:W_ANGLES + 9])
-    return work[W_ANGLES:W_ANGLES + 9].copy()
-
-
 @njit(**KERNEL)
 def grid_channels(y_out, params, n_hat_orbit, work, ang, side, tension, omega, omega_rel):
     """Derived channels on the output grid, one call for all rows: for every row i of y_out whose entries
