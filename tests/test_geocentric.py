@@ -290,3 +290,75 @@ def test_grid_channels_equal_the_per_state_kernels(base, program):
         L = y[g.OFF_REEL:g.OFF_REEL + 6:2]
         np.testing.assert_array_equal(T[i], setup.params[g.P_CS] * np.maximum(side[i] - L, 0.0) / L)
         assert (om[i], om_rel[i]) == g.formation_spin(y, setup.params, setup.n_hat_orbit)
+
+
+def test_half_angle_tangent_is_the_angle_and_orders_angles_like_it():
+    """_half_tan / angle_of_half_tan against atan2(|a x b|, a . b) on random vector pairs, angles spread
+    over [0, pi] and crowded near 0 and pi: the angle to 4e-16 rad (+ the 1e-16 / sin(theta) that a cross
+    product of nearly (anti)parallel vectors costs either form), and the order of the half-angle tangents
+    is the order of the angles (observe compares angles by them) wherever the angles differ by more than
+    that error."""
+    rng = np.random.default_rng(7)
+    n = 4000
+    a = rng.normal(size=(n, 3)) * rng.uniform(0.1, 10.0, size=(n, 1))
+    axis = np.cross(a, rng.normal(size=(n, 3)))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    theta = np.concatenate([rng.uniform(0.0, math.pi, n // 2), 10.0 ** rng.uniform(-9, -1, n // 4),
+                            math.pi - 10.0 ** rng.uniform(-7, -1, n - n // 2 - n // 4)])
+    ah = a / np.linalg.norm(a, axis=1, keepdims=True)   # b = a rotated by theta about axis (Rodrigues)
+    b = (ah * np.cos(theta)[:, None] + np.cross(axis, ah) * np.sin(theta)[:, None]) * rng.uniform(0.1, 10.0, (n, 1))
+    u = np.array([g._half_tan(*a[i], *b[i]) for i in range(n)])
+    got = g.angle_of_half_tan.py_func(u)
+    ref = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
+    assert np.all(np.abs(got - ref) <= 4e-16 + 4e-16 / np.maximum(np.sin(ref), 1e-300) * np.abs(ref))
+    assert np.all(np.abs(got - ref) <= 1e-6 * np.maximum(np.abs(ref), 1e-9))   # relative near 0 (1e-9 rad)
+    assert np.all(np.diff(got[np.argsort(u)]) >= 0.0)           # the conversion keeps the order
+    far = np.abs(ref[:, None] - ref[None, :500]) > 1e-8          # angles apart by more than both forms' error
+    assert np.array_equal((u[:, None] > u[None, :500])[far], (ref[:, None] > ref[None, :500])[far])
+    assert [g.angle_of_half_tan(x) for x in (0.0, 1.0, np.inf)] == [0.0, math.pi / 2, math.pi]
+
+
+def test_observe_angle_statistics_are_the_extremes_of_the_per_state_angles(base, program):
+    """geo_observe keeps the angle statistics by their half-angle tangents (one atan only where an extreme
+    moves).  Fed the states of a 40 s run at 0.1 s with t_settle at 20 s, its maxima of alpha (whole run and
+    after t_settle), of |alpha_prev - pi/3|, of the wrap angle, and the per-interval minima and maxima of
+    alpha and alpha_prev (ext_extremes), are bit for bit the extremes of what alpha_angles gives state by
+    state."""
+    setup = build_setup(base, program, t_settle_s=20.0)
+    ts = np.linspace(0.0, 40.0, 401)
+    y_out = np.empty((ts.size, g.N_STATE))
+    st = np.zeros(g.N_STATS); g.init_stats(st)
+    res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 40.0,
+                    np.array([base.t_e_s]), ts, base.rtol, setup.atol, -1.0, -1.0, 0, -1, st, y_out)
+    assert res[0] == 0
+    og = g.out_grid_offset(setup.params)
+    grid = setup.params[og + 1:og + 1 + int(setup.params[og])]
+    stats = np.zeros(g.ext_stats_size(grid.size)); g.init_stats(stats)
+    work = np.zeros(g.N_WORK)
+    work[g.W_OUT_CURSOR] = -1.0
+    modes = setup.modes0.copy()
+    modes[g.MODE_THRUST] = 0
+    ang = np.empty((ts.size, 9))
+    for i, (t, y) in enumerate(zip(ts, y_out)):
+        g.geo_observe(t, y, modes, setup.params, stats, work, False)
+        g.tether_geometry(y, setup.params, work)
+        g.alpha_angles(y, setup.params, work, ang[i], True)
+    after = ts >= 20.0
+    assert 0 < after.sum() < ts.size
+    dev = np.abs(ang[:, 3:6] - math.pi / 3)
+    assert stats[g.S_ALPHA_MAX_ALL] == ang[:, 0:3].max()
+    assert stats[g.S_ALPHA_MAX_AFTER] == ang[after, 0:3].max()
+    assert stats[g.S_APREV_DEV_MAX_ALL] == dev.max()
+    assert stats[g.S_APREV_DEV_MAX_AFTER] == dev[after].max()
+    assert stats[g.S_WRAP_MAX_AFTER] == np.maximum(ang[after, 0:3], ang[after, 6:9]).max()
+    ext = g.ext_extremes(stats, grid.size)
+    interval = np.searchsorted(grid, ts, side="left")          # t_{i-1} < t <= t_i
+    seen = np.unique(interval)
+    assert seen.size > 20 and np.bincount(interval).max() > 1
+    for i in seen:
+        rows = ang[interval == i]
+        for c, cols in ((g.EXT_ALPHA, slice(0, 3)), (g.EXT_APREV, slice(3, 6))):
+            np.testing.assert_array_equal(ext[i, c:c + 3, 0], rows[:, cols].min(axis=0))
+            np.testing.assert_array_equal(ext[i, c:c + 3, 1], rows[:, cols].max(axis=0))
+    empty = np.setdiff1d(np.arange(grid.size), seen)
+    assert np.all(ext[empty, g.EXT_ALPHA:, 0] == np.inf) and np.all(ext[empty, g.EXT_ALPHA:, 1] == -np.inf)

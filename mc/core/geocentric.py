@@ -45,10 +45,10 @@ W_DR = 18           # 9 values: tether vectors Delta r_k (4.3), m
 W_LEN = 27          # 3 values: |Delta r_k|, m
 W_FORCE = 30        # 9 values: tether forces on each CM, inertial, N (rhs only)
 W_TORQUE = 39       # 9 values: tether torques on each body, inertial, N m (rhs only)
-W_ALPHA = 48        # 3 values: alpha_k (4.10), rad (observe / alpha_angles)
-W_ALPHA_PREV = 51   # 3 values: alpha_k^(k-1), rad
-W_WRAP = 54         # 3 values: angle between Delta r'_{k-1} and the outward normal at the back attachment, rad
-W_ANGLES = W_ALPHA  # the 9 angles of alpha_angles as one block
+W_ALPHA = 48        # 3 values: alpha_k (4.10), rad after alpha_angles; tan(alpha_k / 2) after observe
+W_ALPHA_PREV = 51   # 3 values: alpha_k^(k-1), the same
+W_WRAP = 54         # 3 values: angle between Delta r'_{k-1} and the outward normal at the back attachment, the same
+W_ANGLES = W_ALPHA  # the 9 angles of alpha_angles (or their half-angle tangents, alpha_half_tans) as one block
 W_OUT_CURSOR = 57   # 1 value: output interval of observe's previous call (a hint, checked on every use)
 N_WORK = 64
 """Length of the scratch array (tether geometry W_FRONT..W_LEN+3, forces, angles, the output-interval
@@ -130,17 +130,30 @@ S_LDOT_MAX_K = 39          # m/s, peak payout rate L_k'
 S_POWER_MAX_K = 42         # W, peak mechanical power |U_k L_k'| at the reel
 S_FIRST_STOP_T = 45        # s, time of the first reel stop (any reel), -1 if never
 S_LAST_RESTART_T = 46      # s, time of the last reel restart (any reel), -1 if never
-N_STATS = 47
+# observe compares angles by their half-angle tangents u = tan(theta/2) (alpha_half_tans: no atan2 per step,
+# u increases strictly with theta in [0, pi]) and converts u to rad only when an extreme moves; it keeps the
+# u of the angle extremes above here (the extreme of |alpha_prev - pi/3| is reached at the largest or the
+# smallest alpha_prev, whose u both are kept)
+S_HT_ALPHA_MAX_ALL = 47    # u of S_ALPHA_MAX_ALL
+S_HT_ALPHA_MAX_AFTER = 48  # u of S_ALPHA_MAX_AFTER
+S_HT_APREV_MIN_ALL = 49    # u of the smallest alpha_k^(k-1) over the run
+S_HT_APREV_MAX_ALL = 50    # u of the largest
+S_HT_APREV_MIN_AFTER = 51  # the same after t_settle
+S_HT_APREV_MAX_AFTER = 52
+S_HT_WRAP_MAX_AFTER = 53   # u of S_WRAP_MAX_AFTER
+N_STATS = 54
 """Length of the scalar statistics; per-output-interval extremes follow (S_EXT)."""
 
 # ---- per-output-interval extremes (observe), after the scalars -----------------------------------
 # The output grid t_0 < t_1 < ... < t_{n-1} is appended to params after the program table
 # (out_grid_offset); an observation at t goes to the interval i with t_{i-1} < t <= t_i (i = 0: t <= t_0).
-# stats[S_EXT + 2 (N_EXT_CH i + c)] is the minimum, the next entry the maximum, of channel c.
+# stats[S_EXT + 2 (N_EXT_CH i + c)] is the minimum, the next entry the maximum, of channel c.  The angle
+# channels (EXT_ALPHA .. N_EXT_CH - 1) are kept as half-angle tangents tan(theta/2) during the run; read the
+# extremes with ext_extremes (N, rad).
 S_EXT = N_STATS
 EXT_T = 0                  # N, tension T_k (3 channels)
-EXT_ALPHA = 3              # rad, alpha_k (4.10)
-EXT_APREV = 6              # rad, alpha_k^(k-1) (4.10)
+EXT_ALPHA = 3              # alpha_k (4.10): tan(alpha_k / 2) in stats, rad from ext_extremes
+EXT_APREV = 6              # alpha_k^(k-1) (4.10), the same
 N_EXT_CH = 9
 
 
@@ -151,6 +164,8 @@ def init_stats(stats):
         stats[i] = 0.0
     stats[S_TMIN_AFTER] = np.inf
     stats[S_DMIN] = np.inf
+    stats[S_HT_APREV_MIN_ALL] = np.inf
+    stats[S_HT_APREV_MIN_AFTER] = np.inf
     for k in range(3):
         stats[S_LOCK_T + k] = -1.0
     stats[S_FIRST_SLACK_T] = -1.0
@@ -167,6 +182,17 @@ def init_stats(stats):
 def ext_stats_size(n_grid):
     """Length of a stats array holding the scalars and the extremes of n_grid output intervals."""
     return S_EXT + 2 * N_EXT_CH * n_grid
+
+
+def ext_extremes(stats, n_grid):
+    """The per-output-interval extremes of stats (plain NumPy, after the run): float64[n_grid, N_EXT_CH, 2],
+    [i, c, 0] the minimum and [i, c, 1] the maximum of channel c over interval i, tensions in N, angles in
+    rad (converted from the half-angle tangents observe keeps, angle_of_half_tan); +inf / -inf where no
+    step ended in the interval."""
+    ext = np.array(stats[S_EXT:S_EXT + 2 * N_EXT_CH * n_grid], dtype=np.float64).reshape(n_grid, N_EXT_CH, 2)
+    u = ext[:, EXT_ALPHA:, :]
+    ext[:, EXT_ALPHA:, :] = np.where(np.isfinite(u), angle_of_half_tan.py_func(u), u)
+    return ext
 
 
 @njit(**KERNEL)
@@ -625,32 +651,43 @@ def geo_on_stop(i, t, y, modes, params):
         modes[MODE_THRUST] = 0
 
 
-@njit(**KERNEL)
-def _angle(ax, ay, az, bx, by, bz):
-    """Angle between two vectors (rad), atan2 form (accurate near 0 and pi)."""
+@njit(inline="always", **KERNEL)
+def _half_tan(ax, ay, az, bx, by, bz):
+    """u = tan(theta/2) of the angle theta in [0, pi] between two vectors: |a x b| / (|a| |b| + a . b)
+    (two square roots and a division, no atan2).  u increases strictly with theta (+inf at theta = pi), so
+    that angles are compared by their u; theta = angle_of_half_tan(u).  Like the atan2(|a x b|, a . b) form
+    it resolves small angles to round-off relative to |a x b| (no acos-like loss near 0)."""
     cx = ay * bz - az * by
     cy = az * bx - ax * bz
     cz = ax * by - ay * bx
-    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
+    ab = math.sqrt((ax * ax + ay * ay + az * az) * (bx * bx + by * by + bz * bz))
+    return math.sqrt(cx * cx + cy * cy + cz * cz) / (ab + (ax * bx + ay * by + az * bz))
+
+
+@njit(**KERNEL)
+def angle_of_half_tan(u):
+    """theta = 2 atan(u) in [0, pi] (rad) from u = tan(theta/2) (_half_tan); works on NumPy arrays through
+    .py_func (ext_extremes)."""
+    return 2.0 * np.arctan(u)
 
 
 @njit(inline="always", **KERNEL)
-def alpha_angles(y, params, work, out, wrap=True):
-    """Angles (4.10): out[k] = alpha_k (between Delta r_k and e_xk), out[3+k] = alpha_k^(k-1) (between
-    Delta r'_{k-1} = -Delta r_{k-1} and e_xk), out[6+k] = angle between Delta r'_{k-1} and the outward
-    normal of the sphere at the back attachment of k (rad; only with wrap).  Requires tether_geometry(y)
-    in work."""
+def alpha_half_tans(y, params, work, out, wrap=True):
+    """The angles of (4.10) as half-angle tangents tan(theta/2) (_half_tan): out[k] of alpha_k (between
+    Delta r_k and e_xk), out[3+k] of alpha_k^(k-1) (between Delta r'_{k-1} = -Delta r_{k-1} and e_xk),
+    out[6+k] of the angle between Delta r'_{k-1} and the outward normal of the sphere at the back attachment
+    of k (only with wrap).  Requires tether_geometry(y) in work."""
     for k in range(3):
         eo = SAT_STRIDE * k + OFF_E
         ex0 = y[eo]
         ex1 = y[eo + 3]
         ex2 = y[eo + 6]
-        out[k] = _angle(work[W_DR + 3 * k], work[W_DR + 3 * k + 1], work[W_DR + 3 * k + 2], ex0, ex1, ex2)
+        out[k] = _half_tan(work[W_DR + 3 * k], work[W_DR + 3 * k + 1], work[W_DR + 3 * k + 2], ex0, ex1, ex2)
         p = (k + 2) % 3
         bx = -work[W_DR + 3 * p]
         by = -work[W_DR + 3 * p + 1]
         bz = -work[W_DR + 3 * p + 2]
-        out[3 + k] = _angle(bx, by, bz, ex0, ex1, ex2)
+        out[3 + k] = _half_tan(bx, by, bz, ex0, ex1, ex2)
         if not wrap:
             continue
         # outward normal at the back attachment: body (cos 60, sin 60, 0)
@@ -659,7 +696,42 @@ def alpha_angles(y, params, work, out, wrap=True):
         n0 = y[eo] * c + y[eo + 1] * s
         n1 = y[eo + 3] * c + y[eo + 4] * s
         n2 = y[eo + 6] * c + y[eo + 7] * s
-        out[6 + k] = _angle(bx, by, bz, n0, n1, n2)
+        out[6 + k] = _half_tan(bx, by, bz, n0, n1, n2)
+
+
+@njit(inline="always", **KERNEL)
+def alpha_angles(y, params, work, out, wrap=True):
+    """The angles of alpha_half_tans in rad: out[k] = alpha_k, out[3+k] = alpha_k^(k-1), out[6+k] (only
+    with wrap) the angle to the outward normal at the back attachment (4.10).  Requires tether_geometry(y)
+    in work."""
+    alpha_half_tans(y, params, work, out, wrap)
+    for i in range(9 if wrap else 6):
+        out[i] = angle_of_half_tan(out[i])
+
+
+@njit(inline="always", **KERNEL)
+def _max_angle(stats, u, i_u, i_rad):
+    """stats[i_rad] = the largest angle (rad) seen, kept with its half-angle tangent stats[i_u]; u: the new
+    one's."""
+    if u > stats[i_u]:
+        stats[i_u] = u
+        stats[i_rad] = angle_of_half_tan(u)
+
+
+@njit(inline="always", **KERNEL)
+def _max_deviation(stats, u, i_min, i_max, i_dev, ref):
+    """stats[i_dev] = max |theta - ref| (rad) over the angles seen: reached at the largest or the smallest
+    theta, whose half-angle tangents stats[i_max], stats[i_min] keep; u: the new angle's."""
+    if u > stats[i_max]:
+        stats[i_max] = u
+        d = angle_of_half_tan(u) - ref
+        if d > stats[i_dev]:
+            stats[i_dev] = d
+    if u < stats[i_min]:
+        stats[i_min] = u
+        d = ref - angle_of_half_tan(u)
+        if d > stats[i_dev]:
+            stats[i_dev] = d
 
 
 @njit(**KERNEL)
@@ -694,12 +766,14 @@ def grid_channels(y_out, params, n_hat_orbit, work, ang, side, tension, omega, o
 def geo_observe(t, y, modes, params, stats, work, fresh=False):
     """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...),
     the reel demand of (4.5) while a reel pays out, and the extremes of the current output interval
-    when params carry an output grid and stats has room for it (ext_stats_size).
+    when params carry an output grid and stats has room for it (ext_stats_size).  Angles are compared by
+    their half-angle tangents (alpha_half_tans, the S_HT_* entries): one atan only where an angle extreme
+    moves, instead of nine atan2 per step (docs/MODEL.md "Cost").
     fresh: work already holds tether_geometry(y)."""
     if not fresh:
         tether_geometry(y, params, work)
     after = t >= params[P_TSETTLE]
-    alpha_angles(y, params, work, work[W_ANGLES:W_ANGLES + 9], after)    # wrap angles: after t_settle only
+    alpha_half_tans(y, params, work, work[W_ANGLES:W_ANGLES + 9], after)    # wrap angles: after t_settle only
     ext = -1
     og = out_grid_offset(params)
     if og >= 0:
@@ -711,12 +785,10 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
     pu = 0.0
     ph = True
     for k in range(3):
-        a = work[W_ALPHA + k]
-        dev = abs(work[W_ALPHA_PREV + k] - math.pi / 3)
-        if a > stats[S_ALPHA_MAX_ALL]:
-            stats[S_ALPHA_MAX_ALL] = a
-        if dev > stats[S_APREV_DEV_MAX_ALL]:
-            stats[S_APREV_DEV_MAX_ALL] = dev
+        a = work[W_ALPHA + k]                   # half-angle tangents (alpha_half_tans)
+        ap = work[W_ALPHA_PREV + k]
+        _max_angle(stats, a, S_HT_ALPHA_MAX_ALL, S_ALPHA_MAX_ALL)
+        _max_deviation(stats, ap, S_HT_APREV_MIN_ALL, S_HT_APREV_MAX_ALL, S_APREV_DEV_MAX_ALL, math.pi / 3)
         T = tension(k, y, modes, params, work)
         if T < 0.0:
             T = 0.0
@@ -728,7 +800,7 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
         if ext >= 0:
             _ext_put(stats, ext, EXT_T + k, T)
             _ext_put(stats, ext, EXT_ALPHA + k, a)
-            _ext_put(stats, ext, EXT_APREV + k, work[W_ALPHA_PREV + k])
+            _ext_put(stats, ext, EXT_APREV + k, ap)
         if modes[MODE_REEL_FREE + k] == 1:
             if not seg:
                 pa, pu, ph = program_segment(t, params)
@@ -745,13 +817,10 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
             if pw > stats[S_POWER_MAX_K + k]:
                 stats[S_POWER_MAX_K + k] = pw
         if after:
-            if a > stats[S_ALPHA_MAX_AFTER]:
-                stats[S_ALPHA_MAX_AFTER] = a
-            if dev > stats[S_APREV_DEV_MAX_AFTER]:
-                stats[S_APREV_DEV_MAX_AFTER] = dev
-            wrap = max(a, work[W_WRAP + k])
-            if wrap > stats[S_WRAP_MAX_AFTER]:
-                stats[S_WRAP_MAX_AFTER] = wrap
+            _max_angle(stats, a, S_HT_ALPHA_MAX_AFTER, S_ALPHA_MAX_AFTER)
+            _max_deviation(stats, ap, S_HT_APREV_MIN_AFTER, S_HT_APREV_MAX_AFTER, S_APREV_DEV_MAX_AFTER,
+                           math.pi / 3)
+            _max_angle(stats, max(a, work[W_WRAP + k]), S_HT_WRAP_MAX_AFTER, S_WRAP_MAX_AFTER)
             if T < stats[S_TMIN_AFTER]:
                 stats[S_TMIN_AFTER] = T
         j = (k + 1) % 3

@@ -49,9 +49,10 @@ work)) plug in without per-call allocation.
 
 Numba cache caveat: numba's cache invalidation only looks at the timestamp of the file
 that defines a cached function, but compiled callers (this file, dopri5.py) embed the code
-of their callees. ``drop_stale_caches()`` below therefore deletes the in-tree cache index
-of models.py and dopri5.py when any mc/core/*.py is newer than it (the next call
-recompiles). Importing this module changes nothing on disk: the model layer calls it once per
+of their callees, and every kernel is compiled with the flags of jit.py, which is not its file either
+(a change of those flags was measured to leave every geocentric kernel on its old code).
+``drop_stale_caches()`` below therefore deletes every in-tree cache index of mc/core that is older
+than the newest mc/core/*.py (the next call recompiles). Importing this module changes nothing on disk: the model layer calls it once per
 process before its first integration (mc.model.simulate), and tests/conftest.py before the tests. With a cache outside the tree (NUMBA_CACHE_DIR) delete it by hand after
 editing a model file.
 """
@@ -77,14 +78,14 @@ MODEL_GEOCENTRIC = 10
 
 
 def drop_stale_caches():
-    """Delete the cache index of models.py and dopri5.py when a core source file is newer (see above);
-    call it before the first call of a jitted function in the process."""
+    """Delete every cache index of mc/core older than its newest source file (see above); call it before
+    the first call of a jitted function in the process."""
     core = Path(__file__).resolve().parent
     cache = core / "__pycache__"
     try:
         newest = max(p.stat().st_mtime for p in core.glob("*.py"))
         for idx in cache.glob("*.nbi"):
-            if idx.name.startswith(("models.", "dopri5.")) and idx.stat().st_mtime < newest:
+            if idx.stat().st_mtime < newest:
                 idx.unlink(missing_ok=True)
     except (OSError, ValueError):
         pass

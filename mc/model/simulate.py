@@ -196,7 +196,7 @@ def _interval_extremes(stats, t, ch, setup) -> dict:
     sample at its right end, so that an interval no step ended in still holds the sampled value.
     Tensions in N, angles in deg.  NaN beyond the time the integration reached."""
     n = t.size
-    ext = stats[g.S_EXT:g.S_EXT + 2 * g.N_EXT_CH * n].reshape(n, g.N_EXT_CH, 2)
+    ext = g.ext_extremes(stats, n)
     samples = {g.EXT_T: ch["T"], g.EXT_ALPHA: np.radians(ch["alpha"]), g.EXT_APREV: np.radians(ch["alpha_prev"])}
     out = {}
     for o in HISTORY:
