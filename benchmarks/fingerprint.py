@@ -1,7 +1,9 @@
 """Bit-for-bit fingerprint of the integrator's results: SHA-256 of stats and y_out of run_case's
 integration for nominal, paper_table and the first 6 runs of dispersions/default.toml (seed 99), with
 their step / RHS / event counts.  Two trees print the same lines exactly when their results are
-bit-identical (a refactoring or a speed-up that must not move any number):
+bit-identical (a refactoring or a speed-up that must not move any number).  The trajectory (y_out on the
+output grid) and the running statistics are hashed apart: a change of what observe keeps (its layout, or
+an angle formula that moves the last bits) leaves the trajectory's hash as it was:
 
     .venv/bin/python benchmarks/fingerprint.py > a.txt
     PYTHONPATH=/work/other .venv/bin/python benchmarks/fingerprint.py > b.txt ; diff a.txt b.txt
@@ -25,9 +27,10 @@ from mc.model.case import load_case  # noqa: E402
 
 def fingerprint(label, case, program) -> str:
     _, _, y_out, stats, info = sim._simulate(case, program)
-    h = hashlib.sha256(y_out.tobytes() + stats.tobytes()).hexdigest()[:16]
+    h_y = hashlib.sha256(y_out.tobytes()).hexdigest()[:16]
+    h_s = hashlib.sha256(stats.tobytes()).hexdigest()[:16]
     return (f"{label:<14} status {info['status']} steps {info['n_accepted']:>7} rejected {info['n_rejected']:>6} "
-            f"rhs {info['n_rhs']:>8} events {info['n_events']:>7}  sha256 {h}")
+            f"rhs {info['n_rhs']:>8} events {info['n_events']:>7}  sha256 y_out {h_y} stats {h_s}")
 
 
 def main(argv=None) -> int:
