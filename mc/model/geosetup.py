@@ -214,10 +214,10 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     atol = np.empty(g.N_STATE)
     for k in range(3):
         o = g.SAT_STRIDE * k
-        atol[o:o + 3] = case.atol_pos_m
-        atol[o + 3:o + 6] = case.atol_pos_m * 1e-2       # m/s
-        atol[o + 6:o + 15] = case.atol_pos_m * 1e-3      # DCM entries (-): 1e-9 at the default
-        atol[o + 15:o + 18] = case.atol_pos_m * 1e-3     # body rates, 1/s
+        atol[o + g.OFF_RHO:o + g.OFF_RHO + 3] = case.atol_pos_m
+        atol[o + g.OFF_V:o + g.OFF_V + 3] = case.atol_pos_m * 1e-2       # m/s
+        atol[o + g.OFF_E:o + g.OFF_E + 9] = case.atol_pos_m * 1e-3      # DCM entries (-): 1e-9 at the default
+        atol[o + g.OFF_W:o + g.OFF_W + 3] = case.atol_pos_m * 1e-3      # body rates, 1/s
     for k in range(3):
         atol[g.OFF_REEL + 2 * k] = case.atol_pos_m
         atol[g.OFF_REEL + 2 * k + 1] = case.atol_pos_m * 1e-2

@@ -321,11 +321,11 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
         for k in range(3):
             o, n = g.SAT_STRIDE * k, k + 1
             for c, ax in enumerate("xyz"):
-                put(f"rho_{n}_{ax}_m", y_out[:, o + c], "m")
-                put(f"v_{n}_{ax}_mps", y_out[:, o + 3 + c], "m/s")
-                put(f"w_{n}_{ax}_radps", y_out[:, o + 15 + c], "1/s")
+                put(f"rho_{n}_{ax}_m", y_out[:, o + g.OFF_RHO + c], "m")
+                put(f"v_{n}_{ax}_mps", y_out[:, o + g.OFF_V + c], "m/s")
+                put(f"w_{n}_{ax}_radps", y_out[:, o + g.OFF_W + c], "1/s")
             for i in range(9):
-                put(f"E_{n}_{i // 3}{i % 3}", y_out[:, o + 6 + i], "-")
+                put(f"E_{n}_{i // 3}{i % 3}", y_out[:, o + g.OFF_E + i], "-")
             put(f"L_{n}_m", y_out[:, g.OFF_REEL + 2 * k], "m")
             put(f"Ldot_{n}_mps", y_out[:, g.OFF_REEL + 2 * k + 1], "m/s")
             put(f"side_{n}_m", ch["side"][:, k], "m")
