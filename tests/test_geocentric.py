@@ -293,11 +293,11 @@ def test_grid_channels_equal_the_per_state_kernels(base, program):
 
 
 def test_half_angle_tangent_is_the_angle_and_orders_angles_like_it():
-    """_half_tan / angle_of_half_tan against atan2(|a x b|, a . b) on random vector pairs, angles spread
-    over [0, pi] and crowded near 0 and pi: the angle to 4e-16 rad (+ the 1e-16 / sin(theta) that a cross
-    product of nearly (anti)parallel vectors costs either form), and the order of the half-angle tangents
-    is the order of the angles (observe compares angles by them) wherever the angles differ by more than
-    that error."""
+    """_half_tan (Kahan's form) / angle_of_half_tan against atan2(|a x b|, a . b) on random vector pairs,
+    angles spread over [0, pi] and crowded near 0 and pi: the same angle to 4e-15 rad everywhere (where
+    the shorter |a x b| / (|a||b| + a.b) is off by up to ~1e-8 near pi), 1e-6 relative down to 1e-9 rad,
+    and the order of the half-angle tangents is the order of the angles (observe compares angles by them)
+    wherever the angles differ by more than 1e-8."""
     rng = np.random.default_rng(7)
     n = 4000
     a = rng.normal(size=(n, 3)) * rng.uniform(0.1, 10.0, size=(n, 1))
@@ -310,12 +310,26 @@ def test_half_angle_tangent_is_the_angle_and_orders_angles_like_it():
     u = np.array([g._half_tan(*a[i], *b[i]) for i in range(n)])
     got = g.angle_of_half_tan.py_func(u)
     ref = np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), np.einsum("ij,ij->i", a, b))
-    assert np.all(np.abs(got - ref) <= 4e-16 + 4e-16 / np.maximum(np.sin(ref), 1e-300) * np.abs(ref))
+    assert np.abs(got - ref).max() <= 4e-15                   # both forms: a few ulps of pi, near pi too
     assert np.all(np.abs(got - ref) <= 1e-6 * np.maximum(np.abs(ref), 1e-9))   # relative near 0 (1e-9 rad)
+    # the shorter |a x b| / (|a||b| + a.b), whose denominator cancels to second order near pi, would fail:
+    short = np.linalg.norm(np.cross(a, b), axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
+                                                      + np.einsum("ij,ij->i", a, b))
+    assert np.abs(2.0 * np.arctan(short) - ref).max() > 1e-10
     assert np.all(np.diff(got[np.argsort(u)]) >= 0.0)           # the conversion keeps the order
     far = np.abs(ref[:, None] - ref[None, :500]) > 1e-8          # angles apart by more than both forms' error
     assert np.array_equal((u[:, None] > u[None, :500])[far], (ref[:, None] > ref[None, :500])[far])
-    assert [g.angle_of_half_tan(x) for x in (0.0, 1.0, np.inf)] == [0.0, math.pi / 2, math.pi]
+    assert [g.angle_of_half_tan(x) for x in (0.0, 1.0, g.HALF_TAN_PI)] == [0.0, math.pi / 2, math.pi]
+    # opposite vectors, exactly and nearly: pi (HALF_TAN_PI), the angle to 1e-14 rad; parallel and zero vectors: 0
+    v = np.array([0.3, -1.7, 2.9])
+    w = np.array([1.0, 2.0, 0.5])
+    for eps in (0.0, 1e-12, 1e-9, 3e-8):
+        b_ = -v + eps * np.cross(v, w)
+        u_ = g._half_tan(*v, *b_)
+        off = eps * np.linalg.norm(np.cross(v, w)) / np.linalg.norm(v)     # pi - the angle, to first order
+        assert 0.0 < u_ <= g.HALF_TAN_PI and abs(g.angle_of_half_tan(u_) - (math.pi - off)) <= 1e-14
+    assert g._half_tan(*v, *v) == 0.0 and g._half_tan(0.0, 0.0, 0.0, *v) == 0.0
+    assert math.isnan(g._half_tan(math.nan, 0.0, 0.0, *v))
 
 
 def test_observe_angle_statistics_are_the_extremes_of_the_per_state_angles(base, program):

@@ -651,17 +651,38 @@ def geo_on_stop(i, t, y, modes, params):
         modes[MODE_THRUST] = 0
 
 
+HALF_TAN_PI = 1e300
+"""The half-angle tangent that stands for theta = pi (2 atan(1e300) is pi in double precision): _half_tan's
+value for exactly opposite vectors; finite, so that the +-inf of init_stats keep meaning "not observed"."""
+
+
 @njit(inline="always", **KERNEL)
 def _half_tan(ax, ay, az, bx, by, bz):
-    """u = tan(theta/2) of the angle theta in [0, pi] between two vectors: |a x b| / (|a| |b| + a . b)
-    (two square roots and a division, no atan2).  u increases strictly with theta (+inf at theta = pi), so
-    that angles are compared by their u; theta = angle_of_half_tan(u).  Like the atan2(|a x b|, a . b) form
-    it resolves small angles to round-off relative to |a x b| (no acos-like loss near 0)."""
-    cx = ay * bz - az * by
-    cy = az * bx - ax * bz
-    cz = ax * by - ay * bx
-    ab = math.sqrt((ax * ax + ay * ay + az * az) * (bx * bx + by * by + bz * bz))
-    return math.sqrt(cx * cx + cy * cy + cz * cz) / (ab + (ax * bx + ay * by + az * bz))
+    """u = tan(theta/2) of the angle theta in [0, pi] between two vectors, in Kahan's form
+    u = | |b| a - |a| b | / | |b| a + |a| b | (W. Kahan, "How futile are mindless assessments of roundoff in
+    floating-point computation?", 2006, sec. 12): three square roots and a division, no atan2, and
+    2 atan(u) accurate to a few ulps over all of [0, pi], as atan2(|a x b|, a . b) is.  (The shorter
+    |a x b| / (|a| |b| + a . b) loses ~2 u / (pi - theta) rad near pi, its denominator cancelling to
+    second order; tests/test_geocentric.py.)  u increases with theta, so angles are compared by their u;
+    theta = angle_of_half_tan(u).  Exactly opposite vectors give HALF_TAN_PI, a zero vector 0 (as
+    atan2(0, 0)), a NaN component NaN."""
+    na = math.sqrt(ax * ax + ay * ay + az * az)
+    nb = math.sqrt(bx * bx + by * by + bz * bz)
+    dx = nb * ax - na * bx
+    dy = nb * ay - na * by
+    dz = nb * az - na * bz
+    sx = nb * ax + na * bx
+    sy = nb * ay + na * by
+    sz = nb * az + na * bz
+    dd = dx * dx + dy * dy + dz * dz
+    u = math.sqrt(dd / (sx * sx + sy * sy + sz * sz))
+    if u < HALF_TAN_PI:
+        return u
+    if dd > 0.0:
+        return HALF_TAN_PI              # |sum| = 0: opposite
+    if dd == 0.0:
+        return 0.0                      # 0 / 0: a zero vector
+    return u
 
 
 @njit(**KERNEL)
