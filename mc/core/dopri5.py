@@ -119,6 +119,15 @@ def _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work):
 
 
 @njit(inline="always", **_JIT)
+def _error_weight(atol_i, rtol, y_i, y_new_i):
+    """sc_i = atol_i + rtol max(|y_i|, |y_new_i|), the scale of an error estimate (HNW eq. (4.11); SciPy
+    rk.py): of _error_norm's and _micro_step's."""
+    a = abs(y_i)
+    b = abs(y_new_i)
+    return atol_i + rtol * (a if a > b else b)
+
+
+@njit(inline="always", **_JIT)
 def _micro_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work, rtol, atol):
     """A micro-step: the Heun-Euler pair (order 2, embedded order 1) from (t, y) with f = f(t, y), for a
     step that is tiny against the one the DOPRI5 controller proposes (an anticipated step to a switch
@@ -153,8 +162,7 @@ def _micro_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work, r
         K[4, i] = fi + _CS4 * d
         K[5, i] = fi + _CS5 * d
         K[6, i] = fi + _CS6 * d
-        sc = atol[i] + rtol * max(abs(y[i]), abs(yn))
-        r = 0.5 * h * d / sc
+        r = 0.5 * h * d / _error_weight(atol[i], rtol, y[i], yn)
         s += r * r
     if not (nan_probe == 0.0):
         return np.inf
@@ -173,11 +181,9 @@ def _error_norm(y, y_new, K, h, rtol, atol, sq):
     n = y.size
     for i in range(n):
         yn = y_new[i]
-        a = abs(y[i])
-        b = abs(yn)
         e = h * (_E1 * K[0, i] + _E3 * K[2, i] + _E4 * K[3, i] + _E5 * K[4, i]
                  + _E6 * K[5, i] + _E7 * K[6, i])
-        r = e / (atol[i] + rtol * (a if a > b else b))
+        r = e / _error_weight(atol[i], rtol, y[i], yn)
         sq[i] = r * r + 0.0 * yn
     s0 = 0.0
     s1 = 0.0

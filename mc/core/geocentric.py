@@ -666,8 +666,14 @@ def _half_tan(ax, ay, az, bx, by, bz):
     second order; tests/test_geocentric.py.)  u increases with theta, so angles are compared by their u;
     theta = angle_of_half_tan(u).  Exactly opposite vectors give HALF_TAN_PI, a zero vector 0 (as
     atan2(0, 0)), a NaN component NaN."""
-    na = math.sqrt(ax * ax + ay * ay + az * az)
-    nb = math.sqrt(bx * bx + by * by + bz * bz)
+    return _half_tan_normed(ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az),
+                            bx, by, bz, math.sqrt(bx * bx + by * by + bz * bz))
+
+
+@njit(inline="always", **KERNEL)
+def _half_tan_normed(ax, ay, az, na, bx, by, bz, nb):
+    """_half_tan with the lengths na = |a|, nb = |b| given (alpha_half_tans: the tether lengths are in
+    work already, each body axis serves two angles)."""
     dx = nb * ax - na * bx
     dy = nb * ay - na * by
     dz = nb * az - na * bz
@@ -697,18 +703,22 @@ def alpha_half_tans(y, params, work, out, wrap=True):
     """The angles of (4.10) as half-angle tangents tan(theta/2) (_half_tan): out[k] of alpha_k (between
     Delta r_k and e_xk), out[3+k] of alpha_k^(k-1) (between Delta r'_{k-1} = -Delta r_{k-1} and e_xk),
     out[6+k] of the angle between Delta r'_{k-1} and the outward normal of the sphere at the back attachment
-    of k (only with wrap).  Requires tether_geometry(y) in work."""
+    of k (only with wrap).  Requires tether_geometry(y) in work (|Delta r_k| is its W_LEN, the same
+    square root of the same sum that _half_tan would take)."""
     for k in range(3):
         eo = SAT_STRIDE * k + OFF_E
         ex0 = y[eo]
         ex1 = y[eo + 3]
         ex2 = y[eo + 6]
-        out[k] = _half_tan(work[W_DR + 3 * k], work[W_DR + 3 * k + 1], work[W_DR + 3 * k + 2], ex0, ex1, ex2)
+        ne = math.sqrt(ex0 * ex0 + ex1 * ex1 + ex2 * ex2)
+        out[k] = _half_tan_normed(work[W_DR + 3 * k], work[W_DR + 3 * k + 1], work[W_DR + 3 * k + 2],
+                                  work[W_LEN + k], ex0, ex1, ex2, ne)
         p = (k + 2) % 3
         bx = -work[W_DR + 3 * p]
         by = -work[W_DR + 3 * p + 1]
         bz = -work[W_DR + 3 * p + 2]
-        out[3 + k] = _half_tan(bx, by, bz, ex0, ex1, ex2)
+        lp = work[W_LEN + p]
+        out[3 + k] = _half_tan_normed(bx, by, bz, lp, ex0, ex1, ex2, ne)
         if not wrap:
             continue
         # outward normal at the back attachment: body (cos 60, sin 60, 0)
@@ -717,7 +727,7 @@ def alpha_half_tans(y, params, work, out, wrap=True):
         n0 = y[eo] * c + y[eo + 1] * s
         n1 = y[eo + 3] * c + y[eo + 4] * s
         n2 = y[eo + 6] * c + y[eo + 7] * s
-        out[6 + k] = _half_tan(bx, by, bz, n0, n1, n2)
+        out[6 + k] = _half_tan_normed(bx, by, bz, lp, n0, n1, n2, math.sqrt(n0 * n0 + n1 * n1 + n2 * n2))
 
 
 @njit(inline="always", **KERNEL)
