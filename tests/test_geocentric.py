@@ -213,22 +213,28 @@ def test_reel_force_saturates_at_the_case_limits(base, program, U_min, U_max):
     assert sum(v > 0 for v in seen.values()) >= (1 if U_min == -math.inf else 2)
 
 
-def _stick_slip_window(base, setup, switch_dense=True, micro=True):
-    """paper_table's first 20 s (~2e4 reel stick-slip switches): (integrate's result tuple, stats, y(20 s))."""
+def _stick_slip_window(base, setup, switch_dense=True, micro=True, two_events=False):
+    """paper_table's first 20 s (~1e4 reel stick-slip cycles): (integrate's result tuple, stats, y(20 s)).
+    two_events: the reference path, slack and taut again as two located events per cycle."""
     stats = np.zeros(g.N_STATS)
     g.init_stats(stats)
     y_out = np.empty((1, g.N_STATE))
-    res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 20.0,
+    params = setup.params.copy()
+    if two_events:
+        params[g.P_STOPSLACK] = g.STOPSLACK_TWO_EVENTS
+    res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), params, 0.0, 20.0,
                     np.array([base.t_e_s]), np.array([20.0]), base.rtol, setup.atol, -1.0, -1.0, 0, -1,
                     stats, y_out, switch_dense, True, micro)
     return res, stats, y_out[0].copy()
 
 
-def _assert_same_switches(ra, sa, rb, sb):
-    """Two runs of _stick_slip_window: both succeeded, with the same switches (1 %), snap load (1e-3) and
-    reel stops (1 %)."""
+def _assert_same_switches(ra, sa, rb, sb, same_events=True):
+    """Two runs of _stick_slip_window: both succeeded, with the same slack switches (1 %), snap load (1e-3)
+    and reel stops (1 %), and (same_events) as many located events (1 %)."""
     assert ra[0] == rb[0] == 0
-    assert ra[5] > 10_000 and abs(ra[5] - rb[5]) <= 0.01 * rb[5]          # located switches
+    assert sa[g.S_SLACK_ALL] > 5_000 and sa[g.S_SLACK_ALL] == pytest.approx(sb[g.S_SLACK_ALL], rel=0.01)
+    if same_events:
+        assert abs(ra[5] - rb[5]) <= 0.01 * rb[5]                          # located switches
     assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)            # the snap load
     assert sa[g.S_LOCKS] == pytest.approx(sb[g.S_LOCKS], rel=0.01)
 
@@ -246,11 +252,13 @@ def test_stick_slip_switch_states_dense_vs_retaken(base, program):
 
 
 def test_stick_slip_micro_steps_keep_the_switches(base, program):
-    """The same window with and without micro-steps (mc.core.dopri5._micro_step: the ~1e-9 s step from a
-    tether's slack switch, where its reel stops, to its taut switch as one Heun-Euler step): the same
-    switches and snap load, fewer rhs evaluations (docs/MODEL.md "Numerical soundness")."""
+    """The same window on the two-event reference path, with and without micro-steps
+    (mc.core.dopri5._micro_step: the ~1e-9 s step from a tether's slack switch, where its reel stops, to
+    its taut switch as one Heun-Euler step): the same switches and snap load, fewer rhs evaluations
+    (docs/MODEL.md "Numerical soundness")."""
     setup = build_setup(base, program)
-    (ra, sa, ya), (rb, sb, yb) = (_stick_slip_window(base, setup, micro=micro) for micro in (True, False))
+    (ra, sa, ya), (rb, sb, yb) = (_stick_slip_window(base, setup, micro=micro, two_events=True)
+                                  for micro in (True, False))
     _assert_same_switches(ra, sa, rb, sb)
     assert sa[g.S_SLACK_ALL] == pytest.approx(sb[g.S_SLACK_ALL], rel=0.01)
     # after 2e4 switches the states differ by a fraction of the error weights (measured 0.26: the same
@@ -258,6 +266,90 @@ def test_stick_slip_micro_steps_keep_the_switches(base, program):
     scaled = np.abs(ya - yb) / (setup.atol + base.rtol * np.abs(yb))
     assert scaled.max() < 10.0
     assert ra[4] < 0.85 * rb[4]                                              # rhs evaluations
+
+
+def test_one_event_per_stick_slip_cycle_keeps_the_switches_and_the_snap_load(base, program):
+    """Slack -> reel stop -> taut again as one located event (geo_on_event, docs/MODEL.md D18) against the
+    two-event reference path over paper_table's first 20 s: the same slack switches and reel stops (1 %)
+    and snap load (1e-3) with half the located events and fewer rhs evaluations.  The regression this
+    guards: a combined event that leaves the slack event unarmed (g <= 0 after the handler) misses the
+    next slack, the tether then pushes while "taut", and the snap load jumps to ~500 N."""
+    setup = build_setup(base, program)
+    (ra, sa, _), (rb, sb, _) = (_stick_slip_window(base, setup, two_events=two) for two in (False, True))
+    _assert_same_switches(ra, sa, rb, sb, same_events=False)
+    assert ra[5] < 0.55 * rb[5]                                              # located events
+    assert ra[2] < 0.8 * rb[2] and ra[4] < 0.95 * rb[4]                      # steps, rhs evaluations
+    assert sa[g.S_TMAX] < 20.0                                               # N (paper_table: 17.7 N)
+
+
+def test_one_event_per_cycle_regression_dispersed_run_keeps_its_snap_load():
+    """Run 43 of dispersions/default.toml flown around the paper's reel (base nominal, seed 1): a combined
+    event that leaves the tether at stretch -EV_EPS_STRETCH_M (its slack event's g = 0, so not re-armed)
+    read a snap load of 485 N here (and 470 N, 377 N in runs 28 and 42 of the same 60; measured).  With
+    the length moved to the taut switch's state the run keeps the two-event path's snap load (15.2 N) and
+    its slack switches."""
+    from mc.campaign import case_for_run, load_spec, sample
+    spec = load_spec("dispersions/default.toml", base="nominal")
+    case = case_for_run(spec, sample(spec, 1, 60).iloc[43])
+    setup = build_setup(case, nominal_program_for(spec.base))
+    out = []
+    for two in (False, True):
+        params = setup.params.copy()
+        if two:
+            params[g.P_STOPSLACK] = g.STOPSLACK_TWO_EVENTS
+        stats = np.zeros(g.N_STATS)
+        g.init_stats(stats)
+        y_out = np.empty((1, g.N_STATE))
+        res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), params, 0.0, case.t_end_s,
+                        np.array([case.t_e_s]), np.array([case.t_end_s]), case.rtol, setup.atol, -1.0, -1.0, 0,
+                        -1, stats, y_out)
+        assert res[0] == 0
+        out.append((res, stats))
+    (ra, sa), (rb, sb) = out
+    assert sb[g.S_TMAX] < 20.0                                               # N, measured 15.2
+    assert sa[g.S_TMAX] == pytest.approx(sb[g.S_TMAX], rel=1e-3)
+    assert sa[g.S_SLACK_ALL] == pytest.approx(sb[g.S_SLACK_ALL], rel=0.01)
+    assert ra[5] < 0.6 * rb[5]
+
+
+def test_one_event_handler_leaves_the_tether_taut_and_its_slack_event_armed(base, program):
+    """The handler of a taut -> slack switch whose reel stops while the tether's ends still separate: the
+    tether stays taut at stretch +EV_EPS_STRETCH_M (the state of the taut switch it replaces), L' = 0, the
+    slack event's g = 2 EV_EPS_STRETCH_M > 0 (armed again); the stop and the slack are counted.  Where
+    the ends do not separate fast enough (re-taut later than EV_ONE_CYCLE_MAX_S) the tether goes slack."""
+    s = build_setup(base, program)
+    work = np.zeros(g.N_WORK)
+    gv = np.empty(g.N_EVENTS)
+    for sep_mps, stays_taut in ((0.5, True), (1e-4, False)):
+        y = s.y0.copy()
+        g.tether_geometry(y, s.params, work)
+        o = g.OFF_REEL
+        y[o] = work[g.W_LEN] + g.EV_EPS_STRETCH_M                  # at the slack switch: stretch = -eps
+        rate = g.stretch_rate(0, y, work)
+        j = g.SAT_STRIDE                                           # tether 1 joins satellites 1 and 2
+        dr = work[g.W_DR:g.W_DR + 3] / work[g.W_LEN]
+        y[j + g.OFF_V:j + g.OFF_V + 3] += (sep_mps - rate) * dr    # ends separating at sep_mps
+        g.tether_geometry(y, s.params, work)
+        assert g.stretch_rate(0, y, work) == pytest.approx(sep_mps, rel=1e-6)
+        y[o + 1] = sep_mps + 1.0                                   # the reel pays out faster: going slack
+        modes = s.modes0.copy()
+        modes[g.MODE_THRUST] = 0
+        modes[g.MODE_TAUT] = 1
+        modes[g.MODE_REEL_FREE] = 1
+        stats = np.zeros(g.N_STATS)
+        g.init_stats(stats)
+        g.geo_on_event(0, 100.0, y, modes, s.params, stats, work)
+        assert y[o + 1] == 0.0 and stats[g.S_SLACK_K] == 1 and stats[g.S_STOPS_K] == 1
+        assert stats[g.S_RESTARTS_K] == modes[g.MODE_REEL_FREE]   # restarted at once only if T - U > eps
+        assert modes[g.MODE_TAUT] == (1 if stays_taut else 0)
+        g.tether_geometry(y, s.params, work)
+        g.geo_events(100.0, y, modes, s.params, gv, work)
+        if stays_taut:
+            assert work[g.W_LEN] - y[o] == pytest.approx(g.EV_EPS_STRETCH_M, rel=1e-4)
+            assert gv[0] == pytest.approx(2.0 * g.EV_EPS_STRETCH_M, rel=1e-4)
+        else:
+            assert y[o] == work[g.W_LEN] + g.EV_EPS_STRETCH_M       # untouched
+            assert gv[0] == pytest.approx(2.0 * g.EV_EPS_STRETCH_M, rel=1e-4)   # its taut event armed
 
 
 def test_grid_channels_equal_the_per_state_kernels(base, program):

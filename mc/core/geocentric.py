@@ -72,6 +72,12 @@ EV_EPS_RATE_MPS = 1e-9
 """Reel-rate hysteresis of the stop switch, m/s."""
 EV_EPS_FORCE_N = 1e-9
 """Force hysteresis of the restart switch T > U, N."""
+STOPSLACK_TWO_EVENTS = 2.0
+"""params[P_STOPSLACK] of the reference path: slack, reel stop and taut again as two located events (tests)."""
+EV_ONE_CYCLE_MAX_S = 1e-6
+"""s: a tether that goes slack, stops its reel and would be taut again within this time is kept taut, one
+event instead of two (geo_on_event, docs/MODEL.md D18); the measured slack intervals of the stick-slip are
+~1e-9 s, the free flight skipped is <= this."""
 
 # ---- parameter vector layout --------------------------------------------------------------------
 # reference orbit
@@ -93,7 +99,8 @@ P_PG = 46           # kg/s^2
 P_WG = 47           # kg/s
 P_UMIN = 48         # N, lower limit of the reel force U_k of (4.5) (-inf: the paper; 0: a pure brake, D10)
 P_UMAX = 49         # N, upper limit of U_k (+inf: the paper), docs/MODEL.md D12
-P_STOPSLACK = 50    # 1: a reel stops when its tether goes slack (section 4, literal); 0: only when L' <= 0
+P_STOPSLACK = 50    # 1: a reel stops when its tether goes slack (section 4, literal); 0: only when L' <= 0;
+                    # STOPSLACK_TWO_EVENTS: as 1, without one event per stick-slip cycle (the reference path)
 # statistics
 P_TSETTLE = 51      # s, start of the "settled" part of the run (statistics after deployment)
 # nominal program table
@@ -656,14 +663,15 @@ def geo_on_event(j, t, y, modes, params, stats, work):
                 modes[MODE_REEL_FREE + k] = 0
                 y[OFF_REEL + 2 * k + 1] = 0.0
                 _count_stop(k, t, stats)
+                tether_geometry(y, params, work)
+                if (params[P_STOPSLACK] != STOPSLACK_TWO_EVENTS
+                        and stretch_rate(k, y, work) * EV_ONE_CYCLE_MAX_S > 2.0 * EV_EPS_STRETCH_M):
+                    _retaut_at_once(k, t, y, modes, params, stats, work)
         else:
             modes[MODE_TAUT + k] = 1
             if modes[MODE_REEL_FREE + k] == 0:
                 tether_geometry(y, params, work)
-                T = tension_taut(k, y, params, work)
-                if T - control_force(k, t, y, params) > EV_EPS_FORCE_N:
-                    modes[MODE_REEL_FREE + k] = 1
-                    _count_restart(k, t, stats)
+                _restart_if_pulled(k, t, y, modes, params, stats, work)
     elif j < 6:
         k = j - 3
         modes[MODE_REEL_FREE + k] = 0
@@ -674,6 +682,33 @@ def geo_on_event(j, t, y, modes, params, stats, work):
         modes[MODE_REEL_FREE + k] = 1
         y[OFF_REEL + 2 * k + 1] = 0.0
         _count_restart(k, t, stats)
+
+
+@njit(**KERNEL)
+def _restart_if_pulled(k, t, y, modes, params, stats, work):
+    """A stopped reel k of a taut tether restarts at once when its tension exceeds the control force,
+    T_k - U_k > EV_EPS_FORCE_N (section 4; the restart event's condition).  Requires tether_geometry(y)."""
+    T = tension_taut(k, y, params, work)
+    if T - control_force(k, t, y, params) > EV_EPS_FORCE_N:
+        modes[MODE_REEL_FREE + k] = 1
+        _count_restart(k, t, stats)
+
+
+@njit(**KERNEL)
+def _retaut_at_once(k, t, y, modes, params, stats, work):
+    """One event per stick-slip cycle (docs/MODEL.md D18): tether k went slack (stretch -EV_EPS_STRETCH_M)
+    and the slack stopped its reel, and its ends still separate, at d|Delta r_k|/dt > 0 so fast that it
+    would be taut again (stretch +EV_EPS_STRETCH_M) within EV_ONE_CYCLE_MAX_S.  Instead of a slack mode
+    of ~1e-9 s and a second located event (the taut switch), the tether stays taut and that slack
+    interval's only lasting effect, the stretch's rise by 2 EV_EPS_STRETCH_M, is applied to the length:
+    L_k = |Delta r_k| - EV_EPS_STRETCH_M, the state at which the taut event would have fired (a jump of
+    2e-9 m; the satellites' free flight over the skipped <= 1e-6 s is not flown).  The slack switch was
+    counted; the taut switch's restart rule follows.  The slack event's g is then +2 EV_EPS_STRETCH_M,
+    changed by the handler, so the integrator re-arms it: the next slack is located, never skipped.
+    Requires tether_geometry(y)."""
+    modes[MODE_TAUT + k] = 1
+    y[OFF_REEL + 2 * k] = work[W_LEN + k] - EV_EPS_STRETCH_M
+    _restart_if_pulled(k, t, y, modes, params, stats, work)
 
 
 @njit(**KERNEL)
