@@ -29,9 +29,9 @@ _real_integrate = sim.integrate
 _flag = {"anticipate": True}
 
 
-def _integrate(*args, **kw):
-    kw["anticipate"] = _flag["anticipate"]
-    return _real_integrate(*args, **kw)
+def _integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest):
+    ctl = ctl._replace(anticipate=_flag["anticipate"])
+    return _real_integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest)
 
 
 def run(case, program, anticipate: bool) -> dict:

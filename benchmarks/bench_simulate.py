@@ -59,7 +59,7 @@ else:                                    # the pre-layering tree (73a1bba), for 
     from mc.geosetup import build_setup  # noqa: E402
 from mc.core import geocentric as g  # noqa: E402
 from mc.core import models  # noqa: E402
-from mc.core.dopri5 import integrate  # noqa: E402
+from mc.core.dopri5 import controls, integrate  # noqa: E402
 from reference_rhs import ReferenceModel  # noqa: E402
 
 CASES = ("nominal", "paper_perturbed", "paper_table")
@@ -146,8 +146,8 @@ def grid_states(case, setup):
     stats = np.zeros(g.N_STATS)
     g.init_stats(stats)
     integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, case.t_end_s,
-              np.array([case.t_e_s]), t_out, case.rtol, setup.atol, -1.0, -1.0, sim.MAX_RHS_EVALS,
-              sim.MAX_EVENTS, stats, y_out)
+              np.array([case.t_e_s]), t_out,
+              controls(case.rtol, setup.atol, max_rhs=sim.MAX_RHS_EVALS, max_events=sim.MAX_EVENTS), stats, y_out)
     ok = np.all(np.isfinite(y_out), axis=1)
     return np.ascontiguousarray(t_out[ok]), np.ascontiguousarray(y_out[ok])
 
@@ -160,8 +160,9 @@ def segment(setup, y, modes, t0, t1, rtol, atol, t_stops=()):
     y_out = np.empty((1, g.N_STATE))
     c0, w0 = time.process_time(), time.perf_counter()
     st, tr, na, nr, nf, ne = integrate(models.MODEL_GEOCENTRIC, y, modes, setup.params, t0, t1,
-                                       np.asarray(t_stops, float), np.array([t1]), rtol, atol, -1.0, -1.0,
-                                       sim.MAX_RHS_EVALS, sim.MAX_EVENTS, stats, y_out)
+                                       np.asarray(t_stops, float), np.array([t1]),
+                                       controls(rtol, atol, max_rhs=sim.MAX_RHS_EVALS, max_events=sim.MAX_EVENTS),
+                                       stats, y_out)
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     return y_out[0].copy(), modes, dict(status=st, steps=na, rejected=nr, nfev=nf, events=ne), wall, cpu
 

@@ -45,9 +45,11 @@ def worker(a) -> None:
     import mc.model.simulate as sim
     from mc.campaign import case_for_run, load_spec, sample
     if a.no_peaks:
-        import functools
         from mc.core.dopri5 import integrate
-        sim.integrate = functools.partial(integrate, peaks=False)
+
+        def _no_peaks(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest):
+            return integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl._replace(peaks=False), *rest)
+        sim.integrate = _no_peaks
     spec = load_spec(a.spec, base=a.base or None)
     df = sample(spec, a.seed, a.n)
     program = sim.nominal_program_for(spec.base)

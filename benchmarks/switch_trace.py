@@ -39,8 +39,9 @@ def traced(case, program, micro=True, anticipate=True, max_steps=1_000_000):
     g.init_stats(stats)
     trace = np.full((max_steps, dp.N_TRACE), np.nan)
     res = dp.integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0,
-                       case.t_end_s, np.array([case.t_e_s]), setup.t_out, case.rtol, setup.atol, -1.0, -1.0,
-                       case.max_rhs_evals, case.max_events, stats, y_out, True, anticipate, micro, trace)
+                       case.t_end_s, np.array([case.t_e_s]), setup.t_out,
+                       dp.controls(case.rtol, setup.atol, max_rhs=case.max_rhs_evals, max_events=case.max_events,
+                                   anticipate=anticipate, micro=micro), stats, y_out, trace)
     return res, trace[:min(int(res[2]), max_steps)]
 
 

@@ -23,7 +23,7 @@ from scipy.integrate import solve_ivp
 from mc.model.case import load_case
 from mc.core import geocentric as g
 from mc.core import models
-from mc.core.dopri5 import integrate
+from mc.core.dopri5 import controls, integrate
 from mc.model.geosetup import build_setup
 from mc.model.simulate import nominal_program_for
 
@@ -169,8 +169,8 @@ def _ours(s, t1, rtol, atol_scale, t_stops):
     g.init_stats(stats)
     y_out = np.empty((2, g.N_STATE))
     st, tr, na, nr, nf, ne = integrate(models.MODEL_GEOCENTRIC, s.y0, modes, s.params, 0.0, t1,
-                                       np.asarray(t_stops, float), np.array([0.0, t1]), rtol,
-                                       s.atol * atol_scale, -1.0, -1.0, 0, -1, stats, y_out)
+                                       np.asarray(t_stops, float), np.array([0.0, t1]),
+                                       controls(rtol, s.atol * atol_scale), stats, y_out)
     return dict(status=st, steps=na, rejected=nr, nfev=nf, events=ne, modes=modes.copy(), y=y_out[-1].copy())
 
 

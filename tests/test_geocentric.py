@@ -7,7 +7,7 @@ import pytest
 from mc.model.case import MU_EARTH_M3PS2, load_case
 from mc.core import geocentric as g
 from mc.core import models
-from mc.core.dopri5 import integrate
+from mc.core.dopri5 import controls, integrate
 from mc.model.geosetup import body_frames, build_setup, inertia_diag, separation
 from mc.model.simulate import nominal_program_for, run_case
 
@@ -65,7 +65,7 @@ def run(setup, t_end, modes=None, rtol=1e-10, n_out=3, t_stops=None):
     y_out = np.empty((n_out, g.N_STATE))
     ts = np.array([]) if t_stops is None else np.asarray(t_stops, float)
     res = integrate(models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, t_end, ts, t_out,
-                    rtol, setup.atol, -1.0, -1.0, 10_000_000, 1_000_000, stats, y_out)
+                    controls(rtol, setup.atol, max_rhs=10_000_000, max_events=1_000_000), stats, y_out)
     return res, y_out, modes, stats
 
 
@@ -223,8 +223,8 @@ def _stick_slip_window(base, setup, switch_dense=True, micro=True, two_events=Fa
     if two_events:
         params[g.P_STOPSLACK] = g.STOPSLACK_TWO_EVENTS
     res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), params, 0.0, 20.0,
-                    np.array([base.t_e_s]), np.array([20.0]), base.rtol, setup.atol, -1.0, -1.0, 0, -1,
-                    stats, y_out, switch_dense, True, micro)
+                    np.array([base.t_e_s]), np.array([20.0]),
+                    controls(base.rtol, setup.atol, switch_dense=switch_dense, micro=micro), stats, y_out)
     return res, stats, y_out[0].copy()
 
 
@@ -301,8 +301,8 @@ def test_one_event_per_cycle_regression_dispersed_run_keeps_its_snap_load():
         g.init_stats(stats)
         y_out = np.empty((1, g.N_STATE))
         res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), params, 0.0, case.t_end_s,
-                        np.array([case.t_e_s]), np.array([case.t_end_s]), case.rtol, setup.atol, -1.0, -1.0, 0,
-                        -1, stats, y_out)
+                        np.array([case.t_e_s]), np.array([case.t_end_s]), controls(case.rtol, setup.atol), stats,
+                        y_out)
         assert res[0] == 0
         out.append((res, stats))
     (ra, sa), (rb, sb) = out
@@ -362,7 +362,7 @@ def test_grid_channels_equal_the_per_state_kernels(base, program):
     stats = np.zeros(g.N_STATS)
     g.init_stats(stats)
     integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 30.0,
-              np.array([base.t_e_s]), t_out, base.rtol, setup.atol, -1.0, -1.0, 0, -1, stats, y_out)
+              np.array([base.t_e_s]), t_out, controls(base.rtol, setup.atol), stats, y_out)
     y_out[7, 3] = np.nan
     n = t_out.size
     ang, side, T = np.full((n, 9), -7.0), np.full((n, 3), -7.0), np.full((n, 3), -7.0)
@@ -435,7 +435,7 @@ def test_observe_angle_statistics_are_the_extremes_of_the_per_state_angles(base,
     y_out = np.empty((ts.size, g.N_STATE))
     st = np.zeros(g.N_STATS); g.init_stats(st)
     res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 40.0,
-                    np.array([base.t_e_s]), ts, base.rtol, setup.atol, -1.0, -1.0, 0, -1, st, y_out)
+                    np.array([base.t_e_s]), ts, controls(base.rtol, setup.atol), st, y_out)
     assert res[0] == 0
     og = g.out_grid_offset(setup.params)
     grid = setup.params[og + 1:og + 1 + int(setup.params[og])]
@@ -594,8 +594,8 @@ def test_kelvin_voigt_damps_the_breathing_mode_at_the_predicted_rate():
     g.init_stats(stats)
     y_out = np.empty((n_out, g.N_STATE))
     t = np.linspace(0.0, t_end, n_out)
-    res = integrate(models.MODEL_GEOCENTRIC, y, modes, s.params, 0.0, t_end, np.array([]), t, 1e-10, s.atol,
-                    -1.0, -1.0, 10_000_000, 1_000_000, stats, y_out)
+    res = integrate(models.MODEL_GEOCENTRIC, y, modes, s.params, 0.0, t_end, np.array([]), t,
+                    controls(1e-10, s.atol, max_rhs=10_000_000, max_events=1_000_000), stats, y_out)
     assert res[0] == 0
     side = np.empty(n_out)
     for i in range(n_out):
@@ -669,8 +669,7 @@ def _peaks_window(base, setup, rtol, atol, peaks):
     g.init_stats(stats)
     y_out = np.empty((1, g.N_STATE))
     res = integrate(models.MODEL_GEOCENTRIC, setup.y0, setup.modes0.copy(), setup.params, 0.0, 20.0,
-                    np.array([base.t_e_s]), np.array([20.0]), rtol, atol, -1.0, -1.0, 0, -1,
-                    stats, y_out, True, True, True, None, peaks)
+                    np.array([base.t_e_s]), np.array([20.0]), controls(rtol, atol, peaks=peaks), stats, y_out)
     assert res[0] == 0
     return stats, y_out[0].copy()
 

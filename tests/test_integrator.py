@@ -8,7 +8,7 @@ from scipy.integrate import solve_ivp
 
 from mc import status
 from mc.core import dopri5, models
-from mc.core.dopri5 import integrate, integrate_fixed, solve
+from mc.core.dopri5 import controls, integrate, integrate_fixed, solve
 from mc.core.models import MODEL_BLOWUP, MODEL_BOUNCE, MODEL_HARMONIC, MODEL_KEPLER, MODEL_POISON
 
 G = 9.81
@@ -274,8 +274,7 @@ def test_invalid_input_and_trivial_interval():
     def run(y0, t_end, atol, rtol=1e-6, y_out=None):
         y_out = np.empty((n_out, 2)) if y_out is None else y_out
         return integrate(MODEL_HARMONIC, y0, args["modes"], args["params"], 0.0, t_end,
-                         args["t_stops"], args["t_out"], rtol, atol, -1.0, -1.0, 0, -1,
-                         args["stats"], y_out)[0]
+                         args["t_stops"], args["t_out"], controls(rtol, atol), args["stats"], y_out)[0]
 
     y0 = np.array([1.0, 0.0])
     assert run(y0, 1.0, np.full(2, 1e-9)) == status.OK
@@ -309,7 +308,8 @@ def test_direct_call_inputs_not_modified_and_modes_in_place():
     y_out = np.empty((11, 2))
     stats = np.zeros(1)
     res = integrate(MODEL_HARMONIC, y0, modes, np.array([1.0]), 0.0, 10.0, np.empty(0), t_out,
-                    1e-8, np.full(2, 1e-10), 0.1, 0.5, 1_000_000, 100, stats, y_out)
+                    controls(1e-8, np.full(2, 1e-10), h0=0.1, h_max=0.5, max_rhs=1_000_000, max_events=100),
+                    stats, y_out)
     st, t_reached, n_acc, n_rej, n_rhs, n_ev = res
     assert st == status.OK and t_reached == 10.0 and n_ev == 2 and modes[1] == 2
     np.testing.assert_array_equal(y0, [1.0, 0.0])
@@ -387,8 +387,11 @@ def test_locate_brent_finds_the_root_of_the_dense_output_in_few_iterations(coef,
     gb = p(1.0)
     assert gb <= 0.0
     tol_x = dopri5.EVENT_TOL_U * dopri5.EPS * (abs(t) + h) / h
-    x, n_it = dopri5._locate(MODEL_HARMONIC, 0, t, h, y, K, np.array([1, 0], np.int64), np.zeros(1),
-                              0.0, g0, 1.0, gb, tol_x, np.empty(1), np.ones(1), np.empty(1))
+    S = dopri5._alloc_stages(MODEL_HARMONIC, 1)
+    S.y[:] = y
+    S.K[:] = K
+    x, n_it = dopri5._locate(MODEL_HARMONIC, 0, t, h, (0.0, g0), (1.0, gb), tol_x, np.array([1, 0], np.int64),
+                              np.zeros(1), S, np.ones(1))
     assert p(x) <= 0.0                             # the returned end has crossed
     assert x_true <= x <= x_true + tol_x + 1e-15   # and lies within the tolerance past the root
     assert n_it <= max_iter
@@ -418,12 +421,12 @@ def test_anticipated_steps_keep_the_crossings_and_save_retakes():
 def _micro(y0, h, w=1.0, t=0.3, rtol=1e-8, atol=1e-10):
     y = np.array(y0, float)
     f = np.array([y[1], -w * w * y[0]])
-    K = np.empty((7, 2))
-    y_new = np.empty(2)
-    err = dopri5._micro_step(MODEL_HARMONIC, t, h, t + h, y, f, np.array([0, 0], np.int64),
-                             np.array([w]), K, np.empty(2), y_new, np.empty(1), rtol,
+    S = dopri5._alloc_stages(MODEL_HARMONIC, 2)
+    S.y[:] = y
+    S.f[:] = f
+    err = dopri5._micro_step(MODEL_HARMONIC, t, h, t + h, np.array([0, 0], np.int64), np.array([w]), S, rtol,
                              np.full(2, atol))
-    return y, f, K, y_new, err
+    return y, f, S.K.copy(), S.y_new.copy(), err
 
 
 def test_micro_step_is_heun_and_its_dense_output_the_quadratic_interpolant():
@@ -497,13 +500,14 @@ def test_step_trace_records_every_accepted_step():
 
 
 def test_core_kernels_are_compiled_without_reference_counting_or_zero_division_tests():
-    # mc/core/jit.py: every kernel but the two allocating drivers is compiled with _nrt=False (a call
-    # between NRT kernels costs an atomic incref/decref per array argument, ~50 ns); a new kernel
-    # decorated with plain @njit(cache=True) would silently bring that cost back
+    # mc/core/jit.py: every kernel but the allocating drivers (and integrate's allocators of its arrays,
+    # called once per run) is compiled with _nrt=False (a call between NRT kernels costs an atomic
+    # incref/decref per array argument, ~50 ns); a new kernel decorated with plain @njit(cache=True)
+    # would silently bring that cost back
     from numba.core.registry import CPUDispatcher
     from mc.core import geocentric, jit, testmodels
     assert jit.KERNEL["_nrt"] is False and "_nrt" not in jit.ALLOC
-    allocating = {"integrate", "integrate_fixed"}
+    allocating = {"integrate", "integrate_fixed", "_alloc_stages", "_alloc_events", "_alloc_peaks"}
     seen = set()
     for mod in (dopri5, models, geocentric, testmodels):
         for name, obj in vars(mod).items():

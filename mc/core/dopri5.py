@@ -8,15 +8,24 @@ step-size controller and the automatic initial step follow Hairer, Norsett & Wan
 Solving ODEs I, 2nd ed., Sec. II.4 (also scipy.integrate RK45). Coefficients are data in
 mc/core/tableau.py; the model is dispatched by integer id through mc/core/models.py.
 
-Public functions (numba kernels, mc/core/jit.py, except ``solve``):
+Public functions (numba kernels, mc/core/jit.py, except ``controls`` and ``solve``):
 
-integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h0, h_max,
-          max_rhs, max_events, stats, y_out)
+controls(rtol, atol, *, h0, h_max, max_rhs, max_events, switch_dense, anticipate, micro, peaks)
+    -> Controls                                    (what integrate is asked to do)
+integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, trace=None)
     -> (status, t_reached, n_accepted, n_rejected, n_rhs, n_events)
 integrate_fixed(model, y0, modes, params, t0, t_end, n_steps, y_end) -> (status, n_rhs)
 solve(model, y0, t_end, ...) -> Solution          (plain-Python convenience wrapper)
+
+Layout: the tableau's kernels (_dp_step, _error_norm, _dense, _dense_deriv, _micro_step), the step-size
+controller (_initial_step, _attempt_step), event location (_locate, _earliest_crossing, _end_at_switch),
+anticipation (_anticipate, _anticipate_recurrence, _anticipate_after_switch), peak location
+(_locate_peak, _refine_peaks), then the driver's phases (_start, _propose_step, _find_switch,
+_peaks_at_end, _output_and_advance, _handle_switches, _after_switch, _after_step) and integrate.  The
+driver's arrays travel in three namedtuples grouped by role (Stages, EventScratch, PeakScratch).
 """
 import math
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +99,98 @@ assert _tb.B[1] == 0.0 and _tb.E[1] == 0.0 and not _tb.P[1].any()   # stage 2 un
 
 _JIT = KERNEL
 
+# ---------------------------------------------------------------- the driver's arrays, grouped by role
+# Allocated once per integrate call (_alloc_*), passed to the kernels as namedtuples: under the no-NRT
+# kernels (mc/core/jit.py) a namedtuple of arrays costs what its arrays passed one by one cost.
+Stages = namedtuple("Stages", ["K", "y", "y_new", "f", "ytmp", "yint", "work"])
+"""The step's arrays (n = state size): K (7, n) the stage rows k_1..k_7 (K[6] = f(t_new, y_new), FSAL);
+y, f the state and its derivative at the step's start; y_new its end; ytmp the stage argument (also the
+error norm's squares and the initial step's y1); yint a dense-output state (also the initial step's
+f1); work the model's scratch (models.n_work)."""
+
+EventScratch = namedtuple("EventScratch", ["n", "g_cur", "g_new", "g_tmp", "armed", "fire", "order", "x_lin",
+                                           "t_fire"])
+"""The event arrays (models.n_events = n, at least 1 entry each): g at the step's start (g_cur) and end
+(g_new), a scratch g (g_tmp), the armed and handled flags, the root finder's order and linear estimates,
+and t_fire (n, N_RECUR) the last firing times per event, newest first."""
+
+PeakScratch = namedtuple("PeakScratch", ["n", "q_a", "dq_a", "q_b", "dq_b", "q_s", "dq_s", "f_d"])
+"""The peak arrays (models.n_peaks = n, 0 when integrate's peaks is off; at least 1 entry each): the peak
+quantities and rates at the step's start (q_a, dq_a) and end (q_b, dq_b), the locator's scratch (q_s,
+dq_s) and a dense derivative f_d (state size)."""
+
+Controls = namedtuple("Controls", ["rtol", "atol", "h0", "h_max", "max_rhs", "max_events", "switch_dense",
+                                   "anticipate", "micro", "peaks"])
+"""What integrate is asked to do beyond the interval (build it with :func:`controls`)."""
+
+
+def controls(rtol, atol, *, h0=-1.0, h_max=-1.0, max_rhs=0, max_events=-1, switch_dense=True,
+             anticipate=True, micro=True, peaks=True):
+    """The :class:`Controls` of an integrate call, with the canonical types (one numba specialisation).
+
+    Parameters
+    ----------
+    rtol : float
+        Relative tolerance (>= 0).
+    atol : float64[n]
+        Absolute tolerance per state component (> 0), in the component's unit.
+    h0 : float
+        Initial step, s (or the model's time unit); <= 0: automatic (HNW II.4).
+    h_max : float
+        Maximum step; <= 0: unlimited.
+    max_rhs : int
+        Budget of rhs evaluations (<= 0: unlimited); the integration stops with MAX_RHS_EVALS before an
+        attempt that would exceed it.
+    max_events : int
+        Stop with TOO_MANY_EVENTS when event number max_events + 1 is located (its handler is not
+        called); < 0: unlimited.
+    switch_dense : bool
+        State at a located switch from the dense output where the step's error estimate allows
+        (default); False: always re-take the step (_end_at_switch).
+    anticipate : bool
+        End a step just past a crossing predicted from g's values (_anticipate, default); False: the
+        step-size controller alone chooses every step.
+    micro : bool
+        An anticipated step <= MICRO_STEP_FRACTION of the controller's proposal is a micro-step
+        (_micro_step) where its error estimate allows (default); False: every step is a DOPRI5 step.
+    peaks : bool
+        Locate the maxima of the model's peak quantities inside the steps on the dense output and
+        observe them there (_refine_peaks, default); False: the statistics see the step ends only.
+
+    Returns
+    -------
+    Controls
+    """
+    return Controls(float(rtol), np.ascontiguousarray(atol, dtype=np.float64), float(h0), float(h_max),
+                    int(max_rhs), int(max_events), bool(switch_dense), bool(anticipate), bool(micro),
+                    bool(peaks))
+
+
+@njit(**ALLOC)
+def _alloc_stages(model, n):
+    """Stages for a state of n components of model ``model`` (uninitialised)."""
+    return Stages(np.empty((7, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
+                  np.empty(max(_n_work(model), 1)))
+
+
+@njit(**ALLOC)
+def _alloc_events(model):
+    """EventScratch of model ``model``: g = 1, nothing armed, no firing recorded."""
+    ne = _n_events(model)
+    ne1 = max(ne, 1)
+    return EventScratch(ne, np.ones(ne1), np.ones(ne1), np.ones(ne1), np.zeros(ne1, dtype=np.bool_),
+                        np.zeros(ne1, dtype=np.bool_), np.zeros(ne1, dtype=np.int64), np.zeros(ne1),
+                        np.full((ne1, N_RECUR), np.nan))
+
+
+@njit(**ALLOC)
+def _alloc_peaks(model, n, peaks):
+    """PeakScratch of model ``model`` (n: state size); n_peaks = 0 when ``peaks`` is off."""
+    n_pk = _n_peaks(model) if peaks else 0
+    npk1 = max(n_pk, 1)
+    return PeakScratch(n_pk, np.zeros(npk1), np.zeros(npk1), np.zeros(npk1), np.zeros(npk1), np.zeros(npk1),
+                       np.zeros(npk1), np.empty(n))
+
 
 # ---------------------------------------------------------------- building blocks
 @njit(inline="always", **_JIT)
@@ -131,7 +232,7 @@ def _error_weight(atol_i, rtol, y_i, y_new_i):
 
 
 @njit(inline="always", **_JIT)
-def _micro_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work, rtol, atol):
+def _micro_step(model, t, h, t_new, modes, params, S, rtol, atol):
     """A micro-step: the Heun-Euler pair (order 2, embedded order 1) from (t, y) with f = f(t, y), for a
     step that is tiny against the one the DOPRI5 controller proposes (an anticipated step to a switch
     that another switch's handler made imminent, e.g. a tether going slack, its reel stopping and the
@@ -144,8 +245,35 @@ def _micro_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work, r
     the quadratic Heun interpolant y + h (x f + x^2 (k2 - f)/2), y_new at x = 1 included.  K[6] is
     then k2, not f(t_new, y_new): the caller recomputes f (f_stale).
 
-    Returns the RMS norm of the Euler error estimate h (k2 - f)/2, scaled as in _error_norm (inf if
-    not finite)."""
+    Parameters
+    ----------
+    model : int
+        Model id (mc.core.models).
+    t, h, t_new : float
+        Start, size and end of the step (t_new = t + h, or the stop it lands on).
+    modes : int64[m]
+        The modes held for the step.
+    params : float64[p]
+        Model parameters.
+    S : Stages
+        y, f at t (read); y_new, K filled; ytmp, work scratch.
+    rtol : float
+        Relative tolerance.
+    atol : float64[n]
+        Absolute tolerances.
+
+    Returns
+    -------
+    float
+        The RMS norm of the Euler error estimate h (k2 - f)/2, scaled as in _error_norm (inf if not
+        finite).
+    """
+    y = S.y
+    f = S.f
+    K = S.K
+    ytmp = S.ytmp
+    y_new = S.y_new
+    work = S.work
     n = y.size
     for i in range(n):
         ytmp[i] = y[i] + h * f[i]
@@ -237,11 +365,36 @@ def _dense_deriv(K, x, out):
 
 
 @njit(**_JIT)
-def _locate_peak(model, i, t, h, y, K, modes, params, work, xb, da, db, yint, fd, qs, dqs):
+def _locate_peak(model, i, t, h, xb, da, db, modes, params, S, pk):
     """The maximum of peak quantity i inside the step [t, t + xb h] of the dense output (y, K, h): the root of
     its rate dq_i, dq_i(0) = da > 0, dq_i(xb) = db < 0, by regula falsi with the Illinois modification (a
     smooth, nearly linear rate near a maximum: few iterations), to PEAK_TOL_X of the step.  Returns x, the
-    last iterate, whose dense state is left in yint (and its geometry in work)."""
+    last iterate, whose dense state is left in S.yint (and its geometry in S.work).
+
+    Parameters
+    ----------
+    model, i : int
+        Model id and peak quantity index (the model's PK_* layout).
+    t, h : float
+        Start and size of the step whose dense output (S.y, S.K) is searched.
+    xb : float
+        Right end of the bracket, as a fraction of h (the step may end at a switch, xb < 1).
+    da, db : float
+        dq_i at x = 0 (> 0) and at xb (< 0), in the quantity's unit per second.
+    modes, params : arrays
+        The step's modes and the model parameters.
+    S : Stages
+        The step's dense output (y, K); yint and work scratch.
+    pk : PeakScratch
+        q_s, dq_s, f_d scratch.
+    """
+    y = S.y
+    K = S.K
+    work = S.work
+    yint = S.yint
+    fd = pk.f_d
+    qs = pk.q_s
+    dqs = pk.dq_s
     a = 0.0
     fa = da
     b = xb
@@ -279,14 +432,36 @@ def _locate_peak(model, i, t, h, y, K, modes, params, work, xb, da, db, yint, fd
 
 
 @njit(**_JIT)
-def _refine_peaks(model, n_pk, t, h, xe, y, K, modes, params, stats, work, qa, dqa, qb, dqb, yint, fd, qs,
-                  dqs):
+def _refine_peaks(model, t, h, xe, modes, params, stats, S, pk):
     """Peaks inside the accepted step [t, t + xe h] (dense output y, K, h; xe < 1 where a switch ended it):
     for every peak quantity i whose rate goes from dqa_i > 0 at its start to dqb_i < 0 at its end (an
     interior maximum) and whose tangent lines at both ends, qa_i + H dqa_i s and qb_i + H dqb_i (s - 1)
     (H = xe h), meet above peak_threshold (a bound of a concave q_i over the step), the maximum is located
     (_locate_peak) and observe called on its dense state, so that the statistics hold the maximum
-    itself, not the larger of the step's end values.  Returns the number located."""
+    itself, not the larger of the step's end values.  Returns the number located.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, h : float
+        Start and size of the accepted step (dense output S.y, S.K, h).
+    xe : float
+        Its end as a fraction of h (< 1 where a switch ended it).
+    modes, params : arrays
+        The step's modes and the model parameters.
+    stats : float64[r]
+        Running statistics (observe updates them at each located peak).
+    S : Stages
+        The step's arrays.
+    pk : PeakScratch
+        q_a, dq_a at the step's start and q_b, dq_b at its end (read), scratch.
+    """
+    n_pk = pk.n
+    qa = pk.q_a
+    dqa = pk.dq_a
+    qb = pk.q_b
+    dqb = pk.dq_b
     H = xe * h
     t_end = t + H
     n_loc = 0
@@ -301,8 +476,8 @@ def _refine_peaks(model, n_pk, t, h, xe, y, K, modes, params, stats, work, qa, d
         s = min(max(s, 0.0), 1.0)
         if not (qa[i] + m0 * s > peak_threshold(model, i, t_end, params, stats)):
             continue
-        x = _locate_peak(model, i, t, h, y, K, modes, params, work, xe, d0, d1, yint, fd, qs, dqs)
-        observe(model, t + x * h, yint, modes, params, stats, work, True)
+        x = _locate_peak(model, i, t, h, xe, d0, d1, modes, params, S, pk)
+        observe(model, t + x * h, S.yint, modes, params, stats, S.work, True)
         n_loc += 1
     return n_loc
 
@@ -317,9 +492,33 @@ def _rms_scaled(v, w, y, rtol, atol, h_inv):
 
 
 @njit(**_JIT)
-def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1, f1, work):
+def _initial_step(model, t, interval, modes, params, ctl, S):
     """Automatic initial step, HNW Sec. II.4 'Starting step size' (SciPy select_initial_step)
-    with error-estimator order 4. Costs one rhs evaluation (into f1)."""
+    with error-estimator order 4. Costs one rhs evaluation (into S.yint).
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t : float
+        Start time.
+    interval : float
+        Length of the integration interval (the step never exceeds it).
+    modes, params : arrays
+        Modes and model parameters.
+    ctl : Controls
+        rtol, atol, h_max.
+    S : Stages
+        y, f at t (read); ytmp (y1), yint (f1) and work scratch.
+    """
+    y = S.y
+    f = S.f
+    y1 = S.ytmp
+    f1 = S.yint
+    work = S.work
+    rtol = ctl.rtol
+    atol = ctl.atol
+    h_max = ctl.h_max
     n = y.size
     for i in range(n):
         y1[i] = 0.0
@@ -347,7 +546,7 @@ def _initial_step(model, t, y, f, modes, params, interval, h_max, rtol, atol, y1
 
 
 @njit(**_JIT)
-def _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x, yint, gtmp, work):
+def _locate(model, k, t, h, lo, hi, tol_x, modes, params, S, gtmp):
     """A crossing of event k on the dense output of the step [t, t+h]: Brent's method (zeroin: inverse
     quadratic interpolation and secant steps, safeguarded by bisection; Brent 1973, ch. 4; as
     scipy.optimize.brentq) on the bracket [xa, xb] of x in [0, 1], g_k(xa) = ga > 0, g_k(xb) = gb <= 0.
@@ -358,7 +557,31 @@ def _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x, yint, gt
     ~10 iterations there), and where g has reached its round-off floor.  Only g_k is evaluated
     (event_one).
     Returns (x, n_iter): x the end of the final bracket with g_k <= 0 (its right end) once the bracket
-    is narrower than tol_x."""
+    is narrower than tol_x.
+
+    Parameters
+    ----------
+    model, k : int
+        Model id and event index.
+    t, h : float
+        Start and size of the step whose dense output (S.y, S.K) is searched.
+    lo, hi : (float, float)
+        The bracket's ends (x, g_k(x)): x in [0, 1], g_k > 0 at lo, <= 0 at hi.
+    tol_x : float
+        Width of the final bracket, as a fraction of h.
+    modes, params : arrays
+        The step's modes and the model parameters.
+    S : Stages
+        The dense output; yint and work scratch.
+    gtmp : float64[n_events]
+        Scratch of event_one.
+    """
+    y = S.y
+    K = S.K
+    yint = S.yint
+    work = S.work
+    xa, ga = lo
+    xb, gb = hi
     # b: the latest iterate, c: the opposite end of the bracket (sign change between b and c),
     # a: the previous iterate (the third point of the inverse quadratic interpolation)
     a = xa
@@ -426,12 +649,42 @@ def _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x, yint, gt
 
 
 @njit(inline="always", **_JIT)
-def _attempt_step(model, t, h_abs, target, min_step, y, f, modes, params, K, ytmp, y_new, work,
-                  rtol, atol, err_old, max_rhs, n_rhs):
+def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, modes, params, ctl, S):
     """Step attempts from (t, y) until one is accepted (HNW II.4 controller with the PI term).
 
     Returns (status, t_new, h, h_next, err_old, n_rhs, n_rejected) with h the accepted step,
-    h_next the proposal for the next one."""
+    h_next the proposal for the next one.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, h_abs : float
+        Start of the step and the size to try first.
+    target : float
+        The next stop or t_end: the step lands on it exactly.
+    min_step : float
+        Below this step size the integration fails (STEP_UNDERFLOW).
+    err_old : float
+        The previous accepted step's error norm (the PI term).
+    n_rhs : int
+        rhs evaluations so far (the budget ctl.max_rhs is checked before each attempt).
+    modes, params : arrays
+        The step's modes and the model parameters.
+    ctl : Controls
+        rtol, atol, max_rhs.
+    S : Stages
+        y, f at t (read); K, y_new filled; ytmp, work scratch.
+    """
+    y = S.y
+    f = S.f
+    K = S.K
+    ytmp = S.ytmp
+    y_new = S.y_new
+    work = S.work
+    rtol = ctl.rtol
+    atol = ctl.atol
+    max_rhs = ctl.max_rhs
     rejected = False
     nonfinite = False
     n_rej = 0
@@ -473,8 +726,7 @@ def _attempt_step(model, t, h_abs, target, min_step, y, f, modes, params, K, ytm
 
 
 @njit(**_JIT)
-def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, x_guess, tol_x, yint,
-                       gtmp, work, order, x_lin):
+def _earliest_crossing(model, t, h, x_guess, tol_x, modes, params, S, ev):
     """Earliest crossing among the armed events that crossed in the step (g_k > 0 at t,
     g_k <= 0 at t + h): returns (j, x, n_iter), x in (0, 1]; j = -1 if none crossed (ties ->
     lowest index).  The crossed events are taken in the order of their linear estimate of the crossing,
@@ -482,7 +734,35 @@ def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, x_
     (three reels stopping within a step in a symmetric formation) the earliest is usually located first:
     it is located on [0, 1] (first split at x_guess when 0 < x_guess < 1, a predicted crossing), and
     each further one is first evaluated at the current earliest x and located on [0, x] only if it has
-    crossed there.  order (int) and x_lin (float) are scratch of n_events."""
+    crossed there.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, h : float
+        Start and size of the step (dense output S.y, S.K).
+    x_guess : float
+        A predicted crossing as a fraction of h (used when in (0, 1)).
+    tol_x : float
+        The root finder's tolerance, as a fraction of h.
+    modes, params : arrays
+        The step's modes and the model parameters.
+    S : Stages
+        The dense output; yint and work scratch.
+    ev : EventScratch
+        armed, g_cur (g at t), g_new (g at t + h) read; g_tmp, order, x_lin scratch.
+    """
+    y = S.y
+    K = S.K
+    yint = S.yint
+    work = S.work
+    armed = ev.armed
+    g_cur = ev.g_cur
+    g_new = ev.g_new
+    gtmp = ev.g_tmp
+    order = ev.order
+    x_lin = ev.x_lin
     n_c = 0
     for k in range(g_new.size):
         if armed[k] and g_new[k] <= 0.0:
@@ -515,8 +795,7 @@ def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, x_
                 else:
                     xb = x_guess
                     gb = gg
-            xk, it = _locate(model, k, t, h, y, K, modes, params, xa, ga, xb, gb, tol_x,
-                             yint, gtmp, work)
+            xk, it = _locate(model, k, t, h, (xa, ga), (xb, gb), tol_x, modes, params, S, gtmp)
             n_it += it
             j_first = k
             x_first = xk
@@ -526,8 +805,7 @@ def _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new, x_
         n_it += 1
         if gk > 0.0:
             continue                   # crosses after the earliest one found so far
-        xk, it = _locate(model, k, t, h, y, K, modes, params, 0.0, g_cur[k], x_first, gk,
-                         tol_x, yint, gtmp, work)
+        xk, it = _locate(model, k, t, h, (0.0, g_cur[k]), (x_first, gk), tol_x, modes, params, S, gtmp)
         n_it += it
         if xk < x_first or (xk == x_first and k < j_first):
             x_first = xk
@@ -545,9 +823,7 @@ def _dense_switch_weight(x):
 
 
 @njit(**_JIT)
-def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params, armed,
-                   g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs, order,
-                   x_lin, f_stale):
+def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, S, ev):
     """An armed event crossed in the accepted step [t, t_new = t + h] (y_new, K its end and
     stages, g_new = g(t_new, y_new)): move the step's end back to the earliest crossing t*.
 
@@ -564,7 +840,41 @@ def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params
     (-1: none), h the step whose K serves the grid output up to t_new, f_stale when K[6] is not
     f(t_new, y_new), geo when the last events call, at (t_new, y_new), left work as it was (the root
     finder's evaluations did not come after it).  f_stale on entry: K[6] of the step is not f(t_new, y_new) (a micro-step); a re-take
-    replaces it by a DOPRI5 step.  On return g_new holds g(t_new, y_new) and work what events left there."""
+    replaces it by a DOPRI5 step.  On return g_new holds g(t_new, y_new) and work what events left there.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, h, t_new : float
+        Start, size and end of the accepted step.
+    err : float
+        Its scaled error norm (<= 1).
+    f_stale : bool
+        K[6] is not f(t_new, y_new) (a micro-step).
+    n_rhs : int
+        rhs evaluations so far.
+    modes, params : arrays
+        The step's modes and the model parameters.
+    ctl : Controls
+        switch_dense, rtol, atol, max_rhs.
+    S : Stages
+        The step (y, f, K, y_new; ytmp, yint, work scratch); y_new, K replaced where it is re-taken.
+    ev : EventScratch
+        armed, g_cur read; g_new updated; g_tmp, order, x_lin scratch.
+    """
+    y = S.y
+    f = S.f
+    K = S.K
+    ytmp = S.ytmp
+    y_new = S.y_new
+    work = S.work
+    armed = ev.armed
+    g_new = ev.g_new
+    switch_dense = ctl.switch_dense
+    rtol = ctl.rtol
+    atol = ctl.atol
+    max_rhs = ctl.max_rhs
     ne = g_new.size
     fresh = False
     for sweep in range(2):
@@ -579,9 +889,7 @@ def _end_at_switch(model, t, h, t_new, err, switch_dense, y, f, K, modes, params
         tol_x = EVENT_TOL_U * EPS * (abs(t_new) + h) / h
         # on the re-taken step the crossing is expected at x = 1/(1 + RETAKE_MARGIN)
         x_guess = -1.0 if sweep == 0 else 1.0 / (1.0 + RETAKE_MARGIN)
-        j_fire, x, _ = _earliest_crossing(model, t, h, y, K, modes, params, armed, g_cur, g_new,
-                                          x_guess, tol_x, yint, g_tmp, work,
-                                          order, x_lin)
+        j_fire, x, _ = _earliest_crossing(model, t, h, x_guess, tol_x, modes, params, S, ev)
         if x >= 1.0:
             return OK, j_fire, t_new, h, f_stale, n_rhs, False
         t_star = t + x * h
@@ -678,10 +986,31 @@ def _record_firings(fire, t, t_fire):
 
 
 @njit(**_JIT)
-def _anticipate_after_switch(model, t, y, f, modes, params, armed, g_cur, g_tmp, ytmp, work, dt):
+def _anticipate_after_switch(model, t, dt, modes, params, S, ev):
     """_anticipate right after a switch, where g has no history in the new modes: g at t + dt on the
     Euler step y + dt f (dt a small fraction of the next step, ANTICIPATE_FD) stands for g(t + dt)
-    (a forward difference for g').  Leaves the geometry of that state in work."""
+    (a forward difference for g').  Leaves the geometry of that state in work.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, dt : float
+        The switch's time and the forward difference's interval.
+    modes, params : arrays
+        The modes after the switch and the model parameters.
+    S : Stages
+        y, f at t (read); ytmp, work scratch.
+    ev : EventScratch
+        armed, g_cur (g at t) read; g_tmp scratch.
+    """
+    y = S.y
+    f = S.f
+    ytmp = S.ytmp
+    work = S.work
+    armed = ev.armed
+    g_cur = ev.g_cur
+    g_tmp = ev.g_tmp
     for i in range(y.size):
         ytmp[i] = y[i] + dt * f[i]
     events(model, t + dt, ytmp, modes, params, g_tmp, work, False)
@@ -689,11 +1018,34 @@ def _anticipate_after_switch(model, t, y, f, modes, params, armed, g_cur, g_tmp,
 
 
 @njit(**_JIT)
-def _handle_events(model, j_fire, t, y, modes, params, stats, armed, g_at, fire, gtmp, work,
-                   n_ev, max_events):
+def _handle_events(model, j_fire, t, n_ev, max_events, modes, params, stats, S, ev):
     """Call on_event for j_fire, then for every other event armed in the step whose g is still
     <= 0 at t (re-evaluated after each handler), in index order.  fire[k] marks the handled
-    ones.  Returns (status, n_ev)."""
+    ones.  Returns (status, n_ev).
+
+    Parameters
+    ----------
+    model, j_fire : int
+        Model id and the located event.
+    t : float
+        The switch's time.
+    n_ev, max_events : int
+        Events handled so far and the budget (< 0: unlimited).
+    modes : int64[m]
+        Modes, changed by the handlers.
+    params, stats : float64 arrays
+        Model parameters; running statistics (the handlers count the switches).
+    S : Stages
+        y at t (changed by the handlers), work scratch.
+    ev : EventScratch
+        armed and g_new (g at t before the handlers) read; fire set; g_tmp scratch.
+    """
+    y = S.y
+    work = S.work
+    armed = ev.armed
+    g_at = ev.g_new
+    fire = ev.fire
+    gtmp = ev.g_tmp
     ne = g_at.size
     for k in range(ne):
         fire[k] = (k == j_fire) or (armed[k] and g_at[k] <= 0.0)
@@ -714,178 +1066,496 @@ def _handle_events(model, j_fire, t, y, modes, params, stats, armed, g_at, fire,
     return OK, n_ev
 
 
-# ---------------------------------------------------------------- driver
-@njit(**ALLOC)
-def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h0, h_max,
-              max_rhs, max_events, stats, y_out, switch_dense=True, anticipate=True, micro=True,
-              trace=None, peaks=True):
-    """Adaptive DOPRI5 integration of model ``model`` from (t0, y0) to t_end.
-
-    Parameters
-    ----------
-    model : int          model id (mc.core.models), dispatched by if/elif.
-    y0 : float64[n]      initial state (copied, not modified).
-    modes : int64[m]     discrete modes, held constant within each step; modified in place
-                         by on_event / on_stop (the final modes are returned this way).
-    params : float64[p]  model parameters (read only by convention).
-    t0, t_end : float    interval, t_end >= t0 (forward integration only).
-    t_stops : float64[s] sorted times in (t0, t_end] on which a step lands exactly; then
-                         on_stop(model, i, ...) is called and f recomputed.
-    t_out : float64[q]   sorted output grid; y_out[k] = y(t_out[k]) from the 4th-order
-                         dense output (exact step-end values where t_out[k] is t0, a stop,
-                         an event time or t_end; at stops/events the value before the
-                         handler, i.e. the left limit). Points < t0 or beyond t_reached stay NaN.
-    rtol : float         relative tolerance (>= 0).
-    atol : float64[n]    absolute tolerances per component (> 0).
-    h0 : float           initial step; <= 0: automatic (HNW II.4).
-    h_max : float        maximum step; <= 0: unlimited.
-    max_rhs : int        budget of rhs evaluations (<= 0: unlimited); the integration stops
-                         with MAX_RHS_EVALS before an attempt that would exceed it.
-    max_events : int     stop with TOO_MANY_EVENTS when event number max_events+1 is
-                         located (its handler is not called); < 0: unlimited.
-    stats : float64[r]   running statistics, updated by observe(model, ...) and
-                         on_event(model, ...) only.
-    y_out : float64[q, n] output (filled with NaN first).
-    switch_dense : bool  state at a located switch from the dense output where the step's
-                         error estimate allows (default); False: always re-take the step.
-    anticipate : bool    end a step just past a crossing predicted from g's values (_anticipate,
-                         default); False: the step-size controller alone chooses every step.
-    micro : bool         an anticipated step <= MICRO_STEP_FRACTION of the controller's proposal is
-                         a micro-step (_micro_step) where its error estimate allows (default);
-                         False: every step is a DOPRI5 step.
-    trace : None or float64[m, N_TRACE]
-                         diagnostics: row k describes accepted step k (columns TR_*) for the first
-                         m steps; None (default): nothing recorded.
-    peaks : bool         locate the maxima of the model's peak quantities inside the steps on the
-                         dense output and observe them there (_refine_peaks, default); False: the
-                         statistics see the step ends only.
-
-    Returns
-    -------
-    (status, t_reached, n_accepted, n_rejected, n_rhs, n_events) -- status codes in
-    mc.status; n_events counts located events (including one that caused
-    TOO_MANY_EVENTS).
-
-    Work arrays (stages, scratch of models.n_work(model) floats) are allocated once per
-    call; the step loop allocates nothing.
-
-    Events: with modes fixed, g = events(model, t, y, ...) is evaluated after each accepted
-    step; event j fires if it is armed (g_j > 0 at the step start) and g_j <= 0 at its end.
-    The crossings are located on the dense output (only the crossed g_k are evaluated,
-    models.event_one) to a time tolerance of EVENT_TOL_U unit roundoffs of |t| + |h|
-    (SUNDIALS' choice, docs/MODEL.md "Numerical soundness"); the earliest t* (ties -> lowest
-    index) ends the step: its state is the dense output where the step's own error weights
-    show it accurate, else the step is re-taken to just past t* and the crossing located
-    again on it (_end_at_switch).  Grid points up to t*
-    are emitted, post_step and observe are called, then on_event(model, j, ...). Other events
-    that were armed in that step and still have g <= 0 at t* (re-evaluated after each handler)
-    are handled at the same time in index order. Then f and g are recomputed and observe is
-    called (once per switch, after the handlers; after a stop it is called before and after).  An event whose g is <= 0 after the handlers is not armed (no chatter), nor
-    is a handled event whose handler left its g unchanged, until g > 0 at the end of a later
-    step.  The next step starts from the step-size proposal of the step that crossed.
-
-    Anticipated steps: where the line through an armed event's g at the two ends of the last step
-    (after a switch: at t and on the Euler step over ANTICIPATE_FD of the next step) crosses zero
-    within the next step, that step ends (1 + ANTICIPATE_MARGIN) past the predicted crossing, so that
-    the crossing is located at x ~ 0.98, where the dense state is accurate enough to be taken; the
-    step after it starts again from the controller's proposal.  An event whose firings recur with
-    two alternating intervals (_anticipate_recurrence: the reel stick-slip) is predicted one interval
-    of the same kind after its last firing, and the smaller of the two predictions is taken.  This
-    only shortens steps.
-
-    Micro-steps: an anticipated step of at most MICRO_STEP_FRACTION of the controller's proposal
-    (in the reel stick-slip, the tether that goes taut again ~1e-9 s after it went slack and its
-    reel stopped) is first tried as a Heun-Euler step (_micro_step: one rhs evaluation instead of
-    six); it is taken when its Euler error estimate is <= MICRO_ERR_MAX, i.e. 1000 times inside the
-    tolerance that a DOPRI5 step must meet, and is otherwise replaced by a DOPRI5 step of the same
-    size.  It leaves the step-size controller's state (proposal, previous error) as it was.
-    """
+# ---------------------------------------------------------------- the driver's phases
+@njit(inline="always", **_JIT)
+def _inputs_valid(y0, t0, t_end, t_out, y_out, ctl):
+    """integrate's input checks (the core raises nothing: INVALID_INPUT where this is False)."""
     n = y0.size
     n_out = t_out.size
-    n_stops = t_stops.size
-    for k in range(y_out.shape[0]):
-        for i in range(y_out.shape[1]):
-            y_out[k, i] = np.nan
-    n_acc = 0
-    n_rej = 0
-    n_rhs = 0
-    n_ev = 0
-    t = t0
-
-    # ---- input checks (no exceptions in the core)
+    atol = ctl.atol
     if n == 0 or atol.size != n or y_out.shape[0] != n_out or (n_out > 0 and y_out.shape[1] != n):
-        return INVALID_INPUT, t, n_acc, n_rej, n_rhs, n_ev
-    if not (rtol >= 0.0) or not math.isfinite(t0) or not math.isfinite(t_end) or t_end < t0:
-        return INVALID_INPUT, t, n_acc, n_rej, n_rhs, n_ev
+        return False
+    if not (ctl.rtol >= 0.0) or not math.isfinite(t0) or not math.isfinite(t_end) or t_end < t0:
+        return False
     for i in range(n):
         if not (atol[i] > 0.0):
-            return INVALID_INPUT, t, n_acc, n_rej, n_rhs, n_ev
+            return False
+    return True
 
-    # ---- work arrays (allocated once per call)
-    ne = _n_events(model)
-    ne1 = max(ne, 1)
-    K = np.empty((7, n))
-    y = np.empty(n)
-    y_new = np.empty(n)
-    f = np.empty(n)
-    ytmp = np.empty(n)
-    yint = np.empty(n)
-    g_cur = np.ones(ne1)
-    g_new = np.ones(ne1)
-    g_tmp = np.ones(ne1)
-    armed = np.zeros(ne1, dtype=np.bool_)
-    fire = np.zeros(ne1, dtype=np.bool_)
-    work = np.empty(max(_n_work(model), 1))
-    order = np.zeros(ne1, dtype=np.int64)            # scratch of _earliest_crossing
-    x_lin = np.zeros(ne1)
-    t_fire = np.full((ne1, N_RECUR), np.nan)         # last firing times per event, newest first
-    n_pk = _n_peaks(model) if peaks else 0
-    npk1 = max(n_pk, 1)
-    q_a = np.zeros(npk1)                             # peak quantities and rates at the step's start
-    dq_a = np.zeros(npk1)
-    q_b = np.zeros(npk1)                             # ... at its end
-    dq_b = np.zeros(npk1)
-    q_s = np.zeros(npk1)                             # scratch of the peak locator
-    dq_s = np.zeros(npk1)
-    f_d = np.empty(n)                                # dense derivative
 
-    for i in range(n):
-        y[i] = y0[i]
-    rhs(model, t, y, modes, params, f, work)
-    n_rhs += 1
+@njit(inline="always", **_JIT)
+def _start(model, t0, modes, params, t_stops, t_out, stats, y_out, S, ev, pk):
+    """The state at t0 (S.y = y0): f = f(t0, y0), the grid points at t0, the events armed where g > 0,
+    observe and the peak quantities at t0, the stops passed.  Returns (status, n_rhs, i_out, i_stop)."""
+    y = S.y
+    f = S.f
+    work = S.work
+    n = y.size
+    rhs(model, t0, y, modes, params, f, work)
     for i in range(n):
         if not (math.isfinite(y[i]) and math.isfinite(f[i])):
-            return NONFINITE_STATE, t, n_acc, n_rej, n_rhs, n_ev
-
+            return NONFINITE_STATE, 1, 0, 0
     i_out = 0
-    while i_out < n_out and t_out[i_out] <= t0:
+    while i_out < t_out.size and t_out[i_out] <= t0:
         if t_out[i_out] == t0:
             for i in range(n):
                 y_out[i_out, i] = y[i]
         i_out += 1
     # "fresh": work holds what the last rhs/events/observe call computed for the state now
     # passed (the model may then skip recomputing it, e.g. the tether geometry)
-    if ne > 0:
-        events(model, t, y, modes, params, g_cur, work, True)
-        for k in range(ne):
-            armed[k] = g_cur[k] > 0.0
-    observe(model, t, y, modes, params, stats, work, True)
-    if n_pk > 0:
-        peak_rates(model, t, y, f, modes, params, work, q_a, dq_a, ne > 0, False)
+    if ev.n > 0:
+        events(model, t0, y, modes, params, ev.g_cur, work, True)
+        for k in range(ev.n):
+            ev.armed[k] = ev.g_cur[k] > 0.0
+    observe(model, t0, y, modes, params, stats, work, True)
+    if pk.n > 0:
+        peak_rates(model, t0, y, f, modes, params, work, pk.q_a, pk.dq_a, ev.n > 0, False)
     i_stop = 0
-    while i_stop < n_stops and t_stops[i_stop] <= t0:
+    while i_stop < t_stops.size and t_stops[i_stop] <= t0:
         i_stop += 1
+    return OK, 1, i_out, i_stop
 
+
+@njit(inline="always", **_JIT)
+def _propose_step(model, t, target, h_abs, h_pred, err_old, n_rhs, modes, params, ctl, S):
+    """Take the next step from (t, y): the controller's proposal h_abs (limited to h_max, at least
+    min_step), cut to an anticipated crossing h_pred where that is shorter (_anticipate), tried as a
+    micro-step where it is tiny against the proposal, else DOPRI5 attempts until one is accepted.
+
+    Micro-steps: an anticipated step of at most MICRO_STEP_FRACTION of the controller's proposal (a
+    switch made imminent by another switch's handler) is first tried as a Heun-Euler step (_micro_step:
+    one rhs evaluation instead of six); it is taken when its Euler error estimate is <= MICRO_ERR_MAX,
+    i.e. 1000 times inside the tolerance that a DOPRI5 step must meet, and is otherwise replaced by a
+    DOPRI5 step of the same size.  It leaves the step-size controller's state (proposal, previous error)
+    as it was.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, target : float
+        Start of the step and the stop or t_end it must not pass.
+    h_abs : float
+        The controller's proposal.
+    h_pred : float
+        An anticipated step to just past a predicted crossing (< 0: none).
+    err_old : float
+        The previous accepted step's error norm.
+    n_rhs : int
+        rhs evaluations so far.
+    modes, params : arrays
+        The step's modes and the model parameters.
+    ctl : Controls
+        h_max, micro, max_rhs, tolerances.
+    S : Stages
+        The step's arrays (y, f read; K, y_new filled).
+
+    Returns
+    -------
+    (status, t_new, h, h_abs, h_ctrl, err_step, err_old, n_rhs, rej, cut, is_micro):
+    the accepted step's end and size, the next proposal, this step's proposal before the anticipation,
+    the step's error norm, the controller's error memory, rhs count, rejected attempts, whether the
+    anticipation shortened it and whether it is a micro-step.
+    """
+    min_step = MIN_STEP_ULPS * (np.nextafter(t, np.inf) - t)
+    if ctl.h_max > 0.0 and h_abs > ctl.h_max:
+        h_abs = ctl.h_max
+    if h_abs < min_step:
+        h_abs = min_step
+    h_ctrl = h_abs                      # the controller's proposal, before the anticipation
+    cut = h_pred > 0.0 and h_pred < h_abs
+    if cut:
+        h_abs = max(h_pred, min_step)
+    is_micro = False
+    rej = 0
+    t_new = t
+    h = 0.0
+    err_step = 0.0
+    max_rhs = ctl.max_rhs
+    if (ctl.micro and cut and h_abs <= MICRO_STEP_FRACTION * h_ctrl
+            and not (max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs)):
+        t_new = t + h_abs
+        if t_new >= target:
+            t_new = target
+        h = t_new - t
+        err_step = _micro_step(model, t, h, t_new, modes, params, S, ctl.rtol, ctl.atol)
+        n_rhs += MICRO_RHS
+        is_micro = err_step <= MICRO_ERR_MAX    # else (or not finite): a DOPRI5 step instead
+    status = OK
+    if is_micro:
+        h_abs = h_ctrl                  # the controller's state is left as it was
+    else:
+        status, t_new, h, h_abs, err_step, n_rhs, rej = _attempt_step(
+            model, t, h_abs, target, min_step, err_old, n_rhs, modes, params, ctl, S)
+        err_old = err_step
+        if status == OK and cut and rej == 0 and h_abs < h_ctrl:
+            h_abs = h_ctrl              # a step cut short by the anticipation: the proposal before it
+    return status, t_new, h, h_abs, h_ctrl, err_step, err_old, n_rhs, rej, cut, is_micro
+
+
+@njit(inline="always", **_JIT)
+def _find_switch(model, t, h, t_new, err_step, is_micro, n_rhs, modes, params, ctl, S, ev):
+    """The projection (post_step), then the events on the accepted step with its modes held: g at its
+    end, and where an armed event crossed, the step's end moved back to the earliest crossing
+    (_end_at_switch).
+
+    Events: event j fires if it is armed (g_j > 0 at the step start) and g_j <= 0 at its end.  The
+    crossings are located on the dense output (only the crossed g_k are evaluated, models.event_one)
+    to a time tolerance of EVENT_TOL_U unit roundoffs of |t| + |h| (SUNDIALS' choice, docs/MODEL.md
+    "Numerical soundness"); the earliest t* (ties -> lowest index) ends the step.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, h, t_new : float
+        Start, size and end of the accepted step.
+    err_step : float
+        Its error norm.
+    is_micro : bool
+        It is a micro-step (K[6] is not f(t_new, y_new)).
+    n_rhs : int
+        rhs evaluations so far.
+    modes, params : arrays
+        The step's modes and the model parameters.
+    ctl : Controls
+        switch_dense, tolerances, max_rhs.
+    S : Stages
+        The step's arrays.
+    ev : EventScratch
+        g_new filled with g at the (new) end.
+
+    Returns
+    -------
+    (status, j_fire, t_new, h, f_stale, fresh, n_rhs): the event to handle at t_new (-1: none), the
+    step's end and the step whose K serves the output up to it, whether K[6] is not f(t_new, y_new),
+    whether work holds what the last model call computed at (t_new, y_new).
+    """
+    # fresh: K[6] = f(t_new, y_new) was the last rhs (a DOPRI5 step)
+    fresh = not post_step(model, S.y_new, params) and not is_micro
+    j_fire = -1
+    f_stale = is_micro                                 # K[6] is not f(t_new, y_new)
+    status = OK
+    if ev.n > 0:
+        events(model, t_new, S.y_new, modes, params, ev.g_new, S.work, fresh)
+        crossed = False
+        for k in range(ev.n):
+            if ev.armed[k] and ev.g_new[k] <= 0.0:
+                crossed = True
+        geo_ok = True
+        if crossed:
+            status, j_fire, t_new, h, f_stale, n_rhs, geo_ok = _end_at_switch(
+                model, t, h, t_new, err_step, f_stale, n_rhs, modes, params, ctl, S, ev)
+        fresh = geo_ok                 # events(t_new, y_new) was the last call, after the root finder
+    return status, j_fire, t_new, h, f_stale, fresh, n_rhs
+
+
+@njit(inline="always", **_JIT)
+def _peaks_at_end(model, t, h, t_new, j_fire, f_stale, fresh, modes, params, stats, S, pk):
+    """The peak quantities at the accepted step's end (q_b, dq_b: its FSAL f, else the dense
+    derivative where a switch or a micro-step ended it), then the peaks inside it (_refine_peaks).
+    Returns the number located.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, h, t_new : float
+        Start and size of the step whose K serves the dense output, and its end.
+    j_fire : int
+        The event located at t_new (-1: none).
+    f_stale, fresh : bool
+        K[6] is not f(t_new, y_new); work holds the geometry of (t_new, y_new).
+    modes, params, stats : arrays
+        The step's modes, the model parameters, the running statistics.
+    S : Stages
+        The step's arrays.
+    pk : PeakScratch
+        q_b, dq_b filled; q_a, dq_a read.
+    """
+    x_end = (t_new - t) / h
+    if j_fire < 0 and not f_stale:
+        peak_rates(model, t_new, S.y_new, S.K[6], modes, params, S.work, pk.q_b, pk.dq_b, fresh, False)
+    else:
+        _dense_deriv(S.K, x_end, pk.f_d)
+        peak_rates(model, t_new, S.y_new, pk.f_d, modes, params, S.work, pk.q_b, pk.dq_b, fresh, False)
+    return _refine_peaks(model, t, h, x_end, modes, params, stats, S, pk)
+
+
+@njit(inline="always", **_JIT)
+def _output_and_advance(t, h, t_new, t_out, y_out, i_out, S):
+    """The grid points in (t, t_new] (y_new where a point is t_new itself, else the dense output of the
+    step from t with size h), then the state advanced: y = y_new, f = K[6] (FSAL).  Returns i_out."""
+    y = S.y
+    K = S.K
+    y_new = S.y_new
+    n = y.size
+    while i_out < t_out.size and t_out[i_out] <= t_new:
+        if t_out[i_out] == t_new:
+            for i in range(n):
+                y_out[i_out, i] = y_new[i]
+        else:
+            _dense(y, K, h, (t_out[i_out] - t) / h, y_out[i_out])
+        i_out += 1
+    f = S.f
+    for i in range(n):              # copies, not a swap of y and y_new: no refcounting per step
+        y[i] = y_new[i]
+        f[i] = K[6, i]
+    return i_out
+
+
+@njit(inline="always", **_JIT)
+def _trace_row(row, t_begin, t, h_ctrl, j_fire, cut, is_micro, retaken, peak, n_rhs, err_step, rej):
+    """One row of integrate's step trace (the TR_* columns): the step [t_begin, t], the controller's
+    proposal, the event at its end, its TRF_* flags, the rhs count, its error norm and rejections."""
+    flags = ((TRF_ANTICIPATED if cut else 0.0) + (TRF_MICRO if is_micro else 0.0)
+             + (TRF_RETAKEN if retaken else 0.0) + (TRF_PEAK if peak else 0.0))
+    row[TR_T] = t
+    row[TR_H] = t - t_begin
+    row[TR_H_CTRL] = h_ctrl
+    row[TR_EVENT] = j_fire
+    row[TR_FLAGS] = flags
+    row[TR_RHS] = n_rhs
+    row[TR_ERR] = err_step
+    row[TR_REJECTED] = rej
+
+
+@njit(inline="always", **_JIT)
+def _handle_switches(model, t, j_fire, t_stops, i_stop, n_ev, modes, params, stats, ctl, S, ev):
+    """The handlers at t: the located event's and those of the other events still crossed
+    (_handle_events; their firing times recorded for the recurrence prediction), then the stops that
+    t reached (on_stop).  Returns (status, n_ev, i_stop, handled).
+
+    Parameters
+    ----------
+    model, j_fire : int
+        Model id and the event located at t (-1: none).
+    t : float
+        The step's end.
+    t_stops : float64[s]
+        The stop times; i_stop the first not yet handled.
+    n_ev : int
+        Events handled so far (ctl.max_events bounds them).
+    modes, params, stats : arrays
+        Modes (changed by the handlers), parameters, statistics.
+    ctl : Controls
+        max_events, anticipate.
+    S : Stages
+        y at t (changed by the handlers).
+    ev : EventScratch
+        fire set, t_fire updated.
+    """
+    handled = False
+    if j_fire >= 0:
+        status, n_ev = _handle_events(model, j_fire, t, n_ev, ctl.max_events, modes, params, stats, S, ev)
+        if status != OK:
+            return status, n_ev, i_stop, handled
+        handled = True
+        if ctl.anticipate:
+            _record_firings(ev.fire, t, ev.t_fire)
+    while i_stop < t_stops.size and t_stops[i_stop] <= t:
+        on_stop(model, i_stop, t, S.y, modes, params)
+        i_stop += 1
+        handled = True
+    return OK, n_ev, i_stop, handled
+
+
+@njit(inline="always", **_JIT)
+def _after_switch(model, t, j_fire, h_abs, n_rhs, modes, params, stats, ctl, S, ev, pk):
+    """After the handlers at t: f and g recomputed in the new modes, the events re-armed, observe and the
+    peak quantities the handlers changed (q_a holds the others'), and the step after it anticipated.
+
+    An event whose g is <= 0 after the handlers is not armed (no chatter), nor is a handled event whose
+    handler left its g unchanged, until g > 0 at the end of a later step.  The next step starts from the
+    proposal of the step that crossed, shortened where a crossing is predicted (_anticipate_after_switch,
+    _anticipate_recurrence).
+
+    Parameters
+    ----------
+    model, j_fire : int
+        Model id and the event handled at t (-1: only stops).
+    t, h_abs : float
+        The switch's time and the controller's next proposal.
+    n_rhs : int
+        rhs evaluations so far.
+    modes, params, stats : arrays
+        Modes after the handlers, parameters, statistics.
+    ctl : Controls
+        anticipate.
+    S : Stages
+        y at t (read); f recomputed; work, ytmp scratch.
+    ev : EventScratch
+        g_cur recomputed, armed set; g_new (g before the handlers) and fire read.
+    pk : PeakScratch
+        q_a, dq_a updated.
+
+    Returns
+    -------
+    (status, n_rhs, h_pred): NONFINITE_STATE where f is not finite, and the anticipated next step
+    (< 0: none).
+    """
+    y = S.y
+    f = S.f
+    work = S.work
+    ne = ev.n
+    rhs(model, t, y, modes, params, f, work)
+    n_rhs += 1
+    for i in range(y.size):
+        if not (math.isfinite(y[i]) and math.isfinite(f[i])):
+            return NONFINITE_STATE, n_rhs, -1.0
+    if ne > 0:
+        events(model, t, y, modes, params, ev.g_cur, work, True)
+        for k in range(ne):
+            # A handled event whose handler left its g unchanged (e.g. an apex counter, or a bounce
+            # that only reverses the velocity) stays disarmed until g > 0 at the end of a later step:
+            # the located t* may lie a few ulps before the crossing, and re-arming on g = +tiny would
+            # fire the same event again immediately.
+            ev.armed[k] = ev.g_cur[k] > 0.0 and not (j_fire >= 0 and ev.fire[k]
+                                                     and ev.g_cur[k] == ev.g_new[k])
+    observe(model, t, y, modes, params, stats, work, True)
+    if pk.n > 0:
+        # the handlers changed only some of them (the model knows which)
+        peak_rates(model, t, y, f, modes, params, work, pk.q_a, pk.dq_a, ne > 0, True)
+    h_pred = -1.0
+    if ctl.anticipate and ne > 0:
+        h_pred = _anticipate_after_switch(model, t, ANTICIPATE_FD * h_abs, modes, params, S, ev)
+        h_pred = _anticipate_recurrence(ev.armed, ev.t_fire, t, h_pred)
+    return OK, n_rhs, h_pred
+
+
+@njit(inline="always", **_JIT)
+def _after_step(model, t, h, is_micro, f_stale, n_rhs, modes, params, ctl, S, ev, pk):
+    """After a step that no handler ended: f recomputed where K[6] is not f(t, y) (a switch state that
+    has not crossed, or a micro-step), the events armed where g > 0, the next step anticipated from g
+    at both ends of this one, and g_cur = g_new.  Returns (n_rhs, h_pred, pk_next): pk_next when the
+    peak quantities at t were recomputed into q_a.
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, h : float
+        The step's end (now the state's time) and its size.
+    is_micro, f_stale : bool
+        It was a micro-step; K[6] is not f(t, y).
+    n_rhs : int
+        rhs evaluations so far.
+    modes, params : arrays
+        Modes and parameters.
+    ctl : Controls
+        anticipate.
+    S : Stages
+        y at t (read), f recomputed where stale.
+    ev : EventScratch
+        g_new read; armed, g_cur set.
+    pk : PeakScratch
+        q_a, dq_a recomputed where f was.
+    """
+    ne = ev.n
+    h_pred = -1.0
+    pk_next = False
+    if ne > 0:
+        if f_stale:
+            # moved back to a switch that the state taken there has not crossed: derivative
+            rhs(model, t, S.y, modes, params, S.f, S.work)
+            n_rhs += 1
+            if pk.n > 0:
+                # after a micro-step (~1e-9 s) q_a still holds the values at its start, which stand for
+                # its end: only the part a handler could change is recomputed
+                peak_rates(model, t, S.y, S.f, modes, params, S.work, pk.q_a, pk.dq_a, True, is_micro)
+                pk_next = True
+        for k in range(ne):
+            ev.armed[k] = ev.g_new[k] > 0.0
+        if ctl.anticipate:
+            h_pred = _anticipate(ev.armed, ev.g_cur, ev.g_new, h, 0.0)
+            h_pred = _anticipate_recurrence(ev.armed, ev.t_fire, t, h_pred)
+        for k in range(ne):
+            ev.g_cur[k] = ev.g_new[k]
+    return n_rhs, h_pred, pk_next
+
+
+@njit(inline="always", **_JIT)
+def _peaks_carry(pk):
+    """The peak quantities at a step's end become those at the next step's start: q_a, dq_a = q_b, dq_b."""
+    for i in range(pk.q_b.size):
+        pk.q_a[i] = pk.q_b[i]
+        pk.dq_a[i] = pk.dq_b[i]
+
+
+# ---------------------------------------------------------------- driver
+@njit(**ALLOC)
+def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, trace=None):
+    """Adaptive DOPRI5 integration of model ``model`` from (t0, y0) to t_end, with events, stops,
+    output on a grid and running statistics.
+
+    Each step: _propose_step (anticipation, micro-step, DOPRI5 attempts), _find_switch (projection,
+    events located on the dense output), observe and _peaks_at_end, _output_and_advance (grid output,
+    FSAL), then at a switch _handle_switches and _after_switch, else _after_step.
+
+    Parameters
+    ----------
+    model : int
+        Model id (mc.core.models), dispatched by if/elif.
+    y0 : float64[n]
+        Initial state (copied, not modified).
+    modes : int64[m]
+        Discrete modes, held within each step; changed in place by on_event / on_stop (the final modes).
+    params : float64[p]
+        Model parameters (read only by convention).
+    t0, t_end : float
+        The interval, t_end >= t0 (forward integration only), in the model's time unit (s).
+    t_stops : float64[s]
+        Sorted times in (t0, t_end] on which a step lands exactly; then on_stop(model, i, ...) is called
+        and f recomputed.
+    t_out : float64[q]
+        Sorted output grid; y_out[k] = y(t_out[k]) from the 4th-order dense output (exact step-end
+        values where t_out[k] is t0, a stop, an event time or t_end; at stops/events the value before
+        the handler, i.e. the left limit).  Points < t0 or beyond t_reached stay NaN.
+    ctl : Controls
+        Tolerances, step limits, budgets and switches (:func:`controls`).
+    stats : float64[r]
+        Running statistics, updated by observe(model, ...) and on_event(model, ...) only.
+    y_out : float64[q, n]
+        Output (filled with NaN first).
+    trace : None or float64[m, N_TRACE]
+        Diagnostics: row k describes accepted step k (columns TR_*) for the first m steps; None
+        (default): nothing recorded.
+
+    Returns
+    -------
+    (status, t_reached, n_accepted, n_rejected, n_rhs, n_events) -- status codes in mc.status; n_events
+    counts located events (including one that caused TOO_MANY_EVENTS).  The arrays (Stages,
+    EventScratch, PeakScratch) are allocated once per call; the step loop allocates nothing.
+    """
+    y_out[:] = np.nan
+    if not _inputs_valid(y0, t0, t_end, t_out, y_out, ctl):
+        return INVALID_INPUT, t0, 0, 0, 0, 0
+    S = _alloc_stages(model, y0.size)
+    for i in range(y0.size):
+        S.y[i] = y0[i]
+    scratch = (S, _alloc_events(model), _alloc_peaks(model, y0.size, ctl.peaks))
+    return _drive(model, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, trace, scratch)
+
+
+@njit(**_JIT)
+def _drive(model, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, trace, scratch):
+    """integrate's step loop from S.y = y0 at t0, on the arrays it allocated, scratch = (Stages,
+    EventScratch, PeakScratch): compiled without reference counting (mc/core/jit.py), as every kernel it
+    calls, so that taking an array out of a bundle costs nothing.  Arguments and result as integrate's."""
+    S, ev, pk = scratch
+    n_stops = t_stops.size
+    n_acc, n_rej, n_ev = 0, 0, 0
+    t = t0
+    status, n_rhs, i_out, i_stop = _start(model, t0, modes, params, t_stops, t_out, stats, y_out, S, ev, pk)
+    if status != OK:
+        return status, t, n_acc, n_rej, n_rhs, n_ev
     if t_end == t0:
         return OK, t, n_acc, n_rej, n_rhs, n_ev
-    if h0 > 0.0:
-        h_abs = h0
-    else:
-        h_abs = _initial_step(model, t, y, f, modes, params, t_end - t0, h_max, rtol, atol,
-                              ytmp, yint, work)
+    h_abs = ctl.h0
+    if not (h_abs > 0.0):
+        h_abs = _initial_step(model, t, t_end - t0, modes, params, ctl, S)
         n_rhs += 1
     err_old = ERR_OLD_MIN
-    status = OK
     h_pred = -1.0                          # anticipated step to just past a predicted crossing
 
     while t < t_end:
@@ -893,172 +1563,52 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, rtol, atol, h
             target = t_stops[i_stop]
         else:
             target = t_end
-        min_step = MIN_STEP_ULPS * (np.nextafter(t, np.inf) - t)
-        if h_max > 0.0 and h_abs > h_max:
-            h_abs = h_max
-        if h_abs < min_step:
-            h_abs = min_step
-        h_ctrl = h_abs                      # the controller's proposal, before the anticipation
-        cut = h_pred > 0.0 and h_pred < h_abs
-        if cut:
-            h_abs = max(h_pred, min_step)
-        h_pred = -1.0
-        is_micro = False
-        rej = 0
-        if (micro and cut and h_abs <= MICRO_STEP_FRACTION * h_ctrl
-                and not (max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs)):
-            t_new = t + h_abs
-            if t_new >= target:
-                t_new = target
-            h = t_new - t
-            err_step = _micro_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work,
-                                   rtol, atol)
-            n_rhs += MICRO_RHS
-            is_micro = err_step <= MICRO_ERR_MAX    # else (or not finite): a DOPRI5 step instead
-        if is_micro:
-            h_abs = h_ctrl                  # the controller's state is left as it was
-        else:
-            status, t_new, h, h_abs, err_step, n_rhs, rej = _attempt_step(
-                model, t, h_abs, target, min_step, y, f, modes, params, K, ytmp, y_new, work,
-                rtol, atol, err_old, max_rhs, n_rhs)
-            n_rej += rej
-            err_old = err_step
-            if status != OK:
-                break
-            if cut and rej == 0 and h_abs < h_ctrl:
-                h_abs = h_ctrl              # a step cut short by the anticipation: the proposal before it
-
-        # ---- projection, then events on the accepted step (modes held fixed)
-        # fresh: K[6] = f(t_new, y_new) was the last rhs (a DOPRI5 step)
-        fresh = not post_step(model, y_new, params) and not is_micro
-        j_fire = -1
-        f_stale = is_micro                                 # K[6] is not f(t_new, y_new)
-        geo_ok = True
+        status, t_new, h, h_abs, h_ctrl, err_step, err_old, n_rhs, rej, cut, is_micro = _propose_step(
+            model, t, target, h_abs, h_pred, err_old, n_rhs, modes, params, ctl, S)
+        n_rej += rej
+        if status != OK:
+            break
         h_taken = h
         t_begin = t
-        if ne > 0:
-            events(model, t_new, y_new, modes, params, g_new, work, fresh)
-            crossed = False
-            for k in range(ne):
-                if armed[k] and g_new[k] <= 0.0:
-                    crossed = True
-            if crossed:
-                status, j_fire, t_new, h, f_stale, n_rhs, geo_ok = _end_at_switch(
-                    model, t, h, t_new, err_step, switch_dense, y, f, K, modes, params, armed,
-                    g_cur, g_new, g_tmp, ytmp, yint, y_new, rtol, atol, work, max_rhs, n_rhs,
-                    order, x_lin, f_stale)
-                if status != OK:
-                    break
-            fresh = geo_ok                 # events(t_new, y_new) was the last call, after the root finder
+        status, j_fire, t_new, h, f_stale, fresh, n_rhs = _find_switch(
+            model, t, h, t_new, err_step, is_micro, n_rhs, modes, params, ctl, S, ev)
+        if status != OK:
+            break
         if j_fire < 0:
             # at a switch observe sees the state once, after the handlers (below): the left
             # limit differs from it only in what the handlers change
-            observe(model, t_new, y_new, modes, params, stats, work, fresh)
-        # ---- peaks inside the step (the step's modes; not in a micro-step, ~1e-9 s)
+            observe(model, t_new, S.y_new, modes, params, stats, S.work, fresh)
+        # peaks inside the step (the step's modes; not in a micro-step, ~1e-9 s)
         located = 0
-        pk_end = n_pk > 0 and not is_micro  # q_b: the peak quantities at the step's end
+        pk_end = pk.n > 0 and not is_micro  # q_b: the peak quantities at the step's end
         if pk_end:
-            x_end = (t_new - t) / h
-            if j_fire < 0 and not f_stale:
-                peak_rates(model, t_new, y_new, K[6], modes, params, work, q_b, dq_b, fresh, False)
-            else:
-                _dense_deriv(K, x_end, f_d)
-                peak_rates(model, t_new, y_new, f_d, modes, params, work, q_b, dq_b, fresh, False)
-            located = _refine_peaks(model, n_pk, t, h, x_end, y, K, modes, params, stats, work,
-                                    q_a, dq_a, q_b, dq_b, yint, f_d, q_s, dq_s)
-        pk_next = False                     # q_a set for the next step below (else q_b is it)
-
-        # ---- accept: grid output, advance (FSAL)
-        while i_out < n_out and t_out[i_out] <= t_new:
-            if t_out[i_out] == t_new:
-                for i in range(n):
-                    y_out[i_out, i] = y_new[i]
-            else:
-                _dense(y, K, h, (t_out[i_out] - t) / h, y_out[i_out])
-            i_out += 1
+            located = _peaks_at_end(model, t, h, t_new, j_fire, f_stale, fresh, modes, params, stats, S, pk)
+        i_out = _output_and_advance(t, h, t_new, t_out, y_out, i_out, S)
         t = t_new
-        for i in range(n):              # copies, not a swap of y and y_new: no refcounting per step
-            y[i] = y_new[i]
-            f[i] = K[6, i]
         if trace is not None and n_acc < trace.shape[0]:
-            trace[n_acc, TR_T] = t
-            trace[n_acc, TR_H] = t - t_begin
-            trace[n_acc, TR_H_CTRL] = h_ctrl
-            trace[n_acc, TR_EVENT] = j_fire
-            trace[n_acc, TR_FLAGS] = ((TRF_ANTICIPATED if cut else 0.0) + (TRF_MICRO if is_micro else 0.0)
-                                      + (TRF_RETAKEN if h != h_taken else 0.0)
-                                      + (TRF_PEAK if located > 0 else 0.0))
-            trace[n_acc, TR_RHS] = n_rhs
-            trace[n_acc, TR_ERR] = err_step
-            trace[n_acc, TR_REJECTED] = rej
+            _trace_row(trace[n_acc], t_begin, t, h_ctrl, j_fire, cut, is_micro, h != h_taken, located > 0, n_rhs,
+                       err_step, rej)
         n_acc += 1
 
-        # ---- event handlers at t (g_new holds the pre-handler event values at t)
-        handled = False
-        if j_fire >= 0:
-            status, n_ev = _handle_events(model, j_fire, t, y, modes, params, stats, armed,
-                                          g_new, fire, g_tmp, work, n_ev, max_events)
-            if status != OK:
-                break
-            handled = True
-            if anticipate:
-                _record_firings(fire, t, t_fire)
-        # ---- stop handlers
-        while i_stop < n_stops and t_stops[i_stop] <= t:
-            on_stop(model, i_stop, t, y, modes, params)
-            i_stop += 1
-            handled = True
+        status, n_ev, i_stop, handled = _handle_switches(model, t, j_fire, t_stops, i_stop, n_ev, modes,
+                                                         params, stats, ctl, S, ev)
+        if status != OK:
+            break
+        h_pred = -1.0
+        pk_next = False
         if handled:
-            rhs(model, t, y, modes, params, f, work)
-            n_rhs += 1
-            for i in range(n):
-                if not (math.isfinite(y[i]) and math.isfinite(f[i])):
-                    status = NONFINITE_STATE
+            if pk_end:
+                _peaks_carry(pk)
+            status, n_rhs, h_pred = _after_switch(model, t, j_fire, h_abs, n_rhs, modes, params, stats, ctl,
+                                                  S, ev, pk)
             if status != OK:
                 break
-            if ne > 0:
-                events(model, t, y, modes, params, g_cur, work, True)
-                for k in range(ne):
-                    # A handled event whose handler left its g unchanged (e.g. an apex
-                    # counter, or a bounce that only reverses the velocity) stays disarmed
-                    # until g > 0 at the end of a later step: the located t* may lie a few
-                    # ulps before the crossing, and re-arming on g = +tiny would fire the
-                    # same event again immediately.
-                    armed[k] = g_cur[k] > 0.0 and not (j_fire >= 0 and fire[k]
-                                                       and g_cur[k] == g_new[k])
-            observe(model, t, y, modes, params, stats, work, True)
-            if n_pk > 0:
-                # the handlers changed only some of them (the model knows which); after a micro-step
-                # (~1e-9 s) q_a still holds the values at its start, which stand for its end
-                if pk_end:
-                    for i in range(n_pk):
-                        q_a[i] = q_b[i]
-                        dq_a[i] = dq_b[i]
-                peak_rates(model, t, y, f, modes, params, work, q_a, dq_a, ne > 0, True)
-                pk_next = True
-            if anticipate and ne > 0:
-                h_pred = _anticipate_after_switch(model, t, y, f, modes, params, armed, g_cur, g_tmp,
-                                                  ytmp, work, ANTICIPATE_FD * h_abs)
-                h_pred = _anticipate_recurrence(armed, t_fire, t, h_pred)
-        elif ne > 0:
-            if f_stale:
-                # moved back to a switch that the state taken there has not crossed: derivative
-                rhs(model, t, y, modes, params, f, work)
-                n_rhs += 1
-                if n_pk > 0:
-                    peak_rates(model, t, y, f, modes, params, work, q_a, dq_a, True, is_micro)
-                    pk_next = True
-            for k in range(ne):
-                armed[k] = g_new[k] > 0.0
-            if anticipate:
-                h_pred = _anticipate(armed, g_cur, g_new, h, 0.0)
-                h_pred = _anticipate_recurrence(armed, t_fire, t, h_pred)
-            for k in range(ne):
-                g_cur[k] = g_new[k]
-        if n_pk > 0 and not pk_next:
-            for i in range(n_pk):
-                q_a[i] = q_b[i]
-                dq_a[i] = dq_b[i]
+            pk_next = pk.n > 0
+        else:
+            n_rhs, h_pred, pk_next = _after_step(model, t, h, is_micro, f_stale, n_rhs, modes, params, ctl,
+                                                 S, ev, pk)
+        if pk.n > 0 and not pk_next:
+            _peaks_carry(pk)
 
     return status, t, n_acc, n_rej, n_rhs, n_ev
 
@@ -1125,12 +1675,43 @@ class Solution:
         return describe(self.status)
 
 
-def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None,
-          rtol=1e-6, atol=1e-9, h0=0.0, h_max=0.0, max_rhs=0, max_events=-1, stats=None,
-          switch_dense=True, anticipate=True, micro=True, trace=None, peaks=True):
-    """Convenience wrapper around :func:`integrate` (not jitted). Converts arguments to
-    the canonical dtypes (one numba specialisation), broadcasts a scalar atol, defaults
-    t_out to [t0, t_end], modes to int64 zeros(1) and stats to zeros(4); copies modes."""
+def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None, stats=None, trace=None,
+          **options):
+    """Convenience wrapper around :func:`integrate` (not jitted).
+
+    Converts arguments to the canonical dtypes (one numba specialisation), broadcasts a scalar atol,
+    defaults t_out to [t0, t_end], modes to int64 zeros(1) and stats to zeros(4); copies modes.
+
+    Parameters
+    ----------
+    model : int
+        Model id (mc.core.models).
+    y0 : array_like, shape (n,)
+        Initial state.
+    t_end : float
+        End of the interval.
+    t0 : float
+        Its start (default 0).
+    modes : array_like of int, optional
+        Initial modes.
+    params : array_like of float
+        Model parameters.
+    t_stops : array_like of float
+        Sorted stop times in (t0, t_end].
+    t_out : array_like of float, optional
+        Output grid (default [t0, t_end]).
+    stats : array_like of float, optional
+        Initial running statistics.
+    trace : float64[m, N_TRACE], optional
+        Step trace to fill.
+    **options
+        rtol (default 1e-6), atol (scalar or per component, default 1e-9) and the other keywords of
+        :func:`controls` (h0, h_max, max_rhs, max_events, switch_dense, anticipate, micro, peaks).
+
+    Returns
+    -------
+    Solution
+    """
     y0 = np.ascontiguousarray(y0, dtype=np.float64).ravel()
     n = y0.size
     modes = (np.zeros(1, np.int64) if modes is None
@@ -1139,14 +1720,13 @@ def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=
     t_stops = np.ascontiguousarray(t_stops, dtype=np.float64).ravel()
     t_out = (np.array([t0, t_end], dtype=np.float64) if t_out is None
              else np.ascontiguousarray(t_out, dtype=np.float64).ravel())
-    atol = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, dtype=np.float64), (n,)))
+    rtol = options.pop("rtol", 1e-6)
+    atol = np.broadcast_to(np.asarray(options.pop("atol", 1e-9), dtype=np.float64), (n,))
+    ctl = controls(rtol, atol, **{"h0": 0.0, "h_max": 0.0, **options})
     stats = (np.zeros(4) if stats is None
              else np.array(stats, dtype=np.float64).ravel())
     y_out = np.empty((t_out.size, n))
-    st, tr, na, nr, nf, nev = integrate(int(model), y0, modes, params, float(t0),
-                                        float(t_end), t_stops, t_out, float(rtol), atol,
-                                        float(h0), float(h_max), int(max_rhs),
-                                        int(max_events), stats, y_out, bool(switch_dense),
-                                        bool(anticipate), bool(micro), trace, bool(peaks))
+    st, tr, na, nr, nf, nev = integrate(int(model), y0, modes, params, float(t0), float(t_end), t_stops, t_out,
+                                        ctl, stats, y_out, trace)
     return Solution(int(st), float(tr), int(na), int(nr), int(nf), int(nev), t_out, y_out,
                     modes, stats)

@@ -18,7 +18,7 @@ import numpy as np
 from .case import Case
 from ..core import geocentric as g
 from ..core import models
-from ..core.dopri5 import integrate
+from ..core.dopri5 import controls, integrate
 from ..status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import NominalProgram, compute_nominal
@@ -174,11 +174,11 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     g.init_stats(stats)
     modes = setup.modes0.copy()
     t_stops = np.array([case.t_e_s])
+    ctl = controls(case.rtol, setup.atol, max_rhs=case.max_rhs_evals, max_events=case.max_events)
     t0 = time.perf_counter()
     status, t_reached, n_acc, n_rej, n_rhs, n_ev = integrate(
-        model=models.MODEL_GEOCENTRIC, y0=setup.y0, modes=modes, params=setup.params, t0=0.0,
-        t_end=case.t_end_s, t_stops=t_stops, t_out=t_out, rtol=case.rtol, atol=setup.atol, h0=-1.0,
-        h_max=-1.0, max_rhs=case.max_rhs_evals, max_events=case.max_events, stats=stats, y_out=y_out)
+        models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out, ctl, stats,
+        y_out)
     wall = time.perf_counter() - t0
     return setup, t_out, y_out, stats, dict(status=int(status), t_reached=float(t_reached), n_accepted=int(n_acc),
                                              n_rejected=int(n_rej), n_rhs=int(n_rhs), n_events=int(n_ev),
