@@ -274,7 +274,7 @@ def section_cases(names, repeat, quick, notes):
 
 
 # ---------------------------------------------------------------- section 0
-def section_acceptance(n_runs, seed, repeat):
+def section_acceptance(n_runs, seed, repeat, base=None):
     """The figures issue 10 accepts on, measured in this one process: cost ratios of the median
     dispersed run and of paper_table to the nominal run, us per accepted step of the nominal run
     against 6 x one geo_rhs call, and steps / RHS evaluations / located events per run."""
@@ -310,7 +310,7 @@ def section_acceptance(n_runs, seed, repeat):
         program = sim.nominal_program_for(case)
         sim.run_case(case, program, history=False)                 # warm-up: JIT / cache load
         rows[name] = (case, program, best(case, program))
-    spec = load_spec(str(ROOT / "dispersions" / "default.toml"))
+    spec = load_spec(str(ROOT / "dispersions" / "default.toml"), base=base)
     df = sample(spec, seed, n_runs)
     program = sim.nominal_program_for(spec.base)
     disp = [best(case_for_run(spec, df.iloc[i]), program) for i in range(n_runs)]
@@ -534,6 +534,9 @@ def main(argv=None) -> int:
                     help="only section 0, the acceptance figures of issue 10 (about 1 min)")
     ap.add_argument("--acc-runs", type=int, default=24, help="dispersed runs in section 0 (default 24)")
     ap.add_argument("--acc-seed", type=int, default=99, help="their seed (default 99)")
+    ap.add_argument("--acc-base", default=None,
+                    help="fly section 0's dispersed runs around this base case instead of the spec's (e.g. nominal:"
+                         " the paper's reel, as the default spec did before the shipped design was deployable)")
     ap.add_argument("--acc-repeat", type=int, default=3, help="repeats per run in section 0, best taken")
     ap.add_argument("--skip-acceptance", action="store_true")
     ap.add_argument("--skip-cases", action="store_true")
@@ -553,7 +556,7 @@ def main(argv=None) -> int:
     notes: list[str] = []
     t0 = time.perf_counter()
     if a.acceptance or not a.skip_acceptance:
-        section_acceptance(a.acc_runs, a.acc_seed, a.acc_repeat)
+        section_acceptance(a.acc_runs, a.acc_seed, a.acc_repeat, a.acc_base)
     if a.acceptance:
         print(f"total {time.perf_counter() - t0:.0f} s")
         return 0

@@ -957,7 +957,9 @@ def _anticipate_recurrence(armed, t_fire, t, h_pred):
     the next slack switch a few ms later: the reel stick-slip) is predicted to fire again at
     t_fire[k, 0] + (t_fire[k, 1] - t_fire[k, 2]), the interval of the same kind before, where that
     interval and the one of the same kind before it agree to RECUR_TOL (in the stick-slip they agree
-    to 0.2 % in nine cycles of ten, docs/MODEL.md).  Returns min(h_pred, the step from t to just past
+    to 0.2 % in nine cycles of ten, docs/MODEL.md).  A strictly periodic event is the case of two equal
+    kinds: since docs/MODEL.md D18 a stick-slip cycle fires the slack event once per cycle, and it is
+    predicted one period after its last firing.  Returns min(h_pred, the step from t to just past
     the earliest such prediction, (1 + ANTICIPATE_MARGIN) (t_pred - t)), h_pred < 0 meaning none yet.
     Like _anticipate it only shortens steps and costs no accuracy when wrong."""
     for k in range(armed.size):
@@ -1617,7 +1619,25 @@ def _drive(model, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, t
 def integrate_fixed(model, y0, modes, params, t0, t_end, n_steps, y_end):
     """Fixed-step DOPRI5 (5th-order solution, no error control, no events/stops/observe;
     post_step is applied): n_steps steps of h = (t_end - t0)/n_steps, t_k = t0 + k h,
-    landing exactly on t_end. Fills y_end; returns (status, n_rhs). For convergence tests."""
+    landing exactly on t_end. Fills y_end; returns (status, n_rhs). For convergence tests.
+
+    Parameters
+    ----------
+    model : int
+        Model id (mc.core.models).
+    y0 : float64[n]
+        Initial state.
+    modes : int64[m]
+        Modes, held for the whole interval.
+    params : float64[p]
+        Model parameters.
+    t0, t_end : float
+        The interval (the model's time unit, s).
+    n_steps : int
+        Number of equal steps (>= 1).
+    y_end : float64[n]
+        Filled with the state at t_end.
+    """
     n = y0.size
     if n == 0 or y_end.size != n or n_steps < 1:
         return INVALID_INPUT, 0
