@@ -504,12 +504,19 @@ def test_core_kernels_are_compiled_without_reference_counting_or_zero_division_t
     # called once per run) is compiled with _nrt=False (a call between NRT kernels costs an atomic
     # incref/decref per array argument, ~50 ns); a new kernel decorated with plain @njit(cache=True)
     # would silently bring that cost back
+    import importlib
+    import pkgutil
+
+    import mc.core
     from numba.core.registry import CPUDispatcher
-    from mc.core import geocentric, jit, testmodels
+    from mc.core import jit
     assert jit.KERNEL["_nrt"] is False and "_nrt" not in jit.ALLOC
     allocating = {"integrate", "integrate_fixed", "_alloc_stages", "_alloc_events", "_alloc_peaks"}
     seen = set()
-    for mod in (dopri5, models, geocentric, testmodels):
+    # every module of mc/core (the geocentric model is split by role into several files)
+    core_modules = [importlib.import_module(f"mc.core.{m.name}") for m in pkgutil.iter_modules(mc.core.__path__)]
+    assert {dopri5, models} <= set(core_modules)
+    for mod in core_modules:
         for name, obj in vars(mod).items():
             if isinstance(obj, CPUDispatcher) and obj.py_func.__module__ == mod.__name__:
                 seen.add(name)

@@ -1,0 +1,163 @@
+"""Tether geometry (4.3), stretch rate and tension (4.2) of the geocentric model: numba kernels.
+
+Tether k joins the front attachment of satellite k (r_{k,k+1}, on body +x) to the back attachment of
+satellite k+1 (r_{k+1,k}, 60 deg from body +x in the body x-y plane): Delta r_k of (4.3).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .geo_layout import (
+    OFF_E,
+    OFF_REEL,
+    OFF_V,
+    OFF_W,
+    MODE_TAUT,
+    P_ABACK,
+    P_AFRONT,
+    P_CD,
+    P_CS,
+    SAT_STRIDE,
+    W_BACK,
+    W_DR,
+    W_FRONT,
+    W_LEN,
+)
+from .jit import KERNEL
+
+
+@njit(**KERNEL)
+def _mat_vec(y, e_off, a0, a1, a2, out, o):
+    """out[o:o+3] = E a for the row-major DCM stored at y[e_off:e_off+9]."""
+    out[o] = y[e_off] * a0 + y[e_off + 1] * a1 + y[e_off + 2] * a2
+    out[o + 1] = y[e_off + 3] * a0 + y[e_off + 4] * a1 + y[e_off + 5] * a2
+    out[o + 2] = y[e_off + 6] * a0 + y[e_off + 7] * a1 + y[e_off + 8] * a2
+
+
+@njit(**KERNEL)
+def tether_geometry(y, params, work):
+    """Attachment points in inertial axes and the tether vectors Delta r_k (4.3) into work:
+    W_FRONT front attachments r_{k,k+1} (inertial, relative to CM k), W_BACK back attachments
+    r_{k,k-1}, W_DR Delta r_k, W_LEN |Delta r_k|."""
+    for k in range(3):
+        eo = SAT_STRIDE * k + OFF_E
+        _mat_vec(
+            y,
+            eo,
+            params[P_AFRONT + 3 * k],
+            params[P_AFRONT + 3 * k + 1],
+            params[P_AFRONT + 3 * k + 2],
+            work,
+            W_FRONT + 3 * k,
+        )
+        _mat_vec(
+            y,
+            eo,
+            params[P_ABACK + 3 * k],
+            params[P_ABACK + 3 * k + 1],
+            params[P_ABACK + 3 * k + 2],
+            work,
+            W_BACK + 3 * k,
+        )
+    for k in range(3):
+        _tether_vector(k, y, work)
+
+
+@njit(**KERNEL)
+def _tether_vector(k, y, work):
+    """Delta r_k and |Delta r_k| from the attachments already in work."""
+    j = (k + 1) % 3
+    ok = SAT_STRIDE * k
+    oj = SAT_STRIDE * j
+    s = 0.0
+    for c in range(3):
+        d = (y[oj + c] + work[W_BACK + 3 * j + c]) - (y[ok + c] + work[W_FRONT + 3 * k + c])
+        work[W_DR + 3 * k + c] = d
+        s += d * d
+    work[W_LEN + k] = math.sqrt(s)
+
+
+@njit(**KERNEL)
+def tether_geometry_one(k, y, params, work):
+    """tether_geometry for tether k alone (front attachment of k, back attachment of k+1, Delta r_k);
+    the other tethers' entries in work are left as they were."""
+    j = (k + 1) % 3
+    _mat_vec(
+        y,
+        SAT_STRIDE * k + OFF_E,
+        params[P_AFRONT + 3 * k],
+        params[P_AFRONT + 3 * k + 1],
+        params[P_AFRONT + 3 * k + 2],
+        work,
+        W_FRONT + 3 * k,
+    )
+    _mat_vec(
+        y,
+        SAT_STRIDE * j + OFF_E,
+        params[P_ABACK + 3 * j],
+        params[P_ABACK + 3 * j + 1],
+        params[P_ABACK + 3 * j + 2],
+        work,
+        W_BACK + 3 * j,
+    )
+    _tether_vector(k, y, work)
+
+
+@njit(**KERNEL)
+def stretch_rate(k, y, work):
+    """d|Delta r_k|/dt, m/s: Delta r_k . (v_back - v_front) / |Delta r_k| with the attachment-point
+    velocities v_k + (E_k w_k) x r_{k,k+1} and v_{k+1} + (E_{k+1} w_{k+1}) x r_{k+1,k} ((4.3)
+    differentiated; the reference orbit's velocity cancels in the difference).  Requires
+    tether_geometry(y) in work."""
+    j = (k + 1) % 3
+    ok = SAT_STRIDE * k
+    oj = SAT_STRIDE * j
+    ek = ok + OFF_E
+    ej = oj + OFF_E
+    wk0 = y[ek] * y[ok + OFF_W] + y[ek + 1] * y[ok + OFF_W + 1] + y[ek + 2] * y[ok + OFF_W + 2]
+    wk1 = y[ek + 3] * y[ok + OFF_W] + y[ek + 4] * y[ok + OFF_W + 1] + y[ek + 5] * y[ok + OFF_W + 2]
+    wk2 = y[ek + 6] * y[ok + OFF_W] + y[ek + 7] * y[ok + OFF_W + 1] + y[ek + 8] * y[ok + OFF_W + 2]
+    wj0 = y[ej] * y[oj + OFF_W] + y[ej + 1] * y[oj + OFF_W + 1] + y[ej + 2] * y[oj + OFF_W + 2]
+    wj1 = y[ej + 3] * y[oj + OFF_W] + y[ej + 4] * y[oj + OFF_W + 1] + y[ej + 5] * y[oj + OFF_W + 2]
+    wj2 = y[ej + 6] * y[oj + OFF_W] + y[ej + 7] * y[oj + OFF_W + 1] + y[ej + 8] * y[oj + OFF_W + 2]
+    fx = work[W_FRONT + 3 * k]
+    fy = work[W_FRONT + 3 * k + 1]
+    fz = work[W_FRONT + 3 * k + 2]
+    bx = work[W_BACK + 3 * j]
+    by = work[W_BACK + 3 * j + 1]
+    bz = work[W_BACK + 3 * j + 2]
+    dvx = (y[oj + OFF_V] + wj1 * bz - wj2 * by) - (y[ok + OFF_V] + wk1 * fz - wk2 * fy)
+    dvy = (y[oj + OFF_V + 1] + wj2 * bx - wj0 * bz) - (y[ok + OFF_V + 1] + wk2 * fx - wk0 * fz)
+    dvz = (y[oj + OFF_V + 2] + wj0 * by - wj1 * bx) - (y[ok + OFF_V + 2] + wk0 * fy - wk1 * fx)
+    return (work[W_DR + 3 * k] * dvx + work[W_DR + 3 * k + 1] * dvy + work[W_DR + 3 * k + 2] * dvz) / work[W_LEN + k]
+
+
+@njit(**KERNEL)
+def tension_taut(k, y, params, work):
+    """Tension of taut tether k, N: (4.2) T = C_s eps with the strain eps = (|Delta r_k| - L_k) / L_k, plus,
+    with params[P_CD] = c_d > 0, the Kelvin-Voigt material damping c_d eps' (docs/MODEL.md D16), where
+    eps' = (|Delta r_k|' L_k - |Delta r_k| L_k') / L_k^2, clipped at 0 (a tether cannot push).  c_d = 0
+    (the paper) is exactly the elastic (4.2), which may be slightly negative inside the hysteresis band.
+    Requires tether_geometry(y) in work."""
+    o = OFF_REEL + 2 * k
+    L = y[o]
+    s = work[W_LEN + k]
+    T = params[P_CS] * (s - L) / L
+    cd = params[P_CD]
+    if cd != 0.0:
+        T += cd * (stretch_rate(k, y, work) * L - s * y[o + 1]) / (L * L)
+        if T < 0.0:
+            T = 0.0
+    return T
+
+
+@njit(**KERNEL)
+def tension(k, y, modes, params, work):
+    """Tension T_k in the mode held for the step (N): tension_taut while taut (slightly negative inside the
+    hysteresis band without damping), exactly 0 while slack."""
+    if modes[MODE_TAUT + k] == 0:
+        return 0.0
+    return tension_taut(k, y, params, work)
