@@ -1,152 +1,118 @@
-"""Right-hand side of the geocentric model, (4.1)-(4.8) in Encke form: numba kernel."""
+"""Right-hand side of the geocentric model, (4.1)-(4.8) in Encke form, assembled from one kernel per physics
+term: tether loads (tethers.py), reels (reels.py), differential gravity (gravity.py), Euler's equations and
+the kinematics (rigid_body.py)."""
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
-from .geo_layout import (
-    MODE_REEL_FREE,
-    MODE_THRUST,
-    OFF_E,
-    OFF_REEL,
-    OFF_W,
-    P_COSI,
-    P_FDIR,
-    P_J,
-    P_MASS,
-    P_ME,
-    P_MU,
-    P_NORB,
-    P_R0,
-    P_SINI,
-    P_TAB,
-    SAT_STRIDE,
-    W_BACK,
-    W_DR,
-    W_FORCE,
-    W_FRONT,
-    W_LEN,
-    W_TORQUE,
-)
+from .geo_layout import MODE_REEL_FREE, MODE_THRUST, OFF_E, P_FDIR, P_MASS, P_MU, P_R0, P_TAB, SAT_STRIDE, W_FORCE
+from .gravity import encke_gravity, reference_position
 from .jit import KERNEL
-from .reels import control_force_at, program_segment
-from .tethers import tension, tether_geometry
+from .reels import program_segment, reel_rates
+from .rigid_body import dcm_rates, euler_rates
+from .tethers import clear_loads, tension, tether_geometry, tether_load
 
 
 @njit(**KERNEL)
 def geo_rhs(t, y, modes, params, dydt, work):
-    """Right-hand side of (4.1), (4.4)-(4.8) in Encke form.  Fills dydt (N_STATE,).
+    """Right-hand side of (4.1), (4.4)-(4.8) in Encke form: fills dydt.
 
-    work: float64 scratch of at least 60 entries (no allocation in the hot loop).
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    y : float64[N_STATE]
+        State (geo_layout): rho_k (m), v_k (m/s), E_k (-), w_k (1/s), L_k (m), L_k' (m/s).
+    modes : int64[N_MODES]
+        Modes held for the step: thrust on, tethers taut, reels paying out.
+    params : float64[:]
+        Parameter vector (geo_layout P_*).
+    dydt : float64[N_STATE]
+        Output: dy/dt in the units of y per s.
+    work : float64[N_WORK]
+        Scratch; left holding tether_geometry(y) and the tether loads (no allocation in the hot loop).
     """
     tether_geometry(y, params, work)
-    # forces (inertial) on each CM in work[W_FORCE:], torques (inertial) in work[W_TORQUE:]
-    for i in range(W_FORCE, W_TORQUE + 9):
-        work[i] = 0.0
-    seg = False  # program_segment(t) computed (once, for the first reel paying out)
-    pa = P_TAB
-    pu = 0.0
-    ph = True
+    clear_loads(work)
+    if modes[MODE_REEL_FREE] == 1 or modes[MODE_REEL_FREE + 1] == 1 or modes[MODE_REEL_FREE + 2] == 1:
+        seg = program_segment(t, params)  # once per time, shared by the reels paying out
+    else:
+        seg = (P_TAB, 0.0, True)
     for k in range(3):
         T = tension(k, y, modes, params, work)
         if T != 0.0:
-            j = (k + 1) % 3
-            inv = T / work[W_LEN + k]
-            fx = work[W_DR + 3 * k] * inv
-            fy = work[W_DR + 3 * k + 1] * inv
-            fz = work[W_DR + 3 * k + 2] * inv
-            # on k: +T e_k at r_{k,k+1}; on j: -T e_k at r_{j,k}   (4.1), (4.7)
-            work[W_FORCE + 3 * k] += fx
-            work[W_FORCE + 1 + 3 * k] += fy
-            work[W_FORCE + 2 + 3 * k] += fz
-            work[W_FORCE + 3 * j] -= fx
-            work[W_FORCE + 1 + 3 * j] -= fy
-            work[W_FORCE + 2 + 3 * j] -= fz
-            ax = work[W_FRONT + 3 * k]
-            ay = work[W_FRONT + 3 * k + 1]
-            az = work[W_FRONT + 3 * k + 2]
-            work[W_TORQUE + 3 * k] += ay * fz - az * fy
-            work[W_TORQUE + 1 + 3 * k] += az * fx - ax * fz
-            work[W_TORQUE + 2 + 3 * k] += ax * fy - ay * fx
-            bx = work[W_BACK + 3 * j]
-            by = work[W_BACK + 3 * j + 1]
-            bz = work[W_BACK + 3 * j + 2]
-            work[W_TORQUE + 3 * j] -= by * fz - bz * fy
-            work[W_TORQUE + 1 + 3 * j] -= bz * fx - bx * fz
-            work[W_TORQUE + 2 + 3 * j] -= bx * fy - by * fx
-        # reel (4.4)-(4.5) with the brake-only rule
-        o = OFF_REEL + 2 * k
-        if modes[MODE_REEL_FREE + k] == 1:
-            dydt[o] = y[o + 1]
-            if not seg:
-                pa, pu, ph = program_segment(t, params)
-                seg = True
-            dydt[o + 1] = (T - control_force_at(k, pa, pu, ph, y, params)) / params[P_ME]
-        else:
-            dydt[o] = 0.0
-            dydt[o + 1] = 0.0
-    # reference orbit and differential gravity (Battin's f(q), exact rewrite of G_k/m_k - g_ref)
+            tether_load(k, T, work)
+        reel_rates(k, T, seg, y, modes, params, dydt)
+    rx, ry, rz = reference_position(t, params)
     R0 = params[P_R0]
-    n = params[P_NORB]
-    c = math.cos(n * t)
-    s = math.sin(n * t)
-    rx = R0 * c
-    ry = R0 * s * params[P_COSI]
-    rz = R0 * s * params[P_SINI]
     k3 = params[P_MU] / (R0 * R0 * R0)
     thrust = modes[MODE_THRUST] == 1
     for k in range(3):
-        o = SAT_STRIDE * k
-        px = y[o]
-        py = y[o + 1]
-        pz = y[o + 2]
-        q = (px * (px + 2 * rx) + py * (py + 2 * ry) + pz * (pz + 2 * rz)) / (R0 * R0)
-        opq = 1.0 + q
-        sq = opq * math.sqrt(opq)  # (1+q)^(3/2) = (r/R0)^3
-        fq = q * (3.0 + 3.0 * q + q * q) / (1.0 + sq)
-        g = fq / sq
-        m = params[P_MASS + k]
-        Fx = work[W_FORCE + 3 * k]
-        Fy = work[W_FORCE + 1 + 3 * k]
-        Fz = work[W_FORCE + 2 + 3 * k]
-        eo = o + OFF_E
-        if thrust:
-            fb0 = params[P_FDIR + 3 * k]
-            fb1 = params[P_FDIR + 3 * k + 1]
-            fb2 = params[P_FDIR + 3 * k + 2]
-            Fx += y[eo] * fb0 + y[eo + 1] * fb1 + y[eo + 2] * fb2
-            Fy += y[eo + 3] * fb0 + y[eo + 4] * fb1 + y[eo + 5] * fb2
-            Fz += y[eo + 6] * fb0 + y[eo + 7] * fb1 + y[eo + 8] * fb2
-        dydt[o] = y[o + 3]
-        dydt[o + 1] = y[o + 4]
-        dydt[o + 2] = y[o + 5]
-        dydt[o + 3] = k3 * (-px + g * (rx + px)) + Fx / m
-        dydt[o + 4] = k3 * (-py + g * (ry + py)) + Fy / m
-        dydt[o + 5] = k3 * (-pz + g * (rz + pz)) + Fz / m
-        # Euler's equations (4.6): torque to body axes M_b = E^T M_in
-        Mx = work[W_TORQUE + 3 * k]
-        My = work[W_TORQUE + 1 + 3 * k]
-        Mz = work[W_TORQUE + 2 + 3 * k]
-        mbx = y[eo] * Mx + y[eo + 3] * My + y[eo + 6] * Mz
-        mby = y[eo + 1] * Mx + y[eo + 4] * My + y[eo + 7] * Mz
-        mbz = y[eo + 2] * Mx + y[eo + 5] * My + y[eo + 8] * Mz
-        wo = o + OFF_W
-        wx = y[wo]
-        wy = y[wo + 1]
-        wz = y[wo + 2]
-        Jx = params[P_J + 3 * k]
-        Jy = params[P_J + 3 * k + 1]
-        Jz = params[P_J + 3 * k + 2]
-        dydt[wo] = (mbx - (wy * Jz * wz - wz * Jy * wy)) / Jx
-        dydt[wo + 1] = (mby - (wz * Jx * wx - wx * Jz * wz)) / Jy
-        dydt[wo + 2] = (mbz - (wx * Jy * wy - wy * Jx * wx)) / Jz
-        # Euler-Poisson (4.8): de_x/dt = w_in x e_x etc.  <=>  dE/dt = E [w_body]x
-        for r in range(3):
-            e0 = y[eo + 3 * r]
-            e1 = y[eo + 3 * r + 1]
-            e2 = y[eo + 3 * r + 2]
-            dydt[eo + 3 * r] = e1 * wz - e2 * wy
-            dydt[eo + 3 * r + 1] = e2 * wx - e0 * wz
-            dydt[eo + 3 * r + 2] = e0 * wy - e1 * wx
+        cm_rates(k, y, params, work, thrust, encke_gravity(k, y, rx, ry, rz, R0, k3), dydt)
+        euler_rates(k, y, params, work, dydt)
+        dcm_rates(k, y, dydt)
+
+
+@njit(inline="always", **KERNEL)
+def thrust_force(k, y, params):
+    """Thrust F_k of satellite k in inertial axes, E_k F_k,body (section 4, on while MODE_THRUST), N.
+
+    Parameters
+    ----------
+    k : int
+        Satellite, 0..2.
+    y : float64[N_STATE]
+        State; its DCM E_k is used.
+    params : float64[:]
+        Parameter vector; params[P_FDIR + 3 k : +3] is the thrust in body axes, N.
+    """
+    eo = SAT_STRIDE * k + OFF_E
+    fb0 = params[P_FDIR + 3 * k]
+    fb1 = params[P_FDIR + 3 * k + 1]
+    fb2 = params[P_FDIR + 3 * k + 2]
+    return (
+        y[eo] * fb0 + y[eo + 1] * fb1 + y[eo + 2] * fb2,
+        y[eo + 3] * fb0 + y[eo + 4] * fb1 + y[eo + 5] * fb2,
+        y[eo + 6] * fb0 + y[eo + 7] * fb1 + y[eo + 8] * fb2,
+    )
+
+
+@njit(inline="always", **KERNEL)
+def cm_rates(k, y, params, work, thrust, grav, dydt):
+    """Centre-of-mass equations (4.1) of satellite k in Encke form: d rho_k/dt = v_k and
+    d v_k/dt = (G_k/m_k - g_ref) + (T_k + T'_{k-1} + F_k)/m_k, into dydt[SAT_STRIDE k : +6].
+
+    Parameters
+    ----------
+    k : int
+        Satellite, 0..2.
+    y : float64[N_STATE]
+        State: v_k (m/s) and, with thrust, E_k.
+    params : float64[:]
+        Parameter vector: masses P_MASS (kg), thrust P_FDIR (N, body axes).
+    work : float64[N_WORK]
+        work[W_FORCE + 3 k : +3]: the tether forces on satellite k, inertial, N (tether_load).
+    thrust : bool
+        The engines are on (MODE_THRUST).
+    grav : tuple of 3 float
+        Differential gravity G_k/m_k - g_ref, m/s^2 (encke_gravity).
+    dydt : float64[N_STATE]
+        Output.
+    """
+    o = SAT_STRIDE * k
+    m = params[P_MASS + k]
+    Fx = work[W_FORCE + 3 * k]
+    Fy = work[W_FORCE + 1 + 3 * k]
+    Fz = work[W_FORCE + 2 + 3 * k]
+    if thrust:
+        tx, ty, tz = thrust_force(k, y, params)
+        Fx += tx
+        Fy += ty
+        Fz += tz
+    dydt[o] = y[o + 3]
+    dydt[o + 1] = y[o + 4]
+    dydt[o + 2] = y[o + 5]
+    dydt[o + 3] = grav[0] + Fx / m
+    dydt[o + 4] = grav[1] + Fy / m
+    dydt[o + 5] = grav[2] + Fz / m

@@ -185,3 +185,10 @@ from .observer import (
 )
 
 from .peaks import _cos_rate, _ddot_attachment, _damped_tension_rate, geo_peak_rates, geo_peak_threshold
+
+# the kernels of the right-hand side, one per physics term
+from .tethers import clear_loads, tether_load
+from .reels import reel_rates
+from .gravity import reference_position, encke_gravity
+from .rigid_body import euler_rates, dcm_rates
+from .dynamics import thrust_force, cm_rates

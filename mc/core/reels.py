@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .geo_layout import OFF_REEL, P_PG, P_TAB, P_TAB_DT, P_TAB_N, P_TAB_T0, P_UMAX, P_UMIN, P_WG
+from .geo_layout import MODE_REEL_FREE, OFF_REEL, P_ME, P_PG, P_TAB, P_TAB_DT, P_TAB_N, P_TAB_T0, P_UMAX, P_UMIN, P_WG
 from .jit import KERNEL
 
 
@@ -77,3 +77,35 @@ def control_force_at(k, a, u, hold, y, params):
     if U > params[P_UMAX]:
         return params[P_UMAX]
     return U
+
+
+@njit(inline="always", **KERNEL)
+def reel_rates(k, T, seg, y, modes, params, dydt):
+    """Reel equation (4.4) m_e L_k'' = T_k - U_k with the control force U_k of (4.5) while reel k pays out;
+    L_k' = L_k'' = 0 while it is stopped (the brake-only rule of section 4).  Into dydt[OFF_REEL + 2 k : +2].
+
+    Parameters
+    ----------
+    k : int
+        Reel (and tether), 0..2.
+    T : float
+        Tension T_k, N.
+    seg : (int, float, bool)
+        program_segment(t, params): where t falls in the nominal program table (used while paying out).
+    y : float64[N_STATE]
+        State: L_k (m), L_k' (m/s).
+    modes : int64[N_MODES]
+        MODE_REEL_FREE + k: 1 while reel k pays out.
+    params : float64[:]
+        Parameter vector: P_ME (kg), the gains and limits of (4.5), the program table.
+    dydt : float64[N_STATE]
+        Output: L_k' (m/s), L_k'' (m/s^2).
+    """
+    o = OFF_REEL + 2 * k
+    if modes[MODE_REEL_FREE + k] == 1:
+        dydt[o] = y[o + 1]
+        pa, pu, ph = seg
+        dydt[o + 1] = (T - control_force_at(k, pa, pu, ph, y, params)) / params[P_ME]
+    else:
+        dydt[o] = 0.0
+        dydt[o + 1] = 0.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .geo_layout import OFF_E, SAT_STRIDE
+from .geo_layout import OFF_E, OFF_W, P_J, SAT_STRIDE, W_TORQUE
 from .jit import KERNEL
 
 
@@ -68,3 +68,70 @@ def geo_post_step(y, params):
             orthonormalize(y, off)
             changed = True
     return changed
+
+
+@njit(inline="always", **KERNEL)
+def euler_rates(k, y, params, work, dydt):
+    """Euler's equations (4.6) of satellite k in its principal axes, dw/dt = J^-1 (M_b - w x J w), with the
+    tether torque (4.7) taken to body axes, M_b = E_k^T M_in.  Into dydt[SAT_STRIDE k + OFF_W : +3].
+
+    Parameters
+    ----------
+    k : int
+        Satellite, 0..2.
+    y : float64[N_STATE]
+        State: E_k (-) and the body rate w_k (1/s).
+    params : float64[:]
+        Parameter vector: principal moments of inertia P_J + 3 k (Jx, Jy, Jz), kg m^2.
+    work : float64[N_WORK]
+        work[W_TORQUE + 3 k : +3]: the tether torque on satellite k, inertial, N m (tether_load).
+    dydt : float64[N_STATE]
+        Output: dw_k/dt, 1/s^2.
+    """
+    o = SAT_STRIDE * k
+    eo = o + OFF_E
+    Mx = work[W_TORQUE + 3 * k]
+    My = work[W_TORQUE + 1 + 3 * k]
+    Mz = work[W_TORQUE + 2 + 3 * k]
+    mbx = y[eo] * Mx + y[eo + 3] * My + y[eo + 6] * Mz
+    mby = y[eo + 1] * Mx + y[eo + 4] * My + y[eo + 7] * Mz
+    mbz = y[eo + 2] * Mx + y[eo + 5] * My + y[eo + 8] * Mz
+    wo = o + OFF_W
+    wx = y[wo]
+    wy = y[wo + 1]
+    wz = y[wo + 2]
+    Jx = params[P_J + 3 * k]
+    Jy = params[P_J + 3 * k + 1]
+    Jz = params[P_J + 3 * k + 2]
+    dydt[wo] = (mbx - (wy * Jz * wz - wz * Jy * wy)) / Jx
+    dydt[wo + 1] = (mby - (wz * Jx * wx - wx * Jz * wz)) / Jy
+    dydt[wo + 2] = (mbz - (wx * Jy * wy - wy * Jx * wx)) / Jz
+
+
+@njit(inline="always", **KERNEL)
+def dcm_rates(k, y, dydt):
+    """Kinematics (4.8) of satellite k, Euler-Poisson: de_x/dt = w_in x e_x etc., i.e. dE/dt = E [w_body]x
+    for the row-major DCM E_k.  Into dydt[SAT_STRIDE k + OFF_E : +9].
+
+    Parameters
+    ----------
+    k : int
+        Satellite, 0..2.
+    y : float64[N_STATE]
+        State: E_k (-) and the body rate w_k (1/s).
+    dydt : float64[N_STATE]
+        Output: dE_k/dt, 1/s.
+    """
+    o = SAT_STRIDE * k
+    eo = o + OFF_E
+    wo = o + OFF_W
+    wx = y[wo]
+    wy = y[wo + 1]
+    wz = y[wo + 2]
+    for r in range(3):
+        e0 = y[eo + 3 * r]
+        e1 = y[eo + 3 * r + 1]
+        e2 = y[eo + 3 * r + 2]
+        dydt[eo + 3 * r] = e1 * wz - e2 * wy
+        dydt[eo + 3 * r + 1] = e2 * wx - e0 * wz
+        dydt[eo + 3 * r + 2] = e0 * wy - e1 * wx

@@ -24,7 +24,9 @@ from .geo_layout import (
     W_BACK,
     W_DR,
     W_FRONT,
+    W_FORCE,
     W_LEN,
+    W_TORQUE,
 )
 from .jit import KERNEL
 
@@ -161,3 +163,58 @@ def tension(k, y, modes, params, work):
     if modes[MODE_TAUT + k] == 0:
         return 0.0
     return tension_taut(k, y, params, work)
+
+
+@njit(inline="always", **KERNEL)
+def clear_loads(work):
+    """Zero the tether forces work[W_FORCE:] and torques work[W_TORQUE:] (9 values each) before tether_load.
+
+    Parameters
+    ----------
+    work : float64[N_WORK]
+        Scratch.
+    """
+    for i in range(W_FORCE, W_TORQUE + 9):
+        work[i] = 0.0
+
+
+@njit(inline="always", **KERNEL)
+def tether_load(k, T, work):
+    """Add the load of tether k to the forces (4.1) and torques (4.7) in work: the force T_k = T Delta r_k /
+    |Delta r_k| of (4.2) acts on satellite k at its front attachment r_{k,k+1} and T'_k = -T_k on satellite
+    k+1 at its back attachment r_{k+1,k}; the torques are r x T about each centre of mass.
+
+    Parameters
+    ----------
+    k : int
+        Tether, 0..2 (from satellite k to satellite k+1 mod 3).
+    T : float
+        Tension T_k, N (tension).
+    work : float64[N_WORK]
+        Holds tether_geometry(y) (W_FRONT, W_BACK, W_DR, W_LEN, m); the forces (N, inertial) are added to
+        work[W_FORCE + 3 k : +3], the torques (N m, inertial) to work[W_TORQUE + 3 k : +3] (and of k+1).
+    """
+    j = (k + 1) % 3
+    inv = T / work[W_LEN + k]
+    fx = work[W_DR + 3 * k] * inv
+    fy = work[W_DR + 3 * k + 1] * inv
+    fz = work[W_DR + 3 * k + 2] * inv
+    # on k: +T e_k at r_{k,k+1}; on j: -T e_k at r_{j,k}   (4.1), (4.7)
+    work[W_FORCE + 3 * k] += fx
+    work[W_FORCE + 1 + 3 * k] += fy
+    work[W_FORCE + 2 + 3 * k] += fz
+    work[W_FORCE + 3 * j] -= fx
+    work[W_FORCE + 1 + 3 * j] -= fy
+    work[W_FORCE + 2 + 3 * j] -= fz
+    ax = work[W_FRONT + 3 * k]
+    ay = work[W_FRONT + 3 * k + 1]
+    az = work[W_FRONT + 3 * k + 2]
+    work[W_TORQUE + 3 * k] += ay * fz - az * fy
+    work[W_TORQUE + 1 + 3 * k] += az * fx - ax * fz
+    work[W_TORQUE + 2 + 3 * k] += ax * fy - ay * fx
+    bx = work[W_BACK + 3 * j]
+    by = work[W_BACK + 3 * j + 1]
+    bz = work[W_BACK + 3 * j + 2]
+    work[W_TORQUE + 3 * j] -= by * fz - bz * fy
+    work[W_TORQUE + 1 + 3 * j] -= bz * fx - bx * fz
+    work[W_TORQUE + 2 + 3 * j] -= bx * fy - by * fx
