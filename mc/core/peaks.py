@@ -46,10 +46,29 @@ from .tethers import tether_geometry
 
 
 @njit(inline="always", **KERNEL)
-def _cos_rate(ax, ay, az, inv_a, a_da, dax, day, daz, bx, by, bz, dbx, dby, dbz):
-    """(cos theta, d cos theta / dt) of the angle between a (1/|a| = inv_a, a . da/dt = a_da, rate da) and a
-    unit vector b (rate db: b is a DCM column or a fixed combination of two, unit to the DCM's
-    orthonormality, 1e-13)."""
+def _cos_rate(a, inv_a, a_da, da, b, db):
+    """(cos theta, d cos theta / dt) of the angle theta between a vector a and a unit vector b.
+
+    Parameters
+    ----------
+    a : (float, float, float)
+        The vector a (a tether vector Delta r_k or -Delta r_{k-1}), m.
+    inv_a : float
+        1 / |a|, 1/m.
+    a_da : float
+        a . da/dt, m^2/s.
+    da : (float, float, float)
+        da/dt, m/s.
+    b : (float, float, float)
+        The unit vector b: a DCM column or a fixed combination of two, unit to the DCM's orthonormality
+        (1e-13), -.
+    db : (float, float, float)
+        db/dt, 1/s.
+    """
+    ax, ay, az = a
+    dax, day, daz = da
+    bx, by, bz = b
+    dbx, dby, dbz = db
     c = (ax * bx + ay * by + az * bz) * inv_a
     dc = (dax * bx + day * by + daz * bz + ax * dbx + ay * dby + az * dbz) * inv_a - c * a_da * inv_a * inv_a
     return c, dc
@@ -187,9 +206,9 @@ def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PAR
         ddx = work[W_DDR + 3 * k]
         ddy = work[W_DDR + 3 * k + 1]
         ddz = work[W_DDR + 3 * k + 2]
-        c, dc = _cos_rate(
-            dx, dy, dz, work[W_ILEN + k], dx * ddx + dy * ddy + dz * ddz, ddx, ddy, ddz, bx, by, bz, dbx, dby, dbz
-        )
+        b = (bx, by, bz)
+        db = (dbx, dby, dbz)
+        c, dc = _cos_rate((dx, dy, dz), work[W_ILEN + k], dx * ddx + dy * ddy + dz * ddz, (ddx, ddy, ddz), b, db)
         q[PK_ALPHA + k] = -c
         dq[PK_ALPHA + k] = -dc
         p = (k + 2) % 3
@@ -201,7 +220,9 @@ def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PAR
         daz = -work[W_DDR + 3 * p + 2]
         inv_p = work[W_ILEN + p]
         a_da = ax * dax + ay * day + az * daz
-        c, dc = _cos_rate(ax, ay, az, inv_p, a_da, dax, day, daz, bx, by, bz, dbx, dby, dbz)
+        a = (ax, ay, az)
+        da = (dax, day, daz)
+        c, dc = _cos_rate(a, inv_p, a_da, da, b, db)
         q[PK_APREV_MAX + k] = -c
         dq[PK_APREV_MAX + k] = -dc
         q[PK_APREV_MIN + k] = c
@@ -209,22 +230,9 @@ def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PAR
         if wrap:
             cn = 0.5  # outward normal at the back attachment: body (cos 60, sin 60, 0)
             sn = 0.8660254037844386
-            c, dc = _cos_rate(
-                ax,
-                ay,
-                az,
-                inv_p,
-                a_da,
-                dax,
-                day,
-                daz,
-                bx * cn + y[eo + 1] * sn,
-                by * cn + y[eo + 4] * sn,
-                bz * cn + y[eo + 7] * sn,
-                dbx * cn + f[eo + 1] * sn,
-                dby * cn + f[eo + 4] * sn,
-                dbz * cn + f[eo + 7] * sn,
-            )
+            nb = (bx * cn + y[eo + 1] * sn, by * cn + y[eo + 4] * sn, bz * cn + y[eo + 7] * sn)
+            dnb = (dbx * cn + f[eo + 1] * sn, dby * cn + f[eo + 4] * sn, dbz * cn + f[eo + 7] * sn)
+            c, dc = _cos_rate(a, inv_p, a_da, da, nb, dnb)
             q[PK_WRAP + k] = -c
             dq[PK_WRAP + k] = -dc
         else:

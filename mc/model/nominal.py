@@ -148,13 +148,36 @@ def initial_state_planar(case: Case) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def planar_rhs(t, y, m, w, p, wf, L_d, T_min, F, cphi, sphi, thrust_on, dydt):
-    """Right-hand side of the planar point-mass model (Hill form of 2.5-2.9 with 3.1-3.2).
+def planar_rhs(t, y, m, w, law, thrust, thrust_on, dydt):
+    """Right-hand side of the planar point-mass model (Hill form of 2.5-2.9 with 3.1-3.2): fills dydt.
 
-    y = [x1, y1, x2, y2, x3, y3, vx1, vy1, vx2, vy2, vx3, vy3] (m, m/s, orbital frame, relative to
-    the centre of mass); m (3,) kg; w orbital rate 1/s; p, wf, L_d, T_min of (3.1); F (3,) N;
-    cphi, sphi (3,) cos/sin of the thrust angles; thrust_on 0/1.  Fills dydt (12,).
+    Parameters
+    ----------
+    t : float
+        Time, s (the model is autonomous; kept for the solver's signature).
+    y : float64[12]
+        State [x1, y1, x2, y2, x3, y3, vx1, vy1, vx2, vy2, vx3, vy3], m and m/s, orbital frame, relative
+        to the centre of mass.
+    m : float64[3]
+        Masses, kg.
+    w : float
+        Orbital rate, 1/s.
+    law : float64[4]
+        The tension law (3.1): p (kg/s^2), w (kg/s), L_d (m), T_min (N).
+    thrust : float64[3, 3]
+        Rows: thrust magnitudes F_k (N), cos phi_k, sin phi_k of the thrust angles (3.2).
+    thrust_on : int
+        1 while the engines are on (t < t_e), else 0.
+    dydt : float64[12]
+        Output: dy/dt.
     """
+    p = law[0]
+    wf = law[1]
+    L_d = law[2]
+    T_min = law[3]
+    F = thrust[0]
+    cphi = thrust[1]
+    sphi = thrust[2]
     M = m[0] + m[1] + m[2]
     fx = np.zeros(3)
     fy = np.zeros(3)
@@ -212,9 +235,12 @@ def _make_rhs(case: Case):
         T = np.maximum(T_min, M * l * (thdot + w) ** 2 / 9.0 + p * (l - L_d) + wf * ldot)
         return l, ldot, theta, thdot, T
 
+    law = np.array([p, wf, L_d, T_min], dtype=float)
+    thrust = np.array([F, cphi, sphi], dtype=float)
+
     def rhs(t, y, thrust_on):
         out = np.empty(12)
-        planar_rhs(t, y, m, w, p, wf, L_d, T_min, F, cphi, sphi, thrust_on, out)
+        planar_rhs(t, y, m, w, law, thrust, thrust_on, out)
         return out
 
     return rhs, sides
