@@ -42,8 +42,31 @@ from .tethers import stretch_rate, tension_taut, tether_geometry, tether_geometr
 
 @njit(**KERNEL)
 def geo_events(t, y, modes, params, g, work, fresh=False):
-    """Event functions (fire when g goes from > 0 to <= 0); inactive ones are +1.
-    fresh: work already holds tether_geometry(y) (left there by geo_rhs/geo_events/geo_observe)."""
+    """The nine event functions of the geocentric model at (t, y) into g; an event fires when its g goes from
+    > 0 to <= 0, an inactive one is +1.
+
+    g[k] (k = 0..2): taut -> slack (|Delta r_k| - L_k + EV_EPS_STRETCH_M, m) while tether k is taut, slack
+    -> taut (L_k - |Delta r_k| + EV_EPS_STRETCH_M) while slack; g[3 + k]: reel k stops (L_k' +
+    EV_EPS_RATE_MPS, m/s) while it pays out; g[6 + k]: stopped reel k of a taut tether restarts (U_k - T_k +
+    EV_EPS_FORCE_N, N, (4.2), (4.5)).
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    y : float64[N_STATE]
+        State (geo_layout).
+    modes : int64[N_MODES]
+        Modes held for the step (MODE_TAUT, MODE_REEL_FREE).
+    params : float64[:]
+        Parameter vector (geo_layout P_*).
+    g : float64[N_EVENTS]
+        Output: the event functions, in m, m/s or N as above.
+    work : float64[N_WORK]
+        Scratch; holds tether_geometry(y) afterwards.
+    fresh : bool
+        work already holds tether_geometry(y) (left there by geo_rhs, geo_events or geo_observe).
+    """
     if not fresh:
         tether_geometry(y, params, work)
     seg = False  # program_segment(t) computed (once, for the first stopped taut reel)
@@ -98,7 +121,28 @@ def _g_restart(k, t, y, modes, params, work):
 
 @njit(**KERNEL)
 def geo_event_one(j, t, y, modes, params, work):
-    """Event function j alone (the root finder's iterations): only tether j mod 3's geometry."""
+    """Event function j alone (the root finder's iterations): the geometry of tether j mod 3 only.
+
+    Parameters
+    ----------
+    j : int
+        Event, 0..N_EVENTS-1 (as in geo_events).
+    t : float
+        Time, s.
+    y : float64[N_STATE]
+        State.
+    modes : int64[N_MODES]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector.
+    work : float64[N_WORK]
+        Scratch; tether_geometry_one(j mod 3) is written there.
+
+    Returns
+    -------
+    float
+        g_j as in geo_events (m, m/s or N; +1 when inactive).
+    """
     k = j % 3
     if j >= 3 and j < 6:
         return _g_stop(k, y, modes)
@@ -112,8 +156,26 @@ def geo_event_one(j, t, y, modes, params, work):
 
 @njit(**KERNEL)
 def geo_on_event(j, t, y, modes, params, stats, work):
-    """Apply event j: taut/slack switch (and the brake-only stop on slack, section 4), reel stop
-    (L' = L'' = 0) or restart."""
+    """Apply event j at the located time t: taut/slack switch (and the brake-only stop on slack, section 4),
+    reel stop (L' = L'' = 0) or restart; counted in stats.
+
+    Parameters
+    ----------
+    j : int
+        Event, 0..N_EVENTS-1 (as in geo_events).
+    t : float
+        Time of the event, s.
+    y : float64[N_STATE]
+        State; L_k' is set to 0 m/s on a stop or restart.
+    modes : int64[N_MODES]
+        Modes, switched in place.
+    params : float64[:]
+        Parameter vector (P_TSETTLE, P_STOPSLACK, the reel law).
+    stats : float64[:]
+        Running statistics (geo_layout S_*): switch counts and times, s.
+    work : float64[N_WORK]
+        Scratch.
+    """
     if j < 3:
         k = j
         if modes[MODE_TAUT + k] == 1:
@@ -199,6 +261,20 @@ def _count_restart(k, t, stats):
 
 @njit(**KERNEL)
 def geo_on_stop(i, t, y, modes, params):
-    """Stop 0 is the engine cut-off t_e (3.2)."""
+    """Apply stop i, on which the integrator has landed: stop 0 is the engine cut-off t_e (3.2).
+
+    Parameters
+    ----------
+    i : int
+        Stop, index into the driver's t_stops.
+    t : float
+        Time of the stop, s.
+    y : float64[N_STATE]
+        State (unchanged).
+    modes : int64[N_MODES]
+        Modes; MODE_THRUST is set to 0.
+    params : float64[:]
+        Parameter vector (unused).
+    """
     if i == 0:
         modes[MODE_THRUST] = 0

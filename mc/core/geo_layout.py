@@ -20,9 +20,9 @@ EV_EPS_FORCE_N keeps each event armed right after the opposite switch (docs/MODE
 
 from __future__ import annotations
 
-N_STATE = 60
-N_MODES = 7
-N_EVENTS = 9
+N_STATE = 60  # length of the state vector y (module docstring)
+N_MODES = 7  # length of the int64 modes array
+N_EVENTS = 9  # event functions (events.geo_events)
 # ---- scratch (work) array layout: what rhs/events/observe leave there for the state they were given
 W_FRONT = 0  # 9 values: front attachments r_{k,k+1} in inertial axes, relative to CM k, m
 W_BACK = 9  # 9 values: back attachments r_{k,k-1} in inertial axes, relative to CM k, m
@@ -40,16 +40,18 @@ W_ILEN = 67  # 3 values: 1 / |Delta r_k|, 1/m (geo_peak_rates)
 N_WORK = 72
 """Length of the scratch array (tether geometry W_FRONT..W_LEN+3, forces, angles, the output-interval
 cursor, the tether vectors' rates; spare at the end)."""
-MODE_THRUST = 0
-MODE_TAUT = 1
-MODE_REEL_FREE = 4
+# ---- modes (int64[N_MODES]) ---------------------------------------------------------------------------
+MODE_THRUST = 0  # 1 while the engines are on (t < t_e)
+MODE_TAUT = 1  # 3 values: 1 while tether k is taut
+MODE_REEL_FREE = 4  # 3 values: 1 while reel k pays out
 
-SAT_STRIDE = 18
-OFF_RHO = 0
-OFF_V = 3
-OFF_E = 6
-OFF_W = 15
-OFF_REEL = 54
+# ---- state vector layout ------------------------------------------------------------------------------
+SAT_STRIDE = 18  # entries per satellite; satellite k starts at SAT_STRIDE k
+OFF_RHO = 0  # 3 values: rho_k, m
+OFF_V = 3  # 3 values: v_k, m/s
+OFF_E = 6  # 9 values: E_k row-major, -
+OFF_W = 15  # 3 values: w_k in body axes, 1/s
+OFF_REEL = 54  # reel k at OFF_REEL + 2 k: L_k (m), L_k' (m/s)
 
 EV_EPS_STRETCH_M = 1e-9
 """Stretch hysteresis of the taut/slack switch, m (tension jump <= C_s*1e-9/L, ~3e-5 N at L = 0.25 m)."""

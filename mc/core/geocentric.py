@@ -134,17 +134,44 @@ from .geo_layout import (
     PK_PART_ALL,
     PK_PART_HANDLED,
 )
-
-from .tethers import _mat_vec, tether_geometry, _tether_vector, tether_geometry_one, stretch_rate, tension_taut, tension
-
-from .reels import program_segment, program_at, nominal_program, control_force, control_force_at
-
-from .gravity import reference_orbit
-
-from .rigid_body import _gram, orthonormalize, dcm_drift, DCM_DRIFT_MAX, geo_post_step
-
-from .dynamics import geo_rhs
-
+from .tethers import (
+    _mat_vec,
+    tether_geometry,
+    _tether_vector,
+    tether_geometry_one,
+    stretch_rate,
+    tension_taut,
+    tension,
+    clear_loads,
+    tether_load,
+)
+from .reels import (
+    program_segment,
+    program_at,
+    nominal_program,
+    control_force,
+    control_force_at,
+    reel_rates,
+)
+from .gravity import (
+    reference_orbit,
+    reference_position,
+    encke_gravity,
+)
+from .rigid_body import (
+    _gram,
+    orthonormalize,
+    dcm_drift,
+    DCM_DRIFT_MAX,
+    geo_post_step,
+    euler_rates,
+    dcm_rates,
+)
+from .dynamics import (
+    geo_rhs,
+    thrust_force,
+    cm_rates,
+)
 from .events import (
     geo_events,
     _g_taut,
@@ -158,7 +185,6 @@ from .events import (
     _count_restart,
     geo_on_stop,
 )
-
 from .half_angles import (
     HALF_TAN_PI,
     _half_tan,
@@ -168,7 +194,6 @@ from .half_angles import (
     alpha_angles,
     _mcos_of_half_tan,
 )
-
 from .observer import (
     init_stats,
     ext_stats_size,
@@ -183,12 +208,10 @@ from .observer import (
     geo_observe,
     formation_spin,
 )
-
-from .peaks import _cos_rate, _ddot_attachment, _damped_tension_rate, geo_peak_rates, geo_peak_threshold
-
-# the kernels of the right-hand side, one per physics term
-from .tethers import clear_loads, tether_load
-from .reels import reel_rates
-from .gravity import reference_position, encke_gravity
-from .rigid_body import euler_rates, dcm_rates
-from .dynamics import thrust_force, cm_rates
+from .peaks import (
+    _cos_rate,
+    _ddot_attachment,
+    _damped_tension_rate,
+    geo_peak_rates,
+    geo_peak_threshold,
+)

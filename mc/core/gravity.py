@@ -12,7 +12,19 @@ from .jit import KERNEL
 
 @njit(**KERNEL)
 def reference_orbit(t, params, R, V):
-    """Exact circular reference orbit R_ref(t), V_ref(t) (m, m/s); OXY is the equator (section 4)."""
+    """Exact circular reference orbit R_ref(t), V_ref(t) (section 4; OXY is the equator).
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    params : float64[:]
+        Parameter vector: P_R0 (m), P_NORB (1/s), P_COSI, P_SINI.
+    R : float64[3]
+        Output: R_ref(t), m.
+    V : float64[3]
+        Output: V_ref(t), m/s.
+    """
     R0 = params[P_R0]
     n = params[P_NORB]
     c = math.cos(n * t)

@@ -59,17 +59,38 @@ def _half_tan_normed(ax, ay, az, na, bx, by, bz, nb):
 @njit(**KERNEL)
 def angle_of_half_tan(u):
     """theta = 2 atan(u) in [0, pi] (rad) from u = tan(theta/2) (_half_tan); works on NumPy arrays through
-    .py_func (ext_extremes)."""
+    .py_func (ext_extremes).
+
+    Parameters
+    ----------
+    u : float or float64 array
+        Half-angle tangent tan(theta/2), -.
+    """
     return 2.0 * np.arctan(u)
 
 
 @njit(inline="always", **KERNEL)
 def alpha_half_tans(y, params, work, out, wrap=True):
-    """The angles of (4.10) as half-angle tangents tan(theta/2) (_half_tan): out[k] of alpha_k (between
-    Delta r_k and e_xk), out[3+k] of alpha_k^(k-1) (between Delta r'_{k-1} = -Delta r_{k-1} and e_xk),
-    out[6+k] of the angle between Delta r'_{k-1} and the outward normal of the sphere at the back attachment
-    of k (only with wrap).  Requires tether_geometry(y) in work (|Delta r_k| is its W_LEN, the same
-    square root of the same sum that _half_tan would take)."""
+    """The angles of (4.10) as half-angle tangents tan(theta/2) (_half_tan), into out.
+
+    out[k] of alpha_k (between Delta r_k and e_xk), out[3+k] of alpha_k^(k-1) (between Delta r'_{k-1} =
+    -Delta r_{k-1} and e_xk), out[6+k] of the angle between Delta r'_{k-1} and the outward normal of the sphere
+    at the back attachment of k (only with wrap).  |Delta r_k| is taken from work's W_LEN, the same square root
+    of the same sum that _half_tan would take.
+
+    Parameters
+    ----------
+    y : float64[N_STATE]
+        State: E_k (-).
+    params : float64[:]
+        Parameter vector (unused).
+    work : float64[N_WORK]
+        Holds tether_geometry(y).
+    out : float64[9]
+        Output: the half-angle tangents, -.
+    wrap : bool
+        Also the angles to the outward normal (out[6:9]).
+    """
     for k in range(3):
         eo = SAT_STRIDE * k + OFF_E
         ex0 = y[eo]
@@ -98,9 +119,22 @@ def alpha_half_tans(y, params, work, out, wrap=True):
 
 @njit(inline="always", **KERNEL)
 def alpha_angles(y, params, work, out, wrap=True):
-    """The angles of alpha_half_tans in rad: out[k] = alpha_k, out[3+k] = alpha_k^(k-1), out[6+k] (only
-    with wrap) the angle to the outward normal at the back attachment (4.10).  Requires tether_geometry(y)
-    in work."""
+    """The angles of alpha_half_tans in rad (4.10): out[k] = alpha_k, out[3+k] = alpha_k^(k-1), out[6+k] (only
+    with wrap) the angle to the outward normal at the back attachment.
+
+    Parameters
+    ----------
+    y : float64[N_STATE]
+        State.
+    params : float64[:]
+        Parameter vector (unused).
+    work : float64[N_WORK]
+        Holds tether_geometry(y).
+    out : float64[9]
+        Output: the angles, rad.
+    wrap : bool
+        Also the angles to the outward normal (out[6:9]).
+    """
     alpha_half_tans(y, params, work, out, wrap)
     for i in range(9 if wrap else 6):
         out[i] = angle_of_half_tan(out[i])

@@ -49,18 +49,17 @@ post_step(y, params) -> bool
     matrices); returns True when it changed y. The FSAL derivative is NOT recomputed after it (the change is assumed to
     be of the order of the local error).
 
-Adding a model (e.g. MODEL_GEOCENTRIC = 10 implemented in mc/core/geocentric.py):
+Adding a model (e.g. MODEL_GEOCENTRIC = 10, whose kernels mc/core/geocentric.py re-exports):
 import its functions at the top of this file and add ONE ``elif model == MODEL_...:``
 branch to each of the nine dispatch functions (the places are marked ``# <- add``).
 
-Note: the agreed interface had no ``work`` argument and no ``stats`` in on_event; both were
-added so that the geocentric kernels (geo_rhs(..., dydt, work), geo_on_event(..., stats,
-work)) plug in without per-call allocation.
+``work`` (rhs, events, on_event, observe) and ``stats`` (on_event) let the geocentric kernels
+(geo_rhs(..., dydt, work), geo_on_event(..., stats, work)) run without per-call allocation.
 
 Numba cache caveat: numba's cache invalidation only looks at the timestamp of the file
 that defines a cached function, but compiled callers (this file, dopri5.py) embed the code
 of their callees, and every kernel is compiled with the flags of jit.py, which is not its file either
-(a change of those flags was measured to leave every geocentric kernel on its old code).
+(a change of those flags alone leaves every kernel on its old cached code).
 ``drop_stale_caches()`` below therefore deletes every in-tree cache index of mc/core that is older
 than the newest mc/core/*.py (the next call recompiles). Importing this module changes nothing on disk: the model layer calls it once per
 process before its first integration (mc.model.simulate), and tests/conftest.py before the tests. With a cache outside the tree (NUMBA_CACHE_DIR) delete it by hand after
@@ -89,8 +88,10 @@ MODEL_GEOCENTRIC = 10
 
 
 def drop_stale_caches():
-    """Delete every cache index of mc/core older than its newest source file (see above); call it before
-    the first call of a jitted function in the process."""
+    """Delete every cache index of mc/core older than its newest source file (see the module docstring).
+
+    Call it before the first call of a jitted function in the process.  It takes no parameters.
+    """
     core = Path(__file__).resolve().parent
     cache = core / "__pycache__"
     try:
@@ -112,7 +113,25 @@ _JIT = KERNEL
 
 @njit(**_JIT)
 def rhs(model, t, y, modes, params, dydt, work):
-    """Fill dydt with f(t, y) of ``model``."""
+    """Fill dydt with f(t, y) of ``model`` (NaN for an unknown model: the integrator then stops).
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    t : float
+        Time, s (model units for the test models).
+    y : float64[:]
+        State.
+    modes : int64[:]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector of the model.
+    dydt : float64[:]
+        Output: dy/dt.
+    work : float64[:]
+        Scratch of n_work(model) entries.
+    """
     if model == MODEL_HARMONIC:
         harmonic_rhs(t, y, modes, params, dydt)
     elif model == MODEL_KEPLER:
@@ -133,7 +152,17 @@ def rhs(model, t, y, modes, params, dydt, work):
 
 @njit(**_JIT)
 def n_events(model):
-    """Number of event functions of ``model``."""
+    """Number of event functions of ``model``.
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+
+    Returns
+    -------
+    int
+    """
     if model == MODEL_HARMONIC:
         return 1
     elif model == MODEL_BOUNCE:
@@ -145,7 +174,17 @@ def n_events(model):
 
 @njit(**_JIT)
 def n_work(model):
-    """Length of the float64 scratch array ``work`` of ``model`` (0: none needed)."""
+    """Length of the float64 scratch array ``work`` of ``model`` (0: none needed).
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+
+    Returns
+    -------
+    int
+    """
     if model == MODEL_GEOCENTRIC:
         return GEO_N_WORK
     return 0
@@ -153,8 +192,27 @@ def n_work(model):
 
 @njit(**_JIT)
 def events(model, t, y, modes, params, g, work, fresh):
-    """Fill g[0:n_events(model)] with the event functions at (t, y). fresh: work already holds
-    what the previous rhs/events/observe call computed for this very y (may be reused)."""
+    """Fill g[0:n_events(model)] with the event functions at (t, y).
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    t : float
+        Time, s (model units for the test models).
+    y : float64[:]
+        State.
+    modes : int64[:]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector of the model.
+    g : float64[:]
+        Output: the event functions (an event fires when its g goes from > 0 to <= 0).
+    work : float64[:]
+        Scratch of n_work(model) entries.
+    fresh : bool
+        work holds what the previous rhs/events/observe call computed for this very y (may be reused).
+    """
     if model == MODEL_HARMONIC:
         harmonic_events(t, y, modes, params, g)
     elif model == MODEL_BOUNCE:
@@ -165,7 +223,32 @@ def events(model, t, y, modes, params, g, work, fresh):
 
 @njit(**_JIT)
 def event_one(model, k, t, y, modes, params, g, work):
-    """Event function k alone at (t, y) (for the root finder; g is scratch of n_events)."""
+    """Event function k alone at (t, y), for the root finder.
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    k : int
+        Event.
+    t : float
+        Time, s (model units for the test models).
+    y : float64[:]
+        State.
+    modes : int64[:]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector of the model.
+    g : float64[:]
+        Scratch of n_events(model) entries.
+    work : float64[:]
+        Scratch of n_work(model) entries.
+
+    Returns
+    -------
+    float
+        g_k.
+    """
     if model == MODEL_GEOCENTRIC:
         return geo_event_one(k, t, y, modes, params, work)
     events(model, t, y, modes, params, g, work, False)
@@ -174,7 +257,27 @@ def event_one(model, k, t, y, modes, params, g, work):
 
 @njit(**_JIT)
 def on_event(model, j, t, y, modes, params, stats, work):
-    """Handle event j at time t (may modify modes and y in place)."""
+    """Handle event j at time t (may modify modes and y in place).
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    j : int
+        Event.
+    t : float
+        Time, s (model units for the test models).
+    y : float64[:]
+        State.
+    modes : int64[:]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector of the model.
+    stats : float64[:]
+        Running statistics, updated in place.
+    work : float64[:]
+        Scratch of n_work(model) entries.
+    """
     if model == MODEL_HARMONIC:
         harmonic_on_event(j, t, y, modes, params)
     elif model == MODEL_BOUNCE:
@@ -185,7 +288,23 @@ def on_event(model, j, t, y, modes, params, stats, work):
 
 @njit(**_JIT)
 def on_stop(model, i, t, y, modes, params):
-    """Handle the landing on t_stops[i] (may modify modes and y in place)."""
+    """Handle the landing on t_stops[i] (may modify modes and y in place).
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    i : int
+        Stop.
+    t : float
+        Time, s (model units for the test models).
+    y : float64[:]
+        State.
+    modes : int64[:]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector of the model.
+    """
     if model == MODEL_BOUNCE:
         bounce_on_stop(i, t, y, modes, params)
     elif model == MODEL_GEOCENTRIC:
@@ -194,7 +313,27 @@ def on_stop(model, i, t, y, modes, params):
 
 @njit(**_JIT)
 def observe(model, t, y, modes, params, stats, work, fresh):
-    """Update running statistics after an accepted step / event / stop (fresh: as in events)."""
+    """Update the running statistics after an accepted step, event or stop.
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    t : float
+        Time, s (model units for the test models).
+    y : float64[:]
+        State.
+    modes : int64[:]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector of the model.
+    stats : float64[:]
+        Running statistics, updated in place.
+    work : float64[:]
+        Scratch of n_work(model) entries.
+    fresh : bool
+        work holds what the previous rhs/events/observe call computed for this very y (may be reused).
+    """
     if model == MODEL_HARMONIC:
         harmonic_observe(t, y, modes, params, stats)
     elif model == MODEL_KEPLER:
@@ -207,7 +346,22 @@ def observe(model, t, y, modes, params, stats, work, fresh):
 
 @njit(**_JIT)
 def post_step(model, y, params):
-    """Projection of the accepted state (no-op for the test models); True if y was changed."""
+    """Projection of the accepted state (no-op for the test models).
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    y : float64[:]
+        Accepted state, changed in place.
+    params : float64[:]
+        Parameter vector of the model.
+
+    Returns
+    -------
+    bool
+        True if y was changed.
+    """
     if model == MODEL_GEOCENTRIC:
         return geo_post_step(y, params)
     return False
@@ -215,7 +369,17 @@ def post_step(model, y, params):
 
 @njit(**_JIT)
 def n_peaks(model):
-    """Number of peak quantities of ``model`` (0: none located)."""
+    """Number of peak quantities of ``model`` (0: none located).
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+
+    Returns
+    -------
+    int
+    """
     if model == MODEL_GEOCENTRIC:
         return GEO_N_PEAKS
     return 0
@@ -223,15 +387,59 @@ def n_peaks(model):
 
 @njit(**_JIT)
 def peak_rates(model, t, y, f, modes, params, work, q, dq, fresh, handled):
-    """The peak quantities q and their rates dq along f at (t, y) (fresh: as in events); handled: right after
-    event handlers at the state (t, y) whose q, dq are in q, dq (the model recomputes what they change)."""
+    """The peak quantities q and their rates dq along f at (t, y).
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    t : float
+        Time, s (model units for the test models).
+    y : float64[:]
+        State.
+    f : float64[:]
+        dy/dt at (t, y) in the modes of the step.
+    modes : int64[:]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector of the model.
+    work : float64[:]
+        Scratch of n_work(model) entries.
+    q : float64[:]
+        Output: the n_peaks(model) peak quantities.
+    dq : float64[:]
+        Output: their time derivatives.
+    fresh : bool
+        work holds what the previous rhs/events/observe call computed for this very y (may be reused).
+    handled : bool
+        Called right after event handlers at the state (t, y) whose q, dq are in q, dq (the model recomputes what they change).
+    """
     if model == MODEL_GEOCENTRIC:
         geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh, PK_PART_HANDLED if handled else PK_PART_ALL)
 
 
 @njit(**_JIT)
 def peak_threshold(model, i, t, params, stats):
-    """The value an interior maximum of peak quantity i must exceed to move a statistic."""
+    """The value an interior maximum of peak quantity i must exceed to move a statistic.
+
+    Parameters
+    ----------
+    model : int
+        Model id (MODEL_*).
+    i : int
+        Peak quantity.
+    t : float
+        Time, s (model units for the test models).
+    params : float64[:]
+        Parameter vector of the model.
+    stats : float64[:]
+        Running statistics.
+
+    Returns
+    -------
+    float
+        +inf where no statistic can move.
+    """
     if model == MODEL_GEOCENTRIC:
         return geo_peak_threshold(i, t, params, stats)
     return np.inf

@@ -66,7 +66,14 @@ from .tethers import tension, tension_taut, tether_geometry
 
 @njit(**KERNEL)
 def init_stats(stats):
-    """Initial values of the running statistics (maxima at 0, minima at +inf)."""
+    """Initial values of the running statistics: maxima at 0, minima at +inf, times at -1 (never), the interval
+    extremes at +inf (min) / -inf (max).
+
+    Parameters
+    ----------
+    stats : float64[:]
+        Statistics array (N_STATS scalars, then the interval extremes; ext_stats_size), written in place.
+    """
     for i in range(N_STATS):
         stats[i] = 0.0
     stats[S_TMIN_AFTER] = np.inf
@@ -87,15 +94,33 @@ def init_stats(stats):
 
 
 def ext_stats_size(n_grid):
-    """Length of a stats array holding the scalars and the extremes of n_grid output intervals."""
+    """Length of a stats array holding the scalars and the extremes of n_grid output intervals.
+
+    Parameters
+    ----------
+    n_grid : int
+        Number of points of the output grid.
+    """
     return S_EXT + 2 * N_EXT_CH * n_grid
 
 
 def ext_extremes(stats, n_grid):
-    """The per-output-interval extremes of stats (plain NumPy, after the run): float64[n_grid, N_EXT_CH, 2],
-    [i, c, 0] the minimum and [i, c, 1] the maximum of channel c over interval i, tensions in N, angles in
-    rad (converted from the half-angle tangents observe keeps, angle_of_half_tan); +inf / -inf where no
-    step ended in the interval."""
+    """The per-output-interval extremes of stats (plain NumPy, after the run).
+
+    Parameters
+    ----------
+    stats : float64[:]
+        Running statistics of a run with an output grid (ext_stats_size(n_grid) long).
+    n_grid : int
+        Number of points of the output grid.
+
+    Returns
+    -------
+    float64[n_grid, N_EXT_CH, 2]
+        [i, c, 0] the minimum and [i, c, 1] the maximum of channel c over interval i, tensions in N, angles in
+        rad (converted from the half-angle tangents observe keeps, angle_of_half_tan); +inf / -inf where no step
+        ended in the interval.
+    """
     ext = np.array(stats[S_EXT : S_EXT + 2 * N_EXT_CH * n_grid], dtype=np.float64).reshape(n_grid, N_EXT_CH, 2)
     u = ext[:, EXT_ALPHA:, :]
     ext[:, EXT_ALPHA:, :] = np.where(np.isfinite(u), angle_of_half_tan.py_func(u), u)
@@ -104,7 +129,13 @@ def ext_extremes(stats, n_grid):
 
 @njit(**KERNEL)
 def out_grid_offset(params):
-    """Index in params of n_grid (the output grid follows it), or -1 when params carry no grid."""
+    """Index in params of n_grid (the output grid follows it), or -1 when params carry no grid.
+
+    Parameters
+    ----------
+    params : float64[:]
+        Parameter vector (program table, then optionally n_grid and the grid times, s).
+    """
     o = P_TAB + 6 * int(params[P_TAB_N])
     if params.size <= o:
         return -1
@@ -186,10 +217,33 @@ def _max_deviation(stats, u, i_min, i_max, i_dev, ref):
 
 @njit(**KERNEL)
 def grid_channels(y_out, params, n_hat_orbit, work, ang, side, tension, omega, omega_rel):
-    """Derived channels on the output grid, one call for all rows: for every row i of y_out whose entries
-    are all finite, ang[i] = the nine angles of alpha_angles (rad), side[i] = |Delta r_k| (m),
-    tension[i] = tension_taut where |Delta r_k| > L_k, else 0 (N, (4.2) as if taut), omega[i], omega_rel[i] =
-    formation_spin (1/s).  Other rows are left as they are.  work: scratch (N_WORK)."""
+    """Derived channels on the output grid, one call for all rows.
+
+    For every row i of y_out whose entries are all finite: ang[i] = the nine angles of alpha_angles (rad),
+    side[i] = |Delta r_k| (m), tension[i] = tension_taut where |Delta r_k| > L_k, else 0 (N, (4.2) as if taut),
+    omega[i], omega_rel[i] = formation_spin (1/s).  Other rows are left as they are.
+
+    Parameters
+    ----------
+    y_out : float64[n, N_STATE]
+        States on the output grid.
+    params : float64[:]
+        Parameter vector.
+    n_hat_orbit : float64[3]
+        Unit normal of the reference orbit's plane, inertial, -.
+    work : float64[N_WORK]
+        Scratch.
+    ang : float64[n, 9]
+        Output: angles, rad.
+    side : float64[n, 3]
+        Output: tether lengths |Delta r_k|, m.
+    tension : float64[n, 3]
+        Output: tensions, N.
+    omega : float64[n]
+        Output: absolute formation spin, 1/s.
+    omega_rel : float64[n]
+        Output: formation spin relative to the orbital frame, 1/s.
+    """
     n = y_out.shape[1]
     for i in range(y_out.shape[0]):
         y = y_out[i]
@@ -214,12 +268,31 @@ def grid_channels(y_out, params, n_hat_orbit, work, ang, side, tension, omega, o
 
 @njit(**KERNEL)
 def geo_observe(t, y, modes, params, stats, work, fresh=False):
-    """Update the running statistics after an accepted step (maxima of alpha, tension extrema, ...),
-    the reel demand of (4.5) while a reel pays out, and the extremes of the current output interval
-    when params carry an output grid and stats has room for it (ext_stats_size).  Angles are compared by
-    their half-angle tangents (alpha_half_tans, the S_HT_* entries): one atan only where an angle extreme
+    """Update the running statistics after an accepted step, event or stop.
+
+    Maxima of the angles (4.10), tension extrema (4.2), the reel demand of (4.5) while a reel pays out, the
+    smallest distance between centres of mass, the largest body rate, and the extremes of the current output
+    interval when params carry an output grid and stats has room for it (ext_stats_size).  Angles are compared
+    by their half-angle tangents (alpha_half_tans, the S_HT_* entries): one atan only where an angle extreme
     moves, instead of nine atan2 per step (docs/MODEL.md "Cost").
-    fresh: work already holds tether_geometry(y)."""
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    y : float64[N_STATE]
+        State.
+    modes : int64[N_MODES]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector (P_TSETTLE: start of the "after" statistics, s).
+    stats : float64[:]
+        Running statistics (S_* of geo_layout, SI units), updated in place.
+    work : float64[N_WORK]
+        Scratch; its W_ANGLES entries get the half-angle tangents, W_OUT_CURSOR the output interval.
+    fresh : bool
+        work already holds tether_geometry(y).
+    """
     if not fresh:
         tether_geometry(y, params, work)
     after = t >= params[P_TSETTLE]
@@ -288,11 +361,25 @@ def geo_observe(t, y, modes, params, stats, work, fresh=False):
 
 @njit(**KERNEL)
 def formation_spin(y, params, n_hat_orbit):
-    """Formation spin about its centre of mass (1/s, absolute) and relative to the orbital frame.
+    """Formation spin about its centre of mass, absolute and relative to the orbital frame.
 
-    omega = (H . n) / I_n with H = sum m_k (rho_k - rho_c) x (v_k - v_c), n the unit normal of the
-    triangle of the centres of mass (oriented along H), I_n = sum m_k |(rho_k - rho_c) x n|^2.
-    For a rigid triangle spinning in its plane this is its spin rate.
+    omega = (H . n) / I_n with H = sum m_k (rho_k - rho_c) x (v_k - v_c), n the unit normal of the triangle of
+    the centres of mass (oriented along H), I_n = sum m_k |(rho_k - rho_c) x n|^2.  For a rigid triangle
+    spinning in its plane this is its spin rate.
+
+    Parameters
+    ----------
+    y : float64[N_STATE]
+        State: rho_k (m), v_k (m/s).
+    params : float64[:]
+        Parameter vector: masses P_MASS (kg), orbit rate P_NORB (1/s).
+    n_hat_orbit : float64[3]
+        Unit normal of the reference orbit's plane, inertial, -.
+
+    Returns
+    -------
+    (float, float)
+        omega, and omega_rel = omega - n_orb (n . n_hat_orbit) with n_orb = params[P_NORB], both 1/s.
     """
     M = params[P_MASS] + params[P_MASS + 1] + params[P_MASS + 2]
     cx = cy = cz = vx = vy = vz = 0.0

@@ -95,10 +95,35 @@ def _ddot_attachment(y, f, eo, wo, a0, a1, a2):
 
 @njit(**KERNEL)
 def _damped_tension_rate(k, y, f, params, work, s_k, ln, L, iL):
-    """(T_k, dT_k/dt) of the Kelvin-Voigt tension T = C_s eps + c_d eps' (tension_taut, D16) with
-    eps = |Delta r_k| / L - 1: eps'' from |Delta r_k|'' = (|Delta r_k'|^2 + Delta r_k . Delta r_k'' - |Delta r_k|'^2)
-    / |Delta r_k| (Delta r_k'' from the accelerations and dw/dt in f) and L'' = f of L'; (0, 0) where the
-    tension is clipped at 0.  s_k = Delta r_k . Delta r_k', ln = |Delta r_k|, L = L_k, iL = 1 / L."""
+    """(T_k, dT_k/dt) of the Kelvin-Voigt tension T = C_s eps + c_d eps' (tension_taut, D16), eps = |Delta r_k| / L - 1.
+
+    eps'' comes from |Delta r_k|'' = (|Delta r_k'|^2 + Delta r_k . Delta r_k'' - |Delta r_k|'^2) / |Delta r_k|
+    (Delta r_k'' from the accelerations and dw/dt in f) and L'' = f of L'; (0, 0) where the tension is clipped
+    at 0.  The rate |Delta r_k|' = s_k / |Delta r_k| is the one tethers.stretch_rate computes by another route
+    (Delta r_k' from f here, (E w) x (E a) there); the two round differently, so they are not one kernel (one
+    shared kernel would move the last bits of the trajectory or of the located peaks).
+
+    Parameters
+    ----------
+    k : int
+        Tether, 0..2.
+    y : float64[N_STATE]
+        State.
+    f : float64[N_STATE]
+        dy/dt at (t, y) in the modes of the step.
+    params : float64[:]
+        Parameter vector: P_CS (N), P_CD (N s), the attachments (m).
+    work : float64[N_WORK]
+        Holds tether_geometry(y) and Delta r_k' in W_DDR (m/s).
+    s_k : float
+        Delta r_k . Delta r_k', m^2/s.
+    ln : float
+        |Delta r_k|, m.
+    L : float
+        L_k, m.
+    iL : float
+        1 / L_k, 1/m.
+    """
     j = (k + 1) % 3
     ok = SAT_STRIDE * k
     oj = SAT_STRIDE * j
@@ -141,15 +166,24 @@ def _damped_tension_rate(k, y, f, params, work, s_k, ln, L, iL):
     return T, params[P_CS] * ed + params[P_CD] * edd
 
 
-@njit(**KERNEL)
-def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PART_ALL):
-    """The N_PEAKS quantities of the PK_* layout at (t, y) and their time derivatives along f = dy/dt (in the
-    modes held for the step): q[i], dq[i].  The tether vectors are linear in (rho, E), so their rates are
-    the same expression on f (velocities, dE/dt): d(Delta r_k)/dt into work[W_DDR].  fresh: work already
-    holds tether_geometry(y).  part = PK_PART_HANDLED: only the tensions and the body rates (q, dq hold the
-    others' values at this state before the handlers).  The wrap angles only after t_settle (0 before)."""
-    if not fresh:
-        tether_geometry(y, params, work)
+@njit(inline="always", **KERNEL)
+def _tether_vector_rates(y, f, params, work):
+    """d(Delta r_k)/dt into work[W_DDR] (m/s) and 1 / |Delta r_k| into work[W_ILEN] (1/m), k = 0..2.
+
+    The tether vectors (4.3) are linear in (rho, E), so their rates are the same expression on f (velocities,
+    dE/dt).
+
+    Parameters
+    ----------
+    y : float64[N_STATE]
+        State.
+    f : float64[N_STATE]
+        dy/dt at y.
+    params : float64[:]
+        Parameter vector: the attachments P_AFRONT, P_ABACK in body axes, m.
+    work : float64[N_WORK]
+        Holds tether_geometry(y); W_DDR and W_ILEN are written.
+    """
     for k in range(3):
         j = (k + 1) % 3
         ek = SAT_STRIDE * k + OFF_E
@@ -165,6 +199,112 @@ def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PAR
             dfront = f[ek + 3 * c] * fa0 + f[ek + 3 * c + 1] * fa1 + f[ek + 3 * c + 2] * fa2
             work[W_DDR + 3 * k + c] = (f[SAT_STRIDE * j + c] + dback) - (f[SAT_STRIDE * k + c] + dfront)
         work[W_ILEN + k] = 1.0 / work[W_LEN + k]
+
+
+@njit(inline="always", **KERNEL)
+def _angle_peak_rates(k, y, f, work, q, dq, wrap):
+    """The angle peak quantities of satellite k (PK_ALPHA, PK_APREV_MAX, PK_APREV_MIN, PK_WRAP: cosines of the
+    angles of (4.10)) and their rates, into q and dq.
+
+    Parameters
+    ----------
+    k : int
+        Satellite, 0..2.
+    y : float64[N_STATE]
+        State: E_k.
+    f : float64[N_STATE]
+        dy/dt at y: dE_k/dt.
+    work : float64[N_WORK]
+        Holds tether_geometry(y) and _tether_vector_rates (W_DDR, W_ILEN).
+    q : float64[N_PEAKS]
+        Output: the quantities, -.
+    dq : float64[N_PEAKS]
+        Output: their rates, 1/s.
+    wrap : bool
+        t >= t_settle: the wrap angle (PK_WRAP) is computed, else 0.
+    """
+    eo = SAT_STRIDE * k + OFF_E
+    bx = y[eo]
+    by = y[eo + 3]
+    bz = y[eo + 6]
+    dbx = f[eo]
+    dby = f[eo + 3]
+    dbz = f[eo + 6]
+    dx = work[W_DR + 3 * k]
+    dy = work[W_DR + 3 * k + 1]
+    dz = work[W_DR + 3 * k + 2]
+    ddx = work[W_DDR + 3 * k]
+    ddy = work[W_DDR + 3 * k + 1]
+    ddz = work[W_DDR + 3 * k + 2]
+    b = (bx, by, bz)
+    db = (dbx, dby, dbz)
+    c, dc = _cos_rate((dx, dy, dz), work[W_ILEN + k], dx * ddx + dy * ddy + dz * ddz, (ddx, ddy, ddz), b, db)
+    q[PK_ALPHA + k] = -c
+    dq[PK_ALPHA + k] = -dc
+    p = (k + 2) % 3
+    ax = -work[W_DR + 3 * p]
+    ay = -work[W_DR + 3 * p + 1]
+    az = -work[W_DR + 3 * p + 2]
+    dax = -work[W_DDR + 3 * p]
+    day = -work[W_DDR + 3 * p + 1]
+    daz = -work[W_DDR + 3 * p + 2]
+    inv_p = work[W_ILEN + p]
+    a_da = ax * dax + ay * day + az * daz
+    a = (ax, ay, az)
+    da = (dax, day, daz)
+    c, dc = _cos_rate(a, inv_p, a_da, da, b, db)
+    q[PK_APREV_MAX + k] = -c
+    dq[PK_APREV_MAX + k] = -dc
+    q[PK_APREV_MIN + k] = c
+    dq[PK_APREV_MIN + k] = dc
+    if wrap:
+        cn = 0.5  # outward normal at the back attachment: body (cos 60, sin 60, 0)
+        sn = 0.8660254037844386
+        nb = (bx * cn + y[eo + 1] * sn, by * cn + y[eo + 4] * sn, bz * cn + y[eo + 7] * sn)
+        dnb = (dbx * cn + f[eo + 1] * sn, dby * cn + f[eo + 4] * sn, dbz * cn + f[eo + 7] * sn)
+        c, dc = _cos_rate(a, inv_p, a_da, da, nb, dnb)
+        q[PK_WRAP + k] = -c
+        dq[PK_WRAP + k] = -dc
+    else:
+        q[PK_WRAP + k] = 0.0
+        dq[PK_WRAP + k] = 0.0
+
+
+@njit(**KERNEL)
+def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PART_ALL):
+    """The N_PEAKS quantities of the PK_* layout at (t, y) and their time derivatives along f = dy/dt, in the
+    modes held for the step: q[i], dq[i].
+
+    The tether vectors' rates come from _tether_vector_rates, the angles' from _angle_peak_rates; the wrap
+    angles only after t_settle (0 before).
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    y : float64[N_STATE]
+        State.
+    f : float64[N_STATE]
+        dy/dt at (t, y).
+    modes : int64[N_MODES]
+        Modes held for the step.
+    params : float64[:]
+        Parameter vector.
+    work : float64[N_WORK]
+        Scratch: W_DDR (m/s) and W_ILEN (1/m) are written.
+    q : float64[N_PEAKS]
+        Output: the peak quantities (PK_*: N, -, 1/s^2).
+    dq : float64[N_PEAKS]
+        Output: their rates, per s.
+    fresh : bool
+        work already holds tether_geometry(y).
+    part : int
+        PK_PART_ALL, or PK_PART_HANDLED: only the tensions and the body rates (q, dq hold the others' values at
+        this state before the handlers).
+    """
+    if not fresh:
+        tether_geometry(y, params, work)
+    _tether_vector_rates(y, f, params, work)
     cs = params[P_CS]
     cd = params[P_CD]
     wrap = t >= params[P_TSETTLE]
@@ -193,58 +333,26 @@ def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PAR
     if part == PK_PART_HANDLED:
         return
     for k in range(3):
-        eo = SAT_STRIDE * k + OFF_E
-        bx = y[eo]
-        by = y[eo + 3]
-        bz = y[eo + 6]
-        dbx = f[eo]
-        dby = f[eo + 3]
-        dbz = f[eo + 6]
-        dx = work[W_DR + 3 * k]
-        dy = work[W_DR + 3 * k + 1]
-        dz = work[W_DR + 3 * k + 2]
-        ddx = work[W_DDR + 3 * k]
-        ddy = work[W_DDR + 3 * k + 1]
-        ddz = work[W_DDR + 3 * k + 2]
-        b = (bx, by, bz)
-        db = (dbx, dby, dbz)
-        c, dc = _cos_rate((dx, dy, dz), work[W_ILEN + k], dx * ddx + dy * ddy + dz * ddz, (ddx, ddy, ddz), b, db)
-        q[PK_ALPHA + k] = -c
-        dq[PK_ALPHA + k] = -dc
-        p = (k + 2) % 3
-        ax = -work[W_DR + 3 * p]
-        ay = -work[W_DR + 3 * p + 1]
-        az = -work[W_DR + 3 * p + 2]
-        dax = -work[W_DDR + 3 * p]
-        day = -work[W_DDR + 3 * p + 1]
-        daz = -work[W_DDR + 3 * p + 2]
-        inv_p = work[W_ILEN + p]
-        a_da = ax * dax + ay * day + az * daz
-        a = (ax, ay, az)
-        da = (dax, day, daz)
-        c, dc = _cos_rate(a, inv_p, a_da, da, b, db)
-        q[PK_APREV_MAX + k] = -c
-        dq[PK_APREV_MAX + k] = -dc
-        q[PK_APREV_MIN + k] = c
-        dq[PK_APREV_MIN + k] = dc
-        if wrap:
-            cn = 0.5  # outward normal at the back attachment: body (cos 60, sin 60, 0)
-            sn = 0.8660254037844386
-            nb = (bx * cn + y[eo + 1] * sn, by * cn + y[eo + 4] * sn, bz * cn + y[eo + 7] * sn)
-            dnb = (dbx * cn + f[eo + 1] * sn, dby * cn + f[eo + 4] * sn, dbz * cn + f[eo + 7] * sn)
-            c, dc = _cos_rate(a, inv_p, a_da, da, nb, dnb)
-            q[PK_WRAP + k] = -c
-            dq[PK_WRAP + k] = -dc
-        else:
-            q[PK_WRAP + k] = 0.0
-            dq[PK_WRAP + k] = 0.0
+        _angle_peak_rates(k, y, f, work, q, dq, wrap)
 
 
 @njit(**KERNEL)
 def geo_peak_threshold(i, t, params, stats):
     """The value of peak quantity i (PK_*, in its q units) that an interior maximum must exceed to move a
     statistic at time t: the current statistic (after t_settle the "after" one, which is <= the whole run's),
-    or +inf where none can move (the wrap angle before t_settle)."""
+    or +inf where none can move (the wrap angle before t_settle).
+
+    Parameters
+    ----------
+    i : int
+        Peak quantity, 0..N_PEAKS-1.
+    t : float
+        Time, s.
+    params : float64[:]
+        Parameter vector (P_TSETTLE, s).
+    stats : float64[:]
+        Running statistics.
+    """
     k = i % 3
     after = t >= params[P_TSETTLE]
     if i < PK_ALPHA:

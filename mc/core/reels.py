@@ -10,9 +10,23 @@ from .jit import KERNEL
 
 @njit(**KERNEL)
 def program_segment(t, params):
-    """Where t falls in the nominal program table: (a, u, hold) with a the params index of its row and
-    u in [0, 1) the fraction of the row step; hold: t is outside the table and row a's values are held.
-    One division per time, shared by the three tethers (program_at)."""
+    """Where t falls in the nominal program table: one division per time, shared by the three tethers
+    (program_at).
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    params : float64[:]
+        Parameter vector: the table's first time P_TAB_T0 (s), step P_TAB_DT (s), rows P_TAB_N and the rows
+        from P_TAB.
+
+    Returns
+    -------
+    (int, float, bool)
+        a, the params index of its row; u in [0, 1), the fraction of the row step; hold: t is outside the
+        table and row a's values are held.
+    """
     n = int(params[P_TAB_N])
     s = (t - params[P_TAB_T0]) / params[P_TAB_DT]
     if s <= 0.0:
@@ -27,9 +41,22 @@ def program_segment(t, params):
 
 @njit(**KERNEL)
 def program_at(a, u, hold, params, k):
-    """Nominal l_k (m) and l_k' (m/s) on the segment (a, u, hold) of program_segment: l is a cubic
-    Hermite interpolant of the tabulated l, l' (C1 in time); l' is linear; outside the table the end
-    values are held."""
+    """Nominal l_k (m) and l_k' (m/s) on the segment (a, u, hold) of program_segment: l is a cubic Hermite
+    interpolant of the tabulated l, l' (C1 in time); l' is linear; outside the table the end values are held.
+
+    Parameters
+    ----------
+    a : int
+        params index of the row (program_segment).
+    u : float
+        Fraction of the row step, in [0, 1).
+    hold : bool
+        Hold row a's values (t outside the table).
+    params : float64[:]
+        Parameter vector (the program table, P_TAB_DT).
+    k : int
+        Tether, 0..2.
+    """
     if hold:
         return params[a + k], params[a + 3 + k]
     dt = params[P_TAB_DT]
@@ -47,8 +74,17 @@ def program_at(a, u, hold, params, k):
 def nominal_program(t, params, k):
     """Nominal l_k(t) (m) and l_k'(t) (m/s) interpolated from the program table (for (4.5)).
 
-    l is a cubic Hermite interpolant of the tabulated l, l' (C1 in time); l' is linear.
-    Outside the table the end values are held.
+    l is a cubic Hermite interpolant of the tabulated l, l' (C1 in time); l' is linear.  Outside the table the
+    end values are held.
+
+    Parameters
+    ----------
+    t : float
+        Time, s.
+    params : float64[:]
+        Parameter vector (the program table).
+    k : int
+        Tether, 0..2.
     """
     a, u, hold = program_segment(t, params)
     return program_at(a, u, hold, params, k)
@@ -59,17 +95,44 @@ def control_force(k, t, y, params):
     """Reel control force U_k of (4.5), N, on the nominal program l_k(t), l_k'(t), saturated to
     params[P_UMIN] <= U_k <= params[P_UMAX] (docs/MODEL.md D12): every real mechanism saturates.
 
-    U_k > 0 brakes the pay-out, U_k < 0 pushes tether out.  The paper's (4.5) is the limits
-    (-inf, +inf), which leave U_k unchanged bit for bit; P_UMIN = 0 is a pure brake that "only brakes
-    the tether" (section 4, D10)."""
+    U_k > 0 brakes the pay-out, U_k < 0 pushes tether out.  The paper's (4.5) is the limits (-inf, +inf), which
+    leave U_k unchanged bit for bit; P_UMIN = 0 is a pure brake that "only brakes the tether" (section 4, D10).
+
+    Parameters
+    ----------
+    k : int
+        Reel, 0..2.
+    t : float
+        Time, s.
+    y : float64[N_STATE]
+        State: L_k (m), L_k' (m/s).
+    params : float64[:]
+        Parameter vector: the gains P_PG (kg/s^2), P_WG (kg/s), the limits P_UMIN, P_UMAX (N), the program.
+    """
     a, u, hold = program_segment(t, params)
     return control_force_at(k, a, u, hold, y, params)
 
 
 @njit(**KERNEL)
 def control_force_at(k, a, u, hold, y, params):
-    """control_force on the program segment (a, u, hold) = program_segment(t, params) (computed once
-    per time for the three reels)."""
+    """control_force on the program segment (a, u, hold) = program_segment(t, params), computed once per time
+    for the three reels.
+
+    Parameters
+    ----------
+    k : int
+        Reel, 0..2.
+    a : int
+        params index of the program row (program_segment).
+    u : float
+        Fraction of the row step, in [0, 1).
+    hold : bool
+        Hold row a's values.
+    y : float64[N_STATE]
+        State: L_k (m), L_k' (m/s).
+    params : float64[:]
+        Parameter vector (gains, limits, program).
+    """
     l, ld = program_at(a, u, hold, params, k)
     U = params[P_PG] * (y[OFF_REEL + 2 * k] - l) + params[P_WG] * (y[OFF_REEL + 2 * k + 1] - ld)
     if U < params[P_UMIN]:

@@ -22,10 +22,19 @@ def _gram(y, off):
 
 @njit(**KERNEL)
 def orthonormalize(y, off):
-    """Optimal (nearest orthonormal, Frobenius norm) correction of the DCM at y[off:off+9] [19]:
-    E <- E (E^T E)^(-1/2), evaluated by the Newton-Schulz / Bjorck iteration E <- E (3 I - E^T E)/2,
-    which converges quadratically to the polar factor; two sweeps take an error of 1e-8 to round-off.
-    Unlike Gram-Schmidt it treats the three axes alike."""
+    """Optimal (nearest orthonormal, Frobenius norm) correction of a DCM [19]: E <- E (E^T E)^(-1/2).
+
+    Evaluated by the Newton-Schulz / Bjorck iteration E <- E (3 I - E^T E)/2, which converges quadratically to
+    the polar factor; two sweeps take an error of 1e-8 to round-off.  Unlike Gram-Schmidt it treats the three
+    axes alike.
+
+    Parameters
+    ----------
+    y : float64[:]
+        Array holding the row-major DCM at y[off : off + 9], corrected in place.
+    off : int
+        Offset of the DCM in y (SAT_STRIDE k + OFF_E).
+    """
     for _ in range(2):
         s00, s11, s22, s01, s02, s12 = _gram(y, off)  # S = E^T E
         # X = (3 I - S)/2
@@ -46,7 +55,15 @@ def orthonormalize(y, off):
 
 @njit(**KERNEL)
 def dcm_drift(y, off):
-    """max |E^T E - I| (entrywise) of the DCM at y[off:off+9]: its distance from orthonormality."""
+    """Distance of a DCM from orthonormality, max |E^T E - I| (entrywise).
+
+    Parameters
+    ----------
+    y : float64[:]
+        Array holding the row-major DCM at y[off : off + 9].
+    off : int
+        Offset of the DCM in y.
+    """
     s00, s11, s22, s01, s02, s12 = _gram(y, off)
     return max(abs(s00 - 1.0), abs(s11 - 1.0), abs(s22 - 1.0), abs(s01), abs(s02), abs(s12))
 
@@ -59,8 +76,21 @@ and most steps skip it (their geometry, computed in the FSAL stage, then serves 
 
 @njit(**KERNEL)
 def geo_post_step(y, params):
-    """Orthonormality correction of the three DCMs after an accepted step (section 4, [19]), each only
-    when its drift exceeds DCM_DRIFT_MAX. Returns True when y was changed."""
+    """Orthonormality correction of the three DCMs after an accepted step (section 4, [19]), each only when its
+    drift exceeds DCM_DRIFT_MAX.
+
+    Parameters
+    ----------
+    y : float64[N_STATE]
+        Accepted state, corrected in place.
+    params : float64[:]
+        Parameter vector (unused).
+
+    Returns
+    -------
+    bool
+        True when y was changed.
+    """
     changed = False
     for k in range(3):
         off = SAT_STRIDE * k + OFF_E

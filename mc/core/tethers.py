@@ -41,9 +41,20 @@ def _mat_vec(y, e_off, a0, a1, a2, out, o):
 
 @njit(**KERNEL)
 def tether_geometry(y, params, work):
-    """Attachment points in inertial axes and the tether vectors Delta r_k (4.3) into work:
-    W_FRONT front attachments r_{k,k+1} (inertial, relative to CM k), W_BACK back attachments
-    r_{k,k-1}, W_DR Delta r_k, W_LEN |Delta r_k|."""
+    """Attachment points in inertial axes and the tether vectors Delta r_k of (4.3), for the three tethers.
+
+    Writes into work: W_FRONT the front attachments r_{k,k+1} (inertial, relative to CM k), W_BACK the back
+    attachments r_{k,k-1}, W_DR the tether vectors Delta r_k, all in m, and W_LEN their lengths |Delta r_k|, m.
+
+    Parameters
+    ----------
+    y : float64[N_STATE]
+        State: rho_k (m) and E_k (-).
+    params : float64[:]
+        Parameter vector: the attachments in body axes P_AFRONT, P_ABACK, m.
+    work : float64[N_WORK]
+        Output (the entries above).
+    """
     for k in range(3):
         eo = SAT_STRIDE * k + OFF_E
         _mat_vec(
@@ -84,8 +95,20 @@ def _tether_vector(k, y, work):
 
 @njit(**KERNEL)
 def tether_geometry_one(k, y, params, work):
-    """tether_geometry for tether k alone (front attachment of k, back attachment of k+1, Delta r_k);
-    the other tethers' entries in work are left as they were."""
+    """tether_geometry for tether k alone: front attachment of k, back attachment of k+1, Delta r_k, |Delta r_k|;
+    the other tethers' entries in work are left as they were.
+
+    Parameters
+    ----------
+    k : int
+        Tether, 0..2.
+    y : float64[N_STATE]
+        State.
+    params : float64[:]
+        Parameter vector.
+    work : float64[N_WORK]
+        Output: the entries of tether k (W_FRONT, W_BACK, W_DR, W_LEN), m.
+    """
     j = (k + 1) % 3
     _mat_vec(
         y,
@@ -110,10 +133,23 @@ def tether_geometry_one(k, y, params, work):
 
 @njit(**KERNEL)
 def stretch_rate(k, y, work):
-    """d|Delta r_k|/dt, m/s: Delta r_k . (v_back - v_front) / |Delta r_k| with the attachment-point
-    velocities v_k + (E_k w_k) x r_{k,k+1} and v_{k+1} + (E_{k+1} w_{k+1}) x r_{k+1,k} ((4.3)
-    differentiated; the reference orbit's velocity cancels in the difference).  Requires
-    tether_geometry(y) in work."""
+    """Rate of the tether length d|Delta r_k|/dt, m/s: Delta r_k . (v_back - v_front) / |Delta r_k| with the
+    attachment-point velocities v_k + (E_k w_k) x r_{k,k+1} and v_{k+1} + (E_{k+1} w_{k+1}) x r_{k+1,k}
+    ((4.3) differentiated; the reference orbit's velocity cancels in the difference).
+
+    The peak rates (peaks._damped_tension_rate) reach the same rate by another route, Delta r_k' from
+    f = dy/dt (dE/dt a = E (w x a)); both stay: (E w) x (E a) and E (w x a) round differently, so one shared
+    kernel would move the last bits of the tension (4.2) or of the located peaks.
+
+    Parameters
+    ----------
+    k : int
+        Tether, 0..2.
+    y : float64[N_STATE]
+        State: v_k (m/s), E_k (-), w_k (1/s).
+    work : float64[N_WORK]
+        Holds tether_geometry(y).
+    """
     j = (k + 1) % 3
     ok = SAT_STRIDE * k
     oj = SAT_STRIDE * j
@@ -139,11 +175,23 @@ def stretch_rate(k, y, work):
 
 @njit(**KERNEL)
 def tension_taut(k, y, params, work):
-    """Tension of taut tether k, N: (4.2) T = C_s eps with the strain eps = (|Delta r_k| - L_k) / L_k, plus,
-    with params[P_CD] = c_d > 0, the Kelvin-Voigt material damping c_d eps' (docs/MODEL.md D16), where
-    eps' = (|Delta r_k|' L_k - |Delta r_k| L_k') / L_k^2, clipped at 0 (a tether cannot push).  c_d = 0
-    (the paper) is exactly the elastic (4.2), which may be slightly negative inside the hysteresis band.
-    Requires tether_geometry(y) in work."""
+    """Tension of taut tether k, N: (4.2) T = C_s eps with the strain eps = (|Delta r_k| - L_k) / L_k.
+
+    With params[P_CD] = c_d > 0 the Kelvin-Voigt material damping c_d eps' is added (docs/MODEL.md D16), where
+    eps' = (|Delta r_k|' L_k - |Delta r_k| L_k') / L_k^2, clipped at 0 (a tether cannot push).  c_d = 0 (the
+    paper) is exactly the elastic (4.2), which may be slightly negative inside the hysteresis band.
+
+    Parameters
+    ----------
+    k : int
+        Tether, 0..2.
+    y : float64[N_STATE]
+        State: L_k (m), L_k' (m/s), and for the damping the velocities and body rates.
+    params : float64[:]
+        Parameter vector: P_CS = C_s (N), P_CD = c_d (N s).
+    work : float64[N_WORK]
+        Holds tether_geometry(y).
+    """
     o = OFF_REEL + 2 * k
     L = y[o]
     s = work[W_LEN + k]
@@ -158,8 +206,22 @@ def tension_taut(k, y, params, work):
 
 @njit(**KERNEL)
 def tension(k, y, modes, params, work):
-    """Tension T_k in the mode held for the step (N): tension_taut while taut (slightly negative inside the
-    hysteresis band without damping), exactly 0 while slack."""
+    """Tension T_k in the mode held for the step, N: tension_taut while taut (slightly negative inside the
+    hysteresis band without damping), exactly 0 while slack.
+
+    Parameters
+    ----------
+    k : int
+        Tether, 0..2.
+    y : float64[N_STATE]
+        State.
+    modes : int64[N_MODES]
+        Modes; MODE_TAUT + k is 1 while tether k is taut.
+    params : float64[:]
+        Parameter vector.
+    work : float64[N_WORK]
+        Holds tether_geometry(y).
+    """
     if modes[MODE_TAUT + k] == 0:
         return 0.0
     return tension_taut(k, y, params, work)
