@@ -1,7 +1,7 @@
 """Plain-NumPy reference right-hand sides of the geocentric model (eqs 4.1-4.8): an independent,
 readable re-implementation of ``mc.core.geocentric.geo_rhs`` for tests and benchmarks.
 
-Written from the equations (module docstring of mc/core/geocentric.py), not from the numba loops:
+Written from the equations (module docstrings of mc/core/geocentric.py and geo_layout.py), not from the numba loops:
 per-satellite quantities are (3, 3) arrays, rotations are matrix products, torques cross products
 (row-wise, as np.cross).
 

@@ -3,7 +3,7 @@
 Each entry gives the column's name, its Arrow dtype, its SI unit, a one-line description and where
 the value comes from (``source``):
 
-- ``stats:S_NAME``      a running statistic of the geocentric observer (mc/core/geocentric.py, index
+- ``stats:S_NAME``      a running statistic of the geocentric observer (mc/core/geo_layout.py, index
                         constant ``S_NAME``; ``stats:S_NAME+k`` is the entry of tether/reel k), with the
                         conversion ``conv`` (``deg``: rad -> deg; ``count``: float -> int; ``time``:
                         -1 (never) -> NaN);

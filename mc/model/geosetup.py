@@ -1,6 +1,6 @@
 """Set-up of one geocentric run: parameter vector, separation (5.1)-(5.4), initial state and modes.
 
-Everything here is plain NumPy executed once per run; the numba kernels live in mc/core/geocentric.py.
+Everything here is plain NumPy executed once per run; the numba kernels live in mc/core (geocentric.py names them).
 SI units: m, s, kg, N, rad.
 """
 from __future__ import annotations
