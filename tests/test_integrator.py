@@ -525,3 +525,54 @@ def test_core_kernels_are_compiled_without_reference_counting_or_zero_division_t
                 # NONFINITE_STATE instead of raising)
                 assert obj.targetoptions.get("error_model") == "numpy", (mod.__name__, name)
     assert allocating <= seen and {"geo_rhs", "geo_event_one", "_locate", "rhs", "harmonic_rhs"} <= seen
+
+
+def test_dop853_matches_scipy_and_the_exact_solution_with_fewer_rhs():
+    # DOP853 (controls(high_order=True), tableau in mc/core/tableau8.py) on x'' = -x: the grid values (its
+    # 7th-order dense output) within the tolerance of the exact solution, the same 32 zero crossings
+    # located, far fewer rhs evaluations than DOPRI5; and the same accepted steps and rhs count as
+    # scipy's DOP853 on an event-free interval (same tableau, controller and initial step)
+    t_out = np.linspace(0.0, 200.0, 401)
+    for rtol in (1e-6, 1e-9, 1e-12):
+        kw = dict(modes=[1, 0], params=[1.0], rtol=rtol, atol=rtol * 1e-2, t_out=t_out)
+        a = solve(MODEL_HARMONIC, [1.0, 0.0], 200.0, high_order=True, **kw)
+        b = solve(MODEL_HARMONIC, [1.0, 0.0], 200.0, **kw)
+        assert a.success and a.n_events == b.n_events == 32
+        assert np.max(np.abs(a.y_out[:, 0] - np.cos(t_out))) < 30 * rtol
+        assert a.n_rhs < 0.6 * b.n_rhs
+    f = lambda t, y: [y[1], -y[0]]  # noqa: E731
+    ref = solve_ivp(f, (0.0, 20.0), [1.0, 0.0], method="DOP853", rtol=1e-9, atol=1e-11)
+    c = solve(MODEL_HARMONIC, [1.0, 0.0], 20.0, modes=[0, 0], params=[1.0], rtol=1e-9, atol=1e-11, high_order=True)
+    assert c.success and c.n_events == 0
+    assert abs(c.n_accepted - (ref.t.size - 1)) <= 1
+    np.testing.assert_allclose(c.y_out[-1], ref.y[:, -1], rtol=0, atol=1e-10)
+
+
+def test_dop853_dense_output_is_the_step_and_seventh_order():
+    # one DOP853 step of x'' = -x: the dense output reproduces y at x = 0 and y_new at x = 1, its
+    # derivative f at both ends; its error against the exact solution at mid-step falls ~2^8 per
+    # halving of h (7th-order interpolant, local error O(h^8))
+    ctl = controls(1e-9, np.full(2, 1e-11))
+    errs = []
+    for h in (0.4, 0.2, 0.1):
+        S = dopri5._alloc_stages(MODEL_HARMONIC, 2)
+        S.y[:] = [1.0, 0.0]
+        S.f[:] = [0.0, -1.0]
+        modes, params = np.array([0, 0], np.int64), np.array([1.0])
+        dopri5._dp8_step(MODEL_HARMONIC, 0.0, h, h, modes, params, S)
+        assert S.dk[0] == dopri5.DENSE_F_PENDING
+        dopri5._ensure_dense(MODEL_HARMONIC, 0.0, h, modes, params, S)
+        assert S.dk[0] == dopri5.DENSE_F and S.dk[1] == dopri5.DENSE8_RHS
+        out = np.empty(2)
+        dopri5._dense_any(S, h, 0.0, out)
+        np.testing.assert_array_equal(out, S.y)
+        dopri5._dense_any(S, h, 1.0, out)
+        np.testing.assert_allclose(out, S.y_new, rtol=0, atol=1e-16)
+        dopri5._dense_deriv_any(S, h, 0.0, out)
+        np.testing.assert_allclose(out, S.f, rtol=0, atol=1e-14)
+        dopri5._dense_deriv_any(S, h, 1.0, out)
+        np.testing.assert_allclose(out, S.K8[12], rtol=0, atol=1e-14)
+        dopri5._dense_any(S, h, 0.5, out)
+        errs.append(abs(out[0] - math.cos(0.5 * h)))
+    assert ctl.high_order is False
+    assert 150 < errs[0] / errs[1] < 400 and 150 < errs[1] / errs[2] < 400

@@ -32,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from . import tableau as _tb
+from . import tableau8 as _tb8
 from .models import (rhs, n_events as _n_events, n_work as _n_work, events, event_one, on_event,
                      on_stop, observe, post_step, n_peaks as _n_peaks, peak_rates, peak_threshold)
 from .jit import ALLOC, KERNEL
@@ -97,16 +98,39 @@ _E1, _E3, _E4, _E5, _E6, _E7 = (float(_tb.E[j]) for j in (0, 2, 3, 4, 5, 6))
 (_CS1, _CS2, _CS3, _CS4, _CS5, _CS6) = (float(_tb.C[i]) for i in range(1, 7))
 assert _tb.B[1] == 0.0 and _tb.E[1] == 0.0 and not _tb.P[1].any()   # stage 2 unused in B, E, P
 
+# DOP853 (mc/core/tableau8.py) as read-only arrays, frozen into the kernels by numba
+_N8 = _tb8.N_STAGES                   # 12 stages; K8[12] = f(t_new, y_new)
+_N8_EXT = _tb8.N_STAGES_EXTENDED      # 16: with the dense output's three extra stages
+_N8_F = _tb8.INTERPOLATOR_POWER       # 7 rows of the dense output F
+_A8 = np.ascontiguousarray(_tb8.A)
+_B8 = np.ascontiguousarray(_tb8.B)
+_C8 = np.ascontiguousarray(_tb8.C)
+_E8_3 = np.ascontiguousarray(_tb8.E3)   # (not _E3/_E5: those are DOPRI5's error weights above)
+_E8_5 = np.ascontiguousarray(_tb8.E5)
+_D8 = np.ascontiguousarray(_tb8.D)
+STAGE_RHS8 = _N8                       # rhs evaluations per DOP853 attempt (FSAL: k_0 is the last f)
+ERROR_EXPONENT8 = -1.0 / (_tb8.ERROR_ORDER + 1)   # -1/8 (SciPy DOP853)
+_H1_EXPONENT8 = 1.0 / (_tb8.ERROR_ORDER + 1)
+DENSE8_RHS = _N8_EXT - _N8 - 1        # 3 extra stages for the 7th-order dense output
+
 _JIT = KERNEL
 
 # ---------------------------------------------------------------- the driver's arrays, grouped by role
 # Allocated once per integrate call (_alloc_*), passed to the kernels as namedtuples: under the no-NRT
 # kernels (mc/core/jit.py) a namedtuple of arrays costs what its arrays passed one by one cost.
-Stages = namedtuple("Stages", ["K", "y", "y_new", "f", "ytmp", "yint", "work"])
+Stages = namedtuple("Stages", ["K", "y", "y_new", "f", "ytmp", "yint", "work", "K8", "F", "dk"])
 """The step's arrays (n = state size): K (7, n) the stage rows k_1..k_7 (K[6] = f(t_new, y_new), FSAL);
 y, f the state and its derivative at the step's start; y_new its end; ytmp the stage argument (also the
 error norm's squares and the initial step's y1); yint a dense-output state (also the initial step's
-f1); work the model's scratch (models.n_work)."""
+f1); work the model's scratch (models.n_work); for a DOP853 step (Controls.high_order) K8 (16, n) its
+stage rows (K8[12] = f(t_new, y_new), also copied to K[6]; K8[13..15] the dense output's extra stages)
+and F (7, n) its dense output's rows; dk int64[2]: dk[0] which dense output the step has (DENSE_K: K,
+DENSE_F: F, DENSE_F_PENDING: F not yet computed), dk[1] rhs evaluations of extra stages not yet
+counted by the driver."""
+
+DENSE_K = 0            # the step's dense output is DOPRI5's, on K (a DOPRI5 step or a micro-step)
+DENSE_F = 1            # a DOP853 step whose 7th-order dense output F is computed
+DENSE_F_PENDING = 2    # a DOP853 step whose F needs its three extra stages first (_ensure_dense)
 
 EventScratch = namedtuple("EventScratch", ["n", "g_cur", "g_new", "g_tmp", "armed", "fire", "order", "x_lin",
                                            "t_fire"])
@@ -120,12 +144,12 @@ quantities and rates at the step's start (q_a, dq_a) and end (q_b, dq_b), the lo
 dq_s) and a dense derivative f_d (state size)."""
 
 Controls = namedtuple("Controls", ["rtol", "atol", "h0", "h_max", "max_rhs", "max_events", "switch_dense",
-                                   "anticipate", "micro", "peaks"])
+                                   "anticipate", "micro", "peaks", "high_order"])
 """What integrate is asked to do beyond the interval (build it with :func:`controls`)."""
 
 
 def controls(rtol, atol, *, h0=-1.0, h_max=-1.0, max_rhs=0, max_events=-1, switch_dense=True,
-             anticipate=True, micro=True, peaks=True):
+             anticipate=True, micro=True, peaks=True, high_order=False):
     """The :class:`Controls` of an integrate call, with the canonical types (one numba specialisation).
 
     Parameters
@@ -156,6 +180,10 @@ def controls(rtol, atol, *, h0=-1.0, h_max=-1.0, max_rhs=0, max_events=-1, switc
     peaks : bool
         Locate the maxima of the model's peak quantities inside the steps on the dense output and
         observe them there (_refine_peaks, default); False: the statistics see the step ends only.
+    high_order : bool
+        Take the controller's steps with the DOP853 pair (8th order, 12 rhs per attempt, 7th-order
+        dense output at 3 more where a step needs it) instead of DOPRI5; micro-steps and re-taken
+        switch steps stay DOPRI5 steps.  Default False (docs/PERFORMANCE.md: where it pays).
 
     Returns
     -------
@@ -163,14 +191,15 @@ def controls(rtol, atol, *, h0=-1.0, h_max=-1.0, max_rhs=0, max_events=-1, switc
     """
     return Controls(float(rtol), np.ascontiguousarray(atol, dtype=np.float64), float(h0), float(h_max),
                     int(max_rhs), int(max_events), bool(switch_dense), bool(anticipate), bool(micro),
-                    bool(peaks))
+                    bool(peaks), bool(high_order))
 
 
 @njit(**ALLOC)
 def _alloc_stages(model, n):
     """Stages for a state of n components of model ``model`` (uninitialised)."""
     return Stages(np.empty((7, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-                  np.empty(max(_n_work(model), 1)))
+                  np.empty(max(_n_work(model), 1)), np.zeros((_N8_EXT, n)), np.zeros((_N8_F, n)),
+                  np.zeros(2, dtype=np.int64))
 
 
 @njit(**ALLOC)
@@ -274,6 +303,7 @@ def _micro_step(model, t, h, t_new, modes, params, S, rtol, atol):
     ytmp = S.ytmp
     y_new = S.y_new
     work = S.work
+    S.dk[0] = DENSE_K
     n = y.size
     for i in range(n):
         ytmp[i] = y[i] + h * f[i]
@@ -364,6 +394,195 @@ def _dense_deriv(K, x, out):
                   + w7 * K[6, i])
 
 
+@njit(inline="always", **_JIT)
+def _stage_arg8(y, K8, h, s, ytmp):
+    """ytmp = y + h sum_{j < s} A8[s, j] k_j, the argument of DOP853 stage s (zero coefficients skipped)."""
+    n = y.size
+    for i in range(n):
+        ytmp[i] = 0.0
+    for j in range(s):
+        a = _A8[s, j]
+        if a != 0.0:
+            for i in range(n):
+                ytmp[i] += a * K8[j, i]
+    for i in range(n):
+        ytmp[i] = y[i] + h * ytmp[i]
+
+
+@njit(**_JIT)
+def _dp8_step(model, t, h, t_new, modes, params, S):
+    """One DOP853 step from (t, y) with f = f(t, y) (HNW II.5; SciPy DOP853): the stage rows K8[0..11],
+    y_new (8th order), K8[12] = f(t_new, y_new) (also into K[6], the FSAL slot the driver reads); the
+    dense output is left pending (dk[0] = DENSE_F_PENDING: _ensure_dense computes it where needed).
+
+    Parameters
+    ----------
+    model : int
+        Model id.
+    t, h, t_new : float
+        Start, size and end of the step.
+    modes, params : arrays
+        The step's modes and the model parameters.
+    S : Stages
+        y, f read; K8, y_new, K[6], dk written; ytmp, work scratch.
+    """
+    y = S.y
+    K8 = S.K8
+    ytmp = S.ytmp
+    work = S.work
+    n = y.size
+    for i in range(n):
+        K8[0, i] = S.f[i]
+    for st in range(1, _N8):
+        _stage_arg8(y, K8, h, st, ytmp)
+        rhs(model, t + _C8[st] * h, ytmp, modes, params, K8[st], work)
+    for i in range(n):
+        ytmp[i] = 0.0
+    for j in range(_N8):
+        b = _B8[j]
+        if b != 0.0:
+            for i in range(n):
+                ytmp[i] += b * K8[j, i]
+    y_new = S.y_new
+    for i in range(n):
+        y_new[i] = y[i] + h * ytmp[i]
+    rhs(model, t_new, y_new, modes, params, K8[_N8], work)
+    K = S.K
+    for i in range(n):
+        K[6, i] = K8[_N8, i]
+    S.dk[0] = DENSE_F_PENDING
+
+
+@njit(**_JIT)
+def _error_norm8(y, y_new, K8, h, rtol, atol, e5, e3):
+    """DOP853's error norm (SciPy DOP853._estimate_error_norm; HNW's DOP853): with the scaled 5th- and
+    3rd-order estimates err5 = h sum E5_i k_i / sc, err3 = h sum E3_i k_i / sc (sc as in _error_norm),
+    |h| |err5|^2 / sqrt((|err5|^2 + 0.01 |err3|^2) n) on the unscaled sums; inf if not finite.  e5, e3
+    are scratch of n floats."""
+    n = y.size
+    for i in range(n):
+        e5[i] = 0.0
+        e3[i] = 0.0
+    for j in range(_N8 + 1):
+        a5 = _E8_5[j]
+        a3 = _E8_3[j]
+        if a5 != 0.0 or a3 != 0.0:
+            for i in range(n):
+                e5[i] += a5 * K8[j, i]
+                e3[i] += a3 * K8[j, i]
+    s5 = 0.0
+    s3 = 0.0
+    probe = 0.0
+    for i in range(n):
+        sc = _error_weight(atol[i], rtol, y[i], y_new[i])
+        r5 = e5[i] / sc
+        r3 = e3[i] / sc
+        s5 += r5 * r5
+        s3 += r3 * r3
+        probe += 0.0 * y_new[i]
+    if not (math.isfinite(s5) and math.isfinite(s3) and probe == 0.0):
+        return np.inf
+    if s5 == 0.0 and s3 == 0.0:
+        return 0.0
+    return abs(h) * s5 / math.sqrt((s5 + 0.01 * s3) * n)
+
+
+@njit(**_JIT)
+def _ensure_dense(model, t, h, modes, params, S):
+    """The 7th-order dense output of a DOP853 step from t of size h (SciPy DOP853._dense_output_impl):
+    its three extra stages K8[13..15] (DENSE8_RHS rhs evaluations, counted in dk[1]) and the rows F;
+    nothing where the step's dense output is already there (dk[0] != DENSE_F_PENDING)."""
+    if S.dk[0] != DENSE_F_PENDING:
+        return
+    y = S.y
+    K8 = S.K8
+    F = S.F
+    ytmp = S.ytmp
+    y_new = S.y_new
+    n = y.size
+    for st in range(_N8 + 1, _N8_EXT):
+        _stage_arg8(y, K8, h, st, ytmp)
+        rhs(model, t + _C8[st] * h, ytmp, modes, params, K8[st], S.work)
+    for i in range(n):
+        dy = y_new[i] - y[i]
+        F[0, i] = dy
+        F[1, i] = h * K8[0, i] - dy
+        F[2, i] = 2.0 * dy - h * (K8[_N8, i] + K8[0, i])
+    for r in range(_N8_F - 3):
+        for i in range(n):
+            F[3 + r, i] = 0.0
+        for j in range(_N8_EXT):
+            d = _D8[r, j]
+            if d != 0.0:
+                for i in range(n):
+                    F[3 + r, i] += d * K8[j, i]
+        for i in range(n):
+            F[3 + r, i] *= h
+    S.dk[0] = DENSE_F
+    S.dk[1] += DENSE8_RHS
+
+
+@njit(**_JIT)
+def _dense8(y, F, x, out):
+    """DOP853's continuous extension y(t + x h) = y + x (F0 + (1-x) (F1 + x (F2 + ...))) (7th order;
+    exactly y at x = 0 and y_new at x = 1)."""
+    u = 1.0 - x
+    for i in range(y.size):
+        p = F[6, i] * x
+        p = (F[5, i] + p) * u
+        p = (F[4, i] + p) * x
+        p = (F[3, i] + p) * u
+        p = (F[2, i] + p) * x
+        p = (F[1, i] + p) * u
+        p = (F[0, i] + p) * x
+        out[i] = y[i] + p
+
+
+@njit(**_JIT)
+def _dense8_deriv(F, h, x, out):
+    """Time derivative of _dense8 (its x-derivative over h), by differentiating the nested product."""
+    u = 1.0 - x
+    for i in range(out.size):
+        p = F[6, i] * x
+        dp = F[6, i]
+        q = F[5, i] + p
+        dq = dp * u - q
+        q = q * u
+        r = F[4, i] + q
+        dr = dq * x + r
+        r = r * x
+        v = F[3, i] + r
+        dv = dr * u - v
+        v = v * u
+        w = F[2, i] + v
+        dw = dv * x + w
+        w = w * x
+        z = F[1, i] + w
+        dz = dw * u - z
+        z = z * u
+        e = F[0, i] + z
+        de = dz * x + e
+        out[i] = de / h
+
+
+@njit(inline="always", **_JIT)
+def _dense_any(S, h, x, out):
+    """The step's dense output at x (a fraction of h): DOPRI5's on K, or DOP853's on F (computed)."""
+    if S.dk[0] == DENSE_K:
+        _dense(S.y, S.K, h, x, out)
+    else:
+        _dense8(S.y, S.F, x, out)
+
+
+@njit(inline="always", **_JIT)
+def _dense_deriv_any(S, h, x, out):
+    """The time derivative of the step's dense output at x, as _dense_any."""
+    if S.dk[0] == DENSE_K:
+        _dense_deriv(S.K, x, out)
+    else:
+        _dense8_deriv(S.F, h, x, out)
+
+
 @njit(**_JIT)
 def _locate_peak(model, i, t, h, xb, da, db, modes, params, S, pk):
     """The maximum of peak quantity i inside the step [t, t + xb h] of the dense output (y, K, h): the root of
@@ -388,8 +607,6 @@ def _locate_peak(model, i, t, h, xb, da, db, modes, params, S, pk):
     pk : PeakScratch
         q_s, dq_s, f_d scratch.
     """
-    y = S.y
-    K = S.K
     work = S.work
     yint = S.yint
     fd = pk.f_d
@@ -407,8 +624,8 @@ def _locate_peak(model, i, t, h, xb, da, db, modes, params, S, pk):
         x = (a * fb - b * fa) / (fb - fa)
         if not (x > a and x < b):
             x = 0.5 * (a + b)
-        _dense(y, K, h, x, yint)
-        _dense_deriv(K, x, fd)
+        _dense_any(S, h, x, yint)
+        _dense_deriv_any(S, h, x, fd)
         peak_rates(model, t + x * h, yint, fd, modes, params, work, qs, dqs, False, False)
         fx = dqs[i]
         if fx > 0.0:
@@ -476,6 +693,7 @@ def _refine_peaks(model, t, h, xe, modes, params, stats, S, pk):
         s = min(max(s, 0.0), 1.0)
         if not (qa[i] + m0 * s > peak_threshold(model, i, t_end, params, stats)):
             continue
+        _ensure_dense(model, t, h, modes, params, S)
         x = _locate_peak(model, i, t, h, xe, d0, d1, modes, params, S, pk)
         observe(model, t + x * h, S.yint, modes, params, stats, S.work, True)
         n_loc += 1
@@ -536,7 +754,7 @@ def _initial_step(model, t, interval, modes, params, ctl, S):
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:
-        h1 = (0.01 / max(d1, d2)) ** _H1_EXPONENT
+        h1 = (0.01 / max(d1, d2)) ** (_H1_EXPONENT8 if ctl.high_order else _H1_EXPONENT)
     if not math.isfinite(h1):
         h1 = h0
     h = min(100.0 * h0, h1, interval)
@@ -576,8 +794,6 @@ def _locate(model, k, t, h, lo, hi, tol_x, modes, params, S, gtmp):
     gtmp : float64[n_events]
         Scratch of event_one.
     """
-    y = S.y
-    K = S.K
     yint = S.yint
     work = S.work
     xa, ga = lo
@@ -634,7 +850,7 @@ def _locate(model, k, t, h, lo, hi, tol_x, modes, params, S, gtmp):
             b = b + d
         else:
             b = b + (half_tol if m > 0.0 else -half_tol)
-        _dense(y, K, h, b, yint)
+        _dense_any(S, h, b, yint)
         fb = event_one(model, k, t + b * h, yint, modes, params, gtmp, work)
         it += 1
         if (fb > 0.0) == (fc > 0.0):       # the sign change is now between a and b
@@ -649,7 +865,7 @@ def _locate(model, k, t, h, lo, hi, tol_x, modes, params, S, gtmp):
 
 
 @njit(inline="always", **_JIT)
-def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, modes, params, ctl, S):
+def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, high, modes, params, ctl, S):
     """Step attempts from (t, y) until one is accepted (HNW II.4 controller with the PI term).
 
     Returns (status, t_new, h, h_next, err_old, n_rhs, n_rejected) with h the accepted step,
@@ -669,6 +885,8 @@ def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, modes, para
         The previous accepted step's error norm (the PI term).
     n_rhs : int
         rhs evaluations so far (the budget ctl.max_rhs is checked before each attempt).
+    high : bool
+        Attempt DOP853 steps (_dp8_step, _error_norm8) instead of DOPRI5 steps.
     modes, params : arrays
         The step's modes and the model parameters.
     ctl : Controls
@@ -685,11 +903,13 @@ def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, modes, para
     rtol = ctl.rtol
     atol = ctl.atol
     max_rhs = ctl.max_rhs
+    stage_rhs = STAGE_RHS8 if high else STAGE_RHS
+    expo = ERROR_EXPONENT8 if high else ERROR_EXPONENT
     rejected = False
     nonfinite = False
     n_rej = 0
     while True:
-        if max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs:
+        if max_rhs > 0 and n_rhs + stage_rhs > max_rhs:
             return MAX_RHS_EVALS, t, 0.0, h_abs, err_old, n_rhs, n_rej
         if h_abs < min_step:
             st = NONFINITE_STATE if nonfinite else STEP_UNDERFLOW
@@ -698,9 +918,14 @@ def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, modes, para
         if t_new >= target:
             t_new = target
         h = t_new - t
-        _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
-        n_rhs += STAGE_RHS
-        err = _error_norm(y, y_new, K, h, rtol, atol, ytmp)
+        if high:
+            _dp8_step(model, t, h, t_new, modes, params, S)
+            err = _error_norm8(y, y_new, S.K8, h, rtol, atol, ytmp, S.yint)
+        else:
+            _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
+            S.dk[0] = DENSE_K
+            err = _error_norm(y, y_new, K, h, rtol, atol, ytmp)
+        n_rhs += stage_rhs
         if not math.isfinite(err):
             # NaN/inf somewhere in the stages: strong reduction, fail only on underflow
             n_rej += 1
@@ -712,7 +937,7 @@ def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, modes, para
             if err == 0.0:
                 factor = MAX_FACTOR
             else:
-                factor = SAFETY * err ** ERROR_EXPONENT
+                factor = SAFETY * err ** expo
                 if BETA != 0.0:
                     factor *= err_old ** BETA
                 factor = min(MAX_FACTOR, factor)
@@ -722,7 +947,7 @@ def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, modes, para
         n_rej += 1
         rejected = True
         nonfinite = False
-        h_abs = h * max(MIN_FACTOR, SAFETY * err ** ERROR_EXPONENT)
+        h_abs = h * max(MIN_FACTOR, SAFETY * err ** expo)
 
 
 @njit(**_JIT)
@@ -753,8 +978,6 @@ def _earliest_crossing(model, t, h, x_guess, tol_x, modes, params, S, ev):
     ev : EventScratch
         armed, g_cur (g at t), g_new (g at t + h) read; g_tmp, order, x_lin scratch.
     """
-    y = S.y
-    K = S.K
     yint = S.yint
     work = S.work
     armed = ev.armed
@@ -786,7 +1009,7 @@ def _earliest_crossing(model, t, h, x_guess, tol_x, modes, params, S, ev):
             xb = 1.0
             gb = g_new[k]
             if x_guess > 0.0 and x_guess < 1.0:
-                _dense(y, K, h, x_guess, yint)
+                _dense_any(S, h, x_guess, yint)
                 gg = event_one(model, k, t + x_guess * h, yint, modes, params, gtmp, work)
                 n_it += 1
                 if gg > 0.0:
@@ -800,7 +1023,7 @@ def _earliest_crossing(model, t, h, x_guess, tol_x, modes, params, S, ev):
             j_first = k
             x_first = xk
             continue
-        _dense(y, K, h, x_first, yint)
+        _dense_any(S, h, x_first, yint)
         gk = event_one(model, k, t + x_first * h, yint, modes, params, gtmp, work)
         n_it += 1
         if gk > 0.0:
@@ -834,7 +1057,10 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
     and the crossing located again on that shorter, more accurate step, where it lies at
     x ~ 1/(1 + RETAKE_MARGIN), so that its dense state is taken (one re-take, no extra step).  If
     the re-taken step has not crossed (its 5th-order state differs from the first interpolant),
-    it is accepted as it is and a later step finds the crossing.
+    it is accepted as it is and a later step finds the crossing.  A DOP853 step is re-taken as a
+    DOP853 step (with its dense output): the re-take is shorter than the accepted step, so within
+    its method's tolerance, which a DOPRI5 step of a DOP853-sized step is not (measured: x'' = -x,
+    rtol 1e-6, 20x the global error).
 
     Returns (status, j_fire, t_new, h, f_stale, n_rhs, geo): j_fire the event to handle at t_new
     (-1: none), h the step whose K serves the grid output up to t_new, f_stale when K[6] is not
@@ -877,6 +1103,9 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
     max_rhs = ctl.max_rhs
     ne = g_new.size
     fresh = False
+    high = S.dk[0] != DENSE_K              # a DOP853 step: its re-take is one too
+    retake_rhs = STAGE_RHS8 if high else STAGE_RHS
+    _ensure_dense(model, t, h, modes, params, S)
     for sweep in range(2):
         if sweep == 1:
             events(model, t_new, y_new, modes, params, g_new, work, fresh)
@@ -899,9 +1128,9 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
         x_past = x * (1.0 + RETAKE_MARGIN)
         dense_ok = (err * DENSE_ERR_RATIO * _dense_switch_weight(x) <= DENSE_SWITCH_ERR
                     or sweep == 1 or x_past >= 1.0
-                    or (max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs))
+                    or (max_rhs > 0 and n_rhs + retake_rhs > max_rhs))
         if switch_dense and dense_ok:
-            _dense(y, K, h, x, y_new)
+            _dense_any(S, h, x, y_new)
             events(model, t_star, y_new, modes, params, g_new, work, False)
             # A handler must see its state on the far side of its switching surface (the same
             # arithmetic as in _locate, so the located event has crossed there).
@@ -914,13 +1143,21 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
             x_past = x                     # the plain re-take to t* (reference path)
         t_new = t + x_past * h
         h = t_new - t
-        _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
-        n_rhs += STAGE_RHS
+        if high:
+            _dp8_step(model, t, h, t_new, modes, params, S)
+        else:
+            _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
+            S.dk[0] = DENSE_K
+        n_rhs += retake_rhs
         f_stale = False
         for i in range(y.size):
             if not math.isfinite(y_new[i]):
                 return NONFINITE_STATE, -1, t_new, h, False, n_rhs, False
-        err = _error_norm(y, y_new, K, h, rtol, atol, ytmp)
+        if high:
+            err = _error_norm8(y, y_new, S.K8, h, rtol, atol, ytmp, S.yint)
+            _ensure_dense(model, t, h, modes, params, S)
+        else:
+            err = _error_norm(y, y_new, K, h, rtol, atol, ytmp)
         fresh = not post_step(model, y_new, params)
         if not switch_dense:
             events(model, t_new, y_new, modes, params, g_new, work, fresh)
@@ -1187,8 +1424,10 @@ def _propose_step(model, t, target, h_abs, h_pred, err_old, n_rhs, modes, params
     if is_micro:
         h_abs = h_ctrl                  # the controller's state is left as it was
     else:
+        # DOP853 for the steps the controller sizes; a step cut to an anticipated crossing is a DOPRI5 step
+        # (its size is the crossing's, not the error's, and its dense output costs no extra stages)
         status, t_new, h, h_abs, err_step, n_rhs, rej = _attempt_step(
-            model, t, h_abs, target, min_step, err_old, n_rhs, modes, params, ctl, S)
+            model, t, h_abs, target, min_step, err_old, n_rhs, ctl.high_order and not cut, modes, params, ctl, S)
         err_old = err_step
         if status == OK and cut and rej == 0 and h_abs < h_ctrl:
             h_abs = h_ctrl              # a step cut short by the anticipation: the proposal before it
@@ -1279,13 +1518,14 @@ def _peaks_at_end(model, t, h, t_new, j_fire, f_stale, fresh, modes, params, sta
     if j_fire < 0 and not f_stale:
         peak_rates(model, t_new, S.y_new, S.K[6], modes, params, S.work, pk.q_b, pk.dq_b, fresh, False)
     else:
-        _dense_deriv(S.K, x_end, pk.f_d)
+        _ensure_dense(model, t, h, modes, params, S)
+        _dense_deriv_any(S, h, x_end, pk.f_d)
         peak_rates(model, t_new, S.y_new, pk.f_d, modes, params, S.work, pk.q_b, pk.dq_b, fresh, False)
     return _refine_peaks(model, t, h, x_end, modes, params, stats, S, pk)
 
 
 @njit(inline="always", **_JIT)
-def _output_and_advance(t, h, t_new, t_out, y_out, i_out, S):
+def _output_and_advance(model, t, h, t_new, t_out, y_out, i_out, modes, params, S):
     """The grid points in (t, t_new] (y_new where a point is t_new itself, else the dense output of the
     step from t with size h), then the state advanced: y = y_new, f = K[6] (FSAL).  Returns i_out."""
     y = S.y
@@ -1297,7 +1537,8 @@ def _output_and_advance(t, h, t_new, t_out, y_out, i_out, S):
             for i in range(n):
                 y_out[i_out, i] = y_new[i]
         else:
-            _dense(y, K, h, (t_out[i_out] - t) / h, y_out[i_out])
+            _ensure_dense(model, t, h, modes, params, S)
+            _dense_any(S, h, (t_out[i_out] - t) / h, y_out[i_out])
         i_out += 1
     f = S.f
     for i in range(n):              # copies, not a swap of y and y_new: no refcounting per step
@@ -1585,7 +1826,9 @@ def _drive(model, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, t
         pk_end = pk.n > 0 and not is_micro  # q_b: the peak quantities at the step's end
         if pk_end:
             located = _peaks_at_end(model, t, h, t_new, j_fire, f_stale, fresh, modes, params, stats, S, pk)
-        i_out = _output_and_advance(t, h, t_new, t_out, y_out, i_out, S)
+        i_out = _output_and_advance(model, t, h, t_new, t_out, y_out, i_out, modes, params, S)
+        n_rhs += S.dk[1]                    # a DOP853 step's dense-output stages
+        S.dk[1] = 0
         t = t_new
         if trace is not None and n_acc < trace.shape[0]:
             _trace_row(trace[n_acc], t_begin, t, h_ctrl, j_fire, cut, is_micro, h != h_taken, located > 0, n_rhs,
