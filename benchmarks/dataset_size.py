@@ -15,7 +15,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mc.campaign.dataset import write_parquet_atomic
+from mc.campaign.dataset_store import write_parquet_atomic
 
 
 def main(path: str) -> int:

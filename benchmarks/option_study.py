@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 
-from mc.analysis.dataset import derived_columns
+from mc.analysis.dataset_reader import derived_columns
 from mc.analysis.requirements import load_requirements
 from mc.campaign.execute import SimulatorRunner, run_one
 from mc.campaign.sampling import case_for_run, sample

@@ -61,7 +61,7 @@ def real_manifest(path: Path, *, n: int, seed: int, design: str, chunk_size: int
                   chunks: list[dict], histories: bool, saltelli_problem=None, second_order=None) -> dict:
     """The keys of the manifest that mc.campaign.run_campaign writes (the one dataset dialect), for a
     synthetic campaign whose files this module writes itself."""
-    from mc.campaign.dataset import FORMAT, software_versions
+    from mc.campaign.dataset_store import FORMAT, software_versions
     text = "# synthetic campaign (tests/_make_fake_campaign.py)\nbase = \"paper_table\"\n"
     n_runs = sum(c["rows"] for c in chunks)
     return {

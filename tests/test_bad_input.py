@@ -463,7 +463,7 @@ def world(tmp_path_factory):
 _HOLDERS: list = []
 HOLD_LOCK = """
 import sys, time
-from mc.campaign.dataset import campaign_lock
+from mc.campaign.dataset_store import campaign_lock
 with campaign_lock(sys.argv[1]):
     print("held", flush=True)
     time.sleep(600)

@@ -374,7 +374,7 @@ def test_rerun_with_base_override(tmp_path):
 def test_the_campaign_stores_its_nominal_for_the_report(spec, tmp_path):
     """The undispersed base case, flown once by the campaign's runner, is in the dataset (run_id -1),
     so the report overlays it without running the simulator."""
-    from mc.analysis.dataset import load_campaign
+    from mc.analysis.dataset_reader import load_campaign
     from mc.analysis.envelopes import load_nominal
     out = tmp_path / "c"
     run(spec, out, n=6)

@@ -15,7 +15,7 @@ from _make_fake_campaign import CHECK_NAMES, expected_failures, make_fake_campai
 from mc.errors import McError
 from mc.analysis.check import check, evaluate
 from mc.cli import main as report_main
-from mc.analysis.dataset import load_campaign
+from mc.analysis.dataset_reader import load_campaign
 from mc.analysis.requirements import load_requirements, requirements_from_dict
 from mc.analysis.stats import (cp_lower, cp_upper, order_stat_index, runs_needed, runs_needed_tolerance,
                              tolerance_bound)

@@ -5,7 +5,7 @@ core (numba kernels) -> model (case, nominal program, set-up, one run) -> campai
 execution, dataset) -> analysis (verdict, envelopes, sensitivity, report) -> face (CLI, pipeline and
 the public API in ``mc/__init__.py``).  Every ``import`` counts, also one inside a function: a lazy
 import is still a dependency.  The analysis reads what the campaign wrote, so it may import only the
-campaign's dataset readers (:mod:`mc.campaign.dataset`, which itself imports ground only) and ground.
+campaign's dataset readers (:mod:`mc.campaign.dataset_store`, which itself imports ground only) and ground.
 
 ``python tests/test_layers.py [ROOT]`` prints the module map (which module imports which, with
 layers) of the checkout at ROOT (default: this one).
@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 LAYERS = ("ground", "core", "model", "campaign", "analysis", "face")
-ANALYSIS_MAY_IMPORT = {"mc.campaign.dataset"}
+ANALYSIS_MAY_IMPORT = {"mc.campaign.dataset_store"}
 """Modules of a lower layer than ``ground`` that the analysis may import: the dataset reader."""
 
 ROOT = Path(__file__).resolve().parents[1]

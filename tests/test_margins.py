@@ -12,7 +12,7 @@ import pytest
 
 from _make_fake_campaign import make_fake_campaign
 from mc.analysis.check import check, evaluate, exposures
-from mc.analysis.dataset import load_campaign
+from mc.analysis.dataset_reader import load_campaign
 from mc.analysis.requirements import load_requirements, requirements_from_dict
 from mc.cli import main as cli_main
 

@@ -115,7 +115,7 @@ def test_campaign_schemas_come_from_the_contract(tmp_path):
 
 
 def test_report_labels_come_from_the_contract():
-    from mc.analysis.dataset import HISTORY_CHANNELS, KNOWN_OUTPUTS
+    from mc.analysis.dataset_reader import HISTORY_CHANNELS, KNOWN_OUTPUTS
     from mc.analysis.envelopes import DOCUMENTED_UNITS
     assert set(HISTORY_CHANNELS) | {"t"} == set(outputs.history_names())
     assert set(KNOWN_OUTPUTS) - {"side_spread"} == set(outputs.summary_names()) - {"status", "fail_reason"}
@@ -127,7 +127,7 @@ def test_report_labels_come_from_the_contract():
 def test_campaign_envelope_max_equals_summary_max(tmp_path):
     """Acceptance: the max of the tension envelope over a campaign equals the max of tension_max_N over
     its runs to 1e-9 relative; the same for alpha after t_settle."""
-    from mc.analysis.dataset import load_campaign
+    from mc.analysis.dataset_reader import load_campaign
     from mc.analysis.envelopes import compute_envelopes
     spec = ROOT / "dispersions" / "default.toml"
     base = load_case("nominal").replace(t_end_s=600.0)

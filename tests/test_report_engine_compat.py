@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from mc.analysis.check import check
-from mc.analysis.dataset import load_campaign
+from mc.analysis.dataset_reader import load_campaign
 from mc.analysis.envelopes import compute_envelopes
 from mc.analysis.sensitivity import sensitivity
 from mc.campaign import api as campaign_api

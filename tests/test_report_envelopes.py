@@ -10,7 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from _make_fake_campaign import make_fake_campaign
-from mc.analysis.dataset import HISTORY_CHANNELS, load_campaign, omega_orb
+from mc.analysis.dataset_reader import HISTORY_CHANNELS, load_campaign, omega_orb
 from mc.analysis.envelopes import QUANTILES, compute_envelopes, load_nominal, plan_passes, time_grid
 
 

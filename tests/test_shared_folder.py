@@ -19,7 +19,7 @@ import pandas as pd
 import pytest
 
 from mc.campaign import read_manifest, run_campaign
-from mc.campaign import dataset as ds
+from mc.campaign import dataset_store as ds
 from mc.campaign.fake import FakeRunner
 from mc.cli import main
 from mc.errors import EXIT_INTERRUPTED
@@ -43,7 +43,7 @@ sys.exit(main(sys.argv[1:]))
 HOLDER = """
 import sys, time
 from pathlib import Path
-from mc.campaign.dataset import campaign_lock
+from mc.campaign.dataset_store import campaign_lock
 out = Path(sys.argv[1])
 with campaign_lock(out, "mc run"):
     (out / ".manifest.json.tmp-999999").write_text("a live writer's temporary")
@@ -112,7 +112,7 @@ def test_stale_lock_after_sigkill_is_taken_over(spec, tmp_path, caplog):
     holder.send_signal(signal.SIGKILL)
     holder.wait()
     assert json.loads((out / ds.LOCK).read_text())["pid"] == holder.pid     # it never released it
-    with caplog.at_level("WARNING", logger="mc.campaign.dataset"):
+    with caplog.at_level("WARNING", logger="mc.campaign.dataset_store"):
         res = run_campaign(spec, 8, out, seed=1, chunk_size=4, runner=FakeRunner(), progress="none", resume=True)
     assert res.complete and res.chunks_run == 1
     assert f"took over the lock of pid {holder.pid}" in caplog.text
@@ -210,7 +210,7 @@ def test_sigterm_to_mc_report_removes_its_stage_folder(tmp_path):
 # --- a full disk: the error line is the last ----------------------------------------------------------
 def test_disk_full_error_is_the_last_line(spec, tmp_path):
     extra = """
-    from mc.campaign import dataset as _ds
+    from mc.campaign import dataset_store as _ds
     from mc.errors import PathError
     _real, _n = _ds._atomic_bytes, [0]
     def _full(data, path):

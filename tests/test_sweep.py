@@ -14,12 +14,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mc.analysis.sweep import analyse_sweep, make_sweep_report
-from mc.campaign.dataset import read_summary
+from mc.analysis.sweep_report import analyse_sweep, make_sweep_report
+from mc.campaign.dataset_store import read_summary
 from mc.campaign.execute import CampaignError
 from mc.campaign.fake import FakeRunner
 from mc.campaign.sampling import sample, unit_design
-from mc.campaign.sweep import SweepError, load_sweep, parse_sweep, point_spec, run_sweep
+from mc.campaign.sweep_run import SweepError, load_sweep, parse_sweep, point_spec, run_sweep
 from mc.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -109,7 +109,7 @@ def test_crn_dispersed_design_parameter_keeps_its_unit_draws(tmp_path):
 def test_each_point_flies_its_own_nominal_program():
     """Program-only T_min reaches each point's program: docs/MODEL.md D9 gives 0.01504 1/s (relative)
     at T_min = 0.01 N and 0.01382 at 0.2 N."""
-    from mc.campaign.sweep import _nominal_summary
+    from mc.campaign.sweep_run import _nominal_summary
     sw = load_sweep(ROOT / "sweeps" / "tension_floor.toml")
     by_t = {p.case.T_min_N: p.case for p in sw.points}
     assert _nominal_summary(by_t[0.01])["omega_final_rel"] == pytest.approx(0.01504, abs=1e-5)
@@ -213,7 +213,7 @@ def test_cli_bad_sweep_exit_2_nothing_written(tmp_path, capsys):
 _CHILD = """
 import sys
 from mc.campaign.fake import FakeRunner
-from mc.campaign.sweep import run_sweep
+from mc.campaign.sweep_run import run_sweep
 sys.path.insert(0, {tests!r})
 from test_sweep import _fake_nominal
 run_sweep({sw!r}, {out!r}, runner=FakeRunner(fail_if_below=("v_sep_mps", "T_min_N"), sleep_s={sleep}),
@@ -325,7 +325,7 @@ def _write_adaptive(tmp_path, refine, coarse=(0.0, 0.5, 1.0), n=40):
 
 
 def _sequential():
-    from mc.cli.sweep import _stop_for
+    from mc.cli.sweep_command import _stop_for
     return _stop_for("none")
 
 
@@ -391,7 +391,7 @@ def test_until_decided_and_refine_are_validated(tmp_path):
         with pytest.raises(SweepError, match=msg):
             parse_sweep(bad, str(tmp_path / "sw.toml"))
     # mc sweep --until-decided on a file without it: the same validation
-    from mc.campaign.sweep import sequential_sweep
+    from mc.campaign.sweep_run import sequential_sweep
     plain = good.replace("until_decided = true", "").replace("refine = 1", "refine = 0")
     sw = parse_sweep(plain, str(tmp_path / "sw.toml"))
     assert not sw.until_decided and sequential_sweep(sw).until_decided

@@ -18,7 +18,7 @@ import numpy as np
 
 from mc.errors import EXIT_NOT_PASS, EXIT_OK, InputError
 
-from .dataset import Campaign, load_campaign
+from .dataset_reader import Campaign, load_campaign
 from .requirements import MARGIN_NORMALISATION, Criterion, Requirements, load_requirements
 from .stats import (FAIL, INCONCLUSIVE, PASS, clean_runs_to_pass, cp_lower, cp_upper, failures_to_fail,
                     runs_needed, runs_needed_tolerance, tolerance_bound, verdict)

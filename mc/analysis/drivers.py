@@ -17,7 +17,7 @@ from scipy import stats
 
 from mc.outputs import DIAGNOSTICS, KEY_OUTPUTS, REGIME_COLUMN, STICKSLIP_RULE, label_of
 
-from .dataset import Campaign
+from .dataset_reader import Campaign
 
 __all__ = ["Drivers", "drivers", "PRCC_RUNS_PER_INPUT", "prcc_supported"]
 

@@ -31,11 +31,11 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mc.campaign.dataset import NOMINAL, NOMINAL_RUN_ID
+from mc.campaign.dataset_store import NOMINAL, NOMINAL_RUN_ID
 from mc.errors import DatasetError, PathError
 from mc.outputs import HISTORY
 
-from .dataset import HISTORY_CHANNELS, Campaign
+from .dataset_reader import HISTORY_CHANNELS, Campaign
 
 __all__ = ["Envelope", "compute_envelopes", "time_grid", "load_nominal", "QUANTILES", "BANDS", "plan_passes"]
 

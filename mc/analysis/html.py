@@ -18,7 +18,7 @@ from mc.outputs import label_of
 from mc.paths import OwnedDir
 
 from .check import CheckResult, evaluate, incomplete_banner
-from .dataset import Campaign, load_campaign
+from .dataset_reader import Campaign, load_campaign
 from .envelopes import compute_envelopes, load_nominal
 from .requirements import Requirements, load_requirements
 

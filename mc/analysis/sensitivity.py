@@ -21,7 +21,7 @@ from scipy import stats
 
 from mc.errors import DatasetError, InputError
 
-from .dataset import Campaign, load_campaign
+from .dataset_reader import Campaign, load_campaign
 
 __all__ = ["DEFAULT_OUTPUTS", "DEFAULT_N_BOOT", "SensitivityResult", "sensitivity", "rank_correlations", "prcc",
            "sobol_indices", "format_sensitivity", "Effects", "effect_sizes", "RegimePrediction",

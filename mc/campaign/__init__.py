@@ -6,10 +6,10 @@
     row, out = rerun("runs/default", 17)
 
 See docs in :mod:`mc.campaign.spec` (TOML syntax), :mod:`mc.campaign.sampling` (designs and the
-reproducibility contract) and :mod:`mc.campaign.dataset` (on-disk layout).
+reproducibility contract) and :mod:`mc.campaign.dataset_store` (on-disk layout).
 """
 from .api import CampaignResult, compare_rerun, default_chunk_size, load_campaign_spec, rerun, run_campaign
-from .dataset import read_histories, read_manifest, read_summary
+from .dataset_store import read_histories, read_manifest, read_summary
 from .execute import CampaignError, HistoryPolicy, parse_history
 from .sampling import case_for_run, n_runs, sample, unit_design
 from .spec import Spec, SpecError, load_spec, parse_spec

@@ -18,7 +18,7 @@ from mc.errors import SchedulerLost
 from mc.model.case import Case, CaseError, case_from_dict
 from mc.paths import check_output_dir, make_dirs, remove_created
 
-from . import dataset as ds
+from . import dataset_store as ds
 from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, SimulatorRunner,
                       iter_chunk_results, normalise_backend, parse_history, run_one)
 from .sampling import case_for_run, resolve_design, resolve_seed, sample, saltelli_problem

@@ -36,7 +36,7 @@ NONDETERMINISTIC_COLUMNS = ("wall_s",)
 Runner = Callable[[Any], Any]
 """The one runner concept: ``runner(case) -> RunOutput``, picklable (it travels to the workers).  The
 campaign also flies the undispersed base case with it once, and stores that run as the dataset's
-nominal (see :mod:`mc.campaign.dataset`)."""
+nominal (see :mod:`mc.campaign.dataset_store`)."""
 
 
 @dataclass

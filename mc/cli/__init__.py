@@ -150,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .campaign import add_cli as add_campaign
     from .report import add_cli as add_report
-    from .sweep import add_cli as add_sweep
+    from .sweep_command import add_cli as add_sweep
     add_campaign(sub)
     add_report(sub)
     add_sweep(sub)

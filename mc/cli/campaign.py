@@ -86,10 +86,10 @@ def sequential_stop(requirements, max_failure_rate: float, confidence: float, lo
     ``state`` holds the last k, n and verdict.  ``columns``: the campaign summary's columns, against which
     the requirements are checked now (before any run)."""
     import numpy as np
-    from ..analysis.dataset import derived_columns
+    from ..analysis.dataset_reader import derived_columns
     from ..analysis.requirements import load_requirements
     from ..analysis.stats import INCONCLUSIVE, SequentialTest
-    from ..campaign.dataset import read_summary
+    from ..campaign.dataset_store import read_summary
     from ..analysis.requirements import Requirements
     reqs = requirements if isinstance(requirements, Requirements) else load_requirements(requirements)
     if columns is not None:    # before the first chunk: every criterion's column must be in the summary
@@ -125,7 +125,7 @@ def sequential_stop(requirements, max_failure_rate: float, confidence: float, lo
 
 
 def cmd_run(ns: argparse.Namespace) -> int:
-    from ..campaign import dataset as ds
+    from ..campaign import dataset_store as ds
     from ..campaign.api import check_spec_size, run_campaign
     from .compile_note import announce_compile
     stop, state = None, None

@@ -280,7 +280,7 @@ def check_pipeline_outputs(cfg: dict) -> None:
         OwnedDir(cfg["report"]["out"], REPORT_MANIFEST, owner="mc report",
                  what=f"{cfg['origin']}: report.out").check()
     if "sweep" in st:
-        from mc.analysis.sweep import check_report_dir
+        from mc.analysis.sweep_report import check_report_dir
         check_output_dir(cfg["sweep"]["out"], f"{cfg['origin']}: sweep.out")
         check_report_dir(cfg["sweep"].get("report") or Path(cfg["sweep"]["out"]) / "report")
     if "check" in st and cfg["check"].get("json"):

@@ -58,7 +58,7 @@ def _validate_requirements(sw) -> None:
 def _stop_for(progress: str):
     """The sequential test of one design point (``until_decided``): ``mc run --until-decided``'s rule on the
     point's own requirements (follow_nominal applied to its nominal program)."""
-    from mc.analysis.sweep import point_requirements
+    from mc.analysis.sweep_report import point_requirements
     from .campaign import sequential_stop
     quiet = progress == "none"
 
@@ -70,8 +70,8 @@ def _stop_for(progress: str):
 
 
 def cmd_sweep(ns: argparse.Namespace) -> int:
-    from mc.analysis.sweep import check_report_dir
-    from mc.campaign.sweep import load_sweep, run_sweep, sequential_sweep
+    from mc.analysis.sweep_report import check_report_dir
+    from mc.campaign.sweep_run import load_sweep, run_sweep, sequential_sweep
     try:
         sw = load_sweep(ns.sweep)
         if ns.until_decided:
@@ -93,14 +93,14 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
         if rc:
             return rc
     else:
-        from mc.analysis.sweep import analyse_sweep, format_sweep_table
+        from mc.analysis.sweep_report import analyse_sweep, format_sweep_table
         print(format_sweep_table(analyse_sweep(ns.out)))
     return 130 if m.get("interrupted") else 0
 
 
 def _report_and_table(prog: str, sweep_dir, report_dir) -> int:
     """Write the sweep report (default SWEEP_DIR/report) and print its table; 2 on broken input."""
-    from mc.analysis.sweep import analyse_sweep, format_sweep_table, make_sweep_report
+    from mc.analysis.sweep_report import analyse_sweep, format_sweep_table, make_sweep_report
     try:
         path = make_sweep_report(sweep_dir, report_dir or Path(sweep_dir) / "report")
     except InputError as exc:

@@ -15,7 +15,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mc.campaign.dataset import history_schema
+from mc.campaign.dataset_store import history_schema
 from mc.constants import MU_EARTH_M3PS2, R_EARTH_M
 from mc.errors import DatasetError, PathError
 from mc.outputs import HISTORY, SUMMARY

@@ -71,7 +71,7 @@ from mc.errors import reject_unknown_keys
 from mc.model.case import Case, CaseError, case_from_dict
 from mc.paths import check_output_dir, make_dirs, read_input_text, write_json_atomic
 
-from . import dataset as ds
+from . import dataset_store as ds
 from .api import run_campaign
 from .execute import CampaignError
 from .sampling import resolve_design, resolve_seed

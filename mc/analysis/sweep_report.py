@@ -30,7 +30,7 @@ from mc.errors import InputError
 from mc.outputs import REGIME_COLUMN, STICKSLIP_RULE
 from mc.paths import OwnedDir, write_text_atomic
 
-from .dataset import load_campaign
+from .dataset_reader import load_campaign
 from .requirements import Requirements, requirements_from_dict
 from .stats import cp_lower, cp_upper
 
