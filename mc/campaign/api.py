@@ -25,7 +25,7 @@ from .sampling import case_for_run, resolve_design, resolve_seed, sample, saltel
 from .spec import Spec, case_to_dict, load_spec, parse_spec
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
 
-__all__ = ["run_campaign", "CampaignResult", "rerun", "default_chunk_size", "compare_rerun", "load_campaign_spec"]
+__all__ = ["run_campaign", "CampaignOptions", "CampaignPlan", "plan_campaign", "CampaignResult", "rerun", "default_chunk_size", "compare_rerun", "load_campaign_spec"]
 
 log = logging.getLogger(__name__)
 
@@ -130,7 +130,8 @@ def _budget_text(d: dict) -> str:
     return f"rhs={d.get('max_rhs_evals')},events={d.get('max_events')}"
 
 
-def _check_identity(out: Path, old: dict, new: dict, spec: Spec, manifest: dict) -> None:
+def _check_identity(out: Path, manifest: dict, new: dict, spec: Spec) -> None:
+    """Refuse to resume a campaign made with other options, budgets or another spec (one line)."""
     hint = "use the same options, or another --out"
     oid = manifest.get("identity", {})
     old_budget = {k: (manifest.get("base_case") or {}).get(k) for k in _BUDGET_FIELDS}
@@ -167,114 +168,309 @@ def _rows_of(samples: pd.DataFrame, a: int, b: int) -> list[dict]:
     return samples.iloc[a:b].to_dict("records")
 
 
-def run_campaign(spec_path, n: int, out_dir, seed: int | None = None, design: str | None = None, jobs: int = 1,
-                 backend: str = "loky", scheduler: str | None = None, resume: bool = False,
-                 chunk_size: int | None = None, history="all", runner=None, progress=None,
-                 run_budget=None, base: str | Case | None = None,
-                 chunk_watchdog_s: float | None = None, stop=None, on_start=None) -> CampaignResult:
+@dataclass(frozen=True)
+class CampaignOptions:
+    """How a campaign is drawn and where it runs: every option of :func:`run_campaign` but its hooks.
+
+    Parameters
+    ----------
+    seed : int or None
+        Campaign seed (default: the spec's ``seed``, else 0).
+    design : str or None
+        Sampling design: random | lhs | sobol | saltelli (default: the spec's, else random).
+    jobs : int
+        Parallel workers (-1: all cores).
+    backend : str
+        Where the chunks run: loky | threads | dask.
+    scheduler : str or None
+        Address of a dask scheduler (``tcp://host:port``; implies backend dask).
+    resume : bool
+        Continue an existing identical campaign (False: refuse to touch one).
+    chunk_size : int or None
+        Runs per chunk (default: the campaign's, else :func:`default_chunk_size`).
+    history : str or list of int
+        Runs whose time histories are kept: all | none | failed | first:K | ids:i,j (joined with '+'),
+        or a list of run ids.
+    run_budget : str, int, dict or None
+        Deterministic per-run budgets inside the integrator: ``"N"`` (right-hand-side evaluations) or
+        ``"rhs=N,events=M"`` (or a dict with ``max_rhs_evals`` / ``max_events``).  They become fields
+        of the base case, so they are part of the campaign's identity and ``mc rerun`` reproduces them.
+    base : str, Case or None
+        Overrides the spec's ``base`` (a built-in case name, a case file, or a Case).
+    chunk_watchdog_s : float or None
+        Wall-clock watchdog of a chunk in s (the last resort, off by default): once expired, the
+        chunk's remaining runs are recorded as not run (status 102 watchdog).
+    """
+
+    seed: int | None = None
+    design: str | None = None
+    jobs: int = 1
+    backend: str = "loky"
+    scheduler: str | None = None
+    resume: bool = False
+    chunk_size: int | None = None
+    history: Any = "all"
+    run_budget: Any = None
+    base: str | Case | None = None
+    chunk_watchdog_s: float | None = None
+
+
+_OPTION_NAMES = frozenset(f.name for f in dataclasses.fields(CampaignOptions))
+
+
+@dataclass(frozen=True)
+class CampaignPlan:
+    """A checked campaign: what :func:`run_campaign` writes, computed before anything is written.
+
+    Built by :func:`plan_campaign` from the spec and the :class:`CampaignOptions`; every input error is
+    raised there.  ``manifest_old`` is the manifest found in ``out`` (a resume), read again under the
+    folder's lock before it is trusted.
+    """
+
+    spec: Spec
+    n: int
+    seed: int
+    design: str
+    policy: HistoryPolicy
+    backend: str
+    jobs: int
+    scheduler: str | None
+    chunk_watchdog_s: float | None
+    out: Path
+    samples: pd.DataFrame
+    runner: Any
+    manifest_old: dict | None
+    chunk_size: int
+    identity: dict
+    chunks: list[tuple[int, int, int]]
+    t_start: float
+
+    @property
+    def n_runs(self) -> int:
+        """Runs of the campaign (rows of ``samples``)."""
+        return len(self.samples)
+
+    @property
+    def manifest_path(self) -> Path:
+        """``out/manifest.json``."""
+        return self.out / ds.MANIFEST
+
+
+def run_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = None, *, runner=None,
+                 progress=None, stop=None, on_start=None, **option_kw) -> CampaignResult:
     """Run (or resume) a Monte Carlo campaign and write the dataset ``out_dir``.
 
-    spec_path: a dispersion spec file (or a parsed :class:`Spec`); base overrides its ``base``.
-    n: number of runs (for design ``saltelli``: base samples, runs = n*(2G+2) or n*(G+2)).
-    seed: campaign seed (default: the spec's ``seed``, else 0).  design: random | lhs | sobol | saltelli
-    (default: the spec's, else random).  jobs, backend (loky | threads | dask), scheduler (dask address):
-    where the chunks run.  resume: continue an existing identical campaign (False: refuse to touch one).
-    chunk_size: runs per chunk (default: the campaign's, else :func:`default_chunk_size`).
-    history: all | none | failed | first:K | ids:i,j (joined with '+') or a list of run ids.
-    runner: callable(Case) -> RunOutput (default :class:`SimulatorRunner`: mc.model.simulate against the
-    nominal program of the undispersed base case).  progress: None (tqdm on a
-    TTY, log lines otherwise), 'tqdm', 'log', 'none'.  run_budget: deterministic per-run budgets inside
-    the integrator, ``"N"`` (right-hand-side evaluations) or ``"rhs=N,events=M"`` (or a dict with
-    ``max_rhs_evals`` / ``max_events``): they become fields of the base case, so they are part of the
-    campaign's identity and ``mc rerun`` reproduces them.  chunk_watchdog_s: wall-clock watchdog of a
-    chunk (the last resort, off by default): once expired, the chunk's remaining runs are recorded as
-    not run (status 102 watchdog).
-    stop: sequential stopping (``mc run --until-decided``): ``stop(out_dir, n_prefix) -> bool`` is called
-    after each chunk with the number of runs in the longest completed prefix of chunks (runs 0..n_prefix-1;
-    looks in run order, never in order of completion, so slow failing runs cannot be left out); True stops
-    the campaign there (manifest status "stopped", ``CampaignResult.stopped``).
-    on_start: called once, after every check and before the first chunk is dispatched (the CLI's note that
-    numba compiles on first use).
+    The stages: :func:`plan_campaign` checks every input (nothing is written on bad input), the folder
+    is made and locked, the chunks a previous writer completed are verified and kept, the missing
+    chunks run, and the manifest records the outcome.
+
+    Parameters
+    ----------
+    spec_path : str, Path or Spec
+        A dispersion spec file (or a parsed :class:`Spec`).
+    n : int
+        Number of runs (for design ``saltelli``: base samples, runs = n*(2G+2) or n*(G+2)).
+    out_dir : str or Path
+        The campaign folder (``runs/NAME``).
+    options : CampaignOptions, optional
+        How the campaign is drawn and where it runs; keyword arguments named as its fields (``seed``,
+        ``design``, ``jobs``, ``backend``, ``scheduler``, ``resume``, ``chunk_size``, ``history``,
+        ``run_budget``, ``base``, ``chunk_watchdog_s``) override it.
+    runner : callable, optional
+        ``runner(Case) -> RunOutput`` (default :class:`SimulatorRunner`: mc.model.simulate against the
+        nominal program of the undispersed base case).
+    progress : str, optional
+        None (tqdm on a TTY, log lines otherwise), 'tqdm', 'log', 'none'.
+    stop : callable, optional
+        Sequential stopping (``mc run --until-decided``): ``stop(out_dir, n_prefix) -> bool`` is called
+        after each chunk with the number of runs in the longest completed prefix of chunks (runs
+        0..n_prefix-1, in run order, never in order of completion, so slow failing runs cannot be left
+        out); True stops the campaign there (manifest status "stopped", ``CampaignResult.stopped``).
+    on_start : callable, optional
+        Called once, after every check and before the first chunk is dispatched (the CLI's note that
+        numba compiles on first use).
+    **option_kw
+        Fields of :class:`CampaignOptions`.
+
+    Returns
+    -------
+    CampaignResult
+        Counts of runs and chunks, the folder, and whether the campaign was interrupted or stopped.
 
     Ctrl-C stops cleanly: finished chunks are kept and ``interrupted`` is set in the result.
     Validation errors (:class:`mc.errors.InputError`) are raised before anything is written.
     """
+    plan = plan_campaign(spec_path, n, out_dir, _options(options, option_kw), runner)
+    created = make_dirs(plan.out)        # the folders this command made: removed again if it fails first
+    try:
+        lock = ds.campaign_lock(plan.out)
+        lock.__enter__()
+    except BaseException:
+        remove_created(created)
+        raise
+    try:
+        state = _open_for_writing(plan, created)
+        return _run(plan, state, progress, stop, on_start)
+    finally:
+        lock.__exit__(None, None, None)
+
+
+def _options(options: CampaignOptions | None, option_kw: dict) -> CampaignOptions:
+    """``options`` with the keyword arguments of :func:`run_campaign` applied."""
+    for k in option_kw:
+        if k not in _OPTION_NAMES:
+            raise TypeError(f"run_campaign() got an unexpected keyword argument {k!r}")
+    if options is None:
+        options = CampaignOptions()
+    elif not isinstance(options, CampaignOptions):
+        raise TypeError(f"run_campaign(): options must be a CampaignOptions, got {type(options).__name__} "
+                        f"(pass seed, design, ... by keyword)")
+    return dataclasses.replace(options, **option_kw) if option_kw else options
+
+
+def plan_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = None,
+                  runner=None) -> CampaignPlan:
+    """Check every input of a campaign and draw its samples; nothing is written.
+
+    Parameters
+    ----------
+    spec_path : str, Path or Spec
+        A dispersion spec file (or a parsed :class:`Spec`; then ``options.base`` is not applied).
+    n : int
+        Number of runs (saltelli: base samples).
+    out_dir : str or Path
+        The campaign folder; an existing campaign there must have the same identity and
+        ``options.resume`` set.
+    options : CampaignOptions, optional
+        The campaign's options (default: all defaults).
+    runner : callable, optional
+        The runner (default :class:`SimulatorRunner` of the base case).
+
+    Returns
+    -------
+    CampaignPlan
+        The checked campaign.
+
+    Raises
+    ------
+    mc.errors.InputError
+        One line naming the option or file and the reason (the CLI exits 2).
+    """
     t_start = time.monotonic()
-    check_spec_size(spec_path)
-    spec = spec_path if isinstance(spec_path, Spec) else load_spec(spec_path, base=base)
-    budget = parse_run_budget(run_budget)
-    if budget:
-        spec = dataclasses.replace(spec, base=spec.base.replace(**budget))
-    design = resolve_design(spec, design)
-    seed = resolve_seed(spec, seed)
-    policy = parse_history(history)
-    backend = normalise_backend(backend, scheduler)
-    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or (jobs < 1 and jobs != -1):
-        raise CampaignError(f"--jobs: expected a positive integer (or -1: all cores), got {jobs!r}")
-    jobs = (os.cpu_count() or 1) if jobs == -1 else int(jobs)
-    if chunk_watchdog_s is not None and (isinstance(chunk_watchdog_s, bool) or not isinstance(
-            chunk_watchdog_s, (int, float)) or not chunk_watchdog_s > 0 or not math.isfinite(chunk_watchdog_s)):
-        raise CampaignError(f"--chunk-watchdog: expected seconds > 0, got {chunk_watchdog_s!r}")
+    o = options if options is not None else CampaignOptions()
+    spec = _load_spec(spec_path, o)
+    design = resolve_design(spec, o.design)
+    seed = resolve_seed(spec, o.seed)
+    policy = parse_history(o.history)
+    backend = normalise_backend(o.backend, o.scheduler)
+    jobs = _check_jobs(o.jobs)
+    _check_watchdog(o.chunk_watchdog_s)
     out = check_output_dir(out_dir)      # before the sampling and any run
     samples = sample(spec, seed, n, design)
     _check_sizes(spec, samples)          # before any allocation in a worker (exit 2, nothing written)
     n_runs = len(samples)
     if runner is None:
         runner = SimulatorRunner(spec.base, history=policy.any)
+    manifest_old = _existing_manifest(out, o.resume)
+    chunk_size = _check_chunk_size(o.chunk_size, manifest_old, n_runs)
+    identity = _identity(spec, seed, n, design, n_runs, chunk_size, policy)
+    if manifest_old is not None:
+        _check_identity(out, manifest_old, identity, spec)
+    return CampaignPlan(spec=spec, n=n, seed=seed, design=design, policy=policy, backend=backend, jobs=jobs,
+                        scheduler=o.scheduler, chunk_watchdog_s=o.chunk_watchdog_s, out=out, samples=samples,
+                        runner=runner, manifest_old=manifest_old, chunk_size=chunk_size, identity=identity,
+                        chunks=_chunks(n_runs, chunk_size), t_start=t_start)
 
-    manifest_path = out / ds.MANIFEST
-    manifest_old = None
-    if manifest_path.exists():
-        try:
-            manifest_old = ds.read_manifest(out)
-        except (OSError, ValueError) as exc:
-            raise CampaignError(f"{manifest_path}: unreadable manifest: {exc}") from None
+
+def _load_spec(spec_path, o: CampaignOptions) -> Spec:
+    """The campaign's spec, its base case carrying the run budget of the options."""
+    check_spec_size(spec_path)
+    spec = spec_path if isinstance(spec_path, Spec) else load_spec(spec_path, base=o.base)
+    budget = parse_run_budget(o.run_budget)
+    if budget:
+        spec = dataclasses.replace(spec, base=spec.base.replace(**budget))
+    return spec
+
+
+def _check_jobs(jobs) -> int:
+    """``--jobs`` as a count of workers (-1: all cores)."""
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or (jobs < 1 and jobs != -1):
+        raise CampaignError(f"--jobs: expected a positive integer (or -1: all cores), got {jobs!r}")
+    return (os.cpu_count() or 1) if jobs == -1 else int(jobs)
+
+
+def _check_watchdog(chunk_watchdog_s) -> None:
+    if chunk_watchdog_s is not None and (isinstance(chunk_watchdog_s, bool) or not isinstance(
+            chunk_watchdog_s, (int, float)) or not chunk_watchdog_s > 0 or not math.isfinite(chunk_watchdog_s)):
+        raise CampaignError(f"--chunk-watchdog: expected seconds > 0, got {chunk_watchdog_s!r}")
+
+
+def _read_manifest_or_fail(out: Path) -> dict:
+    try:
+        return ds.read_manifest(out)
+    except (OSError, ValueError) as exc:
+        raise CampaignError(f"{out / ds.MANIFEST}: unreadable manifest: {exc}") from None
+
+
+def _existing_manifest(out: Path, resume: bool) -> dict | None:
+    """The manifest of the campaign in ``out`` (None: a new campaign); refuses what may not be touched."""
+    if (out / ds.MANIFEST).exists():
+        manifest_old = _read_manifest_or_fail(out)
         if not resume:
             raise CampaignError(f"{out}: already holds a campaign; pass --resume to continue it, "
                                 f"or choose another --out")
-    elif out.exists() and (not out.is_dir() or any(p.name != ds.LOCK for p in out.iterdir())):
+        return manifest_old
+    if out.exists() and (not out.is_dir() or any(p.name != ds.LOCK for p in out.iterdir())):
         raise CampaignError(f"{out}: exists and is not a campaign (no {ds.MANIFEST}); choose another --out")
+    return None
+
+
+def _check_chunk_size(chunk_size, manifest_old: dict | None, n_runs: int) -> int:
+    """``--chunk-size`` (default: the existing campaign's, else :func:`default_chunk_size`)."""
     if chunk_size is None:
         chunk_size = (manifest_old or {}).get("identity", {}).get("chunk_size") or default_chunk_size(n_runs)
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise CampaignError(f"--chunk-size: expected a positive integer, got {chunk_size!r}")
-    chunk_size = int(chunk_size)
-    identity = _identity(spec, seed, n, design, n_runs, chunk_size, policy)
-    if manifest_old is not None:
-        _check_identity(out, manifest_old, identity, spec, manifest_old)
-
-    # ---- from here on we write ------------------------------------------------------------------
-    chunks = _chunks(n_runs, chunk_size)
-    created = make_dirs(out)             # the folders this command made: removed again if it fails first
-    try:
-        lock = ds.campaign_lock(out)
-        lock.__enter__()
-    except BaseException:
-        remove_created(created)
-        raise
-    try:
-        return _locked_campaign(**{k: v for k, v in locals().items() if k in _LOCKED_ARGS})
-    finally:
-        lock.__exit__(None, None, None)
+    return int(chunk_size)
 
 
-_LOCKED_ARGS = ("t_start", "spec", "design", "seed", "policy", "backend", "jobs", "scheduler", "chunk_watchdog_s",
-                "out", "samples", "n", "n_runs", "runner", "manifest_path", "manifest_old", "chunk_size", "identity",
-                "chunks", "created", "progress", "stop", "on_start")
+@dataclass
+class _Writing:
+    """A campaign being written, under its folder's lock: what is done, and what the manifest says."""
+
+    plan: CampaignPlan
+    head: ds.ManifestHead
+    created: list[Path]          # folders this command made (removed if it fails before its first chunk)
+    manifest_old: dict | None    # as read under the lock
+    done: dict[int, dict]        # chunk index -> completion record
+    skipped: int                 # chunks already complete (verified by checksum) and kept
+    created_utc: str
+    prov: dict                   # git revision of this code
+    versions: dict               # software versions
+    ran_on: dict = dataclasses.field(default_factory=dict)   # filled by iter_chunk_results
+    nominal: dict | None = None
+    ran: int = 0
+    interrupted: bool = False
+    stopped: bool = False
+    t_manifest: float = 0.0
+
+    def write_manifest(self, status: str) -> None:
+        software = {**self.versions, "git_revision": self.prov["revision"], "git_dirty": self.prov["dirty"]}
+        man = ds.build_manifest(self.head, status, created_utc=self.created_utc, software=software,
+                                ran_on=self.ran_on, records=[self.done[k] for k in sorted(self.done)],
+                                nominal=self.nominal)
+        ds.write_json_atomic(man, self.plan.manifest_path)
 
 
-def _locked_campaign(*, t_start, spec, design, seed, policy, backend, jobs, scheduler, chunk_watchdog_s, out, samples,
-                     n, n_runs, runner, manifest_path, manifest_old, chunk_size, identity, chunks, created, progress,
-                     stop, on_start) -> CampaignResult:
-    """The writing half of :func:`run_campaign`, under the campaign folder's lock."""
-    if manifest_old is None and manifest_path.exists():
+def _open_for_writing(plan: CampaignPlan, created: list[Path]) -> _Writing:
+    """Under the lock: re-read the manifest, make the folders, keep the verified chunks of a resume."""
+    out = plan.out
+    manifest_old = plan.manifest_old
+    if manifest_old is None and plan.manifest_path.exists():
         raise CampaignError(f"{out}: another writer started a campaign here meanwhile; choose another --out")
     if manifest_old is not None:     # read again under the lock: the last writer may have changed it
-        try:
-            manifest_old = ds.read_manifest(out)
-        except (OSError, ValueError) as exc:
-            raise CampaignError(f"{manifest_path}: unreadable manifest: {exc}") from None
-    for d in (ds.SUMMARY_DIR, ds.CHUNK_DIR) + ((ds.HISTORY_DIR,) if policy.any else ()):
+        manifest_old = _read_manifest_or_fail(out)
+    for d in (ds.SUMMARY_DIR, ds.CHUNK_DIR) + ((ds.HISTORY_DIR,) if plan.policy.any else ()):
         created += make_dirs(out / d)
     ds.clean_temporaries(out)
     prov = ds.git_revision()
@@ -285,131 +481,145 @@ def _locked_campaign(*, t_start, spec, design, seed, policy, backend, jobs, sche
             log.warning("resuming %s with code revision %s (mc %s); the campaign started with %s (mc %s); "
                         "each chunk records its own revision", out, prov["revision"], versions["mc"],
                         old_sw.get("git_revision"), old_sw.get("mc"))
-    records = ds.load_chunk_records(out)
+    done = _verified_chunks(plan)
+    return _Writing(plan=plan, head=_manifest_head(plan), created=created, manifest_old=manifest_old, done=done,
+                    skipped=len(done), created_utc=(manifest_old or {}).get("created_utc") or ds.utc_now(),
+                    prov=prov, versions=versions)
+
+
+def _verified_chunks(plan: CampaignPlan) -> dict[int, dict]:
+    """Records of the chunks whose parts match their checksums; the others' records are deleted."""
+    records = ds.load_chunk_records(plan.out)
     done: dict[int, dict] = {}
-    for k, a, b in chunks:
+    for k, a, b in plan.chunks:
         rec = records.get(k)
         if rec is not None:
-            problem = ds.chunk_problem(out, rec, a, b, policy.any)
+            problem = ds.chunk_problem(plan.out, rec, a, b, plan.policy.any)
             if problem is None:
                 done[k] = rec
             else:
                 log.warning("chunk %d: %s; re-running the chunk", k, problem)
-                ds.chunk_record_path(out, k).unlink(missing_ok=True)
-    skipped = len(done)
+                ds.chunk_record_path(plan.out, k).unlink(missing_ok=True)
+    return done
 
-    created_utc = (manifest_old or {}).get("created_utc") or ds.utc_now()
-    ran_on: dict = {}     # where the chunks really run (filled by iter_chunk_results)
 
-    nominal = None
+def _manifest_head(plan: CampaignPlan) -> ds.ManifestHead:
+    """What the manifest says of the campaign itself (fixed while it runs)."""
+    spec, salt = plan.spec, plan.design == "saltelli"
+    return ds.ManifestHead(
+        name=plan.out.name, identity=plan.identity,
+        spec={"origin": spec.origin, "name": spec.name, "base": spec.base_name, "text": spec.text,
+              "parsed": _jsonish(spec.to_dict())},
+        base_case=_jsonish(case_to_dict(spec.base)), base_case_table=_base_case_table(spec.base),
+        seed=plan.seed, n=plan.n, n_runs=plan.n_runs, design=plan.design, chunk_size=plan.chunk_size,
+        n_chunks=len(plan.chunks), history=plan.policy.canonical(),
+        columns={"inputs": spec.input_columns(), "outputs": list(SUMMARY_KEYS),
+                 "unit_columns": [c for c, _ in spec.unit_columns()],
+                 "nondeterministic": list(NONDETERMINISTIC_COLUMNS)},
+        units=_units(spec), saltelli_problem=saltelli_problem(spec) if salt else None,
+        second_order=spec.second_order if salt else None,
+        execution={"backend": plan.backend, "jobs": plan.jobs, "scheduler": plan.scheduler,
+                   "run_budget": {k: getattr(spec.base, k) for k in _BUDGET_FIELDS},
+                   "chunk_watchdog_s": plan.chunk_watchdog_s})
 
-    def manifest(status: str) -> dict:
-        recs = [done[k] for k in sorted(done)]
-        return {
-            "format": ds.FORMAT, "name": out.name, "status": status, "created_utc": created_utc,
-            "updated_utc": ds.utc_now(), "identity": identity,
-            "spec": {"origin": spec.origin, "name": spec.name, "base": spec.base_name, "text": spec.text,
-                     "parsed": _jsonish(spec.to_dict())},
-            "base_case": _jsonish(case_to_dict(spec.base)),
-            "base_case_table": _base_case_table(spec.base),
-            "seed": seed, "n": n, "n_runs": n_runs, "design": design, "chunk_size": chunk_size,
-            "n_chunks": len(chunks), "history": policy.canonical(),
-            "columns": {"inputs": spec.input_columns(), "outputs": list(SUMMARY_KEYS),
-                        "unit_columns": [c for c, _ in spec.unit_columns()],
-                        "nondeterministic": list(NONDETERMINISTIC_COLUMNS)},
-            "units": _units(spec),
-            "saltelli_problem": saltelli_problem(spec) if design == "saltelli" else None,
-            "second_order": spec.second_order if design == "saltelli" else None,
-            "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
-            "execution": {"backend": backend, "jobs": jobs, "scheduler": scheduler, "ran": dict(ran_on),
-                          "run_budget": {k: getattr(spec.base, k) for k in _BUDGET_FIELDS},
-                          "chunk_watchdog_s": chunk_watchdog_s},
-            "counts": {"runs_done": sum(r["rows"] for r in recs), "runs_failed": sum(r["n_failed"] for r in recs),
-                       "chunks_done": len(recs)},
-            "chunks": recs,
-            "nominal": nominal,
-        }
 
-    ds.write_json_atomic(manifest("running"), manifest_path)
-    schema = ds.summary_schema(spec.input_columns(), spec.input_units())
-    hschema = ds.history_schema()
+def _tasks(plan: CampaignPlan, done: dict[int, dict]):
+    """The chunks not yet done, as tasks (a case that cannot be built travels as its error text)."""
+    for k, a, b in plan.chunks:
+        if k in done:
+            continue
+        cases = []
+        for row in _rows_of(plan.samples, a, b):
+            try:
+                cases.append(case_for_run(plan.spec, row))
+            except CaseError as exc:
+                cases.append(str(exc))
+        yield ChunkTask(index=k, run_ids=list(range(a, b)), cases=cases, runner=plan.runner, history=plan.policy,
+                        watchdog_s=plan.chunk_watchdog_s)
 
-    def tasks():
-        for k, a, b in chunks:
-            if k in done:
-                continue
-            cases = []
-            for row in _rows_of(samples, a, b):
-                try:
-                    cases.append(case_for_run(spec, row))
-                except CaseError as exc:
-                    cases.append(str(exc))
-            yield ChunkTask(index=k, run_ids=list(range(a, b)), cases=cases, runner=runner, history=policy,
-                            watchdog_s=chunk_watchdog_s)
 
-    prog = Progress(n_runs, initial=sum(r["rows"] for r in done.values()),
-                    failed=sum(r["n_failed"] for r in done.values()), mode=progress)
-    interrupted = False
-    stopped = False
-    ran = 0
-    t_manifest = time.monotonic()
-    nominal = (manifest_old or {}).get("nominal")
-    results = None
-    if on_start is not None and len(done) < len(chunks):
+def _run(plan: CampaignPlan, w: _Writing, progress, stop, on_start) -> CampaignResult:
+    """Run the missing chunks and write the final manifest."""
+    w.write_manifest("running")
+    schemas = (ds.summary_schema(plan.spec.input_columns(), plan.spec.input_units()), ds.history_schema())
+    prog = Progress(plan.n_runs, initial=sum(r["rows"] for r in w.done.values()),
+                    failed=sum(r["n_failed"] for r in w.done.values()), mode=progress)
+    w.t_manifest = time.monotonic()
+    w.nominal = (w.manifest_old or {}).get("nominal")
+    if on_start is not None and len(w.done) < len(plan.chunks):
         on_start()
+    _run_chunks(plan, w, prog, stop, schemas)
+    return _finish(plan, w, prog)
+
+
+def _run_chunks(plan: CampaignPlan, w: _Writing, prog: Progress, stop, schemas: tuple) -> None:
+    """Compute the missing chunks, then fly the nominal; on a failure keep what is done (or nothing,
+    before the first chunk of a new campaign) and say so."""
+    out, results = plan.out, None
     try:
-        results = iter_chunk_results(tasks(), jobs=jobs, backend=backend, scheduler=scheduler, info=ran_on)
-        if stop is not None and _prefix_runs(done, chunks) and stop(out, _prefix_runs(done, chunks)):
-            stopped = True
-        for res in (() if stopped else results):
-            k, a, b = chunks[res.index]
-            done[k] = _write_chunk(out, res, a, b, samples, seed, schema, hschema, policy, prov, versions)
-            ran += 1
-            prog.update(len(res.records), res.n_failed)
-            if time.monotonic() - t_manifest > _MANIFEST_EVERY_S:
-                ds.write_json_atomic(manifest("running"), manifest_path)
-                t_manifest = time.monotonic()
-            if stop is not None and len(done) < len(chunks):
-                m = _prefix_runs(done, chunks)
-                if m and stop(out, m):
-                    stopped = True
-                    break
+        results = iter_chunk_results(_tasks(plan, w.done), jobs=plan.jobs, backend=plan.backend,
+                                     scheduler=plan.scheduler, info=w.ran_on)
+        _chunk_loop(plan, w, prog, stop, results, schemas)
         _close_quietly(results)
-        if (len(done) == len(chunks) or stopped) and (nominal is None or not (out / ds.NOMINAL).is_file()):
-            nominal = _fly_nominal(out, spec, runner, hschema)  # once, when the campaign is complete or decided
+        if (len(w.done) == len(plan.chunks) or w.stopped) and (w.nominal is None or not (out / ds.NOMINAL).is_file()):
+            w.nominal = _fly_nominal(out, plan.spec, plan.runner, schemas[1])  # once: complete or decided
     except KeyboardInterrupt:      # Ctrl-C, and SIGTERM (the CLI turns it into KeyboardInterrupt)
-        interrupted = True
+        w.interrupted = True
         _close_quietly(results)
     except SchedulerLost as exc:
         _close_quietly(results)
         prog.close(quiet=True)
-        if manifest_old is None and not done:
-            _remove_fresh(out, created)
+        if w.manifest_old is None and not w.done:
+            _remove_fresh(out, w.created)
             raise SchedulerLost(f"{exc}; no chunk had finished: nothing kept") from None
-        ds.write_json_atomic(manifest("incomplete"), manifest_path)
-        raise SchedulerLost(f"{exc}; {len(done)}/{len(chunks)} chunks kept in {out}; the same command with "
-                            f"--resume continues (on any backend)") from None
+        w.write_manifest("incomplete")
+        raise SchedulerLost(f"{exc}; {len(w.done)}/{len(plan.chunks)} chunks kept in {out}; the same command "
+                            f"with --resume continues (on any backend)") from None
     except BaseException:
         _close_quietly(results)    # before the error line: no pool warning may come after it
-        if manifest_old is None and not done:  # failed before its first chunk: leave nothing behind
+        if w.manifest_old is None and not w.done:  # failed before its first chunk: leave nothing behind
             prog.close("failed before the first chunk; nothing kept")
-            _remove_fresh(out, created)
+            _remove_fresh(out, w.created)
         else:
-            prog.close(f"failed: {len(done)}/{len(chunks)} chunks kept in {out}")
-            ds.write_json_atomic(manifest("incomplete"), manifest_path)
+            prog.close(f"failed: {len(w.done)}/{len(plan.chunks)} chunks kept in {out}")
+            w.write_manifest("incomplete")
         raise
-    complete = len(done) == len(chunks)
-    n_done = sum(r["rows"] for r in done.values())
-    n_failed = sum(r["n_failed"] for r in done.values())
-    note = (f"interrupted: {len(done)}/{len(chunks)} chunks kept in {out}; run the same command with --resume to continue"
-            if interrupted else f"{n_done} runs, {n_failed} failed -> {out}"
-            + (" (stopped: decided)" if stopped else ""))
+
+
+def _chunk_loop(plan: CampaignPlan, w: _Writing, prog: Progress, stop, results, schemas: tuple) -> None:
+    """Store each chunk as it arrives; look at the sequential rule after each one."""
+    chunks = plan.chunks
+    if stop is not None and _prefix_runs(w.done, chunks) and stop(plan.out, _prefix_runs(w.done, chunks)):
+        w.stopped = True
+    for res in (() if w.stopped else results):
+        w.done[res.index] = _write_chunk(plan, w, res, *schemas)
+        w.ran += 1
+        prog.update(len(res.records), res.n_failed)
+        if time.monotonic() - w.t_manifest > _MANIFEST_EVERY_S:
+            w.write_manifest("running")
+            w.t_manifest = time.monotonic()
+        if stop is not None and len(w.done) < len(chunks):
+            m = _prefix_runs(w.done, chunks)
+            if m and stop(plan.out, m):
+                w.stopped = True
+                break
+
+
+def _finish(plan: CampaignPlan, w: _Writing, prog: Progress) -> CampaignResult:
+    """The closing line, the final manifest and the result."""
+    n_chunks = len(plan.chunks)
+    complete = len(w.done) == n_chunks
+    n_done = sum(r["rows"] for r in w.done.values())
+    n_failed = sum(r["n_failed"] for r in w.done.values())
+    note = (f"interrupted: {len(w.done)}/{n_chunks} chunks kept in {plan.out}; run the same command with --resume "
+            f"to continue" if w.interrupted else f"{n_done} runs, {n_failed} failed -> {plan.out}"
+            + (" (stopped: decided)" if w.stopped else ""))
     prog.close(note)
-    ds.write_json_atomic(manifest("complete" if complete else "interrupted" if interrupted
-                                  else ("stopped" if stopped else "incomplete")), manifest_path)
-    return CampaignResult(out_dir=out, n_runs=n_runs, n_done=n_done, n_failed=n_failed, chunks_total=len(chunks),
-                          chunks_run=ran, chunks_skipped=skipped, wall_s=time.monotonic() - t_start,
-                          interrupted=interrupted, stopped=stopped)
+    w.write_manifest("complete" if complete else "interrupted" if w.interrupted
+                     else ("stopped" if w.stopped else "incomplete"))
+    return CampaignResult(out_dir=plan.out, n_runs=plan.n_runs, n_done=n_done, n_failed=n_failed,
+                          chunks_total=n_chunks, chunks_run=w.ran, chunks_skipped=w.skipped,
+                          wall_s=time.monotonic() - plan.t_start, interrupted=w.interrupted, stopped=w.stopped)
 
 
 def _prefix_runs(done: dict, chunks: list) -> int:
@@ -505,21 +715,23 @@ def _units(spec: Spec) -> dict:
     return {"summary": {**spec.input_units(), **OUTPUT_UNITS}, "histories": HISTORY_UNITS}
 
 
-def _write_chunk(out: Path, res: ChunkResult, a: int, b: int, samples: pd.DataFrame, seed: int, schema,
-                 hschema, policy: HistoryPolicy, prov: dict, versions: dict) -> dict:
+def _write_chunk(plan: CampaignPlan, w: _Writing, res: ChunkResult, schema, hschema) -> dict:
+    """Write a computed chunk's parts and then its completion record (the truth of --resume)."""
+    out = plan.out
+    _k, a, b = plan.chunks[res.index]
     ids = [r["run_id"] for r in res.records]
     if sorted(ids) != list(range(a, b)):  # pragma: no cover - a worker bug, never a run's
         raise RuntimeError(f"chunk {res.index}: got run ids {ids[:5]}..., expected {a}..{b - 1}")
-    inputs = {r["run_id"]: r for r in _rows_of(samples, a, b)}
-    rows = [{**inputs[r["run_id"]], **r, "seed": seed} for r in res.records]
+    inputs = {r["run_id"]: r for r in _rows_of(plan.samples, a, b)}
+    rows = [{**inputs[r["run_id"]], **r, "seed": plan.seed} for r in res.records]
     hist_part = None
-    if policy.any:
+    if plan.policy.any:
         hist_part = ds.write_parquet_atomic(ds.history_table(res.history, hschema),
                                             out / ds.part_name(ds.HISTORY_DIR, res.index))
     sum_part = ds.write_parquet_atomic(ds.summary_table(rows, schema), out / ds.part_name(ds.SUMMARY_DIR, res.index))
     rec = {"index": res.index, "run_start": a, "run_stop": b, "rows": b - a, "n_failed": res.n_failed,
            "summary": sum_part, "history": hist_part, "wall_s": round(res.wall_s, 6), "host": res.host,
-           "finished_utc": ds.utc_now(), "git_revision": prov["revision"], "mc": versions["mc"]}
+           "finished_utc": ds.utc_now(), "git_revision": w.prov["revision"], "mc": w.versions["mc"]}
     ds.write_json_atomic(rec, ds.chunk_record_path(out, res.index))
     return rec
 

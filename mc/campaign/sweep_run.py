@@ -72,7 +72,7 @@ from mc.model.case import Case, CaseError, case_from_dict
 from mc.paths import check_output_dir, make_dirs, read_input_text, write_json_atomic
 
 from . import dataset_store as ds
-from .api import run_campaign
+from .api import CampaignOptions, run_campaign
 from .execute import CampaignError
 from .sampling import resolve_design, resolve_seed
 from .spec import Spec, case_to_dict, load_spec
@@ -576,10 +576,11 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
         if progress != "none":
             print(f"[mc sweep] point {p.index + 1}/{len(points)} {rec['label']}", file=sys.stderr)
         stop, state = stop_for(sweep, p, rec["nominal"]) if sweep.until_decided else (None, None)
-        res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], seed=sweep.seed,
-                           design=sweep.dispersion_design, jobs=jobs, backend=backend, resume=True,
-                           chunk_size=sweep.chunk_size, history=sweep.history, runner=runner,
-                           progress=progress, run_budget=run_budget, stop=stop)
+        options = CampaignOptions(seed=sweep.seed, design=sweep.dispersion_design, jobs=jobs, backend=backend,
+                                  resume=True, chunk_size=sweep.chunk_size, history=sweep.history,
+                                  run_budget=run_budget)
+        res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], options, runner=runner,
+                           progress=progress, stop=stop)
         rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
         finished = (res.complete or res.stopped) and not res.interrupted
         rec["status"] = "complete" if finished else "incomplete"

@@ -126,7 +126,7 @@ def sequential_stop(requirements, max_failure_rate: float, confidence: float, lo
 
 def cmd_run(ns: argparse.Namespace) -> int:
     from ..campaign import dataset_store as ds
-    from ..campaign.api import check_spec_size, run_campaign
+    from ..campaign.api import CampaignOptions, check_spec_size, run_campaign
     from .compile_note import announce_compile
     stop, state = None, None
     if ns.until_decided:
@@ -140,11 +140,12 @@ def cmd_run(ns: argparse.Namespace) -> int:
                              f"the campaign's design is {design}")
         columns = ds.summary_schema(spec.input_columns(), spec.input_units()).names
         stop, state = sequential_stop(ns.requirements, ns.max_failure_rate, ns.confidence, columns=columns)
-    res = run_campaign(ns.spec, ns.n, ns.out, seed=ns.seed, design=ns.design, jobs=ns.jobs, backend=ns.backend,
-                       scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size, history=ns.history,
-                       progress=None if ns.progress == "auto" else ns.progress,
-                       run_budget=ns.run_budget, base=ns.base, chunk_watchdog_s=ns.chunk_watchdog, stop=stop,
-                       on_start=announce_compile)
+    options = CampaignOptions(seed=ns.seed, design=ns.design, jobs=ns.jobs, backend=ns.backend,
+                              scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size,
+                              history=ns.history, run_budget=ns.run_budget, base=ns.base,
+                              chunk_watchdog_s=ns.chunk_watchdog)
+    res = run_campaign(ns.spec, ns.n, ns.out, options, progress=None if ns.progress == "auto" else ns.progress,
+                       stop=stop, on_start=announce_compile)
     if res.interrupted:
         print(f"mc run: interrupted: {res.n_done}/{res.n_runs} runs kept in {res.out_dir}; the same command with "
               f"--resume continues", file=sys.stderr)
