@@ -10,6 +10,7 @@ Per-satellite quantities are tuples of three values (satellite 1, 2, 3).
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -23,6 +24,7 @@ from ..paths import read_input_text
 
 __all__ = [
     "Case",
+    "Shape",
     "CaseError",
     "load_case",
     "case_from_dict",
@@ -38,7 +40,18 @@ class CaseError(InputError):
     """A one-line, user-facing error in a case: ``<file>: <key>: <reason>``."""
 
 
-def _p(default, unit: str, source: str, doc: str, *, vec: int = 0, positive: bool = False,
+class Shape(enum.IntEnum):
+    """Shape of a Case field's value (the field metadata ``vec``)."""
+
+    SCALAR = 0
+    """One number."""
+    TRIPLE = 3
+    """Three numbers: one per satellite, or the components of a 3-D vector."""
+    DIRECTIONS = 33
+    """Three 3-D directions, one per satellite (3 lists of 3 numbers)."""
+
+
+def _p(default, unit: str, source: str, doc: str, *, vec: Shape = Shape.SCALAR, positive: bool = False,
        nonneg: bool = False, kind: type = float, inf_ok: bool = False):
     """A Case field; ``inf_ok``: +-inf is a meaningful value (an absent limit), NaN never is."""
     return field(default=default, metadata=dict(unit=unit, source=source, doc=doc, vec=vec,
@@ -55,14 +68,14 @@ class Case:
     """One deployment of the three-satellite tethered triangle (SI units throughout)."""
 
     name: str = field(default="unnamed", metadata=dict(unit="-", source="-", doc="case name",
-                                                       vec=0, positive=False, nonneg=False, kind=str))
+                                                       vec=Shape.SCALAR, positive=False, nonneg=False, kind=str))
     program_case: str = field(default="", metadata=dict(
         unit="-", source="our choice (section 6 keeps the nominal program under perturbations)",
-        doc="case whose nominal program the reels track (4.5); empty: this case itself", vec=0,
+        doc="case whose nominal program the reels track (4.5); empty: this case itself", vec=Shape.SCALAR,
         positive=False, nonneg=False, kind=str))
     # --- formation and orbit -------------------------------------------------------------
     masses_kg: tuple = _p((10.0, 10.0, 10.0), "kg", T1 + ", row 'mass of microsatellites'",
-                          "satellite masses m1, m2, m3", vec=3, positive=True)
+                          "satellite masses m1, m2, m3", vec=Shape.TRIPLE, positive=True)
     altitude_m: float = _p(500e3, "m", T1 + ", row 'altitude of the initial circular orbit'",
                            "altitude of the circular orbit of the formation's centre of mass", positive=True)
     inclination_deg: float = _p(0.0, "deg", "our choice: the paper writes OXY as the equator and "
@@ -81,9 +94,9 @@ class Case:
                           "magnitude of V_r1 and V_r3 (satellites 1 and 3 relative to satellite 2, along the sides)",
                           nonneg=True)
     dv_r1_mps: tuple = _p((0.0, 0.0, 0.0), "m/s", "our choice: dispersion hook (nominal 0)",
-                          "perturbation of V_r1 in the initial orbital frame (x radial, y along-track, z normal)", vec=3)
+                          "perturbation of V_r1 in the initial orbital frame (x radial, y along-track, z normal)", vec=Shape.TRIPLE)
     dv_r3_mps: tuple = _p((0.0, 0.0, 0.0), "m/s", "our choice: dispersion hook (nominal 0)",
-                          "perturbation of V_r3 in the initial orbital frame", vec=3)
+                          "perturbation of V_r3 in the initial orbital frame", vec=Shape.TRIPLE)
     sep_impulse_at_attachment: bool = _p(False, "-", "our reading of (5.2) vs the text of section 5, "
                                          "docs/MODEL.md D11", "apply the separation impulses (5.3) at the tether "
                                          "attachment points (literal (5.2)); false: along lines through the "
@@ -92,13 +105,13 @@ class Case:
     omega0_radps: tuple = _p((0.0, 0.0, 0.1), "1/s", T2 + ", row 'initial angular velocities omega_x,y,z' "
                              "(Table 1 gives the magnitude 0.1)",
                              "absolute angular velocity of the rigid triangle before separation, in the "
-                             "triangle frame (x along tether 1, z along the orbit normal)", vec=3)
+                             "triangle frame (x along tether 1, z along the orbit normal)", vec=Shape.TRIPLE)
     # --- thrust ------------------------------------------------------------------------------
     thrust_N: tuple = _p((1.0, 1.0, 1.0), "N", T1 + ", row 'engine thrust F'", "thrust magnitudes F1, F2, F3",
-                         vec=3, nonneg=True)
+                         vec=Shape.TRIPLE, nonneg=True)
     phi_deg: tuple = _p((100.0, 100.0, 100.0), "deg", T1 + ", row 'angles phi_1,2,3' (sign: docs/MODEL.md D2)",
                         "thrust angle from the satellite's tether (body x axis), measured away from the "
-                        "other tether, i.e. against the spin", vec=3)
+                        "other tether, i.e. against the spin", vec=Shape.TRIPLE)
     t_e_s: float = _p(150.0, "s", T1 + ", row 'engine cut-off time t_e'", "engine cut-off time", positive=True)
     isp_mps: float = _p(20000.0, "m/s", "Zabolotnov & Chen 2023, section 3 (I_y = 20000 m/s)",
                         "effective exhaust velocity (specific impulse I_y)", positive=True)
@@ -137,13 +150,13 @@ class Case:
                     "like a CubeSat's 1.33 kg per litre; see docs/MODEL.md D4", "satellite sphere diameter",
                     positive=True)
     dD_over_D: tuple = _p((0.0, 0.0, 0.0), "-", S6 + " (perturbed case uses 0.1)",
-                          "static asymmetry: centre-of-mass offset from the sphere centre over D", vec=3, nonneg=True)
+                          "static asymmetry: centre-of-mass offset from the sphere centre over D", vec=Shape.TRIPLE, nonneg=True)
     cm_offset_dir: tuple = _p(((0.0, 1.0, 0.0), (0.0, 1.0, 0.0), (0.0, 1.0, 0.0)), "-",
                               "our choice (paper gives no direction): body +y; normalised on use",
-                              "direction of the centre-of-mass offset in each satellite's body axes", vec=33)
+                              "direction of the centre-of-mass offset in each satellite's body axes", vec=Shape.DIRECTIONS)
     inertia_asym: tuple = _p((0.0, 0.0, 0.0), "-", S6 + " (perturbed case uses |Jz-Jy|/Js = 0.1)",
                              "inertial asymmetry |J_z - J_y| / J_s (J_y = J_s(1-a/2), J_z = J_s(1+a/2))",
-                             vec=3, nonneg=True)
+                             vec=Shape.TRIPLE, nonneg=True)
     # --- run control --------------------------------------------------------------------------
     t_end_s: float = _p(2000.0, "s", "our choice: > t99 of the nominal program plus several tension "
                         "oscillation periods, so that the settled formation is seen (>= 1500 s)", "end time of the simulation", positive=True)
@@ -241,13 +254,13 @@ def _coerce(key: str, value: Any, origin: str):
         if md["nonneg"] and value < 0:
             raise CaseError(f"{origin}: {key}: must be >= 0, got {value!r}")
         return int(value)
-    if vec == 0:
+    if vec == Shape.SCALAR:
         return num(value)
-    if vec == 3:
+    if vec == Shape.TRIPLE:
         if not isinstance(value, (list, tuple)) or len(value) != 3:
             raise CaseError(f"{origin}: {key}: expected a list of 3 numbers ({md['unit']}), got {value!r}")
         return tuple(num(v, f"{key}[{i}]") for i, v in enumerate(value))
-    if vec == 33:
+    if vec == Shape.DIRECTIONS:
         if not isinstance(value, (list, tuple)) or len(value) != 3 or not all(
                 isinstance(r, (list, tuple)) and len(r) == 3 for r in value):
             raise CaseError(f"{origin}: {key}: expected 3 lists of 3 numbers, got {value!r}")
