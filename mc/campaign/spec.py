@@ -67,7 +67,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from mc.model.case import Case, CaseError, builtin_case_names, case_from_dict, load_case
+from mc.model.case import Case, CaseError, Shape, builtin_case_names, case_from_dict, load_case
 from mc.paths import read_input_text
 
 __all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec",
@@ -76,9 +76,9 @@ __all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec",
 _FIELDS = {f.name: f for f in dataclasses.fields(Case)}
 
 VECTOR_FIELDS = ("omega0_radps", "dv_r1_mps", "dv_r3_mps")
+"""Triples that are 3-D vectors (components along axes) rather than one value per satellite."""
 PROGRAM_ONLY_FIELDS = ("p_kgps2", "w_kgps", "T_min_N", "program_case", "name")
 """Case fields that only shape the nominal program (3.1), designed once from the undispersed base."""
-"""Triples that are 3-D vectors (components along axes) rather than one value per satellite."""
 
 UPPER_LIMITS = {"dD_over_D": (0.5, "the centre of mass must stay inside the sphere"),
                 "inertia_asym": (2.0, "J_y = J_s(1 - a/2) must stay > 0")}
@@ -254,11 +254,11 @@ class ParamSpec:
     """The dispersion of one Case field."""
     name: str
     dist: str                                # fixed | normal | uniform | cone | sphere
-    vec: int                                 # 0, 3 or 33 (Case metadata)
+    shape: Shape                             # of the Case field (metadata vec)
     comps: tuple[Dist1, ...] = ()            # normal/uniform: 1 (scalar field) or 3 (triple)
     shared: bool = False                     # triples: one draw for all components
     value: Any = None                        # fixed: the coerced Case value
-    axes: tuple = ()                         # cone/sphere: unit axis (vec 3) or 3 unit axes (vec 33)
+    axes: tuple = ()                         # cone/sphere: unit axis (TRIPLE) or 3 unit axes (DIRECTIONS)
     half_angle_deg: float = 180.0            # cone/sphere (sphere = 180)
     magnitude: Dist1 | None = None           # cone/sphere on a vector field
 
@@ -269,12 +269,12 @@ class ParamSpec:
         if self.dist == "fixed":
             return []
         if self.dist in ("normal", "uniform"):
-            if self.vec == 0:
+            if self.shape == Shape.SCALAR:
                 return [(n, n)] if self.comps[0].random else []
             if self.shared:
                 return [(n, n)] if any(c.random for c in self.comps) else []
             return [(f"{n}_{i + 1}", f"{n}_{i + 1}") for i, c in enumerate(self.comps) if c.random]
-        if self.vec == 3:
+        if self.shape == Shape.TRIPLE:
             cols = [(f"{n}:mag", n)] if self.magnitude is not None and self.magnitude.random else []
             return cols + [(f"{n}:cos", n), (f"{n}:psi", n)]
         sats = [""] if self.shared else [f"_{i + 1}" for i in range(3)]
@@ -284,9 +284,9 @@ class ParamSpec:
         """Names of the sampled-input columns (the Case values) this parameter produces."""
         if self.dist == "fixed":
             return []
-        if self.vec == 0:
+        if self.shape == Shape.SCALAR:
             return [self.name]
-        if self.vec == 3:
+        if self.shape == Shape.TRIPLE:
             return [f"{self.name}_{i + 1}" for i in range(3)]
         return [f"{self.name}_{s + 1}_{c}" for s in range(3) for c in "xyz"]
 
@@ -294,7 +294,7 @@ class ParamSpec:
         """Map design columns U (n, len(unit_columns)) to the Case values (n, len(out_columns))."""
         n = U.shape[0]
         if self.dist in ("normal", "uniform"):
-            if self.vec == 0:
+            if self.shape == Shape.SCALAR:
                 return self.comps[0].ppf(U[:, 0] if U.shape[1] else np.full(n, 0.5))[:, None]
             out = np.empty((n, 3))
             j = 0
@@ -308,7 +308,7 @@ class ParamSpec:
                     u = np.full(n, 0.5)
                 out[:, i] = c.ppf(u)
             return out
-        if self.vec == 3:
+        if self.shape == Shape.TRIPLE:
             j = 0
             if self.magnitude is not None and self.magnitude.random:
                 mag = self.magnitude.ppf(U[:, 0])
@@ -326,9 +326,9 @@ class ParamSpec:
     def support(self) -> list[tuple[float, float]]:
         """Per-component (min, max) of the drawable values (used for the range checks)."""
         if self.dist == "fixed":
-            if self.vec == 0:
+            if self.shape == Shape.SCALAR:
                 return [(float(self.value),) * 2]
-            if self.vec == 3:
+            if self.shape == Shape.TRIPLE:
                 return [(float(v), float(v)) for v in self.value]
             return []
         if self.dist in ("normal", "uniform"):
@@ -341,14 +341,14 @@ class ParamSpec:
             d["value"] = self.value
         elif self.dist in ("normal", "uniform"):
             d["components"] = [c.to_dict() for c in self.comps]
-            if self.vec:
+            if self.shape != Shape.SCALAR:
                 d["shared"] = self.shared
         else:
             d["axes"] = self.axes
             d["half_angle_deg"] = self.half_angle_deg
             if self.magnitude is not None:
                 d["magnitude"] = self.magnitude.to_dict()
-            if self.vec == 33:
+            if self.shape == Shape.DIRECTIONS:
                 d["shared"] = self.shared
         return d
 
@@ -457,7 +457,22 @@ def _parse_magnitude(raw, base_mag: float, where: str) -> Dist1:
     return d
 
 
+@dataclass(frozen=True)
+class _ParamTable:
+    """One ``[params.X]`` table with what every parser of a distribution kind needs."""
+    name: str
+    kind: str                   # the distribution kind, aliases resolved
+    table: dict                 # the table as written
+    where: str                  # error prefix "<file>: params.<name>"
+    md: Any                     # the Case field's metadata
+    shape: Shape
+    base_val: Any               # the base case's value of the field
+    shared: bool                # triples: one draw for all components
+    flag_keys: frozenset        # shared / per_satellite where allowed (triples)
+
+
 def _parse_param(name: str, table, base: Case, origin: str) -> ParamSpec:
+    """The :class:`ParamSpec` of ``[params.<name>]``, by the parser of its distribution kind."""
     where = f"{origin}: params.{name}"
     if name not in _FIELDS:
         raise SpecError(f"{where}: unknown parameter (see `mc params`)")
@@ -467,7 +482,7 @@ def _parse_param(name: str, table, base: Case, origin: str) -> ParamSpec:
     if not isinstance(table, dict):
         raise SpecError(f"{where}: expected a table with a dist key, got {table!r}")
     md = _FIELDS[name].metadata
-    vec, kind_t = md["vec"], md["kind"]
+    shape, kind_t = Shape(md["vec"]), md["kind"]
     raw_kind = table.get("dist")
     if raw_kind is None:
         raise SpecError(f"{where}.dist: missing (one of {', '.join(DIST_KINDS)})")
@@ -476,106 +491,129 @@ def _parse_param(name: str, table, base: Case, origin: str) -> ParamSpec:
         raise SpecError(f"{where}.dist: unknown distribution {raw_kind!r} (one of {', '.join(DIST_KINDS)})")
     if kind_t is not float and kind != "fixed":
         raise SpecError(f"{where}.dist: {name} is a {kind_t.__name__}; only dist = \"fixed\" is allowed")
-    base_val = getattr(base, name)
+    shared, flag_keys = _shared_flag(table, shape, where)
+    p = _ParamTable(name=name, kind=kind, table=table, where=where, md=md, shape=shape,
+                    base_val=getattr(base, name), shared=shared, flag_keys=flag_keys)
+    return _PARSERS[kind](p)
 
-    # -- shared / per_satellite flag (triples only) --------------------------------------------
-    shared = False
-    flag_keys = set()
-    if vec in (3, 33):
-        flag_keys = {"shared", "per_satellite"}
-        if "shared" in table and not isinstance(table["shared"], bool):
-            raise SpecError(f"{where}.shared: expected true or false")
-        if "per_satellite" in table and not isinstance(table["per_satellite"], bool):
-            raise SpecError(f"{where}.per_satellite: expected true or false")
-        shared = bool(table.get("shared", False))
-        if "per_satellite" in table:
-            if "shared" in table and table["per_satellite"] == shared:
-                raise SpecError(f"{where}.per_satellite: contradicts shared")
-            shared = not table["per_satellite"]
 
-    if kind == "fixed":
-        _check_keys(table, {"dist", "value"} | flag_keys, where)
-        if "value" not in table:
-            raise SpecError(f"{where}.value: fixed needs a value")
-        return ParamSpec(name, "fixed", vec, value=table["value"])  # coerced in parse_spec
+def _shared_flag(table: dict, shape: Shape, where: str) -> tuple[bool, frozenset]:
+    """(shared, the flag keys allowed): ``shared`` / ``per_satellite`` of a triple (False for a scalar)."""
+    if shape not in (Shape.TRIPLE, Shape.DIRECTIONS):
+        return False, frozenset()
+    if "shared" in table and not isinstance(table["shared"], bool):
+        raise SpecError(f"{where}.shared: expected true or false")
+    if "per_satellite" in table and not isinstance(table["per_satellite"], bool):
+        raise SpecError(f"{where}.per_satellite: expected true or false")
+    shared = bool(table.get("shared", False))
+    if "per_satellite" in table:
+        if "shared" in table and table["per_satellite"] == shared:
+            raise SpecError(f"{where}.per_satellite: contradicts shared")
+        shared = not table["per_satellite"]
+    return shared, frozenset({"shared", "per_satellite"})
 
-    if kind in ("normal", "uniform"):
-        keys = _KEYS_1D[kind]
-        _check_keys(table, keys | {"dist"} | flag_keys, where)
-        ncomp = 1 if vec == 0 else 3
-        if vec == 33:
-            raise SpecError(f"{where}.dist: {name} is a set of directions; use sphere, cone or fixed")
-        tabs = _component_tables(table, keys, ncomp, where)
-        bases = [float(base_val)] if vec == 0 else [float(x) for x in base_val]
-        comps = [_parse_1d(kind, t, b, where) for t, b in zip(tabs, bases)]
-        p = ParamSpec(name, kind, vec, comps=tuple(comps), shared=shared)
-        _check_range(p, md, where)
-        return p
 
-    # cone / sphere
-    if vec == 0 or (vec == 3 and name not in VECTOR_FIELDS):
-        what = "a scalar" if vec == 0 else "a per-satellite triple"
-        raise SpecError(f"{where}.dist: {name} is {what}; {kind} applies to vectors "
+def _parse_fixed(p: _ParamTable) -> ParamSpec:
+    """``dist = "fixed"``: the value, coerced to the Case field's type in :func:`parse_spec`."""
+    _check_keys(p.table, {"dist", "value"} | p.flag_keys, p.where)
+    if "value" not in p.table:
+        raise SpecError(f"{p.where}.value: fixed needs a value")
+    return ParamSpec(p.name, "fixed", p.shape, value=p.table["value"])
+
+
+def _parse_per_component(p: _ParamTable) -> ParamSpec:
+    """``normal`` / ``uniform``: one 1-D distribution per component (1 for a scalar, 3 for a triple)."""
+    keys = _KEYS_1D[p.kind]
+    _check_keys(p.table, keys | {"dist"} | p.flag_keys, p.where)
+    ncomp = 1 if p.shape == Shape.SCALAR else 3
+    if p.shape == Shape.DIRECTIONS:
+        raise SpecError(f"{p.where}.dist: {p.name} is a set of directions; use sphere, cone or fixed")
+    tabs = _component_tables(p.table, keys, ncomp, p.where)
+    bases = [float(p.base_val)] if p.shape == Shape.SCALAR else [float(x) for x in p.base_val]
+    comps = [_parse_1d(p.kind, t, b, p.where) for t, b in zip(tabs, bases)]
+    spec = ParamSpec(p.name, p.kind, p.shape, comps=tuple(comps), shared=p.shared)
+    _check_range(spec, p.md, p.where)
+    return spec
+
+
+def _axis_of(v, where: str) -> tuple[float, float, float]:
+    """A unit axis from a list of 3 numbers (non-zero)."""
+    if not (isinstance(v, list) and len(v) == 3 and all(_num(x) for x in v)):
+        raise SpecError(f"{where}: expected a list of 3 numbers, got {v!r}")
+    if float(np.linalg.norm(np.asarray(v, dtype=float))) < 1e-12:
+        raise SpecError(f"{where}: axis must be non-zero")
+    return _unit(v)
+
+
+def _parse_direction(p: _ParamTable) -> ParamSpec:
+    """``cone`` / ``sphere``: a 3-D vector field (magnitude and direction) or per-satellite directions."""
+    if p.shape == Shape.SCALAR or (p.shape == Shape.TRIPLE and p.name not in VECTOR_FIELDS):
+        what = "a scalar" if p.shape == Shape.SCALAR else "a per-satellite triple"
+        raise SpecError(f"{p.where}.dist: {p.name} is {what}; {p.kind} applies to vectors "
                         f"({', '.join(VECTOR_FIELDS)}) and cm_offset_dir")
-    allowed = {"dist"} | flag_keys
-    if kind == "cone":
+    allowed = {"dist"} | p.flag_keys
+    if p.kind == "cone":
         allowed |= {"axis", "half_angle_deg"}
-    if vec == 3:
+    if p.shape == Shape.TRIPLE:
         allowed |= {"magnitude"}
         allowed -= {"shared", "per_satellite"}
-    _check_keys(table, allowed, where)
-    if kind == "cone":
-        if "half_angle_deg" not in table:
-            raise SpecError(f"{where}.half_angle_deg: cone needs a half-angle (deg)")
-        ha = table["half_angle_deg"]
+    _check_keys(p.table, allowed, p.where)
+    ha = 180.0
+    if p.kind == "cone":
+        if "half_angle_deg" not in p.table:
+            raise SpecError(f"{p.where}.half_angle_deg: cone needs a half-angle (deg)")
+        ha = p.table["half_angle_deg"]
         if not _num(ha) or not 0.0 < float(ha) <= 180.0:
-            raise SpecError(f"{where}.half_angle_deg: expected a number in (0, 180], got {ha!r}")
+            raise SpecError(f"{p.where}.half_angle_deg: expected a number in (0, 180], got {ha!r}")
         ha = float(ha)
+    if p.shape == Shape.TRIPLE:
+        return _parse_vector_direction(p, ha)
+    return _parse_satellite_directions(p, ha)
+
+
+def _parse_vector_direction(p: _ParamTable, half_angle_deg: float) -> ParamSpec:
+    """A 3-D vector field: the axis (default the base direction) and the magnitude (default fixed |base|)."""
+    base_vec = np.asarray(p.base_val, dtype=float)
+    base_mag = float(np.linalg.norm(base_vec))
+    if "axis" in p.table:
+        axes = _axis_of(p.table["axis"], f"{p.where}.axis")
+    elif base_mag > 0:
+        axes = _unit(base_vec)
+    elif p.kind == "sphere":
+        axes = (0.0, 0.0, 1.0)
     else:
-        ha = 180.0
+        raise SpecError(f"{p.where}.axis: the base value is zero, so the cone needs an explicit axis")
+    if "magnitude" in p.table:
+        mag = _parse_magnitude(p.table["magnitude"], base_mag, f"{p.where}.magnitude")
+    else:
+        mag = Dist1("fixed", mean=base_mag)
+    return ParamSpec(p.name, p.kind, p.shape, axes=axes, half_angle_deg=half_angle_deg, magnitude=mag)
 
-    def axis_of(v, w):
-        if not (isinstance(v, list) and len(v) == 3 and all(_num(x) for x in v)):
-            raise SpecError(f"{w}: expected a list of 3 numbers, got {v!r}")
-        if float(np.linalg.norm(np.asarray(v, dtype=float))) < 1e-12:
-            raise SpecError(f"{w}: axis must be non-zero")
-        return _unit(v)
 
-    if vec == 3:
-        base_vec = np.asarray(base_val, dtype=float)
-        base_mag = float(np.linalg.norm(base_vec))
-        if "axis" in table:
-            axes = axis_of(table["axis"], f"{where}.axis")
-        elif base_mag > 0:
-            axes = _unit(base_vec)
-        elif kind == "sphere":
-            axes = (0.0, 0.0, 1.0)
-        else:
-            raise SpecError(f"{where}.axis: the base value is zero, so the cone needs an explicit axis")
-        if "magnitude" in table:
-            mag = _parse_magnitude(table["magnitude"], base_mag, f"{where}.magnitude")
-        else:
-            mag = Dist1("fixed", mean=base_mag)
-        return ParamSpec(name, kind, vec, axes=axes, half_angle_deg=ha, magnitude=mag)
-
-    # vec 33: directions per satellite
-    if "axis" in table:
-        v = table["axis"]
+def _parse_satellite_directions(p: _ParamTable, half_angle_deg: float) -> ParamSpec:
+    """Directions per satellite: one axis for all, 3 axes, or the base directions."""
+    if "axis" in p.table:
+        v = p.table["axis"]
         if isinstance(v, list) and len(v) == 3 and all(isinstance(r, list) for r in v):
-            axes = tuple(axis_of(r, f"{where}.axis[{i}]") for i, r in enumerate(v))
+            axes = tuple(_axis_of(r, f"{p.where}.axis[{i}]") for i, r in enumerate(v))
         else:
-            a = axis_of(v, f"{where}.axis")
+            a = _axis_of(v, f"{p.where}.axis")
             axes = (a, a, a)
     else:
-        axes = tuple(_unit(r) for r in base_val)
-    if shared and len(set(axes)) > 1:
-        raise SpecError(f"{where}.shared: one shared direction needs one axis for all satellites")
-    return ParamSpec(name, kind, vec, shared=shared, axes=axes, half_angle_deg=ha)
+        axes = tuple(_unit(r) for r in p.base_val)
+    if p.shared and len(set(axes)) > 1:
+        raise SpecError(f"{p.where}.shared: one shared direction needs one axis for all satellites")
+    return ParamSpec(p.name, p.kind, p.shape, shared=p.shared, axes=axes, half_angle_deg=half_angle_deg)
+
+
+_PARSERS = {"fixed": _parse_fixed, "normal": _parse_per_component, "uniform": _parse_per_component,
+            "cone": _parse_direction, "sphere": _parse_direction}
+"""The parser of each distribution kind (:data:`DIST_KINDS`)."""
 
 
 def _check_range(p: ParamSpec, md, where: str) -> None:
     for i, (lo, hi) in enumerate(p.support()):
-        c = "" if p.vec == 0 else f", component {i + 1}"
+        c = "" if p.shape == Shape.SCALAR else f", component {i + 1}"
         if md["positive"] and lo <= 0:
             raise SpecError(f"{where}: can be drawn <= 0 (min {lo}{c}) but {p.name} must be > 0 "
                             f"({md['unit']}); truncate with low > 0")
@@ -730,8 +768,8 @@ def _check_whole(spec: Spec) -> None:
 def _values_to_case(p: ParamSpec, vals) -> Any:
     """Case value of parameter p from its out_columns values (floats)."""
     vals = [float(v) for v in vals]
-    if p.vec == 0:
+    if p.shape == Shape.SCALAR:
         return vals[0]
-    if p.vec == 3:
+    if p.shape == Shape.TRIPLE:
         return tuple(vals)
     return tuple(tuple(vals[3 * s:3 * s + 3]) for s in range(3))

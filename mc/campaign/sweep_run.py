@@ -68,7 +68,7 @@ from pathlib import Path
 import numpy as np
 
 from mc.errors import reject_unknown_keys
-from mc.model.case import Case, CaseError, case_from_dict
+from mc.model.case import Case, CaseError, Shape, case_from_dict
 from mc.paths import check_output_dir, make_dirs, read_input_text, write_json_atomic
 
 from . import dataset_store as ds
@@ -215,7 +215,7 @@ def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[
         if name in _FORBIDDEN:
             raise SweepError(f"{w}: not a design parameter")
         md = fields[name].metadata
-        if md["kind"] not in (float, int) or md["vec"] not in (0, 3):
+        if md["kind"] not in (float, int) or md["vec"] not in (Shape.SCALAR, Shape.TRIPLE):
             raise SweepError(f"{w}: only numeric scalar or per-satellite fields can be swept")
         if not isinstance(params[name], dict):
             raise SweepError(f"{w}: expected a table with values = [...] (grid) or low/high (lhs, sobol)")
@@ -434,7 +434,7 @@ def _make_point(i: int, row: dict, names, fields: dict, base: Case, origin: str,
     on all three satellites)."""
     vals = {}
     for name, v in row.items():
-        if fields[name].metadata["vec"] == 3 and not isinstance(v, list):
+        if fields[name].metadata["vec"] == Shape.TRIPLE and not isinstance(v, list):
             v = [v, v, v]
         vals[name] = v
     try:
@@ -504,6 +504,31 @@ def _write_manifest(obj: dict, path: Path) -> None:
     write_json_atomic(obj, path, default=ds._json_default)
 
 
+def _old_sweep_manifest(out: Path, ident: str, resume: bool) -> dict | None:
+    """The manifest of the sweep in ``out`` (None: a new sweep); refuses what may not be touched."""
+    mpath = out / SWEEP_MANIFEST
+    old = None
+    if mpath.exists():
+        try:
+            old = json.loads(mpath.read_text())
+        except (OSError, ValueError) as exc:
+            raise CampaignError(f"{mpath}: unreadable sweep manifest: {exc}") from None
+        if not resume:
+            raise CampaignError(f"{out}: already holds a sweep; pass --resume to continue it, or another --out")
+        if old.get("identity") != ident:
+            raise CampaignError(f"{out}: the sweep file differs from the one this sweep was made with "
+                                f"(points, spec, n, seed or design changed); refusing to mix; use another --out")
+    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise CampaignError(f"{out}: exists and is not a sweep (no {SWEEP_MANIFEST}); choose another --out")
+    return old
+
+
+def _point_options(sweep: Sweep, jobs: int, backend: str, run_budget) -> CampaignOptions:
+    """The campaign options of every design point (each resumed where it stopped)."""
+    return CampaignOptions(seed=sweep.seed, design=sweep.dispersion_design, jobs=jobs, backend=backend, resume=True,
+                           chunk_size=sweep.chunk_size, history=sweep.history, run_budget=run_budget)
+
+
 def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", resume: bool = True,
               runner=None, progress=None, run_budget=None, nominal=None, stop_for=None) -> dict:
     """Run (or resume) every design point's campaign under ``out_dir``; returns the sweep manifest.
@@ -523,19 +548,7 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
     out = check_output_dir(out_dir)
     mpath = out / SWEEP_MANIFEST
     ident = sweep.identity()
-    old = None
-    if mpath.exists():
-        try:
-            old = json.loads(mpath.read_text())
-        except (OSError, ValueError) as exc:
-            raise CampaignError(f"{mpath}: unreadable sweep manifest: {exc}") from None
-        if not resume:
-            raise CampaignError(f"{out}: already holds a sweep; pass --resume to continue it, or another --out")
-        if old.get("identity") != ident:
-            raise CampaignError(f"{out}: the sweep file differs from the one this sweep was made with "
-                                f"(points, spec, n, seed or design changed); refusing to mix; use another --out")
-    elif out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise CampaignError(f"{out}: exists and is not a sweep (no {SWEEP_MANIFEST}); choose another --out")
+    old = _old_sweep_manifest(out, ident, resume)
     nominal = nominal or _nominal_summary
     make_dirs(out / POINTS_DIR)
     prov, versions = ds.git_revision(), ds.software_versions()
@@ -576,11 +589,8 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
         if progress != "none":
             print(f"[mc sweep] point {p.index + 1}/{len(points)} {rec['label']}", file=sys.stderr)
         stop, state = stop_for(sweep, p, rec["nominal"]) if sweep.until_decided else (None, None)
-        options = CampaignOptions(seed=sweep.seed, design=sweep.dispersion_design, jobs=jobs, backend=backend,
-                                  resume=True, chunk_size=sweep.chunk_size, history=sweep.history,
-                                  run_budget=run_budget)
-        res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], options, runner=runner,
-                           progress=progress, stop=stop)
+        res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], _point_options(sweep, jobs, backend, run_budget),
+                           runner=runner, progress=progress, stop=stop)
         rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
         finished = (res.complete or res.stopped) and not res.interrupted
         rec["status"] = "complete" if finished else "incomplete"
