@@ -10,6 +10,7 @@ import shlex
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -572,65 +573,196 @@ REPORT_MANIFEST = ".mc-report.json"
 """The report's own manifest in its --out folder: the files it wrote (name -> sha256)."""
 
 
-def make_report(campaign_dir, out_dir, requirements_path=None, **kw) -> ReportResult:
-    """Write ``out_dir/index.html`` and its PNGs.  Raises :class:`mc.errors.McError` for bad input.
+def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, max_failure_rate: float = 0.01,
+                confidence: float = 0.95, n_boot: int | None = None, memory_budget_mb: float = 512.0,
+                n_worst: int = 10, campaign_arg: str | None = None, log=None,
+                allow_incomplete: bool = False) -> ReportResult:
+    """Write ``out_dir/index.html`` and its PNGs.
 
     The --out folder belongs to the report (:class:`mc.paths.OwnedDir`): it must be new, empty, or
     hold an earlier report's manifest.  The new files are written into a staging folder and moved in
     only when the report is complete; the earlier report's files that are not written again are
     deleted, and nothing that the report's manifest does not list is ever deleted or replaced.  A
     failed report leaves the earlier one intact, and no new folder behind.
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder (``runs/NAME``).
+    out_dir : str or Path
+        The report's folder (``reports/NAME``).
+    requirements_path : str or Path, optional
+        Requirements TOML (default ``pipelines/requirements.toml``).
+    nominal : str or Path, optional
+        A nominal history parquet (run_id -1) to overlay (default: the campaign's ``nominal.parquet``).
+    max_failure_rate : float
+        Allowed failure rate of the verdict (0..1).
+    confidence : float
+        Confidence of the verdict's Clopper-Pearson bound and of the intervals (0..1).
+    n_boot : int, optional
+        Bootstrap resamples of the sensitivity intervals (default 200).
+    memory_budget_mb : float
+        Memory budget of the streamed envelopes in MiB.
+    n_worst : int
+        Rows of the worst-runs table.
+    campaign_arg : str, optional
+        The campaign as the user named it, for the printed ``mc rerun`` commands (default ``campaign_dir``).
+    log : callable, optional
+        ``log(str)`` for progress lines (default: this module's logger, level INFO).
+    allow_incomplete : bool
+        Judge an incomplete campaign on the runs done (without it such a verdict is never PASS).
+
+    Returns
+    -------
+    ReportResult
+        The index file, the figures, the check result, the notes and the wall time in s.
+
+    Raises
+    ------
+    mc.errors.McError
+        Bad input (one line); nothing is written.
     """
     owned = OwnedDir(out_dir, REPORT_MANIFEST, owner="mc report")
     owned.check()                                   # before any work, and before anything is created:
-    load_requirements(kw.get("requirements_path", requirements_path))   # bad inputs leave --out untouched
+    load_requirements(requirements_path)            # bad inputs leave --out untouched
     load_campaign(campaign_dir)
+    args = _ReportArgs(nominal=nominal, max_failure_rate=max_failure_rate, confidence=confidence, n_boot=n_boot,
+                       memory_budget_mb=memory_budget_mb, n_worst=n_worst, campaign_arg=campaign_arg, log=log,
+                       allow_incomplete=allow_incomplete)
     with owned as stage:
-        return _render_report(campaign_dir, Path(out_dir), stage, requirements_path, **kw)
+        return _render_report(campaign_dir, Path(out_dir), stage, requirements_path, args)
 
 
-def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None, *, nominal=None,
-                   max_failure_rate: float = 0.01, confidence: float = 0.95,
-                   n_boot: int | None = None, memory_budget_mb: float = 512.0, n_worst: int = 10,
-                   campaign_arg: str | None = None, log=None, allow_incomplete: bool = False) -> ReportResult:
+@dataclass(frozen=True)
+class _ReportArgs:
+    """The keyword options of :func:`make_report` (see there)."""
+
+    nominal: Any = None
+    max_failure_rate: float = 0.01
+    confidence: float = 0.95
+    n_boot: int | None = None
+    memory_budget_mb: float = 512.0
+    n_worst: int = 10
+    campaign_arg: str | None = None
+    log: Any = None
+    allow_incomplete: bool = False
+
+
+@dataclass(frozen=True)
+class _Report:
+    """What every section of one report reads; ``notes`` grows as sections fail or say something."""
+
+    camp: Campaign
+    reqs: Requirements
+    res: CheckResult
+    stage: Path                  # where the files are written
+    out: Path                    # their final folder
+    arg: str                     # the campaign as named in the rerun commands
+    max_failure_rate: float
+    confidence: float
+    n_boot: int
+    notes: list
+    spec: Any = None
+    units: dict = field(default_factory=dict)
+
+    def figs(self, what: str, fn, *a, **kw) -> list:
+        """``fn(*a, **kw)``, the figures it drew; one broken figure must not lose the whole report."""
+        from . import plots
+        try:
+            return fn(*a, **kw)
+        except Exception as exc:  # noqa: BLE001
+            self.notes.append(f"figure {what} failed: {type(exc).__name__}: {exc}".splitlines()[0])
+            plots.plt.close("all")
+            return []
+
+
+@dataclass
+class _Figures:
+    """The report's figures (lists of (file, caption)) and what was found drawing them."""
+
+    env: list
+    hist: list
+    inputs: list
+    effects: list
+    flat: list                   # outputs with one value in every run (no histogram)
+    drv: Any = None              # drivers (None: not computed)
+    drivers: list = field(default_factory=list)
+    sens: list = field(default_factory=list)
+    scatter: list = field(default_factory=list)
+
+    @property
+    def prcc_ok(self) -> bool:
+        return self.drv.prcc_ok if self.drv is not None else True
+
+    def images(self) -> list:
+        return [f for f, _ in self.env + self.hist + self.inputs + self.effects + self.drivers + self.sens
+                + self.scatter]
+
+
+def _render_report(campaign_dir, out: Path, stage: Path, requirements_path, a: _ReportArgs) -> ReportResult:
     """The report's files, written into ``stage`` (their final folder is ``out``)."""
-    from . import plots
-    from .check import WHOLE_RUN_OF
-    from .requirements import MARGIN_NORMALISATION
-    from .sensitivity import DEFAULT_N_BOOT, effect_sizes, regime_prediction, sensitivity
-    from .stats import Convergence, cp_coverage
+    from .sensitivity import DEFAULT_N_BOOT
 
-    n_boot = DEFAULT_N_BOOT if n_boot is None else n_boot
     t0 = time.perf_counter()
-    log = log or logging.getLogger(__name__).info
+    log = a.log or logging.getLogger(__name__).info
     reqs = load_requirements(requirements_path)
     camp = load_campaign(campaign_dir)
-    notes = []
-    res = evaluate(camp, reqs, max_failure_rate, confidence, allow_incomplete=allow_incomplete)
+    res = evaluate(camp, reqs, a.max_failure_rate, a.confidence, allow_incomplete=a.allow_incomplete)
     if res.incomplete:
         log(incomplete_banner(res))
-    worst, what = worst_runs(camp, reqs, n_worst, res)
-    arg = campaign_arg or str(campaign_dir)
+    worst, what = worst_runs(camp, reqs, a.n_worst, res)
+    arg = a.campaign_arg or str(campaign_dir)
     rerun = {int(r): (f"mc rerun {shlex.quote(arg)} --run {int(r)} "
                       f"--out {shlex.quote(str(out / f'rerun-{int(r)}.parquet'))}") for r in camp.summary["run_id"]}
     phases = {"load+check": time.perf_counter() - t0}
     tp = time.perf_counter()
     spec = _spec_of(camp)
-    units = spec.input_units() if spec is not None else {}
+    r = _Report(camp=camp, reqs=reqs, res=res, stage=stage, out=out, arg=arg, max_failure_rate=a.max_failure_rate,
+                confidence=a.confidence, n_boot=DEFAULT_N_BOOT if a.n_boot is None else a.n_boot, notes=[],
+                spec=spec, units=spec.input_units() if spec is not None else {})
+    sens, effects, regime = _analyse(r)
+    phases["sensitivity"], tp = time.perf_counter() - tp, time.perf_counter()
+    envs, nom_note, ok_worst, failed_ids = _envelopes(r, a.nominal, a.memory_budget_mb)
+    phases["nominal+envelopes"], tp = time.perf_counter() - tp, time.perf_counter()
+    f = _output_figures(r, envs, ok_worst, failed_ids, effects)
+    _driver_figures(r, f, sens)
+    phases["figures"], tp = time.perf_counter() - tp, time.perf_counter()
+    coverage, conv_figs = _statistics(r)
+    phases["statistics"] = time.perf_counter() - tp
+    images = f.images() + [x for x, _ in conv_figs]
+    doc = (_head_html(r, rerun, worst, what) + _body_html(r, f, nom_note, regime, sens, effects)
+           + _tail_html(r, coverage, conv_figs))
+    index = out / "index.html"
+    (stage / "index.html").write_text(doc, encoding="utf-8")
+    wall = time.perf_counter() - t0
+    log(f"wrote {index} ({len(images)} figures, {wall:.1f} s: "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items()) + f"); verdict {res.verdict}")
+    return ReportResult(index=index, images=images, check=res, notes=r.notes, wall_s=wall)
+
+
+def _analyse(r: _Report) -> tuple:
+    """(sensitivity, effect sizes, regime prediction) of the campaign; a failure becomes a note."""
+    from .sensitivity import effect_sizes, regime_prediction, sensitivity
     try:
-        sens = sensitivity(camp, n_boot=n_boot, confidence=confidence)
+        sens = sensitivity(r.camp, n_boot=r.n_boot, confidence=r.confidence)
     except Exception as exc:  # noqa: BLE001 - report what we can
-        sens, _ = None, notes.append(f"sensitivity failed: {exc}")
+        sens, _ = None, r.notes.append(f"sensitivity failed: {exc}")
     try:
-        effects = effect_sizes(camp, confidence=confidence)
-        regime = regime_prediction(camp)
+        effects = effect_sizes(r.camp, confidence=r.confidence)
+        regime = regime_prediction(r.camp)
     except Exception as exc:  # noqa: BLE001
         effects, regime = {}, None
-        notes.append(f"effect sizes failed: {type(exc).__name__}: {exc}".splitlines()[0])
-    phases["sensitivity"], tp = time.perf_counter() - tp, time.perf_counter()
+        r.notes.append(f"effect sizes failed: {type(exc).__name__}: {exc}".splitlines()[0])
+    return sens, effects, regime
+
+
+def _envelopes(r: _Report, nominal, memory_budget_mb: float) -> tuple:
+    """(envelopes, the nominal's note, the worst completed runs traced, the failed runs' ids)."""
+    from . import plots
+    camp = r.camp
     nom_df, nom_note = load_nominal(nominal, camp)
-    notes.append(nom_note)
-    mm, _ = res.min_margin        # the worst completed runs (smallest margin over all criteria) get traces
+    r.notes.append(nom_note)
+    mm, _ = r.res.min_margin      # the worst completed runs (smallest margin over all criteria) get traces
     okm = np.where(camp.ok & np.isfinite(mm), mm, np.inf)
     pick = np.argsort(okm, kind="stable")[:plots.MAX_WORST_TRACES]
     ok_worst = [int(camp.summary["run_id"].iloc[i]) for i in pick if np.isfinite(okm[i])]
@@ -638,75 +770,82 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path=None,
     envs = compute_envelopes(camp, highlight_ids=np.asarray(ok_worst, np.int64), nominal=nom_df,
                              memory_budget_mb=memory_budget_mb, max_failed_traces=plots.MAX_WORST_TRACES)
     if not envs:
-        notes.append("no histories: envelopes skipped")
-    phases["nominal+envelopes"], tp = time.perf_counter() - tp, time.perf_counter()
-    w_orb = camp.omega_orb()
+        r.notes.append("no histories: envelopes skipped")
+    return envs, nom_note, ok_worst, failed_ids
 
-    def figs(what, fn, *a, **kw):  # one broken figure must not lose the whole report
-        try:
-            return fn(*a, **kw)
-        except Exception as exc:  # noqa: BLE001
-            notes.append(f"figure {what} failed: {type(exc).__name__}: {exc}".splitlines()[0])
-            plots.plt.close("all")
-            return []
 
+def _output_figures(r: _Report, envs, ok_worst: list, failed_ids, effects) -> _Figures:
+    """Envelopes, histograms and ECDFs of the outputs, the inputs' histograms and the effect sizes."""
+    from . import plots
+    from .check import WHOLE_RUN_OF
+    camp = r.camp
     ts_col = pd.to_numeric(camp.summary.get("t_settle_s", pd.Series(dtype=float)), errors="coerce")
     t_settle = float(ts_col.median()) if ts_col.notna().any() else None
     base = camp.manifest.get("base_case") if isinstance(camp.manifest.get("base_case"), dict) else {}
     t_min = base.get("T_min_N") if isinstance(base.get("T_min_N"), (int, float)) else None
     nom_summary = (camp.manifest.get("nominal") or {}).get("summary") if isinstance(camp.manifest.get("nominal"), dict) else None
-    env_figs = figs("envelopes", plots.plot_envelopes, envs, stage, w_orb, failed_ids=failed_ids,
-                    worst_ids=ok_worst, reqs=reqs, t_settle=t_settle, t_min=t_min)
+    env_figs = r.figs("envelopes", plots.plot_envelopes, envs, r.stage, camp.omega_orb(), failed_ids=failed_ids,
+                      worst_ids=ok_worst, reqs=r.reqs, t_settle=t_settle, t_min=t_min)
     flat: list[str] = []
     extra = ("tension_max_N", "tension_min_after_deploy_N", "slack_events_total", "stickslip_duration_s",
              "reel_restarts", "omega_final_rel", *(w for w, _ in WHOLE_RUN_OF.values()), "wall_s")
-    hist_figs = figs("histograms", plots.plot_histograms, camp.summary, camp.ok, reqs, stage,
-                     extra=tuple(dict.fromkeys(extra)), nominal=nom_summary, flat=flat, t_min=t_min)
-    input_figs = figs("inputs", plots.plot_inputs, camp.summary, camp.input_columns, units, stage)
-    effect_figs = figs("effects", plots.plot_effects, effects or {}, stage)
-    from .drivers import drivers, drivers_html
+    hist_figs = r.figs("histograms", plots.plot_histograms, camp.summary, camp.ok, r.reqs, r.stage,
+                       extra=tuple(dict.fromkeys(extra)), nominal=nom_summary, flat=flat, t_min=t_min)
+    input_figs = r.figs("inputs", plots.plot_inputs, camp.summary, camp.input_columns, r.units, r.stage)
+    effect_figs = r.figs("effects", plots.plot_effects, effects or {}, r.stage)
+    return _Figures(env=env_figs, hist=hist_figs, inputs=input_figs, effects=effect_figs, flat=flat)
+
+
+def _driver_figures(r: _Report, f: _Figures, sens) -> None:
+    """What drives the results (into ``f``): the drivers, the tornado and Sobol plots, the scatter."""
+    from . import plots
+    from .drivers import drivers
+    camp = r.camp
     try:
-        drv = drivers(camp)
-        drv_figs = figs("drivers", plots.plot_drivers, drv, stage)
+        f.drv = drivers(camp)
+        f.drivers = r.figs("drivers", plots.plot_drivers, f.drv, r.stage)
     except Exception as exc:  # noqa: BLE001 - report what we can
-        drv, drv_figs = None, []
-        notes.append(f"drivers failed: {type(exc).__name__}: {exc}".splitlines()[0])
-    prcc_ok = drv.prcc_ok if drv is not None else True
-    sens_figs, scat_figs = [], []
-    if sens is not None:
-        for o, t in sens.tables.items():
-            sens_figs += figs(f"tornado {o}", plots.plot_tornado, t, o, stage, confidence=confidence,
-                              show_prcc=prcc_ok)
-        for o, t in sens.sobol.items():
-            sens_figs += figs(f"Sobol {o}", plots.plot_sobol, t, o, stage)
-        spin = [c for c in reqs.criteria if "omega_final" in c.columns]
-        bands = spin[0].thresholds() if spin else []
-        passed = np.ones(camp.n, bool)
-        for c in reqs.criteria:
-            passed &= c.passes(camp.summary)
-        scat_figs = figs("scatter", plots.plot_scatter, camp.summary, camp.ok, sens.ranking("omega_final")[:6], stage,
-                         output="omega_final", bands=bands, passed=passed, units=units)
-    phases["figures"], tp = time.perf_counter() - tp, time.perf_counter()
+        f.drv, f.drivers = None, []
+        r.notes.append(f"drivers failed: {type(exc).__name__}: {exc}".splitlines()[0])
+    if sens is None:
+        return
+    for o, t in sens.tables.items():
+        f.sens += r.figs(f"tornado {o}", plots.plot_tornado, t, o, r.stage, confidence=r.confidence,
+                         show_prcc=f.prcc_ok)
+    for o, t in sens.sobol.items():
+        f.sens += r.figs(f"Sobol {o}", plots.plot_sobol, t, o, r.stage)
+    spin = [c for c in r.reqs.criteria if "omega_final" in c.columns]
+    bands = spin[0].thresholds() if spin else []
+    passed = np.ones(camp.n, bool)
+    for c in r.reqs.criteria:
+        passed &= c.passes(camp.summary)
+    f.scatter = r.figs("scatter", plots.plot_scatter, camp.summary, camp.ok, sens.ranking("omega_final")[:6], r.stage,
+                       output="omega_final", bands=bands, passed=passed, units=r.units)
+
+
+def _statistics(r: _Report) -> tuple:
+    """(the simulated Clopper-Pearson coverage of an LHS design or None, the convergence figures)."""
+    from . import plots
+    from .stats import Convergence, cp_coverage
+    camp, res = r.camp, r.res
     coverage = None
     if res.design == "lhs":
-        coverage = cp_coverage(min(camp.n, 5000), "lhs", confidence=confidence,
-                               rates=tuple(sorted({max_failure_rate, 0.5 * max_failure_rate})), reps=300)
+        coverage = cp_coverage(min(camp.n, 5000), "lhs", confidence=r.confidence,
+                               rates=tuple(sorted({r.max_failure_rate, 0.5 * r.max_failure_rate})), reps=300)
     fail_any = np.zeros(camp.n, bool)
-    for c in reqs.criteria:
+    for c in r.reqs.criteria:
         fail_any |= ~c.passes(camp.summary)
-    graded = {r.name: res.margins[r.name].to_numpy(float) for r in res.margin_table if r.graded}
-    conv = Convergence(fail_any, graded, allowed=max_failure_rate, confidence=confidence) if camp.n >= 2 else None
-    conv_figs = figs("convergence", plots.plot_convergence, conv, stage)
-    phases["statistics"] = time.perf_counter() - tp
-    images = [f for f, _ in env_figs + hist_figs + input_figs + effect_figs + drv_figs + sens_figs + scat_figs
-              + conv_figs]
-    tau_note = (f"omega_orb = {w_orb:.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
-                f"tau = omega_orb t on the top axis.")
-    verdict = res.verdict
-    flat_html = ("<p class=small>No histogram (one value in every run):</p><ul class=stat>"
-                 + "".join(f"<li>{E(x)}</li>" for x in flat) + "</ul>") if flat else ""
-    doc = f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>{E(camp.name)}: dispersion report ({verdict})</title>
+    graded = {m.name: res.margins[m.name].to_numpy(float) for m in res.margin_table if m.graded}
+    conv = Convergence(fail_any, graded, allowed=r.max_failure_rate, confidence=r.confidence) if camp.n >= 2 else None
+    return coverage, r.figs("convergence", plots.plot_convergence, conv, r.stage)
+
+
+def _head_html(r: _Report, rerun: dict, worst, what: str) -> str:
+    """From the title to the worst runs: the first screen (verdict, margins), the contents, the details."""
+    from .requirements import MARGIN_NORMALISATION
+    camp, res, reqs = r.camp, r.res, r.reqs
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>{E(camp.name)}: dispersion report ({res.verdict})</title>
 <meta name="viewport" content="width=device-width, initial-scale=1"><style>{CSS}</style></head>
 <body>
 <h1>Dispersion report: {E(camp.name)} <span class=note>({camp.n} runs, design {E(res.design)}, seed {E(str(res.seed))};
@@ -718,40 +857,52 @@ requirements <code>{E(reqs.path)}</code>; <a href="#appendix">provenance</a>)</s
 <p id="margins-def" class=small><b>Margins.</b> {E(MARGIN_NORMALISATION)} Per run in <code>mc check --json</code>
 (<code>margins</code>) and in Python (<code>mc.check(...).margins</code>).</p>
 <h2 id="worst">Worst runs</h2>
-{_worst_html(worst, what, camp, arg, out, reqs)}
-<h2 id="envelopes">Envelopes</h2>
+{_worst_html(worst, what, camp, r.arg, r.out, reqs)}
+"""
+
+
+def _body_html(r: _Report, f: _Figures, nom_note: str, regime, sens, effects) -> str:
+    """The figures' sections: envelopes, outputs, inputs, drivers and sensitivity."""
+    from .drivers import drivers_html
+    camp = r.camp
+    tau_note = (f"omega_orb = {camp.omega_orb():.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
+                f"tau = omega_orb t on the top axis.")
+    flat_html = ("<p class=small>No histogram (one value in every run):</p><ul class=stat>"
+                 + "".join(f"<li>{E(x)}</li>" for x in f.flat) + "</ul>") if f.flat else ""
+    drv = f.drv
+    return f"""<h2 id="envelopes">Envelopes</h2>
 <p class=small>{E(tau_note)} {E(nom_note)}.</p>
-{_figs(env_figs) if env_figs else "<p class=note>no histories in this campaign</p>"}
+{_figs(f.env) if f.env else "<p class=note>no histories in this campaign</p>"}
 <h2 id="histograms">Outputs: histograms and ECDFs</h2>
 <p class=small>Completed runs only; requirement limits red dashed, limits that do not apply to an output red
 dotted, the nominal run's value black dotted.</p>
-{_figs(hist_figs)}
+{_figs(f.hist)}
 {flat_html}
 <h2 id="inputs">Inputs: the dispersions</h2>
-{_dispersion_html(camp, spec, _figs(input_figs))}
-{_figs(effect_figs)}
+{_dispersion_html(camp, r.spec, _figs(f.inputs))}
+{_figs(f.effects)}
 <h2 id="drivers">What drives the results</h2>
 {_regime_html(regime)}
-{drivers_html(drv, _figs(drv_figs), E) if drv is not None else "<p class=note>not computed</p>"}
+{drivers_html(drv, _figs(f.drivers), E) if drv is not None else "<p class=note>not computed</p>"}
 <h2 id="sensitivity">Sensitivity</h2>
-{_sens_html(sens, sens_figs, prcc_ok=prcc_ok, rule=drv.rule if drv is not None else "", effects=effects)}
-{_figs(scat_figs)}
-<h2 id="statistics">Statistics: design, seed, convergence</h2>
-{_stats_html(res, camp, coverage, _figs(conv_figs), spec)}
+{_sens_html(sens, f.sens, prcc_ok=f.prcc_ok, rule=drv.rule if drv is not None else "", effects=effects)}
+{_figs(f.scatter)}
+"""
+
+
+def _tail_html(r: _Report, coverage, conv_figs: list) -> str:
+    """Statistics, reel demand, the provenance appendix and the notes."""
+    camp = r.camp
+    return f"""<h2 id="statistics">Statistics: design, seed, convergence</h2>
+{_stats_html(r.res, camp, coverage, _figs(conv_figs), r.spec)}
 <h2 id="reels">Reel demand</h2>
-{_reel_html(camp, reqs)}
+{_reel_html(camp, r.reqs)}
 <h2 id="appendix">Appendix: provenance</h2>
 <p class=note>tether-mc Monte Carlo campaign of the deployment of the rotating triangular tethered formation.
-Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code> ({n_boot} bootstrap resamples).</p>
+Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code> ({r.n_boot} bootstrap resamples).</p>
 {_identity_html(camp)}
 {_base_case_html(camp)}
 <h2 id="notes">Notes</h2>
-<ul>{''.join(f'<li>{E(n)}</li>' for n in notes)}</ul>
+<ul>{''.join(f'<li>{E(n)}</li>' for n in r.notes)}</ul>
 </body></html>
 """
-    index = out / "index.html"
-    (stage / "index.html").write_text(doc, encoding="utf-8")
-    wall = time.perf_counter() - t0
-    log(f"wrote {index} ({len(images)} figures, {wall:.1f} s: "
-        + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items()) + f"); verdict {verdict}")
-    return ReportResult(index=index, images=images, check=res, notes=notes, wall_s=wall)
