@@ -317,6 +317,22 @@ def load_case(name_or_path: str | Path) -> Case:
     """Load a built-in case by name or a TOML case file by path.
 
     A case file may say ``base = "<builtin name>"`` to start from another case.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A built-in case name (``mc params`` lists the fields; built-in: nominal, paper_table, ...) or the
+        path of a TOML case file.
+
+    Returns
+    -------
+    Case
+        The validated case (SI units throughout).
+
+    Raises
+    ------
+    CaseError
+        One line ``<file>: <key>: <reason>`` (an unknown name lists the built-in cases).
     """
     s = str(name_or_path)
     p = Path(s)

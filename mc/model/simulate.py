@@ -244,11 +244,29 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
              full: bool = False, t_settle_s: float | None = None) -> SimResult:
     """Simulate one deployment (eqs 4.1-4.10, 5.1-5.4) and extract its outputs.
 
-    Returns a :class:`SimResult`: ``.ok`` / ``.status`` / ``.fail_reason``, ``.summary`` (a
-    :class:`RunSummary`: one typed field per output with its unit in the class docstring), ``.history``
-    and ``.history_frame()``.  The summary and the histories are built from the output contract
-    (mc.outputs): every column it lists, nothing else.  Never raises for a numerical failure: the integrator's status code becomes
+    The summary and the histories are built from the output contract (mc.outputs): every column it
+    lists, nothing else.  Never raises for a numerical failure: the integrator's status code becomes
     ``status`` and ``fail_reason`` and the outputs that could not be computed are NaN.
+
+    Parameters
+    ----------
+    case : Case
+        The deployment to fly (SI units).
+    program : NominalProgram, optional
+        The nominal program the reels track (default: the program designed from ``case`` itself,
+        :func:`nominal_program_for`).
+    history : bool
+        Keep the time histories on the output grid.
+    full : bool
+        Also every state and derived channel (``mc rerun --out``).
+    t_settle_s : float, optional
+        Time in s from which the settled-phase statistics count (default: the program's t99_s).
+
+    Returns
+    -------
+    SimResult
+        ``.ok`` / ``.status`` / ``.fail_reason``, ``.summary`` (a :class:`RunSummary`: one typed field per
+        output with its unit in the class docstring), ``.history`` and ``.history_frame()``.
     """
     if program is None:
         program = nominal_program_for(case)
