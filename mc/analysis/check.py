@@ -451,8 +451,33 @@ def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, 
           *, print_table: bool = True, file=None, allow_incomplete: bool = False) -> CheckResult:
     """Evaluate a campaign directory against a requirements TOML and print the verdict table.
 
-    Raises :class:`mc.errors.InputError` for bad input (missing campaign, bad TOML, unknown column).
-    ``result.exit_code`` is 0 when the overall upper bound < ``max_failure_rate``, else 1.
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder (``runs/NAME``).
+    requirements_path : str or Path, optional
+        Requirements TOML (default ``pipelines/requirements.toml``).
+    max_failure_rate : float
+        Allowed failure rate (0..1): PASS when the Clopper-Pearson upper bound is below it.
+    confidence : float
+        Confidence of the bounds (0..1).
+    print_table : bool
+        Print the verdict table (and a sequential verdict recorded by ``mc run --until-decided``).
+    file : file-like, optional
+        Where the table goes (default stdout).
+    allow_incomplete : bool
+        Judge an incomplete campaign on the runs done (without it such a verdict is never PASS).
+
+    Returns
+    -------
+    CheckResult
+        The verdict per criterion and overall, the margins per run; ``exit_code`` is 0 when the overall
+        upper bound < ``max_failure_rate``, else 1.
+
+    Raises
+    ------
+    mc.errors.InputError
+        Bad input (missing campaign, bad TOML, unknown column), one line.
     """
     reqs = load_requirements(requirements_path)
     camp = load_campaign(campaign_dir)

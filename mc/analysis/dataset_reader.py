@@ -158,8 +158,22 @@ def _part_files(path: Path, sub: str) -> list[Path]:
 def load_campaign(path: str | Path) -> Campaign:
     """Open a campaign dataset (manifest, summary as pandas; histories on demand, pandas or pyarrow).
 
-    Raises :class:`mc.errors.PathError` when the directory is missing and :class:`mc.errors.DatasetError`
-    (one line) when it holds no readable summary.
+    Parameters
+    ----------
+    path : str or Path
+        The campaign folder (``runs/NAME``).
+
+    Returns
+    -------
+    Campaign
+        The manifest, the summary (one row per run, sorted by run_id) and readers of the histories.
+
+    Raises
+    ------
+    mc.errors.PathError
+        The folder is missing.
+    mc.errors.DatasetError
+        It holds no readable summary (one line).
     """
     p = Path(path)
     if not p.is_dir():

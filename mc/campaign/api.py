@@ -1,4 +1,10 @@
-"""Python API: :func:`run_campaign` and :func:`rerun`."""
+"""Python API: :func:`run_campaign` and :func:`rerun`.
+
+A campaign runs in stages: :func:`plan_campaign` checks every input and draws the samples into a frozen
+:class:`CampaignPlan` before anything is written; :func:`run_campaign` then makes the folder and takes its
+lock, keeps the chunks a previous writer completed (verified by checksum), runs the missing ones and
+writes the manifest (:func:`mc.campaign.dataset_store.build_manifest`) as it goes and at the end.
+"""
 from __future__ import annotations
 
 import dataclasses
@@ -38,8 +44,24 @@ _BUDGET_KEYS = {"rhs": "max_rhs_evals", "events": "max_events", "max_rhs_evals":
 
 
 def parse_run_budget(budget) -> dict:
-    """``--run-budget``: ``N`` (right-hand-side evaluations per run) or ``rhs=N,events=M``; a dict with
-    case field names passes through.  Returns case fields -> int ({} for None)."""
+    """Parse ``--run-budget``.
+
+    Parameters
+    ----------
+    budget : str, int, dict or None
+        ``N`` (right-hand-side evaluations per run) or ``rhs=N,events=M``; a dict with case field names
+        (``max_rhs_evals``, ``max_events``) passes through.
+
+    Returns
+    -------
+    dict
+        Case field -> count (``{}`` for None).
+
+    Raises
+    ------
+    CampaignError
+        Not of that form, or a count < 1 (one line).
+    """
     if budget is None or budget == "":
         return {}
     items = []
@@ -70,7 +92,31 @@ def parse_run_budget(budget) -> dict:
 
 @dataclass
 class CampaignResult:
-    """Outcome of :func:`mc.campaign.run_campaign`."""
+    """Outcome of :func:`mc.campaign.run_campaign`.
+
+    Parameters
+    ----------
+    out_dir : Path
+        The campaign folder.
+    n_runs : int
+        Runs of the campaign's design.
+    n_done : int
+        Runs present in the dataset (complete chunks).
+    n_failed : int
+        Of those, the runs with status != 0.
+    chunks_total : int
+        Chunks of the campaign.
+    chunks_run : int
+        Chunks computed by this call.
+    chunks_skipped : int
+        Chunks already complete (verified by checksum) and kept.
+    wall_s : float
+        Wall time of the call in s.
+    interrupted : bool
+        Stopped by Ctrl-C (or SIGTERM); the finished chunks are kept.
+    stopped : bool
+        Stopped early by the sequential rule (``run_campaign(stop=...)``).
+    """
     out_dir: Path
     n_runs: int
     n_done: int            # runs present in the dataset (complete chunks)
@@ -94,7 +140,19 @@ class CampaignResult:
 
 
 def default_chunk_size(n_runs: int) -> int:
-    """Up to 50 runs a chunk, aiming at >= ~32 chunks so that work spreads over the workers (>= 5 runs)."""
+    """The default runs per chunk: up to 50, aiming at >= ~32 chunks so that work spreads over the workers
+    (at least 5 runs).
+
+    Parameters
+    ----------
+    n_runs : int
+        Runs of the campaign.
+
+    Returns
+    -------
+    int
+        Runs per chunk.
+    """
     return max(1, min(50, max(5, math.ceil(n_runs / 32))))
 
 
@@ -114,7 +172,18 @@ during the campaign, and into the report; the specs of this project are a few kB
 
 
 def check_spec_size(spec_path) -> None:
-    """Refuse a spec file larger than :data:`MAX_SPEC_BYTES` before it is read (one line, exit 2)."""
+    """Refuse a spec file larger than :data:`MAX_SPEC_BYTES` before it is read (one line, exit 2).
+
+    Parameters
+    ----------
+    spec_path : str, Path or Spec
+        The spec file (a parsed :class:`Spec` passes; a missing file is left to the loader).
+
+    Raises
+    ------
+    CampaignError
+        The file is larger than the limit.
+    """
     if isinstance(spec_path, Spec):
         return
     try:
@@ -738,7 +807,24 @@ def _write_chunk(plan: CampaignPlan, w: _Writing, res: ChunkResult, schema, hsch
 
 # --- rerun ------------------------------------------------------------------------------------------
 def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
-    """(manifest, Spec) of a campaign, rebuilt from the manifest alone (spec text + resolved base case)."""
+    """The manifest and the spec of a campaign, rebuilt from the manifest alone (spec text and resolved
+    base case).
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+
+    Returns
+    -------
+    tuple of (dict, Spec)
+        The manifest and the spec.
+
+    Raises
+    ------
+    CampaignError
+        Not a campaign, an unreadable manifest, or a spec this version parses differently.
+    """
     out = Path(campaign_dir)
     mp = out / ds.MANIFEST
     if not mp.is_file():
@@ -760,10 +846,31 @@ def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
 def rerun(campaign_dir, run_id: int, runner=None, full: bool = False) -> tuple[dict, Any]:
     """Reproduce run ``run_id`` of a campaign from its manifest.
 
-    Returns (row, output): row is the stored summary row (inputs and outputs) when the run's chunk is
-    complete, else the sampled inputs (with run_id); output is what the runner returned.  The inputs
-    are regenerated from the manifest (spec text, seed, n, design) and checked against the stored row.
-    Exceptions of the runner propagate (this is a debugging tool).
+    The inputs are regenerated from the manifest (spec text, seed, n, design) and checked against the
+    stored row.  Exceptions of the runner propagate (this is a debugging tool).
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+    run_id : int
+        The run, 0..n_runs-1.
+    runner : callable, optional
+        ``runner(Case) -> RunOutput`` (default :class:`SimulatorRunner` of the campaign's base case,
+        with histories).
+    full : bool
+        The default runner also returns every state and derived channel (``mc rerun --out``).
+
+    Returns
+    -------
+    tuple of (dict, object)
+        The stored summary row (inputs and outputs) when the run's chunk is complete, else the sampled
+        inputs (with run_id); and what the runner returned.
+
+    Raises
+    ------
+    CampaignError
+        A bad run id, or a stored input that differs from the regenerated one.
     """
     man, spec = load_campaign_spec(campaign_dir)
     n_runs = man["n_runs"]
@@ -797,7 +904,20 @@ def _py(v):
 
 
 def compare_rerun(row: dict, output) -> list[str]:
-    """Summary keys whose rerun value differs from the stored row (NaN == NaN; wall_s ignored)."""
+    """Summary keys whose rerun value differs from the stored row (NaN == NaN; wall_s ignored).
+
+    Parameters
+    ----------
+    row : dict
+        The stored summary row (from :func:`rerun`).
+    output : RunOutput
+        What the runner returned.
+
+    Returns
+    -------
+    list of str
+        The keys that differ (empty: the run is reproduced).
+    """
     diffs = []
     summ = getattr(output, "summary", {}) or {}
     for k in ["status", "fail_reason", *SUMMARY_KEYS]:

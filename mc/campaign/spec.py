@@ -627,13 +627,52 @@ def _check_range(p: ParamSpec, md, where: str) -> None:
 
 
 def load_spec(path: str | Path, base: str | Case | None = None) -> Spec:
-    """Read and validate a dispersion spec file.  ``base`` overrides the spec's ``base`` key."""
+    """Read and validate a dispersion spec file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The spec (TOML, syntax in this module's docstring).
+    base : str or Case, optional
+        Overrides the spec's ``base`` key (a built-in case name, a case file, or a Case).
+
+    Returns
+    -------
+    Spec
+        The parsed, validated spec.
+
+    Raises
+    ------
+    SpecError
+        One line ``<file>: <key>: <reason>``.
+    """
     p = Path(path)
     return parse_spec(read_input_text(p, "file", SpecError), str(p), base=base)
 
 
 def parse_spec(text: str, origin: str = "<string>", base: str | Case | None = None) -> Spec:
-    """Parse and validate spec text.  ``base`` (a Case or a case name/path) overrides ``base =``."""
+    """Parse and validate spec text.
+
+    Parameters
+    ----------
+    text : str
+        The spec's TOML text.
+    origin : str
+        Its file path (or ``"<string>"``): the prefix of error messages and the folder relative case
+        files are found in.
+    base : str or Case, optional
+        Overrides ``base =`` (a Case or a case name/path).
+
+    Returns
+    -------
+    Spec
+        The parsed, validated spec.
+
+    Raises
+    ------
+    SpecError
+        One line ``<file>: <key>: <reason>``.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

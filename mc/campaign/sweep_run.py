@@ -529,18 +529,66 @@ def _point_options(sweep: Sweep, jobs: int, backend: str, run_budget) -> Campaig
                            chunk_size=sweep.chunk_size, history=sweep.history, run_budget=run_budget)
 
 
+def _point_record(p: SweepPoint, old_pts: dict[int, dict]) -> dict:
+    """The sweep manifest's record of a point; what an earlier call found for it is kept (same values)."""
+    rec = old_pts.get(p.index) or {}
+    if rec and rec.get("values") != p.values:
+        rec = {}
+    return {"index": p.index, "dir": f"{POINTS_DIR}/{p.dirname}", "values": p.values,
+            "label": _point_label(p.values), "fine": list(p.fine), "level": 0,
+            "base_case": case_to_dict(p.case), "nominal": rec.get("nominal"),
+            "status": rec.get("status", "pending"), "counts": rec.get("counts"),
+            "sequential": rec.get("sequential")}
+
+
+def _refined_points(sweep: Sweep, points: list[SweepPoint], pts: list[dict], level: int) -> list[SweepPoint]:
+    """The points that refinement ``level`` adds where the verdicts of a cell's corners differ."""
+    fields = {f.name: f for f in dataclasses.fields(Case)}
+    known = {p.fine: p for p in points}
+    verdicts = {p.fine: (r.get("sequential") or {}).get("verdict") for p, r in zip(points, pts)}
+    base_case = _base_of(sweep)
+    new = []
+    for q in refine_points(sweep, known, verdicts, level):
+        row = {nm: sweep.value_at(a, q[a]) for a, nm in enumerate(sweep.params)}
+        new.append(_make_point(len(points) + len(new), row, sweep.params, fields, base_case, sweep.origin, q))
+    return new
+
+
 def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", resume: bool = True,
               runner=None, progress=None, run_budget=None, nominal=None, stop_for=None) -> dict:
-    """Run (or resume) every design point's campaign under ``out_dir``; returns the sweep manifest.
+    """Run (or resume) every design point's campaign under ``out_dir``.
 
-    runner: as for :func:`run_campaign` (default: the real simulator against each point's own nominal
-    program).  nominal: callable(Case) -> dict of :data:`NOMINAL_FIELDS` (default: the nominal program
-    of the point's base case; tests with a fake runner pass a stand-in).
-    stop_for: ``stop_for(sweep, point, nominal) -> (stop, state)``, the sequential test of one point
-    (``run_campaign(stop=...)``; ``state`` holds ``k``, ``n``, ``verdict`` and the looks after each call);
-    required by ``until_decided``; the CLI builds it (:func:`mc.cli.campaign.sequential_stop`).
-    Refinement (``design.refine``) adds points level by level where the verdicts of a cell's corners differ.
-    Interrupted (Ctrl-C): the manifest says ``incomplete``; the same call resumes.
+    Refinement (``design.refine``) adds points level by level where the verdicts of a cell's corners
+    differ.  Interrupted (Ctrl-C): the manifest says ``incomplete``; the same call resumes.
+
+    Parameters
+    ----------
+    sweep_or_path : Sweep, str or Path
+        The sweep (or its file, ``sweeps/*.toml``).
+    out_dir : str or Path
+        The sweep folder: ``sweep.json`` and one campaign per point.
+    jobs, backend : int, str
+        Workers and backend of each point's campaign (as :class:`CampaignOptions`).
+    resume : bool
+        Continue an existing identical sweep (False: refuse to touch one).
+    runner : callable, optional
+        As for :func:`run_campaign` (default: the real simulator against each point's own nominal program).
+    progress : str, optional
+        As for :func:`run_campaign`; ``'none'`` also silences the per-point line.
+    run_budget : str, int, dict or None
+        Per-run budgets of every point (as :class:`CampaignOptions`).
+    nominal : callable, optional
+        ``nominal(Case) -> dict`` of :data:`NOMINAL_FIELDS` (default: the nominal program of the point's
+        base case; tests with a fake runner pass a stand-in).
+    stop_for : callable, optional
+        ``stop_for(sweep, point, nominal) -> (stop, state)``, the sequential test of one point
+        (``run_campaign(stop=...)``; ``state`` holds ``k``, ``n``, ``verdict`` and the looks); required by
+        ``until_decided``; the CLI builds it (:func:`mc.cli.campaign.sequential_stop`).
+
+    Returns
+    -------
+    dict
+        The sweep manifest as written.
     """
     sweep = sweep_or_path if isinstance(sweep_or_path, Sweep) else load_sweep(sweep_or_path)
     if sweep.until_decided and stop_for is None:
@@ -558,15 +606,8 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
     pts: list[dict] = []
 
     def add(p: SweepPoint) -> None:
-        rec = old_pts.get(p.index) or {}
-        if rec and rec.get("values") != p.values:
-            rec = {}
         points.append(p)
-        pts.append({"index": p.index, "dir": f"{POINTS_DIR}/{p.dirname}", "values": p.values,
-                    "label": _point_label(p.values), "fine": list(p.fine), "level": 0,
-                    "base_case": case_to_dict(p.case), "nominal": rec.get("nominal"),
-                    "status": rec.get("status", "pending"), "counts": rec.get("counts"),
-                    "sequential": rec.get("sequential")})
+        pts.append(_point_record(p, old_pts))
 
     for p in sweep.points:
         add(p)
@@ -579,7 +620,6 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
     _write_manifest(manifest("running"), mpath)
     interrupted = False
     t0 = time.monotonic()
-    fields = {f.name: f for f in dataclasses.fields(Case)}
 
     def run_point(p: SweepPoint, rec: dict) -> bool:
         """One point's campaign; False when interrupted."""
@@ -613,14 +653,8 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
                     break
             if interrupted or level >= sweep.refine:
                 break
-            known = {p.fine: p for p in points}
-            verdicts = {p.fine: (r.get("sequential") or {}).get("verdict") for p, r in zip(points, pts)}
-            new = refine_points(sweep, known, verdicts, level)
-            base_case = _base_of(sweep)
             queue = []
-            for q in new:
-                row = {nm: sweep.value_at(a, q[a]) for a, nm in enumerate(sweep.params)}
-                p = _make_point(len(points), row, sweep.params, fields, base_case, sweep.origin, q)
+            for p in _refined_points(sweep, points, pts, level):
                 add(p)
                 queue.append((p, pts[-1]))
             level += 1

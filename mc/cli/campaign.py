@@ -125,6 +125,19 @@ def sequential_stop(requirements, max_failure_rate: float, confidence: float, lo
 
 
 def cmd_run(ns: argparse.Namespace) -> int:
+    """``mc run``: run (or resume) a campaign; with ``--until-decided``, stop at the sequential verdict.
+
+    Parameters
+    ----------
+    ns : argparse.Namespace
+        The parsed options of ``mc run`` (see ``mc run --help``).
+
+    Returns
+    -------
+    int
+        Exit code: 0 done (``--until-decided``: PASS), 1 a sequential FAIL or INCONCLUSIVE, 130
+        interrupted (finished chunks kept).
+    """
     from ..campaign import dataset_store as ds
     from ..campaign.api import CampaignOptions, check_spec_size, run_campaign
     from .compile_note import announce_compile
