@@ -50,29 +50,27 @@ def _text(obj) -> str:
     return json.dumps(obj, sort_keys=True)
 
 
-def compare(old: Path, new: Path) -> list[str]:
-    """Lines saying what was compared; raises AssertionError at the first difference."""
-    lines = []
+def compare(old: Path, new: Path):
+    """Yield a line per item found equal; raise AssertionError at the first difference."""
     a, b = ds.read_summary(old), ds.read_summary(new)
     drop = [c for c in NONDETERMINISTIC_COLUMNS if c in a.columns]
     assert_frame_equal(a.drop(columns=drop), b.drop(columns=drop), check_exact=True)
-    lines.append(f"summary: {len(a)} rows x {a.shape[1] - len(drop)} columns equal (excluded: {', '.join(drop)})")
+    yield f"summary: {len(a)} rows x {a.shape[1] - len(drop)} columns equal (excluded: {', '.join(drop)})"
     ha, hb = ds.read_histories(old), ds.read_histories(new)
     assert_frame_equal(ha, hb, check_exact=True)
-    lines.append(f"histories: {len(ha)} rows x {ha.shape[1]} columns equal")
+    yield f"histories: {len(ha)} rows x {ha.shape[1]} columns equal"
     for name in (ds.NOMINAL, ds.PROGRAM):
         pa_, pb = old / name, new / name
         if pa_.is_file() or pb.is_file():
             assert_frame_equal(pd.read_parquet(pa_), pd.read_parquet(pb), check_exact=True)
-            lines.append(f"{name}: equal")
+            yield f"{name}: equal"
     ma, mb = _manifest(old), _manifest(new)
     if _text(ma) != _text(mb):
         keys = sorted(k for k in set(ma) | set(mb) if _text(ma.get(k)) != _text(mb.get(k)))
         raise AssertionError(f"manifest differs in: {', '.join(keys)}")
-    lines.append(
+    yield (
         f"manifest: equal less {', '.join(MANIFEST_SKIP)}, name, nominal wall_s and the chunks' {', '.join(CHUNK_SKIP)}"
     )
-    return lines
 
 
 def main() -> int:
