@@ -4,9 +4,9 @@ the observer and the dense output are counted?
     .venv/bin/python benchmarks/high_order.py                     # nominal, paper_table, 12 default-spec runs
     .venv/bin/python benchmarks/high_order.py --n 24 --base nominal --repeat 3
 
-Each run is flown by mc.model.simulate.run_case twice in this process, with integrate's controls as the
-case gives them (high_order off: DOPRI5, the default) and with high_order on (DOP853 for the
-controller's steps, its 7th-order dense output where a step needs one), alternately, best of --repeat by
+Each run is flown by mc.model.simulate.run_case twice in this process, with the case's high_order forced
+off (DOPRI5 only) and on (DOP853 for the controller's steps, its 7th-order dense output where a step
+needs one; the default since docs/MODEL.md D19), alternately, best of --repeat by
 the calling thread's CPU time.  Printed per run: integrator CPU s, accepted steps, RHS evaluations and
 located events of both, their ratios, and the relative difference of omega_final, tension_max_N and
 alpha_max_deg between the two (each is within its own tolerance of the truth; a difference far above

@@ -172,6 +172,11 @@ class Case:
     rtol: float = _p(1e-7, "-", "our choice: the tolerance sweep of benchmarks/bench_simulate.py (docs/MODEL.md); "
                      "at 1e-6 one stick-slipping run in 100 ends on a different branch",
                      "relative tolerance of the integrator", positive=True)
+    high_order: bool = _p(True, "-", "our choice (docs/MODEL.md D19): benchmarks/high_order.py measured DOP853 "
+                          "for the controller's steps at 0.73-0.76x the integrator time of DOPRI5 on clean runs, 0.85x "
+                          "on nominal, 0.93-0.99x on stick-slipping ones, results within the tolerance",
+                          "take the step-size controller's steps with the DOP853 pair (false: DOPRI5 only); steps cut "
+                          "to an anticipated switch are DOPRI5 steps either way", kind=bool)
     atol_pos_m: float = _p(1e-6, "m", "our choice: positions relative to the reference orbit (Encke); "
                            "velocities and reel rates get 1e-2 of it per second, DCM entries and body rates "
                            "1e-3 of it (per m, per s), see docs/MODEL.md",

@@ -174,7 +174,8 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     g.init_stats(stats)
     modes = setup.modes0.copy()
     t_stops = np.array([case.t_e_s])
-    ctl = controls(case.rtol, setup.atol, max_rhs=case.max_rhs_evals, max_events=case.max_events)
+    ctl = controls(case.rtol, setup.atol, max_rhs=case.max_rhs_evals, max_events=case.max_events,
+                   high_order=case.high_order)
     t0 = time.perf_counter()
     status, t_reached, n_acc, n_rej, n_rhs, n_ev = integrate(
         models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out, ctl, stats,
