@@ -23,15 +23,10 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# Ruff (pyproject.toml [tool.ruff]): the whole tree is linted; the files below are also held to
-# `ruff format`. The rest keeps its older layout for now: reformatting it rewrites ~5400 lines, which
-# is done once the parallel branches have landed rather than under them.
-FORMATTED := examples tests/test_layers.py tests/test_examples.py tests/conftest.py mc/__init__.py \
-             mc/version.py mc/constants.py mc/model/__init__.py
-
+# Ruff (pyproject.toml [tool.ruff]): the whole tree is linted and held to `ruff format`.
 lint: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/ruff format --check $(FORMATTED)
+	$(BIN)/ruff format --check .
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)

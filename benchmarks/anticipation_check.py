@@ -8,6 +8,7 @@ per run (median, max), the per-run relative change of omega_final; with --tight 
 dispersions/paper_perturbed.toml again at rtol 1e-9 and atol x 1e-2 (anticipation off), and the error of
 omega_final against that run with anticipation on and off.  Nothing is asserted.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -54,15 +55,24 @@ def main(argv=None) -> int:
         for i in range(a.n):
             c = case_for_run(spec, df.iloc[i])
             on, off = run(c, program, True), run(c, program, False)
-            r.append((on["rhs_evals"] / off["rhs_evals"], on["steps"] / off["steps"],
-                      on["events"] / max(off["events"], 1), abs(on["omega_final"] / off["omega_final"] - 1),
-                      on["status"], off["status"]))
+            r.append(
+                (
+                    on["rhs_evals"] / off["rhs_evals"],
+                    on["steps"] / off["steps"],
+                    on["events"] / max(off["events"], 1),
+                    abs(on["omega_final"] / off["omega_final"] - 1),
+                    on["status"],
+                    off["status"],
+                )
+            )
         r = np.array(r)
-        print(f"{name}.toml, {a.n} runs, seed {a.seed}: on/off RHS median {np.median(r[:, 0]):.3f} max "
-              f"{r[:, 0].max():.3f}; steps median {np.median(r[:, 1]):.3f} max {r[:, 1].max():.3f}; events median "
-              f"{np.median(r[:, 2]):.3f}; |omega_final change| median {np.median(r[:, 3]):.1e} max "
-              f"{r[:, 3].max():.1e}; failed on/off {int((r[:, 4] != 0).sum())}/{int((r[:, 5] != 0).sum())}",
-              flush=True)
+        print(
+            f"{name}.toml, {a.n} runs, seed {a.seed}: on/off RHS median {np.median(r[:, 0]):.3f} max "
+            f"{r[:, 0].max():.3f}; steps median {np.median(r[:, 1]):.3f} max {r[:, 1].max():.3f}; events median "
+            f"{np.median(r[:, 2]):.3f}; |omega_final change| median {np.median(r[:, 3]):.1e} max "
+            f"{r[:, 3].max():.1e}; failed on/off {int((r[:, 4] != 0).sum())}/{int((r[:, 5] != 0).sum())}",
+            flush=True,
+        )
     if a.tight:
         spec = load_spec(str(ROOT / "dispersions" / "paper_perturbed.toml"))
         df = sample(spec, a.seed, a.tight)
@@ -71,13 +81,16 @@ def main(argv=None) -> int:
         for i in range(a.tight):
             c = case_for_run(spec, df.iloc[i])
             on, off = run(c, program, True)["omega_final"], run(c, program, False)["omega_final"]
-            tight = run(dataclasses.replace(c, rtol=1e-9, atol_pos_m=c.atol_pos_m * 1e-2), program,
-                        False)["omega_final"]
+            tight = run(dataclasses.replace(c, rtol=1e-9, atol_pos_m=c.atol_pos_m * 1e-2), program, False)[
+                "omega_final"
+            ]
             e_on.append(abs(on / tight - 1))
             e_off.append(abs(off / tight - 1))
             print(f"  run {i}: omega_final on {on:.8f} off {off:.8f} tight {tight:.8f}", flush=True)
-        print(f"paper_perturbed.toml, {a.tight} runs: |omega_final / tight - 1| median on {np.median(e_on):.1e} "
-              f"off {np.median(e_off):.1e}; max on {max(e_on):.1e} off {max(e_off):.1e}")
+        print(
+            f"paper_perturbed.toml, {a.tight} runs: |omega_final / tight - 1| median on {np.median(e_on):.1e} "
+            f"off {np.median(e_off):.1e}; max on {max(e_on):.1e} off {max(e_off):.1e}"
+        )
     return 0
 
 

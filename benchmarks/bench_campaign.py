@@ -15,6 +15,7 @@ runs one case; otherwise the deterministic fake runner (mc.campaign.fake.FakeRun
 campaign into a temporary directory; jobs=2 is warmed up first (worker start-up, JIT) and the
 warm-up is reported separately.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,8 +45,11 @@ def pick_runner(spec, force_fake: bool, busy_s: float):
             case = case_for_run(spec, sample(spec, 0, 1).iloc[0])
             out = r(case)
             dt = time.perf_counter() - t0
-            return r, f"real simulator (mc.model.simulate; first run incl. JIT/program {dt:.2f} s, status " \
-                      f"{out.summary.get('status')})"
+            return (
+                r,
+                f"real simulator (mc.model.simulate; first run incl. JIT/program {dt:.2f} s, status "
+                f"{out.summary.get('status')})",
+            )
         except Exception as exc:  # noqa: BLE001
             why = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
             print(f"real simulator unavailable ({why}); using the fake runner", file=sys.stderr)
@@ -55,8 +59,9 @@ def pick_runner(spec, force_fake: bool, busy_s: float):
 def measure(spec, n, jobs, backend, runner, chunk, tmp: Path, tag: str):
     out = tmp / tag
     t0 = time.perf_counter()
-    res = run_campaign(spec, n, out, jobs=jobs, backend=backend, runner=runner, chunk_size=chunk,
-                       progress="none", history="all")
+    res = run_campaign(
+        spec, n, out, jobs=jobs, backend=backend, runner=runner, chunk_size=chunk, progress="none", history="all"
+    )
     wall = time.perf_counter() - t0
     s = read_summary(out)
     return wall, res, float(s["wall_s"].median())
@@ -70,8 +75,9 @@ def main(argv=None) -> int:
     ap.add_argument("--chunk-size", type=int, default=None, help="default: n/16, at least 1")
     ap.add_argument("--fake", action="store_true", help="force the fake runner")
     ap.add_argument("--busy-ms", type=float, default=20.0, help="fake runner CPU per run (ms)")
-    ap.add_argument("--project", type=int, default=None, metavar="N",
-                    help="one jobs=2 campaign of --n runs, projected to N runs")
+    ap.add_argument(
+        "--project", type=int, default=None, metavar="N", help="one jobs=2 campaign of --n runs, projected to N runs"
+    )
     ap.add_argument("--seed", type=int, default=None, help="campaign seed (default: the spec's)")
     a = ap.parse_args(argv)
     base = None if "nominal" in builtin_case_names() else "paper_table"
@@ -87,10 +93,14 @@ def main(argv=None) -> int:
         w1, r1, med1 = measure(spec, a.n, 1, a.backend, runner, chunk, tmp, "j1")
         ww, _, _ = measure(spec, max(4, 2 * chunk), 2, a.backend, runner, chunk, tmp, "warm")
         w2, r2, med2 = measure(spec, a.n, 2, a.backend, runner, chunk, tmp, "j2")
-    print(f"jobs=1: {w1:8.2f} s for {a.n} runs  {a.n / w1:8.2f} runs/s  ({a.n / w1:.2f} runs/s per core), "
-          f"median run {med1 * 1e3:.1f} ms, {r1.n_failed} failed")
-    print(f"jobs=2: {w2:8.2f} s for {a.n} runs  {a.n / w2:8.2f} runs/s  ({a.n / w2 / 2:.2f} runs/s per core), "
-          f"median run {med2 * 1e3:.1f} ms, {r2.n_failed} failed  (warm-up {ww:.2f} s not counted)")
+    print(
+        f"jobs=1: {w1:8.2f} s for {a.n} runs  {a.n / w1:8.2f} runs/s  ({a.n / w1:.2f} runs/s per core), "
+        f"median run {med1 * 1e3:.1f} ms, {r1.n_failed} failed"
+    )
+    print(
+        f"jobs=2: {w2:8.2f} s for {a.n} runs  {a.n / w2:8.2f} runs/s  ({a.n / w2 / 2:.2f} runs/s per core), "
+        f"median run {med2 * 1e3:.1f} ms, {r2.n_failed} failed  (warm-up {ww:.2f} s not counted)"
+    )
     print(f"speed-up jobs=2 vs jobs=1: {w1 / w2:.2f}x")
     return 0
 
@@ -98,6 +108,7 @@ def main(argv=None) -> int:
 def project(spec, a, runner, chunk) -> int:
     """--project: the jobs=2 campaign of a.n runs and its linear projection to a.project runs."""
     import mc
+
     print(f"package {Path(mc.__file__).resolve().parent}")
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     with tempfile.TemporaryDirectory() as d:
@@ -105,20 +116,33 @@ def project(spec, a, runner, chunk) -> int:
         ww, _, _ = measure(spec, 8, 2, a.backend, runner, None, tmp, "warm")
         out = tmp / "j2"
         t0 = time.perf_counter()
-        res = run_campaign(spec, a.n, out, jobs=2, backend=a.backend, runner=runner, chunk_size=chunk,
-                           progress="none", history="all", **({} if a.seed is None else dict(seed=a.seed)))
+        res = run_campaign(
+            spec,
+            a.n,
+            out,
+            jobs=2,
+            backend=a.backend,
+            runner=runner,
+            chunk_size=chunk,
+            progress="none",
+            history="all",
+            **({} if a.seed is None else dict(seed=a.seed)),
+        )
         wall = time.perf_counter() - t0
         s = read_summary(out)
     load = os.getloadavg()
     per_run = s["wall_s"].to_numpy(float)
     print(f"load average after:  {' '.join(f'{x:.2f}' for x in load)}")
-    print(f"jobs=2: {wall:.1f} s for {a.n} runs ({a.n / wall:.2f} runs/s), {res.n_failed} failed; warm-up "
-          f"{ww:.1f} s not counted")
-    print(f"  integrator time per run: median {np.median(per_run):.3f} s, mean {per_run.mean():.3f} s, "
-          f"max {per_run.max():.3f} s; sum / 2 jobs = {per_run.sum() / 2:.1f} s "
-          f"({100 * per_run.sum() / 2 / wall:.0f} % of the campaign wall time)")
-    print(f"PROJECTED N = {a.project}: {wall * a.project / a.n / 60:.1f} min on 2 jobs "
-          f"(target <= 12 min, aim 6)")
+    print(
+        f"jobs=2: {wall:.1f} s for {a.n} runs ({a.n / wall:.2f} runs/s), {res.n_failed} failed; warm-up "
+        f"{ww:.1f} s not counted"
+    )
+    print(
+        f"  integrator time per run: median {np.median(per_run):.3f} s, mean {per_run.mean():.3f} s, "
+        f"max {per_run.max():.3f} s; sum / 2 jobs = {per_run.sum() / 2:.1f} s "
+        f"({100 * per_run.sum() / 2 / wall:.0f} % of the campaign wall time)"
+    )
+    print(f"PROJECTED N = {a.project}: {wall * a.project / a.n / 60:.1f} min on 2 jobs (target <= 12 min, aim 6)")
     return 0
 
 

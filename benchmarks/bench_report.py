@@ -17,6 +17,7 @@ Measured 2026-12-17 (issue 18), the shared 2-core machine under load 4.7-6.2 fro
     old (05db234) 193.6 s   850 MiB      old / new 4.2x
 (an earlier pair under load 7-8: 70.3 s against 198.6 s).  No unloaded 2-core figure was measurable here.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -37,8 +38,21 @@ from _make_fake_campaign import make_fake_campaign  # noqa: E402
 def run_report(cwd: Path, camp: Path, out: Path, n_boot: int, memory_mb: float) -> tuple[int, float, float]:
     """(exit code, wall s, peak RSS MiB) of one `python -m mc report` in ``cwd`` (its own package first)."""
     env = {**os.environ, "PYTHONPATH": str(cwd)}
-    cmd = [sys.executable, "-m", "mc", "report", str(camp), "--out", str(out), "--nominal",
-           str(camp / "nominal.parquet"), "--memory-mb", str(memory_mb), "--n-boot", str(n_boot)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "mc",
+        "report",
+        str(camp),
+        "--out",
+        str(out),
+        "--nominal",
+        str(camp / "nominal.parquet"),
+        "--memory-mb",
+        str(memory_mb),
+        "--n-boot",
+        str(n_boot),
+    ]
     t0 = time.perf_counter()
     p = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     _, status, ru = os.wait4(p.pid, 0)
@@ -67,21 +81,33 @@ def main() -> int:
         if not a.campaign:
             t0 = time.perf_counter()
             n_fail = max(1, a.n // 500)
-            make_fake_campaign(camp, a.n, n_t=a.n_t, chunk_size=1000, design="lhs",
-                               violate={"failed": list(range(7, 7 + 37 * n_fail, 37)), "spin": [5]})
-            print(f"campaign: synthetic, N={a.n} runs x {a.n_t} time points, design lhs, written in "
-                  f"{time.perf_counter() - t0:.1f} s")
-        size = sum(f.stat().st_size for f in camp.rglob("*.parquet")) / 2 ** 20
-        print(f"campaign {camp}: {size:.0f} MiB of parquet; {os.cpu_count()} CPUs, load average "
-              f"{os.getloadavg()[0]:.1f} at the start")
+            make_fake_campaign(
+                camp,
+                a.n,
+                n_t=a.n_t,
+                chunk_size=1000,
+                design="lhs",
+                violate={"failed": list(range(7, 7 + 37 * n_fail, 37)), "spin": [5]},
+            )
+            print(
+                f"campaign: synthetic, N={a.n} runs x {a.n_t} time points, design lhs, written in "
+                f"{time.perf_counter() - t0:.1f} s"
+            )
+        size = sum(f.stat().st_size for f in camp.rglob("*.parquet")) / 2**20
+        print(
+            f"campaign {camp}: {size:.0f} MiB of parquet; {os.cpu_count()} CPUs, load average "
+            f"{os.getloadavg()[0]:.1f} at the start"
+        )
         sides = {"new": ROOT} | ({"old": Path(a.old).resolve()} if a.old else {})
         res: dict = {k: [] for k in sides}
         for i in range(a.repeat):
             for name, cwd in sides.items():
                 rc, wall, rss = run_report(cwd, camp, base / "reports" / f"{name}-{i}", a.n_boot, a.memory_mb)
                 res[name].append((rc, wall, rss))
-                print(f"  run {i + 1} {name:>3}: exit {rc}, wall {wall:6.1f} s, peak RSS {rss:5.0f} MiB "
-                      f"(load average {os.getloadavg()[0]:.1f})")
+                print(
+                    f"  run {i + 1} {name:>3}: exit {rc}, wall {wall:6.1f} s, peak RSS {rss:5.0f} MiB "
+                    f"(load average {os.getloadavg()[0]:.1f})"
+                )
         print(f"mc report, N={a.n}, --n-boot {a.n_boot}, envelope budget {a.memory_mb:g} MB:")
         print(f"  {'side':<6}{'checkout':<40}{'wall s (median)':>16}{'peak RSS MiB':>14}")
         for name, cwd in sides.items():

@@ -5,6 +5,7 @@ and the runs to PASS at p = 0 against the fixed-N minimum.
 
     python benchmarks/bench_sequential.py [--sims 10000] [--look 10]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,12 +37,16 @@ def main():
             nstop = np.where(first < 0, a.nmax, n[np.maximum(first, 0)])
             cp_pass = stats.beta.ppf(0.95, k + 1, n[None, :] - k) < allowed
             naive = cp_pass.any(1)
-            print(f"allowed {allowed:.0%}  true p {p:.3f}: sequential PASS {fp.mean():.4f}, "
-                  f"decided {np.mean(first >= 0):.4f}, mean runs {nstop.mean():.0f}; "
-                  f"naive repeated CP PASS {naive.mean():.4f}")
-        print(f"allowed {allowed:.0%}: runs to PASS at p = 0: sequential {test.runs_to_pass_clean()} "
-              f"(looking every run; {int(np.ceil(test.runs_to_pass_clean() / a.look) * a.look)} with chunks of "
-              f"{a.look}), fixed-N {runs_needed(allowed, 0.95)}")
+            print(
+                f"allowed {allowed:.0%}  true p {p:.3f}: sequential PASS {fp.mean():.4f}, "
+                f"decided {np.mean(first >= 0):.4f}, mean runs {nstop.mean():.0f}; "
+                f"naive repeated CP PASS {naive.mean():.4f}"
+            )
+        print(
+            f"allowed {allowed:.0%}: runs to PASS at p = 0: sequential {test.runs_to_pass_clean()} "
+            f"(looking every run; {int(np.ceil(test.runs_to_pass_clean() / a.look) * a.look)} with chunks of "
+            f"{a.look}), fixed-N {runs_needed(allowed, 0.95)}"
+        )
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ time, so other processes on a shared machine disturb it little):
 
 'outside rhs' = nominal us/step - 6 x geo_rhs: what the issue's acceptance ratio charges to the integrator.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -44,14 +45,14 @@ from mc.model.case import load_case  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_simulate import _rhs_loop  # noqa: E402
 
-_JIT = dict(ALLOC, cache=False)   # the integrator driver's flags (mc/core/jit.py): its inlined pieces compile alike
-N_HOT = 8               # steps whose stages serve the _error_norm and _dense loops (in L1 cache)
-MODEL_NAN = -1          # unknown model id: models.rhs fills dydt with NaN (the stage combinations alone)
+_JIT = dict(ALLOC, cache=False)  # the integrator driver's flags (mc/core/jit.py): its inlined pieces compile alike
+N_HOT = 8  # steps whose stages serve the _error_norm and _dense loops (in L1 cache)
+MODEL_NAN = -1  # unknown model id: models.rhs fills dydt with NaN (the stage combinations alone)
 
 
 @njit(**_JIT)
 def _loop_rhs(ts, ys, modes, params, hs, n_rep):
-    return _rhs_loop(ts, ys, modes, params, n_rep)          # bench_simulate's geo_rhs loop
+    return _rhs_loop(ts, ys, modes, params, n_rep)  # bench_simulate's geo_rhs loop
 
 
 def _make_dp_loop(model):
@@ -72,6 +73,7 @@ def _make_dp_loop(model):
                 dp._dp_step(model, ts[i], h, ts[i] + h, ys[i], f, modes, params, K, ytmp, y_new, w)
                 acc += y_new[3]
         return acc
+
     return loop
 
 
@@ -90,8 +92,9 @@ def _real_steps(ts, ys, modes, params, hs):
     w = np.empty(g.N_WORK)
     for i in range(m):
         models.rhs(models.MODEL_GEOCENTRIC, ts[i], ys[i], modes, params, f, w)
-        dp._dp_step(models.MODEL_GEOCENTRIC, ts[i], hs[i], ts[i] + hs[i], ys[i], f, modes, params, Ks[i],
-                    ytmp, yn[i], w)
+        dp._dp_step(
+            models.MODEL_GEOCENTRIC, ts[i], hs[i], ts[i] + hs[i], ys[i], f, modes, params, Ks[i], ytmp, yn[i], w
+        )
     return Ks, yn
 
 
@@ -171,17 +174,18 @@ def _make_observe_loop(n_stats):
         for _ in range(n_rep):
             g.init_stats(stats)
             for i in range(m):
-                ws[i, g.W_OUT_CURSOR] = -1.0 if i == 0 else float(i - 1)   # as in a run: the previous interval
+                ws[i, g.W_OUT_CURSOR] = -1.0 if i == 0 else float(i - 1)  # as in a run: the previous interval
                 g.geo_observe(ts[i], ys[i], modes, params, stats, ws[i], True)
             acc += stats[g.S_TMAX]
         return acc
+
     return loop
 
 
 def ns_per_call(loop, args, m, target_s, repeat=5):
     """ns per call of loop over m states: the repetition count calibrated to target_s of CPU, then the
     best of repeat timings (the machine is shared: the minimum is the least disturbed)."""
-    loop(*args, 1)                                                  # compile
+    loop(*args, 1)  # compile
     n_rep = 1
     while True:
         t0 = time.thread_time()
@@ -211,7 +215,7 @@ def nominal_run(case, program, runs):
 
     sim.integrate = timed
     try:
-        sim._simulate(case, program)                                # warm-up
+        sim._simulate(case, program)  # warm-up
         best = np.inf
         for _ in range(runs):
             _, _, _, _, info = sim._simulate(case, program)
@@ -231,13 +235,13 @@ def main(argv=None) -> int:
     program = sim.nominal_program_for(case)
     us_step, info = nominal_run(case, program, a.runs)
     setup, t_out, y_out, _, _ = sim._simulate(case, program)
-    ok = np.all(np.isfinite(y_out), axis=1) & (t_out > case.t_e_s)   # after the engine cut-off
+    ok = np.all(np.isfinite(y_out), axis=1) & (t_out > case.t_e_s)  # after the engine cut-off
     ts = np.ascontiguousarray(t_out[ok])
     ys = np.ascontiguousarray(y_out[ok])
     m = ts.size
     h_mean = case.t_end_s / info["n_accepted"]
     hs = np.full(m, h_mean)
-    modes = np.ones(g.N_MODES, np.int64)                          # all modes on, as bench_simulate's geo_rhs
+    modes = np.ones(g.N_MODES, np.int64)  # all modes on, as bench_simulate's geo_rhs
     params = setup.params
     # _error_norm and _dense on the stages of 8 real steps: the integrator's K (3.4 kB) stays in L1 cache;
     # the stages of all the states (2.7 MB) would measure the memory bandwidth instead
@@ -251,8 +255,11 @@ def main(argv=None) -> int:
         ("geo_rhs", ns_per_call(_loop_rhs, base, m, T), 6),
         ("_dp_step (6 rhs + combos)", ns_per_call(_loop_dp, base, m, T), 1),
         ("combos (+6 nan rhs)", ns_per_call(_loop_combos, base, m, T), 0),
-        ("_error_norm", ns_per_call(_loop_err, (ys8, yn, Ks, hs8, case.rtol, setup.atol, np.empty(ys8.shape[1])),
-                                    N_HOT, T), 1),
+        (
+            "_error_norm",
+            ns_per_call(_loop_err, (ys8, yn, Ks, hs8, case.rtol, setup.atol, np.empty(ys8.shape[1])), N_HOT, T),
+            1,
+        ),
         ("geo_post_step (drift check)", ns_per_call(_loop_post, base, m, T), 1),
         ("orthonormalize (one DCM)", ns_per_call(_loop_orth, base, m, T), 0),
         ("geo_events (fresh)", ns_per_call(_loop_events, base, m, T), 1),
@@ -268,15 +275,26 @@ def main(argv=None) -> int:
         per_step += k * v if k else 0.0
         print(f"  {name:<30}{v:>9.1f}{k:>10d}{k * v:>9.0f}")
     rhs6 = 6 * ns["geo_rhs"]
-    listed = ns["_dp_step (6 rhs + combos)"] + ns["_error_norm"] + ns["geo_post_step (drift check)"] + \
-        ns["geo_events (fresh)"] + ns["geo_observe (fresh)"]
+    listed = (
+        ns["_dp_step (6 rhs + combos)"]
+        + ns["_error_norm"]
+        + ns["geo_post_step (drift check)"]
+        + ns["geo_events (fresh)"]
+        + ns["geo_observe (fresh)"]
+    )
     step_ns = us_step * 1e3
-    print(f"  {'sum of the per-step pieces':<30}{'':>9}{'':>10}{listed:>9.0f}   (_dp_step + err + post + events + observe)")
-    print(f"  {'nominal run, ns/accepted step':<30}{'':>9}{'':>10}{step_ns:>9.0f}   ({info['n_accepted']} steps, "
-          f"{info['n_rejected']} rejected, {info['n_events']} events, {info['n_rhs']} rhs)")
+    print(
+        f"  {'sum of the per-step pieces':<30}{'':>9}{'':>10}{listed:>9.0f}   (_dp_step + err + post + events + observe)"
+    )
+    print(
+        f"  {'nominal run, ns/accepted step':<30}{'':>9}{'':>10}{step_ns:>9.0f}   ({info['n_accepted']} steps, "
+        f"{info['n_rejected']} rejected, {info['n_events']} events, {info['n_rhs']} rhs)"
+    )
     print(f"  {'  rest (loop, grid, rejects, ev)':<30}{'':>9}{'':>10}{step_ns - listed:>9.0f}")
-    print(f"  outside rhs = step - 6 x geo_rhs = {step_ns - rhs6:.0f} ns; ratio step / (6 x geo_rhs) = "
-          f"{step_ns / rhs6:.2f} (target <= 1.3)")
+    print(
+        f"  outside rhs = step - 6 x geo_rhs = {step_ns - rhs6:.0f} ns; ratio step / (6 x geo_rhs) = "
+        f"{step_ns / rhs6:.2f} (target <= 1.3)"
+    )
     return 0
 
 

@@ -15,6 +15,7 @@ path, issue 10; nothing is asserted):
 - `formed` verdicts that change (target none); failed runs;
 - nominal and paper_table: final spin to 1e-4 relative, located event counts within 2 %.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,21 +31,35 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-KEYS = ("omega_final", "tension_max_N", "alpha_max_deg", "side_final_1", "side_final_2", "side_final_3",
-        "formed", "status", "events", "steps", "rhs_evals", "wall_s")
+KEYS = (
+    "omega_final",
+    "tension_max_N",
+    "alpha_max_deg",
+    "side_final_1",
+    "side_final_2",
+    "side_final_3",
+    "formed",
+    "status",
+    "events",
+    "steps",
+    "rhs_evals",
+    "wall_s",
+)
 MEDIAN_KEYS = ("tension_max_N", "alpha_max_deg", "side_final_1", "side_final_2", "side_final_3")
 
 
 def worker(n: int, seed: int, spec_path: str) -> None:
     """Simulate in the tree on sys.path; print one JSON document."""
     import mc
+
     if (Path(mc.__file__).parent / "model").is_dir():
         import mc.model.simulate as sim
         from mc.model.case import load_case
-    else:                                # the pre-layering tree (73a1bba)
+    else:  # the pre-layering tree (73a1bba)
         import mc.simulate as sim
         from mc.case import load_case
     from mc.campaign import case_for_run, load_spec, sample
+
     spec = load_spec(spec_path)
     df = sample(spec, seed, n)
     program = sim.nominal_program_for(spec.base)
@@ -55,14 +70,27 @@ def worker(n: int, seed: int, spec_path: str) -> None:
         c = load_case(name)
         cases[name] = pick(sim.run_case(c, sim.nominal_program_for(c), history=False).summary)
     cols = [c for c in df.columns if c != "run_id"]
-    print(json.dumps(dict(tree=str(Path(mc.__file__).resolve().parent), sample=df[cols].to_numpy().tolist(),
-                          runs=runs, cases=cases)))
+    print(
+        json.dumps(
+            dict(
+                tree=str(Path(mc.__file__).resolve().parent),
+                sample=df[cols].to_numpy().tolist(),
+                runs=runs,
+                cases=cases,
+            )
+        )
+    )
 
 
 def run_tree(tree: Path, n: int, seed: int, spec: str) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", "--n", str(n), "--seed",
-                          str(seed), "--spec", spec], env=env, cwd=str(tree), capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, str(Path(__file__).resolve()), "--worker", "--n", str(n), "--seed", str(seed), "--spec", spec],
+        env=env,
+        cwd=str(tree),
+        capture_output=True,
+        text=True,
+    )
     if out.returncode != 0:
         raise SystemExit(f"worker for {tree} failed:\n{out.stderr[-3000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -90,8 +118,10 @@ def main(argv=None) -> int:
     trees = (Path(a.other).resolve(), ROOT)
     with ThreadPoolExecutor(max_workers=max(1, a.jobs)) as ex:
         ref, new = ex.map(lambda tr: run_tree(tr, a.n, a.seed, a.spec), trees)
-    print(f"compare_results: {a.n} runs of {a.spec} (seed {a.seed}) + nominal + paper_table, "
-          f"{time.perf_counter() - t0:.0f} s; load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"compare_results: {a.n} runs of {a.spec} (seed {a.seed}) + nominal + paper_table, "
+        f"{time.perf_counter() - t0:.0f} s; load average {os.getloadavg()[0]:.2f}"
+    )
     print(f"  reference: {ref['tree']}")
     print(f"  this tree: {new['tree']}")
     if not np.array_equal(np.asarray(ref["sample"]), np.asarray(new["sample"])):
@@ -99,13 +129,17 @@ def main(argv=None) -> int:
     A, B = ref["runs"], new["runs"]
     col = lambda R, k: np.array([r[k] for r in R], float)
     ok = (col(A, "status") == 0) & (col(B, "status") == 0)
-    print(f"  failed runs: reference {int(np.sum(col(A, 'status') != 0))}, this tree {int(np.sum(col(B, 'status') != 0))}")
+    print(
+        f"  failed runs: reference {int(np.sum(col(A, 'status') != 0))}, this tree {int(np.sum(col(B, 'status') != 0))}"
+    )
     oa, ob = col(A, "omega_final")[ok], col(B, "omega_final")[ok]
     rel = np.abs(ob - oa) / np.abs(oa)
     frac = float(np.mean(rel <= 1e-3))
-    print(f"  omega_final |change|/omega: median {np.median(rel):.2e}, 90th pct {np.percentile(rel, 90):.2e}, "
-          f"max {rel.max():.2e}; within 1e-3: {100 * frac:.1f} % of {ok.sum()} runs "
-          f"(target >= 90 %) {'OK' if frac >= 0.9 else 'MISSED'}")
+    print(
+        f"  omega_final |change|/omega: median {np.median(rel):.2e}, 90th pct {np.percentile(rel, 90):.2e}, "
+        f"max {rel.max():.2e}; within 1e-3: {100 * frac:.1f} % of {ok.sum()} runs "
+        f"(target >= 90 %) {'OK' if frac >= 0.9 else 'MISSED'}"
+    )
     rng = np.random.default_rng(0)
     print(f"  {'median of':<16}{'reference':>14}{'this tree':>14}{'change':>12}{'boot SE':>11}{'|chg|/SE':>9}")
     worst = 0.0
@@ -118,18 +152,22 @@ def main(argv=None) -> int:
         print(f"  {k:<16}{ma:>14.7g}{mb:>14.7g}{mb - ma:>12.2e}{se:>11.2e}{r:>9.3f}")
     print(f"  largest |change|/SE {worst:.3f} (target <= 0.5) {'OK' if worst <= 0.5 else 'MISSED'}")
     flips = [i for i, (ra, rb) in enumerate(zip(A, B)) if ra["formed"] != rb["formed"]]
-    print(f"  formed: reference {sum(r['formed'] for r in A)}, this tree {sum(r['formed'] for r in B)} of {len(A)}; "
-          f"verdicts changed: {len(flips)} {flips[:10]} {'OK' if not flips else 'MISSED'}")
+    print(
+        f"  formed: reference {sum(r['formed'] for r in A)}, this tree {sum(r['formed'] for r in B)} of {len(A)}; "
+        f"verdicts changed: {len(flips)} {flips[:10]} {'OK' if not flips else 'MISSED'}"
+    )
     for key in ("rhs_evals", "events", "steps"):
         print(f"  median {key}: reference {np.median(col(A, key)):.0f}, this tree {np.median(col(B, key)):.0f}")
     for name in ("nominal", "paper_table"):
         ca, cb = ref["cases"][name], new["cases"][name]
         dw = abs(cb["omega_final"] - ca["omega_final"]) / abs(ca["omega_final"])
         de = abs(cb["events"] - ca["events"]) / max(ca["events"], 1.0)
-        print(f"  {name:<12} omega_final {ca['omega_final']:.10f} -> {cb['omega_final']:.10f} (rel {dw:.2e}, target "
-              f"<= 1e-4 {'OK' if dw <= 1e-4 else 'MISSED'}); events {ca['events']:.0f} -> {cb['events']:.0f} "
-              f"({100 * de:.2f} %, target <= 2 % {'OK' if de <= 0.02 else 'MISSED'}); tension_max_N "
-              f"{ca['tension_max_N']:.4f} -> {cb['tension_max_N']:.4f}")
+        print(
+            f"  {name:<12} omega_final {ca['omega_final']:.10f} -> {cb['omega_final']:.10f} (rel {dw:.2e}, target "
+            f"<= 1e-4 {'OK' if dw <= 1e-4 else 'MISSED'}); events {ca['events']:.0f} -> {cb['events']:.0f} "
+            f"({100 * de:.2f} %, target <= 2 % {'OK' if de <= 0.02 else 'MISSED'}); tension_max_N "
+            f"{ca['tension_max_N']:.4f} -> {cb['tension_max_N']:.4f}"
+        )
     return 0
 
 

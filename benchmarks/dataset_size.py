@@ -6,6 +6,7 @@ N = 5000 runs (issue: < 500 MB).
 Summary part files carry a per-file overhead that shrinks with the chunk size (N = 5000: 50 runs a
 chunk); the line 'summary, concatenated' rewrites them as one file to show the per-run cost without it.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,8 +29,10 @@ def main(path: str) -> int:
     rec = write_parquet_atomic(tab, tmp)
     tmp.unlink()
     s1 = rec["bytes"]
-    print(f"{d}: {n} runs; histories {h / n / 1e3:.1f} kB/run; summary {s / n / 1e3:.1f} kB/run as written "
-          f"({len(list((d / 'summary').glob('part-*.parquet')))} files), {s1 / n / 1e3:.2f} kB/run concatenated")
+    print(
+        f"{d}: {n} runs; histories {h / n / 1e3:.1f} kB/run; summary {s / n / 1e3:.1f} kB/run as written "
+        f"({len(list((d / 'summary').glob('part-*.parquet')))} files), {s1 / n / 1e3:.2f} kB/run concatenated"
+    )
     print(f"N = 5000: about {(h / n + s1 / n) * 5000 / 1e6:.0f} MB (histories + concatenated summary)")
     return 0
 

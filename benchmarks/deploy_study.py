@@ -5,6 +5,7 @@ the tension floor T_min of the nominal program, the satellite diameter D, the in
 l0 and the reel inertia m_e; prints one row per case (final spin against the nominal program's, sides,
 alpha, slack/stop events, cost).  Run: .venv/bin/python benchmarks/deploy_study.py [--quick]
 """
+
 import argparse
 import itertools
 import time
@@ -21,9 +22,12 @@ def row(label, case):
     om_nom = prog.summary.omega_final
     dev = (s["omega_final"] / om_nom - 1) * 100 if s["status"] == 0 else float("nan")
     sides = "/".join(f"{s[f'side_final_{k}']:.1f}" for k in (1, 2, 3))
-    print(f"{label:<34} {str(s['formed']):<6} {s['omega_final']:9.5f} {om_nom:9.5f} {dev:7.1f} {sides:>17} "
-          f"{s['alpha_max_deg']:6.1f} {s['alpha_max_all_deg']:6.1f} {s['slack_events_total']:7d} "
-          f"{s['slack_events_after_deploy']:5d} {s['rhs_evals']:9d} {wall:6.2f}", flush=True)
+    print(
+        f"{label:<34} {str(s['formed']):<6} {s['omega_final']:9.5f} {om_nom:9.5f} {dev:7.1f} {sides:>17} "
+        f"{s['alpha_max_deg']:6.1f} {s['alpha_max_all_deg']:6.1f} {s['slack_events_total']:7d} "
+        f"{s['slack_events_after_deploy']:5d} {s['rhs_evals']:9d} {wall:6.2f}",
+        flush=True,
+    )
     return s
 
 
@@ -32,8 +36,10 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="a smaller grid")
     args = ap.parse_args(argv)
     base = load_case("paper_table")
-    print(f"{'case':<34} {'formed':<6} {'omega':>9} {'nominal':>9} {'dev%':>7} {'sides m':>17} "
-          f"{'a_aft':>6} {'a_all':>6} {'slack':>7} {'aft':>5} {'rhs':>9} {'wall s':>6}")
+    print(
+        f"{'case':<34} {'formed':<6} {'omega':>9} {'nominal':>9} {'dev%':>7} {'sides m':>17} "
+        f"{'a_aft':>6} {'a_all':>6} {'slack':>7} {'aft':>5} {'rhs':>9} {'wall s':>6}"
+    )
     row("paper_table", base)
     T_mins = (0.01, 0.1, 0.3) if args.quick else (0.01, 0.05, 0.1, 0.2, 0.3, 0.4)
     Ds = (0.1, 0.25, 0.5) if args.quick else (0.1, 0.25, 0.5, 1.0)

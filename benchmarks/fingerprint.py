@@ -8,6 +8,7 @@ an angle formula that moves the last bits) leaves the trajectory's hash as it wa
     .venv/bin/python benchmarks/fingerprint.py > a.txt
     PYTHONPATH=/work/other .venv/bin/python benchmarks/fingerprint.py > b.txt ; diff a.txt b.txt
 """
+
 from __future__ import annotations
 
 import argparse
@@ -29,8 +30,10 @@ def fingerprint(label, case, program) -> str:
     _, _, y_out, stats, info = sim._simulate(case, program)
     h_y = hashlib.sha256(y_out.tobytes()).hexdigest()[:16]
     h_s = hashlib.sha256(stats.tobytes()).hexdigest()[:16]
-    return (f"{label:<14} status {info['status']} steps {info['n_accepted']:>7} rejected {info['n_rejected']:>6} "
-            f"rhs {info['n_rhs']:>8} events {info['n_events']:>7}  sha256 y_out {h_y} stats {h_s}")
+    return (
+        f"{label:<14} status {info['status']} steps {info['n_accepted']:>7} rejected {info['n_rejected']:>6} "
+        f"rhs {info['n_rhs']:>8} events {info['n_events']:>7}  sha256 y_out {h_y} stats {h_s}"
+    )
 
 
 def main(argv=None) -> int:

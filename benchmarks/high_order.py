@@ -12,6 +12,7 @@ located events of both, their ratios, and the relative difference of omega_final
 alpha_max_deg between the two (each is within its own tolerance of the truth; a difference far above
 rtol would mean a defect), and whether `formed` agrees.  Nothing is asserted.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -73,11 +74,13 @@ def main(argv=None) -> int:
     df = sample(spec, a.seed, a.n)
     program = sim.nominal_program_for(spec.base)
     runs += [(f"default#{i}", case_for_run(spec, df.iloc[i]), program) for i in range(a.n)]
-    fly(runs[0][1], runs[0][2], False, 1)                        # JIT / cache load, both paths
+    fly(runs[0][1], runs[0][2], False, 1)  # JIT / cache load, both paths
     fly(runs[0][1], runs[0][2], True, 1)
     print(f"high_order: DOP853 vs DOPRI5, integrator CPU s (best of {a.repeat}); base {a.base or spec.base.name}")
-    hdr = (f"{'run':<12}{'CPU 5':>8}{'CPU 8':>8}{'8/5':>6}{'steps 5':>9}{'steps 8':>9}{'RHS 5':>9}{'RHS 8':>9}"
-           f"{'8/5':>6}{'ev 5':>7}{'ev 8':>7}{'d omega':>9}{'d Tmax':>9}{'d alpha':>9}{'formed':>7}")
+    hdr = (
+        f"{'run':<12}{'CPU 5':>8}{'CPU 8':>8}{'8/5':>6}{'steps 5':>9}{'steps 8':>9}{'RHS 5':>9}{'RHS 8':>9}"
+        f"{'8/5':>6}{'ev 5':>7}{'ev 8':>7}{'d omega':>9}{'d Tmax':>9}{'d alpha':>9}{'formed':>7}"
+    )
     print(hdr)
     ratios_cpu, ratios_rhs = [], []
     for name, case, prog in runs:
@@ -89,13 +92,18 @@ def main(argv=None) -> int:
             ratios_cpu.append(rc)
             ratios_rhs.append(rr)
         same = "yes" if s5["formed"] == s8["formed"] else "NO"
-        print(f"{name:<12}{s5['cpu_s']:>8.4f}{s8['cpu_s']:>8.4f}{rc:>6.2f}{s5['steps']:>9.0f}{s8['steps']:>9.0f}"
-              f"{s5['rhs_evals']:>9.0f}{s8['rhs_evals']:>9.0f}{rr:>6.2f}{s5['events']:>7.0f}{s8['events']:>7.0f}"
-              f"{rel(s8['omega_final'], s5['omega_final']):>9.1e}{rel(s8['tension_max_N'], s5['tension_max_N']):>9.1e}"
-              f"{rel(s8['alpha_max_deg'], s5['alpha_max_deg']):>9.1e}{same:>7}", flush=True)
+        print(
+            f"{name:<12}{s5['cpu_s']:>8.4f}{s8['cpu_s']:>8.4f}{rc:>6.2f}{s5['steps']:>9.0f}{s8['steps']:>9.0f}"
+            f"{s5['rhs_evals']:>9.0f}{s8['rhs_evals']:>9.0f}{rr:>6.2f}{s5['events']:>7.0f}{s8['events']:>7.0f}"
+            f"{rel(s8['omega_final'], s5['omega_final']):>9.1e}{rel(s8['tension_max_N'], s5['tension_max_N']):>9.1e}"
+            f"{rel(s8['alpha_max_deg'], s5['alpha_max_deg']):>9.1e}{same:>7}",
+            flush=True,
+        )
     if ratios_cpu:
-        print(f"dispersed runs: CPU DOP853/DOPRI5 median {np.median(ratios_cpu):.2f} (min {min(ratios_cpu):.2f}, "
-              f"max {max(ratios_cpu):.2f}); RHS median {np.median(ratios_rhs):.2f}")
+        print(
+            f"dispersed runs: CPU DOP853/DOPRI5 median {np.median(ratios_cpu):.2f} (min {min(ratios_cpu):.2f}, "
+            f"max {max(ratios_cpu):.2f}); RHS median {np.median(ratios_rhs):.2f}"
+        )
     return 0
 
 

@@ -18,6 +18,7 @@ spin's p5/p50/p95, the peak reel push and brake force, the peak reel power, and 
 Run: .venv/bin/python benchmarks/option_study.py --n 100 --seed 5 --jobs 2
 (the damped variants of stick-slipping designs chatter, docs/MODEL.md D16: bound them with --max-rhs)
 """
+
 import argparse
 import time
 
@@ -32,7 +33,7 @@ from mc.campaign.sampling import case_for_run, sample
 from mc.campaign.spec import load_spec
 from mc.model.case import builtin_case_names, load_case
 
-C_D = 343.0     # N s: damping ratio 0.05 of the breathing mode at L = 500 m, m_k = 10 kg (D16)
+C_D = 343.0  # N s: damping ratio 0.05 of the breathing mode at L = 500 m, m_k = 10 kg (D16)
 
 VARIANTS = {
     "paper": ("nominal", {}),
@@ -64,13 +65,19 @@ def main(argv=None):
     ap.add_argument("--spec", default="dispersions/default.toml")
     ap.add_argument("--requirements", default="pipelines/requirements.toml")
     ap.add_argument("--variants", default=",".join(VARIANTS))
-    ap.add_argument("--max-rhs", type=int, default=None,
-                    help="per-run budget of RHS evaluations (default: the case's); an exhausted run is a failed row")
+    ap.add_argument(
+        "--max-rhs",
+        type=int,
+        default=None,
+        help="per-run budget of RHS evaluations (default: the case's); an exhausted run is a failed row",
+    )
     args = ap.parse_args(argv)
     reqs = load_requirements(args.requirements)
     print(f"{args.n} runs of {args.spec} (random, seed {args.seed}) per variant; requirements {args.requirements}")
-    print(f"{'variant':<18} {'fail':>9} {'stick-slip':>10} {'T_max p50/p95/max N':>22} {'spin p5/p50/p95 1/s':>27} "
-          f"{'push max N':>10} {'brake max N':>11} {'power max W':>11} {'RHS/run p50':>11} {'wall s':>7}  failed criteria")
+    print(
+        f"{'variant':<18} {'fail':>9} {'stick-slip':>10} {'T_max p50/p95/max N':>22} {'spin p5/p50/p95 1/s':>27} "
+        f"{'push max N':>10} {'brake max N':>11} {'power max W':>11} {'RHS/run p50':>11} {'wall s':>7}  failed criteria"
+    )
     for name in args.variants.split(","):
         case_name, over = VARIANTS[name]
         if case_name not in builtin_case_names():
@@ -96,11 +103,14 @@ def main(argv=None):
         brake = df[[f"reel_brake_max_{k}_N" for k in (1, 2, 3)]].max(axis=1)
         power = df[[f"reel_power_max_{k}_W" for k in (1, 2, 3)]].max(axis=1)
         ss = (df["slack_events_total"] > 0).mean()
-        print(f"{name:<18} {int(fail.sum()):>4}/{len(df):<4} {ss:>10.2f} "
-              f"{T.median():>7.2f}/{T.quantile(.95):>6.2f}/{T.max():>6.1f} "
-              f"{om.quantile(.05):>8.5f}/{om.median():>8.5f}/{om.quantile(.95):>8.5f} "
-              f"{push.max():>10.1f} {brake.max():>11.2f} {power.max():>11.1f} {df['rhs_evals'].median():>11.0f} "
-              f"{wall:>7.1f}  {per}", flush=True)
+        print(
+            f"{name:<18} {int(fail.sum()):>4}/{len(df):<4} {ss:>10.2f} "
+            f"{T.median():>7.2f}/{T.quantile(0.95):>6.2f}/{T.max():>6.1f} "
+            f"{om.quantile(0.05):>8.5f}/{om.median():>8.5f}/{om.quantile(0.95):>8.5f} "
+            f"{push.max():>10.1f} {brake.max():>11.2f} {power.max():>11.1f} {df['rhs_evals'].median():>11.0f} "
+            f"{wall:>7.1f}  {per}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ below the reference and Wilcoxon's signed-rank p (scipy.stats.wilcoxon: is the m
 `formed` verdicts that differ between ``new`` and ``other``; two-sample tests (Kolmogorov-Smirnov and
 Mann-Whitney, scipy.stats) of ``new`` against ``other`` and against ``ref``.  Nothing is asserted.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -33,8 +34,18 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-KEYS = ("omega_final", "tension_max_N", "alpha_max_deg", "alpha_max_all_deg", "formed", "status", "events",
-        "steps", "rhs_evals", "wall_s")
+KEYS = (
+    "omega_final",
+    "tension_max_N",
+    "alpha_max_deg",
+    "alpha_max_all_deg",
+    "formed",
+    "status",
+    "events",
+    "steps",
+    "rhs_evals",
+    "wall_s",
+)
 CMP_KEYS = ("omega_final", "tension_max_N", "alpha_max_deg")
 MORE_KEYS = ("alpha_max_all_deg",)
 
@@ -44,11 +55,13 @@ def worker(a) -> None:
     import mc
     import mc.model.simulate as sim
     from mc.campaign import case_for_run, load_spec, sample
+
     if a.no_peaks:
         from mc.core.dopri5 import integrate
 
         def _no_peaks(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest):
             return integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl._replace(peaks=False), *rest)
+
         sim.integrate = _no_peaks
     spec = load_spec(a.spec, base=a.base or None)
     df = sample(spec, a.seed, a.n)
@@ -61,14 +74,28 @@ def worker(a) -> None:
             case = dataclasses.replace(case, rtol=a.rtol, atol_pos_m=case.atol_pos_m * a.atol_factor)
         runs.append(pick(sim.run_case(case, program, history=False).summary))
     cols = [c for c in df.columns if c != "run_id"]
-    print(json.dumps(dict(tree=str(Path(mc.__file__).resolve().parent), sample=df[cols].to_numpy().tolist(),
-                          runs=runs)))
+    print(
+        json.dumps(dict(tree=str(Path(mc.__file__).resolve().parent), sample=df[cols].to_numpy().tolist(), runs=runs))
+    )
 
 
 def run_cfg(tree: Path, a, rtol: float, no_peaks: bool = False) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--n", str(a.n), "--seed", str(a.seed),
-           "--spec", str(Path(a.spec).resolve()), "--rtol-run", repr(rtol), "--tight-atol", repr(a.tight_atol)]
+    cmd = [
+        sys.executable,
+        str(Path(__file__).resolve()),
+        "--worker",
+        "--n",
+        str(a.n),
+        "--seed",
+        str(a.seed),
+        "--spec",
+        str(Path(a.spec).resolve()),
+        "--rtol-run",
+        repr(rtol),
+        "--tight-atol",
+        repr(a.tight_atol),
+    ]
     if a.base:
         cmd += ["--base", a.base]
     if no_peaks:
@@ -104,6 +131,7 @@ def main(argv=None) -> int:
         worker(a)
         return 0
     from scipy import stats as st
+
     t0 = time.perf_counter()
     cfg = {"ref": run_cfg(ROOT, a, a.tight_rtol), "new": run_cfg(ROOT, a, 0.0)}
     if not a.no_nopk:
@@ -113,9 +141,11 @@ def main(argv=None) -> int:
     if a.save:
         Path(a.save).write_text(json.dumps(cfg))
     cmp_keys = CMP_KEYS + (MORE_KEYS if a.more else ())
-    print(f"peak_bias: {a.n} runs of {a.spec} (base {a.base or 'the spec'}, seed {a.seed}), reference rtol "
-          f"{a.tight_rtol:g}, atol_pos x {a.tight_atol:g}; {time.perf_counter() - t0:.0f} s, load average "
-          f"{os.getloadavg()[0]:.2f}")
+    print(
+        f"peak_bias: {a.n} runs of {a.spec} (base {a.base or 'the spec'}, seed {a.seed}), reference rtol "
+        f"{a.tight_rtol:g}, atol_pos x {a.tight_atol:g}; {time.perf_counter() - t0:.0f} s, load average "
+        f"{os.getloadavg()[0]:.2f}"
+    )
     for name, d in cfg.items():
         print(f"  {name:<6}{d['tree']}  ({d['elapsed']:.0f} s)")
     s0 = np.asarray(cfg["ref"]["sample"])
@@ -127,8 +157,10 @@ def main(argv=None) -> int:
     for name in cfg:
         ok &= col(name, "status") == 0
     print(f"  runs ok in every configuration: {ok.sum()} of {a.n}")
-    print(f"  {'vs ref':<8}{'output':<16}{'median rel':>12}{'median |rel|':>14}{'90% |rel|':>11}{'below':>7}"
-          f"{'Wilcoxon p':>12}")
+    print(
+        f"  {'vs ref':<8}{'output':<16}{'median rel':>12}{'median |rel|':>14}{'90% |rel|':>11}{'below':>7}"
+        f"{'Wilcoxon p':>12}"
+    )
     for name in cfg:
         if name == "ref":
             continue
@@ -137,13 +169,17 @@ def main(argv=None) -> int:
             rel = (x - r) / np.abs(r)
             nz = rel[rel != 0.0]
             p = st.wilcoxon(nz).pvalue if nz.size >= 10 else float("nan")
-            print(f"  {name:<8}{k:<16}{np.median(rel):>12.2e}{np.median(np.abs(rel)):>14.2e}"
-                  f"{np.percentile(np.abs(rel), 90):>11.2e}{np.mean(rel < 0):>7.2f}{p:>12.2g}")
+            print(
+                f"  {name:<8}{k:<16}{np.median(rel):>12.2e}{np.median(np.abs(rel)):>14.2e}"
+                f"{np.percentile(np.abs(rel), 90):>11.2e}{np.mean(rel < 0):>7.2f}{p:>12.2g}"
+            )
     if "other" in cfg:
         fa, fb = col("new", "formed"), col("other", "formed")
         flips = np.flatnonzero(fa != fb).tolist()
-        print(f"  formed: new {int(fa.sum())}, other {int(fb.sum())}, ref {int(col('ref', 'formed').sum())} of "
-              f"{a.n}; new vs other verdicts differ in {len(flips)} runs {flips[:10]}")
+        print(
+            f"  formed: new {int(fa.sum())}, other {int(fb.sum())}, ref {int(col('ref', 'formed').sum())} of "
+            f"{a.n}; new vs other verdicts differ in {len(flips)} runs {flips[:10]}"
+        )
     print(f"  two-sample tests (p values) of new against:{'':>4}" + "".join(f"{n:>22}" for n in cfg if n != "new"))
     for k in CMP_KEYS:
         row = ""

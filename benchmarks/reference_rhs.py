@@ -30,6 +30,7 @@ The differential gravity is evaluated as k3 (-rho + g(q) (R_ref + rho)) with
 g = 1 - (1 + q)^(-3/2) = -expm1(-1.5 log1p(q)), q = rho.(rho + 2 R_ref) / R0^2  -- exact, and free of
 the cancellation of -mu R/|R|^3 + mu R_ref/R0^3 (a different evaluation from the kernel's Battin f(q)).
 """
+
 from __future__ import annotations
 
 import math
@@ -77,19 +78,19 @@ class ReferenceModel:
         self.R0 = p[g.P_R0]
         self.n = p[g.P_NORB]
         self.cosi, self.sini = p[g.P_COSI], p[g.P_SINI]
-        self.m = p[g.P_MASS:g.P_MASS + 3].copy()
-        self.J = p[g.P_J:g.P_J + 9].reshape(3, 3).copy()
-        self.r_front = p[g.P_AFRONT:g.P_AFRONT + 9].reshape(3, 3).copy()
-        self.r_back = p[g.P_ABACK:g.P_ABACK + 9].reshape(3, 3).copy()
-        self.F_body = p[g.P_FDIR:g.P_FDIR + 9].reshape(3, 3).copy()
+        self.m = p[g.P_MASS : g.P_MASS + 3].copy()
+        self.J = p[g.P_J : g.P_J + 9].reshape(3, 3).copy()
+        self.r_front = p[g.P_AFRONT : g.P_AFRONT + 9].reshape(3, 3).copy()
+        self.r_back = p[g.P_ABACK : g.P_ABACK + 9].reshape(3, 3).copy()
+        self.F_body = p[g.P_FDIR : g.P_FDIR + 9].reshape(3, 3).copy()
         self.Cs = p[g.P_CS]
-        self.cd = p[g.P_CD]            # Kelvin-Voigt damping c_d, N s (docs/MODEL.md D16)
+        self.cd = p[g.P_CD]  # Kelvin-Voigt damping c_d, N s (docs/MODEL.md D16)
         self.me = p[g.P_ME]
         self.pg, self.wg = p[g.P_PG], p[g.P_WG]
         self.U_min, self.U_max = p[g.P_UMIN], p[g.P_UMAX]
         n_tab = int(p[g.P_TAB_N])
         t_tab = p[g.P_TAB_T0] + p[g.P_TAB_DT] * np.arange(n_tab)
-        tab = p[g.P_TAB:g.P_TAB + 6 * n_tab].reshape(n_tab, 6)
+        tab = p[g.P_TAB : g.P_TAB + 6 * n_tab].reshape(n_tab, 6)
         self._t_tab = t_tab
         self._l_tab = tab[:, 0:3].copy()
         self._ld_tab = tab[:, 3:6].copy()
@@ -135,12 +136,12 @@ class ReferenceModel:
         ``pos`` may be relative (Encke) or absolute (direct) positions."""
         a = np.einsum("kij,kj->ki", E, self.r_front)
         b = np.einsum("kij,kj->ki", E, self.r_back)
-        d = (pos + b)[NEXT] - (pos + a)       # d_k = (pos_{k+1} + b_{k+1}) - (pos_k + a_k)
+        d = (pos + b)[NEXT] - (pos + a)  # d_k = (pos_{k+1} + b_{k+1}) - (pos_k + a_k)
         return a, b, d
 
     def tensions(self, pos, E, L, modes):
         _, _, d = self.tethers(pos, E)
-        taut = np.asarray(modes[g.MODE_TAUT:g.MODE_TAUT + 3]) == 1
+        taut = np.asarray(modes[g.MODE_TAUT : g.MODE_TAUT + 3]) == 1
         return np.where(taut, self.Cs * (norm_rows(d) - L) / L, 0.0)
 
     def _forces(self, t, pos, vel, E, w, reel, modes):
@@ -149,7 +150,7 @@ class ReferenceModel:
         a, b, d = self.tethers(pos, E)
         dist = norm_rows(d)
         L, Ld = reel[:, 0], reel[:, 1]
-        taut = np.asarray(modes[g.MODE_TAUT:g.MODE_TAUT + 3]) == 1
+        taut = np.asarray(modes[g.MODE_TAUT : g.MODE_TAUT + 3]) == 1
         T = self.Cs * (dist - L) / L
         if self.cd != 0.0:
             # T = C_s eps + c_d eps', eps = (|d| - L)/L, attachment velocities v + (E w) x a (4.3)
@@ -157,19 +158,19 @@ class ReferenceModel:
             va = vel + cross(w_in, a)
             vb = vel + cross(w_in, b)
             sdot = np.einsum("ki,ki->k", d, vb[NEXT] - va) / dist
-            T = np.maximum(T + self.cd * (sdot * L - dist * Ld) / L ** 2, 0.0)
+            T = np.maximum(T + self.cd * (sdot * L - dist * Ld) / L**2, 0.0)
         T = np.where(taut, T, 0.0)
-        f = (T / dist)[:, None] * d                      # tether k pulls k towards k+1 ...
-        f_prev = f[PREV]                                 # ... and k+1 back: k feels -f_{k-1}
+        f = (T / dist)[:, None] * d  # tether k pulls k towards k+1 ...
+        f_prev = f[PREV]  # ... and k+1 back: k feels -f_{k-1}
         F = f - f_prev
-        M = cross(a, f) - cross(b, f_prev)               # torques about each CM, inertial (4.7)
+        M = cross(a, f) - cross(b, f_prev)  # torques about each CM, inertial (4.7)
         if modes[g.MODE_THRUST] == 1:
             F = F + np.einsum("kij,kj->ki", E, self.F_body)
-        Mb = np.einsum("kji,kj->ki", E, M)               # E^T M
+        Mb = np.einsum("kji,kj->ki", E, M)  # E^T M
         Jw = self.J * w
-        dw = (Mb - cross(w, Jw)) / self.J                # Euler (4.6)
-        dE = E @ skew(w)                                 # Poisson (4.8)
-        free = np.asarray(modes[g.MODE_REEL_FREE:g.MODE_REEL_FREE + 3]) == 1
+        dw = (Mb - cross(w, Jw)) / self.J  # Euler (4.6)
+        dE = E @ skew(w)  # Poisson (4.8)
+        free = np.asarray(modes[g.MODE_REEL_FREE : g.MODE_REEL_FREE + 3]) == 1
         U = self.control_force(t, L, Ld)
         dreel = np.where(free[:, None], np.stack([Ld, (T - U) / self.me], -1), 0.0)
         return F, dE, dw, dreel
@@ -190,9 +191,9 @@ class ReferenceModel:
         rho, v, E, w, reel = self.split(np.asarray(y, dtype=float))
         F, dE, dw, dreel = self._forces(t, rho, v, E, w, reel, modes)
         Rref, _ = self.reference_orbit(t)
-        q = np.einsum("ki,ki->k", rho, rho + 2.0 * Rref) / self.R0 ** 2
-        gq = -np.expm1(-1.5 * np.log1p(q))               # 1 - (R0/|R_k|)^3
-        k3 = self.mu / self.R0 ** 3
+        q = np.einsum("ki,ki->k", rho, rho + 2.0 * Rref) / self.R0**2
+        gq = -np.expm1(-1.5 * np.log1p(q))  # 1 - (R0/|R_k|)^3
+        k3 = self.mu / self.R0**3
         acc = k3 * (-rho + gq[:, None] * (Rref + rho)) + F / self.m[:, None]
         return self._assemble(v, acc, dE, dw, dreel)
 
@@ -201,7 +202,7 @@ class ReferenceModel:
         R, V, E, w, reel = self.split(np.asarray(Y, dtype=float))
         F, dE, dw, dreel = self._forces(t, R, V, E, w, reel, modes)
         r = norm_rows(R)
-        acc = -self.mu * R / (r ** 3)[:, None] + F / self.m[:, None]
+        acc = -self.mu * R / (r**3)[:, None] + F / self.m[:, None]
         return self._assemble(V, acc, dE, dw, dreel)
 
     # ---- coordinate changes --------------------------------------------------------------------

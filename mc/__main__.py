@@ -1,4 +1,5 @@
 """``python -m mc ...``: the same command line as the ``mc`` script."""
+
 import sys
 
 from .cli import main

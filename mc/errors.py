@@ -16,9 +16,9 @@ EXIT_CODES = {
     EXIT_OK: "success; for a verdict: PASS",
     EXIT_NOT_PASS: "the verdict is not a PASS (FAIL, INCONCLUSIVE or an incomplete campaign), or a rerun differs",
     EXIT_INPUT: "broken input: a bad case, spec, requirements, pipeline, option or path, a case too large to "
-                "allocate, or a campaign folder locked by another writer; nothing was written",
+    "allocate, or a campaign folder locked by another writer; nothing was written",
     EXIT_SCHEDULER_LOST: "the dask scheduler was lost during `mc run --scheduler`; finished chunks are kept and "
-                         "the same command with --resume (on any backend) continues",
+    "the same command with --resume (on any backend) continues",
     EXIT_INTERRUPTED: "interrupted (Ctrl-C / SIGTERM); finished chunks are kept and --resume continues",
     EXIT_BROKEN_PIPE: "stdout closed under the command (`mc params | head`): 128 + SIGPIPE, as Unix tools report",
 }

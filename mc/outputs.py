@@ -18,13 +18,30 @@ Parquet schemas from it (units in the field metadata), and the report takes its 
 summary or history column that is not listed here is an error (tests/test_outputs.py).  Ground layer:
 no imports from mc.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Output", "SUMMARY", "HISTORY", "SUMMARY_BY_NAME", "HISTORY_BY_NAME", "summary_names",
-           "history_names", "unit_of", "label_of", "describe", "REGIME_COLUMN", "STICKSLIP_RULE",
-           "TETHERS", "KEY_OUTPUTS", "DIAGNOSTICS", "EXTREME_KEEP_BITS", "round_outward"]
+__all__ = [
+    "Output",
+    "SUMMARY",
+    "HISTORY",
+    "SUMMARY_BY_NAME",
+    "HISTORY_BY_NAME",
+    "summary_names",
+    "history_names",
+    "unit_of",
+    "label_of",
+    "describe",
+    "REGIME_COLUMN",
+    "STICKSLIP_RULE",
+    "TETHERS",
+    "KEY_OUTPUTS",
+    "DIAGNOSTICS",
+    "EXTREME_KEEP_BITS",
+    "round_outward",
+]
 
 TETHERS = (1, 2, 3)
 
@@ -32,14 +49,14 @@ TETHERS = (1, 2, 3)
 @dataclass(frozen=True)
 class Output:
     name: str
-    dtype: str            # Arrow type name: float64, float32, int64, int32, bool, string
-    unit: str             # SI unit ("-" dimensionless, "count")
+    dtype: str  # Arrow type name: float64, float32, int64, int32, bool, string
+    unit: str  # SI unit ("-" dimensionless, "count")
     description: str
-    source: str           # see the module docstring
-    conv: str = ""        # deg | count | time | "" (stats sources only)
-    label: str = ""       # short label for plots and tables (default: the name)
+    source: str  # see the module docstring
+    conv: str = ""  # deg | count | time | "" (stats sources only)
+    label: str = ""  # short label for plots and tables (default: the name)
     group: str = "output"  # meta | output | stickslip | reel | cost (report sections)
-    keep_bits: int = 0    # float64 stored with this many mantissa bits, rounded outward (0: all 52)
+    keep_bits: int = 0  # float64 stored with this many mantissa bits, rounded outward (0: all 52)
 
     @property
     def title(self) -> str:
@@ -65,120 +82,420 @@ def _per(fmt_name, dtype, unit, fmt_desc, source, conv="", label="", group="outp
             src = f"ext:{ch}+{k - 1}:{side}"
         else:
             src = source.format(k=k)
-        out.append(Output(fmt_name.format(k=k), dtype, unit, fmt_desc.format(k=k), src, conv,
-                          label.format(k=k), group, EXTREME_KEEP_BITS if src.startswith("ext:") else 0))
+        out.append(
+            Output(
+                fmt_name.format(k=k),
+                dtype,
+                unit,
+                fmt_desc.format(k=k),
+                src,
+                conv,
+                label.format(k=k),
+                group,
+                EXTREME_KEEP_BITS if src.startswith("ext:") else 0,
+            )
+        )
     return out
 
 
-SUMMARY: tuple[Output, ...] = tuple([
-    Output("status", "int32", "-", "0: the run reached t_end; else the integrator's (1..99) or the "
-           "campaign's (100..) status code", "integrator:status", group="meta"),
-    Output("fail_reason", "string", "-", "one-line reason of a non-zero status ('' when ok)",
-           "integrator:status", group="meta"),
-    Output("omega_final", "float64", "1/s", "formation spin about its centre of mass at t_end (absolute)",
-           "derived:omega_final", label="final spin"),
-    Output("omega_final_rel", "float64", "1/s", "formation spin at t_end relative to the orbital frame",
-           "derived:omega_final_rel", label="final spin (orbital frame)"),
-    *_per("side_final_{k}", "float64", "m", "length |Delta r_{k}| of side {k} at t_end", "derived:side_final_{k}",
-          label="final side {k}"),
-    Output("alpha_max_deg", "float64", "deg", "max alpha_k (4.10) over k after t_settle", "stats:S_ALPHA_MAX_AFTER",
-           "deg", label="max alpha after t_settle"),
-    Output("alpha_prev_dev_max_deg", "float64", "deg", "max |alpha_k^(k-1) - 60 deg| after t_settle",
-           "stats:S_APREV_DEV_MAX_AFTER", "deg", label="max |alpha_prev - 60| after t_settle"),
-    Output("alpha_max_all_deg", "float64", "deg", "max alpha_k over the whole run", "stats:S_ALPHA_MAX_ALL", "deg",
-           label="max alpha (whole run)"),
-    Output("alpha_prev_dev_max_all_deg", "float64", "deg", "max |alpha_k^(k-1) - 60 deg| over the whole run",
-           "stats:S_APREV_DEV_MAX_ALL", "deg", label="max |alpha_prev - 60| (whole run)"),
-    Output("wrap_max_after_deg", "float64", "deg", "max angle between a tether and the outward normal at its "
-           "attachment points after t_settle (> 90: the tether would cut the sphere)", "stats:S_WRAP_MAX_AFTER",
-           "deg", label="max wrap angle after t_settle"),
-    Output("tension_max_N", "float64", "N", "peak tension over the tethers and the run (4.2)", "stats:S_TMAX",
-           label="peak tension"),
-    Output("tension_min_after_deploy_N", "float64", "N", "min tension over the tethers after t_settle",
-           "stats:S_TMIN_AFTER", label="min tension after t_settle"),
-    Output("slack_events_after_deploy", "int64", "count", "taut -> slack switches after t_settle",
-           "stats:S_SLACK_AFTER", "count", label="slack events after t_settle", group="stickslip"),
-    Output("slack_events_total", "int64", "count", "taut -> slack switches over the run", "stats:S_SLACK_ALL",
-           "count", label="slack events", group="stickslip"),
-    *_per("slack_events_{k}", "int64", "count", "taut -> slack switches of tether {k}", "stats:S_SLACK_K", "count",
-          label="slack events tether {k}", group="stickslip"),
-    Output("first_slack_s", "float64", "s", "time of the first taut -> slack switch (NaN: never)",
-           "stats:S_FIRST_SLACK_T", "time", label="first slack", group="stickslip"),
-    Output("last_slack_s", "float64", "s", "time of the last taut -> slack switch (NaN: never)",
-           "stats:S_LAST_SLACK_T", "time", label="last slack", group="stickslip"),
-    Output("reel_stops", "int64", "count", "reel stops (L' = 0) over the reels and the run", "stats:S_LOCKS", "count",
-           label="reel stops", group="stickslip"),
-    Output("reel_restarts", "int64", "count", "reel restarts (T_k > U_k while stopped) over the reels",
-           "stats:S_UNLOCKS", "count", label="reel restarts", group="stickslip"),
-    *_per("reel_stops_{k}", "int64", "count", "stops of reel {k}", "stats:S_STOPS_K", "count",
-          label="stops reel {k}", group="stickslip"),
-    *_per("reel_restarts_{k}", "int64", "count", "restarts of reel {k}", "stats:S_RESTARTS_K", "count",
-          label="restarts reel {k}", group="stickslip"),
-    Output("stickslip_duration_s", "float64", "s", "duration of the stick-slip phase: last minus first taut -> "
-           "slack switch (0: no slack)", "derived:stickslip_duration_s", label="stick-slip phase duration",
-           group="stickslip"),
-    Output("reel_cycling_span_s", "float64", "s", "last reel restart minus first reel stop (0: no restart); "
-           "includes the ordinary stop/restart of a braked reel near L_d", "derived:reel_cycling_span_s",
-           label="reel stop/restart span", group="stickslip"),
-    *_per("tension_peak_{k}_N", "float64", "N", "peak tension of tether {k}", "stats:S_TMAX_K",
-          label="peak tension tether {k}", group="stickslip"),
-    *_per("tension_peak_t_{k}_s", "float64", "s", "time of the peak tension of tether {k}", "stats:S_TMAX_T_K",
-          "time", label="time of peak tension tether {k}", group="stickslip"),
-    *_per("reel_push_max_{k}_N", "float64", "N", "peak pushing force -U_{k} of (4.5) (U < 0: the reel must push "
-          "tether out) while reel {k} pays out; 0: it only brakes", "stats:S_UPUSH_MAX_K",
-          label="peak push force reel {k}", group="reel"),
-    *_per("reel_brake_max_{k}_N", "float64", "N", "peak braking force U_{k} of (4.5) (U > 0) while reel {k} pays out",
-          "stats:S_UBRAKE_MAX_K", label="peak brake force reel {k}", group="reel"),
-    *_per("reel_rate_max_{k}_mps", "float64", "m/s", "peak payout rate L_{k}' of reel {k}", "stats:S_LDOT_MAX_K",
-          label="peak payout rate reel {k}", group="reel"),
-    *_per("reel_power_max_{k}_W", "float64", "W", "peak mechanical power |U_{k} L_{k}'| at reel {k}",
-          "stats:S_POWER_MAX_K", label="peak reel power {k}", group="reel"),
-    Output("body_rate_max_radps", "float64", "1/s", "max body angular rate magnitude over the satellites",
-           "stats:S_WMAX", label="max body rate"),
-    Output("dist_min_m", "float64", "m", "min distance between satellite centres of mass", "stats:S_DMIN",
-           label="min distance"),
-    Output("t_settle_s", "float64", "s", "start of the 'after deployment' statistics (nominal program's t99)",
-           "setup:t_settle_s", label="t_settle"),
-    Output("formed", "bool", "-", "status ok, final sides within 1 % of L_d, no slack after t_settle, wrap "
-           "angle < 90 deg after t_settle (mc.simulate.FORMED_RULE)", "derived:formed", label="formed"),
-    Output("steps", "int64", "count", "accepted integrator steps", "integrator:n_accepted", group="cost"),
-    Output("rejected", "int64", "count", "rejected integrator steps", "integrator:n_rejected", group="cost"),
-    Output("rhs_evals", "int64", "count", "right-hand-side evaluations", "integrator:n_rhs", group="cost"),
-    Output("events", "int64", "count", "located mode switches", "integrator:n_events", group="cost"),
-    Output("t_reached_s", "float64", "s", "time the integration reached", "integrator:t_reached", group="cost"),
-    Output("wall_s", "float64", "s", "wall-clock time of the run (not deterministic)", "integrator:wall",
-           group="cost"),
-])
+SUMMARY: tuple[Output, ...] = tuple(
+    [
+        Output(
+            "status",
+            "int32",
+            "-",
+            "0: the run reached t_end; else the integrator's (1..99) or the campaign's (100..) status code",
+            "integrator:status",
+            group="meta",
+        ),
+        Output(
+            "fail_reason",
+            "string",
+            "-",
+            "one-line reason of a non-zero status ('' when ok)",
+            "integrator:status",
+            group="meta",
+        ),
+        Output(
+            "omega_final",
+            "float64",
+            "1/s",
+            "formation spin about its centre of mass at t_end (absolute)",
+            "derived:omega_final",
+            label="final spin",
+        ),
+        Output(
+            "omega_final_rel",
+            "float64",
+            "1/s",
+            "formation spin at t_end relative to the orbital frame",
+            "derived:omega_final_rel",
+            label="final spin (orbital frame)",
+        ),
+        *_per(
+            "side_final_{k}",
+            "float64",
+            "m",
+            "length |Delta r_{k}| of side {k} at t_end",
+            "derived:side_final_{k}",
+            label="final side {k}",
+        ),
+        Output(
+            "alpha_max_deg",
+            "float64",
+            "deg",
+            "max alpha_k (4.10) over k after t_settle",
+            "stats:S_ALPHA_MAX_AFTER",
+            "deg",
+            label="max alpha after t_settle",
+        ),
+        Output(
+            "alpha_prev_dev_max_deg",
+            "float64",
+            "deg",
+            "max |alpha_k^(k-1) - 60 deg| after t_settle",
+            "stats:S_APREV_DEV_MAX_AFTER",
+            "deg",
+            label="max |alpha_prev - 60| after t_settle",
+        ),
+        Output(
+            "alpha_max_all_deg",
+            "float64",
+            "deg",
+            "max alpha_k over the whole run",
+            "stats:S_ALPHA_MAX_ALL",
+            "deg",
+            label="max alpha (whole run)",
+        ),
+        Output(
+            "alpha_prev_dev_max_all_deg",
+            "float64",
+            "deg",
+            "max |alpha_k^(k-1) - 60 deg| over the whole run",
+            "stats:S_APREV_DEV_MAX_ALL",
+            "deg",
+            label="max |alpha_prev - 60| (whole run)",
+        ),
+        Output(
+            "wrap_max_after_deg",
+            "float64",
+            "deg",
+            "max angle between a tether and the outward normal at its "
+            "attachment points after t_settle (> 90: the tether would cut the sphere)",
+            "stats:S_WRAP_MAX_AFTER",
+            "deg",
+            label="max wrap angle after t_settle",
+        ),
+        Output(
+            "tension_max_N",
+            "float64",
+            "N",
+            "peak tension over the tethers and the run (4.2)",
+            "stats:S_TMAX",
+            label="peak tension",
+        ),
+        Output(
+            "tension_min_after_deploy_N",
+            "float64",
+            "N",
+            "min tension over the tethers after t_settle",
+            "stats:S_TMIN_AFTER",
+            label="min tension after t_settle",
+        ),
+        Output(
+            "slack_events_after_deploy",
+            "int64",
+            "count",
+            "taut -> slack switches after t_settle",
+            "stats:S_SLACK_AFTER",
+            "count",
+            label="slack events after t_settle",
+            group="stickslip",
+        ),
+        Output(
+            "slack_events_total",
+            "int64",
+            "count",
+            "taut -> slack switches over the run",
+            "stats:S_SLACK_ALL",
+            "count",
+            label="slack events",
+            group="stickslip",
+        ),
+        *_per(
+            "slack_events_{k}",
+            "int64",
+            "count",
+            "taut -> slack switches of tether {k}",
+            "stats:S_SLACK_K",
+            "count",
+            label="slack events tether {k}",
+            group="stickslip",
+        ),
+        Output(
+            "first_slack_s",
+            "float64",
+            "s",
+            "time of the first taut -> slack switch (NaN: never)",
+            "stats:S_FIRST_SLACK_T",
+            "time",
+            label="first slack",
+            group="stickslip",
+        ),
+        Output(
+            "last_slack_s",
+            "float64",
+            "s",
+            "time of the last taut -> slack switch (NaN: never)",
+            "stats:S_LAST_SLACK_T",
+            "time",
+            label="last slack",
+            group="stickslip",
+        ),
+        Output(
+            "reel_stops",
+            "int64",
+            "count",
+            "reel stops (L' = 0) over the reels and the run",
+            "stats:S_LOCKS",
+            "count",
+            label="reel stops",
+            group="stickslip",
+        ),
+        Output(
+            "reel_restarts",
+            "int64",
+            "count",
+            "reel restarts (T_k > U_k while stopped) over the reels",
+            "stats:S_UNLOCKS",
+            "count",
+            label="reel restarts",
+            group="stickslip",
+        ),
+        *_per(
+            "reel_stops_{k}",
+            "int64",
+            "count",
+            "stops of reel {k}",
+            "stats:S_STOPS_K",
+            "count",
+            label="stops reel {k}",
+            group="stickslip",
+        ),
+        *_per(
+            "reel_restarts_{k}",
+            "int64",
+            "count",
+            "restarts of reel {k}",
+            "stats:S_RESTARTS_K",
+            "count",
+            label="restarts reel {k}",
+            group="stickslip",
+        ),
+        Output(
+            "stickslip_duration_s",
+            "float64",
+            "s",
+            "duration of the stick-slip phase: last minus first taut -> slack switch (0: no slack)",
+            "derived:stickslip_duration_s",
+            label="stick-slip phase duration",
+            group="stickslip",
+        ),
+        Output(
+            "reel_cycling_span_s",
+            "float64",
+            "s",
+            "last reel restart minus first reel stop (0: no restart); "
+            "includes the ordinary stop/restart of a braked reel near L_d",
+            "derived:reel_cycling_span_s",
+            label="reel stop/restart span",
+            group="stickslip",
+        ),
+        *_per(
+            "tension_peak_{k}_N",
+            "float64",
+            "N",
+            "peak tension of tether {k}",
+            "stats:S_TMAX_K",
+            label="peak tension tether {k}",
+            group="stickslip",
+        ),
+        *_per(
+            "tension_peak_t_{k}_s",
+            "float64",
+            "s",
+            "time of the peak tension of tether {k}",
+            "stats:S_TMAX_T_K",
+            "time",
+            label="time of peak tension tether {k}",
+            group="stickslip",
+        ),
+        *_per(
+            "reel_push_max_{k}_N",
+            "float64",
+            "N",
+            "peak pushing force -U_{k} of (4.5) (U < 0: the reel must push "
+            "tether out) while reel {k} pays out; 0: it only brakes",
+            "stats:S_UPUSH_MAX_K",
+            label="peak push force reel {k}",
+            group="reel",
+        ),
+        *_per(
+            "reel_brake_max_{k}_N",
+            "float64",
+            "N",
+            "peak braking force U_{k} of (4.5) (U > 0) while reel {k} pays out",
+            "stats:S_UBRAKE_MAX_K",
+            label="peak brake force reel {k}",
+            group="reel",
+        ),
+        *_per(
+            "reel_rate_max_{k}_mps",
+            "float64",
+            "m/s",
+            "peak payout rate L_{k}' of reel {k}",
+            "stats:S_LDOT_MAX_K",
+            label="peak payout rate reel {k}",
+            group="reel",
+        ),
+        *_per(
+            "reel_power_max_{k}_W",
+            "float64",
+            "W",
+            "peak mechanical power |U_{k} L_{k}'| at reel {k}",
+            "stats:S_POWER_MAX_K",
+            label="peak reel power {k}",
+            group="reel",
+        ),
+        Output(
+            "body_rate_max_radps",
+            "float64",
+            "1/s",
+            "max body angular rate magnitude over the satellites",
+            "stats:S_WMAX",
+            label="max body rate",
+        ),
+        Output(
+            "dist_min_m",
+            "float64",
+            "m",
+            "min distance between satellite centres of mass",
+            "stats:S_DMIN",
+            label="min distance",
+        ),
+        Output(
+            "t_settle_s",
+            "float64",
+            "s",
+            "start of the 'after deployment' statistics (nominal program's t99)",
+            "setup:t_settle_s",
+            label="t_settle",
+        ),
+        Output(
+            "formed",
+            "bool",
+            "-",
+            "status ok, final sides within 1 % of L_d, no slack after t_settle, wrap "
+            "angle < 90 deg after t_settle (mc.simulate.FORMED_RULE)",
+            "derived:formed",
+            label="formed",
+        ),
+        Output("steps", "int64", "count", "accepted integrator steps", "integrator:n_accepted", group="cost"),
+        Output("rejected", "int64", "count", "rejected integrator steps", "integrator:n_rejected", group="cost"),
+        Output("rhs_evals", "int64", "count", "right-hand-side evaluations", "integrator:n_rhs", group="cost"),
+        Output("events", "int64", "count", "located mode switches", "integrator:n_events", group="cost"),
+        Output("t_reached_s", "float64", "s", "time the integration reached", "integrator:t_reached", group="cost"),
+        Output(
+            "wall_s", "float64", "s", "wall-clock time of the run (not deterministic)", "integrator:wall", group="cost"
+        ),
+    ]
+)
 
-HISTORY: tuple[Output, ...] = tuple([
-    Output("t", "float32", "s", "output time; interval extremes cover (previous t, t]", "setup:t_out"),
-    *_per("L_{k}", "float32", "m", "unstretched length L_{k} of tether {k} (reel state, 4.4) at t",
-          "derived:L_{k}", label="L_{k}"),
-    Output("omega", "float32", "1/s", "formation spin (absolute) at t", "derived:omega", label="formation spin"),
-    *_per("T_{k}_min", "float64", "N", "min tension of tether {k} over the output interval", "ext:EXT_T:min",
-          label="T_{k} min"),
-    *_per("T_{k}_max", "float64", "N", "max tension of tether {k} over the output interval", "ext:EXT_T:max",
-          label="T_{k} max"),
-    *_per("alpha_{k}_min", "float64", "deg", "min alpha_{k} (4.10) over the output interval", "ext:EXT_ALPHA:min",
-          "deg", label="alpha_{k} min"),
-    *_per("alpha_{k}_max", "float64", "deg", "max alpha_{k} (4.10) over the output interval", "ext:EXT_ALPHA:max",
-          "deg", label="alpha_{k} max"),
-    *_per("alpha_prev_{k}_min", "float64", "deg", "min alpha_{k}^({k}-1) (4.10) over the output interval",
-          "ext:EXT_APREV:min", "deg", label="alpha_prev_{k} min"),
-    *_per("alpha_prev_{k}_max", "float64", "deg", "max alpha_{k}^({k}-1) (4.10) over the output interval",
-          "ext:EXT_APREV:max", "deg", label="alpha_prev_{k} max"),
-])
+HISTORY: tuple[Output, ...] = tuple(
+    [
+        Output("t", "float32", "s", "output time; interval extremes cover (previous t, t]", "setup:t_out"),
+        *_per(
+            "L_{k}",
+            "float32",
+            "m",
+            "unstretched length L_{k} of tether {k} (reel state, 4.4) at t",
+            "derived:L_{k}",
+            label="L_{k}",
+        ),
+        Output("omega", "float32", "1/s", "formation spin (absolute) at t", "derived:omega", label="formation spin"),
+        *_per(
+            "T_{k}_min",
+            "float64",
+            "N",
+            "min tension of tether {k} over the output interval",
+            "ext:EXT_T:min",
+            label="T_{k} min",
+        ),
+        *_per(
+            "T_{k}_max",
+            "float64",
+            "N",
+            "max tension of tether {k} over the output interval",
+            "ext:EXT_T:max",
+            label="T_{k} max",
+        ),
+        *_per(
+            "alpha_{k}_min",
+            "float64",
+            "deg",
+            "min alpha_{k} (4.10) over the output interval",
+            "ext:EXT_ALPHA:min",
+            "deg",
+            label="alpha_{k} min",
+        ),
+        *_per(
+            "alpha_{k}_max",
+            "float64",
+            "deg",
+            "max alpha_{k} (4.10) over the output interval",
+            "ext:EXT_ALPHA:max",
+            "deg",
+            label="alpha_{k} max",
+        ),
+        *_per(
+            "alpha_prev_{k}_min",
+            "float64",
+            "deg",
+            "min alpha_{k}^({k}-1) (4.10) over the output interval",
+            "ext:EXT_APREV:min",
+            "deg",
+            label="alpha_prev_{k} min",
+        ),
+        *_per(
+            "alpha_prev_{k}_max",
+            "float64",
+            "deg",
+            "max alpha_{k}^({k}-1) (4.10) over the output interval",
+            "ext:EXT_APREV:max",
+            "deg",
+            label="alpha_prev_{k} max",
+        ),
+    ]
+)
 
 SUMMARY_BY_NAME = {o.name: o for o in SUMMARY}
 HISTORY_BY_NAME = {o.name: o for o in HISTORY}
 assert len(SUMMARY_BY_NAME) == len(SUMMARY) and len(HISTORY_BY_NAME) == len(HISTORY)
 
 REGIME_COLUMN = "slack_events_total"
-STICKSLIP_RULE = ("a run stick-slips when a tether goes slack during the run (slack_events_total > 0): slack "
-                  "stops its reel, re-tensioning restarts it (docs/MODEL.md, findings 1 and 4); a braked reel's "
-                  "ordinary stops and restarts without slack do not count")
-KEY_OUTPUTS = ("omega_final", "alpha_max_deg", "alpha_prev_dev_max_deg", "tension_max_N",
-               "tension_min_after_deploy_N", "side_final_1")
+STICKSLIP_RULE = (
+    "a run stick-slips when a tether goes slack during the run (slack_events_total > 0): slack "
+    "stops its reel, re-tensioning restarts it (docs/MODEL.md, findings 1 and 4); a braked reel's "
+    "ordinary stops and restarts without slack do not count"
+)
+KEY_OUTPUTS = (
+    "omega_final",
+    "alpha_max_deg",
+    "alpha_prev_dev_max_deg",
+    "tension_max_N",
+    "tension_min_after_deploy_N",
+    "side_final_1",
+)
 """Outputs the report's "what drives the results" section explains."""
 DIAGNOSTICS = ("slack_events_total", "stickslip_duration_s", "tension_max_N", "reel_restarts")
 """Internal diagnostics ranked beside the inputs as drivers."""
@@ -212,12 +529,13 @@ def round_outward(values, keep_bits: int, side: str):
     """float64 values with only ``keep_bits`` mantissa bits, rounded away from the inside of the envelope:
     ``side='max'`` towards +inf, ``'min'`` towards -inf (relative change < 2^-keep_bits; NaN and inf kept)."""
     import numpy as np
+
     a = np.ascontiguousarray(values, dtype=np.float64)
     drop = 52 - int(keep_bits)
     if drop <= 0:
         return a.copy()
     u = a.view(np.uint64)
     mask = np.uint64((1 << drop) - 1)
-    magnitude_up = (a >= 0) == (side == "max")        # rounding the magnitude up moves away from 0
+    magnitude_up = (a >= 0) == (side == "max")  # rounding the magnitude up moves away from 0
     r = np.where(magnitude_up, (u + mask) & ~mask, u & ~mask).view(np.float64)
     return np.where(np.isfinite(a), r, a)

@@ -21,6 +21,7 @@ everywhere:
   previous manifest lists, and writes a new manifest last.  A failed command leaves the old
   contents intact and no empty folder behind.
 """
+
 from __future__ import annotations
 
 import errno
@@ -36,9 +37,23 @@ from typing import Any, Callable, Iterator
 
 from .errors import PathError
 
-__all__ = ["check_output_file", "check_output_dir", "make_dirs", "remove_created", "write_bytes_atomic",
-           "write_text_atomic", "write_json_atomic", "write_atomic_with", "read_toml", "read_input_text",
-           "OwnedDir", "TMP_MARK", "is_temporary", "os_reason", "written_by_mc"]
+__all__ = [
+    "check_output_file",
+    "check_output_dir",
+    "make_dirs",
+    "remove_created",
+    "write_bytes_atomic",
+    "write_text_atomic",
+    "write_json_atomic",
+    "write_atomic_with",
+    "read_toml",
+    "read_input_text",
+    "OwnedDir",
+    "TMP_MARK",
+    "is_temporary",
+    "os_reason",
+    "written_by_mc",
+]
 
 TMP_MARK = ".tmp-"
 """Temporary files are named ``.<name>.tmp-<pid>`` beside their target (see :func:`is_temporary`)."""
@@ -50,8 +65,14 @@ def os_reason(exc: OSError) -> str:
 
 
 def _kind(mode: int) -> str:
-    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a device"),
-                       (stat.S_ISBLK, "a device"), (stat.S_ISSOCK, "a socket"), (stat.S_ISREG, "a file")):
+    for test, name in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a device"),
+        (stat.S_ISBLK, "a device"),
+        (stat.S_ISSOCK, "a socket"),
+        (stat.S_ISREG, "a file"),
+    ):
         if test(mode):
             return name
     return "not a regular file"
@@ -102,7 +123,8 @@ def written_by_mc(path) -> bool:
         with open(p, "rb") as fh:
             head = fh.read(4)
             if head == b"PAR1":
-                import pyarrow.parquet as pq   # noqa: PLC0415 - only when it is a Parquet file
+                import pyarrow.parquet as pq  # noqa: PLC0415 - only when it is a Parquet file
+
                 meta = pq.read_schema(p).metadata or {}
                 return any(k.startswith(m) for k in meta for m in PARQUET_MARKS)
             if head[:1] == b"{" and p.stat().st_size < (64 << 20):
@@ -124,8 +146,10 @@ def _check_file_kind(p: Path, what: str) -> os.stat_result | None:
         raise PathError(f"{p}: {what}: is a symbolic link to a missing target; refusing to follow it")
     if st is not None:
         if not stat.S_ISREG(st.st_mode):
-            raise PathError(f"{p}: {what}: exists and is {_kind(st.st_mode)}; refusing to replace it "
-                            f"(give the path of a regular file)")
+            raise PathError(
+                f"{p}: {what}: exists and is {_kind(st.st_mode)}; refusing to replace it "
+                f"(give the path of a regular file)"
+            )
         if not os.access(p.parent if str(p.parent) else ".", os.W_OK | os.X_OK):
             raise PathError(f"{p}: {what}: directory {p.parent} is not writable")
         return st
@@ -147,8 +171,10 @@ def check_output_file(path, what: str = "--out", force: bool = False) -> Path:
     p = Path(path)
     st = _check_file_kind(p, what)
     if st is not None and not force and not written_by_mc(p):
-        raise PathError(f"{p}: {what}: exists and was not written by mc; refusing to replace it "
-                        f"(remove it, choose another path, or pass --force)")
+        raise PathError(
+            f"{p}: {what}: exists and was not written by mc; refusing to replace it "
+            f"(remove it, choose another path, or pass --force)"
+        )
     return p
 
 
@@ -192,7 +218,7 @@ def make_dirs(path) -> list[Path]:
             if st is None or not stat.S_ISDIR(st.st_mode):
                 raise PathError(f"{d}: cannot create the directory: exists and is not a directory") from None
         except OSError as exc:
-            remove_created(missing[:missing.index(d)])
+            remove_created(missing[: missing.index(d)])
             raise PathError(f"{d}: cannot create the directory: {os_reason(exc)}") from None
     st = _stat(p)
     if st is None or not stat.S_ISDIR(st.st_mode):
@@ -248,13 +274,14 @@ def _fault_point() -> None:
         _FAULT["n"] += 1
         if _FAULT["n"] == int(at):
             import signal
+
             os.kill(os.getpid(), signal.SIGKILL)
 
 
 def _prepare_atomic(path, mkdir: bool) -> tuple[Path, Path]:
     """The checked target of an atomic write (links followed to their file) and its temporary name."""
     p = Path(path)
-    _check_file_kind(p, "--out")   # the command checked ownership up front (check_output_file)
+    _check_file_kind(p, "--out")  # the command checked ownership up front (check_output_file)
     p = _through_links(p)
     if mkdir:
         make_dirs(p.parent)
@@ -385,8 +412,9 @@ class OwnedDir:
                 raise ValueError("not ours")
             return man
         except (OSError, ValueError, AttributeError):
-            raise PathError(f"{mp}: unreadable manifest of {self.owner}; remove the folder or choose "
-                            f"another {self.what}") from None
+            raise PathError(
+                f"{mp}: unreadable manifest of {self.owner}; remove the folder or choose another {self.what}"
+            ) from None
 
     def check(self) -> None:
         """The folder may be used: missing, empty, or holding our manifest (before any work)."""
@@ -397,8 +425,10 @@ class OwnedDir:
         if man is None:
             foreign = [p.name for p in self.path.iterdir() if not is_temporary(p.name)]
             if foreign:
-                raise PathError(f"{self.path}: {self.what}: folder holds files that {self.owner} did not write "
-                                f"(e.g. {sorted(foreign)[0]}) and no {self.manifest}; choose an empty or new folder")
+                raise PathError(
+                    f"{self.path}: {self.what}: folder holds files that {self.owner} did not write "
+                    f"(e.g. {sorted(foreign)[0]}) and no {self.manifest}; choose an empty or new folder"
+                )
             return
         self.old_files = dict(man["files"])
 
@@ -407,7 +437,7 @@ class OwnedDir:
         self._created = make_dirs(self.path)
         stage = self.path / f".stage{TMP_MARK}{os.getpid()}"
         try:
-            for old in self.path.glob(f".stage{TMP_MARK}*"):   # left by a killed run of this command
+            for old in self.path.glob(f".stage{TMP_MARK}*"):  # left by a killed run of this command
                 if old.is_dir() and not old.is_symlink():
                     shutil.rmtree(old)
             stage.mkdir()
@@ -437,8 +467,9 @@ class OwnedDir:
             target = self.path / name
             st = _stat(target)
             if st is not None and (name not in self.old_files or not stat.S_ISREG(st.st_mode)):
-                raise PathError(f"{target}: {self.what}: exists and was not written by {self.owner}; "
-                                f"refusing to replace it")
+                raise PathError(
+                    f"{target}: {self.what}: exists and was not written by {self.owner}; refusing to replace it"
+                )
         files = {}
         for name in new:
             files[name] = sha256_file(stage / name)

@@ -7,31 +7,26 @@ contract).  The codes are plain module-level Python ints, so numba freezes them 
 constants inside jitted code (``from mc.status import OK`` works in @njit functions).
 """
 
-OK = 0                 # reached t_end
-STEP_UNDERFLOW = 1     # step size fell below MIN_STEP_ULPS ulps of t
-MAX_RHS_EVALS = 2      # the next step would exceed the right-hand-side evaluation budget
-NONFINITE_STATE = 3    # state, derivative or error estimate became NaN/inf and could not be avoided
-TOO_MANY_EVENTS = 4    # more than max_events events were located
-INVALID_INPUT = 5      # inconsistent array shapes / tolerances / time interval (checked, no exception)
+OK = 0  # reached t_end
+STEP_UNDERFLOW = 1  # step size fell below MIN_STEP_ULPS ulps of t
+MAX_RHS_EVALS = 2  # the next step would exceed the right-hand-side evaluation budget
+NONFINITE_STATE = 3  # state, derivative or error estimate became NaN/inf and could not be avoided
+TOO_MANY_EVENTS = 4  # more than max_events events were located
+INVALID_INPUT = 5  # inconsistent array shapes / tolerances / time interval (checked, no exception)
 
 # set by the campaign (mc/campaign/execute.py), never by the integrator
 RUNNER_EXCEPTION = 100  # the runner raised; fail_reason = the exception's one-line text
-INVALID_CASE = 101      # the drawn parameters do not make a valid Case (should not happen: the spec checks)
-WATCHDOG = 102          # not run: its chunk's wall-clock watchdog had expired (the last resort; machine-dependent)
-BAD_OUTPUT = 103        # the runner returned something that breaks the RunOutput contract
+INVALID_CASE = 101  # the drawn parameters do not make a valid Case (should not happen: the spec checks)
+WATCHDOG = 102  # not run: its chunk's wall-clock watchdog had expired (the last resort; machine-dependent)
+BAD_OUTPUT = 103  # the runner returned something that breaks the RunOutput contract
 
 STATUS_MESSAGES = {
     OK: ("ok", "integration reached t_end"),
-    STEP_UNDERFLOW: ("step_underflow",
-                     "step size fell below 10 ulps of t (stiff, singular or discontinuous rhs)"),
-    MAX_RHS_EVALS: ("max_rhs_evals",
-                    "budget of right-hand-side evaluations (max_rhs) exhausted"),
-    NONFINITE_STATE: ("nonfinite_state",
-                      "state, derivative or error estimate became NaN or infinite"),
-    TOO_MANY_EVENTS: ("too_many_events",
-                      "more than max_events events located (chattering or Zeno behaviour)"),
-    INVALID_INPUT: ("invalid_input",
-                    "inconsistent shapes, non-positive tolerances or t_end < t0"),
+    STEP_UNDERFLOW: ("step_underflow", "step size fell below 10 ulps of t (stiff, singular or discontinuous rhs)"),
+    MAX_RHS_EVALS: ("max_rhs_evals", "budget of right-hand-side evaluations (max_rhs) exhausted"),
+    NONFINITE_STATE: ("nonfinite_state", "state, derivative or error estimate became NaN or infinite"),
+    TOO_MANY_EVENTS: ("too_many_events", "more than max_events events located (chattering or Zeno behaviour)"),
+    INVALID_INPUT: ("invalid_input", "inconsistent shapes, non-positive tolerances or t_end < t0"),
     RUNNER_EXCEPTION: ("exception", "the runner raised (fail_reason: its one-line message)"),
     INVALID_CASE: ("invalid_case", "the drawn parameters do not make a valid case"),
     WATCHDOG: ("watchdog", "not run: the chunk's wall-clock watchdog had expired"),

@@ -8,6 +8,7 @@ violations so that tests know k exactly; ``expected_failures(info)`` gives k per
 of pipelines/requirements.toml.  ``make_saltelli_campaign`` alone writes its files by hand: its
 inputs x_1..x_3 of the Ishigami function are no case parameters.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,8 +42,20 @@ VIOLATION_CHECK = {
     "reel_brake": ("reel_brake",),
     "reel_power": ("reel_power",),
 }
-CHECK_NAMES = ["completed", "formed", "tether_length", "equilateral", "final_spin", "alpha_bounded",
-               "alpha_prev_bounded", "no_slack", "no_collision", "reel_push", "reel_brake", "reel_power"]
+CHECK_NAMES = [
+    "completed",
+    "formed",
+    "tether_length",
+    "equilateral",
+    "final_spin",
+    "alpha_bounded",
+    "alpha_prev_bounded",
+    "no_slack",
+    "no_collision",
+    "reel_push",
+    "reel_brake",
+    "reel_power",
+]
 
 
 def _sha(p: Path) -> str:
@@ -51,32 +64,64 @@ def _sha(p: Path) -> str:
 
 def _chunk_record(index: int, a: int, b: int, summary_file: Path, n_failed: int) -> dict:
     """A chunk's record as mc.campaign writes it into the manifest."""
-    part = {"file": f"summary/{summary_file.name}", "sha256": _sha(summary_file),
-            "bytes": summary_file.stat().st_size, "rows": b - a}
-    return {"index": index, "run_start": a, "run_stop": b, "rows": b - a, "n_failed": n_failed,
-            "summary": part, "history": None}
+    part = {
+        "file": f"summary/{summary_file.name}",
+        "sha256": _sha(summary_file),
+        "bytes": summary_file.stat().st_size,
+        "rows": b - a,
+    }
+    return {
+        "index": index,
+        "run_start": a,
+        "run_stop": b,
+        "rows": b - a,
+        "n_failed": n_failed,
+        "summary": part,
+        "history": None,
+    }
 
 
-def real_manifest(path: Path, *, n: int, seed: int, design: str, chunk_size: int, inputs: list[str],
-                  chunks: list[dict], histories: bool, saltelli_problem=None, second_order=None) -> dict:
+def real_manifest(
+    path: Path,
+    *,
+    n: int,
+    seed: int,
+    design: str,
+    chunk_size: int,
+    inputs: list[str],
+    chunks: list[dict],
+    histories: bool,
+    saltelli_problem=None,
+    second_order=None,
+) -> dict:
     """The keys of the manifest that mc.campaign.run_campaign writes (the one dataset dialect), for a
     synthetic campaign whose files this module writes itself."""
     from mc.campaign.dataset_store import FORMAT, software_versions
-    text = "# synthetic campaign (tests/_make_fake_campaign.py)\nbase = \"paper_table\"\n"
+
+    text = '# synthetic campaign (tests/_make_fake_campaign.py)\nbase = "paper_table"\n'
     n_runs = sum(c["rows"] for c in chunks)
     return {
-        "format": FORMAT, "name": path.name, "status": "complete", "n": n, "n_runs": n_runs, "design": design,
-        "seed": seed, "chunk_size": chunk_size, "n_chunks": len(chunks), "history": "all" if histories else "none",
+        "format": FORMAT,
+        "name": path.name,
+        "status": "complete",
+        "n": n,
+        "n_runs": n_runs,
+        "design": design,
+        "seed": seed,
+        "chunk_size": chunk_size,
+        "n_chunks": len(chunks),
+        "history": "all" if histories else "none",
         "spec": {"origin": "synthetic", "name": path.name, "base": "paper_table", "text": text},
         "base_case": case_to_dict(load_case("paper_table")),
         "base_case_table": _base_case_table(load_case("paper_table")),
         "columns": {"inputs": list(inputs), "outputs": [], "unit_columns": [], "nondeterministic": ["wall_s"]},
-        "saltelli_problem": saltelli_problem, "second_order": second_order,
+        "saltelli_problem": saltelli_problem,
+        "second_order": second_order,
         "software": {**software_versions(), "git_revision": None, "git_dirty": None},
         "counts": {"runs_done": n_runs, "runs_failed": sum(c["n_failed"] for c in chunks), "chunks_done": len(chunks)},
-        "chunks": chunks, "nominal": None,
+        "chunks": chunks,
+        "nominal": None,
     }
-
 
 
 # the dispersions of the synthetic campaigns.  E_Pa is dispersed below float64 resolution (sigma 1e-9 Pa, ulp
@@ -95,9 +140,18 @@ m_e_kg = { dist = "normal", mean = 0.2, sigma = 0.01, truncate_sigma = 4 }
 """
 
 
-def make_fake_campaign(path, n: int = 200, *, seed: int = 0, n_t: int = 41, violate: dict | None = None,
-                       chunk_size: int = 64, design: str = "random", histories: bool = True,
-                       resume: bool = False) -> dict:
+def make_fake_campaign(
+    path,
+    n: int = 200,
+    *,
+    seed: int = 0,
+    n_t: int = 41,
+    violate: dict | None = None,
+    chunk_size: int = 64,
+    design: str = "random",
+    histories: bool = True,
+    resume: bool = False,
+) -> dict:
     """Run a synthetic campaign into ``path``; returns info (path, n, violate, t, nominal path, summary).
     resume: as run_campaign's (True: an identical existing campaign is kept as it is)."""
     path = Path(path)
@@ -106,14 +160,31 @@ def make_fake_campaign(path, n: int = 200, *, seed: int = 0, n_t: int = 41, viol
     spec = path.parent / f"{path.name}.spec.toml"
     spec.write_text(SPEC)
     runner = SyntheticRunner(seed=seed, n_out=n_t, violate=tuple((k, tuple(v)) for k, v in violate.items()))
-    run_campaign(spec, n, path, seed=seed, design=design, chunk_size=chunk_size, runner=runner,
-                 progress="none", history="all" if histories else "none", resume=resume)
-    summary = pd.concat([pq.read_table(f).to_pandas() for f in sorted((path / "summary").glob("*.parquet"))],
-                        ignore_index=True)
+    run_campaign(
+        spec,
+        n,
+        path,
+        seed=seed,
+        design=design,
+        chunk_size=chunk_size,
+        runner=runner,
+        progress="none",
+        history="all" if histories else "none",
+        resume=resume,
+    )
+    summary = pd.concat(
+        [pq.read_table(f).to_pandas() for f in sorted((path / "summary").glob("*.parquet"))], ignore_index=True
+    )
     nominal = path / "nominal.parquet"
     t = np.linspace(0.0, load_case("paper_table").t_end_s, n_t)
-    return {"path": path, "n": n, "violate": violate, "t": t, "summary": summary,
-            "nominal": nominal if nominal.is_file() else None}
+    return {
+        "path": path,
+        "n": n,
+        "violate": violate,
+        "t": t,
+        "summary": summary,
+        "nominal": nominal if nominal.is_file() else None,
+    }
 
 
 def expected_failures(info: dict) -> dict:
@@ -137,19 +208,20 @@ def ishigami(X: np.ndarray, a: float = 7.0, b: float = 0.1) -> np.ndarray:
     return np.sin(X[:, 0]) + a * np.sin(X[:, 1]) ** 2 + b * X[:, 2] ** 4 * np.sin(X[:, 0])
 
 
-def make_saltelli_campaign(path, N: int = 1024, *, seed: int = 1, calc_second_order: bool = True,
-                           extra_constant: bool = True) -> dict:
+def make_saltelli_campaign(
+    path, N: int = 1024, *, seed: int = 1, calc_second_order: bool = True, extra_constant: bool = True
+) -> dict:
     """A 'saltelli' campaign whose omega_final is the Ishigami function of x_1..x_3 in [-pi, pi]
     (rows in Saltelli sample order, run_id = row)."""
     from SALib.sample import sobol as sobol_sample
+
     path = Path(path)
     (path / "summary").mkdir(parents=True, exist_ok=True)
     problem = {"num_vars": 3, "names": ["x_1", "x_2", "x_3"], "bounds": [[-math.pi, math.pi]] * 3}
     X = sobol_sample.sample(problem, N, calc_second_order=calc_second_order, seed=seed)
     n = X.shape[0]
     y = ishigami(X)
-    df = pd.DataFrame({"run_id": np.arange(n, dtype=np.int64), "seed": np.arange(n), "status": 0,
-                       "fail_reason": ""})
+    df = pd.DataFrame({"run_id": np.arange(n, dtype=np.int64), "seed": np.arange(n), "status": 0, "fail_reason": ""})
     for j, nm in enumerate(problem["names"]):
         df[nm] = X[:, j]
     if extra_constant:
@@ -159,10 +231,18 @@ def make_saltelli_campaign(path, N: int = 1024, *, seed: int = 1, calc_second_or
     df["formed"] = True
     f = path / "summary" / "part-00000.parquet"
     pq.write_table(pa.Table.from_pandas(df, preserve_index=False), f)
-    manifest = real_manifest(path, n=n, seed=seed, design="saltelli", chunk_size=n,
-                             inputs=problem["names"] + (["E_Pa"] if extra_constant else []),
-                             chunks=[_chunk_record(0, 0, n, f, 0)], histories=False,
-                             saltelli_problem=problem, second_order=calc_second_order)
+    manifest = real_manifest(
+        path,
+        n=n,
+        seed=seed,
+        design="saltelli",
+        chunk_size=n,
+        inputs=problem["names"] + (["E_Pa"] if extra_constant else []),
+        chunks=[_chunk_record(0, 0, n, f, 0)],
+        histories=False,
+        saltelli_problem=problem,
+        second_order=calc_second_order,
+    )
     (path / "manifest.json").write_text(json.dumps(manifest))
     return {"path": path, "n": n, "N": N, "problem": problem}
 
@@ -175,6 +255,13 @@ if __name__ == "__main__":
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--chunk-size", type=int, default=1000)
     a = ap.parse_args()
-    info = make_fake_campaign(a.out, a.n, seed=a.seed, n_t=a.n_t, chunk_size=a.chunk_size,
-                              violate={"failed": [3, 17], "spin": [5], "slack": [8]}, resume=True)
+    info = make_fake_campaign(
+        a.out,
+        a.n,
+        seed=a.seed,
+        n_t=a.n_t,
+        chunk_size=a.chunk_size,
+        violate={"failed": [3, 17], "spin": [5], "slack": [8]},
+        resume=True,
+    )
     print(f"wrote {info['path']} (n={a.n})")

@@ -7,6 +7,7 @@ commands run in-process (``mc.cli.main``) to keep the suite quick.
 A final check traces which ``raise`` statements of the validation modules the rows reached, and
 fails when a rule has no row (except the few listed in UNREACHABLE_FROM_THE_CLI, with the reason).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -24,8 +25,10 @@ from mc.cli import main
 from mc.paths import OwnedDir
 
 SPEC_OK = 'base = "nominal"\n[params]\nt_e_s = { dist = "uniform", half_width = 1 }\n'
-PIPE_OK = ('[run]\nspec = "spec.toml"\nn = 4\nout = "c"\n[report]\ncampaign = "c"\nout = "r"\n'
-           '[check]\ncampaign = "c"\nmax_failure_rate = 0.5\n')
+PIPE_OK = (
+    '[run]\nspec = "spec.toml"\nn = 4\nout = "c"\n[report]\ncampaign = "c"\nout = "r"\n'
+    '[check]\ncampaign = "c"\nmax_failure_rate = 0.5\n'
+)
 BIN = bytes(range(256)) * 4
 
 
@@ -38,7 +41,7 @@ def req(check: str = "", extra: str = "") -> str:
     return f'{extra}\n[[check]]\nname = "c1"\n{body}\n'
 
 
-RUN = ["run", "s.toml", "-n", "4", "--out", "out"]      # s.toml is the row's spec file
+RUN = ["run", "s.toml", "-n", "4", "--out", "out"]  # s.toml is the row's spec file
 CHECK = ["check", "../../camp", "--requirements", "r.toml"]
 PIPE = ["pipeline", "p.toml"]
 
@@ -51,81 +54,227 @@ ROWS = [
     ("nominal-out-below-file", {"f": "x"}, ["nominal", "--out", "f/x.parquet"], 2, "is a file, not a directory"),
     ("simulate-out-below-file", {"f": "x"}, ["simulate", "--out", "f/x.parquet"], 2, "is a file, not a directory"),
     ("simulate-out-fifo", {"fifo": "FIFO"}, ["simulate", "--out", "fifo"], 2, "exists and is a FIFO"),
-    ("rerun-out-below-file", {"f": "x"}, ["rerun", "../../camp", "--run", "0", "--out", "f/x.parquet"], 2,
-     "is a file, not a directory"),
-    ("rerun-out-directory", {"d/keep": "x"}, ["rerun", "../../camp", "--run", "0", "--out", "d"], 2,
-     "exists and is a directory"),
-    ("run-out-below-file", {"f": "x", "s.toml": SPEC_OK}, ["run", "s.toml", "-n", "4", "--out", "f/c"], 2,
-     "is a file, not a directory"),
-    ("run-out-is-file", {"f": "x", "s.toml": SPEC_OK}, ["run", "s.toml", "-n", "4", "--out", "f"], 2,
-     "not a directory"),
-    ("run-out-foreign-folder", {"d/keep": "x", "s.toml": SPEC_OK}, ["run", "s.toml", "-n", "4", "--out", "d"], 2,
-     "exists and is not a campaign"),
+    (
+        "rerun-out-below-file",
+        {"f": "x"},
+        ["rerun", "../../camp", "--run", "0", "--out", "f/x.parquet"],
+        2,
+        "is a file, not a directory",
+    ),
+    (
+        "rerun-out-directory",
+        {"d/keep": "x"},
+        ["rerun", "../../camp", "--run", "0", "--out", "d"],
+        2,
+        "exists and is a directory",
+    ),
+    (
+        "run-out-below-file",
+        {"f": "x", "s.toml": SPEC_OK},
+        ["run", "s.toml", "-n", "4", "--out", "f/c"],
+        2,
+        "is a file, not a directory",
+    ),
+    (
+        "run-out-is-file",
+        {"f": "x", "s.toml": SPEC_OK},
+        ["run", "s.toml", "-n", "4", "--out", "f"],
+        2,
+        "not a directory",
+    ),
+    (
+        "run-out-foreign-folder",
+        {"d/keep": "x", "s.toml": SPEC_OK},
+        ["run", "s.toml", "-n", "4", "--out", "d"],
+        2,
+        "exists and is not a campaign",
+    ),
     ("report-out-is-file", {"f": "x"}, ["report", "../../camp", "--out", "f"], 2, "not a directory"),
     ("report-out-below-file", {"f": "x"}, ["report", "../../camp", "--out", "f/rep"], 2, "not a directory"),
-    ("report-out-foreign-png", {"rep/mine.png": "x"}, ["report", "../../camp", "--out", "rep"], 2,
-     "did not write (e.g. mine.png)"),
-    ("report-fails-old-report-intact", {"OLDREPORT": "rep"},
-     ["report", "../../camp", "--out", "rep", "--requirements", "missing.toml"], 2, "requirements file not found"),
-    ("report-fails-no-empty-folder", {}, ["report", "../../camp", "--out", "new/rep", "--requirements", "x.toml"],
-     2, "requirements file not found"),
-    ("run-n-1e9", {"s.toml": SPEC_OK}, ["run", "s.toml", "-n", "1000000000", "--out", "out"], 2,
-     "exceed the limit of 10000000"),
-    ("run-scheduler-not-an-address", {"s.toml": SPEC_OK}, RUN + ["--scheduler", "notanaddress"], 2,
-     "--scheduler: 'notanaddress': expected an address"),
-    ("run-scheduler-bad-port", {"s.toml": SPEC_OK}, RUN + ["--scheduler", "tcp://host:99999"], 2,
-     "expected an address"),
+    (
+        "report-out-foreign-png",
+        {"rep/mine.png": "x"},
+        ["report", "../../camp", "--out", "rep"],
+        2,
+        "did not write (e.g. mine.png)",
+    ),
+    (
+        "report-fails-old-report-intact",
+        {"OLDREPORT": "rep"},
+        ["report", "../../camp", "--out", "rep", "--requirements", "missing.toml"],
+        2,
+        "requirements file not found",
+    ),
+    (
+        "report-fails-no-empty-folder",
+        {},
+        ["report", "../../camp", "--out", "new/rep", "--requirements", "x.toml"],
+        2,
+        "requirements file not found",
+    ),
+    (
+        "run-n-1e9",
+        {"s.toml": SPEC_OK},
+        ["run", "s.toml", "-n", "1000000000", "--out", "out"],
+        2,
+        "exceed the limit of 10000000",
+    ),
+    (
+        "run-scheduler-not-an-address",
+        {"s.toml": SPEC_OK},
+        RUN + ["--scheduler", "notanaddress"],
+        2,
+        "--scheduler: 'notanaddress': expected an address",
+    ),
+    (
+        "run-scheduler-bad-port",
+        {"s.toml": SPEC_OK},
+        RUN + ["--scheduler", "tcp://host:99999"],
+        2,
+        "expected an address",
+    ),
     ("run-spec-binary", {"s.toml": BIN}, RUN, 2, "not a text (UTF-8) file"),
-    ("run-spec-nul", {"s.toml": "base = \"nominal\"\x00\n"}, RUN, 2, "holds NUL bytes"),
+    ("run-spec-nul", {"s.toml": 'base = "nominal"\x00\n'}, RUN, 2, "holds NUL bytes"),
     ("run-spec-directory", {"s.toml/x": "x"}, RUN, 2, "is a directory, not a regular file"),
     ("run-spec-missing", {}, RUN, 2, "s.toml: file not found"),
     ("case-binary", {"c.toml": BIN}, ["params", "--case", "c.toml"], 2, "not a text (UTF-8) file"),
     ("reqs-binary", {"r.toml": BIN}, CHECK, 2, "not a text (UTF-8) file"),
     ("pipeline-binary", {"p.toml": BIN}, PIPE, 2, "not a text (UTF-8) file"),
-    ("nominal-thrust-1e6-bounded", {}, ["nominal", "--set", "thrust_N=[1e6,1e6,1e6]", "--set",
-                                        "nominal_max_rhs_evals=20000"], 2, "nominal_max_rhs_evals) exhausted"),
-    ("simulate-L_d-0.3-bounded", {}, ["simulate", "--set", "L_d_m=0.3", "--set", "nominal_max_rhs_evals=20000"],
-     2, "nominal_max_rhs_evals) exhausted"),
-    ("simulate-thrust-out-checked-first", {"f": "x"},
-     ["simulate", "--set", "thrust_N=[1e6,1e6,1e6]", "--out", "f/x.parquet"], 2, "is a file, not a directory"),
+    (
+        "nominal-thrust-1e6-bounded",
+        {},
+        ["nominal", "--set", "thrust_N=[1e6,1e6,1e6]", "--set", "nominal_max_rhs_evals=20000"],
+        2,
+        "nominal_max_rhs_evals) exhausted",
+    ),
+    (
+        "simulate-L_d-0.3-bounded",
+        {},
+        ["simulate", "--set", "L_d_m=0.3", "--set", "nominal_max_rhs_evals=20000"],
+        2,
+        "nominal_max_rhs_evals) exhausted",
+    ),
+    (
+        "simulate-thrust-out-checked-first",
+        {"f": "x"},
+        ["simulate", "--set", "thrust_N=[1e6,1e6,1e6]", "--out", "f/x.parquet"],
+        2,
+        "is a file, not a directory",
+    ),
     # --- issue 20: shared clusters and folders, bounds before allocation, honest messages -----------
-    ("nominal-out-foreign-file", {"notes.txt": "my notes"}, ["nominal", "--out", "notes.txt"], 2,
-     "notes.txt: --out: exists and was not written by mc; refusing to replace it"),
-    ("simulate-out-foreign-file", {"notes.txt": "my notes"}, ["simulate", "--out", "notes.txt"], 2,
-     "exists and was not written by mc"),
-    ("simulate-out-foreign-parquet", {"x.parquet": "PAR1 not ours PAR1"}, ["simulate", "--out", "x.parquet"], 2,
-     "exists and was not written by mc"),
-    ("rerun-out-foreign-file", {"notes.txt": "my notes"}, ["rerun", "../../camp", "--run", "0", "--out",
-                                                          "notes.txt"], 2, "exists and was not written by mc"),
-    ("pipe-check-json-foreign", {"p.toml": PIPE_OK + 'json = "v.json"\n', "v.json": '{"mine": 1}'}, PIPE, 2,
-     "check.json: exists and was not written by mc"),
-    ("nominal-t-end-1e12", {}, ["nominal", "--set", "t_end_s=1e12"], 2,
-     "t_end_s = 1e+12 s gives a nominal program of 1e+13 rows (step 0.1 s) needing ~"),
+    (
+        "nominal-out-foreign-file",
+        {"notes.txt": "my notes"},
+        ["nominal", "--out", "notes.txt"],
+        2,
+        "notes.txt: --out: exists and was not written by mc; refusing to replace it",
+    ),
+    (
+        "simulate-out-foreign-file",
+        {"notes.txt": "my notes"},
+        ["simulate", "--out", "notes.txt"],
+        2,
+        "exists and was not written by mc",
+    ),
+    (
+        "simulate-out-foreign-parquet",
+        {"x.parquet": "PAR1 not ours PAR1"},
+        ["simulate", "--out", "x.parquet"],
+        2,
+        "exists and was not written by mc",
+    ),
+    (
+        "rerun-out-foreign-file",
+        {"notes.txt": "my notes"},
+        ["rerun", "../../camp", "--run", "0", "--out", "notes.txt"],
+        2,
+        "exists and was not written by mc",
+    ),
+    (
+        "pipe-check-json-foreign",
+        {"p.toml": PIPE_OK + 'json = "v.json"\n', "v.json": '{"mine": 1}'},
+        PIPE,
+        2,
+        "check.json: exists and was not written by mc",
+    ),
+    (
+        "nominal-t-end-1e12",
+        {},
+        ["nominal", "--set", "t_end_s=1e12"],
+        2,
+        "t_end_s = 1e+12 s gives a nominal program of 1e+13 rows (step 0.1 s) needing ~",
+    ),
     ("simulate-t-end-1e12", {}, ["simulate", "--set", "t_end_s=1e12"], 2, "the limit is 1e+07 rows"),
-    ("simulate-n-out-1e9", {}, ["simulate", "--set", "n_out=1000000000"], 2,
-     "the output grid (n_out = 1000000000) has 1e+09 points needing ~"),
+    (
+        "simulate-n-out-1e9",
+        {},
+        ["simulate", "--set", "n_out=1000000000"],
+        2,
+        "the output grid (n_out = 1000000000) has 1e+09 points needing ~",
+    ),
     ("simulate-dt-out-tiny", {}, ["simulate", "--set", "dt_out_deploy_s=1e-9"], 2, "the output grid (t_end_s /"),
-    ("run-spec-t-end-1e12", {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 1 }\n'
-                                            't_end_s = { dist = "uniform", low = 3000, high = 1e12 }')}, RUN, 2,
-     "the drawn extremes (t_end_s = "),
-    ("run-base-t-end-1e12", {"c.toml": 'base = "nominal"\nt_end_s = 1e12\n', "s.toml": SPEC_OK},
-     RUN + ["--base", "c.toml"], 2, "gives a nominal program of 1e+13 rows"),
-    ("run-spec-too-large", {"s.toml": SPEC_OK + ("# padding\n" * 120_000)}, RUN, 2,
-     "spec is 1.1 MiB, the limit is 1 MiB"),
-    ("run-until-decided-bad-requirements", {"s.toml": SPEC_OK, "r.toml": req('column = "nope"\nop = "=="\nvalue = 0\n'
-                                                                            'reason = "r"')},
-     RUN + ["--until-decided", "--requirements", "r.toml"], 2, "check 'c1': column 'nope' not in the campaign summary"),
-    ("run-until-decided-missing-requirements", {"s.toml": SPEC_OK}, RUN + ["--until-decided", "--requirements",
-                                                                          "none.toml"], 2, "none.toml"),
-    ("run-resume-other-run-budget", {}, ["run", "../../spec.toml", "-n", "8", "--out", "../../camp", "--seed", "3",
-                                         "--resume", "--run-budget", "1000"], 2,
-     "--run-budget: the campaign was made with --run-budget rhs=100000000,events="),
-    ("run-folder-locked", {"s.toml": SPEC_OK, "out": "LOCKED"}, RUN + ["--resume"], 2,
-     "out: locked by another writer (pid "),
+    (
+        "run-spec-t-end-1e12",
+        {
+            "s.toml": spec(
+                't_e_s = { dist = "uniform", half_width = 1 }\nt_end_s = { dist = "uniform", low = 3000, high = 1e12 }'
+            )
+        },
+        RUN,
+        2,
+        "the drawn extremes (t_end_s = ",
+    ),
+    (
+        "run-base-t-end-1e12",
+        {"c.toml": 'base = "nominal"\nt_end_s = 1e12\n', "s.toml": SPEC_OK},
+        RUN + ["--base", "c.toml"],
+        2,
+        "gives a nominal program of 1e+13 rows",
+    ),
+    (
+        "run-spec-too-large",
+        {"s.toml": SPEC_OK + ("# padding\n" * 120_000)},
+        RUN,
+        2,
+        "spec is 1.1 MiB, the limit is 1 MiB",
+    ),
+    (
+        "run-until-decided-bad-requirements",
+        {"s.toml": SPEC_OK, "r.toml": req('column = "nope"\nop = "=="\nvalue = 0\nreason = "r"')},
+        RUN + ["--until-decided", "--requirements", "r.toml"],
+        2,
+        "check 'c1': column 'nope' not in the campaign summary",
+    ),
+    (
+        "run-until-decided-missing-requirements",
+        {"s.toml": SPEC_OK},
+        RUN + ["--until-decided", "--requirements", "none.toml"],
+        2,
+        "none.toml",
+    ),
+    (
+        "run-resume-other-run-budget",
+        {},
+        ["run", "../../spec.toml", "-n", "8", "--out", "../../camp", "--seed", "3", "--resume", "--run-budget", "1000"],
+        2,
+        "--run-budget: the campaign was made with --run-budget rhs=100000000,events=",
+    ),
+    (
+        "run-folder-locked",
+        {"s.toml": SPEC_OK, "out": "LOCKED"},
+        RUN + ["--resume"],
+        2,
+        "out: locked by another writer (pid ",
+    ),
     ("run-error-prefix", {"s.toml": SPEC_OK}, RUN + ["--jobs", "0"], 2, "mc run: error: --jobs"),
     ("rerun-error-prefix", {}, ["rerun", "../../camp", "--run", "99"], 2, "mc rerun: error: "),
-    ("pipe-stage-twice", {"p.toml": 'stages = ["run", "run", "check"]\n' + PIPE_OK}, PIPE, 2,
-     "stages: 'run' is listed 2 times; each stage runs once"),
+    (
+        "pipe-stage-twice",
+        {"p.toml": 'stages = ["run", "run", "check"]\n' + PIPE_OK},
+        PIPE,
+        2,
+        "stages: 'run' is listed 2 times; each stage runs once",
+    ),
     # --- command-line options ----------------------------------------------------------------------
     ("run-jobs-0", {"s.toml": SPEC_OK}, RUN + ["--jobs", "0"], 2, "--jobs: expected a positive integer"),
     ("run-chunk-size-0", {"s.toml": SPEC_OK}, RUN + ["--chunk-size", "0"], 2, "--chunk-size: expected a positive"),
@@ -139,26 +288,61 @@ ROWS = [
     ("run-n-0", {"s.toml": SPEC_OK}, ["run", "s.toml", "-n", "0", "--out", "out"], 2, "n: expected a run count >= 1"),
     ("run-n-not-int", {"s.toml": SPEC_OK}, ["run", "s.toml", "-n", "x", "--out", "out"], 2, "invalid int value"),
     ("run-design-bad", {"s.toml": SPEC_OK}, RUN + ["--design", "grid"], 2, "invalid choice"),
-    ("run-saltelli-not-pow2", {"s.toml": SPEC_OK}, ["run", "s.toml", "-n", "3", "--out", "out", "--design",
-                                                    "saltelli"], 2, "power of 2"),
+    (
+        "run-saltelli-not-pow2",
+        {"s.toml": SPEC_OK},
+        ["run", "s.toml", "-n", "3", "--out", "out", "--design", "saltelli"],
+        2,
+        "power of 2",
+    ),
     ("run-base-unknown", {"s.toml": SPEC_OK}, RUN + ["--base", "nosuchcase"], 2, "unknown case"),
-    ("run-scheduler-with-threads", {"s.toml": SPEC_OK}, RUN + ["--backend", "threads", "--scheduler",
-                                                               "tcp://h:1"], 2, "needs --backend dask"),
-    ("run-no-resume-existing", {"s.toml": SPEC_OK}, ["run", "s.toml", "-n", "4", "--out", "../../camp",
-                                                     "--no-resume"], 2, "already holds a campaign"),
-    ("run-resume-other-seed", {}, ["run", "../../spec.toml", "-n", "8", "--out", "../../camp", "--seed", "9", "--resume"], 2,
-     "seed: the campaign was made with --seed 3"),
-    ("run-resume-other-n", {}, ["run", "../../spec.toml", "-n", "9", "--out", "../../camp", "--seed", "3", "--resume"], 2,
-     "n: the campaign was made with -n 8"),
-    ("run-resume-other-spec", {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 2 }')},
-     ["run", "s.toml", "-n", "8", "--out", "../../camp", "--seed", "3", "--chunk-size", "4", "--resume"], 2,
-     "differs from the campaign's spec"),
+    (
+        "run-scheduler-with-threads",
+        {"s.toml": SPEC_OK},
+        RUN + ["--backend", "threads", "--scheduler", "tcp://h:1"],
+        2,
+        "needs --backend dask",
+    ),
+    (
+        "run-no-resume-existing",
+        {"s.toml": SPEC_OK},
+        ["run", "s.toml", "-n", "4", "--out", "../../camp", "--no-resume"],
+        2,
+        "already holds a campaign",
+    ),
+    (
+        "run-resume-other-seed",
+        {},
+        ["run", "../../spec.toml", "-n", "8", "--out", "../../camp", "--seed", "9", "--resume"],
+        2,
+        "seed: the campaign was made with --seed 3",
+    ),
+    (
+        "run-resume-other-n",
+        {},
+        ["run", "../../spec.toml", "-n", "9", "--out", "../../camp", "--seed", "3", "--resume"],
+        2,
+        "n: the campaign was made with -n 8",
+    ),
+    (
+        "run-resume-other-spec",
+        {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 2 }')},
+        ["run", "s.toml", "-n", "8", "--out", "../../camp", "--seed", "3", "--chunk-size", "4", "--resume"],
+        2,
+        "differs from the campaign's spec",
+    ),
     ("rerun-run-out-of-range", {}, ["rerun", "../../camp", "--run", "99"], 2, "expected a run id in 0..7"),
     ("rerun-not-a-campaign", {"d/x": "x"}, ["rerun", "d", "--run", "0"], 2, "not a campaign"),
     ("check-missing-campaign", {}, ["check", "nope"], 2, "campaign directory not found"),
     ("check-empty-campaign", {"e/x": "x"}, ["check", "e"], 2, "no manifest.json"),
     ("check-bad-manifest", {"m/manifest.json": "{not json"}, ["check", "m"], 2, "unreadable manifest"),
-    ("check-rate-out-of-range", {}, ["check", "../../camp", "--max-failure-rate", "2"], 2, "expected a number in (0, 1)"),
+    (
+        "check-rate-out-of-range",
+        {},
+        ["check", "../../camp", "--max-failure-rate", "2"],
+        2,
+        "expected a number in (0, 1)",
+    ),
     ("check-confidence-bad", {}, ["check", "../../camp", "--confidence", "x"], 2, "expected a number in (0, 1)"),
     ("report-missing-campaign", {}, ["report", "nope", "--out", "rep"], 2, "campaign directory not found"),
     ("sensitivity-missing", {}, ["sensitivity", "nope"], 2, "campaign directory not found"),
@@ -182,12 +366,27 @@ ROWS = [
     ("case-int-not-positive", {}, ["params", "--set", "max_rhs_evals=0"], 2, "max_rhs_evals: must be > 0"),
     ("case-vector-length", {}, ["params", "--set", "masses_kg=[1,2]"], 2, "masses_kg: expected a list of 3 numbers"),
     ("case-matrix-shape", {}, ["params", "--set", "cm_offset_dir=[1,2,3]"], 2, "expected 3 lists of 3 numbers"),
-    ("case-zero-direction", {}, ["params", "--set", "cm_offset_dir=[[0,0,0],[0,1,0],[0,1,0]]"], 2,
-     "cm_offset_dir[0]: direction must be non-zero"),
-    ("case-bool-expected", {}, ["params", "--set", "sep_impulse_at_attachment=3"], 2,
-     "sep_impulse_at_attachment: expected true or false"),
-    ("case-legacy-brake-key", {}, ["params", "--set", "brake_only_force=true"], 2,
-     "brake_only_force: replaced by the reel force limits"),
+    (
+        "case-zero-direction",
+        {},
+        ["params", "--set", "cm_offset_dir=[[0,0,0],[0,1,0],[0,1,0]]"],
+        2,
+        "cm_offset_dir[0]: direction must be non-zero",
+    ),
+    (
+        "case-bool-expected",
+        {},
+        ["params", "--set", "sep_impulse_at_attachment=3"],
+        2,
+        "sep_impulse_at_attachment: expected true or false",
+    ),
+    (
+        "case-legacy-brake-key",
+        {},
+        ["params", "--set", "brake_only_force=true"],
+        2,
+        "brake_only_force: replaced by the reel force limits",
+    ),
     ("case-l0-above-Ld", {}, ["params", "--set", "l0_m=600"], 2, "l0_m: initial tether length must be below L_d_m"),
     ("case-te-after-tend", {}, ["params", "--set", "t_e_s=3000"], 2, "t_e_s: cut-off time must precede t_end_s"),
     ("case-n-out-1", {}, ["params", "--set", "n_out=1"], 2, "n_out: need 0 (two-step grid) or at least 2"),
@@ -197,228 +396,682 @@ ROWS = [
     # --- dispersion specs (mc run validates the spec before anything is written) -------------------
     ("spec-invalid-toml", {"s.toml": "base = "}, RUN, 2, "s.toml: invalid TOML"),
     ("spec-unknown-top-key", {"s.toml": 'base = "nominal"\nfrobs = 1\n'}, RUN, 2, "frobs: unknown key"),
-    ("spec-no-base", {"s.toml": '[params]\nt_e_s = { dist = "uniform", half_width = 1 }\n'}, RUN, 2,
-     "base: expected the name of a built-in case"),
+    (
+        "spec-no-base",
+        {"s.toml": '[params]\nt_e_s = { dist = "uniform", half_width = 1 }\n'},
+        RUN,
+        2,
+        "base: expected the name of a built-in case",
+    ),
     ("spec-base-unknown", {"s.toml": 'base = "nosuch"\n'}, RUN, 2, "base: nosuch: unknown case"),
     ("spec-design-bad", {"s.toml": spec(top='design = "grid"')}, RUN, 2, "design: expected one of"),
     ("spec-seed-bad", {"s.toml": spec(top="seed = -4")}, RUN, 2, "seed: expected an integer >= 0"),
     ("spec-description-bad", {"s.toml": spec(top="description = 3")}, RUN, 2, "description: expected a string"),
     ("spec-second-order-bad", {"s.toml": spec(top='second_order = "yes"')}, RUN, 2, "second_order: expected true"),
     ("spec-params-not-table", {"s.toml": 'base = "nominal"\nparams = 3\n'}, RUN, 2, "params: expected tables"),
-    ("spec-params-name", {"s.toml": spec('name = { dist = "fixed", value = "x" }')}, RUN, 2,
-     "params.name: the case name is set per run"),
-    ("spec-param-unknown", {"s.toml": spec('frobs = { dist = "fixed", value = 1 }')}, RUN, 2,
-     "params.frobs: unknown parameter"),
-    ("spec-param-program-only", {"s.toml": spec('p_kgps2 = { dist = "normal", sigma_rel = 0.1 }')}, RUN, 2,
-     "parameter of the nominal program only"),
+    (
+        "spec-params-name",
+        {"s.toml": spec('name = { dist = "fixed", value = "x" }')},
+        RUN,
+        2,
+        "params.name: the case name is set per run",
+    ),
+    (
+        "spec-param-unknown",
+        {"s.toml": spec('frobs = { dist = "fixed", value = 1 }')},
+        RUN,
+        2,
+        "params.frobs: unknown parameter",
+    ),
+    (
+        "spec-param-program-only",
+        {"s.toml": spec('p_kgps2 = { dist = "normal", sigma_rel = 0.1 }')},
+        RUN,
+        2,
+        "parameter of the nominal program only",
+    ),
     ("spec-param-not-table", {"s.toml": spec("t_e_s = 3")}, RUN, 2, "expected a table with a dist key"),
     ("spec-dist-missing", {"s.toml": spec("t_e_s = { sigma = 1 }")}, RUN, 2, "t_e_s.dist: missing"),
     ("spec-dist-unknown", {"s.toml": spec('t_e_s = { dist = "cauchy" }')}, RUN, 2, "unknown distribution 'cauchy'"),
-    ("spec-dist-on-int", {"s.toml": spec('n_out = { dist = "normal", sigma = 1 }')}, RUN, 2,
-     "only dist = \"fixed\" is allowed"),
-    ("spec-unknown-dist-key", {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, frobs = 2 }')}, RUN, 2,
-     "t_e_s.frobs: unknown key"),
+    (
+        "spec-dist-on-int",
+        {"s.toml": spec('n_out = { dist = "normal", sigma = 1 }')},
+        RUN,
+        2,
+        'only dist = "fixed" is allowed',
+    ),
+    (
+        "spec-unknown-dist-key",
+        {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, frobs = 2 }')},
+        RUN,
+        2,
+        "t_e_s.frobs: unknown key",
+    ),
     ("spec-fixed-no-value", {"s.toml": spec('t_e_s = { dist = "fixed" }')}, RUN, 2, "fixed needs a value"),
-    ("spec-normal-two-sigmas", {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, sigma_rel = 0.1 }')}, RUN, 2,
-     "normal needs exactly one of"),
+    (
+        "spec-normal-two-sigmas",
+        {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, sigma_rel = 0.1 }')},
+        RUN,
+        2,
+        "normal needs exactly one of",
+    ),
     ("spec-sigma-negative", {"s.toml": spec('t_e_s = { dist = "normal", sigma = -1 }')}, RUN, 2, "sigma must be >= 0"),
-    ("spec-sigma-rel-zero-mean", {"s.toml": spec('theta0_deg = { dist = "normal", sigma_rel = 0.1 }')}, RUN, 2,
-     "a relative sigma needs a non-zero mean"),
-    ("spec-truncate-and-bounds", {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, truncate_sigma = 3, low = 1 }')},
-     RUN, 2, "give either truncate_sigma or low/high"),
-    ("spec-truncate-nonpositive", {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, truncate_sigma = 0 }')},
-     RUN, 2, "truncate_sigma: must be > 0"),
-    ("spec-normal-low-high", {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, low = 200, high = 100 }')},
-     RUN, 2, "low must be < high"),
-    ("spec-mean-outside", {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, low = 1, high = 2 }')}, RUN, 2,
-     "lies outside the truncation bounds"),
-    ("spec-uniform-both", {"s.toml": spec('t_e_s = { dist = "uniform", low = 1, high = 2, half_width = 1 }')},
-     RUN, 2, "give either low/high or one half_width"),
-    ("spec-uniform-rel-zero-mean", {"s.toml": spec('theta0_deg = { dist = "uniform", half_width_rel = 0.1 }')},
-     RUN, 2, "a relative half-width needs a non-zero mean"),
-    ("spec-uniform-half-nonpositive", {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 0 }')}, RUN, 2,
-     "half_width: must be > 0"),
-    ("spec-uniform-mean-with-bounds", {"s.toml": spec('t_e_s = { dist = "uniform", mean = 3, low = 1, high = 5 }')},
-     RUN, 2, "uniform takes mean only with half_width"),
+    (
+        "spec-sigma-rel-zero-mean",
+        {"s.toml": spec('theta0_deg = { dist = "normal", sigma_rel = 0.1 }')},
+        RUN,
+        2,
+        "a relative sigma needs a non-zero mean",
+    ),
+    (
+        "spec-truncate-and-bounds",
+        {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, truncate_sigma = 3, low = 1 }')},
+        RUN,
+        2,
+        "give either truncate_sigma or low/high",
+    ),
+    (
+        "spec-truncate-nonpositive",
+        {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, truncate_sigma = 0 }')},
+        RUN,
+        2,
+        "truncate_sigma: must be > 0",
+    ),
+    (
+        "spec-normal-low-high",
+        {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, low = 200, high = 100 }')},
+        RUN,
+        2,
+        "low must be < high",
+    ),
+    (
+        "spec-mean-outside",
+        {"s.toml": spec('t_e_s = { dist = "normal", sigma = 1, low = 1, high = 2 }')},
+        RUN,
+        2,
+        "lies outside the truncation bounds",
+    ),
+    (
+        "spec-uniform-both",
+        {"s.toml": spec('t_e_s = { dist = "uniform", low = 1, high = 2, half_width = 1 }')},
+        RUN,
+        2,
+        "give either low/high or one half_width",
+    ),
+    (
+        "spec-uniform-rel-zero-mean",
+        {"s.toml": spec('theta0_deg = { dist = "uniform", half_width_rel = 0.1 }')},
+        RUN,
+        2,
+        "a relative half-width needs a non-zero mean",
+    ),
+    (
+        "spec-uniform-half-nonpositive",
+        {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 0 }')},
+        RUN,
+        2,
+        "half_width: must be > 0",
+    ),
+    (
+        "spec-uniform-mean-with-bounds",
+        {"s.toml": spec('t_e_s = { dist = "uniform", mean = 3, low = 1, high = 5 }')},
+        RUN,
+        2,
+        "uniform takes mean only with half_width",
+    ),
     ("spec-uniform-no-bounds", {"s.toml": spec('t_e_s = { dist = "uniform" }')}, RUN, 2, "uniform needs low and high"),
-    ("spec-uniform-low-high", {"s.toml": spec('t_e_s = { dist = "uniform", low = 5, high = 1 }')}, RUN, 2,
-     "low must be < high"),
-    ("spec-scalar-got-list", {"s.toml": spec('t_e_s = { dist = "normal", sigma = [1, 2, 3] }')}, RUN, 2,
-     "expected a number for a scalar parameter"),
-    ("spec-vector-wrong-length", {"s.toml": spec('masses_kg = { dist = "normal", sigma = [1, 2] }')}, RUN, 2,
-     "expected a number or a list of 3 numbers"),
-    ("spec-value-not-number", {"s.toml": spec('t_e_s = { dist = "normal", sigma = "a" }')}, RUN, 2,
-     "t_e_s.sigma: expected a number"),
+    (
+        "spec-uniform-low-high",
+        {"s.toml": spec('t_e_s = { dist = "uniform", low = 5, high = 1 }')},
+        RUN,
+        2,
+        "low must be < high",
+    ),
+    (
+        "spec-scalar-got-list",
+        {"s.toml": spec('t_e_s = { dist = "normal", sigma = [1, 2, 3] }')},
+        RUN,
+        2,
+        "expected a number for a scalar parameter",
+    ),
+    (
+        "spec-vector-wrong-length",
+        {"s.toml": spec('masses_kg = { dist = "normal", sigma = [1, 2] }')},
+        RUN,
+        2,
+        "expected a number or a list of 3 numbers",
+    ),
+    (
+        "spec-value-not-number",
+        {"s.toml": spec('t_e_s = { dist = "normal", sigma = "a" }')},
+        RUN,
+        2,
+        "t_e_s.sigma: expected a number",
+    ),
     ("spec-value-not-finite", {"s.toml": spec('t_e_s = { dist = "normal", sigma = inf }')}, RUN, 2, "must be finite"),
-    ("spec-shared-bad", {"s.toml": spec('masses_kg = { dist = "normal", sigma_rel = 0.01, shared = 1 }')}, RUN, 2,
-     "shared: expected true or false"),
-    ("spec-per-sat-bad", {"s.toml": spec('masses_kg = { dist = "normal", sigma_rel = 0.01, per_satellite = 1 }')},
-     RUN, 2, "per_satellite: expected true or false"),
-    ("spec-per-sat-contradicts", {"s.toml": spec('masses_kg = { dist = "normal", sigma_rel = 0.01, shared = true, '
-                                                 'per_satellite = true }')}, RUN, 2, "per_satellite: contradicts shared"),
-    ("spec-directions-normal", {"s.toml": spec('cm_offset_dir = { dist = "normal", sigma = 1 }')}, RUN, 2,
-     "is a set of directions; use sphere, cone or fixed"),
+    (
+        "spec-shared-bad",
+        {"s.toml": spec('masses_kg = { dist = "normal", sigma_rel = 0.01, shared = 1 }')},
+        RUN,
+        2,
+        "shared: expected true or false",
+    ),
+    (
+        "spec-per-sat-bad",
+        {"s.toml": spec('masses_kg = { dist = "normal", sigma_rel = 0.01, per_satellite = 1 }')},
+        RUN,
+        2,
+        "per_satellite: expected true or false",
+    ),
+    (
+        "spec-per-sat-contradicts",
+        {"s.toml": spec('masses_kg = { dist = "normal", sigma_rel = 0.01, shared = true, per_satellite = true }')},
+        RUN,
+        2,
+        "per_satellite: contradicts shared",
+    ),
+    (
+        "spec-directions-normal",
+        {"s.toml": spec('cm_offset_dir = { dist = "normal", sigma = 1 }')},
+        RUN,
+        2,
+        "is a set of directions; use sphere, cone or fixed",
+    ),
     ("spec-sphere-on-scalar", {"s.toml": spec('t_e_s = { dist = "sphere" }')}, RUN, 2, "applies to vectors"),
-    ("spec-cone-no-angle", {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0] }')}, RUN, 2,
-     "cone needs a half-angle"),
-    ("spec-cone-angle-range", {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 200 }')},
-     RUN, 2, "expected a number in (0, 180]"),
-    ("spec-cone-axis-length", {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0], half_angle_deg = 10 }')},
-     RUN, 2, "expected a list of 3 numbers"),
-    ("spec-cone-axis-zero", {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [0, 0, 0], half_angle_deg = 10 }')},
-     RUN, 2, "axis must be non-zero"),
-    ("spec-cone-zero-base", {"s.toml": spec('dv_r1_mps = { dist = "cone", half_angle_deg = 10 }')}, RUN, 2,
-     "the cone needs an explicit axis"),
-    ("spec-magnitude-not-table", {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 10, '
-                                                 'magnitude = 3 }')}, RUN, 2, "expected a table like"),
-    ("spec-magnitude-dist", {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 10, '
-                                            'magnitude = { dist = "sphere" } }')}, RUN, 2, "magnitude dist must be"),
-    ("spec-magnitude-negative", {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 10, '
-                                                'magnitude = { dist = "normal", mean = 0, sigma = 1 } }')}, RUN, 2,
-     "a magnitude can be drawn < 0"),
-    ("spec-can-draw-nonpositive", {"s.toml": spec('L_d_m = { dist = "normal", sigma = 400 }')}, RUN, 2,
-     "can be drawn <= 0"),
-    ("spec-can-draw-negative", {"s.toml": spec('inertia_asym = { dist = "normal", mean = 0.1, sigma = 1 }')}, RUN, 2,
-     "can be drawn < 0"),
-    ("spec-can-draw-above-limit", {"s.toml": spec('dD_over_D = { dist = "uniform", low = 0, high = 0.6 }')}, RUN, 2,
-     "can be drawn >= 0.5"),
-    ("spec-cross-limit", {"s.toml": spec('t_e_s = { dist = "uniform", low = 100, high = 2500 }')}, RUN, 2,
-     "t_e_s can be drawn >= t_end_s"),
-    ("spec-median-invalid", {"s.toml": 'base = "nominal"\n[params]\nU_min_N = { dist = "fixed", value = 5 }\n'
-                                       'U_max_N = { dist = "fixed", value = 1 }\n'}, RUN, 2,
-     "reel force limits need U_min_N <= U_max_N"),
-    ("spec-magnitude-fixed-no-value", {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0], '
-                                                      'half_angle_deg = 10, magnitude = { dist = "fixed" } }')},
-     RUN, 2, "magnitude.value: fixed needs a value"),
-    ("spec-shared-cone-axes", {"s.toml": spec('cm_offset_dir = { dist = "cone", half_angle_deg = 10, shared = true, '
-                                              'axis = [[1, 0, 0], [0, 1, 0], [0, 0, 1]] }')}, RUN, 2,
-     "one shared direction needs one axis"),
-    ("spec-saltelli-top-correlated", {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 1 }\n'
-                                                     'v_sep_mps = { dist = "uniform", half_width_rel = 0.1 }',
-                                                     top='design = "saltelli"')
-                                      + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 0.5\n'}, RUN, 2,
-     "saltelli) designs need independent inputs"),
-    ("spec-median-draw-invalid", {"s.toml": 'base = "nominal"\n[params]\nU_max_N = { dist = "fixed", value = 1 }\n'
-                                            'U_min_N = { dist = "uniform", low = 4, high = 6 }\n'}, RUN, 2,
-     "the median draw is not a valid case"),
-    ("spec-correlation-not-tables", {"s.toml": spec(top="correlation = 3")}, RUN, 2,
-     "correlation: expected [[correlation]] tables"),
-    ("spec-correlation-missing-key", {"s.toml": spec() + '[[correlation]]\na = "t_e_s"\nrho = 0.5\n'}, RUN, 2,
-     ".b: missing"),
-    ("spec-correlation-not-dispersed", {"s.toml": spec() + '[[correlation]]\na = "t_e_s"\nb = "L_d_m"\nrho = 0.5\n'},
-     RUN, 2, "is not a dispersed normal/uniform draw"),
-    ("spec-correlation-self", {"s.toml": spec() + '[[correlation]]\na = "t_e_s"\nb = "t_e_s"\nrho = 0.5\n'}, RUN, 2,
-     "cannot be correlated with itself"),
-    ("spec-correlation-rho", {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 1 }\n'
-                                             'v_sep_mps = { dist = "uniform", half_width_rel = 0.1 }')
-                              + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 1.5\n'}, RUN, 2,
-     "rho: expected a number in (-1, 1)"),
-    ("spec-correlation-twice", {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 1 }\n'
-                                               'v_sep_mps = { dist = "uniform", half_width_rel = 0.1 }')
-                                + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 0.5\n'
-                                + '[[correlation]]\na = "v_sep_mps"\nb = "t_e_s"\nrho = 0.5\n'}, RUN, 2, "given twice"),
-    ("spec-correlation-not-pd", {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 1 }\n'
-                                                'v_sep_mps = { dist = "uniform", half_width_rel = 0.1 }\n'
-                                                'L_d_m = { dist = "uniform", half_width_rel = 0.1 }')
-                                 + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 0.95\n'
-                                 + '[[correlation]]\na = "t_e_s"\nb = "L_d_m"\nrho = 0.95\n'
-                                 + '[[correlation]]\na = "v_sep_mps"\nb = "L_d_m"\nrho = -0.95\n'}, RUN, 2,
-     "not positive definite"),
-    ("spec-saltelli-correlated", {"s.toml": spec('t_e_s = { dist = "uniform", half_width = 1 }\n'
-                                                 'v_sep_mps = { dist = "uniform", half_width_rel = 0.1 }')
-                                  + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 0.5\n'},
-     ["run", "s.toml", "-n", "4", "--out", "out", "--design", "saltelli"], 2, "saltelli) designs need independent"),
-    ("spec-saltelli-nothing-dispersed", {"s.toml": 'base = "nominal"\n'},
-     ["run", "s.toml", "-n", "4", "--out", "out", "--design", "saltelli"], 2, "saltelli needs at least one dispersed"),
+    (
+        "spec-cone-no-angle",
+        {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0] }')},
+        RUN,
+        2,
+        "cone needs a half-angle",
+    ),
+    (
+        "spec-cone-angle-range",
+        {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 200 }')},
+        RUN,
+        2,
+        "expected a number in (0, 180]",
+    ),
+    (
+        "spec-cone-axis-length",
+        {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0], half_angle_deg = 10 }')},
+        RUN,
+        2,
+        "expected a list of 3 numbers",
+    ),
+    (
+        "spec-cone-axis-zero",
+        {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [0, 0, 0], half_angle_deg = 10 }')},
+        RUN,
+        2,
+        "axis must be non-zero",
+    ),
+    (
+        "spec-cone-zero-base",
+        {"s.toml": spec('dv_r1_mps = { dist = "cone", half_angle_deg = 10 }')},
+        RUN,
+        2,
+        "the cone needs an explicit axis",
+    ),
+    (
+        "spec-magnitude-not-table",
+        {"s.toml": spec('dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 10, magnitude = 3 }')},
+        RUN,
+        2,
+        "expected a table like",
+    ),
+    (
+        "spec-magnitude-dist",
+        {
+            "s.toml": spec(
+                'dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 10, magnitude = { dist = "sphere" } }'
+            )
+        },
+        RUN,
+        2,
+        "magnitude dist must be",
+    ),
+    (
+        "spec-magnitude-negative",
+        {
+            "s.toml": spec(
+                'dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 10, '
+                'magnitude = { dist = "normal", mean = 0, sigma = 1 } }'
+            )
+        },
+        RUN,
+        2,
+        "a magnitude can be drawn < 0",
+    ),
+    (
+        "spec-can-draw-nonpositive",
+        {"s.toml": spec('L_d_m = { dist = "normal", sigma = 400 }')},
+        RUN,
+        2,
+        "can be drawn <= 0",
+    ),
+    (
+        "spec-can-draw-negative",
+        {"s.toml": spec('inertia_asym = { dist = "normal", mean = 0.1, sigma = 1 }')},
+        RUN,
+        2,
+        "can be drawn < 0",
+    ),
+    (
+        "spec-can-draw-above-limit",
+        {"s.toml": spec('dD_over_D = { dist = "uniform", low = 0, high = 0.6 }')},
+        RUN,
+        2,
+        "can be drawn >= 0.5",
+    ),
+    (
+        "spec-cross-limit",
+        {"s.toml": spec('t_e_s = { dist = "uniform", low = 100, high = 2500 }')},
+        RUN,
+        2,
+        "t_e_s can be drawn >= t_end_s",
+    ),
+    (
+        "spec-median-invalid",
+        {
+            "s.toml": 'base = "nominal"\n[params]\nU_min_N = { dist = "fixed", value = 5 }\n'
+            'U_max_N = { dist = "fixed", value = 1 }\n'
+        },
+        RUN,
+        2,
+        "reel force limits need U_min_N <= U_max_N",
+    ),
+    (
+        "spec-magnitude-fixed-no-value",
+        {
+            "s.toml": spec(
+                'dv_r1_mps = { dist = "cone", axis = [1, 0, 0], half_angle_deg = 10, magnitude = { dist = "fixed" } }'
+            )
+        },
+        RUN,
+        2,
+        "magnitude.value: fixed needs a value",
+    ),
+    (
+        "spec-shared-cone-axes",
+        {
+            "s.toml": spec(
+                'cm_offset_dir = { dist = "cone", half_angle_deg = 10, shared = true, '
+                "axis = [[1, 0, 0], [0, 1, 0], [0, 0, 1]] }"
+            )
+        },
+        RUN,
+        2,
+        "one shared direction needs one axis",
+    ),
+    (
+        "spec-saltelli-top-correlated",
+        {
+            "s.toml": spec(
+                't_e_s = { dist = "uniform", half_width = 1 }\nv_sep_mps = { dist = "uniform", half_width_rel = 0.1 }',
+                top='design = "saltelli"',
+            )
+            + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 0.5\n'
+        },
+        RUN,
+        2,
+        "saltelli) designs need independent inputs",
+    ),
+    (
+        "spec-median-draw-invalid",
+        {
+            "s.toml": 'base = "nominal"\n[params]\nU_max_N = { dist = "fixed", value = 1 }\n'
+            'U_min_N = { dist = "uniform", low = 4, high = 6 }\n'
+        },
+        RUN,
+        2,
+        "the median draw is not a valid case",
+    ),
+    (
+        "spec-correlation-not-tables",
+        {"s.toml": spec(top="correlation = 3")},
+        RUN,
+        2,
+        "correlation: expected [[correlation]] tables",
+    ),
+    (
+        "spec-correlation-missing-key",
+        {"s.toml": spec() + '[[correlation]]\na = "t_e_s"\nrho = 0.5\n'},
+        RUN,
+        2,
+        ".b: missing",
+    ),
+    (
+        "spec-correlation-not-dispersed",
+        {"s.toml": spec() + '[[correlation]]\na = "t_e_s"\nb = "L_d_m"\nrho = 0.5\n'},
+        RUN,
+        2,
+        "is not a dispersed normal/uniform draw",
+    ),
+    (
+        "spec-correlation-self",
+        {"s.toml": spec() + '[[correlation]]\na = "t_e_s"\nb = "t_e_s"\nrho = 0.5\n'},
+        RUN,
+        2,
+        "cannot be correlated with itself",
+    ),
+    (
+        "spec-correlation-rho",
+        {
+            "s.toml": spec(
+                't_e_s = { dist = "uniform", half_width = 1 }\nv_sep_mps = { dist = "uniform", half_width_rel = 0.1 }'
+            )
+            + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 1.5\n'
+        },
+        RUN,
+        2,
+        "rho: expected a number in (-1, 1)",
+    ),
+    (
+        "spec-correlation-twice",
+        {
+            "s.toml": spec(
+                't_e_s = { dist = "uniform", half_width = 1 }\nv_sep_mps = { dist = "uniform", half_width_rel = 0.1 }'
+            )
+            + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 0.5\n'
+            + '[[correlation]]\na = "v_sep_mps"\nb = "t_e_s"\nrho = 0.5\n'
+        },
+        RUN,
+        2,
+        "given twice",
+    ),
+    (
+        "spec-correlation-not-pd",
+        {
+            "s.toml": spec(
+                't_e_s = { dist = "uniform", half_width = 1 }\n'
+                'v_sep_mps = { dist = "uniform", half_width_rel = 0.1 }\n'
+                'L_d_m = { dist = "uniform", half_width_rel = 0.1 }'
+            )
+            + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 0.95\n'
+            + '[[correlation]]\na = "t_e_s"\nb = "L_d_m"\nrho = 0.95\n'
+            + '[[correlation]]\na = "v_sep_mps"\nb = "L_d_m"\nrho = -0.95\n'
+        },
+        RUN,
+        2,
+        "not positive definite",
+    ),
+    (
+        "spec-saltelli-correlated",
+        {
+            "s.toml": spec(
+                't_e_s = { dist = "uniform", half_width = 1 }\nv_sep_mps = { dist = "uniform", half_width_rel = 0.1 }'
+            )
+            + '[[correlation]]\na = "t_e_s"\nb = "v_sep_mps"\nrho = 0.5\n'
+        },
+        ["run", "s.toml", "-n", "4", "--out", "out", "--design", "saltelli"],
+        2,
+        "saltelli) designs need independent",
+    ),
+    (
+        "spec-saltelli-nothing-dispersed",
+        {"s.toml": 'base = "nominal"\n'},
+        ["run", "s.toml", "-n", "4", "--out", "out", "--design", "saltelli"],
+        2,
+        "saltelli needs at least one dispersed",
+    ),
     # --- requirements (mc check) -----------------------------------------------------------------
     ("req-missing", {}, CHECK, 2, "r.toml: requirements file not found"),
     ("req-invalid-toml", {"r.toml": "[[check]"}, CHECK, 2, "r.toml: invalid TOML"),
     ("req-unknown-top", {"r.toml": req(extra="frobs = 1")}, CHECK, 2, "frobs: unknown top-level key"),
     ("req-parameters-not-table", {"r.toml": req(extra="parameters = 3")}, CHECK, 2, "parameters: expected a table"),
-    ("req-parameter-not-number", {"r.toml": req(extra='[parameters]\nx = "a"')}, CHECK, 2, "parameters.x: expected a number"),
+    (
+        "req-parameter-not-number",
+        {"r.toml": req(extra='[parameters]\nx = "a"')},
+        CHECK,
+        2,
+        "parameters.x: expected a number",
+    ),
     ("req-no-check", {"r.toml": 'title = "t"\n'}, CHECK, 2, "expected at least one [[check]] table"),
     ("req-check-not-table", {"r.toml": "check = [1]\n"}, CHECK, 2, "check[0]: expected a table"),
-    ("req-name-bad", {"r.toml": '[[check]]\nname = "a b"\ncolumn = "status"\nop = "=="\nvalue = 0\nreason = "r"\n'},
-     CHECK, 2, "name: expected a word"),
-    ("req-name-duplicate", {"r.toml": req() + req().replace('name = "c1"', 'name = "c1"')}, CHECK, 2,
-     "duplicate check name"),
-    ("req-unknown-key", {"r.toml": req('column = "status"\nop = "=="\nvalue = 0\nreason = "r"\nfrobs = 1')},
-     CHECK, 2, "frobs: unknown key"),
-    ("req-column-and-columns", {"r.toml": req('column = "status"\ncolumns = ["status"]\nop = "=="\nvalue = 0\n'
-                                              'reason = "r"')}, CHECK, 2, "give exactly one of column"),
-    ("req-columns-bad", {"r.toml": req('columns = [1]\nop = "=="\nvalue = 0\nreason = "r"')}, CHECK, 2,
-     "expected column name(s)"),
-    ("req-reduce-bad", {"r.toml": req('columns = ["status"]\nreduce = "median"\nop = "=="\nvalue = 0\nreason = "r"')},
-     CHECK, 2, "reduce: expected one of"),
-    ("req-op-bad", {"r.toml": req('column = "status"\nop = "~"\nvalue = 0\nreason = "r"')}, CHECK, 2, "op: expected one of"),
+    (
+        "req-name-bad",
+        {"r.toml": '[[check]]\nname = "a b"\ncolumn = "status"\nop = "=="\nvalue = 0\nreason = "r"\n'},
+        CHECK,
+        2,
+        "name: expected a word",
+    ),
+    (
+        "req-name-duplicate",
+        {"r.toml": req() + req().replace('name = "c1"', 'name = "c1"')},
+        CHECK,
+        2,
+        "duplicate check name",
+    ),
+    (
+        "req-unknown-key",
+        {"r.toml": req('column = "status"\nop = "=="\nvalue = 0\nreason = "r"\nfrobs = 1')},
+        CHECK,
+        2,
+        "frobs: unknown key",
+    ),
+    (
+        "req-column-and-columns",
+        {"r.toml": req('column = "status"\ncolumns = ["status"]\nop = "=="\nvalue = 0\nreason = "r"')},
+        CHECK,
+        2,
+        "give exactly one of column",
+    ),
+    (
+        "req-columns-bad",
+        {"r.toml": req('columns = [1]\nop = "=="\nvalue = 0\nreason = "r"')},
+        CHECK,
+        2,
+        "expected column name(s)",
+    ),
+    (
+        "req-reduce-bad",
+        {"r.toml": req('columns = ["status"]\nreduce = "median"\nop = "=="\nvalue = 0\nreason = "r"')},
+        CHECK,
+        2,
+        "reduce: expected one of",
+    ),
+    (
+        "req-op-bad",
+        {"r.toml": req('column = "status"\nop = "~"\nvalue = 0\nreason = "r"')},
+        CHECK,
+        2,
+        "op: expected one of",
+    ),
     ("req-value-missing", {"r.toml": req('column = "status"\nop = "=="\nreason = "r"')}, CHECK, 2, "value: missing"),
-    ("req-value-bad-name", {"r.toml": req('column = "status"\nop = "=="\nvalue = "nope"\nreason = "r"')}, CHECK, 2,
-     "is not a number nor a name in [parameters]"),
-    ("req-bool-op", {"r.toml": req('column = "formed"\nop = "<="\nvalue = true\nreason = "r"')}, CHECK, 2,
-     "a boolean needs op"),
-    ("req-tol-missing", {"r.toml": req('column = "omega_final"\nop = "within_rel"\nvalue = 1\nreason = "r"')}, CHECK,
-     2, "needs tol"),
-    ("req-tol-bad-name", {"r.toml": req('column = "omega_final"\nop = "within_abs"\nvalue = 1\ntol = "x"\n'
-                                        'reason = "r"')}, CHECK, 2, "tol: 'x' is not a number"),
-    ("req-tol-negative", {"r.toml": req('column = "omega_final"\nop = "within_abs"\nvalue = 1\ntol = -1\n'
-                                        'reason = "r"')}, CHECK, 2, "tol: must be > 0"),
-    ("req-tol-infinite", {"r.toml": req('column = "omega_final"\nop = "within_abs"\nvalue = 1\ntol = inf\n'
-                                        'reason = "r"')}, CHECK, 2, "tol: must be finite"),
-    ("req-within-rel-zero", {"r.toml": req('column = "omega_final"\nop = "within_rel"\nvalue = 0\ntol = 0.1\n'
-                                           'reason = "r"')}, CHECK, 2, "within_rel needs a non-zero reference"),
-    ("req-tol-unused", {"r.toml": req('column = "status"\nop = "=="\nvalue = 0\ntol = 1\nreason = "r"')}, CHECK, 2,
-     "tol: only used with within_rel"),
+    (
+        "req-value-bad-name",
+        {"r.toml": req('column = "status"\nop = "=="\nvalue = "nope"\nreason = "r"')},
+        CHECK,
+        2,
+        "is not a number nor a name in [parameters]",
+    ),
+    (
+        "req-bool-op",
+        {"r.toml": req('column = "formed"\nop = "<="\nvalue = true\nreason = "r"')},
+        CHECK,
+        2,
+        "a boolean needs op",
+    ),
+    (
+        "req-tol-missing",
+        {"r.toml": req('column = "omega_final"\nop = "within_rel"\nvalue = 1\nreason = "r"')},
+        CHECK,
+        2,
+        "needs tol",
+    ),
+    (
+        "req-tol-bad-name",
+        {"r.toml": req('column = "omega_final"\nop = "within_abs"\nvalue = 1\ntol = "x"\nreason = "r"')},
+        CHECK,
+        2,
+        "tol: 'x' is not a number",
+    ),
+    (
+        "req-tol-negative",
+        {"r.toml": req('column = "omega_final"\nop = "within_abs"\nvalue = 1\ntol = -1\nreason = "r"')},
+        CHECK,
+        2,
+        "tol: must be > 0",
+    ),
+    (
+        "req-tol-infinite",
+        {"r.toml": req('column = "omega_final"\nop = "within_abs"\nvalue = 1\ntol = inf\nreason = "r"')},
+        CHECK,
+        2,
+        "tol: must be finite",
+    ),
+    (
+        "req-within-rel-zero",
+        {"r.toml": req('column = "omega_final"\nop = "within_rel"\nvalue = 0\ntol = 0.1\nreason = "r"')},
+        CHECK,
+        2,
+        "within_rel needs a non-zero reference",
+    ),
+    (
+        "req-tol-unused",
+        {"r.toml": req('column = "status"\nop = "=="\nvalue = 0\ntol = 1\nreason = "r"')},
+        CHECK,
+        2,
+        "tol: only used with within_rel",
+    ),
     ("req-reason-missing", {"r.toml": req('column = "status"\nop = "=="\nvalue = 0')}, CHECK, 2, "reason: missing"),
-    ("req-unit-bad", {"r.toml": req('column = "status"\nop = "=="\nvalue = 0\nreason = "r"\nunit = 3')}, CHECK, 2,
-     "unit: expected a string"),
-    ("req-tolerance-not-tables", {"r.toml": req(extra="tolerance = 3")}, CHECK, 2,
-     "tolerance: expected [[tolerance]] tables"),
+    (
+        "req-unit-bad",
+        {"r.toml": req('column = "status"\nop = "=="\nvalue = 0\nreason = "r"\nunit = 3')},
+        CHECK,
+        2,
+        "unit: expected a string",
+    ),
+    (
+        "req-tolerance-not-tables",
+        {"r.toml": req(extra="tolerance = 3")},
+        CHECK,
+        2,
+        "tolerance: expected [[tolerance]] tables",
+    ),
     ("req-tolerance-not-table", {"r.toml": req(extra="tolerance = [3]")}, CHECK, 2, "tolerance[0]: expected a table"),
-    ("req-tolerance-unknown-key", {"r.toml": req() + '[[tolerance]]\ncolumn = "omega_final"\nside = "lower"\n'
-                                                     'coverage = 0.9\nconfidence = 0.9\nfrobs = 1\n'}, CHECK, 2,
-     "frobs: unknown key"),
-    ("req-tolerance-column", {"r.toml": req() + '[[tolerance]]\ncolumn = 3\nside = "lower"\ncoverage = 0.9\n'
-                                                'confidence = 0.9\n'}, CHECK, 2, "column: expected a column name"),
-    ("req-tolerance-side", {"r.toml": req() + '[[tolerance]]\ncolumn = "omega_final"\nside = "both"\ncoverage = 0.9\n'
-                                              'confidence = 0.9\n'}, CHECK, 2, "side: expected 'lower' or 'upper'"),
-    ("req-tolerance-coverage", {"r.toml": req() + '[[tolerance]]\ncolumn = "omega_final"\nside = "lower"\n'
-                                                  'coverage = 1.5\nconfidence = 0.9\n'}, CHECK, 2, "must be in (0, 1)"),
-    ("req-tolerance-unknown-column", {"r.toml": req() + '[[tolerance]]\ncolumn = "nope"\nside = "lower"\n'
-                                                        'coverage = 0.9\nconfidence = 0.9\n'}, CHECK, 2,
-     "tolerance.nope: column not in the campaign summary"),
-    ("req-check-unknown-column", {"r.toml": req('column = "nope"\nop = "=="\nvalue = 0\nreason = "r"')}, CHECK, 2,
-     "column 'nope' not in the campaign summary"),
+    (
+        "req-tolerance-unknown-key",
+        {
+            "r.toml": req() + '[[tolerance]]\ncolumn = "omega_final"\nside = "lower"\n'
+            "coverage = 0.9\nconfidence = 0.9\nfrobs = 1\n"
+        },
+        CHECK,
+        2,
+        "frobs: unknown key",
+    ),
+    (
+        "req-tolerance-column",
+        {"r.toml": req() + '[[tolerance]]\ncolumn = 3\nside = "lower"\ncoverage = 0.9\nconfidence = 0.9\n'},
+        CHECK,
+        2,
+        "column: expected a column name",
+    ),
+    (
+        "req-tolerance-side",
+        {"r.toml": req() + '[[tolerance]]\ncolumn = "omega_final"\nside = "both"\ncoverage = 0.9\nconfidence = 0.9\n'},
+        CHECK,
+        2,
+        "side: expected 'lower' or 'upper'",
+    ),
+    (
+        "req-tolerance-coverage",
+        {"r.toml": req() + '[[tolerance]]\ncolumn = "omega_final"\nside = "lower"\ncoverage = 1.5\nconfidence = 0.9\n'},
+        CHECK,
+        2,
+        "must be in (0, 1)",
+    ),
+    (
+        "req-tolerance-unknown-column",
+        {"r.toml": req() + '[[tolerance]]\ncolumn = "nope"\nside = "lower"\ncoverage = 0.9\nconfidence = 0.9\n'},
+        CHECK,
+        2,
+        "tolerance.nope: column not in the campaign summary",
+    ),
+    (
+        "req-check-unknown-column",
+        {"r.toml": req('column = "nope"\nop = "=="\nvalue = 0\nreason = "r"')},
+        CHECK,
+        2,
+        "column 'nope' not in the campaign summary",
+    ),
     # --- pipelines --------------------------------------------------------------------------------
     ("pipe-missing", {}, PIPE, 2, "p.toml: pipeline file not found"),
     ("pipe-invalid-toml", {"p.toml": "[run"}, PIPE, 2, "p.toml: invalid TOML"),
     ("pipe-unknown-top", {"p.toml": "frobs = 1\n" + PIPE_OK}, PIPE, 2, "frobs: unknown key (expected name, stages"),
     ("pipe-name-bad", {"p.toml": "name = 3\n" + PIPE_OK}, PIPE, 2, "name: expected a string"),
     ("pipe-stages-bad", {"p.toml": 'stages = ["run", "deploy"]\n' + PIPE_OK}, PIPE, 2, "stages: expected a list"),
-    ("pipe-sweep-mixed", {"p.toml": 'stages = ["sweep", "check"]\n[sweep]\nsweep = "s.toml"\nout = "o"\n' + PIPE_OK},
-     PIPE, 2, "a design sweep is a pipeline of its own"),
+    (
+        "pipe-sweep-mixed",
+        {"p.toml": 'stages = ["sweep", "check"]\n[sweep]\nsweep = "s.toml"\nout = "o"\n' + PIPE_OK},
+        PIPE,
+        2,
+        "a design sweep is a pipeline of its own",
+    ),
     ("pipe-last-not-check", {"p.toml": 'stages = ["run", "report"]\n' + PIPE_OK}, PIPE, 2, "the last stage must be"),
-    ("pipe-stage-not-table", {"p.toml": 'run = 3\n[check]\ncampaign = "c"\nmax_failure_rate = 0.5\n'}, PIPE, 2,
-     "run: expected a table"),
-    ("pipe-stage-unknown-key", {"p.toml": PIPE_OK.replace("n = 4", "n = 4\nfrobs = 1")}, PIPE, 2,
-     "run.frobs: unknown key"),
+    (
+        "pipe-stage-not-table",
+        {"p.toml": 'run = 3\n[check]\ncampaign = "c"\nmax_failure_rate = 0.5\n'},
+        PIPE,
+        2,
+        "run: expected a table",
+    ),
+    (
+        "pipe-stage-unknown-key",
+        {"p.toml": PIPE_OK.replace("n = 4", "n = 4\nfrobs = 1")},
+        PIPE,
+        2,
+        "run.frobs: unknown key",
+    ),
     ("pipe-missing-key", {"p.toml": PIPE_OK.replace('spec = "spec.toml"\n', "")}, PIPE, 2, "run.spec: missing"),
-    ("pipe-bool-bad", {"p.toml": PIPE_OK.replace("n = 4", "n = 4\nresume = 1")}, PIPE, 2,
-     "run.resume: expected true/false"),
+    (
+        "pipe-bool-bad",
+        {"p.toml": PIPE_OK.replace("n = 4", "n = 4\nresume = 1")},
+        PIPE,
+        2,
+        "run.resume: expected true/false",
+    ),
     ("pipe-int-bad", {"p.toml": PIPE_OK.replace("n = 4", 'n = "4"')}, PIPE, 2, "run.n: expected an integer"),
     ("pipe-int-nonpositive", {"p.toml": PIPE_OK.replace("n = 4", "n = 0")}, PIPE, 2, "run.n: must be > 0"),
-    ("pipe-float-bad", {"p.toml": PIPE_OK.replace("max_failure_rate = 0.5", 'max_failure_rate = "x"')}, PIPE, 2,
-     "check.max_failure_rate: expected a number"),
-    ("pipe-rate-range", {"p.toml": PIPE_OK.replace("max_failure_rate = 0.5", "max_failure_rate = 1.5")}, PIPE, 2,
-     "check.max_failure_rate: must be in (0, 1)"),
-    ("pipe-list-bad", {"p.toml": PIPE_OK.replace("n = 4", "n = 4\nargs = [{x = 1}]")}, PIPE, 2,
-     "run.args: expected a list of strings"),
+    (
+        "pipe-float-bad",
+        {"p.toml": PIPE_OK.replace("max_failure_rate = 0.5", 'max_failure_rate = "x"')},
+        PIPE,
+        2,
+        "check.max_failure_rate: expected a number",
+    ),
+    (
+        "pipe-rate-range",
+        {"p.toml": PIPE_OK.replace("max_failure_rate = 0.5", "max_failure_rate = 1.5")},
+        PIPE,
+        2,
+        "check.max_failure_rate: must be in (0, 1)",
+    ),
+    (
+        "pipe-list-bad",
+        {"p.toml": PIPE_OK.replace("n = 4", "n = 4\nargs = [{x = 1}]")},
+        PIPE,
+        2,
+        "run.args: expected a list of strings",
+    ),
     ("pipe-string-bad", {"p.toml": PIPE_OK.replace('out = "c"', "out = 3")}, PIPE, 2, "run.out: expected a string"),
     ("pipe-set-unknown-stage", {"p.toml": PIPE_OK}, PIPE + ["--set", "deploy.n=3"], 2, "unknown stage 'deploy'"),
     ("pipe-report-out-is-file", {"p.toml": PIPE_OK, "r": "x"}, PIPE, 2, "report.out: exists and is a file"),
-    ("pipe-run-out-below-file", {"p.toml": PIPE_OK.replace('out = "c"', 'out = "f/c"'), "f": "x"}, PIPE, 2,
-     "f/c: cannot write: a parent of it is a file"),
-    ("pipe-check-json-directory", {"p.toml": PIPE_OK + 'json = "d"\n', "d/x": "x"}, PIPE, 2,
-     "check.json: exists and is a directory"),
+    (
+        "pipe-run-out-below-file",
+        {"p.toml": PIPE_OK.replace('out = "c"', 'out = "f/c"'), "f": "x"},
+        PIPE,
+        2,
+        "f/c: cannot write: a parent of it is a file",
+    ),
+    (
+        "pipe-check-json-directory",
+        {"p.toml": PIPE_OK + 'json = "d"\n', "d/x": "x"},
+        PIPE,
+        2,
+        "check.json: exists and is a directory",
+    ),
 ]
 
 UNREACHABLE_FROM_THE_CLI = {
@@ -482,8 +1135,9 @@ def _prepare(d: Path, files: dict) -> None:
     for name, content in files.items():
         p = d / name
         p.parent.mkdir(parents=True, exist_ok=True)
-        if content == "LOCKED":    # a campaign whose folder another live process holds (its writer)
+        if content == "LOCKED":  # a campaign whose folder another live process holds (its writer)
             import subprocess
+
             run_campaign(d / "s.toml", 4, p, runner=FakeRunner(), progress="none")
             h = subprocess.Popen([sys.executable, "-c", HOLD_LOCK, str(p)], stdout=subprocess.PIPE, text=True)
             _HOLDERS.append(h)
@@ -518,11 +1172,17 @@ def test_bad_input(world, monkeypatch, capsys, rid, files, argv, rc, fragment):
     out_before = _stat(out) if out else None
     try:
         code = main(list(argv))
-    except SystemExit as exc:          # argparse: usage errors
+    except SystemExit as exc:  # argparse: usage errors
         code = exc.code
     err = capsys.readouterr().err
-    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("[pipeline] ")
-             and not ln.startswith("[mc run]") and not ln.startswith("[mc] compiling")]
+    lines = [
+        ln
+        for ln in err.splitlines()
+        if ln.strip()
+        and not ln.startswith("[pipeline] ")
+        and not ln.startswith("[mc run]")
+        and not ln.startswith("[mc] compiling")
+    ]
     assert code == rc, err
     assert "Traceback" not in err
     assert len(lines) == 1, f"expected one line, got: {err!r}"
@@ -539,6 +1199,7 @@ def test_every_validation_rule_has_a_row():
     import mc.campaign.spec as sp
     import mc.cli.pipeline as pl
     import mc.model.case as ca
+
     files = {Path(m.__file__).name: Path(m.__file__) for m in (ca, sp, sa, rq, pl)}
     sites = {}
     for name, path in files.items():
@@ -565,8 +1226,13 @@ _TRACE: dict = {}
 @pytest.fixture(autouse=True, scope="module")
 def _trace_raises():
     """Record the lines of the validation modules that the rows execute."""
-    targets = ("model/case.py", "campaign/spec.py", "campaign/sampling.py", "analysis/requirements.py",
-               "cli/pipeline.py")
+    targets = (
+        "model/case.py",
+        "campaign/spec.py",
+        "campaign/sampling.py",
+        "analysis/requirements.py",
+        "cli/pipeline.py",
+    )
     hit = set()
 
     def local(frame, event, arg):
@@ -579,6 +1245,7 @@ def _trace_raises():
         if fn.endswith(targets):
             return local
         return None
+
     old = sys.gettrace()
     sys.settrace(glob)
     _TRACE["hit"] = hit

@@ -1,6 +1,7 @@
 """Per-run budgets are deterministic counts inside the integrators (RHS evaluations, located events):
 the same run gets the same status on any machine; they come from the case and from `mc run --run-budget`,
 are part of the campaign's identity, and the nominal program (SciPy DOP853) is bounded the same way."""
+
 from __future__ import annotations
 
 import json
@@ -26,7 +27,7 @@ def _simulate_json(capsys, *sets):
 
 def test_rhs_and_event_budgets_end_the_run_with_their_status(capsys):
     a = _simulate_json(capsys, "max_rhs_evals=20000")
-    b = _simulate_json(capsys, "max_rhs_evals=2e4")          # a TOML float that is an integer is accepted
+    b = _simulate_json(capsys, "max_rhs_evals=2e4")  # a TOML float that is an integer is accepted
     assert a["status"] == MAX_RHS_EVALS and "max_rhs_evals" in a["fail_reason"] and a["rhs_evals"] <= 20000
     assert {k: v for k, v in a.items() if k != "wall_s"} == {k: v for k, v in b.items() if k != "wall_s"}
     e = _simulate_json(capsys, "max_events=5")
@@ -50,9 +51,15 @@ def test_nominal_program_is_bounded_with_a_one_line_error(capsys, sets):
     assert time.perf_counter() - t0 < 20
 
 
-@pytest.mark.parametrize("text,expect", [(None, {}), ("5e6", {"max_rhs_evals": 5_000_000}),
-                                         ("rhs=1000,events=7", {"max_rhs_evals": 1000, "max_events": 7}),
-                                         (300, {"max_rhs_evals": 300})])
+@pytest.mark.parametrize(
+    "text,expect",
+    [
+        (None, {}),
+        ("5e6", {"max_rhs_evals": 5_000_000}),
+        ("rhs=1000,events=7", {"max_rhs_evals": 1000, "max_events": 7}),
+        (300, {"max_rhs_evals": 300}),
+    ],
+)
 def test_parse_run_budget(text, expect):
     assert parse_run_budget(text) == expect
 

@@ -1,5 +1,6 @@
 """Campaign execution and dataset: fault isolation, inputs reach the runner, determinism across
 backends and chunking, resume, refuse-to-mix, rerun, CLI."""
+
 from __future__ import annotations
 
 import json
@@ -12,8 +13,17 @@ import pyarrow.parquet as pq
 import pytest
 
 from mc.model.case import builtin_case_names
-from mc.campaign import (CampaignError, compare_rerun, read_histories, read_manifest, read_summary, rerun,
-                         run_campaign, sample, load_spec)
+from mc.campaign import (
+    CampaignError,
+    compare_rerun,
+    read_histories,
+    read_manifest,
+    read_summary,
+    rerun,
+    run_campaign,
+    sample,
+    load_spec,
+)
 from mc.campaign.fake import FakeRunner
 from mc.campaign.types import HISTORY_KEYS, SUMMARY_KEYS
 from mc.status import BAD_OUTPUT, RUNNER_EXCEPTION, WATCHDOG
@@ -84,6 +94,7 @@ def test_dataset_layout_schema_and_manifest(spec, tmp_path):
     assert [c["rows"] for c in m["chunks"]] == [5, 5, 2]
     assert all(len(c["summary"]["sha256"]) == 64 for c in m["chunks"])
     import mc
+
     assert m["software"]["mc"] == mc.__version__ and "numba" in m["software"] and "numpy" in m["software"]
     assert "git_revision" in m["software"]
 
@@ -99,7 +110,7 @@ def test_every_dispersed_value_reaches_the_runner(spec, tmp_path):
             got = np.asarray(case[p.name], dtype=float).ravel()
             want = row[p.out_columns()].to_numpy(dtype=float)
             assert np.array_equal(got, want), (p.name, got, want)
-        assert case["phi_deg"] == [101.0, 100.0, 99.0]       # fixed override
+        assert case["phi_deg"] == [101.0, 100.0, 99.0]  # fixed override
         assert case["name"] == f"spec#{row['run_id']}"
     # and the stored inputs are the sampled ones
     ref = sample(sp, None, 10, None)
@@ -142,9 +153,10 @@ def test_bad_output_and_budget_are_failed_rows(spec, tmp_path):
     assert s.loc[1, "status"] == BAD_OUTPUT and "omega_final" in s.loc[1, "fail_reason"]
     assert s.loc[2, "status"] == BAD_OUTPUT and "T_2_max" in s.loc[2, "fail_reason"]
     assert s.loc[3, "status"] == BAD_OUTPUT
-    out2 = tmp_path / "b"   # the wall-clock watchdog of a chunk: the last resort, recorded as such
-    res = run(spec, out2, n=4, runner=FakeRunner(slow_ids=frozenset({1}), slow_s=0.3), chunk_watchdog_s=0.2,
-              chunk_size=4)
+    out2 = tmp_path / "b"  # the wall-clock watchdog of a chunk: the last resort, recorded as such
+    res = run(
+        spec, out2, n=4, runner=FakeRunner(slow_ids=frozenset({1}), slow_s=0.3), chunk_watchdog_s=0.2, chunk_size=4
+    )
     s = read_summary(out2).set_index("run_id")
     assert res.n_failed == 2 and list(s["status"]) == [0, 0, WATCHDOG, WATCHDOG]
     assert "watchdog expired" in s.loc[2, "fail_reason"] and "last resort" in s.loc[3, "fail_reason"]
@@ -180,6 +192,7 @@ def test_loky_two_processes_identical(spec, tmp_path):
 
 def test_dask_local_cluster_identical(spec, tmp_path):
     from dask.distributed import LocalCluster
+
     run(spec, tmp_path / "a", n=12)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cl:
         res = run(spec, tmp_path / "b", n=12, backend="dask", scheduler=cl.scheduler_address)
@@ -192,6 +205,7 @@ def test_dask_local_cluster_identical(spec, tmp_path):
 @dataclass(frozen=True)
 class InterruptingRunner:
     """Simulates Ctrl-C during run `at`."""
+
     at: int
 
     def __call__(self, case):
@@ -220,17 +234,24 @@ def test_corrupt_chunk_is_recomputed(spec, tmp_path):
     run(spec, out)
     part = out / "summary" / "part-00002.parquet"
     part.write_bytes(part.read_bytes()[:-20] + b"\0" * 20)
-    (out / "chunks" / "chunk-00003.json").unlink()      # killed before the record was written
+    (out / "chunks" / "chunk-00003.json").unlink()  # killed before the record was written
     res = run(spec, out)
     assert res.chunks_run == 2 and res.chunks_skipped == 3
     run(spec, tmp_path / "ref")
     assert_same_dataset(out, tmp_path / "ref")
 
 
-@pytest.mark.parametrize("change,key", [
-    (dict(seed=9), "seed"), (dict(n=30), "n"), (dict(design="random"), "design"),
-    (dict(chunk_size=6), "chunk_size"), (dict(history="none"), "history"), ("spec", "params.E_Pa"),
-])
+@pytest.mark.parametrize(
+    "change,key",
+    [
+        (dict(seed=9), "seed"),
+        (dict(n=30), "n"),
+        (dict(design="random"), "design"),
+        (dict(chunk_size=6), "chunk_size"),
+        (dict(history="none"), "history"),
+        ("spec", "params.E_Pa"),
+    ],
+)
 def test_refuse_to_mix(spec, tmp_path, change, key):
     out = tmp_path / "c"
     run(spec, out)
@@ -263,7 +284,7 @@ def test_refuse_foreign_directory_and_no_resume(spec, tmp_path):
 def test_rerun_reproduces_bit_for_bit(spec, tmp_path):
     out = tmp_path / "c"
     run(spec, out, runner=FakeRunner(echo=True))
-    spec.write_text("garbage that must not be read")        # rerun uses the manifest only
+    spec.write_text("garbage that must not be read")  # rerun uses the manifest only
     row, res = rerun(out, 17, runner=FakeRunner(echo=True))
     assert row["run_id"] == 17 and compare_rerun(row, res) == []
     stored = read_summary(out).set_index("run_id").loc[17]
@@ -277,18 +298,38 @@ def test_cli_run_and_rerun(spec, tmp_path, capsys, monkeypatch):
 
     from mc.cli.campaign import add_cli
     from mc.campaign import execute
+
     ap = argparse.ArgumentParser()
     add_cli(ap.add_subparsers(dest="command"))
     out = tmp_path / "c"
     # the CLI uses the default runner: swap in the fake
     monkeypatch.setattr(execute.SimulatorRunner, "__call__", lambda self, case: FakeRunner()(case))
-    ns = ap.parse_args(["run", str(spec), "-n", "7", "--out", str(out), "--seed", "3", "--design", "sobol",
-                        "--chunk-size", "3", "--history", "first:2", "--progress", "log"])
+    ns = ap.parse_args(
+        [
+            "run",
+            str(spec),
+            "-n",
+            "7",
+            "--out",
+            str(out),
+            "--seed",
+            "3",
+            "--design",
+            "sobol",
+            "--chunk-size",
+            "3",
+            "--history",
+            "first:2",
+            "--progress",
+            "log",
+        ]
+    )
     assert ns.func(ns) == 0
     cap = capsys.readouterr()
     assert "7/7 runs" in cap.out and "[mc run]" in cap.err
     assert len(read_summary(out)) == 7 and read_manifest(out)["design"] == "sobol"
     from mc.cli import main
+
     assert main(["run", str(spec), "-n", "7", "--out", str(out), "--seed", "4"]) == 2
     assert "mc run: error:" in (err := capsys.readouterr().err) and "--resume" in err  # needs --resume
     assert main(["run", str(spec), "-n", "7", "--out", str(out), "--seed", "4", "--resume"]) == 2
@@ -311,6 +352,7 @@ class _TimedRunner(FakeRunner):
     def __call__(self, case):
         import time
         from mc.campaign.fake import run_id_of
+
         t0 = time.perf_counter()
         out = FakeRunner.__call__(self, case)
         _RUN_TIMES.append((run_id_of(case), t0, time.perf_counter()))
@@ -326,7 +368,7 @@ def test_slow_chunk_does_not_idle_the_other_worker(spec, tmp_path):
     runner = _TimedRunner(sleep_s=0.05, slow_ids=frozenset({0}), slow_s=2.0)
     res = run(spec, tmp_path / "c", n=40, chunk_size=2, jobs=2, backend="threads", runner=runner)
     assert res.complete
-    times = {rid: (a, b) for rid, a, b in _RUN_TIMES if rid >= 0}   # -1: a call on the base case
+    times = {rid: (a, b) for rid, a, b in _RUN_TIMES if rid >= 0}  # -1: a call on the base case
     assert sorted(times) == list(range(40))
     slow_start, slow_end = times[0]
     during = [rid for rid, (a, b) in times.items() if rid != 0 and slow_start <= a and b <= slow_end]
@@ -376,6 +418,7 @@ def test_the_campaign_stores_its_nominal_for_the_report(spec, tmp_path):
     so the report overlays it without running the simulator."""
     from mc.analysis.dataset_reader import load_campaign
     from mc.analysis.envelopes import load_nominal
+
     out = tmp_path / "c"
     run(spec, out, n=6)
     rec = read_manifest(out)["nominal"]

@@ -1,4 +1,5 @@
 """SIGKILL a running campaign (twice), resume, and get the uninterrupted dataset: no run lost or duplicated."""
+
 from __future__ import annotations
 
 import os
@@ -34,8 +35,12 @@ run_campaign(sys.argv[1], {n}, sys.argv[2], seed=11, chunk_size={chunk}, runner=
 
 
 def _start(spec: Path, out: Path, script: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, str(script), str(spec), str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, start_new_session=True)
+    return subprocess.Popen(
+        [sys.executable, str(script), str(spec), str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
 
 
 def _kill_after(proc: subprocess.Popen, out: Path, n_records: int, timeout: float = 60.0) -> int:
@@ -65,7 +70,7 @@ def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
 
     _kill_after(_start(spec, out, script), out, 3)
     m = read_manifest(out)
-    assert m["status"] == "running"                       # died without finishing
+    assert m["status"] == "running"  # died without finishing
     done1 = len(list((out / "chunks").glob("chunk-*.json")))
     assert done1 < N // CHUNK
 
@@ -80,7 +85,7 @@ def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
     ref = tmp_path / "ref"
     run_campaign(spec, N, ref, seed=11, chunk_size=CHUNK, runner=FakeRunner(), progress="none")
     a, b = read_summary(out), read_summary(ref)
-    assert a["run_id"].tolist() == list(range(N))          # none lost, none duplicated
+    assert a["run_id"].tolist() == list(range(N))  # none lost, none duplicated
     pd.testing.assert_frame_equal(a, b)
     pd.testing.assert_frame_equal(read_histories(out), read_histories(ref))
     # the directory, read as a plain parquet dataset, holds exactly N rows (no stray temporaries)

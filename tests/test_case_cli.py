@@ -1,4 +1,5 @@
 """Case parsing/validation and the CLI's error contract (one line, exit 2, nothing written)."""
+
 import json
 import subprocess
 import sys
@@ -12,21 +13,24 @@ from mc.cli import main
 def test_builtin_case_loads():
     c = load_case("paper_table")
     assert c.masses_kg == (10.0, 10.0, 10.0) and c.t_e_s == 150.0
-    assert c.C_s_N == pytest.approx(25e9 * 3.141592653589793 * 0.3e-3 ** 2, rel=1e-12)
+    assert c.C_s_N == pytest.approx(25e9 * 3.141592653589793 * 0.3e-3**2, rel=1e-12)
 
 
-@pytest.mark.parametrize("data, key", [
-    ({"masses_kg": [10, -1, 10]}, "masses_kg[1]"),
-    ({"massez_kg": [10, 10, 10]}, "massez_kg"),
-    ({"masses_kg": [10, 10]}, "masses_kg"),
-    ({"t_e_s": "soon"}, "t_e_s"),
-    ({"l0_m": 600.0}, "l0_m"),
-    ({"U_min_N": 1.0, "U_max_N": 0.5}, "U_min_N"),
-    ({"U_min_N": float("inf")}, "U_min_N"),
-    ({"U_max_N": float("nan")}, "U_max_N"),
-    ({"t_e_s": float("inf")}, "t_e_s"),
-    ({"brake_only_force": True}, "brake_only_force"),
-])
+@pytest.mark.parametrize(
+    "data, key",
+    [
+        ({"masses_kg": [10, -1, 10]}, "masses_kg[1]"),
+        ({"massez_kg": [10, 10, 10]}, "massez_kg"),
+        ({"masses_kg": [10, 10]}, "masses_kg"),
+        ({"t_e_s": "soon"}, "t_e_s"),
+        ({"l0_m": 600.0}, "l0_m"),
+        ({"U_min_N": 1.0, "U_max_N": 0.5}, "U_min_N"),
+        ({"U_min_N": float("inf")}, "U_min_N"),
+        ({"U_max_N": float("nan")}, "U_max_N"),
+        ({"t_e_s": float("inf")}, "t_e_s"),
+        ({"brake_only_force": True}, "brake_only_force"),
+    ],
+)
 def test_bad_values_name_the_key(data, key):
     with pytest.raises(CaseError) as e:
         case_from_dict(data, "file.toml")
@@ -41,7 +45,7 @@ def test_overrides():
 
 def test_reel_force_limits_default_unlimited_and_accept_inf():
     c = Case()
-    assert (c.U_min_N, c.U_max_N) == (-float("inf"), float("inf"))      # (4.5) as printed
+    assert (c.U_min_N, c.U_max_N) == (-float("inf"), float("inf"))  # (4.5) as printed
     c = apply_overrides(load_case("nominal"), ["U_min_N=-inf", "U_max_N=10"])
     assert c.U_min_N == -float("inf") and c.U_max_N == 10.0
     assert apply_overrides(c, ["U_min_N=0"]).U_min_N == 0.0
@@ -70,8 +74,18 @@ def test_cli_nominal_json(tmp_path, capsys):
     out = tmp_path / "p.parquet"
     assert main(["nominal", "--json", "--out", str(out)]) == 0
     d = json.loads(capsys.readouterr().out)
-    for k in ("tau_e", "l_te_m", "thetadot_te", "omega_final", "omega_final_rel", "omega_final_analytic",
-              "t99_s", "tension_max_N", "propellant_kg", "aperiodic"):
+    for k in (
+        "tau_e",
+        "l_te_m",
+        "thetadot_te",
+        "omega_final",
+        "omega_final_rel",
+        "omega_final_analytic",
+        "t99_s",
+        "tension_max_N",
+        "propellant_kg",
+        "aperiodic",
+    ):
         assert k in d
     assert out.exists()
 
@@ -84,13 +98,29 @@ def test_cli_help_works():
 
 def test_cli_simulate_json_and_history(tmp_path, capsys):
     import pyarrow.parquet as pq
+
     out = tmp_path / "h.parquet"
-    assert main(["simulate", "--case", "nominal", "--set", "t_end_s=300", "--set", "n_out=31",
-                 "--out", str(out), "--json"]) == 0
+    assert (
+        main(
+            ["simulate", "--case", "nominal", "--set", "t_end_s=300", "--set", "n_out=31", "--out", str(out), "--json"]
+        )
+        == 0
+    )
     d = json.loads(capsys.readouterr().out)
-    for k in ("status", "omega_final", "omega_final_rel", "side_final_m", "alpha_max_deg",
-              "alpha_prev_dev_max_deg", "tension_max_N", "tension_min_after_deploy_N", "steps", "rhs_evals",
-              "wall_s", "formed"):
+    for k in (
+        "status",
+        "omega_final",
+        "omega_final_rel",
+        "side_final_m",
+        "alpha_max_deg",
+        "alpha_prev_dev_max_deg",
+        "tension_max_N",
+        "tension_min_after_deploy_N",
+        "steps",
+        "rhs_evals",
+        "wall_s",
+        "formed",
+    ):
         assert k in d, k
     assert d["status"] == 0 and len(d["side_final_m"]) == 3
     t = pq.read_table(out)

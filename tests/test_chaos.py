@@ -1,6 +1,7 @@
 """Chaos test: a campaign SIGKILLed at random moments (one of them in the middle of a chunk write), resumed
 each time, ends identical to an uninterrupted one; chunk files truncated or corrupted on disk are caught by
 their checksums, re-run, and the log says so.  Marked slow; CI runs it (.ci/run)."""
+
 from __future__ import annotations
 
 import os
@@ -45,12 +46,17 @@ def _records(out: Path) -> int:
 def _run(script, spec, out, env=None, kill_after_s=None):
     """One `mc run`-like process; SIGKILLed after kill_after_s (measured from its first chunk record),
     or left to end by itself.  Returns (returncode, stderr)."""
-    proc = subprocess.Popen([sys.executable, str(script), str(spec), str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, start_new_session=True, env={**os.environ, **(env or {})})
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(spec), str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        env={**os.environ, **(env or {})},
+    )
     try:
         if kill_after_s is not None:
             n0, t0 = _records(out), time.monotonic()
-            while _records(out) == n0:                 # wait until this process has written a chunk
+            while _records(out) == n0:  # wait until this process has written a chunk
                 assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
                 assert time.monotonic() - t0 < 60, "no progress"
                 time.sleep(0.005)
@@ -66,7 +72,7 @@ def _run(script, spec, out, env=None, kill_after_s=None):
 
 def _same(out: Path, ref: Path) -> None:
     a, b = read_summary(out), read_summary(ref)
-    assert a["run_id"].tolist() == list(range(N))              # none lost, none duplicated
+    assert a["run_id"].tolist() == list(range(N))  # none lost, none duplicated
     pd.testing.assert_frame_equal(a, b)
     pd.testing.assert_frame_equal(read_histories(out), read_histories(ref))
     assert not [p for p in out.rglob("*") if ".tmp-" in p.name]  # no stray temporaries
@@ -91,7 +97,7 @@ def test_sigkill_at_random_moments_and_mid_write_then_resume_is_identical(setup)
     rng = random.Random(int(os.environ.get("MC_CHAOS_SEED", "20261215")))
     out = d / "killed"
     kills = 0
-    for _ in range(3):                                  # three kills at random moments
+    for _ in range(3):  # three kills at random moments
         rc, _ = _run(script, spec, out, kill_after_s=rng.uniform(0.0, 0.25))
         if rc == -signal.SIGKILL:
             kills += 1
@@ -102,9 +108,9 @@ def test_sigkill_at_random_moments_and_mid_write_then_resume_is_identical(setup)
     before = _records(out)
     rc, _ = _run(script, spec, out, env={"MC_FAULT_KILL_AT_WRITE": str(1 + 3 * j + rng.choice((1, 2)))})
     assert rc == -signal.SIGKILL and kills + 1 >= 3
-    assert [p for p in out.rglob("*") if ".tmp-" in p.name]       # a half-written temporary is left ...
-    assert _records(out) == before + j                              # ... and its chunk does not count
-    rc, err = _run(script, spec, out)                                # resume to the end
+    assert [p for p in out.rglob("*") if ".tmp-" in p.name]  # a half-written temporary is left ...
+    assert _records(out) == before + j  # ... and its chunk does not count
+    rc, err = _run(script, spec, out)  # resume to the end
     assert rc == 0, err[-2000:]
     _same(out, ref)
 
@@ -115,10 +121,10 @@ def test_truncated_and_corrupted_chunk_files_are_detected_and_rerun(setup):
     rc, err = _run(script, spec, out)
     assert rc == 0, err
     summ = out / "summary" / "part-00002.parquet"
-    summ.write_bytes(summ.read_bytes()[:100])                        # truncated
+    summ.write_bytes(summ.read_bytes()[:100])  # truncated
     hist = out / "histories" / "part-00005.parquet"
     data = bytearray(hist.read_bytes())
-    data[len(data) // 2] ^= 0xFF                                     # one flipped byte, same size
+    data[len(data) // 2] ^= 0xFF  # one flipped byte, same size
     hist.write_bytes(bytes(data))
     rc, err = _run(script, spec, out)
     assert rc == 0, err

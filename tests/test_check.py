@@ -1,5 +1,6 @@
 """Requirements parsing, verdict statistics (Clopper-Pearson, runs needed, order-statistic
 tolerance bounds) and `mc check` on synthetic campaigns with known k and n."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -17,8 +18,7 @@ from mc.analysis.check import check, evaluate
 from mc.cli import main as report_main
 from mc.analysis.dataset_reader import load_campaign
 from mc.analysis.requirements import load_requirements, requirements_from_dict
-from mc.analysis.stats import (cp_lower, cp_upper, order_stat_index, runs_needed, runs_needed_tolerance,
-                             tolerance_bound)
+from mc.analysis.stats import cp_lower, cp_upper, order_stat_index, runs_needed, runs_needed_tolerance, tolerance_bound
 
 REQ = Path(__file__).resolve().parents[1] / "pipelines" / "requirements.toml"
 
@@ -40,8 +40,9 @@ def test_cp_upper_k0_closed_form():
     assert cp_upper(0, 0, 0.95) == 1.0
 
 
-@pytest.mark.parametrize("rate,conf,expect", [(0.01, 0.95, 299), (0.05, 0.95, 59), (0.001, 0.95, 2995),
-                                              (0.01, 0.99, 459), (0.1, 0.9, 22)])
+@pytest.mark.parametrize(
+    "rate,conf,expect", [(0.01, 0.95, 299), (0.05, 0.95, 59), (0.001, 0.95, 2995), (0.01, 0.99, 459), (0.1, 0.9, 22)]
+)
 def test_runs_needed(rate, conf, expect):
     n = runs_needed(rate, conf)
     assert n == expect
@@ -104,7 +105,9 @@ def test_requirements_file_parses():
     reqs = load_requirements(REQ)
     names = [c.name for c in reqs.criteria]
     assert names == CHECK_NAMES
-    assert reqs.parameters["L_d_m"] == 500.0 and reqs.parameters["omega_nominal"] == 0.01493  # mc nominal --case nominal
+    assert (
+        reqs.parameters["L_d_m"] == 500.0 and reqs.parameters["omega_nominal"] == 0.01493
+    )  # mc nominal --case nominal
     c = reqs.criterion("tether_length")
     assert c.op == "within_rel" and c.tol == 0.01 and c.value == 500.0 and c.value_ref == "L_d_m"
     assert c.thresholds() == [495.0, 505.0]
@@ -120,19 +123,22 @@ def _base_check(**kw):
     return {k: v for k, v in d.items() if v is not None}
 
 
-@pytest.mark.parametrize("bad,key", [
-    (dict(op="=<"), "check.c1: op"),
-    (dict(reason=None), "check.c1: reason"),
-    (dict(value="nope"), "check.c1: value"),
-    (dict(value=None), "check.c1: value"),
-    (dict(op="within_rel"), "check.c1: tol"),
-    (dict(tol=0.1), "check.c1: tol"),
-    (dict(colour="red"), "check.c1: colour"),
-    (dict(name="a b"), "name"),
-    (dict(reduce="mean", columns=["a", "b"], column=None), "check.c1: reduce"),
-    (dict(columns=["a"]), "check.c1: column"),
-    (dict(value=True), "check.c1: value"),
-])
+@pytest.mark.parametrize(
+    "bad,key",
+    [
+        (dict(op="=<"), "check.c1: op"),
+        (dict(reason=None), "check.c1: reason"),
+        (dict(value="nope"), "check.c1: value"),
+        (dict(value=None), "check.c1: value"),
+        (dict(op="within_rel"), "check.c1: tol"),
+        (dict(tol=0.1), "check.c1: tol"),
+        (dict(colour="red"), "check.c1: colour"),
+        (dict(name="a b"), "name"),
+        (dict(reduce="mean", columns=["a", "b"], column=None), "check.c1: reduce"),
+        (dict(columns=["a"]), "check.c1: column"),
+        (dict(value=True), "check.c1: value"),
+    ],
+)
 def test_requirements_errors_name_file_and_key(bad, key):
     data = {"check": [_base_check(**bad)]}
     with pytest.raises(McError) as ei:
@@ -148,28 +154,41 @@ def test_requirements_file_errors(tmp_path):
         load_requirements(p)
     with pytest.raises(McError, match="not found"):
         load_requirements(tmp_path / "missing.toml")
-    p.write_text('[[check]]\nname="a"\ncolumn="x"\nop="<="\nvalue=1\nreason="r"\n'
-                 '[[check]]\nname="a"\ncolumn="y"\nop="<="\nvalue=1\nreason="r"\n')
+    p.write_text(
+        '[[check]]\nname="a"\ncolumn="x"\nop="<="\nvalue=1\nreason="r"\n'
+        '[[check]]\nname="a"\ncolumn="y"\nop="<="\nvalue=1\nreason="r"\n'
+    )
     with pytest.raises(McError, match="duplicate"):
         load_requirements(p)
     p.write_text('[parameters]\nx="a"\n[[check]]\nname="a"\ncolumn="x"\nop="<="\nvalue=1\nreason="r"\n')
     with pytest.raises(McError, match=r"parameters\.x"):
         load_requirements(p)
-    p.write_text('[[check]]\nname="a"\ncolumn="x"\nop="<="\nvalue=1\nreason="r"\n'
-                 '[[tolerance]]\ncolumn="x"\ncoverage=1.5\n')
+    p.write_text(
+        '[[check]]\nname="a"\ncolumn="x"\nop="<="\nvalue=1\nreason="r"\n[[tolerance]]\ncolumn="x"\ncoverage=1.5\n'
+    )
     with pytest.raises(McError, match=r"tolerance\[0\]: coverage"):
         load_requirements(p)
 
 
 # --- verdict on hand-made datasets -------------------------------------------------------------
-VIOL = {"failed": [3, 17], "spin": [5, 17], "slack": [8, 9], "spread": [10], "alpha": [11],
-        "collision": [12, 40], "not_formed": [13], "short_tether": [14], "alpha_prev": [15]}
+VIOL = {
+    "failed": [3, 17],
+    "spin": [5, 17],
+    "slack": [8, 9],
+    "spread": [10],
+    "alpha": [11],
+    "collision": [12, 40],
+    "not_formed": [13],
+    "short_tether": [14],
+    "alpha_prev": [15],
+}
 
 
 @pytest.fixture(scope="module")
 def bad_campaign(tmp_path_factory):
-    return make_fake_campaign(tmp_path_factory.mktemp("bad") / "runs" / "bad", 250, violate=VIOL,
-                              histories=False, chunk_size=60)
+    return make_fake_campaign(
+        tmp_path_factory.mktemp("bad") / "runs" / "bad", 250, violate=VIOL, histories=False, chunk_size=60
+    )
 
 
 def test_known_k_and_n(bad_campaign, capsys):
@@ -213,6 +232,7 @@ def test_pass_and_zero_failure_small_n(tmp_path):
 def test_nan_output_with_status_ok_fails(tmp_path):
     info = make_fake_campaign(tmp_path / "c", 50, histories=False)
     import pyarrow.parquet as pq
+
     f = sorted((tmp_path / "c" / "summary").glob("*.parquet"))[0]
     df = pq.read_table(f).to_pandas()
     df.loc[0, "dist_min_m"] = float("nan")
@@ -250,18 +270,19 @@ def test_cli_exit_codes(bad_campaign, tmp_path, capsys):
 def test_three_state_verdict_cli(tmp_path, capsys, n, k, verdict, code):
     """Acceptance: at 1 % and 95 %, 0/40 is INCONCLUSIVE (exit 1), 0/300 PASS (exit 0), 5/40 FAIL (exit 1);
     printed, in the JSON, with the further clean runs that would decide it."""
-    info = make_fake_campaign(tmp_path / "c", n, histories=False,
-                              violate={"failed": list(range(k))})
+    info = make_fake_campaign(tmp_path / "c", n, histories=False, violate={"failed": list(range(k))})
     d = str(info["path"])
-    assert report_main(["check", d, "--requirements", str(REQ), "--max-failure-rate", "0.01",
-                        "--confidence", "0.95"]) == code
+    assert (
+        report_main(["check", d, "--requirements", str(REQ), "--max-failure-rate", "0.01", "--confidence", "0.95"])
+        == code
+    )
     out = capsys.readouterr().out
     assert f"verdict: {verdict}" in out and "above ?" not in out and "below ?" not in out
     assert report_main(["check", d, "--requirements", str(REQ), "--max-failure-rate", "0.01", "--json"]) == code
     js = json.loads(capsys.readouterr().out)
     assert js["verdict"] == verdict and js["exit_code"] == code and js["overall"]["k"] == k
     if verdict == "INCONCLUSIVE":
-        assert js["runs_to_pass"] == 259        # 0/299 is the first PASS at 1 %, 95 %
+        assert js["runs_to_pass"] == 259  # 0/299 is the first PASS at 1 %, 95 %
         assert "259 further clean runs would PASS" in out
     else:
         assert js["runs_to_pass"] == (0 if verdict == "PASS" else js["runs_to_pass"])
@@ -269,6 +290,7 @@ def test_three_state_verdict_cli(tmp_path, capsys, n, k, verdict, code):
 
 def test_verdict_states_and_runs_to_decide():
     from mc.analysis.stats import clean_runs_to_pass, failures_to_fail, verdict
+
     assert verdict(0, 298, 0.01) == "INCONCLUSIVE" and verdict(0, 299, 0.01) == "PASS"
     assert clean_runs_to_pass(0, 40, 0.01) == 259 and clean_runs_to_pass(0, 298, 0.01) == 1
     for k, n in [(0, 40), (1, 40), (3, 500), (0, 0)]:

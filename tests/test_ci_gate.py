@@ -1,4 +1,5 @@
 """The CI gate (pipelines/ci.toml) must fail on a regressed design and never pass a broken pipeline."""
+
 from pathlib import Path
 
 from mc.cli.pipeline import run_pipeline
@@ -7,9 +8,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _overrides(tmp_path, spec, n):
-    return {"run": {"n": n, "spec": str(spec), "out": str(tmp_path / "ci"), "jobs": 1},
-            "check": {"campaign": str(tmp_path / "ci"), "json": str(tmp_path / "check.json")},
-            "stages": ["run", "check"]}
+    return {
+        "run": {"n": n, "spec": str(spec), "out": str(tmp_path / "ci"), "jobs": 1},
+        "check": {"campaign": str(tmp_path / "ci"), "json": str(tmp_path / "check.json")},
+        "stages": ["run", "check"],
+    }
 
 
 def test_gate_exits_1_on_a_deliberately_broken_parameter(tmp_path):

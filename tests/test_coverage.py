@@ -1,5 +1,6 @@
 """Clopper-Pearson under the campaign's design: the simulated coverage of the upper bound stays at its
 nominal level for Latin hypercube campaigns (the default design) and random ones, for threshold outputs."""
+
 from __future__ import annotations
 
 import numpy as np

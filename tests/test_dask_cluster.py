@@ -14,6 +14,7 @@ find it and exited, and ``mc run --scheduler`` hung.  Checked here:
   (mc/errors.py), and ``--resume`` on another backend (loky) completes a dataset identical to the
   reference.
 """
+
 from __future__ import annotations
 
 import os
@@ -74,15 +75,31 @@ class Cluster:
 
     def start(self) -> "Cluster":
         log = open(self.tmp / "scheduler.log", "wb")
-        self.scheduler = subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port",
-                                           str(self.port), "--no-dashboard"], stdout=log, stderr=log)
+        self.scheduler = subprocess.Popen(
+            [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(self.port), "--no-dashboard"],
+            stdout=log,
+            stderr=log,
+        )
         pre = self.tmp / "blind_kill.py"
         pre.write_text(BLIND_KILL)
         for i in range(2):
-            cmd = [str(BIN / "dask"), "worker", self.address, "--nworkers", "1", "--nthreads", "1",
-                   "--no-dashboard", "--death-timeout", "60"]
-            cmd = ["unshare", "--pid", "--fork", "--kill-child"] + cmd if self.namespaced else cmd + ["--preload",
-                                                                                                      str(pre)]
+            cmd = [
+                str(BIN / "dask"),
+                "worker",
+                self.address,
+                "--nworkers",
+                "1",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--death-timeout",
+                "60",
+            ]
+            cmd = (
+                ["unshare", "--pid", "--fork", "--kill-child"] + cmd
+                if self.namespaced
+                else cmd + ["--preload", str(pre)]
+            )
             wlog = open(self.tmp / f"worker{i}.log", "wb")
             self.workers.append(subprocess.Popen(cmd, stdout=wlog, stderr=wlog))
         self.client().wait_for_workers(2, timeout=120)
@@ -90,6 +107,7 @@ class Cluster:
 
     def client(self):
         from dask.distributed import Client
+
         if not hasattr(self, "_client"):
             self._client = Client(self.address, timeout="30s", set_as_default=False)
         return self._client
@@ -127,8 +145,9 @@ class Cluster:
 
 
 def _mc(*args, **kw) -> subprocess.Popen:
-    return subprocess.Popen([str(BIN / "mc"), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, **kw)
+    return subprocess.Popen(
+        [str(BIN / "mc"), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw
+    )
 
 
 def _summary(out: Path) -> pd.DataFrame:
@@ -151,7 +170,7 @@ def test_campaign_on_workers_that_cannot_see_mc_leaves_them_and_other_clients_al
         before = cl.worker_addresses()
         assert len(before) == 2
         client = cl.client()
-        theirs = client.scatter(list(range(1000)), broadcast=True)       # another user's data on the workers
+        theirs = client.scatter(list(range(1000)), broadcast=True)  # another user's data on the workers
         client.publish_dataset(theirs=theirs)
         out = tmp_path / "cluster"
         p = _mc("run", SPEC, "-n", N, "--scheduler", cl.address, "--out", out, "--progress", "none")
@@ -160,7 +179,7 @@ def test_campaign_on_workers_that_cannot_see_mc_leaves_them_and_other_clients_al
         pd.testing.assert_frame_equal(_summary(out), _summary(reference))
         ran = __import__("json").loads((out / "manifest.json").read_text())["execution"]["ran"]
         assert ran["runs_on"] == "the dask workers" and ran["threads_at_start"] == 2, ran
-        time.sleep(3)    # what used to kill them: mc is gone now
+        time.sleep(3)  # what used to kill them: mc is gone now
         assert all(w.poll() is None for w in cl.workers), "a worker exited after the campaign"
         assert cl.worker_addresses() == before, "a worker was restarted"
         assert sum(client.gather(client.get_dataset("theirs"))) == sum(range(1000))
@@ -180,14 +199,13 @@ def test_killed_worker_is_replaced_and_lost_scheduler_is_one_line_then_resume_on
     cl = Cluster(tmp_path).start()
     out = tmp_path / "lost"
     try:
-        p = _mc("run", SPEC, "-n", N, "--scheduler", cl.address, "--out", out, "--progress", "none",
-                "--chunk-size", 2)
+        p = _mc("run", SPEC, "-n", N, "--scheduler", cl.address, "--out", out, "--progress", "none", "--chunk-size", 2)
         _wait_chunks(out, 1, p)
         victims = cl.worker_processes()
         assert victims, "no worker process found"
-        victims[0].send_signal(signal.SIGKILL)                  # a worker dies mid-campaign: its nanny restarts it
+        victims[0].send_signal(signal.SIGKILL)  # a worker dies mid-campaign: its nanny restarts it
         _wait_chunks(out, 4, p)
-        cl.scheduler.send_signal(signal.SIGKILL)                # then the scheduler goes
+        cl.scheduler.send_signal(signal.SIGKILL)  # then the scheduler goes
         _, err = p.communicate(timeout=180)
     finally:
         cl.stop()

@@ -1,5 +1,6 @@
 """An interrupted campaign (fewer runs than planned) is announced at the top of `mc check` and
 `mc report`, and its verdict is never a PASS unless --allow-incomplete is given."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ reason = "the run must reach t_end"
 @dataclass(frozen=True)
 class StopAt:
     """Ctrl-C at run ``stop``: the campaign ends interrupted with the chunks before it kept."""
+
     stop: int
 
     def __call__(self, case):
@@ -65,6 +67,7 @@ def test_check_says_incomplete_first_and_never_passes(interrupted, capsys):
 
 def test_check_json_carries_the_completeness(interrupted, capsys):
     import json
+
     rc = main(["check", *_args(interrupted), "--json"])
     d = json.loads(capsys.readouterr().out)
     assert rc == EXIT_NOT_PASS and d["verdict"] == "INCONCLUSIVE" and d["passed"] is False
@@ -76,6 +79,6 @@ def test_report_banner_at_the_top(interrupted, tmp_path, capsys):
     rc = main(["report", *_args(interrupted), "--out", str(out), "--n-boot", "10"])
     assert rc == 0
     html = (out / "index.html").read_text()
-    body = html[html.index("<body>"):]
+    body = html[html.index("<body>") :]
     assert body.index("INCOMPLETE campaign: 25 of 40 planned runs done") < body.index("<h2")
     assert "verdict INCONCLUSIVE" in html

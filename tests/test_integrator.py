@@ -1,5 +1,6 @@
 """Tests of the numba DOPRI5 core (mc/core/dopri5.py) on the analytic test models of
 mc/core/testmodels.py. The first call compiles (numba, cached on disk); the rest is fast."""
+
 import math
 
 import numpy as np
@@ -17,8 +18,9 @@ E_REST = 0.8
 
 def harmonic_exact(t, w, x0=1.0, v0=0.0):
     t = np.asarray(t)
-    return np.stack([x0 * np.cos(w * t) + v0 / w * np.sin(w * t),
-                     -x0 * w * np.sin(w * t) + v0 * np.cos(w * t)], axis=-1)
+    return np.stack(
+        [x0 * np.cos(w * t) + v0 / w * np.sin(w * t), -x0 * w * np.sin(w * t) + v0 * np.cos(w * t)], axis=-1
+    )
 
 
 def impact_times(z0, g, e, t_max):
@@ -37,8 +39,9 @@ def impact_times(z0, g, e, t_max):
 def _compile():
     # compile (or load from the numba cache) once for the module
     solve(MODEL_HARMONIC, [1.0, 0.0], 0.1, params=[1.0])
-    integrate_fixed(MODEL_HARMONIC, np.array([1.0, 0.0]), np.zeros(1, np.int64),
-                    np.array([1.0]), 0.0, 0.1, 1, np.empty(2))
+    integrate_fixed(
+        MODEL_HARMONIC, np.array([1.0, 0.0]), np.zeros(1, np.int64), np.array([1.0]), 0.0, 0.1, 1, np.empty(2)
+    )
 
 
 # ---------------------------------------------------------------- accuracy and order
@@ -48,8 +51,8 @@ def test_harmonic_global_error_consistent_with_tolerance(rtol):
     s = solve(MODEL_HARMONIC, [1.0, 0.0], T, params=[w], rtol=rtol, atol=1e-2 * rtol)
     assert s.status == status.OK and s.t_reached == T
     err = np.abs(s.y_out[-1] - harmonic_exact(T, w)).max()
-    assert err < 20 * rtol          # ~4 rtol measured over these ~3 periods
-    assert err > 1e-3 * rtol        # and the tolerance is actually used
+    assert err < 20 * rtol  # ~4 rtol measured over these ~3 periods
+    assert err > 1e-3 * rtol  # and the tolerance is actually used
 
 
 def test_fixed_step_convergence_order_is_five():
@@ -58,8 +61,9 @@ def test_fixed_step_convergence_order_is_five():
     errs = []
     for n in ns:
         y_end = np.empty(2)
-        st, n_rhs = integrate_fixed(MODEL_HARMONIC, np.array([1.0, 0.0]), np.zeros(1, np.int64),
-                                    np.array([w]), 0.0, T, int(n), y_end)
+        st, n_rhs = integrate_fixed(
+            MODEL_HARMONIC, np.array([1.0, 0.0]), np.zeros(1, np.int64), np.array([w]), 0.0, T, int(n), y_end
+        )
         assert st == status.OK and n_rhs == 1 + 6 * n
         errs.append(np.abs(y_end - harmonic_exact(T, w)).max())
     slopes = -np.diff(np.log(errs)) / np.diff(np.log(ns))
@@ -73,12 +77,11 @@ def test_dense_output_convergence_with_forced_fixed_steps():
     ns = np.array([10, 20, 40, 80])
     errs = []
     for n in ns:
-        s = solve(MODEL_HARMONIC, [1.0, 0.0], T, params=[w], rtol=1e300, atol=1.0,
-                  h0=T / n, h_max=T / n, t_out=tt)
+        s = solve(MODEL_HARMONIC, [1.0, 0.0], T, params=[w], rtol=1e300, atol=1.0, h0=T / n, h_max=T / n, t_out=tt)
         assert s.status == status.OK and s.n_rejected == 0 and n <= s.n_accepted <= n + 1
         errs.append(np.abs(s.y_out - harmonic_exact(tt, w)).max())
     slopes = -np.diff(np.log(errs)) / np.diff(np.log(ns))
-    assert np.all(slopes > 4.5), slopes   # interpolant O(h^5) locally + global O(h^5)
+    assert np.all(slopes > 4.5), slopes  # interpolant O(h^5) locally + global O(h^5)
 
 
 def test_dense_output_on_grid_near_tolerance():
@@ -88,7 +91,7 @@ def test_dense_output_on_grid_near_tolerance():
     assert s.status == status.OK
     exact = harmonic_exact(tt, w, 1.0, 0.5)
     assert not np.isnan(s.y_out).any()
-    np.testing.assert_array_equal(s.y_out[0], [1.0, 0.5])      # exact at t0
+    np.testing.assert_array_equal(s.y_out[0], [1.0, 0.5])  # exact at t0
     err_grid = np.abs(s.y_out - exact).max()
     err_end = np.abs(s.y_out[-1] - exact[-1]).max()
     assert err_grid < 30 * rtol * w and err_grid < 3 * err_end + 10 * rtol
@@ -97,8 +100,7 @@ def test_dense_output_on_grid_near_tolerance():
 def test_output_grid_does_not_change_the_steps():
     T = 5.0
     a = solve(MODEL_HARMONIC, [1.0, 0.0], T, params=[1.3], rtol=1e-7, atol=1e-9, t_out=[T])
-    b = solve(MODEL_HARMONIC, [1.0, 0.0], T, params=[1.3], rtol=1e-7, atol=1e-9,
-              t_out=np.linspace(0, T, 333))
+    b = solve(MODEL_HARMONIC, [1.0, 0.0], T, params=[1.3], rtol=1e-7, atol=1e-9, t_out=np.linspace(0, T, 333))
     assert (a.n_accepted, a.n_rejected, a.n_rhs) == (b.n_accepted, b.n_rejected, b.n_rhs)
     np.testing.assert_array_equal(a.y_out[-1], b.y_out[-1])
 
@@ -107,8 +109,9 @@ def test_step_counts_match_scipy_rk45():
     w, T = 2.0, 10.0
     for rtol in (1e-4, 1e-7, 1e-10):
         s = solve(MODEL_HARMONIC, [1.0, 0.0], T, params=[w], rtol=rtol, atol=1e-2 * rtol)
-        r = solve_ivp(lambda t, y: [y[1], -w * w * y[0]], (0, T), [1.0, 0.0], method="RK45",
-                      rtol=rtol, atol=1e-2 * rtol)
+        r = solve_ivp(
+            lambda t, y: [y[1], -w * w * y[0]], (0, T), [1.0, 0.0], method="RK45", rtol=rtol, atol=1e-2 * rtol
+        )
         n_sp = len(r.t) - 1
         assert abs(s.n_accepted - n_sp) <= 0.3 * n_sp
         assert abs(s.n_rhs - r.nfev) <= 0.3 * r.nfev
@@ -124,15 +127,14 @@ def test_kepler_invariants_and_scipy_dop853():
     mu = 1.0
     y0, period = _kepler_setup(mu=mu)
     tt = np.linspace(0.0, 2 * period, 101)
-    s = solve(MODEL_KEPLER, y0, 2 * period, params=[mu], rtol=1e-10, atol=1e-12, t_out=tt,
-              stats=[0.0, np.inf])
+    s = solve(MODEL_KEPLER, y0, 2 * period, params=[mu], rtol=1e-10, atol=1e-12, t_out=tt, stats=[0.0, np.inf])
     assert s.status == status.OK and s.t_reached == 2 * period
     y = s.y_out
-    energy = 0.5 * (y[:, 2]**2 + y[:, 3]**2) - mu / np.hypot(y[:, 0], y[:, 1])
+    energy = 0.5 * (y[:, 2] ** 2 + y[:, 3] ** 2) - mu / np.hypot(y[:, 0], y[:, 1])
     ang = y[:, 0] * y[:, 3] - y[:, 1] * y[:, 2]
     assert np.abs(energy - energy[0]).max() < 1e-8
     assert np.abs(ang - ang[0]).max() < 1e-8
-    assert np.abs(y[-1] - y0).max() < 1e-7               # periodic
+    assert np.abs(y[-1] - y0).max() < 1e-7  # periodic
     # observe() sees the step ends: max/min radius close to apo/peri-centre, never beyond
     assert 1.6 * (1 - 1e-4) < s.stats[0] < 1.6 + 1e-9
     assert 0.4 - 1e-9 < s.stats[1] < 0.4 * (1 + 1e-4)
@@ -142,8 +144,7 @@ def test_kepler_invariants_and_scipy_dop853():
     work = np.empty(max(models.n_work(MODEL_KEPLER), 1))
 
     def f(t, yy):
-        models.rhs(MODEL_KEPLER, t, np.ascontiguousarray(yy, dtype=np.float64), modes, params, buf,
-                   work)
+        models.rhs(MODEL_KEPLER, t, np.ascontiguousarray(yy, dtype=np.float64), modes, params, buf, work)
         return buf.copy()
 
     ref = solve_ivp(f, (0.0, 2 * period), y0, method="DOP853", rtol=1e-12, atol=1e-12, t_eval=tt)
@@ -152,24 +153,33 @@ def test_kepler_invariants_and_scipy_dop853():
 
 # ---------------------------------------------------------------- stops and landing
 def test_exact_landing_on_stops_and_t_end_with_mode_change():
-    z0, ts0, ts1, T = 1.0, 0.2, 0.3, 0.4      # gravity off on [0.2, 0.3), on again after
+    z0, ts0, ts1, T = 1.0, 0.2, 0.3, 0.4  # gravity off on [0.2, 0.3), on again after
     tt = np.array([0.0, ts0, 0.25, ts1, T])
-    s = solve(MODEL_BOUNCE, [z0, 0.0], T, modes=[1, 0, 0], params=[G, E_REST],
-              t_stops=[ts0, ts1], t_out=tt, rtol=1e-6, atol=1e-9)
+    s = solve(
+        MODEL_BOUNCE,
+        [z0, 0.0],
+        T,
+        modes=[1, 0, 0],
+        params=[G, E_REST],
+        t_stops=[ts0, ts1],
+        t_out=tt,
+        rtol=1e-6,
+        atol=1e-9,
+    )
     assert s.status == status.OK and s.n_events == 0
-    assert s.t_reached == T                                      # bitwise
-    z1, v1 = z0 - 0.5 * G * ts0**2, -G * ts0                     # at the first stop
-    z2 = z1 + v1 * (ts1 - ts0)                                   # free flight
+    assert s.t_reached == T  # bitwise
+    z1, v1 = z0 - 0.5 * G * ts0**2, -G * ts0  # at the first stop
+    z2 = z1 + v1 * (ts1 - ts0)  # free flight
     dt = T - ts1
-    exact = np.array([[z0, 0.0], [z1, v1], [z1 + v1 * 0.05, v1], [z2, v1],
-                      [z2 + v1 * dt - 0.5 * G * dt**2, v1 - G * dt]])
-    np.testing.assert_allclose(s.y_out, exact, rtol=0, atol=1e-13)   # ballistic: DP5 exact
-    np.testing.assert_array_equal(s.modes, [1, 0, 0])                # toggled twice
+    exact = np.array(
+        [[z0, 0.0], [z1, v1], [z1 + v1 * 0.05, v1], [z2, v1], [z2 + v1 * dt - 0.5 * G * dt**2, v1 - G * dt]]
+    )
+    np.testing.assert_allclose(s.y_out, exact, rtol=0, atol=1e-13)  # ballistic: DP5 exact
+    np.testing.assert_array_equal(s.modes, [1, 0, 0])  # toggled twice
 
 
 def test_stops_outside_interval_are_ignored_and_t_end_on_stop():
-    s = solve(MODEL_BOUNCE, [1.0, 0.0], 0.3, modes=[1, 0, 0], params=[G, E_REST],
-              t_stops=[-1.0, 0.0, 0.3, 5.0])
+    s = solve(MODEL_BOUNCE, [1.0, 0.0], 0.3, modes=[1, 0, 0], params=[G, E_REST], t_stops=[-1.0, 0.0, 0.3, 5.0])
     # -1 and 0 (<= t0) and 5 (> t_end) ignored; 0.3 == t_end: on_stop called there
     assert s.status == status.OK and s.t_reached == 0.3
     assert s.modes[0] == 0
@@ -185,27 +195,35 @@ def test_bounce_impact_times_state_and_counts(apex):
     per_impact = 2 if apex else 1
     for k, tk in enumerate(t_imp):
         # stopping at event number k*per_impact + 1 gives its located time
-        s = solve(MODEL_BOUNCE, [z0, 0.0], T, modes=[1, 0, 0], params=params,
-                  rtol=1e-9, atol=1e-12, max_events=k * per_impact)
+        s = solve(
+            MODEL_BOUNCE, [z0, 0.0], T, modes=[1, 0, 0], params=params, rtol=1e-9, atol=1e-12, max_events=k * per_impact
+        )
         assert s.status == status.TOO_MANY_EVENTS
         assert s.t_reached == pytest.approx(tk, abs=1e-10)
-        assert s.modes[1] == k                                       # handler not called
-    s = solve(MODEL_BOUNCE, [z0, 0.0], T, modes=[1, 0, 0], params=params, rtol=1e-9,
-              atol=1e-12, stats=[0.0, 1.0], t_out=[t_imp[0], t_imp[0] + 0.01, T])
+        assert s.modes[1] == k  # handler not called
+    s = solve(
+        MODEL_BOUNCE,
+        [z0, 0.0],
+        T,
+        modes=[1, 0, 0],
+        params=params,
+        rtol=1e-9,
+        atol=1e-12,
+        stats=[0.0, 1.0],
+        t_out=[t_imp[0], t_imp[0] + 0.01, T],
+    )
     assert s.status == status.OK
     assert s.n_events == per_impact * 3 and s.modes[1] == 3
     assert s.modes[2] == (3 if apex else 0)
     u1 = math.sqrt(2 * G * z0)
-    np.testing.assert_allclose(s.y_out[1], [E_REST * u1 * 0.01 - 0.5 * G * 1e-4,
-                                            E_REST * u1 - G * 0.01], atol=1e-9)
+    np.testing.assert_allclose(s.y_out[1], [E_REST * u1 * 0.01 - 0.5 * G * 1e-4, E_REST * u1 - G * 0.01], atol=1e-9)
     assert s.stats[0] == pytest.approx(z0) and s.stats[1] > -1e-12  # no penetration
 
 
 def test_smooth_event_location_harmonic_zero_crossings():
     # downward zero crossings of cos t at pi/2 + 2 pi k (modes[0] = 1 enables the event)
     for k in range(3):
-        s = solve(MODEL_HARMONIC, [1.0, 0.0], 20.0, modes=[1, 0], params=[1.0],
-                  rtol=1e-12, atol=1e-14, max_events=k)
+        s = solve(MODEL_HARMONIC, [1.0, 0.0], 20.0, modes=[1, 0], params=[1.0], rtol=1e-12, atol=1e-14, max_events=k)
         assert s.status == status.TOO_MANY_EVENTS and s.n_events == k + 1
         assert s.t_reached == pytest.approx(np.pi / 2 + 2 * np.pi * k, abs=1e-10)
     s = solve(MODEL_HARMONIC, [1.0, 0.0], 20.0, modes=[1, 0], params=[1.0], rtol=1e-8, atol=1e-10)
@@ -219,13 +237,13 @@ def test_event_output_left_limit_and_grid_after_event():
     z0 = 1.0
     t1 = impact_times(z0, G, E_REST, 1.0)[0]
     tt = np.linspace(0.0, 0.6, 61)
-    s = solve(MODEL_BOUNCE, [z0, 0.0], 0.6, modes=[1, 0, 0], params=[G, E_REST],
-              rtol=1e-9, atol=1e-12, t_out=tt)
+    s = solve(MODEL_BOUNCE, [z0, 0.0], 0.6, modes=[1, 0, 0], params=[G, E_REST], rtol=1e-9, atol=1e-12, t_out=tt)
     u1 = math.sqrt(2 * G * z0)
-    exact = np.where(tt[:, None] < t1,
-                     np.c_[z0 - 0.5 * G * tt**2, -G * tt],
-                     np.c_[E_REST * u1 * (tt - t1) - 0.5 * G * (tt - t1)**2,
-                           E_REST * u1 - G * (tt - t1)])
+    exact = np.where(
+        tt[:, None] < t1,
+        np.c_[z0 - 0.5 * G * tt**2, -G * tt],
+        np.c_[E_REST * u1 * (tt - t1) - 0.5 * G * (tt - t1) ** 2, E_REST * u1 - G * (tt - t1)],
+    )
     np.testing.assert_allclose(s.y_out, exact, atol=1e-9)
 
 
@@ -233,12 +251,21 @@ def test_zeno_stops_with_too_many_events():
     z0, e = 1.0, 0.8
     u1 = math.sqrt(2 * G * z0)
     t_zeno = math.sqrt(2 * z0 / G) + 2 * e * u1 / (G * (1 - e))
-    s = solve(MODEL_BOUNCE, [z0, 0.0], 10.0, modes=[1, 0, 0], params=[G, e],
-              rtol=1e-10, atol=1e-12, max_events=60, t_out=[0.0, 10.0])
+    s = solve(
+        MODEL_BOUNCE,
+        [z0, 0.0],
+        10.0,
+        modes=[1, 0, 0],
+        params=[G, e],
+        rtol=1e-10,
+        atol=1e-12,
+        max_events=60,
+        t_out=[0.0, 10.0],
+    )
     assert s.status == status.TOO_MANY_EVENTS
     assert s.n_events == 61 and s.modes[1] == 60
     assert s.t_reached < t_zeno and t_zeno - s.t_reached < 1e-3
-    assert np.isnan(s.y_out[1]).all()                 # beyond t_reached: NaN
+    assert np.isnan(s.y_out[1]).all()  # beyond t_reached: NaN
 
 
 # ---------------------------------------------------------------- status codes
@@ -268,19 +295,35 @@ def test_nonfinite_at_start():
 
 def test_invalid_input_and_trivial_interval():
     n_out = 2
-    args = dict(modes=np.zeros(1, np.int64), params=np.array([1.0]), t_stops=np.empty(0),
-                t_out=np.array([0.0, 1.0]), stats=np.zeros(1))
+    args = dict(
+        modes=np.zeros(1, np.int64),
+        params=np.array([1.0]),
+        t_stops=np.empty(0),
+        t_out=np.array([0.0, 1.0]),
+        stats=np.zeros(1),
+    )
 
     def run(y0, t_end, atol, rtol=1e-6, y_out=None):
         y_out = np.empty((n_out, 2)) if y_out is None else y_out
-        return integrate(MODEL_HARMONIC, y0, args["modes"], args["params"], 0.0, t_end,
-                         args["t_stops"], args["t_out"], controls(rtol, atol), args["stats"], y_out)[0]
+        return integrate(
+            MODEL_HARMONIC,
+            y0,
+            args["modes"],
+            args["params"],
+            0.0,
+            t_end,
+            args["t_stops"],
+            args["t_out"],
+            controls(rtol, atol),
+            args["stats"],
+            y_out,
+        )[0]
 
     y0 = np.array([1.0, 0.0])
     assert run(y0, 1.0, np.full(2, 1e-9)) == status.OK
-    assert run(y0, 1.0, np.full(3, 1e-9)) == status.INVALID_INPUT        # atol size
-    assert run(y0, 1.0, np.array([1e-9, 0.0])) == status.INVALID_INPUT   # atol <= 0
-    assert run(y0, -1.0, np.full(2, 1e-9)) == status.INVALID_INPUT       # t_end < t0
+    assert run(y0, 1.0, np.full(3, 1e-9)) == status.INVALID_INPUT  # atol size
+    assert run(y0, 1.0, np.array([1e-9, 0.0])) == status.INVALID_INPUT  # atol <= 0
+    assert run(y0, -1.0, np.full(2, 1e-9)) == status.INVALID_INPUT  # t_end < t0
     assert run(y0, 1.0, np.full(2, 1e-9), rtol=np.nan) == status.INVALID_INPUT
     assert run(y0, 1.0, np.full(2, 1e-9), y_out=np.empty((3, 2))) == status.INVALID_INPUT
     s = solve(MODEL_HARMONIC, [1.0, 0.0], 0.0, params=[1.0], t_out=[-1.0, 0.0])
@@ -289,8 +332,14 @@ def test_invalid_input_and_trivial_interval():
 
 
 def test_status_messages():
-    codes = (status.OK, status.STEP_UNDERFLOW, status.MAX_RHS_EVALS, status.NONFINITE_STATE,
-             status.TOO_MANY_EVENTS, status.INVALID_INPUT)
+    codes = (
+        status.OK,
+        status.STEP_UNDERFLOW,
+        status.MAX_RHS_EVALS,
+        status.NONFINITE_STATE,
+        status.TOO_MANY_EVENTS,
+        status.INVALID_INPUT,
+    )
     assert codes == (0, 1, 2, 3, 4, 5)
     campaign = (status.RUNNER_EXCEPTION, status.INVALID_CASE, status.WATCHDOG, status.BAD_OUTPUT)
     assert campaign == (100, 101, 102, 103)  # stored in datasets: the numbers never change
@@ -307,14 +356,24 @@ def test_direct_call_inputs_not_modified_and_modes_in_place():
     t_out = np.linspace(0.0, 10.0, 11)
     y_out = np.empty((11, 2))
     stats = np.zeros(1)
-    res = integrate(MODEL_HARMONIC, y0, modes, np.array([1.0]), 0.0, 10.0, np.empty(0), t_out,
-                    controls(1e-8, np.full(2, 1e-10), h0=0.1, h_max=0.5, max_rhs=1_000_000, max_events=100),
-                    stats, y_out)
+    res = integrate(
+        MODEL_HARMONIC,
+        y0,
+        modes,
+        np.array([1.0]),
+        0.0,
+        10.0,
+        np.empty(0),
+        t_out,
+        controls(1e-8, np.full(2, 1e-10), h0=0.1, h_max=0.5, max_rhs=1_000_000, max_events=100),
+        stats,
+        y_out,
+    )
     st, t_reached, n_acc, n_rej, n_rhs, n_ev = res
     assert st == status.OK and t_reached == 10.0 and n_ev == 2 and modes[1] == 2
     np.testing.assert_array_equal(y0, [1.0, 0.0])
-    assert stats[0] == pytest.approx(1.0, abs=1e-8)                # observe: max |x|
-    assert n_acc >= 20                                             # h_max = 0.5 respected
+    assert stats[0] == pytest.approx(1.0, abs=1e-8)  # observe: max |x|
+    assert n_acc >= 20  # h_max = 0.5 respected
     np.testing.assert_allclose(y_out, harmonic_exact(t_out, 1.0), atol=1e-7)
 
 
@@ -352,8 +411,17 @@ def test_bounce_with_retaken_switch_steps():
     z0, T = 1.0, 2.0
     t_imp = impact_times(z0, G, E_REST, T)
     for k, tk in enumerate(t_imp):
-        s = solve(MODEL_BOUNCE, [z0, 0.0], T, modes=[1, 0, 0], params=[G, E_REST],
-                  rtol=1e-9, atol=1e-12, max_events=k, switch_dense=False)
+        s = solve(
+            MODEL_BOUNCE,
+            [z0, 0.0],
+            T,
+            modes=[1, 0, 0],
+            params=[G, E_REST],
+            rtol=1e-9,
+            atol=1e-12,
+            max_events=k,
+            switch_dense=False,
+        )
         assert s.status == status.TOO_MANY_EVENTS
         assert s.t_reached == pytest.approx(tk, abs=1e-10)
 
@@ -363,20 +431,24 @@ def _stages_for_quartic(coef, h):
     """Stage rows K (7 x 1) whose dense output is y0 + sum_k coef[k] x^(k+1) (k = 0..3): the weights
     b_i(x) of the continuous extension span x..x^4, so the stage values solve a small linear system."""
     from mc.core import tableau
-    P = np.asarray(tableau.P, dtype=float)         # b_i(x) = sum_k P[i, k] x^(k+1)
+
+    P = np.asarray(tableau.P, dtype=float)  # b_i(x) = sum_k P[i, k] x^(k+1)
     k_rows, *_ = np.linalg.lstsq(P.T, np.asarray(coef, dtype=float) / h, rcond=None)
     np.testing.assert_allclose(P.T @ k_rows * h, coef, rtol=0, atol=1e-12 * np.max(np.abs(coef)))
     return k_rows.reshape(7, 1)
 
 
-@pytest.mark.parametrize("coef, g0, max_iter", [
-    # a tether just re-armed: g = 1e-9 at x = 0, a hump, slack again at x ~ 0.84 (the pattern on which
-    # Illinois, the previous root finder, crawled away from x = 0: 16 iterations; Brent 10)
-    ([4.0e-3, 2.0e-3, -8.0e-3, 0.0], 1e-9, 10),
-    ([-1.0, 0.0, 0.0, 0.0], 0.3, 2),               # linear: the secant point, then the closing step
-    ([0.0, 0.0, 0.0, -1.0], 1e-3, 13),             # flat start: 1e-3 - x^4, root at 0.178 (Illinois 17)
-    ([0.5, -2.0, 0.0, 0.0], 0.01, 9),              # a hump and a steep fall (Illinois 12)
-])
+@pytest.mark.parametrize(
+    "coef, g0, max_iter",
+    [
+        # a tether just re-armed: g = 1e-9 at x = 0, a hump, slack again at x ~ 0.84 (the pattern on which
+        # Illinois, the previous root finder, crawled away from x = 0: 16 iterations; Brent 10)
+        ([4.0e-3, 2.0e-3, -8.0e-3, 0.0], 1e-9, 10),
+        ([-1.0, 0.0, 0.0, 0.0], 0.3, 2),  # linear: the secant point, then the closing step
+        ([0.0, 0.0, 0.0, -1.0], 1e-3, 13),  # flat start: 1e-3 - x^4, root at 0.178 (Illinois 17)
+        ([0.5, -2.0, 0.0, 0.0], 0.01, 9),  # a hump and a steep fall (Illinois 12)
+    ],
+)
 def test_locate_brent_finds_the_root_of_the_dense_output_in_few_iterations(coef, g0, max_iter):
     h, t = 0.01, 100.0
     K = _stages_for_quartic(coef, h)
@@ -390,10 +462,11 @@ def test_locate_brent_finds_the_root_of_the_dense_output_in_few_iterations(coef,
     S = dopri5._alloc_stages(MODEL_HARMONIC, 1)
     S.y[:] = y
     S.K[:] = K
-    x, n_it = dopri5._locate(MODEL_HARMONIC, 0, t, h, (0.0, g0), (1.0, gb), tol_x, np.array([1, 0], np.int64),
-                              np.zeros(1), S, np.ones(1))
-    assert p(x) <= 0.0                             # the returned end has crossed
-    assert x_true <= x <= x_true + tol_x + 1e-15   # and lies within the tolerance past the root
+    x, n_it = dopri5._locate(
+        MODEL_HARMONIC, 0, t, h, (0.0, g0), (1.0, gb), tol_x, np.array([1, 0], np.int64), np.zeros(1), S, np.ones(1)
+    )
+    assert p(x) <= 0.0  # the returned end has crossed
+    assert x_true <= x <= x_true + tol_x + 1e-15  # and lies within the tolerance past the root
     assert n_it <= max_iter
 
 
@@ -412,8 +485,9 @@ def test_anticipated_steps_keep_the_crossings_and_save_retakes():
     # and the impact times of the bouncing ball (a C1 kink at each impact) stay exact
     t_imp = impact_times(1.0, G, E_REST, 2.0)
     for k, tk in enumerate(t_imp):
-        s = solve(MODEL_BOUNCE, [1.0, 0.0], 2.0, modes=[1, 0, 0], params=[G, E_REST],
-                  rtol=1e-9, atol=1e-12, max_events=k)
+        s = solve(
+            MODEL_BOUNCE, [1.0, 0.0], 2.0, modes=[1, 0, 0], params=[G, E_REST], rtol=1e-9, atol=1e-12, max_events=k
+        )
         assert s.status == status.TOO_MANY_EVENTS
         assert s.t_reached == pytest.approx(tk, abs=1e-10)
 
@@ -424,8 +498,9 @@ def _micro(y0, h, w=1.0, t=0.3, rtol=1e-8, atol=1e-10):
     S = dopri5._alloc_stages(MODEL_HARMONIC, 2)
     S.y[:] = y
     S.f[:] = f
-    err = dopri5._micro_step(MODEL_HARMONIC, t, h, t + h, np.array([0, 0], np.int64), np.array([w]), S, rtol,
-                             np.full(2, atol))
+    err = dopri5._micro_step(
+        MODEL_HARMONIC, t, h, t + h, np.array([0, 0], np.int64), np.array([w]), S, rtol, np.full(2, atol)
+    )
     return y, f, S.K.copy(), S.y_new.copy(), err
 
 
@@ -462,15 +537,15 @@ def test_recurrence_prediction_needs_two_agreeing_intervals_of_the_same_kind():
     t = 10.002
     h = dopri5._anticipate_recurrence(armed, periodic, t, -1.0)
     assert h == pytest.approx((t1 + (periodic[0, 1] - periodic[0, 2]) - t) * (1 + m), rel=1e-9)
-    assert dopri5._anticipate_recurrence(armed, periodic, t, 1e-4) == 1e-4        # an earlier one stays
+    assert dopri5._anticipate_recurrence(armed, periodic, t, 1e-4) == 1e-4  # an earlier one stays
     assert dopri5._anticipate_recurrence(np.array([False]), periodic, t, -1.0) == -1.0
     drifting = periodic.copy()
-    drifting[0, 4] -= 0.02 * 5e-3                   # the long intervals differ by 2 % > RECUR_TOL
+    drifting[0, 4] -= 0.02 * 5e-3  # the long intervals differ by 2 % > RECUR_TOL
     assert dopri5._anticipate_recurrence(armed, drifting, t, -1.0) == -1.0
     young = periodic.copy()
-    young[0, 4] = np.nan                            # fewer than five firings
+    young[0, 4] = np.nan  # fewer than five firings
     assert dopri5._anticipate_recurrence(armed, young, t, -1.0) == -1.0
-    assert dopri5._anticipate_recurrence(armed, periodic, 10.006, -1.0) == -1.0    # predicted time passed
+    assert dopri5._anticipate_recurrence(armed, periodic, 10.006, -1.0) == -1.0  # predicted time passed
     fire = np.array([True, False])
     tf = np.full((2, dopri5.N_RECUR), np.nan)
     for tk in (1.0, 2.0, 3.0):
@@ -487,13 +562,13 @@ def test_step_trace_records_every_accepted_step():
     a = solve(MODEL_HARMONIC, [1.0, 0.0], 200.0, trace=tr, **kw)
     b = solve(MODEL_HARMONIC, [1.0, 0.0], 200.0, **kw)
     assert np.array_equal(a.y_out, b.y_out) and a.n_accepted == b.n_accepted < 5000
-    rows = tr[:a.n_accepted]
-    assert np.isnan(tr[a.n_accepted:]).all()
+    rows = tr[: a.n_accepted]
+    assert np.isnan(tr[a.n_accepted :]).all()
     assert np.all(np.diff(rows[:, dopri5.TR_T]) > 0) and rows[-1, dopri5.TR_T] == 200.0
     assert rows[:, dopri5.TR_H].sum() == pytest.approx(200.0, rel=1e-12)
     ev = rows[:, dopri5.TR_EVENT]
     assert (ev == 0).sum() == a.n_events == 32 and set(np.unique(ev)) == {-1.0, 0.0}
-    np.testing.assert_allclose(np.cos(rows[ev == 0, dopri5.TR_T]), 0.0, atol=1e-7)    # x = cos t crosses 0
+    np.testing.assert_allclose(np.cos(rows[ev == 0, dopri5.TR_T]), 0.0, atol=1e-7)  # x = cos t crosses 0
     assert np.all(np.diff(rows[:, dopri5.TR_RHS]) > 0) and rows[-1, dopri5.TR_RHS] <= a.n_rhs
     assert rows[:, dopri5.TR_REJECTED].sum() == a.n_rejected
     assert ((rows[:, dopri5.TR_FLAGS].astype(int) & int(dopri5.TRF_ANTICIPATED)) != 0).sum() > 16
@@ -510,6 +585,7 @@ def test_core_kernels_are_compiled_without_reference_counting_or_zero_division_t
     import mc.core
     from numba.core.registry import CPUDispatcher
     from mc.core import jit
+
     assert jit.KERNEL["_nrt"] is False and "_nrt" not in jit.ALLOC
     allocating = {"integrate", "integrate_fixed", "_alloc_stages", "_alloc_events", "_alloc_peaks"}
     seen = set()

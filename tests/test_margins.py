@@ -1,5 +1,6 @@
 """Margins (requirements.MARGIN_NORMALISATION) equal the requirement arithmetic on planted values;
 `mc check --json` and mc.check(...) carry them; non-criterion exposures are counted generically."""
+
 from __future__ import annotations
 
 import json
@@ -25,23 +26,30 @@ def _req(**chk):
 
 
 def test_margin_arithmetic_on_planted_values():
-    df = pd.DataFrame({"run_id": [0, 1, 2, 3, 4], "status": [0, 0, 0, 0, 3],
-                       "x": [0.015, 0.0165, 0.0123, 0.0185, np.nan],
-                       "a": [0.0, 15.0, 30.0, 33.0, 1.0], "d": [0.2, 0.5, 0.1, 1.0, 1.0],
-                       "s1": [500.0, 503.0, 500.0, 500.0, 500.0], "s2": [500.0, 499.0, 510.0, 500.0, 500.0]})
+    df = pd.DataFrame(
+        {
+            "run_id": [0, 1, 2, 3, 4],
+            "status": [0, 0, 0, 0, 3],
+            "x": [0.015, 0.0165, 0.0123, 0.0185, np.nan],
+            "a": [0.0, 15.0, 30.0, 33.0, 1.0],
+            "d": [0.2, 0.5, 0.1, 1.0, 1.0],
+            "s1": [500.0, 503.0, 500.0, 500.0, 500.0],
+            "s2": [500.0, 499.0, 510.0, 500.0, 500.0],
+        }
+    )
     spin = _req(column="x", op="within_rel", value="w", tol=0.2)
     band = 0.2 * 0.015
     assert spin.band == pytest.approx(band)
     want = [1.0, (band - 0.0015) / band, (band - 0.0027) / band, (band - 0.0035) / band]
     np.testing.assert_allclose(spin.margin(df)[:4], want, rtol=1e-12)
-    assert math.isnan(spin.margin(df)[4])                      # status 3: no margin
-    assert spin.margin(df)[2] == pytest.approx(0.1)            # 10 % of the band left
-    assert spin.margin(df)[3] < 0 and not spin.passes(df)[3]   # outside: negative, fails
+    assert math.isnan(spin.margin(df)[4])  # status 3: no margin
+    assert spin.margin(df)[2] == pytest.approx(0.1)  # 10 % of the band left
+    assert spin.margin(df)[3] < 0 and not spin.passes(df)[3]  # outside: negative, fails
     alpha = _req(column="a", op="<=", value=30.0)
     np.testing.assert_allclose(alpha.margin(df)[:4], [1.0, 0.5, 0.0, -0.1], rtol=1e-12)
     dist = _req(column="d", op=">=", value=0.2)
     np.testing.assert_allclose(dist.margin(df)[:4], [0.0, 1.5, -0.5, 4.0], rtol=1e-12)
-    sides = _req(columns=["s1", "s2"], op="within_rel", value=500.0, tol=0.01)   # band 5 m, worst column
+    sides = _req(columns=["s1", "s2"], op="within_rel", value=500.0, tol=0.01)  # band 5 m, worst column
     m, v = sides.governing(df)
     np.testing.assert_allclose(m[:4], [1.0, 1 - 3 / 5, 1 - 10 / 5, 1.0], rtol=1e-12)
     np.testing.assert_allclose(v[:3], [500.0, 503.0, 510.0])
@@ -59,8 +67,9 @@ def test_margin_arithmetic_on_planted_values():
 @pytest.fixture(scope="module")
 def camp(tmp_path_factory):
     base = tmp_path_factory.mktemp("marg")
-    return make_fake_campaign(base / "runs" / "m", 120, n_t=21, chunk_size=60,
-                              violate={"failed": [3], "spin": [5], "alpha": [11]})
+    return make_fake_campaign(
+        base / "runs" / "m", 120, n_t=21, chunk_size=60, violate={"failed": [3], "spin": [5], "alpha": [11]}
+    )
 
 
 def test_check_margins_table_json_and_python(camp, capsys):
@@ -79,7 +88,7 @@ def test_check_margins_table_json_and_python(camp, capsys):
     assert row.p_lo == pytest.approx(np.percentile(om[ok], 0.1))
     a = {r.name: r for r in res.margin_table}["alpha_bounded"]
     assert a.worst_run == 11 and a.worst_margin == pytest.approx((30 - 45) / 30)
-    assert res.binding.name == "alpha_bounded" and res.binding.worst_run == 11   # -50 % < spin's
+    assert res.binding.name == "alpha_bounded" and res.binding.worst_run == 11  # -50 % < spin's
     m, which = res.min_margin
     assert which[list(df["run_id"]).index(11)] == "alpha_bounded" and math.isnan(m[list(df["run_id"]).index(3)])
     # the CLI's JSON carries the same numbers
@@ -103,15 +112,30 @@ def test_exposures_generic(camp):
     assert (a.count if a else 0) == want
     # a rating in [parameters] that no criterion bounds is an exposure; made a criterion, it is not
     p = sub[[f"reel_power_max_{k}_W" for k in (1, 2, 3)]].to_numpy().max(axis=1)
-    only_param = requirements_from_dict({"parameters": {"reel_power_limit_W": 10.0}, "check": [
-        {"name": "alpha", "column": "alpha_max_deg", "op": "<=", "value": 30.0, "reason": "r"}]})
+    only_param = requirements_from_dict(
+        {
+            "parameters": {"reel_power_limit_W": 10.0},
+            "check": [{"name": "alpha", "column": "alpha_max_deg", "op": "<=", "value": 30.0, "reason": "r"}],
+        }
+    )
     ex1 = {e.name: e for e in exposures(c, only_param)}
     assert ex1["reel_power_limit_W"].count == int((p > 10.0).sum()) > 0
-    assert "reel_power_limit_W" not in ex     # pipelines/requirements.toml bounds it by a [[check]]
-    data = {"parameters": {"reel_power_limit_W": 20.0},
-            "check": [{"name": "power", "columns": [f"reel_power_max_{k}_W" for k in (1, 2, 3)], "reduce": "max",
-                       "op": "<=", "value": "reel_power_limit_W", "unit": "W", "reason": "rating"},
-                      {"name": "alpha", "column": "alpha_max_deg", "op": "<=", "value": 30.0, "reason": "r"}]}
+    assert "reel_power_limit_W" not in ex  # pipelines/requirements.toml bounds it by a [[check]]
+    data = {
+        "parameters": {"reel_power_limit_W": 20.0},
+        "check": [
+            {
+                "name": "power",
+                "columns": [f"reel_power_max_{k}_W" for k in (1, 2, 3)],
+                "reduce": "max",
+                "op": "<=",
+                "value": "reel_power_limit_W",
+                "unit": "W",
+                "reason": "rating",
+            },
+            {"name": "alpha", "column": "alpha_max_deg", "op": "<=", "value": 30.0, "reason": "r"},
+        ],
+    }
     r2 = requirements_from_dict(data)
     names = {e.name for e in exposures(c, r2)}
     assert "reel_power_limit_W" not in names
@@ -123,13 +147,31 @@ def test_a_limit_without_scale_names_the_run_furthest_beyond_it():
     """reel_push <= 0 N has no band (margin +-1): its margin row's worst run is the one that pushes hardest,
     not the first that pushes at all (the paper's reading: 427 N, not 0.001 N)."""
     from mc.analysis.check import _result, margin_frame, margin_rows
-    df = pd.DataFrame({"run_id": np.arange(6), "status": [0] * 6,
-                       "reel_push_max_1_N": [0.0, 0.0, 0.001, 0.0, 300.0, 0.0],
-                       "reel_push_max_2_N": [0.0, 0.0, 0.0, 0.0, 0.0, 427.0],
-                       "reel_push_max_3_N": [0.0] * 6})
-    reqs = requirements_from_dict({"check": [{
-        "name": "reel_push", "columns": [f"reel_push_max_{k}_N" for k in (1, 2, 3)], "reduce": "max",
-        "op": "<=", "value": 0.0, "unit": "N", "reason": "brake only"}]})
+
+    df = pd.DataFrame(
+        {
+            "run_id": np.arange(6),
+            "status": [0] * 6,
+            "reel_push_max_1_N": [0.0, 0.0, 0.001, 0.0, 300.0, 0.0],
+            "reel_push_max_2_N": [0.0, 0.0, 0.0, 0.0, 0.0, 427.0],
+            "reel_push_max_3_N": [0.0] * 6,
+        }
+    )
+    reqs = requirements_from_dict(
+        {
+            "check": [
+                {
+                    "name": "reel_push",
+                    "columns": [f"reel_push_max_{k}_N" for k in (1, 2, 3)],
+                    "reduce": "max",
+                    "op": "<=",
+                    "value": 0.0,
+                    "unit": "N",
+                    "reason": "brake only",
+                }
+            ]
+        }
+    )
     c = reqs.criteria[0]
     fail = ~c.passes(df)
     assert df["run_id"][fail].tolist() == [2, 4, 5]

@@ -1,12 +1,12 @@
 """Nominal program (planar Lagrange model, Zabolotnov & Chen 2023 sections 2-3)."""
+
 import math
 
 import numpy as np
 import pytest
 
 from mc.model.case import load_case
-from mc.model.nominal import (aperiodicity, closed_form_after_cutoff, compute_nominal, initial_state_planar,
-                        _make_rhs)
+from mc.model.nominal import aperiodicity, closed_form_after_cutoff, compute_nominal, initial_state_planar, _make_rhs
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_symmetric_case_reduces_to_3_3_and_3_4(case):
     up to the gravity-gradient terms O(omega^2 l) that (3.3) neglects."""
     rhs, sides = _make_rhs(case)
     w = case.omega_orb_radps
-    l, ld, Om = 480.0, 0.3, 0.02   # tension floor T_min inactive here
+    l, ld, Om = 480.0, 0.3, 0.02  # tension floor T_min inactive here
     rng = np.random.default_rng(1)
     for th0 in rng.uniform(0, 2 * math.pi, 5):
         r = l / math.sqrt(3)
@@ -111,7 +111,8 @@ def test_aperiodicity_condition_and_table_reading():
 def test_momentum_of_initial_state(case):
     y = initial_state_planar(case.replace(masses_kg=(8.0, 10.0, 12.0)))
     m = np.array([8.0, 10.0, 12.0])
-    P = y[:6].reshape(3, 2); V = y[6:].reshape(3, 2)
+    P = y[:6].reshape(3, 2)
+    V = y[6:].reshape(3, 2)
     assert np.allclose((m[:, None] * P).sum(0), 0, atol=1e-12)
     assert np.allclose((m[:, None] * V).sum(0), 0, atol=1e-12)
 
@@ -119,7 +120,7 @@ def test_momentum_of_initial_state(case):
 def test_unequal_masses_program_is_sensible():
     c = load_case("paper_table").replace(masses_kg=(8.0, 10.0, 12.0))
     prog = compute_nominal(c)
-    assert np.all(np.abs(prog.l_m[-1] - c.L_d_m) < 1.0)       # still deploys to L_d
+    assert np.all(np.abs(prog.l_m[-1] - c.L_d_m) < 1.0)  # still deploys to L_d
     assert np.all(prog.T_N > 0)
     assert 0.012 < prog.summary.omega_final_rel < 0.02
 
@@ -127,6 +128,7 @@ def test_unequal_masses_program_is_sensible():
 def test_parquet_roundtrip(prog, tmp_path):
     import json
     import pyarrow.parquet as pq
+
     path = tmp_path / "prog.parquet"
     prog.write_parquet(path)
     t = pq.read_table(path)
@@ -140,6 +142,7 @@ def test_requirements_omega_nominal_is_the_nominal_programs():
     # pipelines/requirements.toml's final_spin criterion is centred on the program of case `nominal`
     from pathlib import Path
     from mc.analysis.requirements import load_requirements
+
     req = load_requirements(Path(__file__).resolve().parents[1] / "pipelines" / "requirements.toml")
     prog = compute_nominal(load_case("nominal"))
     assert req.parameters["omega_nominal"] == pytest.approx(prog.summary.omega_final, rel=1e-3)

@@ -1,4 +1,5 @@
 """A SIGKILL of a campaign's main process takes its loky workers (and their resource trackers) with it."""
+
 from __future__ import annotations
 
 import os
@@ -25,8 +26,12 @@ def test_workers_exit_when_the_main_process_is_killed(tmp_path):
     script = tmp_path / "camp.py"
     script.write_text(SCRIPT)
     out = tmp_path / "c"
-    proc = subprocess.Popen([sys.executable, str(script), str(spec), str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(spec), str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     kids = []
     try:
         t0 = time.monotonic()
@@ -34,7 +39,7 @@ def test_workers_exit_when_the_main_process_is_killed(tmp_path):
             assert proc.poll() is None and time.monotonic() - t0 < 90, "campaign made no progress"
             time.sleep(0.05)
         kids = psutil.Process(proc.pid).children(recursive=True)
-        assert len(kids) >= 2, kids                       # two loky workers (plus resource trackers)
+        assert len(kids) >= 2, kids  # two loky workers (plus resource trackers)
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
         gone, alive = psutil.wait_procs(kids, timeout=10)
@@ -42,7 +47,7 @@ def test_workers_exit_when_the_main_process_is_killed(tmp_path):
     finally:
         if proc.poll() is None:
             proc.kill()
-        for p in kids:              # do not leave our own leftovers behind when the test fails
+        for p in kids:  # do not leave our own leftovers behind when the test fails
             try:
                 p.kill()
             except psutil.NoSuchProcess:
@@ -68,8 +73,12 @@ def test_local_dask_workers_exit_when_the_main_process_is_killed(tmp_path):
     script = tmp_path / "camp.py"
     script.write_text(DASK_SCRIPT)
     out = tmp_path / "c"
-    proc = subprocess.Popen([sys.executable, str(script), str(spec), str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, str(script), str(spec), str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     kids = []
     try:
         t0 = time.monotonic()

@@ -1,5 +1,6 @@
 """The output contract (mc/outputs.py) is the only list of output names and units, and the interval
 extremes make the envelopes of peaks exact."""
+
 from __future__ import annotations
 
 import json
@@ -20,6 +21,7 @@ SOURCE_KINDS = ("stats", "ext", "derived", "integrator", "setup")
 
 def test_contract_entries_are_complete_and_resolvable():
     from mc.core import geocentric as g
+
     for o in outputs.SUMMARY + outputs.HISTORY:
         assert o.unit and o.description and o.dtype in ("float64", "float32", "int64", "int32", "bool", "string")
         kind, _, src = o.source.partition(":")
@@ -39,6 +41,7 @@ def test_contract_entries_are_complete_and_resolvable():
 @pytest.fixture(scope="module")
 def short_run():
     from mc.model.simulate import run_case
+
     case = load_case("nominal").replace(t_end_s=600.0)
     return case, run_case(case)
 
@@ -65,8 +68,9 @@ def test_interval_extremes_hold_the_run_peaks(short_run):
     assert after.any() and 0 < s["t_settle_s"] < case.t_end_s
     amax = np.nanmax([h[f"alpha_{k}_max"][after] for k in (1, 2, 3)])
     assert amax == pytest.approx(s["alpha_max_deg"], rel=1e-12)
-    dev = np.nanmax([np.maximum(h[f"alpha_prev_{k}_max"][after] - 60.0, 60.0 - h[f"alpha_prev_{k}_min"][after])
-                     for k in (1, 2, 3)])
+    dev = np.nanmax(
+        [np.maximum(h[f"alpha_prev_{k}_max"][after] - 60.0, 60.0 - h[f"alpha_prev_{k}_min"][after]) for k in (1, 2, 3)]
+    )
     assert dev == pytest.approx(s["alpha_prev_dev_max_deg"], rel=1e-9)
     # dense grid during deployment, coarse after, t_settle on the grid
     dt = np.diff(h["t"])
@@ -85,6 +89,7 @@ def test_paper_table_reel_push_demand():
     """paper_table at t = 25 s: reel 1 lags its program, so (4.5) asks it to push tether out (U < 0);
     the peak push force is recorded (the issue's reading: about 214 N)."""
     from mc.model.simulate import run_case
+
     r = run_case(load_case("paper_table").replace(t_end_s=200.0))
     push = [r.summary[f"reel_push_max_{k}_N"] for k in (1, 2, 3)]
     assert max(push) > 100.0
@@ -117,6 +122,7 @@ def test_campaign_schemas_come_from_the_contract(tmp_path):
 def test_report_labels_come_from_the_contract():
     from mc.analysis.dataset_reader import HISTORY_CHANNELS, KNOWN_OUTPUTS
     from mc.analysis.envelopes import DOCUMENTED_UNITS
+
     assert set(HISTORY_CHANNELS) | {"t"} == set(outputs.history_names())
     assert set(KNOWN_OUTPUTS) - {"side_spread"} == set(outputs.summary_names()) - {"status", "fail_reason"}
     assert all(DOCUMENTED_UNITS[c] == outputs.unit_of(c) for c in HISTORY_CHANNELS)
@@ -129,6 +135,7 @@ def test_campaign_envelope_max_equals_summary_max(tmp_path):
     its runs to 1e-9 relative; the same for alpha after t_settle."""
     from mc.analysis.dataset_reader import load_campaign
     from mc.analysis.envelopes import compute_envelopes
+
     spec = ROOT / "dispersions" / "default.toml"
     base = load_case("nominal").replace(t_end_s=600.0)
     run_campaign(spec, 4, tmp_path / "c", base=base, progress="none", chunk_size=2)
@@ -140,7 +147,7 @@ def test_campaign_envelope_max_equals_summary_max(tmp_path):
     assert tmax == pytest.approx(s["tension_max_N"].max(), rel=1e-9) and tmax >= s["tension_max_N"].max()
     ts = float(s["t_settle_s"].iloc[0])
     e = envs["alpha_1_max"]
-    after = e.t > ts + 1e-3   # float32 time column
+    after = e.t > ts + 1e-3  # float32 time column
     amax = max(np.nanmax(envs[f"alpha_{k}_max"].max[after]) for k in (1, 2, 3))
     assert amax == pytest.approx(s["alpha_max_deg"].max(), rel=1e-9)
 
@@ -153,5 +160,5 @@ def test_round_outward_keeps_envelopes_conservative():
         fin = np.isfinite(a)
         assert np.all(r[fin] >= a[fin]) if side == "max" else np.all(r[fin] <= a[fin])
         rel = np.abs(r[fin] - a[fin]) / np.maximum(np.abs(a[fin]), 1e-300)
-        assert rel.max() <= 2.0 ** -outputs.EXTREME_KEEP_BITS < 1e-9
+        assert rel.max() <= 2.0**-outputs.EXTREME_KEEP_BITS < 1e-9
         assert np.isnan(r[~fin][0]) and r[~fin][1] == np.inf

@@ -1,5 +1,6 @@
 """mc.paths: outputs are refused when they exist and are not ours to replace; writes are atomic;
 an owned folder deletes only what its own manifest lists; a failed write leaves nothing behind."""
+
 from __future__ import annotations
 
 import json
@@ -9,8 +10,16 @@ import stat
 import pytest
 
 from mc.errors import EXIT_INPUT, PathError
-from mc.paths import (OwnedDir, check_output_dir, check_output_file, make_dirs, read_toml, remove_created,
-                      write_atomic_with, write_bytes_atomic)
+from mc.paths import (
+    OwnedDir,
+    check_output_dir,
+    check_output_file,
+    make_dirs,
+    read_toml,
+    remove_created,
+    write_atomic_with,
+    write_bytes_atomic,
+)
 
 
 def test_refuses_fifo_device_directory_and_file_parent(tmp_path):
@@ -18,14 +27,18 @@ def test_refuses_fifo_device_directory_and_file_parent(tmp_path):
     os.mkfifo(fifo)
     (tmp_path / "d").mkdir()
     (tmp_path / "f").write_text("x")
-    for target, frag in ((fifo, "a FIFO"), ("/dev/null", "a device"), (tmp_path / "d", "a directory"),
-                         (tmp_path / "f" / "x.parquet", "is a file, not a directory")):
+    for target, frag in (
+        (fifo, "a FIFO"),
+        ("/dev/null", "a device"),
+        (tmp_path / "d", "a directory"),
+        (tmp_path / "f" / "x.parquet", "is a file, not a directory"),
+    ):
         with pytest.raises(PathError, match=frag) as ei:
             check_output_file(target)
         assert ei.value.exit_code == EXIT_INPUT and "\n" not in str(ei.value)
         with pytest.raises(PathError):
             write_bytes_atomic(b"data", target)
-    assert stat.S_ISFIFO(os.stat(fifo).st_mode)          # the FIFO is still a FIFO
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)  # the FIFO is still a FIFO
     with pytest.raises(PathError, match="not a directory"):
         check_output_dir(tmp_path / "f")
     with pytest.raises(PathError, match="not a directory"):
@@ -42,6 +55,7 @@ def test_atomic_write_replaces_only_regular_files_and_leaves_no_temporary(tmp_pa
     def broken_writer(tmp):
         open(tmp, "wb").write(b"half")
         raise RuntimeError("writer died")
+
     with pytest.raises(RuntimeError):
         write_atomic_with(p, broken_writer)
     assert p.read_bytes() == b"two" and sorted(x.name for x in p.parent.iterdir()) == ["x.bin"]
@@ -87,16 +101,16 @@ def test_owned_dir_deletes_only_its_own_files_and_survives_failure(tmp_path):
     out = tmp_path / "rep"
     _owned(out, {"a.png": "1", "b.png": "1", "index.html": "v1"})
     (out / "user.png").write_text("mine")
-    _owned(out, {"a.png": "2", "index.html": "v2"})               # b.png was ours and is gone
+    _owned(out, {"a.png": "2", "index.html": "v2"})  # b.png was ours and is gone
     assert sorted(p.name for p in out.iterdir()) == [".m.json", "a.png", "index.html", "user.png"]
     assert json.loads((out / ".m.json").read_text())["files"].keys() == {"a.png", "index.html"}
-    with pytest.raises(RuntimeError):                              # a failed run: old report intact
+    with pytest.raises(RuntimeError):  # a failed run: old report intact
         with OwnedDir(out, ".m.json", owner="t") as stage:
             (stage / "index.html").write_text("v3")
             raise RuntimeError("boom")
     assert (out / "index.html").read_text() == "v2" and (out / "a.png").read_text() == "2"
     assert sorted(p.name for p in out.iterdir()) == [".m.json", "a.png", "index.html", "user.png"]
-    with pytest.raises(PathError, match="not written by t"):       # would replace the user's file
+    with pytest.raises(PathError, match="not written by t"):  # would replace the user's file
         _owned(out, {"user.png": "x"})
     assert (out / "user.png").read_text() == "mine" and (out / "index.html").read_text() == "v2"
 
@@ -118,12 +132,14 @@ def test_owned_dir_refuses_a_foreign_folder_and_leaves_no_new_folder(tmp_path):
 def test_os_errors_during_the_write_are_one_line(tmp_path, monkeypatch):
     """A full or read-only disk shows up only when writing (root passes every access check)."""
     import builtins
+
     real_open = builtins.open
 
     def full_disk(path, mode="r", *a, **kw):
         if "w" in mode and ".tmp-" in str(path):
             raise OSError(28, "No space left on device")
         return real_open(path, mode, *a, **kw)
+
     monkeypatch.setattr(builtins, "open", full_disk)
     with pytest.raises(PathError, match="x.bin: cannot write: No space left on device") as ei:
         write_bytes_atomic(b"data", tmp_path / "x.bin")

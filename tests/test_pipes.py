@@ -1,4 +1,5 @@
 """Every printing command is safe in a pipe that closes early (`mc ... | head`): no traceback, exit 141."""
+
 from __future__ import annotations
 
 import os
@@ -19,14 +20,19 @@ def camp(tmp_path_factory):
     return d / "camp"
 
 
-@pytest.mark.parametrize("args", [["params"], ["--help"], ["check", "{camp}", "--json"],
-                                  ["sensitivity", "{camp}", "--n-boot", "10"]])
+@pytest.mark.parametrize(
+    "args", [["params"], ["--help"], ["check", "{camp}", "--json"], ["sensitivity", "{camp}", "--n-boot", "10"]]
+)
 def test_closed_stdout_is_quiet(camp, args):
     r, w = os.pipe()
-    os.close(r)                     # the reader is gone before the first byte: every write hits EPIPE
+    os.close(r)  # the reader is gone before the first byte: every write hits EPIPE
     try:
-        proc = subprocess.run([sys.executable, "-m", "mc", *[a.format(camp=camp) for a in args]], stdout=w,
-                              stderr=subprocess.PIPE, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, "-m", "mc", *[a.format(camp=camp) for a in args]],
+            stdout=w,
+            stderr=subprocess.PIPE,
+            timeout=120,
+        )
     finally:
         os.close(w)
     err = proc.stderr.decode()

@@ -1,5 +1,6 @@
 """The report reads what the real campaign engine writes (mc.campaign with its FakeRunner,
 no simulator): check, envelopes and sensitivity (incl. Sobol on a Saltelli design)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -19,9 +20,18 @@ REQ = ROOT / "pipelines" / "requirements.toml"
 
 
 def _run(out, n, design, fail_ids=()):
-    return campaign_api.run_campaign(SPEC, n, out, seed=3, design=design, jobs=1, backend="threads",
-                                     runner=fake.FakeRunner(fail_ids=frozenset(fail_ids)), progress="none",
-                                     base="paper_table")
+    return campaign_api.run_campaign(
+        SPEC,
+        n,
+        out,
+        seed=3,
+        design=design,
+        jobs=1,
+        backend="threads",
+        runner=fake.FakeRunner(fail_ids=frozenset(fail_ids)),
+        progress="none",
+        base="paper_table",
+    )
 
 
 def test_engine_dataset(tmp_path):

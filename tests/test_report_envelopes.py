@@ -1,4 +1,5 @@
 """Streamed envelopes equal numpy's quantiles on the full (runs x time) matrix."""
+
 from __future__ import annotations
 
 import json
@@ -16,8 +17,9 @@ from mc.analysis.envelopes import QUANTILES, compute_envelopes, load_nominal, pl
 
 @pytest.fixture(scope="module")
 def camp(tmp_path_factory):
-    info = make_fake_campaign(tmp_path_factory.mktemp("env") / "c", 157, n_t=33, chunk_size=40,
-                              violate={"failed": [4, 60, 61]})
+    info = make_fake_campaign(
+        tmp_path_factory.mktemp("env") / "c", 157, n_t=33, chunk_size=40, violate={"failed": [4, 60, 61]}
+    )
     return info
 
 
@@ -91,12 +93,12 @@ def test_units_from_schema_metadata(tmp_path):
 
 def test_plan_passes_respects_budget():
     p = plan_passes(100000, 401, list(HISTORY_CHANNELS), 512.0)
-    assert all(len(ch) * 100000 * (j1 - j0) * 8 <= 512 * 2 ** 20 for ch, j0, j1 in p)
+    assert all(len(ch) * 100000 * (j1 - j0) * 8 <= 512 * 2**20 for ch, j0, j1 in p)
     assert sum(len(ch) for ch, _, _ in p) == len(HISTORY_CHANNELS) and len(p) == len(HISTORY_CHANNELS)
     p = plan_passes(20000, 401, list(HISTORY_CHANNELS), 512.0)
-    assert all(len(ch) * 20000 * (j1 - j0) * 8 <= 512 * 2 ** 20 for ch, j0, j1 in p) and len(p) == 3  # 8 + 8 + 6
+    assert all(len(ch) * 20000 * (j1 - j0) * 8 <= 512 * 2**20 for ch, j0, j1 in p) and len(p) == 3  # 8 + 8 + 6
     p = plan_passes(1_000_000, 401, ["omega"], 100.0)
-    assert len(p) > 1 and all((j1 - j0) * 8e6 <= 100 * 2 ** 20 for _, j0, j1 in p)
+    assert len(p) > 1 and all((j1 - j0) * 8e6 <= 100 * 2**20 for _, j0, j1 in p)
     assert p[0][1] == 0 and p[-1][2] == 401
 
 

@@ -1,5 +1,6 @@
 """Figures of the report: the output-step change of the interval-extreme channels is marked and captioned,
 uninformative histograms become one-line statistics, at most three worst traces, limits drawn."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -23,13 +24,33 @@ def test_grid_change_found_on_the_default_output_grid():
 def _env(c, t, level):
     q = {x: level + (x - 0.5) for x in QUANTILES}
     q = {k: np.full(t.size, v) for k, v in q.items()}
-    return Envelope(channel=c, t=t, q=q, min=np.full(t.size, level - 1), max=np.full(t.size, level + 1),
-                    count=np.full(t.size, 100), traces={i: np.full(t.size, level + 0.1 * i) for i in range(6)},
-                    nominal=np.full(t.size, level), unit="deg")
+    return Envelope(
+        channel=c,
+        t=t,
+        q=q,
+        min=np.full(t.size, level - 1),
+        max=np.full(t.size, level + 1),
+        count=np.full(t.size, 100),
+        traces={i: np.full(t.size, level + 0.1 * i) for i in range(6)},
+        nominal=np.full(t.size, level),
+        unit="deg",
+    )
 
 
-REQ = requirements_from_dict({"check": [
-    {"name": "alpha_bounded", "column": "alpha_max_deg", "op": "<=", "value": 30.0, "unit": "deg", "reason": "r"}]})
+REQ = requirements_from_dict(
+    {
+        "check": [
+            {
+                "name": "alpha_bounded",
+                "column": "alpha_max_deg",
+                "op": "<=",
+                "value": 30.0,
+                "unit": "deg",
+                "reason": "r",
+            }
+        ]
+    }
+)
 
 
 def test_envelope_marks_the_step_change_and_caps_worst_traces(tmp_path, monkeypatch):
@@ -44,7 +65,7 @@ def test_envelope_marks_the_step_change_and_caps_worst_traces(tmp_path, monkeypa
 
     monkeypatch.setattr(plots, "_save", keep)
     made = plots.plot_envelopes(envs, tmp_path, 1.1e-3, worst_ids=[0, 1, 2, 3, 4, 5], reqs=REQ, t_settle=480.0)
-    (name, cap), = made
+    ((name, cap),) = made
     assert "changes from 0.5 s to 10 s at t = 480 s" in cap and "by construction" in cap
     ax_whole = figs_seen[0].axes[1]
     labels = [h.get_label() for h in ax_whole.patches + ax_whole.lines]
@@ -59,8 +80,15 @@ def test_envelope_marks_the_step_change_and_caps_worst_traces(tmp_path, monkeypa
 
 def test_uninformative_histograms_become_one_line(tmp_path):
     n = 50
-    df = pd.DataFrame({"run_id": np.arange(n), "status": 0, "alpha_max_deg": np.linspace(1, 20, n),
-                       "reel_restarts": np.full(n, 7), "wall_s": np.linspace(1, 2, n)})
+    df = pd.DataFrame(
+        {
+            "run_id": np.arange(n),
+            "status": 0,
+            "alpha_max_deg": np.linspace(1, 20, n),
+            "reel_restarts": np.full(n, 7),
+            "wall_s": np.linspace(1, 2, n),
+        }
+    )
     flat = []
     made = plots.plot_histograms(df, np.ones(n, bool), REQ, tmp_path, extra=("reel_restarts", "wall_s"), flat=flat)
     assert [m[0] for m in made] == ["hist_criteria.png", "hist_outputs.png"]
@@ -76,15 +104,19 @@ def test_dispersion_table_reads_the_spec_and_its_comments():
     from types import SimpleNamespace
     from mc.analysis.html import _dispersion_html, _seed_html, _spec_comments, _spec_of
     from mc.campaign.spec import load_spec
+
     path = Path(__file__).resolve().parents[1] / "dispersions" / "default.toml"
     text = path.read_text()
     why = _spec_comments(text)
     assert why["masses_kg"].startswith("Mass properties: weighed to +-1 %")
     assert why["dv_r3_mps"] == why["dv_r1_mps"] and why["cm_offset_dir"] == why["dD_over_D"]
     spec = load_spec(path)
-    manifest = {"spec": {"text": text, "base": spec.base_name, "parsed": json.loads(json.dumps(spec.to_dict()))},
-                "units": {"summary": spec.input_units()}, "columns": {"inputs": spec.input_columns()},
-                "seed": 20230501}
+    manifest = {
+        "spec": {"text": text, "base": spec.base_name, "parsed": json.loads(json.dumps(spec.to_dict()))},
+        "units": {"summary": spec.input_units()},
+        "columns": {"inputs": spec.input_columns()},
+        "seed": 20230501,
+    }
     camp = SimpleNamespace(manifest=manifest, input_columns=spec.input_columns())
     view = _spec_of(camp)
     assert view.seed == 1 and len(view.dispersed) == len(spec.dispersed)

@@ -5,6 +5,7 @@ project's installer .ci/install-chromium.sh (installs as root, exits 0 otherwise
 only if chromium still cannot be found.  Set MC_REPORT_SCREENSHOT=/path.png to keep the
 page screenshot for a person to look at.
 """
+
 from __future__ import annotations
 
 import html
@@ -23,8 +24,16 @@ from mc.analysis.html import make_report
 
 ROOT = Path(__file__).resolve().parents[1]
 REQ = ROOT / "pipelines" / "requirements.toml"
-CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 
 IMGCHECK_JS = """<script>
 window.addEventListener('load', function () {
@@ -57,16 +66,19 @@ def chromium():
             subprocess.run(["bash", str(script)], check=False, timeout=900)
         exe = find_chromium()
     if exe is None:
-        pytest.skip("chromium not found at /usr/bin/chromium nor on PATH, and .ci/install-chromium.sh "
-                    "could not install it (not root or no apt-get)")
+        pytest.skip(
+            "chromium not found at /usr/bin/chromium nor on PATH, and .ci/install-chromium.sh "
+            "could not install it (not root or no apt-get)"
+        )
     return exe
 
 
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     base = tmp_path_factory.mktemp("rep")
-    info = make_fake_campaign(base / "runs" / "fake", 160, n_t=61, chunk_size=50,
-                              violate={"failed": [3, 77], "spin": [5], "slack": [9]})
+    info = make_fake_campaign(
+        base / "runs" / "fake", 160, n_t=61, chunk_size=50, violate={"failed": [3, 77], "spin": [5], "slack": [9]}
+    )
     out = base / "reports" / "fake"
     r = make_report(info["path"], out, REQ, nominal=info["nominal"], n_boot=30, campaign_arg="runs/fake")
     return info, out, r
@@ -82,9 +94,20 @@ def test_report_files(report):
     for s in srcs:
         p = out / s
         assert p.is_file() and p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", s
-    for must in ("envelope_alpha.png", "envelope_alpha_prev.png", "envelope_tension.png", "envelope_length.png",
-                 "envelope_omega.png", "hist_criteria.png", "hist_outputs.png", "tornado_omega_final.png",
-                 "scatter_omega_final.png", "inputs.png", "effects.png", "convergence.png"):
+    for must in (
+        "envelope_alpha.png",
+        "envelope_alpha_prev.png",
+        "envelope_tension.png",
+        "envelope_length.png",
+        "envelope_omega.png",
+        "hist_criteria.png",
+        "hist_outputs.png",
+        "tornado_omega_final.png",
+        "scatter_omega_final.png",
+        "inputs.png",
+        "effects.png",
+        "convergence.png",
+    ):
         assert must in srcs
     # self-contained: no external resources, no scripts
     assert "http://" not in text and "https://" not in text and "<script" not in text
@@ -93,7 +116,7 @@ def test_report_files(report):
     assert "Dispersion report: fake" in text and "paper_table" in text and "FAIL" in text
     assert "mc rerun runs/fake --run 3 --out" in text and "mc rerun runs/fake --run 77" in text
     assert "mc rerun runs/fake --run 5 " in text  # spin violation: lowest margin
-    worst = text[text.index('id="worst"'):]
+    worst = text[text.index('id="worst"') :]
     assert worst.index("--run 3 ") < worst.index("--run 5 ")  # failed runs first
     assert "no_slack" in text and "Clopper-Pearson" in text
     assert r.check.overall.k == 4
@@ -122,8 +145,19 @@ def test_report_renders_in_chromium(report, chromium, tmp_path):
     page.write_text((out / "index.html").read_text().replace("</body>", IMGCHECK_JS + "</body>"))
     flags = CHROMIUM_FLAGS + [f"--user-data-dir={tmp_path / 'profile'}"]
     try:
-        dom = subprocess.run([chromium, *flags, "--allow-file-access-from-files", "--virtual-time-budget=15000",
-                              "--dump-dom", page.as_uri()], capture_output=True, text=True, timeout=180)
+        dom = subprocess.run(
+            [
+                chromium,
+                *flags,
+                "--allow-file-access-from-files",
+                "--virtual-time-budget=15000",
+                "--dump-dom",
+                page.as_uri(),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
     finally:
         page.unlink()
     m = re.search(r"IMGRESULT(.*?)ENDRESULT", dom.stdout, re.S)
@@ -133,9 +167,20 @@ def test_report_renders_in_chromium(report, chromium, tmp_path):
     bad = [x for x in res if not (x["complete"] and x["w"] > 0 and x["h"] > 0)]
     assert not bad, f"images that did not load: {bad}"
     shot = tmp_path / "report.png"
-    subprocess.run([chromium, *flags, "--hide-scrollbars", "--window-size=1200,2600",
-                    "--virtual-time-budget=15000", f"--screenshot={shot}", (out / "index.html").as_uri()],
-                   capture_output=True, text=True, timeout=180)
+    subprocess.run(
+        [
+            chromium,
+            *flags,
+            "--hide-scrollbars",
+            "--window-size=1200,2600",
+            "--virtual-time-budget=15000",
+            f"--screenshot={shot}",
+            (out / "index.html").as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=180,
+    )
     assert shot.is_file() and shot.stat().st_size > 10000 and shot.read_bytes()[:4] == b"\x89PNG"
     keep = os.environ.get("MC_REPORT_SCREENSHOT")
     if keep:
@@ -161,13 +206,13 @@ def test_first_screen_margins_and_exceeded_limits(report):
     exceeded non-criterion limits beside them, before the table of contents and any provenance."""
     info, out, r = report
     text = (out / "index.html").read_text()
-    top = text[:text.index("<nav class=toc>")]
+    top = text[: text.index("<nav class=toc>")]
     assert "class='verdict FAIL'" in top or "class='verdict INCONCLUSIVE'" in top or "class='verdict PASS'" in top
     assert "<table class=margins>" in top and "margin (% of band)" in top
     for c in r.check.criteria:
-        assert f"<td title='{html.escape(c.reason)}'><b>{c.name}</b></td>" in top    # the reason as tooltip
+        assert f"<td title='{html.escape(c.reason)}'><b>{c.name}</b></td>" in top  # the reason as tooltip
     failing = sorted((c for c in r.check.criteria if c.k), key=lambda c: -c.k)
-    if failing:     # the most-failed criterion is named on the first screen with its reason
+    if failing:  # the most-failed criterion is named on the first screen with its reason
         assert f"Failing: <b>{failing[0].name}</b> ({failing[0].k} runs): {html.escape(failing[0].reason)}" in top
     b = r.check.binding
     assert f"Binding criterion (smallest margin): <b>{b.name}</b>" in top and f"--run {b.worst_run} " in top
@@ -175,7 +220,7 @@ def test_first_screen_margins_and_exceeded_limits(report):
     for e in r.check.exposures:
         if e.count:
             assert f"<span class=count>{e.count}</span>" in top
-    assert "git revision" not in top and text.index("git revision") > text.index("id=\"appendix\"")
+    assert "git revision" not in top and text.index("git revision") > text.index('id="appendix"')
     for k in ("verdict", "worst", "envelopes", "histograms", "inputs", "statistics", "appendix"):
         assert f"href='#{k}'" in text and f'id="{k}"' in text
     assert "Clopper-Pearson keeps its coverage under LHS" in text or "random (i.i.d. runs)" in text
@@ -199,6 +244,7 @@ def test_every_figure_axis_has_units(tmp_path, monkeypatch):
     numbers has a label ending in '(unit)'; categorical axes (text tick labels) are exempt."""
     import matplotlib.pyplot as plt
     from mc.analysis import plots
+
     bad, seen = [], []
     orig = plots._save
 
@@ -208,8 +254,10 @@ def test_every_figure_axis_has_units(tmp_path, monkeypatch):
             if not ax.axison or not (ax.lines or ax.patches or ax.collections or ax.images or ax.texts):
                 if not getattr(ax, "_mc_secondary", False) and not ax.get_xlabel():
                     continue
-            for which, lab, ticks in (("x", ax.get_xlabel(), ax.get_xticklabels()),
-                                      ("y", ax.get_ylabel(), ax.get_yticklabels())):
+            for which, lab, ticks in (
+                ("x", ax.get_xlabel(), ax.get_xticklabels()),
+                ("y", ax.get_ylabel(), ax.get_yticklabels()),
+            ):
                 axis = ax.xaxis if which == "x" else ax.yaxis
                 if not axis.get_visible() or not any(t.get_text() for t in ticks) and not lab:
                     continue
@@ -222,8 +270,9 @@ def test_every_figure_axis_has_units(tmp_path, monkeypatch):
         return orig(fig, out_dir, name)
 
     monkeypatch.setattr(plots, "_save", check_save)
-    info = make_fake_campaign(tmp_path / "runs" / "u", 120, n_t=41, chunk_size=60, design="lhs",
-                              violate={"failed": [3], "spin": [5]})
+    info = make_fake_campaign(
+        tmp_path / "runs" / "u", 120, n_t=41, chunk_size=60, design="lhs", violate={"failed": [3], "spin": [5]}
+    )
     make_report(info["path"], tmp_path / "rep", REQ, n_boot=10)
     plt.close("all")
     assert len(seen) >= 12

@@ -1,4 +1,5 @@
 """Pipelines run -> report -> check: the exit code is the check's; a broken stage gives 2."""
+
 from __future__ import annotations
 
 import sys
@@ -86,15 +87,18 @@ def test_pipeline_file_errors(tmp_path, capsys):
     with pytest.raises(McError, match="not found"):
         load_pipeline(tmp_path / "none.toml")
     p = tmp_path / "p.toml"
-    p.write_text('stages = ["run", "check"]\n[run]\nspec="s"\nn=1\nout="o"\nbogus=1\n[check]\ncampaign="c"\n'
-                 'max_failure_rate=0.01\n')
+    p.write_text(
+        'stages = ["run", "check"]\n[run]\nspec="s"\nn=1\nout="o"\nbogus=1\n[check]\ncampaign="c"\n'
+        "max_failure_rate=0.01\n"
+    )
     with pytest.raises(McError, match=r"p\.toml: run\.bogus: unknown key"):
         load_pipeline(p)
     p.write_text('stages = ["check", "run"]\n')
     with pytest.raises(McError, match="last stage"):
         load_pipeline(p)
-    p.write_text('[check]\ncampaign="c"\nmax_failure_rate=2\n[run]\nspec="s"\nn=1\nout="o"\n[report]\n'
-                 'campaign="c"\nout="o"\n')
+    p.write_text(
+        '[check]\ncampaign="c"\nmax_failure_rate=2\n[run]\nspec="s"\nn=1\nout="o"\n[report]\ncampaign="c"\nout="o"\n'
+    )
     with pytest.raises(McError, match=r"check\.max_failure_rate: must be in \(0, 1\)"):
         load_pipeline(p)
     assert report_main(["pipeline", str(p)]) == 2

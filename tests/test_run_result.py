@@ -1,4 +1,5 @@
 """run_case's result type: a typed summary with one field per contract column, units documented."""
+
 from __future__ import annotations
 
 import dataclasses
@@ -11,8 +12,10 @@ from mc.outputs import SUMMARY
 
 
 def _summary(**over):
-    vals = {o.name: (0 if o.dtype.startswith("int") else True if o.dtype == "bool" else "" if o.dtype == "string"
-                     else 1.5) for o in SUMMARY}
+    vals = {
+        o.name: (0 if o.dtype.startswith("int") else True if o.dtype == "bool" else "" if o.dtype == "string" else 1.5)
+        for o in SUMMARY
+    }
     vals.update(over)
     return RunSummary(**vals)
 
@@ -22,7 +25,7 @@ def test_fields_are_the_contract_and_documented():
     for o in SUMMARY:
         assert f"    {o.name} ({o.unit}): " in RunSummary.__doc__
     with pytest.raises(TypeError):
-        RunSummary(status=0)          # every contract column is required
+        RunSummary(status=0)  # every contract column is required
 
 
 def test_attribute_and_mapping_access_agree():

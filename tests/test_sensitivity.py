@@ -1,4 +1,5 @@
 """Rank correlations, PRCC and Sobol indices (SALib on the Ishigami function)."""
+
 from __future__ import annotations
 
 import json
@@ -17,10 +18,10 @@ from mc.analysis.sensitivity import prcc, rank_correlations, sensitivity
 
 def ishigami_indices(a=7.0, b=0.1):
     """Analytic first-order and total indices of the Ishigami function."""
-    V = a ** 2 / 8 + b * math.pi ** 4 / 5 + b ** 2 * math.pi ** 8 / 18 + 0.5
-    V1 = 0.5 * (1 + b * math.pi ** 4 / 5) ** 2
-    V2 = a ** 2 / 8
-    V13 = b ** 2 * math.pi ** 8 * (1 / 18 - 1 / 50)
+    V = a**2 / 8 + b * math.pi**4 / 5 + b**2 * math.pi**8 / 18 + 0.5
+    V1 = 0.5 * (1 + b * math.pi**4 / 5) ** 2
+    V2 = a**2 / 8
+    V13 = b**2 * math.pi**8 * (1 / 18 - 1 / 50)
     return np.array([V1, V2, 0.0]) / V, np.array([V1 + V13, V2, V13]) / V
 
 
@@ -49,8 +50,9 @@ def test_prcc_matches_residual_definition():
 
 @pytest.fixture(scope="module")
 def fake(tmp_path_factory):
-    return make_fake_campaign(tmp_path_factory.mktemp("sens") / "c", 600, histories=False,
-                              violate={"failed": [1, 2, 3]})
+    return make_fake_campaign(
+        tmp_path_factory.mktemp("sens") / "c", 600, histories=False, violate={"failed": [1, 2, 3]}
+    )
 
 
 def test_sensitivity_on_campaign(fake):
@@ -90,6 +92,7 @@ def test_sobol_ishigami_via_salib(tmp_path):
 
 def test_sobol_skipped_with_failed_runs(tmp_path):
     import pyarrow.parquet as pq
+
     info = make_saltelli_campaign(tmp_path / "s", 256)
     f = tmp_path / "s" / "summary" / "part-00000.parquet"
     df = pq.read_table(f).to_pandas()
@@ -100,8 +103,7 @@ def test_sobol_skipped_with_failed_runs(tmp_path):
 
 
 def test_cli_sensitivity(fake, capsys, tmp_path):
-    assert report_main(["sensitivity", str(fake["path"]), "--outputs", "omega_final", "--n-boot", "30",
-                        "--json"]) == 0
+    assert report_main(["sensitivity", str(fake["path"]), "--outputs", "omega_final", "--n-boot", "30", "--json"]) == 0
     js = json.loads(capsys.readouterr().out)
     assert js["correlations"]["omega_final"][0]["input"] == "omega0_radps_3"
     assert report_main(["sensitivity", str(fake["path"]), "--n-boot", "10"]) == 0
@@ -115,9 +117,10 @@ def test_cli_sensitivity(fake, capsys, tmp_path):
 
 def test_batched_bootstrap_equals_one_resample_at_a_time():
     from mc.analysis.sensitivity import _boot_block, _corr_with_last, _prcc_from_ranks, _ranks
+
     rng = np.random.default_rng(3)
     X = rng.normal(size=(300, 4))
-    y = X[:, 0] + 0.3 * X[:, 1] ** 2 + np.round(rng.normal(size=300))   # ties in y
+    y = X[:, 0] + 0.3 * X[:, 1] ** 2 + np.round(rng.normal(size=300))  # ties in y
     A = np.column_stack([X, y])
     idx = rng.integers(0, 300, (7, 300))
     sp, pr = _boot_block(A, _ranks(A), idx)
@@ -131,6 +134,9 @@ def test_one_default_resample_count():
     from mc.analysis.sensitivity import DEFAULT_N_BOOT
     from mc.cli import report as cli_report
     from mc.paths import read_toml
+
     root = Path(__file__).resolve().parents[1]
     assert cli_report.DEFAULT_N_BOOT == DEFAULT_N_BOOT
-    assert read_toml(root / "pipelines" / "dispersion.toml", "pipeline", ValueError)["report"]["n_boot"] == DEFAULT_N_BOOT
+    assert (
+        read_toml(root / "pipelines" / "dispersion.toml", "pipeline", ValueError)["report"]["n_boot"] == DEFAULT_N_BOOT
+    )

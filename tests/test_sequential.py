@@ -1,5 +1,6 @@
 """Sequential stopping (``mc run --until-decided``): the anytime-valid test keeps its error rates under
 repeated looks (simulated Bernoulli campaigns, not the simulator), and the engine stops on a decision."""
+
 from __future__ import annotations
 
 import json
@@ -14,7 +15,7 @@ from mc.analysis.stats import SequentialTest, runs_needed
 ROOT = Path(__file__).resolve().parents[1]
 N_SIM = 10_000
 N_MAX = 1000
-LOOK_EVERY = 10   # one look per chunk of 10 runs
+LOOK_EVERY = 10  # one look per chunk of 10 runs
 
 
 def _simulate(p_true, allowed=0.01, confidence=0.95, seed=0):
@@ -30,8 +31,7 @@ def _simulate(p_true, allowed=0.01, confidence=0.95, seed=0):
     decided = passing | failing
     first = np.where(decided.any(axis=1), decided.argmax(axis=1), -1)
     rows = np.arange(N_SIM)
-    verdict = np.where(first < 0, "INCONCLUSIVE",
-                       np.where(passing[rows, np.maximum(first, 0)], "PASS", "FAIL"))
+    verdict = np.where(first < 0, "INCONCLUSIVE", np.where(passing[rows, np.maximum(first, 0)], "PASS", "FAIL"))
     n_stop = np.where(first < 0, N_MAX, n[np.maximum(first, 0)])
     return verdict, n_stop
 
@@ -42,7 +42,7 @@ def test_false_pass_rate_at_or_above_the_allowed_rate(p_true):
     false-PASS rate <= 1 - confidence, although the test looks after every chunk."""
     verdict, _ = _simulate(p_true)
     k = int((verdict == "PASS").sum())
-    upper = stats.beta.ppf(0.999, k + 1, N_SIM - k)     # the rate itself, not just the point estimate
+    upper = stats.beta.ppf(0.999, k + 1, N_SIM - k)  # the rate itself, not just the point estimate
     print(f"p_true={p_true}: false PASS {k}/{N_SIM} = {k / N_SIM:.4f} (99.9 % upper {upper:.4f})")
     assert upper <= 0.05
 
@@ -82,15 +82,25 @@ def test_engine_stops_on_a_decision(tmp_path):
     from mc.campaign import run_campaign
     from mc.campaign.fake import FakeRunner
     from mc.cli.campaign import sequential_stop
+
     spec = tmp_path / "s.toml"
-    spec.write_text('base = "paper_table"\ndesign = "random"\n[params]\nthrust_N = { dist = "normal", '
-                    'sigma_rel = 0.02, truncate_sigma = 3 }\n')
+    spec.write_text(
+        'base = "paper_table"\ndesign = "random"\n[params]\nthrust_N = { dist = "normal", '
+        "sigma_rel = 0.02, truncate_sigma = 3 }\n"
+    )
     req = tmp_path / "r.toml"
     req.write_text('[[check]]\nname = "completed"\ncolumn = "status"\nop = "=="\nvalue = 0\nreason = "r"\n')
     # every run fails -> FAIL at an early look; later chunks are never run
     stop, state = sequential_stop(req, 0.01, 0.95, log=lambda m: None)
-    res = run_campaign(spec, 400, tmp_path / "bad", runner=FakeRunner(fail_ids=frozenset(range(400))),
-                       chunk_size=10, progress="none", stop=stop)
+    res = run_campaign(
+        spec,
+        400,
+        tmp_path / "bad",
+        runner=FakeRunner(fail_ids=frozenset(range(400))),
+        chunk_size=10,
+        progress="none",
+        stop=stop,
+    )
     assert res.stopped and state["verdict"] == "FAIL" and res.n_done < 60
     assert json.loads((tmp_path / "bad" / "manifest.json").read_text())["status"] == "stopped"
     # no failure -> PASS after 340 runs (chunks of 10), not 400
@@ -99,6 +109,7 @@ def test_engine_stops_on_a_decision(tmp_path):
     assert res.stopped and state["verdict"] == "PASS" and state["n"] == 340 and res.n_done == 340
     # a campaign stopped by the sequential rule is decided, not incomplete: mc check judges its runs
     from mc.analysis.check import check
+
     (tmp_path / "good" / "sequential.json").write_text(json.dumps(state))
     res = check(tmp_path / "good", req, 0.01, 0.95, print_table=False)
     assert not res.incomplete and res.verdict == "PASS" and res.overall.n == 340
@@ -109,10 +120,11 @@ def test_check_uses_the_sequential_verdict(tmp_path):
     runs (that would inflate the false-PASS rate after the looks); a sequential PASS stays a PASS."""
     from _make_fake_campaign import make_fake_campaign
     from mc.analysis.check import check
+
     req = tmp_path / "r.toml"
     req.write_text('[[check]]\nname = "completed"\ncolumn = "status"\nop = "=="\nvalue = 0\nreason = "r"\n')
     info = make_fake_campaign(tmp_path / "c", 200, histories=False, violate={"failed": [17]})
-    assert check(info["path"], req, 0.03, 0.95, print_table=False).verdict == "PASS"     # fixed N: 1/200
+    assert check(info["path"], req, 0.03, 0.95, print_table=False).verdict == "PASS"  # fixed N: 1/200
     seq = {"k": 1, "n": 200, "verdict": "INCONCLUSIVE", "allowed": 0.03, "confidence": 0.95}
     (tmp_path / "c" / "sequential.json").write_text(json.dumps(seq))
     res = check(info["path"], req, 0.03, 0.95, print_table=False)

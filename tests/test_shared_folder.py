@@ -1,6 +1,7 @@
 """Issue 20, the quick half: a lock per campaign folder, --out that never replaces a file mc did not write,
 SIGTERM handled like Ctrl-C (mc run, mc report), nothing printed after the error line on a full disk, and a
 dask cluster of one worker thread that runs the chunks on the cluster (and the manifest says so)."""
+
 from __future__ import annotations
 
 import json
@@ -73,8 +74,10 @@ def _env(tmp_path: Path) -> dict:
 
 
 def _tree(root: Path) -> dict:
-    return {str(p.relative_to(root)): (p.stat().st_size, p.read_bytes() if p.is_file() else b"")
-            for p in sorted(root.rglob("*"))}
+    return {
+        str(p.relative_to(root)): (p.stat().st_size, p.read_bytes() if p.is_file() else b"")
+        for p in sorted(root.rglob("*"))
+    }
 
 
 def _holder(out: Path) -> subprocess.Popen:
@@ -95,9 +98,11 @@ def test_second_writer_refused_naming_the_holder_and_its_temporaries_kept(spec, 
         assert rc == 2, err
         lines = [ln for ln in err.splitlines() if ln.strip()]
         assert len(lines) == 1, err
-        assert lines[0].startswith(f"mc run: error: {out}: locked by another writer (pid {holder.pid} on host "
-                                   f"{socket.gethostname()}, mc run since "), lines[0]
-        assert _tree(out) == before                      # its temporary is still there, nothing changed
+        assert lines[0].startswith(
+            f"mc run: error: {out}: locked by another writer (pid {holder.pid} on host "
+            f"{socket.gethostname()}, mc run since "
+        ), lines[0]
+        assert _tree(out) == before  # its temporary is still there, nothing changed
         assert (out / ".manifest.json.tmp-999999").is_file()
     finally:
         holder.kill()
@@ -107,24 +112,37 @@ def test_second_writer_refused_naming_the_holder_and_its_temporaries_kept(spec, 
 def test_stale_lock_after_sigkill_is_taken_over(spec, tmp_path, caplog):
     out = tmp_path / "c"
     run_campaign(spec, 8, out, seed=1, chunk_size=4, runner=FakeRunner(), progress="none")
-    (out / "chunks" / "chunk-00001.json").unlink()        # one chunk left to do
+    (out / "chunks" / "chunk-00001.json").unlink()  # one chunk left to do
     holder = _holder(out)
     holder.send_signal(signal.SIGKILL)
     holder.wait()
-    assert json.loads((out / ds.LOCK).read_text())["pid"] == holder.pid     # it never released it
+    assert json.loads((out / ds.LOCK).read_text())["pid"] == holder.pid  # it never released it
     with caplog.at_level("WARNING", logger="mc.campaign.dataset_store"):
         res = run_campaign(spec, 8, out, seed=1, chunk_size=4, runner=FakeRunner(), progress="none", resume=True)
     assert res.complete and res.chunks_run == 1
     assert f"took over the lock of pid {holder.pid}" in caplog.text
-    assert not (out / ".manifest.json.tmp-999999").exists()    # a dead writer's temporary is cleaned
-    assert (out / ds.LOCK).read_text() == ""                   # released cleanly
+    assert not (out / ".manifest.json.tmp-999999").exists()  # a dead writer's temporary is cleaned
+    assert (out / ds.LOCK).read_text() == ""  # released cleanly
 
 
 def test_two_writers_at_once_one_is_refused(spec, tmp_path):
     out = tmp_path / "c"
     script = _script(tmp_path, sleep=0.05)
-    cmd = [sys.executable, str(script), "run", str(spec), "-n", "40", "--chunk-size", "4", "--out", str(out),
-           "--resume", "--progress", "none"]
+    cmd = [
+        sys.executable,
+        str(script),
+        "run",
+        str(spec),
+        "-n",
+        "40",
+        "--chunk-size",
+        "4",
+        "--out",
+        str(out),
+        "--resume",
+        "--progress",
+        "none",
+    ]
     a = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=_env(tmp_path))
     t0 = time.monotonic()
     while not (out / ds.MANIFEST).is_file():
@@ -143,7 +161,7 @@ def test_a_campaign_that_fails_first_leaves_no_lock_file_nor_folder(spec, tmp_pa
     @dataclass(frozen=True)
     class Boom:
         def __call__(self, case):
-            raise SystemExit("boom")   # not a run's failure: the campaign itself stops
+            raise SystemExit("boom")  # not a run's failure: the campaign itself stops
 
     with pytest.raises(SystemExit):
         run_campaign(spec, 4, out, runner=Boom(), progress="none")
@@ -155,7 +173,7 @@ def test_out_replaces_mc_files_and_foreign_files_only_with_force(tmp_path, capsy
     short = ["--set", "t_end_s=300"]
     mine = tmp_path / "prog.parquet"
     assert main(["nominal", *short, "--out", str(mine)]) == 0
-    assert main(["nominal", *short, "--set", "t_e_s=120", "--out", str(mine)]) == 0    # mc's own file: replaced
+    assert main(["nominal", *short, "--set", "t_e_s=120", "--out", str(mine)]) == 0  # mc's own file: replaced
     notes = tmp_path / "notes.txt"
     notes.write_text("my notes")
     capsys.readouterr()
@@ -169,8 +187,20 @@ def test_out_replaces_mc_files_and_foreign_files_only_with_force(tmp_path, capsy
 def test_sigterm_to_mc_run_keeps_chunks_says_interrupted_and_resume_completes(spec, tmp_path):
     out = tmp_path / "c"
     script = _script(tmp_path, sleep=0.05)
-    cmd = [sys.executable, str(script), "run", str(spec), "-n", "60", "--chunk-size", "4", "--out", str(out),
-           "--progress", "none"]
+    cmd = [
+        sys.executable,
+        str(script),
+        "run",
+        str(spec),
+        "-n",
+        "60",
+        "--chunk-size",
+        "4",
+        "--out",
+        str(out),
+        "--progress",
+        "none",
+    ]
     p = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=_env(tmp_path))
     t0 = time.monotonic()
     while len(list((out / "chunks").glob("chunk-*.json")) if (out / "chunks").is_dir() else []) < 2:
@@ -193,8 +223,12 @@ def test_sigterm_to_mc_report_removes_its_stage_folder(tmp_path):
     (tmp_path / "spec.toml").write_text(SPEC)
     run_campaign(tmp_path / "spec.toml", 40, camp, seed=1, chunk_size=10, runner=FakeRunner(), progress="none")
     rep = tmp_path / "rep"
-    p = subprocess.Popen([sys.executable, "-m", "mc", "report", str(camp), "--out", str(rep)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "mc", "report", str(camp), "--out", str(rep)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     t0 = time.monotonic()
     while not list(rep.glob(".stage.tmp-*")) if rep.is_dir() else True:
         assert p.poll() is None, p.communicate()
@@ -222,9 +256,28 @@ def test_disk_full_error_is_the_last_line(spec, tmp_path):
     """
     script = _script(tmp_path, sleep=0.02, extra=extra)
     out = tmp_path / "c"
-    r = subprocess.run([sys.executable, str(script), "run", str(spec), "-n", "60", "--chunk-size", "2", "--out",
-                        str(out), "--progress", "none", "--jobs", "2"], stderr=subprocess.PIPE, text=True,
-                       timeout=120, env=_env(tmp_path))
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(script),
+            "run",
+            str(spec),
+            "-n",
+            "60",
+            "--chunk-size",
+            "2",
+            "--out",
+            str(out),
+            "--progress",
+            "none",
+            "--jobs",
+            "2",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+        timeout=120,
+        env=_env(tmp_path),
+    )
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert r.returncode == 2, r.stderr
     assert len(lines) == 1 and "No space left on device" in lines[0], r.stderr
@@ -244,13 +297,23 @@ class WhereRunner:
 
 def test_one_thread_cluster_runs_the_chunks_on_the_cluster(spec, tmp_path):
     from dask.distributed import LocalCluster
+
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cl:
-        res = run_campaign(spec, 6, tmp_path / "c", chunk_size=2, runner=WhereRunner(), backend="dask",
-                           scheduler=cl.scheduler_address, progress="none")
+        res = run_campaign(
+            spec,
+            6,
+            tmp_path / "c",
+            chunk_size=2,
+            runner=WhereRunner(),
+            backend="dask",
+            scheduler=cl.scheduler_address,
+            progress="none",
+        )
     assert res.complete
     threads = {json.loads(x)["thread"] for x in pd.read_parquet(tmp_path / "c" / "summary")["extra_json"]}
-    assert threading.current_thread().name not in threads and all("Dask-" in t or "worker" in t.lower()
-                                                                  for t in threads), threads
+    assert threading.current_thread().name not in threads and all(
+        "Dask-" in t or "worker" in t.lower() for t in threads
+    ), threads
     ran = read_manifest(tmp_path / "c")["execution"]["ran"]
     assert ran["runs_on"] == "the dask workers" and ran["threads_at_start"] == 1 and ran["workers_at_start"] == 1
 
@@ -262,18 +325,25 @@ def test_jobs_1_says_it_runs_in_the_mc_process(spec, tmp_path):
 
 
 def test_sigterm_to_a_pipeline_is_passed_to_its_run_stage(spec, tmp_path):
-    _script(tmp_path, sleep=0.05)                 # the fake simulator for the stage's `mc run`
-    (tmp_path / "p.toml").write_text(f'[run]\nspec = "{spec}"\nn = 60\nout = "c"\nargs = ["--chunk-size", "4", '
-                                     f'"--progress", "none"]\n[report]\ncampaign = "c"\nout = "r"\n'
-                                     f'[check]\ncampaign = "c"\nmax_failure_rate = 0.5\n')
-    p = subprocess.Popen([sys.executable, "-m", "mc", "pipeline", "p.toml"], cwd=tmp_path, stderr=subprocess.PIPE,
-                         text=True, env=_env(tmp_path))
+    _script(tmp_path, sleep=0.05)  # the fake simulator for the stage's `mc run`
+    (tmp_path / "p.toml").write_text(
+        f'[run]\nspec = "{spec}"\nn = 60\nout = "c"\nargs = ["--chunk-size", "4", '
+        f'"--progress", "none"]\n[report]\ncampaign = "c"\nout = "r"\n'
+        f'[check]\ncampaign = "c"\nmax_failure_rate = 0.5\n'
+    )
+    p = subprocess.Popen(
+        [sys.executable, "-m", "mc", "pipeline", "p.toml"],
+        cwd=tmp_path,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(tmp_path),
+    )
     out = tmp_path / "c"
     t0 = time.monotonic()
     while len(list((out / "chunks").glob("chunk-*.json")) if (out / "chunks").is_dir() else []) < 2:
         assert p.poll() is None and time.monotonic() - t0 < 60, p.communicate()
         time.sleep(0.02)
-    p.send_signal(signal.SIGTERM)                 # to the pipeline only, not to its process group
+    p.send_signal(signal.SIGTERM)  # to the pipeline only, not to its process group
     _, err = p.communicate(timeout=90)
     assert p.returncode == EXIT_INTERRUPTED, err
     assert "mc run: interrupted: " in err and "mc pipeline: interrupted" in err, err

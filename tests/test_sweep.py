@@ -1,5 +1,6 @@
 """Design sweeps (mc sweep): common random numbers, per-point programs, recovery of a known failure
 curve by the sweep report's statistics, resume after SIGKILL, and the one-line error contract."""
+
 import json
 import math
 import os
@@ -56,7 +57,8 @@ T_VALUES = [0.05, 0.2, 0.4, 0.6, 0.8]
 def _write(tmp_path, n=200, values=T_VALUES, extra="", param="T_min_N"):
     (tmp_path / "spec.toml").write_text(SPEC)
     (tmp_path / "req.toml").write_text(REQ)
-    (tmp_path / "sw.toml").write_text(textwrap.dedent(f"""
+    (tmp_path / "sw.toml").write_text(
+        textwrap.dedent(f"""
         dispersions = "spec.toml"
         n = {n}
         requirements = "req.toml"
@@ -69,7 +71,8 @@ def _write(tmp_path, n=200, values=T_VALUES, extra="", param="T_min_N"):
         kind = "grid"
         [design.params.{param}]
         values = {values!r}
-        """))
+        """)
+    )
     return tmp_path / "sw.toml"
 
 
@@ -78,17 +81,17 @@ def _fake_nominal(case):
     return {"omega_final": 0.015 * (1.0 - case.T_min_N / 10.0)}
 
 
-FAKE = FakeRunner(fail_if_below=("v_sep_mps", "T_min_N"))   # P(not formed | T_min = x) = x exactly
+FAKE = FakeRunner(fail_if_below=("v_sep_mps", "T_min_N"))  # P(not formed | T_min = x) = x exactly
 
 
 def test_crn_dispersion_draws_bit_identical_across_points():
     sw = load_sweep(ROOT / "sweeps" / "tension_floor.toml")
     specs = [point_spec(sw, p) for p in sw.points]
-    assert len({s.identity() for s in specs}) == len(specs)            # distinct campaigns ...
+    assert len({s.identity() for s in specs}) == len(specs)  # distinct campaigns ...
     assert [s.base.T_min_N for s in specs] == [0.01, 0.05, 0.1, 0.17, 0.2, 0.3, 0.4]
     U0 = unit_design(specs[0], sw.seed, 12, sw.dispersion_design)
     S0 = sample(specs[0], sw.seed, 12, sw.dispersion_design)
-    for s in specs[1:]:                                                # ... drawing the same scatter
+    for s in specs[1:]:  # ... drawing the same scatter
         assert unit_design(s, sw.seed, 12, sw.dispersion_design).tobytes() == U0.tobytes()
         S = sample(s, sw.seed, 12, sw.dispersion_design)
         assert list(S.columns) == list(S0.columns)
@@ -110,6 +113,7 @@ def test_each_point_flies_its_own_nominal_program():
     """Program-only T_min reaches each point's program: docs/MODEL.md D9 gives 0.01504 1/s (relative)
     at T_min = 0.01 N and 0.01382 at 0.2 N."""
     from mc.campaign.sweep_run import _nominal_summary
+
     sw = load_sweep(ROOT / "sweeps" / "tension_floor.toml")
     by_t = {p.case.T_min_N: p.case for p in sw.points}
     assert _nominal_summary(by_t[0.01])["omega_final_rel"] == pytest.approx(0.01504, abs=1e-5)
@@ -163,16 +167,19 @@ def test_resume_is_refused_for_a_changed_sweep(tmp_path):
     assert "differs" in str(e.value)
 
 
-@pytest.mark.parametrize("extra, design, needle", [
-    ("bogus = 1", None, "bogus"),
-    ("", '[design]\nkind = "grid"\n[design.params.masses_kgz]\nvalues = [1]', "masses_kgz"),
-    ("", '[design]\nkind = "grid"\n[design.params.v_sep_mps]\nvalues = [0.1]', "v_sep_mps"),   # spec sets it
-    ("", '[design]\nkind = "grid"\n[design.params.T_min_N]\nvalues = [-1.0]', "T_min_N"),
-    ("", '[design]\nkind = "lhs"\nn_points = 1\n[design.params.T_min_N]\nlow = 0.0\nhigh = 1.0', "n_points"),
-])
+@pytest.mark.parametrize(
+    "extra, design, needle",
+    [
+        ("bogus = 1", None, "bogus"),
+        ("", '[design]\nkind = "grid"\n[design.params.masses_kgz]\nvalues = [1]', "masses_kgz"),
+        ("", '[design]\nkind = "grid"\n[design.params.v_sep_mps]\nvalues = [0.1]', "v_sep_mps"),  # spec sets it
+        ("", '[design]\nkind = "grid"\n[design.params.T_min_N]\nvalues = [-1.0]', "T_min_N"),
+        ("", '[design]\nkind = "lhs"\nn_points = 1\n[design.params.T_min_N]\nlow = 0.0\nhigh = 1.0', "n_points"),
+    ],
+)
 def test_bad_sweep_files_name_the_key(tmp_path, extra, design, needle):
     (tmp_path / "spec.toml").write_text(SPEC)
-    d = design or '[design]\n[design.params.T_min_N]\nvalues = [0.1]'
+    d = design or "[design]\n[design.params.T_min_N]\nvalues = [0.1]"
     (tmp_path / "sw.toml").write_text(f'dispersions = "spec.toml"\nn = 4\n{extra}\n{d}\n')
     with pytest.raises(SweepError) as e:
         load_sweep(tmp_path / "sw.toml")
@@ -180,19 +187,24 @@ def test_bad_sweep_files_name_the_key(tmp_path, extra, design, needle):
 
 
 def test_program_parameter_with_program_case_base_is_refused(tmp_path):
-    (tmp_path / "spec.toml").write_text('base = "paper_perturbed"\n[params]\nm_e_kg = { dist = "normal", '
-                                        'sigma_rel = 0.1, truncate_sigma = 3 }\n')
-    (tmp_path / "sw.toml").write_text('dispersions = "spec.toml"\nn = 4\n[design]\n[design.params.T_min_N]\n'
-                                      'values = [0.1, 0.2]\n')
+    (tmp_path / "spec.toml").write_text(
+        'base = "paper_perturbed"\n[params]\nm_e_kg = { dist = "normal", sigma_rel = 0.1, truncate_sigma = 3 }\n'
+    )
+    (tmp_path / "sw.toml").write_text(
+        'dispersions = "spec.toml"\nn = 4\n[design]\n[design.params.T_min_N]\nvalues = [0.1, 0.2]\n'
+    )
     with pytest.raises(SweepError, match="program_case"):
         load_sweep(tmp_path / "sw.toml")
 
 
 def test_lhs_design_over_a_range(tmp_path):
     (tmp_path / "spec.toml").write_text(SPEC)
-    sw = parse_sweep('dispersions = "spec.toml"\nn = 4\n[design]\nkind = "lhs"\nn_points = 6\nseed = 2\n'
-                     '[design.params.T_min_N]\nlow = 0.01\nhigh = 0.4\nlog = true\n'
-                     '[design.params.p_kgps2]\nlow = 0.1\nhigh = 0.2\n', str(tmp_path / "sw.toml"))
+    sw = parse_sweep(
+        'dispersions = "spec.toml"\nn = 4\n[design]\nkind = "lhs"\nn_points = 6\nseed = 2\n'
+        "[design.params.T_min_N]\nlow = 0.01\nhigh = 0.4\nlog = true\n"
+        "[design.params.p_kgps2]\nlow = 0.1\nhigh = 0.2\n",
+        str(tmp_path / "sw.toml"),
+    )
     t = sorted(p.values["T_min_N"] for p in sw.points)
     assert len(t) == 6 and 0.01 <= t[0] and t[-1] <= 0.4
     # one point per stratum of log T_min
@@ -202,8 +214,9 @@ def test_lhs_design_over_a_range(tmp_path):
 
 def test_cli_bad_sweep_exit_2_nothing_written(tmp_path, capsys):
     (tmp_path / "spec.toml").write_text(SPEC)
-    (tmp_path / "sw.toml").write_text('dispersions = "spec.toml"\nn = 0\n[design]\n[design.params.T_min_N]\n'
-                                      'values = [0.1]\n')
+    (tmp_path / "sw.toml").write_text(
+        'dispersions = "spec.toml"\nn = 0\n[design]\n[design.params.T_min_N]\nvalues = [0.1]\n'
+    )
     out = tmp_path / "out"
     assert main(["sweep", str(tmp_path / "sw.toml"), "--out", str(out)]) == 2
     err = capsys.readouterr().err
@@ -255,11 +268,14 @@ def test_resume_after_sigkill_equals_uninterrupted(tmp_path):
 
 def test_pipeline_sweep_stage_is_a_pipeline_of_its_own(tmp_path):
     from mc.cli.pipeline import load_pipeline
+
     cfg = load_pipeline(ROOT / "pipelines" / "tension_floor_sweep.toml")
     assert cfg["stages"] == ["sweep"] and cfg["sweep"]["out"] == "runs/sweeps/tension_floor"
     bad = tmp_path / "p.toml"
-    bad.write_text('stages = ["sweep", "check"]\n[sweep]\nsweep = "x.toml"\nout = "o"\n'
-                   '[check]\ncampaign = "o"\nmax_failure_rate = 0.1\n')
+    bad.write_text(
+        'stages = ["sweep", "check"]\n[sweep]\nsweep = "x.toml"\nout = "o"\n'
+        '[check]\ncampaign = "o"\nmax_failure_rate = 0.1\n'
+    )
     with pytest.raises(Exception, match="pipeline of its own"):
         load_pipeline(bad)
 
@@ -268,18 +284,22 @@ def test_pipeline_sweep_stage_is_a_pipeline_of_its_own(tmp_path):
 def test_pipeline_sweep_stage_runs_the_real_simulator(tmp_path):
     """Two points of one real run each: the stage runs mc sweep and returns the report's verdict."""
     from mc.cli.pipeline import run_pipeline
-    (tmp_path / "sw.toml").write_text(textwrap.dedent(f"""
-        dispersions = "{ROOT / 'dispersions' / 'default.toml'}"
+
+    (tmp_path / "sw.toml").write_text(
+        textwrap.dedent(f"""
+        dispersions = "{ROOT / "dispersions" / "default.toml"}"
         n = 1
-        requirements = "{ROOT / 'pipelines' / 'requirements.toml'}"
+        requirements = "{ROOT / "pipelines" / "requirements.toml"}"
         follow_nominal = {{ omega_nominal = "omega_final" }}
         max_failure_rate = 0.99
         confidence = 0.5
         [design.params.T_min_N]
         values = [0.2, 0.3]
-        """))
-    (tmp_path / "p.toml").write_text(f'stages = ["sweep"]\n[sweep]\nsweep = "{tmp_path / "sw.toml"}"\n'
-                                     f'out = "{tmp_path / "out"}"\n')
+        """)
+    )
+    (tmp_path / "p.toml").write_text(
+        f'stages = ["sweep"]\n[sweep]\nsweep = "{tmp_path / "sw.toml"}"\nout = "{tmp_path / "out"}"\n'
+    )
     rc = run_pipeline(tmp_path / "p.toml")
     summ = json.loads((tmp_path / "out" / "report" / "sweep_summary.json").read_text())
     assert rc == (0 if summ["recommended"] else 1)
@@ -292,6 +312,7 @@ def test_a_point_whose_program_never_settles_reports_its_final_state():
     from mc.model.case import load_case
     from mc.model.geosetup import output_grid
     from mc.model.simulate import run_case
+
     case = load_case("nominal").replace(T_min_N=0.4)
     t = output_grid(case, math.nan)
     assert t[0] == 0.0 and t[-1] == case.t_end_s and np.all(np.diff(t) > 0)
@@ -304,7 +325,8 @@ def test_a_point_whose_program_never_settles_reports_its_final_state():
 def _write_adaptive(tmp_path, refine, coarse=(0.0, 0.5, 1.0), n=40):
     (tmp_path / "spec.toml").write_text(SPEC)
     (tmp_path / "req.toml").write_text(REQ)
-    (tmp_path / "sw.toml").write_text(textwrap.dedent(f"""
+    (tmp_path / "sw.toml").write_text(
+        textwrap.dedent(f"""
         dispersions = "spec.toml"
         n = {n}
         requirements = "req.toml"
@@ -320,12 +342,14 @@ def _write_adaptive(tmp_path, refine, coarse=(0.0, 0.5, 1.0), n=40):
         values = {list(coarse)!r}
         [design.params.p_kgps2]
         values = {list(coarse)!r}
-        """))
+        """)
+    )
     return tmp_path / "sw.toml"
 
 
 def _sequential():
     from mc.cli.sweep_command import _stop_for
+
     return _stop_for("none")
 
 
@@ -337,8 +361,14 @@ def test_adaptive_sweep_finds_a_known_boundary_with_fewer_runs_than_the_full_gri
     with the same sequential test, and far fewer than the fine grid at a fixed n."""
     runner = FakeRunner(fail_above_line=("T_min_N", "p_kgps2", 0.8))
     (tmp_path / "a").mkdir()
-    m = run_sweep(_write_adaptive(tmp_path / "a", refine=2), tmp_path / "a" / "out", runner=runner,
-                  nominal=_fake_nominal, progress="none", stop_for=_sequential())
+    m = run_sweep(
+        _write_adaptive(tmp_path / "a", refine=2),
+        tmp_path / "a" / "out",
+        runner=runner,
+        nominal=_fake_nominal,
+        progress="none",
+        stop_for=_sequential(),
+    )
     assert m["status"] == "complete"
     pts = {(round(p["values"]["T_min_N"], 9), round(p["values"]["p_kgps2"], 9)): p for p in m["points"]}
     for (x, y), p in pts.items():
@@ -362,21 +392,35 @@ def test_adaptive_sweep_finds_a_known_boundary_with_fewer_runs_than_the_full_gri
     (full_file / "req.toml").write_text(REQ)
     text = _write_adaptive(full_file, refine=0).read_text().replace("[0.0, 0.5, 1.0]", repr(fine))
     (full_file / "sw.toml").write_text(text)
-    mf = run_sweep(full_file / "sw.toml", full_file / "out", runner=runner, nominal=_fake_nominal,
-                   progress="none", stop_for=_sequential())
+    mf = run_sweep(
+        full_file / "sw.toml",
+        full_file / "out",
+        runner=runner,
+        nominal=_fake_nominal,
+        progress="none",
+        stop_for=_sequential(),
+    )
     full_runs = sum(p["sequential"]["n"] for p in mf["points"])
     assert len(m["points"]) < len(mf["points"]) == 81
     assert adaptive_runs < full_runs < 81 * 40
-    print(f"adaptive: {len(m['points'])} points, {adaptive_runs} runs; full 9x9 grid: {full_runs} runs "
-          f"sequential, {81 * 40} at fixed n = 40")
+    print(
+        f"adaptive: {len(m['points'])} points, {adaptive_runs} runs; full 9x9 grid: {full_runs} runs "
+        f"sequential, {81 * 40} at fixed n = 40"
+    )
     # the report draws the design map and uses the sequential verdicts
     an = analyse_sweep(tmp_path / "a" / "out")
     assert set(an.points["verdict_rule"]) == {"sequential"}
     rep = make_sweep_report(tmp_path / "a" / "out", tmp_path / "a" / "report")
     assert (rep.parent / "design_map.png").is_file()
     # resuming the same sweep runs nothing new and finds the same points
-    m2 = run_sweep(tmp_path / "a" / "sw.toml", tmp_path / "a" / "out", runner=runner, nominal=_fake_nominal,
-                   progress="none", stop_for=_sequential())
+    m2 = run_sweep(
+        tmp_path / "a" / "sw.toml",
+        tmp_path / "a" / "out",
+        runner=runner,
+        nominal=_fake_nominal,
+        progress="none",
+        stop_for=_sequential(),
+    )
     assert [p["values"] for p in m2["points"]] == [p["values"] for p in m["points"]]
 
 
@@ -384,19 +428,23 @@ def test_until_decided_and_refine_are_validated(tmp_path):
     tmp_path.joinpath("spec.toml").write_text(SPEC)
     tmp_path.joinpath("req.toml").write_text(REQ)
     good = _write_adaptive(tmp_path, refine=1).read_text()
-    for bad, msg in [(good.replace("refine = 1", "refine = 9"), "design.refine"),
-                     (good.replace("until_decided = true", "until_decided = false"), "needs until_decided"),
-                     (good.replace("chunk_size = 5", 'chunk_size = 5\ndispersion_design = "lhs"'), "i.i.d."),
-                     (good.replace("values = [0.0, 0.5, 1.0]", "values = [0.5, 0.0, 1.0]", 1), "increasing")]:
+    for bad, msg in [
+        (good.replace("refine = 1", "refine = 9"), "design.refine"),
+        (good.replace("until_decided = true", "until_decided = false"), "needs until_decided"),
+        (good.replace("chunk_size = 5", 'chunk_size = 5\ndispersion_design = "lhs"'), "i.i.d."),
+        (good.replace("values = [0.0, 0.5, 1.0]", "values = [0.5, 0.0, 1.0]", 1), "increasing"),
+    ]:
         with pytest.raises(SweepError, match=msg):
             parse_sweep(bad, str(tmp_path / "sw.toml"))
     # mc sweep --until-decided on a file without it: the same validation
     from mc.campaign.sweep_run import sequential_sweep
+
     plain = good.replace("until_decided = true", "").replace("refine = 1", "refine = 0")
     sw = parse_sweep(plain, str(tmp_path / "sw.toml"))
     assert not sw.until_decided and sequential_sweep(sw).until_decided
     assert sequential_sweep(sw).identity() != sw.identity()
-    lhs = parse_sweep(plain.replace("chunk_size = 5", 'chunk_size = 5\ndispersion_design = "lhs"'),
-                      str(tmp_path / "sw.toml"))
+    lhs = parse_sweep(
+        plain.replace("chunk_size = 5", 'chunk_size = 5\ndispersion_design = "lhs"'), str(tmp_path / "sw.toml")
+    )
     with pytest.raises(SweepError, match="i.i.d."):
         sequential_sweep(lhs)

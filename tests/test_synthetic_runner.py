@@ -1,5 +1,6 @@
 """SyntheticRunner (the analysis tests' stand-in simulator): every contract column, planted violations,
 the same outputs for a run whichever chunk flies it."""
+
 from __future__ import annotations
 
 import math
@@ -15,8 +16,9 @@ from mc.outputs import HISTORY, SUMMARY
 
 
 def _summary(path):
-    return pd.concat([pq.read_table(f).to_pandas() for f in sorted((path / "summary").glob("*.parquet"))],
-                     ignore_index=True)
+    return pd.concat(
+        [pq.read_table(f).to_pandas() for f in sorted((path / "summary").glob("*.parquet"))], ignore_index=True
+    )
 
 
 def test_contract_columns_and_chunking(tmp_path):
@@ -30,7 +32,7 @@ def test_contract_columns_and_chunking(tmp_path):
     assert (sa.drop([4])["status"] == 0).all()
     h = pq.read_table(sorted((a["path"] / "histories").glob("*.parquet"))[0]).to_pandas()
     assert {o.name for o in HISTORY} <= set(h.columns)
-    assert (h["run_id"] == 4).sum() < (h["run_id"] == 3).sum() == 9   # a failed run's history stops early
+    assert (h["run_id"] == 4).sum() < (h["run_id"] == 3).sum() == 9  # a failed run's history stops early
 
 
 def test_unknown_violation_refused():

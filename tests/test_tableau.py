@@ -3,6 +3,7 @@
 Order conditions: the rooted-tree conditions sum_i b_i Phi_i(tree) = 1/gamma(tree)
 (Hairer, Norsett, Wanner, Solving ODEs I, Sec. II.2, Table 2.2 / Theorem 2.13).
 """
+
 import numpy as np
 import pytest
 
@@ -93,16 +94,18 @@ def test_dense_output_order_four(theta):
 
 def test_agrees_with_scipy_rk45():
     from scipy.integrate._ivp.rk import RK45
+
     np.testing.assert_allclose(P, RK45.P, rtol=1e-15, atol=0)
     np.testing.assert_allclose(C[:6], RK45.C, rtol=1e-15)
     np.testing.assert_allclose(A[:6, :5], RK45.A, rtol=1e-15)
     np.testing.assert_allclose(B[:6], RK45.B, rtol=1e-15)
-    np.testing.assert_allclose(E, -RK45.E, rtol=1e-15, atol=1e-18)   # sign convention
+    np.testing.assert_allclose(E, -RK45.E, rtol=1e-15, atol=1e-18)  # sign convention
     assert tb.ORDER == RK45.order and tb.ERROR_ORDER == RK45.error_estimator_order
 
 
 def test_step_control_constants():
     from scipy.integrate._ivp import rk
+
     assert (tb.SAFETY, tb.MIN_FACTOR, tb.MAX_FACTOR) == (rk.SAFETY, rk.MIN_FACTOR, rk.MAX_FACTOR)
     assert tb.ERROR_EXPONENT == pytest.approx(-0.2)
 
@@ -113,6 +116,6 @@ def test_dense_output_is_c1_hermite_at_both_ends():
     quadratically at both ends, which the integrator's error bound of a dense state at a switch uses
     (mc.core.dopri5._dense_switch_weight)."""
     k = np.arange(1, P.shape[1] + 1)
-    np.testing.assert_allclose(P.sum(axis=1), B, atol=1e-15)            # b_i(1) = b_i
-    np.testing.assert_allclose(P[:, 0], np.eye(7)[0], atol=1e-15)       # b_i'(0): f at x = 0
-    np.testing.assert_allclose((P * k).sum(axis=1), np.eye(7)[6], atol=1e-14)   # b_i'(1): k_7
+    np.testing.assert_allclose(P.sum(axis=1), B, atol=1e-15)  # b_i(1) = b_i
+    np.testing.assert_allclose(P[:, 0], np.eye(7)[0], atol=1e-15)  # b_i'(0): f at x = 0
+    np.testing.assert_allclose((P * k).sum(axis=1), np.eye(7)[6], atol=1e-14)  # b_i'(1): k_7

@@ -7,6 +7,7 @@ when k = 0, the number of runs needed to claim the allowed rate.  The verdict ha
 failure rate, FAIL when the lower bound is above it, INCONCLUSIVE otherwise (with the number
 of further clean runs that would make it a PASS).  Exit code 0 only for PASS.
 """
+
 from __future__ import annotations
 
 import json
@@ -20,12 +21,36 @@ from mc.errors import EXIT_NOT_PASS, EXIT_OK, InputError
 
 from .dataset_reader import Campaign, load_campaign
 from .requirements import MARGIN_NORMALISATION, Criterion, Requirements, load_requirements
-from .stats import (FAIL, INCONCLUSIVE, PASS, clean_runs_to_pass, cp_lower, cp_upper, failures_to_fail,
-                    runs_needed, runs_needed_tolerance, tolerance_bound, verdict)
+from .stats import (
+    FAIL,
+    INCONCLUSIVE,
+    PASS,
+    clean_runs_to_pass,
+    cp_lower,
+    cp_upper,
+    failures_to_fail,
+    runs_needed,
+    runs_needed_tolerance,
+    tolerance_bound,
+    verdict,
+)
 
-__all__ = ["CriterionResult", "ToleranceResult", "CheckResult", "MarginRow", "Exposure", "check", "evaluate",
-           "format_table", "margin_frame", "margin_rows", "exposures", "WHOLE_RUN_OF", "PARAMETER_LIMITS",
-           "MARGIN_PERCENTILES"]
+__all__ = [
+    "CriterionResult",
+    "ToleranceResult",
+    "CheckResult",
+    "MarginRow",
+    "Exposure",
+    "check",
+    "evaluate",
+    "format_table",
+    "margin_frame",
+    "margin_rows",
+    "exposures",
+    "WHOLE_RUN_OF",
+    "PARAMETER_LIMITS",
+    "MARGIN_PERCENTILES",
+]
 
 MARGIN_PERCENTILES = (0.1, 99.9)
 """Percentiles (%) of each criterion's value shown beside its worst value."""
@@ -34,19 +59,20 @@ MARGIN_PERCENTILES = (0.1, 99.9)
 @dataclass(frozen=True)
 class MarginRow:
     """One criterion's margins over the completed runs (see requirements.MARGIN_NORMALISATION)."""
+
     name: str
     label: str
     unit: str
-    limit: str                  # the allowed region in words
-    graded: bool                # False for ==/!= criteria (margin +-1)
-    worst_margin: float         # smallest margin over the runs with a value (nan when none)
+    limit: str  # the allowed region in words
+    graded: bool  # False for ==/!= criteria (margin +-1)
+    worst_margin: float  # smallest margin over the runs with a value (nan when none)
     worst_run: int | None
-    worst_value: float          # the value that gives it
-    p_lo: float                 # MARGIN_PERCENTILES of the governing value
+    worst_value: float  # the value that gives it
+    p_lo: float  # MARGIN_PERCENTILES of the governing value
     p_hi: float
-    n_value: int                # runs with a margin
-    n_no_value: int             # runs without (status != 0 or NaN): they fail the criterion
-    k: int                      # runs failing the criterion
+    n_value: int  # runs with a margin
+    n_no_value: int  # runs without (status != 0 or NaN): they fail the criterion
+    k: int  # runs failing the criterion
 
     @property
     def margin_pct(self) -> float:
@@ -57,13 +83,14 @@ class MarginRow:
 class Exposure:
     """A limit the runs exceed that is not a pass/fail criterion (a mechanism rating in [parameters], or a
     criterion's limit in a phase the criterion does not cover)."""
+
     name: str
-    text: str                   # one line: what, the limit, where
-    count: int                  # runs exceeding it
-    n: int                      # runs looked at (completed)
+    text: str  # one line: what, the limit, where
+    count: int  # runs exceeding it
+    n: int  # runs looked at (completed)
     run_ids: tuple[int, ...] = ()
-    kind: str = "phase"         # "phase" | "rating"
-    worst: float = math.nan     # worst value among the runs
+    kind: str = "phase"  # "phase" | "rating"
+    worst: float = math.nan  # worst value among the runs
     unit: str = ""
 
     def to_dict(self) -> dict:
@@ -82,14 +109,16 @@ left uncovered).  Any criterion on such a column gets its limit applied to the w
 exposure: runs that exceed the limit where no requirement applies are counted, not failed."""
 
 PARAMETER_LIMITS = {
-    "reel_force_limit_N": ("peak reel force max(push, brake)",
-                           tuple(f"reel_{w}_max_{k}_N" for w in ("push", "brake") for k in (1, 2, 3)), "N"),
+    "reel_force_limit_N": (
+        "peak reel force max(push, brake)",
+        tuple(f"reel_{w}_max_{k}_N" for w in ("push", "brake") for k in (1, 2, 3)),
+        "N",
+    ),
     "reel_power_limit_W": ("peak reel power", tuple(f"reel_power_max_{k}_W" for k in (1, 2, 3)), "W"),
 }
 """Mechanism ratings a requirements file may give in [parameters] (name -> (what, columns, unit)): an
 exposure, not a pass/fail criterion, unless a [[check]] bounds those columns (then it is a criterion and
 is not repeated here)."""
-
 
 
 @dataclass(frozen=True)
@@ -103,7 +132,7 @@ class CriterionResult:
     upper: float
     runs_needed: int | None  # only when k == 0
     failed_run_ids: tuple[int, ...] = ()
-    lower: float = 0.0        # one-sided Clopper-Pearson lower bound
+    lower: float = 0.0  # one-sided Clopper-Pearson lower bound
     verdict: str = INCONCLUSIVE
 
     @property
@@ -128,15 +157,21 @@ class ToleranceResult:
         word = "above" if self.side == "lower" else "below"
         u = f" {self.unit}" if self.unit and self.unit != "-" else ""
         if self.bound is None:
-            return (f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
-                    f"undetermined, needs >= {self.runs_needed} runs, have {self.n}")
+            return (
+                f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
+                f"undetermined, needs >= {self.runs_needed} runs, have {self.n}"
+            )
         which = "smallest" if self.side == "lower" else "largest"
         if not math.isfinite(self.bound):
-            return (f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
-                    f"no finite bound (order statistic r={self.order} of n={self.n} is a failed run, counted "
-                    f"as the worst value)")
-        return (f"{self.coverage:.0%} of deployments end with {self.column} {word} {self.bound:.6g}{u} "
-                f"at {self.confidence:.0%} confidence (order statistic r={self.order} {which} of n={self.n})")
+            return (
+                f"{self.side} {self.coverage:.0%}/{self.confidence:.0%} tolerance bound on {self.column}: "
+                f"no finite bound (order statistic r={self.order} of n={self.n} is a failed run, counted "
+                f"as the worst value)"
+            )
+        return (
+            f"{self.coverage:.0%} of deployments end with {self.column} {word} {self.bound:.6g}{u} "
+            f"at {self.confidence:.0%} confidence (order statistic r={self.order} {which} of n={self.n})"
+        )
 
 
 @dataclass
@@ -150,12 +185,12 @@ class CheckResult:
     overall: CriterionResult
     tolerances: list[ToleranceResult] = field(default_factory=list)
     manifest: dict = field(default_factory=dict)
-    incomplete: str = ""            # one line when the campaign holds fewer runs than planned
+    incomplete: str = ""  # one line when the campaign holds fewer runs than planned
     allow_incomplete: bool = False  # judge the runs done as if they were the campaign (asked explicitly)
     sequential: dict = field(default_factory=dict)  # OUT/sequential.json of mc run --until-decided, if any
-    margins: object = None          # pandas DataFrame: run_id + one signed normalised margin column per criterion
-    margin_table: list = field(default_factory=list)    # [MarginRow] per criterion
-    exposures: list = field(default_factory=list)       # [Exposure]: exceeded limits that are not criteria
+    margins: object = None  # pandas DataFrame: run_id + one signed normalised margin column per criterion
+    margin_table: list = field(default_factory=list)  # [MarginRow] per criterion
+    exposures: list = field(default_factory=list)  # [Exposure]: exceeded limits that are not criteria
     design: str = ""
     seed: object = None
 
@@ -209,8 +244,10 @@ class CheckResult:
         seq = self.sequential
         if not seq.get("verdict"):
             return ""
-        same = (abs(float(seq.get("allowed", -1)) - self.max_failure_rate) < 1e-12
-                and abs(float(seq.get("confidence", -1)) - self.confidence) < 1e-12)
+        same = (
+            abs(float(seq.get("allowed", -1)) - self.max_failure_rate) < 1e-12
+            and abs(float(seq.get("confidence", -1)) - self.confidence) < 1e-12
+        )
         return str(seq["verdict"]) if same else INCONCLUSIVE
 
     @property
@@ -236,38 +273,57 @@ class CheckResult:
         """One line: the verdict, the bounds against the allowed rate and what would decide it."""
         cl = f"{self.confidence:.0%}"
         o = self.overall
-        head = (f"verdict: {self.verdict}: overall failure rate {o.k}/{o.n}, {cl} bounds "
-                f"[{_pct(o.lower)}, {_pct(o.upper)}] vs allowed {_pct(self.max_failure_rate)}")
+        head = (
+            f"verdict: {self.verdict}: overall failure rate {o.k}/{o.n}, {cl} bounds "
+            f"[{_pct(o.lower)}, {_pct(o.upper)}] vs allowed {_pct(self.max_failure_rate)}"
+        )
         if self.incomplete:
-            head += (" (judged on the runs done: --allow-incomplete)" if self.allow_incomplete else
-                     " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)")
+            head += (
+                " (judged on the runs done: --allow-incomplete)"
+                if self.allow_incomplete
+                else " (campaign incomplete: never a PASS; finish it, or pass --allow-incomplete)"
+            )
         if self.verdict == PASS:
             return head + " (upper bound < allowed)"
         if self.verdict == FAIL:
             return head + " (lower bound > allowed)"
         if self.statistical_verdict == PASS:
             return head + " (upper bound < allowed on the runs done)"
-        return (head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "
-                f"{self.failures_to_fail} further failures would FAIL")
+        return (
+            head + f": neither bound decides; {self.runs_to_pass} further clean runs would PASS, "
+            f"{self.failures_to_fail} further failures would FAIL"
+        )
 
     def to_dict(self) -> dict:
         def crit(c: CriterionResult):
             d = asdict(c)
             d["failed_run_ids"] = list(c.failed_run_ids[:100])
             return d
-        return dict(campaign=self.campaign, requirements=self.requirements, n=self.n,
-                    max_failure_rate=self.max_failure_rate, confidence=self.confidence,
-                    verdict=self.verdict, passed=self.passed, exit_code=self.exit_code,
-                    incomplete=self.incomplete, allow_incomplete=self.allow_incomplete,
-                    runs_to_pass=self.runs_to_pass, failures_to_fail=self.failures_to_fail,
-                    overall=crit(self.overall), criteria=[crit(c) for c in self.criteria],
-                    tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances],
-                    margin_normalisation=MARGIN_NORMALISATION,
-                    binding=(dict(asdict(self.binding), margin_pct=self.binding.margin_pct)
-                             if self.binding is not None else None),
-                    margin_summary=[dict(asdict(r), margin_pct=r.margin_pct) for r in self.margin_table],
-                    margins=_margins_dict(self.margins),
-                    exposures=[e.to_dict() for e in self.exposures])
+
+        return dict(
+            campaign=self.campaign,
+            requirements=self.requirements,
+            n=self.n,
+            max_failure_rate=self.max_failure_rate,
+            confidence=self.confidence,
+            verdict=self.verdict,
+            passed=self.passed,
+            exit_code=self.exit_code,
+            incomplete=self.incomplete,
+            allow_incomplete=self.allow_incomplete,
+            runs_to_pass=self.runs_to_pass,
+            failures_to_fail=self.failures_to_fail,
+            overall=crit(self.overall),
+            criteria=[crit(c) for c in self.criteria],
+            tolerances=[dict(asdict(t), text=t.text) for t in self.tolerances],
+            margin_normalisation=MARGIN_NORMALISATION,
+            binding=(
+                dict(asdict(self.binding), margin_pct=self.binding.margin_pct) if self.binding is not None else None
+            ),
+            margin_summary=[dict(asdict(r), margin_pct=r.margin_pct) for r in self.margin_table],
+            margins=_margins_dict(self.margins),
+            exposures=[e.to_dict() for e in self.exposures],
+        )
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, default=_json_default)
@@ -299,15 +355,28 @@ def _result(name, label, reason, fail_mask, run_ids, confidence, max_rate) -> Cr
     n = int(fail_mask.size)
     k = int(fail_mask.sum())
     return CriterionResult(
-        name=name, label=label, reason=reason, k=k, n=n, rate=(k / n if n else math.nan),
+        name=name,
+        label=label,
+        reason=reason,
+        k=k,
+        n=n,
+        rate=(k / n if n else math.nan),
         upper=cp_upper(k, n, confidence),
         runs_needed=runs_needed(max_rate, confidence) if k == 0 else None,
         failed_run_ids=tuple(int(r) for r in run_ids[fail_mask]),
-        lower=cp_lower(k, n, confidence), verdict=verdict(k, n, max_rate, confidence))
+        lower=cp_lower(k, n, confidence),
+        verdict=verdict(k, n, max_rate, confidence),
+    )
 
 
-def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0.01,
-             confidence: float = 0.95, *, allow_incomplete: bool = False) -> CheckResult:
+def evaluate(
+    campaign: Campaign,
+    reqs: Requirements,
+    max_failure_rate: float = 0.01,
+    confidence: float = 0.95,
+    *,
+    allow_incomplete: bool = False,
+) -> CheckResult:
     if not 0 < max_failure_rate < 1:
         raise InputError(f"--max-failure-rate: must be in (0, 1), got {max_failure_rate}")
     if not 0 < confidence < 1:
@@ -320,8 +389,15 @@ def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0
         fail = ~c.passes(df)
         any_fail |= fail
         results.append(_result(c.name, c.label, c.reason, fail, run_ids, confidence, max_failure_rate))
-    overall = _result("overall", "all criteria", "a run passes only if it meets every criterion",
-                      any_fail, run_ids, confidence, max_failure_rate)
+    overall = _result(
+        "overall",
+        "all criteria",
+        "a run passes only if it meets every criterion",
+        any_fail,
+        run_ids,
+        confidence,
+        max_failure_rate,
+    )
     tols = []
     for t in reqs.tolerances:
         if t.column not in df:
@@ -329,24 +405,46 @@ def evaluate(campaign: Campaign, reqs: Requirements, max_failure_rate: float = 0
         vals = np.asarray(df[t.column], dtype=float).copy()
         vals[~campaign.ok] = np.nan  # failed runs count as worst
         b, r, n = tolerance_bound(vals, t.coverage, t.confidence, t.side)
-        tols.append(ToleranceResult(column=t.column, side=t.side, coverage=t.coverage,
-                                    confidence=t.confidence, n=n, bound=b, order=r,
-                                    runs_needed=runs_needed_tolerance(t.coverage, t.confidence),
-                                    unit=_unit_of(t.column)))
+        tols.append(
+            ToleranceResult(
+                column=t.column,
+                side=t.side,
+                coverage=t.coverage,
+                confidence=t.confidence,
+                n=n,
+                bound=b,
+                order=r,
+                runs_needed=runs_needed_tolerance(t.coverage, t.confidence),
+                unit=_unit_of(t.column),
+            )
+        )
     mdf = margin_frame(df, reqs)
     mtab = margin_rows(mdf, df, reqs, results)
-    return CheckResult(campaign=str(campaign.path), requirements=reqs.path, n=len(df),
-                       max_failure_rate=max_failure_rate, confidence=confidence, criteria=results,
-                       overall=overall, tolerances=tols, manifest=campaign.manifest,
-                       incomplete=campaign.incomplete, allow_incomplete=allow_incomplete,
-                       sequential=campaign.sequential, margins=mdf, margin_table=mtab,
-                       exposures=exposures(campaign, reqs), design=str(campaign.manifest.get("design", "")),
-                       seed=campaign.manifest.get("seed"))
+    return CheckResult(
+        campaign=str(campaign.path),
+        requirements=reqs.path,
+        n=len(df),
+        max_failure_rate=max_failure_rate,
+        confidence=confidence,
+        criteria=results,
+        overall=overall,
+        tolerances=tols,
+        manifest=campaign.manifest,
+        incomplete=campaign.incomplete,
+        allow_incomplete=allow_incomplete,
+        sequential=campaign.sequential,
+        margins=mdf,
+        margin_table=mtab,
+        exposures=exposures(campaign, reqs),
+        design=str(campaign.manifest.get("design", "")),
+        seed=campaign.manifest.get("seed"),
+    )
 
 
 def margin_frame(df, reqs: Requirements):
     """DataFrame: run_id and each criterion's signed normalised margin per run (NaN: no margin)."""
     import pandas as pd
+
     cols = {"run_id": df["run_id"].to_numpy()}
     for c in reqs.criteria:
         cols[c.name] = c.margin(df)
@@ -362,28 +460,46 @@ def margin_rows(mdf, df, reqs: Requirements, results: list[CriterionResult]) -> 
         if have.any():
             i = int(np.argmin(np.where(have, m, np.inf)))
             xv = x[have & np.isfinite(x)]
-            p_lo, p_hi = (np.percentile(xv, MARGIN_PERCENTILES) if xv.size else (math.nan, math.nan))
+            p_lo, p_hi = np.percentile(xv, MARGIN_PERCENTILES) if xv.size else (math.nan, math.nan)
             worst = (float(m[i]), int(run_ids[i]), float(x[i]))
         else:
             p_lo = p_hi = math.nan
             worst = (math.nan, None, math.nan)
-        if not c.graded and r.failed_run_ids:   # a flag: its worst run is the first that fails it, or for a
-            i = int(np.searchsorted(run_ids, r.failed_run_ids[0]))    # limit without scale (<= 0) the furthest
-            if c.op in ("<=", "<", ">=", ">") and x.size == run_ids.size:   # beyond it (427 N of push, not 0.001)
+        if not c.graded and r.failed_run_ids:  # a flag: its worst run is the first that fails it, or for a
+            i = int(np.searchsorted(run_ids, r.failed_run_ids[0]))  # limit without scale (<= 0) the furthest
+            if c.op in ("<=", "<", ">=", ">") and x.size == run_ids.size:  # beyond it (427 N of push, not 0.001)
                 bad = np.isin(run_ids, r.failed_run_ids) & np.isfinite(x)
                 if bad.any():
                     xs = np.where(bad, x, -np.inf if c.op in ("<=", "<") else np.inf)
                     i = int(np.argmax(xs) if c.op in ("<=", "<") else np.argmin(xs))
-            worst = (-1.0, int(run_ids[i]) if i < run_ids.size else int(r.failed_run_ids[0]),
-                     float(x[i]) if i < x.size else math.nan)
-        rows.append(MarginRow(name=c.name, label=c.label, unit=_unit(c), limit=c.limit_text(), graded=c.graded,
-                              worst_margin=worst[0], worst_run=worst[1], worst_value=worst[2], p_lo=float(p_lo),
-                              p_hi=float(p_hi), n_value=int(have.sum()), n_no_value=int((~have).sum()), k=r.k))
+            worst = (
+                -1.0,
+                int(run_ids[i]) if i < run_ids.size else int(r.failed_run_ids[0]),
+                float(x[i]) if i < x.size else math.nan,
+            )
+        rows.append(
+            MarginRow(
+                name=c.name,
+                label=c.label,
+                unit=_unit(c),
+                limit=c.limit_text(),
+                graded=c.graded,
+                worst_margin=worst[0],
+                worst_run=worst[1],
+                worst_value=worst[2],
+                p_lo=float(p_lo),
+                p_hi=float(p_hi),
+                n_value=int(have.sum()),
+                n_no_value=int((~have).sum()),
+                k=r.k,
+            )
+        )
     return rows
 
 
 def _unit_of(column: str) -> str:
     from mc.outputs import unit_of
+
     return unit_of(column, "")
 
 
@@ -391,6 +507,7 @@ def _unit(c: Criterion) -> str:
     if c.unit:
         return c.unit
     from mc.outputs import unit_of
+
     u = unit_of(c.columns[0], "")
     return "" if c.reduce == "spread" else ("" if u == "-" else u)
 
@@ -414,29 +531,49 @@ def exposures(campaign: Campaign, reqs: Requirements) -> list[Exposure]:
             whole, phase = WHOLE_RUN_OF[col]
             if whole not in sub or whole in covered:
                 continue
-            proxy = Criterion(name=c.name, columns=(whole,), op=c.op, value=c.value, reason=c.reason, tol=c.tol,
-                              unit=c.unit)
+            proxy = Criterion(
+                name=c.name, columns=(whole,), op=c.op, value=c.value, reason=c.reason, tol=c.tol, unit=c.unit
+            )
             x = proxy.values(sub)[:, 0]
             bad = ~proxy.passes(sub) & np.isfinite(x)
             after = ~c.passes(sub)
             if bad.any():
                 worst = float(np.nanmax(x[bad]) if c.op in ("<=", "<", "==") else np.nanmin(x[bad]))
-                out.append(Exposure(
-                    name=f"{c.name}:{whole}", kind="phase", count=int(bad.sum()), n=int(ok.sum()),
-                    run_ids=tuple(int(i) for i in ids[bad]), worst=worst, unit=_unit(c),
-                    text=(f"{whole} {_BREACH.get(c.op, 'outside')} {_num(c.value)}{(' ' + c.unit) if c.unit else ''} {phase}, "
-                          f"where no requirement applies ({c.name} bounds {col} after t_settle only; "
-                          f"{int((bad & ~after).sum())} of these runs pass {c.name})")))
+                out.append(
+                    Exposure(
+                        name=f"{c.name}:{whole}",
+                        kind="phase",
+                        count=int(bad.sum()),
+                        n=int(ok.sum()),
+                        run_ids=tuple(int(i) for i in ids[bad]),
+                        worst=worst,
+                        unit=_unit(c),
+                        text=(
+                            f"{whole} {_BREACH.get(c.op, 'outside')} {_num(c.value)}{(' ' + c.unit) if c.unit else ''} {phase}, "
+                            f"where no requirement applies ({c.name} bounds {col} after t_settle only; "
+                            f"{int((bad & ~after).sum())} of these runs pass {c.name})"
+                        ),
+                    )
+                )
     par = getattr(reqs, "parameters", {}) or {}
     for key, (what, cols, unit) in PARAMETER_LIMITS.items():
         if key not in par or not all(col in sub for col in cols) or covered.intersection(cols):
             continue
         x = sub[list(cols)].to_numpy(float).max(axis=1)
         bad = x > float(par[key])
-        out.append(Exposure(name=key, kind="rating", count=int(bad.sum()), n=int(ok.sum()),
-                            run_ids=tuple(int(i) for i in ids[bad]), worst=float(np.nanmax(x)) if x.size else math.nan,
-                            unit=unit, text=f"{what} above the rating {key} = {par[key]:g} {unit} "
-                                            f"(a [parameters] rating, not a pass/fail criterion)"))
+        out.append(
+            Exposure(
+                name=key,
+                kind="rating",
+                count=int(bad.sum()),
+                n=int(ok.sum()),
+                run_ids=tuple(int(i) for i in ids[bad]),
+                worst=float(np.nanmax(x)) if x.size else math.nan,
+                unit=unit,
+                text=f"{what} above the rating {key} = {par[key]:g} {unit} "
+                f"(a [parameters] rating, not a pass/fail criterion)",
+            )
+        )
     return out
 
 
@@ -447,8 +584,16 @@ def _num(v) -> str:
     return str(v).lower() if isinstance(v, bool) else f"{v:g}"
 
 
-def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, confidence: float = 0.95,
-          *, print_table: bool = True, file=None, allow_incomplete: bool = False) -> CheckResult:
+def check(
+    campaign_dir,
+    requirements_path=None,
+    max_failure_rate: float = 0.01,
+    confidence: float = 0.95,
+    *,
+    print_table: bool = True,
+    file=None,
+    allow_incomplete: bool = False,
+) -> CheckResult:
     """Evaluate a campaign directory against a requirements TOML and print the verdict table.
 
     Parameters
@@ -486,9 +631,12 @@ def check(campaign_dir, requirements_path=None, max_failure_rate: float = 0.01, 
         print(format_table(res), file=file or sys.stdout)
         seq = camp.sequential
         if seq.get("verdict"):
-            print(f"sequential: mc run --until-decided stopped at {seq.get('n')} runs ({seq.get('k')} failing) with "
-                  f"the anytime-valid verdict {seq.get('verdict')} (allowed {seq.get('allowed')}, confidence "
-                  f"{seq.get('confidence')}; {camp.path / 'sequential.json'})", file=file or sys.stdout)
+            print(
+                f"sequential: mc run --until-decided stopped at {seq.get('n')} runs ({seq.get('k')} failing) with "
+                f"the anytime-valid verdict {seq.get('verdict')} (allowed {seq.get('allowed')}, confidence "
+                f"{seq.get('confidence')}; {camp.path / 'sequential.json'})",
+                file=file or sys.stdout,
+            )
     return res
 
 
@@ -500,18 +648,39 @@ def _pct(x: float) -> str:
 
 def format_table(res: CheckResult) -> str:
     cl = f"{res.confidence:.0%}"
-    head = ("criterion", "k", "n", "rate", f"lower {cl}", f"upper {cl}", "verdict",
-            f"runs for {_pct(res.max_failure_rate)} @ k=0")
+    head = (
+        "criterion",
+        "k",
+        "n",
+        "rate",
+        f"lower {cl}",
+        f"upper {cl}",
+        "verdict",
+        f"runs for {_pct(res.max_failure_rate)} @ k=0",
+    )
     rows = []
     for c in res.criteria + [res.overall]:
-        rows.append((c.name, str(c.k), str(c.n), _pct(c.rate), _pct(c.lower), _pct(c.upper), c.verdict,
-                     str(c.runs_needed) if c.runs_needed is not None else "-"))
+        rows.append(
+            (
+                c.name,
+                str(c.k),
+                str(c.n),
+                _pct(c.rate),
+                _pct(c.lower),
+                _pct(c.upper),
+                c.verdict,
+                str(c.runs_needed) if c.runs_needed is not None else "-",
+            )
+        )
     w = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
     line = lambda r: "  ".join(s.ljust(w[i]) if i == 0 else s.rjust(w[i]) for i, s in enumerate(r))
     out = [incomplete_banner(res)] if res.incomplete else []
-    out += [f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
-           f"seed={res.manifest.get('seed', '?')})  requirements {res.requirements}",
-           line(head), line(tuple("-" * x for x in w))]
+    out += [
+        f"campaign {res.campaign}  (n={res.n}, design={res.manifest.get('design', '?')}, "
+        f"seed={res.manifest.get('seed', '?')})  requirements {res.requirements}",
+        line(head),
+        line(tuple("-" * x for x in w)),
+    ]
     out += [line(r) for r in rows[:-1]]
     out.append(line(tuple("-" * x for x in w)))
     out.append(line(rows[-1]))
@@ -522,8 +691,10 @@ def format_table(res: CheckResult) -> str:
                 out.append(f"  {r.name}: no run with a value")
                 continue
             u = f" {r.unit}" if r.unit else ""
-            out.append(f"  {r.name}: worst {r.worst_value:.6g}{u} (run {r.worst_run}) vs {r.limit}{u}: "
-                       f"margin {r.margin_pct:+.1f} %" + ("" if r.graded else " (pass/fail only: no distance)"))
+            out.append(
+                f"  {r.name}: worst {r.worst_value:.6g}{u} (run {r.worst_run}) vs {r.limit}{u}: "
+                f"margin {r.margin_pct:+.1f} %" + ("" if r.graded else " (pass/fail only: no distance)")
+            )
         b = res.binding
         if b is not None:
             out.append(f"binding criterion: {b.name} (run {b.worst_run}, margin {b.margin_pct:+.1f} %)")
@@ -538,6 +709,9 @@ def format_table(res: CheckResult) -> str:
 
 def incomplete_banner(res: CheckResult) -> str:
     """The line that heads ``mc check`` and ``mc report`` for an incomplete campaign."""
-    how = ("verdict on the runs done, as asked (--allow-incomplete)" if res.allow_incomplete
-           else "no PASS until it is complete (resume it: the same mc run command with --resume)")
+    how = (
+        "verdict on the runs done, as asked (--allow-incomplete)"
+        if res.allow_incomplete
+        else "no PASS until it is complete (resume it: the same mc run command with --resume)"
+    )
     return f"{res.incomplete}: {how}"

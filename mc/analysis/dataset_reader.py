@@ -3,6 +3,7 @@
 Only the summary (one row per run, a few dozen columns) is loaded whole; histories are
 streamed by :mod:`mc.analysis.envelopes` through :func:`history_files`.
 """
+
 from __future__ import annotations
 
 import json
@@ -20,8 +21,15 @@ from mc.constants import MU_EARTH_M3PS2, R_EARTH_M
 from mc.errors import DatasetError, PathError
 from mc.outputs import HISTORY, SUMMARY
 
-__all__ = ["Campaign", "load_campaign", "KNOWN_OUTPUTS", "META_COLUMNS", "HISTORY_CHANNELS",
-           "omega_orb", "derived_columns"]
+__all__ = [
+    "Campaign",
+    "load_campaign",
+    "KNOWN_OUTPUTS",
+    "META_COLUMNS",
+    "HISTORY_CHANNELS",
+    "omega_orb",
+    "derived_columns",
+]
 
 META_COLUMNS = ("run_id", "seed", "status", "fail_reason")
 KNOWN_OUTPUTS = tuple(o.name for o in SUMMARY if o.group != "meta") + ("side_spread",)
@@ -77,7 +85,7 @@ class Campaign:
         short = planned is not None and done < planned
         unfinished = status not in ("", "complete")
         if status == "stopped" and self.sequential.get("verdict") in ("PASS", "FAIL"):
-            return ""   # stopped on purpose by `mc run --until-decided`: decided, not cut short
+            return ""  # stopped on purpose by `mc run --until-decided`: decided, not cut short
         if not (short or unfinished):
             return ""
         of = f"{done} of {planned} planned runs done" if planned is not None else f"{done} runs, planned unknown"
@@ -100,7 +108,7 @@ class Campaign:
     def ok(self) -> np.ndarray:
         """Boolean mask of completed runs (status == 0)."""
         st = self.summary["status"] if "status" in self.summary else pd.Series(0, index=self.summary.index)
-        return (pd.to_numeric(st, errors="coerce").fillna(-1).to_numpy() == 0)
+        return pd.to_numeric(st, errors="coerce").fillna(-1).to_numpy() == 0
 
     def altitude_m(self) -> float:
         """Altitude of the base case, m (from the manifest's resolved ``base_case``)."""
@@ -146,8 +154,19 @@ def _read_manifest(path: Path) -> dict:
     return data
 
 
-MANIFEST_KEYS = ("status", "n", "n_runs", "design", "seed", "chunk_size", "base_case", "spec", "software",
-                 "chunks", "columns")
+MANIFEST_KEYS = (
+    "status",
+    "n",
+    "n_runs",
+    "design",
+    "seed",
+    "chunk_size",
+    "base_case",
+    "spec",
+    "software",
+    "chunks",
+    "columns",
+)
 """Keys of ``manifest.json`` (written by :func:`mc.campaign.run_campaign`) that the analysis reads."""
 
 
@@ -199,5 +218,11 @@ def load_campaign(path: str | Path) -> Campaign:
     derived_columns(df)
     inputs = [c for c in manifest["columns"]["inputs"] if c in df.columns]
     outputs = [c for c in df.columns if c in KNOWN_OUTPUTS]
-    return Campaign(path=p, manifest=manifest, summary=df, input_columns=list(inputs),
-                    output_columns=outputs, history_files=_part_files(p, "histories"))
+    return Campaign(
+        path=p,
+        manifest=manifest,
+        summary=df,
+        input_columns=list(inputs),
+        output_columns=outputs,
+        history_files=_part_files(p, "histories"),
+    )

@@ -7,6 +7,7 @@ correlation per input, conditioned on all the others) needs many more runs than 
 only when n >= PRCC_RUNS_PER_INPUT x the number of varying inputs; Sobol indices only for a Saltelli
 design.  Only completed runs enter.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -34,11 +35,11 @@ def prcc_supported(n_runs: int, n_inputs: int) -> bool:
 class Drivers:
     n: int
     inputs: list[str]
-    tables: dict = field(default_factory=dict)      # output -> DataFrame(driver, kind, spearman, p)
-    regime: np.ndarray | None = None                # bool per completed run: stick-slip
+    tables: dict = field(default_factory=dict)  # output -> DataFrame(driver, kind, spearman, p)
+    regime: np.ndarray | None = None  # bool per completed run: stick-slip
     regime_table: dict = field(default_factory=dict)  # output -> {regime: (count, median, p5, p95)}
-    values: dict = field(default_factory=dict)      # output -> values of the completed runs
-    strongest: dict = field(default_factory=dict)   # output -> (driver, kind, rho)
+    values: dict = field(default_factory=dict)  # output -> values of the completed runs
+    strongest: dict = field(default_factory=dict)  # output -> (driver, kind, rho)
     prcc_ok: bool = False
     sobol_ok: bool = False
     rule: str = ""
@@ -52,9 +53,11 @@ def drivers(camp: Campaign, outputs=KEY_OUTPUTS, diagnostics=DIAGNOSTICS) -> Dri
     d = Drivers(n=n, inputs=inputs)
     d.prcc_ok = prcc_supported(n, len(inputs))
     d.sobol_ok = camp.design == "saltelli"
-    d.rule = (f"PRCC is shown when there are >= {PRCC_RUNS_PER_INPUT} completed runs per varying input "
-              f"(here {n} runs, {len(inputs)} inputs: {'shown' if d.prcc_ok else 'not shown'}); Sobol indices "
-              f"need a Saltelli design (here {camp.design}: {'shown' if d.sobol_ok else 'not shown'}).")
+    d.rule = (
+        f"PRCC is shown when there are >= {PRCC_RUNS_PER_INPUT} completed runs per varying input "
+        f"(here {n} runs, {len(inputs)} inputs: {'shown' if d.prcc_ok else 'not shown'}); Sobol indices "
+        f"need a Saltelli design (here {camp.design}: {'shown' if d.sobol_ok else 'not shown'})."
+    )
     diags = [c for c in diagnostics if c in df]
     for o in outputs:
         if o not in df:
@@ -98,12 +101,15 @@ def drivers_html(d: Drivers, figs_html: str, E) -> str:
         return "<p class=note>no completed runs</p>"
     if d.regime is not None:
         share = d.regime.mean()
-        parts.append(f"<p><b>Regime.</b> {E(STICKSLIP_RULE)}. Stick-slip in <b>{d.regime.sum()}</b> of {d.n} "
-                     f"completed runs ({share:.0%}).</p>")
+        parts.append(
+            f"<p><b>Regime.</b> {E(STICKSLIP_RULE)}. Stick-slip in <b>{d.regime.sum()}</b> of {d.n} "
+            f"completed runs ({share:.0%}).</p>"
+        )
     lead = []
     for o, (drv, kind, r) in d.strongest.items():
-        lead.append(f"<li><b>{E(label_of(o))}</b>: strongest driver <b>{E(drv)}</b> ({E(kind)}, "
-                    f"Spearman {r:+.2f})</li>")
+        lead.append(
+            f"<li><b>{E(label_of(o))}</b>: strongest driver <b>{E(drv)}</b> ({E(kind)}, Spearman {r:+.2f})</li>"
+        )
     if lead:
         parts.append("<ul>" + "".join(lead) + "</ul>")
     if d.regime_table:
@@ -111,17 +117,24 @@ def drivers_html(d: Drivers, figs_html: str, E) -> str:
         rows = []
         for o, row in d.regime_table.items():
             for name, (cnt, med, p5, p95) in row.items():
-                rows.append(f"<tr><td>{E(label_of(o))}</td><td>{E(name)}</td><td class=num>{cnt}</td>"
-                            f"<td class=num>{med:.5g}</td><td class=num>{p5:.5g}</td><td class=num>{p95:.5g}</td></tr>")
+                rows.append(
+                    f"<tr><td>{E(label_of(o))}</td><td>{E(name)}</td><td class=num>{cnt}</td>"
+                    f"<td class=num>{med:.5g}</td><td class=num>{p5:.5g}</td><td class=num>{p95:.5g}</td></tr>"
+                )
         parts.append(f"<table>{head}{''.join(rows)}</table>")
     parts.append(figs_html)
     for o, t in d.tables.items():
         if t.empty:
             continue
-        rows = "".join(f"<tr><td>{E(r['driver'])}</td><td>{E(r['kind'])}</td><td class=num>{r['spearman']:+.3f}</td>"
-                       f"<td class=num>{r['p']:.2g}</td></tr>" for _, r in t.head(6).iterrows())
-        parts.append(f"<details><summary>{E(label_of(o))}: top drivers</summary><table><tr><th>driver</th>"
-                     f"<th>kind</th><th>Spearman</th><th>p</th></tr>{rows}</table></details>")
+        rows = "".join(
+            f"<tr><td>{E(r['driver'])}</td><td>{E(r['kind'])}</td><td class=num>{r['spearman']:+.3f}</td>"
+            f"<td class=num>{r['p']:.2g}</td></tr>"
+            for _, r in t.head(6).iterrows()
+        )
+        parts.append(
+            f"<details><summary>{E(label_of(o))}: top drivers</summary><table><tr><th>driver</th>"
+            f"<th>kind</th><th>Spearman</th><th>p</th></tr>{rows}</table></details>"
+        )
     parts.append(f"<p class=note>{E(d.rule)}</p>")
     for n in d.notes:
         parts.append(f"<p class=note>{E(n)}</p>")

@@ -21,6 +21,7 @@ The result is identical to numpy on the full data (tests/test_report_envelopes.p
 Completed runs (status == 0) make the bands; failed runs and any requested runs (e.g. the
 worst ones) are kept aside as individual traces to be highlighted.
 """
+
 from __future__ import annotations
 
 import json
@@ -49,14 +50,14 @@ _ITEM = 8
 @dataclass
 class Envelope:
     channel: str
-    t: np.ndarray                       # (n_t,) common time grid, s
-    q: dict                              # quantile -> (n_t,) float
+    t: np.ndarray  # (n_t,) common time grid, s
+    q: dict  # quantile -> (n_t,) float
     min: np.ndarray
     max: np.ndarray
-    count: np.ndarray                    # completed runs with a value at each time point
-    traces: dict = field(default_factory=dict)    # run_id -> (n_t,) float32 (NaN where absent)
-    nominal: np.ndarray | None = None    # (n_t,) or None
-    unit: str = ""                       # from the parquet schema metadata 'units' (else the documented one)
+    count: np.ndarray  # completed runs with a value at each time point
+    traces: dict = field(default_factory=dict)  # run_id -> (n_t,) float32 (NaN where absent)
+    nominal: np.ndarray | None = None  # (n_t,) or None
+    unit: str = ""  # from the parquet schema metadata 'units' (else the documented one)
 
     @property
     def median(self) -> np.ndarray:
@@ -95,14 +96,16 @@ def _locate(grid: np.ndarray, t: np.ndarray) -> np.ndarray:
     return np.where(ok, j, -1)
 
 
-def plan_passes(n_rows: int, n_t: int, channels: list[str], memory_budget_mb: float) -> list[tuple[list[str], int, int]]:
+def plan_passes(
+    n_rows: int, n_t: int, channels: list[str], memory_budget_mb: float
+) -> list[tuple[list[str], int, int]]:
     """Passes [(channels, j0, j1)] whose (n_rows x (j1-j0) x len(channels)) matrices fit the budget (planned at
     8 bytes a value: the interval extremes are float64 so that envelopes of peaks are exact)."""
-    budget = max(memory_budget_mb, 1.0) * 2 ** 20
+    budget = max(memory_budget_mb, 1.0) * 2**20
     per_ch = max(n_rows, 1) * n_t * _ITEM
     if per_ch <= budget:
         g = max(1, int(budget // per_ch))
-        return [(channels[i:i + g], 0, n_t) for i in range(0, len(channels), g)]
+        return [(channels[i : i + g], 0, n_t) for i in range(0, len(channels), g)]
     nb = max(1, int(budget // (max(n_rows, 1) * _ITEM)))
     return [([c], j0, min(n_t, j0 + nb)) for c in channels for j0 in range(0, n_t, nb)]
 
@@ -125,7 +128,7 @@ def _quantiles(mat: np.ndarray, qs, block: int = 64):
     mx = np.full(n_t, np.nan)
     cnt = np.zeros(n_t, np.int64)
     for j0 in range(0, n_t, block):
-        srt = np.sort(mat[:, j0:j0 + block].T, axis=1)              # (time points, runs), NaN last
+        srt = np.sort(mat[:, j0 : j0 + block].T, axis=1)  # (time points, runs), NaN last
         if srt.shape[1] == 0:
             continue
         c = (~np.isnan(srt)).sum(axis=1)
@@ -147,9 +150,16 @@ def _quantiles(mat: np.ndarray, qs, block: int = 64):
     return out, mn, mx, cnt
 
 
-def compute_envelopes(campaign: Campaign, channels=None, *, memory_budget_mb: float = 512.0,
-                      highlight_ids=None, max_failed_traces: int = 20, nominal=None,
-                      quantiles=QUANTILES) -> dict[str, Envelope]:
+def compute_envelopes(
+    campaign: Campaign,
+    channels=None,
+    *,
+    memory_budget_mb: float = 512.0,
+    highlight_ids=None,
+    max_failed_traces: int = 20,
+    nominal=None,
+    quantiles=QUANTILES,
+) -> dict[str, Envelope]:
     """Exact per-time-point quantiles of each channel over completed runs, streamed.
 
     ``highlight_ids``: extra run ids whose traces are returned (e.g. the worst runs); failed
@@ -169,16 +179,27 @@ def compute_envelopes(campaign: Campaign, channels=None, *, memory_budget_mb: fl
     ok_mask = campaign.ok
     ok_ids = np.sort(df["run_id"].to_numpy()[ok_mask].astype(np.int64))
     failed_ids = df["run_id"].to_numpy()[~ok_mask].astype(np.int64)[:max_failed_traces]
-    hl = np.unique(np.concatenate([failed_ids, np.asarray([] if highlight_ids is None else list(highlight_ids), np.int64)]))
+    hl = np.unique(
+        np.concatenate([failed_ids, np.asarray([] if highlight_ids is None else list(highlight_ids), np.int64)])
+    )
     grid = time_grid(files)
     n_t, n_ok, n_hl = grid.size, ok_ids.size, hl.size
-    res = {c: dict(q=np.full((len(quantiles), n_t), np.nan), mn=np.full(n_t, np.nan),
-                   mx=np.full(n_t, np.nan), cnt=np.zeros(n_t, np.int64),
-                   tr=np.full((n_hl, n_t), np.nan)) for c in channels}
+    res = {
+        c: dict(
+            q=np.full((len(quantiles), n_t), np.nan),
+            mn=np.full(n_t, np.nan),
+            mx=np.full(n_t, np.nan),
+            cnt=np.zeros(n_t, np.int64),
+            tr=np.full((n_hl, n_t), np.nan),
+        )
+        for c in channels
+    }
     for chans, j0, j1 in plan_passes(n_ok, n_t, channels, memory_budget_mb):
         width = j1 - j0
-        mats = {c: np.full((n_ok, width), np.nan, np.float64 if schema.field(c).type == pa.float64() else np.float32)
-                for c in chans}
+        mats = {
+            c: np.full((n_ok, width), np.nan, np.float64 if schema.field(c).type == pa.float64() else np.float32)
+            for c in chans
+        }
         for f in files:
             for b in _iter(f, ["run_id", "t", *chans]):
                 rid = b.column(0).to_numpy(zero_copy_only=False).astype(np.int64, copy=False)
@@ -210,10 +231,17 @@ def compute_envelopes(campaign: Campaign, channels=None, *, memory_budget_mb: fl
     out = {}
     for c in channels:
         d = res[c]
-        out[c] = Envelope(channel=c, t=grid.astype(float), q={q: d["q"][i] for i, q in enumerate(quantiles)},
-                          min=d["mn"], max=d["mx"], count=d["cnt"],
-                          traces={int(rid): d["tr"][i] for i, rid in enumerate(hl)},
-                          nominal=None if nom is None else nom.get(c), unit=units.get(c, ""))
+        out[c] = Envelope(
+            channel=c,
+            t=grid.astype(float),
+            q={q: d["q"][i] for i, q in enumerate(quantiles)},
+            min=d["mn"],
+            max=d["mx"],
+            count=d["cnt"],
+            traces={int(rid): d["tr"][i] for i, rid in enumerate(hl)},
+            nominal=None if nom is None else nom.get(c),
+            unit=units.get(c, ""),
+        )
     return out
 
 
@@ -233,8 +261,11 @@ def _nominal_on_grid(nominal, grid, channels):
         return None
     t = np.asarray(nominal["t"], float)
     order = np.argsort(t)
-    return {c: np.interp(grid.astype(float), t[order], np.asarray(nominal[c], float)[order], left=np.nan,
-                         right=np.nan) for c in channels if c in nominal}
+    return {
+        c: np.interp(grid.astype(float), t[order], np.asarray(nominal[c], float)[order], left=np.nan, right=np.nan)
+        for c in channels
+        if c in nominal
+    }
 
 
 def load_nominal(path=None, campaign: Campaign | None = None):

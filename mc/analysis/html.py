@@ -1,5 +1,6 @@
 """``mc report CAMPAIGN --out reports/NAME``: a self-contained index.html (inline CSS, no
 external resources, no scripts) with its PNG figures beside it."""
+
 from __future__ import annotations
 
 import html
@@ -62,8 +63,9 @@ class ReportResult:
     wall_s: float = 0.0
 
 
-def worst_runs(camp: Campaign, reqs: Requirements, n: int = 10, res: CheckResult | None = None
-               ) -> tuple[pd.DataFrame, str]:
+def worst_runs(
+    camp: Campaign, reqs: Requirements, n: int = 10, res: CheckResult | None = None
+) -> tuple[pd.DataFrame, str]:
     """Up to ``n`` failed runs first, then the ``n`` completed runs with the smallest signed margin over all
     criteria (each normalised by its band, requirements.MARGIN_NORMALISATION).  Returns (rows with ``margin``
     and ``criterion``, what)."""
@@ -74,7 +76,7 @@ def worst_runs(camp: Campaign, reqs: Requirements, n: int = 10, res: CheckResult
     key = np.where(camp.ok, np.nan_to_num(margin, nan=-np.inf), -np.inf)
     order = np.lexsort((df["run_id"].to_numpy(), key))  # failed (-inf) first, then lowest margin
     n_failed = int((~camp.ok).sum())
-    take = np.concatenate([order[:min(n_failed, n)], order[n_failed:n_failed + n]])  # up to n of each
+    take = np.concatenate([order[: min(n_failed, n)], order[n_failed : n_failed + n]])  # up to n of each
     rows = df.iloc[take].copy()
     rows.insert(1, "margin", margin[take])
     rows.insert(2, "criterion", which[take])
@@ -112,11 +114,13 @@ def _verdict_html(res: CheckResult) -> str:
     for c in res.criteria + [res.overall]:
         cls = "overall " if c.name == "overall" else ""
         cls += {"PASS": "pass", "FAIL": "fail"}.get(c.verdict, "")  # this criterion alone
-        rows.append(f"<tr class='{cls}'><td>{E(c.name)}</td><td>{E(c.label)}</td><td class=num>{c.k}</td>"
-                    f"<td class=num>{c.n}</td><td class=num>{_pct(c.rate)}</td><td class=num>{_pct(c.lower)}</td>"
-                    f"<td class=num>{_pct(c.upper)}</td><td>{E(c.verdict)}</td>"
-                    f"<td class=num>{c.runs_needed if c.runs_needed is not None else '-'}</td>"
-                    f"<td class=small>{E(c.reason)}</td></tr>")
+        rows.append(
+            f"<tr class='{cls}'><td>{E(c.name)}</td><td>{E(c.label)}</td><td class=num>{c.k}</td>"
+            f"<td class=num>{c.n}</td><td class=num>{_pct(c.rate)}</td><td class=num>{_pct(c.lower)}</td>"
+            f"<td class=num>{_pct(c.upper)}</td><td>{E(c.verdict)}</td>"
+            f"<td class=num>{c.runs_needed if c.runs_needed is not None else '-'}</td>"
+            f"<td class=small>{E(c.reason)}</td></tr>"
+        )
     tol = "".join(f"<li>{E(t.text)}</li>" for t in res.tolerances)
     o = res.overall
     if v == "PASS":
@@ -124,18 +128,22 @@ def _verdict_html(res: CheckResult) -> str:
     elif v == "FAIL":
         why = f"lower bound <b>{_pct(o.lower)}</b> &gt; allowed <b>{_pct(res.max_failure_rate)}</b>"
     else:
-        why = (f"bounds [{_pct(o.lower)}, {_pct(o.upper)}] contain the allowed <b>{_pct(res.max_failure_rate)}</b>: "
-               f"<b>{res.runs_to_pass}</b> further clean runs would make it a PASS, "
-               f"{res.failures_to_fail} further failures a FAIL")
-    return (f"<p><span class='verdict {v}'>{v}</span> overall {o.k} failing of {o.n} runs; {why} at "
-            f"{res.confidence:.0%} confidence (one-sided Clopper-Pearson; PASS: upper bound below the allowed rate, "
-            f"FAIL: lower bound above it, else INCONCLUSIVE; failed integrations count as failures of every "
-            f"criterion).</p>"
-            f"<table><tr><th>criterion</th><th>requirement</th><th>k</th><th>n</th><th>rate</th>"
-            f"<th>lower {res.confidence:.0%}</th><th>upper {res.confidence:.0%}</th><th>verdict</th>"
-            f"<th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
-            f"<th>reason</th></tr>{''.join(rows)}</table>"
-            + (f"<p>Distribution-free tolerance bounds (order statistics):</p><ul>{tol}</ul>" if tol else ""))
+        why = (
+            f"bounds [{_pct(o.lower)}, {_pct(o.upper)}] contain the allowed <b>{_pct(res.max_failure_rate)}</b>: "
+            f"<b>{res.runs_to_pass}</b> further clean runs would make it a PASS, "
+            f"{res.failures_to_fail} further failures a FAIL"
+        )
+    return (
+        f"<p><span class='verdict {v}'>{v}</span> overall {o.k} failing of {o.n} runs; {why} at "
+        f"{res.confidence:.0%} confidence (one-sided Clopper-Pearson; PASS: upper bound below the allowed rate, "
+        f"FAIL: lower bound above it, else INCONCLUSIVE; failed integrations count as failures of every "
+        f"criterion).</p>"
+        f"<table><tr><th>criterion</th><th>requirement</th><th>k</th><th>n</th><th>rate</th>"
+        f"<th>lower {res.confidence:.0%}</th><th>upper {res.confidence:.0%}</th><th>verdict</th>"
+        f"<th>runs for {_pct(res.max_failure_rate)} at k=0</th>"
+        f"<th>reason</th></tr>{''.join(rows)}</table>"
+        + (f"<p>Distribution-free tolerance bounds (order statistics):</p><ul>{tol}</ul>" if tol else "")
+    )
 
 
 def _incomplete_html(res: CheckResult) -> str:
@@ -146,65 +154,99 @@ def _incomplete_html(res: CheckResult) -> str:
 def _identity_html(camp: Campaign) -> str:
     m = camp.manifest
     sw = m["software"]
-    keys = [("campaign", str(camp.path)), ("runs (summary rows)", camp.n), ("n (manifest)", m["n"]),
-            ("design", m["design"]), ("seed", m["seed"]), ("base case", m["base_case"]["name"]),
-            ("chunk size", m["chunk_size"]), ("package version", sw["mc"]),
-            ("git revision", (sw["git_revision"] or "unknown") + (" (dirty tree)" if sw["git_dirty"] else "")),
-            ("completed runs", int(camp.ok.sum())), ("failed runs", int((~camp.ok).sum())),
-            ("history files", len(camp.history_files))]
+    keys = [
+        ("campaign", str(camp.path)),
+        ("runs (summary rows)", camp.n),
+        ("n (manifest)", m["n"]),
+        ("design", m["design"]),
+        ("seed", m["seed"]),
+        ("base case", m["base_case"]["name"]),
+        ("chunk size", m["chunk_size"]),
+        ("package version", sw["mc"]),
+        ("git revision", (sw["git_revision"] or "unknown") + (" (dirty tree)" if sw["git_dirty"] else "")),
+        ("completed runs", int(camp.ok.sum())),
+        ("failed runs", int((~camp.ok).sum())),
+        ("history files", len(camp.history_files)),
+    ]
     rows = "".join(f"<tr><th>{E(k)}</th><td>{_fmt(v) if not isinstance(v, str) else E(v)}</td></tr>" for k, v in keys)
     vers = {k: v for k, v in sw.items() if k not in ("git_revision", "git_dirty")}
     vtxt = ", ".join(f"{E(str(k))} {E(str(v))}" for k, v in vers.items())
     chunks = m["chunks"]
-    ch = "".join(f"<tr><td>{E(c['summary']['file'])}</td><td class=num>{_fmt(c['rows'])}</td>"
-                 f"<td><code>{E(c['summary']['sha256'][:16])}</code></td></tr>" for c in chunks[:50])
+    ch = "".join(
+        f"<tr><td>{E(c['summary']['file'])}</td><td class=num>{_fmt(c['rows'])}</td>"
+        f"<td><code>{E(c['summary']['sha256'][:16])}</code></td></tr>"
+        for c in chunks[:50]
+    )
     more = f"<p class=note>... and {len(chunks) - 50} more chunks</p>" if len(chunks) > 50 else ""
     spec = m["spec"]["text"]
-    return (f"<table>{rows}<tr><th>versions</th><td class=small>{vtxt}</td></tr></table>"
-            f"<details><summary>dispersion spec</summary><pre>{E(spec)}</pre></details>"
-            + (f"<details><summary>summary chunks ({len(chunks)})</summary><table><tr><th>file</th><th>rows</th>"
-               f"<th>sha256</th></tr>{ch}</table>{more}</details>" if chunks else ""))
+    return (
+        f"<table>{rows}<tr><th>versions</th><td class=small>{vtxt}</td></tr></table>"
+        f"<details><summary>dispersion spec</summary><pre>{E(spec)}</pre></details>"
+        + (
+            f"<details><summary>summary chunks ({len(chunks)})</summary><table><tr><th>file</th><th>rows</th>"
+            f"<th>sha256</th></tr>{ch}</table>{more}</details>"
+            if chunks
+            else ""
+        )
+    )
 
 
 def _figs(items) -> str:
-    return "".join(f"<figure><img src='{E(f)}' alt='{E(cap)}'><figcaption>{E(cap)}</figcaption></figure>"
-                   for f, cap in items)
+    return "".join(
+        f"<figure><img src='{E(f)}' alt='{E(cap)}'><figcaption>{E(cap)}</figcaption></figure>" for f, cap in items
+    )
 
 
-WORST_OUTPUTS = ("omega_final", "alpha_max_deg", "alpha_prev_dev_max_deg", "tension_max_N", "slack_events_total",
-                 "stickslip_duration_s")
+WORST_OUTPUTS = (
+    "omega_final",
+    "alpha_max_deg",
+    "alpha_prev_dev_max_deg",
+    "tension_max_N",
+    "slack_events_total",
+    "stickslip_duration_s",
+)
 """Key outputs shown for each worst run (the inputs are folded away below them)."""
 
 
-def _worst_html(rows: pd.DataFrame, what: str, camp: Campaign, campaign_arg: str, out_dir: Path,
-                reqs: Requirements | None = None) -> str:
+def _worst_html(
+    rows: pd.DataFrame, what: str, camp: Campaign, campaign_arg: str, out_dir: Path, reqs: Requirements | None = None
+) -> str:
     outs = [c for c in WORST_OUTPUTS if c in rows]
-    head = ("<th>rerun</th><th>run_id</th><th>failing criteria</th><th>smallest margin (% of band)</th>"
-            "<th>of criterion</th>"
-            + "".join(f"<th>{E(label_of(c))}</th>" for c in outs))
+    head = (
+        "<th>rerun</th><th>run_id</th><th>failing criteria</th><th>smallest margin (% of band)</th>"
+        "<th>of criterion</th>" + "".join(f"<th>{E(label_of(c))}</th>" for c in outs)
+    )
     body, inputs = [], []
     ins = [c for c in camp.input_columns if c in rows]
     for _, r in rows.iterrows():
         rid = int(r["run_id"])
-        cmd = (f"mc rerun {shlex.quote(campaign_arg)} --run {rid} "
-               f"--out {shlex.quote(str(out_dir / f'rerun-{rid}.parquet'))}")
+        cmd = (
+            f"mc rerun {shlex.quote(campaign_arg)} --run {rid} "
+            f"--out {shlex.quote(str(out_dir / f'rerun-{rid}.parquet'))}"
+        )
         one = rows.loc[[_]]
         failing = [c.name for c in (reqs.criteria if reqs is not None else []) if not bool(c.passes(one)[0])]
         if int(r.get("status", 0) or 0) != 0:
             failing = [f"every criterion (status {int(r['status'])}: {r.get('fail_reason', '')})"]
         cls = "fail" if failing else ""
         cells = "".join(f"<td class=num>{_fmt(r[c])}</td>" for c in outs)
-        body.append(f"<tr class='{cls}'><td><code>{E(cmd)}</code></td><td class=num>{rid}</td>"
-                    f"<td>{E(', '.join(failing) or 'none')}</td><td class=num>{_pct100(r['margin'])}</td>"
-                    f"<td>{E(str(r['criterion']))}</td>{cells}</tr>")
-        inputs.append(f"<tr><td class=num>{rid}</td>" + "".join(f"<td class=num>{_fmt(r[c])}</td>" for c in ins) + "</tr>")
+        body.append(
+            f"<tr class='{cls}'><td><code>{E(cmd)}</code></td><td class=num>{rid}</td>"
+            f"<td>{E(', '.join(failing) or 'none')}</td><td class=num>{_pct100(r['margin'])}</td>"
+            f"<td>{E(str(r['criterion']))}</td>{cells}</tr>"
+        )
+        inputs.append(
+            f"<tr><td class=num>{rid}</td>" + "".join(f"<td class=num>{_fmt(r[c])}</td>" for c in ins) + "</tr>"
+        )
     ihead = "<th>run_id</th>" + "".join(f"<th>{E(c)}</th>" for c in ins)
-    return (f"<p>Failed runs first (at most ten), then the ten completed runs with the {E(what)}: &gt; 0 "
-            f"inside every limit, 0 on one, &lt; 0 "
-            f"outside. Rerun a run with the command in the first column (full time history to Parquet).</p>"
-            f"<div style='overflow-x:auto'><table><tr>{head}</tr>{''.join(body)}</table></div>"
-            f"<details><summary>their dispersed inputs ({len(ins)} columns)</summary><div style='overflow-x:auto'>"
-            f"<table><tr>{ihead}</tr>{''.join(inputs)}</table></div></details>")
+    return (
+        f"<p>Failed runs first (at most ten), then the ten completed runs with the {E(what)}: &gt; 0 "
+        f"inside every limit, 0 on one, &lt; 0 "
+        f"outside. Rerun a run with the command in the first column (full time history to Parquet).</p>"
+        f"<div style='overflow-x:auto'><table><tr>{head}</tr>{''.join(body)}</table></div>"
+        f"<details><summary>their dispersed inputs ({len(ins)} columns)</summary><div style='overflow-x:auto'>"
+        f"<table><tr>{ihead}</tr>{''.join(inputs)}</table></div></details>"
+    )
 
 
 def _base_case_html(camp: Campaign) -> str:
@@ -217,19 +259,28 @@ def _base_case_html(camp: Campaign) -> str:
     rows, diff = [], []
     for r in table:
         differs = bool(r.get("in_paper")) and r.get("paper") != r.get("value")
-        mark = (f"<b>differs</b> (paper: {E(json.dumps(r.get('paper')))})" if differs
-                else ("as in the paper" if r.get("in_paper") else "not in Tables 1-2"))
-        row = (f"<tr class='{'fail' if differs else ''}'><td>{E(str(r.get('name')))}</td>"
-               f"<td class=num>{E(json.dumps(r.get('value')))}</td><td>{E(str(r.get('unit', '')))}</td>"
-               f"<td>{mark}</td><td class=small>{E(str(r.get('source', '')))}</td></tr>")
+        mark = (
+            f"<b>differs</b> (paper: {E(json.dumps(r.get('paper')))})"
+            if differs
+            else ("as in the paper" if r.get("in_paper") else "not in Tables 1-2")
+        )
+        row = (
+            f"<tr class='{'fail' if differs else ''}'><td>{E(str(r.get('name')))}</td>"
+            f"<td class=num>{E(json.dumps(r.get('value')))}</td><td>{E(str(r.get('unit', '')))}</td>"
+            f"<td>{mark}</td><td class=small>{E(str(r.get('source', '')))}</td></tr>"
+        )
         rows.append(row)
         if differs:
             diff.append(row)
     head = "<tr><th>parameter</th><th>value</th><th>unit</th><th>vs paper</th><th>source</th></tr>"
-    return (f"<p>Base case <b>{E(str(base.get('name', '?')))}</b>: {len(diff)} parameter(s) differ from the paper's "
-            f"Tables 1-2 (case <code>paper_table</code>)" + (":" if diff else ".") + "</p>"
-            + (f"<table>{head}{''.join(diff)}</table>" if diff else "")
-            + f"<details><summary>all {len(rows)} parameters</summary><table>{head}{''.join(rows)}</table></details>")
+    return (
+        f"<p>Base case <b>{E(str(base.get('name', '?')))}</b>: {len(diff)} parameter(s) differ from the paper's "
+        f"Tables 1-2 (case <code>paper_table</code>)"
+        + (":" if diff else ".")
+        + "</p>"
+        + (f"<table>{head}{''.join(diff)}</table>" if diff else "")
+        + f"<details><summary>all {len(rows)} parameters</summary><table>{head}{''.join(rows)}</table></details>"
+    )
 
 
 REEL_LIMIT_PARAMS = ("reel_force_limit_N", "reel_power_limit_W")
@@ -239,58 +290,98 @@ flagged in the report (informative: not a pass/fail criterion unless a [[check]]
 
 def _reel_html(camp: Campaign, reqs: Requirements) -> str:
     df = camp.summary[camp.ok]
-    cols = {"push": [f"reel_push_max_{k}_N" for k in (1, 2, 3)], "brake": [f"reel_brake_max_{k}_N" for k in (1, 2, 3)],
-            "rate": [f"reel_rate_max_{k}_mps" for k in (1, 2, 3)], "power": [f"reel_power_max_{k}_W" for k in (1, 2, 3)]}
+    cols = {
+        "push": [f"reel_push_max_{k}_N" for k in (1, 2, 3)],
+        "brake": [f"reel_brake_max_{k}_N" for k in (1, 2, 3)],
+        "rate": [f"reel_rate_max_{k}_mps" for k in (1, 2, 3)],
+        "power": [f"reel_power_max_{k}_W" for k in (1, 2, 3)],
+    }
     if not all(c in df for v in cols.values() for c in v) or df.empty:
         return "<p class=note>no reel-demand columns in this campaign</p>"
     peak = {k: df[v].to_numpy(float).max(axis=1) for k, v in cols.items()}
     force = np.maximum(peak["push"], peak["brake"])
-    rows = "".join(f"<tr><td>{E(name)}</td><td class=num>{np.nanmedian(x):.4g}</td><td class=num>"
-                   f"{np.nanpercentile(x, 95):.4g}</td><td class=num>{np.nanmax(x):.4g}</td></tr>"
-                   for name, x in (("peak push force -U (N)", peak["push"]), ("peak brake force U (N)", peak["brake"]),
-                                   ("peak payout rate L' (m/s)", peak["rate"]), ("peak power |U L'| (W)", peak["power"])))
+    rows = "".join(
+        f"<tr><td>{E(name)}</td><td class=num>{np.nanmedian(x):.4g}</td><td class=num>"
+        f"{np.nanpercentile(x, 95):.4g}</td><td class=num>{np.nanmax(x):.4g}</td></tr>"
+        for name, x in (
+            ("peak push force -U (N)", peak["push"]),
+            ("peak brake force U (N)", peak["brake"]),
+            ("peak payout rate L' (m/s)", peak["rate"]),
+            ("peak power |U L'| (W)", peak["power"]),
+        )
+    )
     par = getattr(reqs, "parameters", {}) or {}
     flags = []
     for key, x in (("reel_force_limit_N", force), ("reel_power_limit_W", peak["power"])):
         if isinstance(par.get(key), (int, float)):
             over = df["run_id"].to_numpy()[x > float(par[key])]
-            flags.append(f"<p class='{'fail' if over.size else ''}'><b>{E(key)} = {par[key]:g}</b>: "
-                         f"{over.size} of {len(df)} completed runs exceed it"
-                         + (f" (runs {E(', '.join(map(str, over[:20])))}{' ...' if over.size > 20 else ''})"
-                            if over.size else "") + "</p>")
+            flags.append(
+                f"<p class='{'fail' if over.size else ''}'><b>{E(key)} = {par[key]:g}</b>: "
+                f"{over.size} of {len(df)} completed runs exceed it"
+                + (
+                    f" (runs {E(', '.join(map(str, over[:20])))}{' ...' if over.size > 20 else ''})"
+                    if over.size
+                    else ""
+                )
+                + "</p>"
+            )
     if not flags:
-        flags.append(f"<p class=note>no mechanism limit set: add {E(' / '.join(REEL_LIMIT_PARAMS))} to the "
-                     f"requirements' [parameters] to flag runs</p>")
-    return ("<p>What the reel mechanism must deliver (control force U_k of (4.5) while paying out, over the "
-            "three reels; completed runs):</p><table><tr><th>demand</th><th>median</th><th>95 %</th><th>max</th>"
-            f"</tr>{rows}</table>" + "".join(flags))
+        flags.append(
+            f"<p class=note>no mechanism limit set: add {E(' / '.join(REEL_LIMIT_PARAMS))} to the "
+            f"requirements' [parameters] to flag runs</p>"
+        )
+    return (
+        "<p>What the reel mechanism must deliver (control force U_k of (4.5) while paying out, over the "
+        "three reels; completed runs):</p><table><tr><th>demand</th><th>median</th><th>95 %</th><th>max</th>"
+        f"</tr>{rows}</table>" + "".join(flags)
+    )
 
 
 def _sens_html(sens, sens_figs, top=10, prcc_ok: bool = True, rule: str = "", effects=None) -> str:
     if sens is None:
         return "<p class=note>sensitivity not computed</p>"
 
-    parts = [f"<p>{len(sens.inputs)} varying inputs"
-             + (f"; constant inputs dropped: {E(', '.join(sens.dropped_constant))}" if sens.dropped_constant else "")
-             + f". Spearman and PRCC with {sens.confidence:.0%} percentile-bootstrap intervals ({sens.n_boot} resamples); "
-             "beside them the effect size: the change of the output per +1 sigma of the input (least squares on all "
-             "inputs at once, with its t interval; sigma = the input's standard deviation over the runs).</p>"]
+    parts = [
+        f"<p>{len(sens.inputs)} varying inputs"
+        + (f"; constant inputs dropped: {E(', '.join(sens.dropped_constant))}" if sens.dropped_constant else "")
+        + f". Spearman and PRCC with {sens.confidence:.0%} percentile-bootstrap intervals ({sens.n_boot} resamples); "
+        "beside them the effect size: the change of the output per +1 sigma of the input (least squares on all "
+        "inputs at once, with its t interval; sigma = the input's standard deviation over the runs).</p>"
+    ]
     for o, t in sens.tables.items():
-        rows = "".join(f"<tr><td>{E(r['input'])}</td><td class=num>{r['spearman']:+.3f}</td>"
-                       f"<td class=num>[{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]</td>"
-                       + (f"<td class=num>{r['prcc']:+.3f}</td><td class=num>[{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]</td>"
-                          if prcc_ok else "") + _effects_cells(effects, o, r["input"]) + "</tr>"
-                       for _, r in t.head(top).iterrows())
+        rows = "".join(
+            f"<tr><td>{E(r['input'])}</td><td class=num>{r['spearman']:+.3f}</td>"
+            f"<td class=num>[{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]</td>"
+            + (
+                f"<td class=num>{r['prcc']:+.3f}</td><td class=num>[{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]</td>"
+                if prcc_ok
+                else ""
+            )
+            + _effects_cells(effects, o, r["input"])
+            + "</tr>"
+            for _, r in t.head(top).iterrows()
+        )
         e = (effects or {}).get(o)
-        eh = (f"<th>effect per +1 sigma ({E(e.unit)}) [{e.confidence:.0%} CI]; R<sup>2</sup> {e.r2:.2f}</th>"
-              if e is not None else "<th>effect</th>")
-        parts.append(f"<h3>{E(o)} (n={sens.n_used[o]})</h3><table><tr><th>input</th><th>Spearman</th><th>CI</th>"
-                     + ("<th>PRCC</th><th>CI</th>" if prcc_ok else "") + f"{eh}</tr>{rows}</table>")
+        eh = (
+            f"<th>effect per +1 sigma ({E(e.unit)}) [{e.confidence:.0%} CI]; R<sup>2</sup> {e.r2:.2f}</th>"
+            if e is not None
+            else "<th>effect</th>"
+        )
+        parts.append(
+            f"<h3>{E(o)} (n={sens.n_used[o]})</h3><table><tr><th>input</th><th>Spearman</th><th>CI</th>"
+            + ("<th>PRCC</th><th>CI</th>" if prcc_ok else "")
+            + f"{eh}</tr>{rows}</table>"
+        )
         parts.append(_figs([fc for fc in sens_figs if fc[0] == f"tornado_{o}.png"]))
     for o, t in sens.sobol.items():
-        rows = "".join(f"<tr><td>{E(r['input'])}</td><td class=num>{r['S1']:.3f} &plusmn; {r['S1_conf']:.3f}</td>"
-                       f"<td class=num>{r['ST']:.3f} &plusmn; {r['ST_conf']:.3f}</td></tr>" for _, r in t.head(top).iterrows())
-        parts.append(f"<h3>Sobol indices of {E(o)}</h3><table><tr><th>input</th><th>S1</th><th>ST</th></tr>{rows}</table>")
+        rows = "".join(
+            f"<tr><td>{E(r['input'])}</td><td class=num>{r['S1']:.3f} &plusmn; {r['S1_conf']:.3f}</td>"
+            f"<td class=num>{r['ST']:.3f} &plusmn; {r['ST_conf']:.3f}</td></tr>"
+            for _, r in t.head(top).iterrows()
+        )
+        parts.append(
+            f"<h3>Sobol indices of {E(o)}</h3><table><tr><th>input</th><th>S1</th><th>ST</th></tr>{rows}</table>"
+        )
         parts.append(_figs([fc for fc in sens_figs if fc[0] == f"sobol_{o}.png"]))
     for n in sens.notes:
         parts.append(f"<p class=note>{E(n)}</p>")
@@ -310,10 +401,14 @@ def _first_screen_html(res: CheckResult, rerun: dict) -> str:
     its rerun command, and beside them every exceeded limit that is not a pass/fail criterion."""
     v, o = res.verdict, res.overall
     cl = f"{res.confidence:.0%}"
-    why = {"PASS": f"upper {cl} bound {_pct(o.upper)} &lt; allowed {_pct(res.max_failure_rate)}",
-           "FAIL": f"lower {cl} bound {_pct(o.lower)} &gt; allowed {_pct(res.max_failure_rate)}"}.get(
-        v, f"{cl} bounds [{_pct(o.lower)}, {_pct(o.upper)}] contain the allowed {_pct(res.max_failure_rate)}: "
-           f"{res.runs_to_pass} further clean runs would PASS")
+    why = {
+        "PASS": f"upper {cl} bound {_pct(o.upper)} &lt; allowed {_pct(res.max_failure_rate)}",
+        "FAIL": f"lower {cl} bound {_pct(o.lower)} &gt; allowed {_pct(res.max_failure_rate)}",
+    }.get(
+        v,
+        f"{cl} bounds [{_pct(o.lower)}, {_pct(o.upper)}] contain the allowed {_pct(res.max_failure_rate)}: "
+        f"{res.runs_to_pass} further clean runs would PASS",
+    )
     b = res.binding
     rows = []
     for r, c in zip(res.margin_table, res.criteria):
@@ -324,55 +419,82 @@ def _first_screen_html(res: CheckResult, rerun: dict) -> str:
         if r.graded:
             marg = f"<td class=num>{_pct100(r.worst_margin)}</td>"
             pcts = f"<td class=num>{_v(r.p_lo)}</td><td class=num>{_v(r.p_hi)}</td>"
-        else:   # ==/!= flags and limits of 0: +-1, no distance
+        else:  # ==/!= flags and limits of 0: +-1, no distance
             marg = f"<td class=num>{'holds' if not r.k else 'fails'} (pass/fail only)</td>"
-            pcts = (f"<td class=num>{_v(r.p_lo)}</td><td class=num>{_v(r.p_hi)}</td>" if r.unit and r.unit != "count"
-                    else "<td class=num>-</td><td class=num>-</td>")
-        rows.append(f"<tr class='{cls.strip()}'><td title='{E(c.reason)}'><b>{E(r.name)}</b></td>"
-                    f"<td class=num>{_v(r.worst_value)}</td>"
-                    f"{pcts}<td class=num>{E(r.limit)}</td>{marg}<td>{unit}</td>"
-                    f"<td class=num>{r.worst_run if r.worst_run is not None else '-'}</td>"
-                    f"<td class=num>{c.k} / {c.n}</td></tr>")
+            pcts = (
+                f"<td class=num>{_v(r.p_lo)}</td><td class=num>{_v(r.p_hi)}</td>"
+                if r.unit and r.unit != "count"
+                else "<td class=num>-</td><td class=num>-</td>"
+            )
+        rows.append(
+            f"<tr class='{cls.strip()}'><td title='{E(c.reason)}'><b>{E(r.name)}</b></td>"
+            f"<td class=num>{_v(r.worst_value)}</td>"
+            f"{pcts}<td class=num>{E(r.limit)}</td>{marg}<td>{unit}</td>"
+            f"<td class=num>{r.worst_run if r.worst_run is not None else '-'}</td>"
+            f"<td class=num>{c.k} / {c.n}</td></tr>"
+        )
     if b is not None:
         cmd = rerun.get(b.worst_run, "")
-        bind = (f"<p class=binding-line>Binding criterion (smallest margin): <b>{E(b.name)}</b> ({E(b.label)}): "
-                f"run <b>{b.worst_run}</b>, "
-                f"value {_v(b.worst_value)} {E(b.unit)}, margin <b>{_pct100(b.worst_margin)}</b> of its band. "
-                f"Rerun: <code>{E(cmd)}</code></p>")
+        bind = (
+            f"<p class=binding-line>Binding criterion (smallest margin): <b>{E(b.name)}</b> ({E(b.label)}): "
+            f"run <b>{b.worst_run}</b>, "
+            f"value {_v(b.worst_value)} {E(b.unit)}, margin <b>{_pct100(b.worst_margin)}</b> of its band. "
+            f"Rerun: <code>{E(cmd)}</code></p>"
+        )
     else:
         bind = "<p class=binding-line>No run has a value: no margin.</p>"
     failing = sorted((c for c in res.criteria if c.k), key=lambda c: -c.k)
-    if failing:     # why the failing criteria matter, in the requirement's own words
+    if failing:  # why the failing criteria matter, in the requirement's own words
         shown = "; ".join(f"<b>{E(c.name)}</b> ({c.k} runs): {E(c.reason)}" for c in failing[:3])
         more = f"; and {len(failing) - 3} more criteria" if len(failing) > 3 else ""
         bind += f"<p class=binding-line>Failing: {shown}{more}.</p>"
     exc = [e for e in res.exposures if e.count]
     if exc:
-        def share(k, n):    # 4 of 5000 is 0.08 %, not "0 %"
+
+        def share(k, n):  # 4 of 5000 is 0.08 %, not "0 %"
             x = 100 * k / max(n, 1)
             return f"{x:.0f}" if x >= 1 or x == 0 else f"{x:.2g}"
-        items = "".join(f"<li><span class=count>{e.count}</span> of {e.n} runs ({share(e.count, e.n)} %): "
-                        f"{E(e.text)}; worst {_v(e.worst)} {E(e.unit)}</li>" for e in exc)
-        aside = (f"<aside class=warn><h3>&#9888; {len(exc)} limit(s) exceeded that no pass/fail criterion covers</h3>"
-                 f"<ul>{items}</ul><p class=small>Counted, not failed: the verdict does not include them. "
-                 f"<a href='#worst'>worst runs</a> &middot; <a href='#histograms'>histograms</a></p></aside>")
+
+        items = "".join(
+            f"<li><span class=count>{e.count}</span> of {e.n} runs ({share(e.count, e.n)} %): "
+            f"{E(e.text)}; worst {_v(e.worst)} {E(e.unit)}</li>"
+            for e in exc
+        )
+        aside = (
+            f"<aside class=warn><h3>&#9888; {len(exc)} limit(s) exceeded that no pass/fail criterion covers</h3>"
+            f"<ul>{items}</ul><p class=small>Counted, not failed: the verdict does not include them. "
+            f"<a href='#worst'>worst runs</a> &middot; <a href='#histograms'>histograms</a></p></aside>"
+        )
     else:
         aside = "<aside class=ok><b>No limit is exceeded outside the pass/fail criteria.</b></aside>"
-    head = ("<tr><th>criterion</th><th>worst value</th><th>0.1 %</th><th>99.9 %</th><th>limit</th>"
-            "<th>margin (% of band)</th><th>unit</th><th>worst run</th><th>failing</th></tr>")
-    return (f"<div class=top><div class=answer><p><span class='verdict {v}'>{v}</span> "
-            f"<b>{o.k}</b> of {o.n} runs fail a criterion; {why} (one-sided Clopper-Pearson, "
-            f"<a href='#statistics'>design</a>).</p>"
-            f"<table class=margins>{head}{''.join(rows)}</table>{bind}"
-            f"<p class=note>Margin: signed distance of the worst run's value to the limit divided by the criterion's "
-            f"band (<a href='#margins-def'>definition</a>); 0.1 %/99.9 %: percentiles of the value over the runs with "
-            f"one.</p></div>{aside}</div>")
+    head = (
+        "<tr><th>criterion</th><th>worst value</th><th>0.1 %</th><th>99.9 %</th><th>limit</th>"
+        "<th>margin (% of band)</th><th>unit</th><th>worst run</th><th>failing</th></tr>"
+    )
+    return (
+        f"<div class=top><div class=answer><p><span class='verdict {v}'>{v}</span> "
+        f"<b>{o.k}</b> of {o.n} runs fail a criterion; {why} (one-sided Clopper-Pearson, "
+        f"<a href='#statistics'>design</a>).</p>"
+        f"<table class=margins>{head}{''.join(rows)}</table>{bind}"
+        f"<p class=note>Margin: signed distance of the worst run's value to the limit divided by the criterion's "
+        f"band (<a href='#margins-def'>definition</a>); 0.1 %/99.9 %: percentiles of the value over the runs with "
+        f"one.</p></div>{aside}</div>"
+    )
 
 
-SECTIONS = (("verdict", "Verdict details"), ("worst", "Worst runs"), ("envelopes", "Envelopes"),
-            ("histograms", "Outputs"), ("inputs", "Inputs"), ("drivers", "What drives the results"),
-            ("sensitivity", "Sensitivity"), ("statistics", "Statistics"), ("reels", "Reel demand"),
-            ("appendix", "Appendix: provenance"), ("notes", "Notes"))
+SECTIONS = (
+    ("verdict", "Verdict details"),
+    ("worst", "Worst runs"),
+    ("envelopes", "Envelopes"),
+    ("histograms", "Outputs"),
+    ("inputs", "Inputs"),
+    ("drivers", "What drives the results"),
+    ("sensitivity", "Sensitivity"),
+    ("statistics", "Statistics"),
+    ("reels", "Reel demand"),
+    ("appendix", "Appendix: provenance"),
+    ("notes", "Notes"),
+)
 
 
 def _toc_html() -> str:
@@ -383,9 +505,10 @@ def _toc_html() -> str:
 class SpecView:
     """What the report needs of the campaign's dispersion spec, read from the manifest (``spec.parsed``,
     ``units``, ``columns.inputs``, written by mc run): the analysis reads the dataset, never the spec layer."""
+
     base_name: str
     seed: int | None
-    dispersed: list            # [(name, dist, components (dicts), columns, extra dict)]
+    dispersed: list  # [(name, dist, components (dicts), columns, extra dict)]
     units: dict
 
     def input_columns(self) -> list[str]:
@@ -406,20 +529,33 @@ def _spec_of(camp: Campaign) -> SpecView | None:
     units = (m.get("units") or {}).get("summary", {}) if isinstance(m.get("units"), dict) else {}
     names = [k for k, v in parsed["params"].items() if isinstance(v, dict) and v.get("dist") != "fixed"]
     owner = {}
-    for c in inputs:      # each input column belongs to the longest parameter name it is, or starts with + '_'
+    for c in inputs:  # each input column belongs to the longest parameter name it is, or starts with + '_'
         match = [n for n in names if c == n or c.startswith(n + "_")]
         if match:
             owner.setdefault(max(match, key=len), []).append(c)
-    disp = [(n, parsed["params"][n].get("dist", "?"), list(parsed["params"][n].get("components", []) or []),
-             owner.get(n, []), parsed["params"][n]) for n in names]
-    return SpecView(base_name=str(parsed.get("base", sp.get("base", "?"))), seed=parsed.get("seed"),
-                    dispersed=disp, units={c: units.get(c, "") for c in inputs})
+    disp = [
+        (
+            n,
+            parsed["params"][n].get("dist", "?"),
+            list(parsed["params"][n].get("components", []) or []),
+            owner.get(n, []),
+            parsed["params"][n],
+        )
+        for n in names
+    ]
+    return SpecView(
+        base_name=str(parsed.get("base", sp.get("base", "?"))),
+        seed=parsed.get("seed"),
+        dispersed=disp,
+        units={c: units.get(c, "") for c in inputs},
+    )
 
 
 def _spec_comments(text: str) -> dict:
     """Parameter name -> its reason: the comment lines right above its line in [params] and its inline
     comment; a parameter on the line right after another one without its own comment shares that one's."""
     import re
+
     out, block, in_params, prev = {}, [], False, None
     for line in text.splitlines():
         st = line.strip()
@@ -451,16 +587,22 @@ def _dist_cells(d) -> tuple[str, str, str]:
         if kind == "normal":
             mean, sig = float(c.get("mean", math.nan)), float(c.get("sigma", math.nan))
             trunc = [abs(float(c[k]) - mean) / sig for k in ("low", "high") if k in c and sig > 0]
-            return ("normal" + (f", truncated at {max(trunc):.3g} sigma" if trunc else ""), f"{mean:.6g}",
-                    f"sigma {sig:.4g}")
+            return (
+                "normal" + (f", truncated at {max(trunc):.3g} sigma" if trunc else ""),
+                f"{mean:.6g}",
+                f"sigma {sig:.4g}",
+            )
         if kind == "uniform":
             lo, hi = float(c["low"]), float(c["high"])
             return "uniform", f"{(lo + hi) / 2:.6g}", f"[{lo:.6g}, {hi:.6g}]"
         if kind == "fixed":
             return "fixed", f"{c.get('value')}", "-"
         return str(kind), "-", "-"
+
     if dist in ("normal", "uniform") and comps:
-        random = [c for c in comps if not (c.get("dist") == "fixed" or (c.get("dist") == "normal" and not c.get("sigma")))]
+        random = [
+            c for c in comps if not (c.get("dist") == "fixed" or (c.get("dist") == "normal" and not c.get("sigma")))
+        ]
         cells = [one(c) for c in (random or comps[:1])]
         kinds = dict.fromkeys(c[0] for c in cells)
         means = list(dict.fromkeys(c[1] for c in cells))
@@ -468,8 +610,11 @@ def _dist_cells(d) -> tuple[str, str, str]:
         each = f" (each of {len(comps)})" if len(comps) > 1 and len(means) == 1 and len(sig) == 1 else ""
         return " / ".join(kinds) + each, ", ".join(means), ", ".join(sig)
     if dist in ("sphere", "cone"):
-        what = ("direction uniform on the sphere" if dist == "sphere"
-                else f"cone, half-angle {float(raw.get('half_angle_deg', 180.0)):g} deg")
+        what = (
+            "direction uniform on the sphere"
+            if dist == "sphere"
+            else f"cone, half-angle {float(raw.get('half_angle_deg', 180.0)):g} deg"
+        )
         return what, "-", "-"
     return str(dist), "-", "-"
 
@@ -478,8 +623,10 @@ def _dispersion_html(camp: Campaign, spec, inputs_fig: str) -> str:
     m = camp.manifest
     text = m.get("spec", {}).get("text", "") if isinstance(m.get("spec"), dict) else ""
     if spec is None:
-        return (f"<p class=note>the spec could not be parsed from the manifest: its text is in the "
-                f"<a href='#appendix'>appendix</a></p>{inputs_fig}")
+        return (
+            f"<p class=note>the spec could not be parsed from the manifest: its text is in the "
+            f"<a href='#appendix'>appendix</a></p>{inputs_fig}"
+        )
     why = _spec_comments(text)
     units = spec.input_units()
     rows = []
@@ -487,13 +634,17 @@ def _dispersion_html(camp: Campaign, spec, inputs_fig: str) -> str:
         kind, mean, sig = _dist_cells(d)
         cols = d[3]
         unit = units.get(cols[0], "") if cols else ""
-        rows.append(f"<tr><td><b>{E(d[0])}</b><br><span class=small>{E(', '.join(cols[:3]))}"
-                    f"{' ...' if len(cols) > 3 else ''}</span></td><td>{E(kind)}</td><td class=num>{E(mean)}</td>"
-                    f"<td class=num>{E(sig)}</td><td>{E(unit)}</td><td class=small>{E(why.get(d[0], ''))}</td></tr>")
-    return (f"<p>{len(spec.dispersed)} dispersed parameters ({len(spec.input_columns())} sampled input columns), "
-            f"base case <code>{E(spec.base_name)}</code>; the reasons are the spec's comments.</p>"
-            "<table><tr><th>input</th><th>distribution</th><th>mean</th><th>sigma or bounds</th><th>unit</th>"
-            f"<th>reason (from the spec)</th></tr>{''.join(rows)}</table>{inputs_fig}")
+        rows.append(
+            f"<tr><td><b>{E(d[0])}</b><br><span class=small>{E(', '.join(cols[:3]))}"
+            f"{' ...' if len(cols) > 3 else ''}</span></td><td>{E(kind)}</td><td class=num>{E(mean)}</td>"
+            f"<td class=num>{E(sig)}</td><td>{E(unit)}</td><td class=small>{E(why.get(d[0], ''))}</td></tr>"
+        )
+    return (
+        f"<p>{len(spec.dispersed)} dispersed parameters ({len(spec.input_columns())} sampled input columns), "
+        f"base case <code>{E(spec.base_name)}</code>; the reasons are the spec's comments.</p>"
+        "<table><tr><th>input</th><th>distribution</th><th>mean</th><th>sigma or bounds</th><th>unit</th>"
+        f"<th>reason (from the spec)</th></tr>{''.join(rows)}</table>{inputs_fig}"
+    )
 
 
 def _seed_html(camp: Campaign, spec) -> str:
@@ -502,33 +653,48 @@ def _seed_html(camp: Campaign, spec) -> str:
     if spec is None:
         src = "the spec could not be read to say where it came from"
     elif spec_seed is None:
-        src = ("the spec gives none: the default 0 (or <code>mc run --seed 0</code>)" if seed == 0 else
-               "given to <code>mc run --seed</code> (the spec gives none)")
+        src = (
+            "the spec gives none: the default 0 (or <code>mc run --seed 0</code>)"
+            if seed == 0
+            else "given to <code>mc run --seed</code> (the spec gives none)"
+        )
     elif spec_seed == seed:
         src = f"the spec's <code>seed = {spec_seed}</code>"
     else:
-        src = (f"given to <code>mc run --seed</code> (e.g. by <code>make dispersion</code> from "
-               f"<code>pipelines/dispersion.toml</code> <code>run.seed</code>), overriding the spec's "
-               f"<code>seed = {spec_seed}</code>")
-    return (f"<p>Seed <b>{E(str(seed))}</b> (the one the samples were drawn with, recorded by mc run in "
-            f"<code>manifest.json</code>): {src}.</p>")
+        src = (
+            f"given to <code>mc run --seed</code> (e.g. by <code>make dispersion</code> from "
+            f"<code>pipelines/dispersion.toml</code> <code>run.seed</code>), overriding the spec's "
+            f"<code>seed = {spec_seed}</code>"
+        )
+    return (
+        f"<p>Seed <b>{E(str(seed))}</b> (the one the samples were drawn with, recorded by mc run in "
+        f"<code>manifest.json</code>): {src}.</p>"
+    )
 
 
 def _stats_html(res: CheckResult, camp: Campaign, coverage: list | None, conv_figs: str, spec) -> str:
     from .stats import coverage_ok
+
     design = res.design or "?"
     parts = []
     if design == "random":
-        parts.append("<p><b>The verdict's campaign is random (i.i.d. runs)</b>: the Clopper-Pearson bound holds as "
-                     "it is.</p>")
+        parts.append(
+            "<p><b>The verdict's campaign is random (i.i.d. runs)</b>: the Clopper-Pearson bound holds as it is.</p>"
+        )
     elif design == "lhs" and coverage:
         ok = coverage_ok(coverage, res.confidence)
-        rows = "".join(f"<tr><td>{E(r['kind'])}</td><td class=num>{100 * r['rate']:g} %</td><td class=num>{r['n']}</td>"
-                       f"<td class=num>{r['reps']}</td><td class=num>{100 * r['coverage']:.1f} % &plusmn; "
-                       f"{100 * r['se']:.1f}</td><td class=num>{r['var_ratio']:.2f}</td></tr>" for r in coverage)
-        verdict = ("<b>a simulation shows that Clopper-Pearson keeps its coverage under LHS</b> for this kind of "
-                   "output" if ok else "<b>the simulation does NOT confirm Clopper-Pearson's coverage under LHS</b>: "
-                   "the verdict's confidence is not established for this design")
+        rows = "".join(
+            f"<tr><td>{E(r['kind'])}</td><td class=num>{100 * r['rate']:g} %</td><td class=num>{r['n']}</td>"
+            f"<td class=num>{r['reps']}</td><td class=num>{100 * r['coverage']:.1f} % &plusmn; "
+            f"{100 * r['se']:.1f}</td><td class=num>{r['var_ratio']:.2f}</td></tr>"
+            for r in coverage
+        )
+        verdict = (
+            "<b>a simulation shows that Clopper-Pearson keeps its coverage under LHS</b> for this kind of output"
+            if ok
+            else "<b>the simulation does NOT confirm Clopper-Pearson's coverage under LHS</b>: "
+            "the verdict's confidence is not established for this design"
+        )
         parts.append(
             f"<p>The campaign is a <b>Latin hypercube</b> (runs are not independent): {verdict}. Failure indicators "
             f"are thresholds of smooth functions of the inputs; the simulation draws campaigns of the same n with the "
@@ -537,10 +703,13 @@ def _stats_html(res: CheckResult, camp: Campaign, coverage: list | None, conv_fi
             f"inflate the variance of the failure count (ratio to the binomial's &le; 1 up to noise; Owen 1997: "
             f"Var_LHS &le; n/(n-1) Var_iid for any square-integrable output), so the bound stays conservative.</p>"
             f"<table><tr><th>output kind</th><th>true rate</th><th>n</th><th>campaigns</th><th>coverage</th>"
-            f"<th>var(k) / binomial</th></tr>{rows}</table>")
+            f"<th>var(k) / binomial</th></tr>{rows}</table>"
+        )
     else:
-        parts.append(f"<p class=fail>Design <b>{E(design)}</b>: the Clopper-Pearson bound assumes independent runs "
-                     f"and is not validated for this design here; read the verdict with care.</p>")
+        parts.append(
+            f"<p class=fail>Design <b>{E(design)}</b>: the Clopper-Pearson bound assumes independent runs "
+            f"and is not validated for this design here; read the verdict with care.</p>"
+        )
     parts.append(_seed_html(camp, spec))
     parts.append(conv_figs or "<p class=note>convergence not drawn (fewer than 2 runs)</p>")
     return "".join(parts)
@@ -560,23 +729,38 @@ def _effects_cells(effects, o, inp) -> str:
 def _regime_html(rp) -> str:
     if rp is None:
         return "<p class=note>regime prediction not computed (no regime column, or one regime only)</p>"
-    rows = "".join(f"<tr><td>{E(r['input'])}</td><td class=num>{r['auc']:.3f}</td><td class=num>{r['p']:.2g}</td></tr>"
-                   for _, r in rp.table.head(6).iterrows())
+    rows = "".join(
+        f"<tr><td>{E(r['input'])}</td><td class=num>{r['auc']:.3f}</td><td class=num>{r['p']:.2g}</td></tr>"
+        for _, r in rp.table.head(6).iterrows()
+    )
     cls = "fail" if abs(rp.cv_auc - 0.5) < 0.1 else ""
-    return (f"<h3>Which inputs predict the stick-slip regime?</h3><p class='{cls}'>{E(rp.verdict)}</p>"
-            f"<p class=small>Stick-slip in {100 * rp.share:.0f} % of {rp.n} completed runs. AUC of each input alone "
-            f"(Mann-Whitney U / (n1 n0)); linear score: least squares on all inputs, 5-fold cross-validated.</p>"
-            f"<table><tr><th>input</th><th>AUC</th><th>p</th></tr>{rows}</table>")
+    return (
+        f"<h3>Which inputs predict the stick-slip regime?</h3><p class='{cls}'>{E(rp.verdict)}</p>"
+        f"<p class=small>Stick-slip in {100 * rp.share:.0f} % of {rp.n} completed runs. AUC of each input alone "
+        f"(Mann-Whitney U / (n1 n0)); linear score: least squares on all inputs, 5-fold cross-validated.</p>"
+        f"<table><tr><th>input</th><th>AUC</th><th>p</th></tr>{rows}</table>"
+    )
 
 
 REPORT_MANIFEST = ".mc-report.json"
 """The report's own manifest in its --out folder: the files it wrote (name -> sha256)."""
 
 
-def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, max_failure_rate: float = 0.01,
-                confidence: float = 0.95, n_boot: int | None = None, memory_budget_mb: float = 512.0,
-                n_worst: int = 10, campaign_arg: str | None = None, log=None,
-                allow_incomplete: bool = False) -> ReportResult:
+def make_report(
+    campaign_dir,
+    out_dir,
+    requirements_path=None,
+    *,
+    nominal=None,
+    max_failure_rate: float = 0.01,
+    confidence: float = 0.95,
+    n_boot: int | None = None,
+    memory_budget_mb: float = 512.0,
+    n_worst: int = 10,
+    campaign_arg: str | None = None,
+    log=None,
+    allow_incomplete: bool = False,
+) -> ReportResult:
     """Write ``out_dir/index.html`` and its PNGs.
 
     The --out folder belongs to the report (:class:`mc.paths.OwnedDir`): it must be new, empty, or
@@ -623,12 +807,20 @@ def make_report(campaign_dir, out_dir, requirements_path=None, *, nominal=None, 
         Bad input (one line); nothing is written.
     """
     owned = OwnedDir(out_dir, REPORT_MANIFEST, owner="mc report")
-    owned.check()                                   # before any work, and before anything is created:
-    load_requirements(requirements_path)            # bad inputs leave --out untouched
+    owned.check()  # before any work, and before anything is created:
+    load_requirements(requirements_path)  # bad inputs leave --out untouched
     load_campaign(campaign_dir)
-    args = _ReportArgs(nominal=nominal, max_failure_rate=max_failure_rate, confidence=confidence, n_boot=n_boot,
-                       memory_budget_mb=memory_budget_mb, n_worst=n_worst, campaign_arg=campaign_arg, log=log,
-                       allow_incomplete=allow_incomplete)
+    args = _ReportArgs(
+        nominal=nominal,
+        max_failure_rate=max_failure_rate,
+        confidence=confidence,
+        n_boot=n_boot,
+        memory_budget_mb=memory_budget_mb,
+        n_worst=n_worst,
+        campaign_arg=campaign_arg,
+        log=log,
+        allow_incomplete=allow_incomplete,
+    )
     with owned as stage:
         return _render_report(campaign_dir, Path(out_dir), stage, requirements_path, args)
 
@@ -655,9 +847,9 @@ class _Report:
     camp: Campaign
     reqs: Requirements
     res: CheckResult
-    stage: Path                  # where the files are written
-    out: Path                    # their final folder
-    arg: str                     # the campaign as named in the rerun commands
+    stage: Path  # where the files are written
+    out: Path  # their final folder
+    arg: str  # the campaign as named in the rerun commands
     max_failure_rate: float
     confidence: float
     n_boot: int
@@ -668,6 +860,7 @@ class _Report:
     def figs(self, what: str, fn, *a, **kw) -> list:
         """``fn(*a, **kw)``, the figures it drew; one broken figure must not lose the whole report."""
         from . import plots
+
         try:
             return fn(*a, **kw)
         except Exception as exc:  # noqa: BLE001
@@ -684,8 +877,8 @@ class _Figures:
     hist: list
     inputs: list
     effects: list
-    flat: list                   # outputs with one value in every run (no histogram)
-    drv: Any = None              # drivers (None: not computed)
+    flat: list  # outputs with one value in every run (no histogram)
+    drv: Any = None  # drivers (None: not computed)
     drivers: list = field(default_factory=list)
     sens: list = field(default_factory=list)
     scatter: list = field(default_factory=list)
@@ -695,8 +888,9 @@ class _Figures:
         return self.drv.prcc_ok if self.drv is not None else True
 
     def images(self) -> list:
-        return [f for f, _ in self.env + self.hist + self.inputs + self.effects + self.drivers + self.sens
-                + self.scatter]
+        return [
+            f for f, _ in self.env + self.hist + self.inputs + self.effects + self.drivers + self.sens + self.scatter
+        ]
 
 
 def _render_report(campaign_dir, out: Path, stage: Path, requirements_path, a: _ReportArgs) -> ReportResult:
@@ -712,14 +906,29 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path, a: _
         log(incomplete_banner(res))
     worst, what = worst_runs(camp, reqs, a.n_worst, res)
     arg = a.campaign_arg or str(campaign_dir)
-    rerun = {int(r): (f"mc rerun {shlex.quote(arg)} --run {int(r)} "
-                      f"--out {shlex.quote(str(out / f'rerun-{int(r)}.parquet'))}") for r in camp.summary["run_id"]}
+    rerun = {
+        int(r): (
+            f"mc rerun {shlex.quote(arg)} --run {int(r)} --out {shlex.quote(str(out / f'rerun-{int(r)}.parquet'))}"
+        )
+        for r in camp.summary["run_id"]
+    }
     phases = {"load+check": time.perf_counter() - t0}
     tp = time.perf_counter()
     spec = _spec_of(camp)
-    r = _Report(camp=camp, reqs=reqs, res=res, stage=stage, out=out, arg=arg, max_failure_rate=a.max_failure_rate,
-                confidence=a.confidence, n_boot=DEFAULT_N_BOOT if a.n_boot is None else a.n_boot, notes=[],
-                spec=spec, units=spec.input_units() if spec is not None else {})
+    r = _Report(
+        camp=camp,
+        reqs=reqs,
+        res=res,
+        stage=stage,
+        out=out,
+        arg=arg,
+        max_failure_rate=a.max_failure_rate,
+        confidence=a.confidence,
+        n_boot=DEFAULT_N_BOOT if a.n_boot is None else a.n_boot,
+        notes=[],
+        spec=spec,
+        units=spec.input_units() if spec is not None else {},
+    )
     sens, effects, regime = _analyse(r)
     phases["sensitivity"], tp = time.perf_counter() - tp, time.perf_counter()
     envs, nom_note, ok_worst, failed_ids = _envelopes(r, a.nominal, a.memory_budget_mb)
@@ -730,19 +939,26 @@ def _render_report(campaign_dir, out: Path, stage: Path, requirements_path, a: _
     coverage, conv_figs = _statistics(r)
     phases["statistics"] = time.perf_counter() - tp
     images = f.images() + [x for x, _ in conv_figs]
-    doc = (_head_html(r, rerun, worst, what) + _body_html(r, f, nom_note, regime, sens, effects)
-           + _tail_html(r, coverage, conv_figs))
+    doc = (
+        _head_html(r, rerun, worst, what)
+        + _body_html(r, f, nom_note, regime, sens, effects)
+        + _tail_html(r, coverage, conv_figs)
+    )
     index = out / "index.html"
     (stage / "index.html").write_text(doc, encoding="utf-8")
     wall = time.perf_counter() - t0
-    log(f"wrote {index} ({len(images)} figures, {wall:.1f} s: "
-        + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items()) + f"); verdict {res.verdict}")
+    log(
+        f"wrote {index} ({len(images)} figures, {wall:.1f} s: "
+        + ", ".join(f"{k} {v:.1f} s" for k, v in phases.items())
+        + f"); verdict {res.verdict}"
+    )
     return ReportResult(index=index, images=images, check=res, notes=r.notes, wall_s=wall)
 
 
 def _analyse(r: _Report) -> tuple:
     """(sensitivity, effect sizes, regime prediction) of the campaign; a failure becomes a note."""
     from .sensitivity import effect_sizes, regime_prediction, sensitivity
+
     try:
         sens = sensitivity(r.camp, n_boot=r.n_boot, confidence=r.confidence)
     except Exception as exc:  # noqa: BLE001 - report what we can
@@ -759,16 +975,22 @@ def _analyse(r: _Report) -> tuple:
 def _envelopes(r: _Report, nominal, memory_budget_mb: float) -> tuple:
     """(envelopes, the nominal's note, the worst completed runs traced, the failed runs' ids)."""
     from . import plots
+
     camp = r.camp
     nom_df, nom_note = load_nominal(nominal, camp)
     r.notes.append(nom_note)
-    mm, _ = r.res.min_margin      # the worst completed runs (smallest margin over all criteria) get traces
+    mm, _ = r.res.min_margin  # the worst completed runs (smallest margin over all criteria) get traces
     okm = np.where(camp.ok & np.isfinite(mm), mm, np.inf)
-    pick = np.argsort(okm, kind="stable")[:plots.MAX_WORST_TRACES]
+    pick = np.argsort(okm, kind="stable")[: plots.MAX_WORST_TRACES]
     ok_worst = [int(camp.summary["run_id"].iloc[i]) for i in pick if np.isfinite(okm[i])]
     failed_ids = camp.summary["run_id"].to_numpy()[~camp.ok]
-    envs = compute_envelopes(camp, highlight_ids=np.asarray(ok_worst, np.int64), nominal=nom_df,
-                             memory_budget_mb=memory_budget_mb, max_failed_traces=plots.MAX_WORST_TRACES)
+    envs = compute_envelopes(
+        camp,
+        highlight_ids=np.asarray(ok_worst, np.int64),
+        nominal=nom_df,
+        memory_budget_mb=memory_budget_mb,
+        max_failed_traces=plots.MAX_WORST_TRACES,
+    )
     if not envs:
         r.notes.append("no histories: envelopes skipped")
     return envs, nom_note, ok_worst, failed_ids
@@ -778,19 +1000,50 @@ def _output_figures(r: _Report, envs, ok_worst: list, failed_ids, effects) -> _F
     """Envelopes, histograms and ECDFs of the outputs, the inputs' histograms and the effect sizes."""
     from . import plots
     from .check import WHOLE_RUN_OF
+
     camp = r.camp
     ts_col = pd.to_numeric(camp.summary.get("t_settle_s", pd.Series(dtype=float)), errors="coerce")
     t_settle = float(ts_col.median()) if ts_col.notna().any() else None
     base = camp.manifest.get("base_case") if isinstance(camp.manifest.get("base_case"), dict) else {}
     t_min = base.get("T_min_N") if isinstance(base.get("T_min_N"), (int, float)) else None
-    nom_summary = (camp.manifest.get("nominal") or {}).get("summary") if isinstance(camp.manifest.get("nominal"), dict) else None
-    env_figs = r.figs("envelopes", plots.plot_envelopes, envs, r.stage, camp.omega_orb(), failed_ids=failed_ids,
-                      worst_ids=ok_worst, reqs=r.reqs, t_settle=t_settle, t_min=t_min)
+    nom_summary = (
+        (camp.manifest.get("nominal") or {}).get("summary") if isinstance(camp.manifest.get("nominal"), dict) else None
+    )
+    env_figs = r.figs(
+        "envelopes",
+        plots.plot_envelopes,
+        envs,
+        r.stage,
+        camp.omega_orb(),
+        failed_ids=failed_ids,
+        worst_ids=ok_worst,
+        reqs=r.reqs,
+        t_settle=t_settle,
+        t_min=t_min,
+    )
     flat: list[str] = []
-    extra = ("tension_max_N", "tension_min_after_deploy_N", "slack_events_total", "stickslip_duration_s",
-             "reel_restarts", "omega_final_rel", *(w for w, _ in WHOLE_RUN_OF.values()), "wall_s")
-    hist_figs = r.figs("histograms", plots.plot_histograms, camp.summary, camp.ok, r.reqs, r.stage,
-                       extra=tuple(dict.fromkeys(extra)), nominal=nom_summary, flat=flat, t_min=t_min)
+    extra = (
+        "tension_max_N",
+        "tension_min_after_deploy_N",
+        "slack_events_total",
+        "stickslip_duration_s",
+        "reel_restarts",
+        "omega_final_rel",
+        *(w for w, _ in WHOLE_RUN_OF.values()),
+        "wall_s",
+    )
+    hist_figs = r.figs(
+        "histograms",
+        plots.plot_histograms,
+        camp.summary,
+        camp.ok,
+        r.reqs,
+        r.stage,
+        extra=tuple(dict.fromkeys(extra)),
+        nominal=nom_summary,
+        flat=flat,
+        t_min=t_min,
+    )
     input_figs = r.figs("inputs", plots.plot_inputs, camp.summary, camp.input_columns, r.units, r.stage)
     effect_figs = r.figs("effects", plots.plot_effects, effects or {}, r.stage)
     return _Figures(env=env_figs, hist=hist_figs, inputs=input_figs, effects=effect_figs, flat=flat)
@@ -800,6 +1053,7 @@ def _driver_figures(r: _Report, f: _Figures, sens) -> None:
     """What drives the results (into ``f``): the drivers, the tornado and Sobol plots, the scatter."""
     from . import plots
     from .drivers import drivers
+
     camp = r.camp
     try:
         f.drv = drivers(camp)
@@ -810,8 +1064,9 @@ def _driver_figures(r: _Report, f: _Figures, sens) -> None:
     if sens is None:
         return
     for o, t in sens.tables.items():
-        f.sens += r.figs(f"tornado {o}", plots.plot_tornado, t, o, r.stage, confidence=r.confidence,
-                         show_prcc=f.prcc_ok)
+        f.sens += r.figs(
+            f"tornado {o}", plots.plot_tornado, t, o, r.stage, confidence=r.confidence, show_prcc=f.prcc_ok
+        )
     for o, t in sens.sobol.items():
         f.sens += r.figs(f"Sobol {o}", plots.plot_sobol, t, o, r.stage)
     spin = [c for c in r.reqs.criteria if "omega_final" in c.columns]
@@ -819,19 +1074,35 @@ def _driver_figures(r: _Report, f: _Figures, sens) -> None:
     passed = np.ones(camp.n, bool)
     for c in r.reqs.criteria:
         passed &= c.passes(camp.summary)
-    f.scatter = r.figs("scatter", plots.plot_scatter, camp.summary, camp.ok, sens.ranking("omega_final")[:6], r.stage,
-                       output="omega_final", bands=bands, passed=passed, units=r.units)
+    f.scatter = r.figs(
+        "scatter",
+        plots.plot_scatter,
+        camp.summary,
+        camp.ok,
+        sens.ranking("omega_final")[:6],
+        r.stage,
+        output="omega_final",
+        bands=bands,
+        passed=passed,
+        units=r.units,
+    )
 
 
 def _statistics(r: _Report) -> tuple:
     """(the simulated Clopper-Pearson coverage of an LHS design or None, the convergence figures)."""
     from . import plots
     from .stats import Convergence, cp_coverage
+
     camp, res = r.camp, r.res
     coverage = None
     if res.design == "lhs":
-        coverage = cp_coverage(min(camp.n, 5000), "lhs", confidence=r.confidence,
-                               rates=tuple(sorted({r.max_failure_rate, 0.5 * r.max_failure_rate})), reps=300)
+        coverage = cp_coverage(
+            min(camp.n, 5000),
+            "lhs",
+            confidence=r.confidence,
+            rates=tuple(sorted({r.max_failure_rate, 0.5 * r.max_failure_rate})),
+            reps=300,
+        )
     fail_any = np.zeros(camp.n, bool)
     for c in r.reqs.criteria:
         fail_any |= ~c.passes(camp.summary)
@@ -843,6 +1114,7 @@ def _statistics(r: _Report) -> tuple:
 def _head_html(r: _Report, rerun: dict, worst, what: str) -> str:
     """From the title to the worst runs: the first screen (verdict, margins), the contents, the details."""
     from .requirements import MARGIN_NORMALISATION
+
     camp, res, reqs = r.camp, r.res, r.reqs
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{E(camp.name)}: dispersion report ({res.verdict})</title>
@@ -864,11 +1136,21 @@ requirements <code>{E(reqs.path)}</code>; <a href="#appendix">provenance</a>)</s
 def _body_html(r: _Report, f: _Figures, nom_note: str, regime, sens, effects) -> str:
     """The figures' sections: envelopes, outputs, inputs, drivers and sensitivity."""
     from .drivers import drivers_html
+
     camp = r.camp
-    tau_note = (f"omega_orb = {camp.omega_orb():.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
-                f"tau = omega_orb t on the top axis.")
-    flat_html = ("<p class=small>No histogram (one value in every run):</p><ul class=stat>"
-                 + "".join(f"<li>{E(x)}</li>" for x in f.flat) + "</ul>") if f.flat else ""
+    tau_note = (
+        f"omega_orb = {camp.omega_orb():.5g} 1/s (altitude {camp.altitude_m() / 1e3:g} km); "
+        f"tau = omega_orb t on the top axis."
+    )
+    flat_html = (
+        (
+            "<p class=small>No histogram (one value in every run):</p><ul class=stat>"
+            + "".join(f"<li>{E(x)}</li>" for x in f.flat)
+            + "</ul>"
+        )
+        if f.flat
+        else ""
+    )
     drv = f.drv
     return f"""<h2 id="envelopes">Envelopes</h2>
 <p class=small>{E(tau_note)} {E(nom_note)}.</p>
@@ -899,10 +1181,10 @@ def _tail_html(r: _Report, coverage, conv_figs: list) -> str:
 {_reel_html(camp, r.reqs)}
 <h2 id="appendix">Appendix: provenance</h2>
 <p class=note>tether-mc Monte Carlo campaign of the deployment of the rotating triangular tethered formation.
-Generated {E(time.strftime('%Y-%m-%d %H:%M:%S'))} by <code>mc report</code> ({r.n_boot} bootstrap resamples).</p>
+Generated {E(time.strftime("%Y-%m-%d %H:%M:%S"))} by <code>mc report</code> ({r.n_boot} bootstrap resamples).</p>
 {_identity_html(camp)}
 {_base_case_html(camp)}
 <h2 id="notes">Notes</h2>
-<ul>{''.join(f'<li>{E(n)}</li>' for n in r.notes)}</ul>
+<ul>{"".join(f"<li>{E(n)}</li>" for n in r.notes)}</ul>
 </body></html>
 """

@@ -1,5 +1,6 @@
 """PNG figures of the report (matplotlib, Agg backend).  Each function writes files into
 ``out_dir`` and returns a list of (file name, caption)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -16,8 +17,20 @@ from mc.outputs import label_of, unit_of  # noqa: E402
 
 from .envelopes import Envelope  # noqa: E402
 
-__all__ = ["plot_envelopes", "plot_histograms", "plot_scatter", "plot_tornado", "plot_sobol", "plot_drivers",
-           "plot_inputs", "plot_effects", "plot_convergence", "grid_change", "informative", "ENVELOPE_GROUPS"]
+__all__ = [
+    "plot_envelopes",
+    "plot_histograms",
+    "plot_scatter",
+    "plot_tornado",
+    "plot_sobol",
+    "plot_drivers",
+    "plot_inputs",
+    "plot_effects",
+    "plot_convergence",
+    "grid_change",
+    "informative",
+    "ENVELOPE_GROUPS",
+]
 
 DPI = 130
 """Figures are drawn at about their display size (1 inch ~ 100 px) and saved at 1.3x for sharp text."""
@@ -26,10 +39,16 @@ DEPLOY_ZOOM_S = 160.0
 MAX_WORST_TRACES = 3
 # figure name -> (title, channels, display unit)
 ENVELOPE_GROUPS = {
-    "alpha": ("tether angle alpha_k to the satellite axis (max per output interval)",
-              ["alpha_1_max", "alpha_2_max", "alpha_3_max"], "deg"),
-    "alpha_prev": ("angle alpha_prev_k to the previous tether (max and min per output interval)",
-                   ["alpha_prev_1_max", "alpha_prev_2_max", "alpha_prev_3_max"], "deg"),
+    "alpha": (
+        "tether angle alpha_k to the satellite axis (max per output interval)",
+        ["alpha_1_max", "alpha_2_max", "alpha_3_max"],
+        "deg",
+    ),
+    "alpha_prev": (
+        "angle alpha_prev_k to the previous tether (max and min per output interval)",
+        ["alpha_prev_1_max", "alpha_prev_2_max", "alpha_prev_3_max"],
+        "deg",
+    ),
     "tension": ("tether tension T_k (peak per output interval)", ["T_1_max", "T_2_max", "T_3_max"], "N"),
     "length": ("unstretched tether length L_k", ["L_1", "L_2", "L_3"], "m"),
     "omega": ("formation spin omega (absolute) against the nominal program", ["omega"], "1/s"),
@@ -73,7 +92,7 @@ def grid_change(t) -> tuple[float, float, float] | None:
     dt = dt[dt > 0]
     if dt.size < 3:
         return None
-    lo, hi = np.median(dt[: max(1, dt.size // 10)]), np.median(dt[-max(1, dt.size // 10):])
+    lo, hi = np.median(dt[: max(1, dt.size // 10)]), np.median(dt[-max(1, dt.size // 10) :])
     if hi < 1.5 * lo:
         return None
     d = np.diff(t)
@@ -102,26 +121,62 @@ def _draw_limits(ax, limits, t_settle, t_end, show_label, t_lo=0.0):
         if kind == "final_abs":
             span = max(t_end - t_lo, 1.0)
             for y in v:
-                ax.plot([t_end - 0.04 * span, t_end], [y, y], color="#d62728", lw=2.2, zorder=8,
-                        label=("requirement" if show_label and y == v[0] else None))
+                ax.plot(
+                    [t_end - 0.04 * span, t_end],
+                    [y, y],
+                    color="#d62728",
+                    lw=2.2,
+                    zorder=8,
+                    label=("requirement" if show_label and y == v[0] else None),
+                )
             continue
         t0 = t_settle if kind.endswith("_after") else 0.0
         if t0 is None:
             t0 = 0.0
-        ys = {"upper_after": [v], "upper_all": [v], "lower_after": [v], "dev60_after": [60.0 - v, 60.0 + v],
-              "dev60_all": [60.0 - v, 60.0 + v]}[kind]
+        ys = {
+            "upper_after": [v],
+            "upper_all": [v],
+            "lower_after": [v],
+            "dev60_after": [60.0 - v, 60.0 + v],
+            "dev60_all": [60.0 - v, 60.0 + v],
+        }[kind]
         for i, y in enumerate(ys):
             if t0 < t_end:
-                ax.plot([max(t0, t_lo), t_end], [y, y], color="#d62728", lw=1.3, ls="--", zorder=7,
-                        label=("requirement" if show_label and i == 0 else None))
-            if kind.endswith("_after") and t0 > t_lo:   # the same limit where no requirement applies
-                ax.plot([t_lo, t0], [y, y], color="#d62728", lw=0.9, ls=":", alpha=0.7, zorder=7,
-                        label=("limit, not required before t_settle" if show_label and i == 0 else None))
+                ax.plot(
+                    [max(t0, t_lo), t_end],
+                    [y, y],
+                    color="#d62728",
+                    lw=1.3,
+                    ls="--",
+                    zorder=7,
+                    label=("requirement" if show_label and i == 0 else None),
+                )
+            if kind.endswith("_after") and t0 > t_lo:  # the same limit where no requirement applies
+                ax.plot(
+                    [t_lo, t0],
+                    [y, y],
+                    color="#d62728",
+                    lw=0.9,
+                    ls=":",
+                    alpha=0.7,
+                    zorder=7,
+                    label=("limit, not required before t_settle" if show_label and i == 0 else None),
+                )
 
 
-def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, failed_ids=(), worst_ids=(),
-                   max_traces: int = MAX_WORST_TRACES, reqs=None, t_settle: float | None = None,
-                   t_min: float | None = None, zoom_s: float = DEPLOY_ZOOM_S) -> list[tuple[str, str]]:
+def plot_envelopes(
+    envs: dict[str, Envelope],
+    out_dir,
+    omega_orb: float,
+    *,
+    failed_ids=(),
+    worst_ids=(),
+    max_traces: int = MAX_WORST_TRACES,
+    reqs=None,
+    t_settle: float | None = None,
+    t_min: float | None = None,
+    zoom_s: float = DEPLOY_ZOOM_S,
+) -> list[tuple[str, str]]:
     """One figure per channel group: the deployment phase 0..``zoom_s`` (left) beside the whole run
     (right); bands over completed runs, the nominal program thin black, at most ``max_traces`` worst and
     failed runs, requirement limits (dotted where they do not apply), the controller's tension floor T_min
@@ -134,8 +189,14 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
         if not chans:
             continue
         limits = _limits_for(reqs, key) if reqs is not None else []
-        fig, axes = plt.subplots(len(chans), 2, figsize=(11, 2.3 * len(chans) + 0.9), squeeze=False,
-                                 sharex="col", gridspec_kw=dict(width_ratios=(1, 1.35)))
+        fig, axes = plt.subplots(
+            len(chans),
+            2,
+            figsize=(11, 2.3 * len(chans) + 0.9),
+            squeeze=False,
+            sharex="col",
+            gridspec_kw=dict(width_ratios=(1, 1.35)),
+        )
         spin = key == "omega"
         extremes = any(c.endswith(("_max", "_min")) for c in chans)
         change = None
@@ -151,38 +212,86 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
                 sel = t <= t_hi
                 for lv, lo, hi in ((0.99, 0.005, 0.995), (0.90, 0.05, 0.95), (0.50, 0.25, 0.75)):
                     if lo in e.q and hi in e.q:
-                        ax.fill_between(t[sel], e.q[lo][sel], e.q[hi][sel], color=_BAND_COLORS[lv], lw=0,
-                                        label=f"{lv:.0%} band" if col == 0 else None)
+                        ax.fill_between(
+                            t[sel],
+                            e.q[lo][sel],
+                            e.q[hi][sel],
+                            color=_BAND_COLORS[lv],
+                            lw=0,
+                            label=f"{lv:.0%} band" if col == 0 else None,
+                        )
                 lo_line = partner.min if partner is not None else e.min
                 ax.plot(t[sel], e.max[sel], color="#6baed6", lw=0.6, ls=":", label="min / max" if col == 0 else None)
                 ax.plot(t[sel], lo_line[sel], color="#6baed6", lw=0.6, ls=":")
                 ax.plot(t[sel], e.median[sel], color="#08306b", lw=1.2, label="median" if col == 0 else None, zorder=5)
                 if e.nominal is not None:
-                    ax.plot(t[sel], e.nominal[sel], color="k", lw=0.6, label="nominal program" if col == 0 else None,
-                            zorder=6)
+                    ax.plot(
+                        t[sel],
+                        e.nominal[sel],
+                        color="k",
+                        lw=0.6,
+                        label="nominal program" if col == 0 else None,
+                        zorder=6,
+                    )
                 shown = [r for r in failed_ids if r in e.traces][:max_traces]
                 for rid in shown:
-                    ax.plot(t[sel], e.traces[rid][sel], color="#d62728", lw=0.8,
-                            label=(f"failed run {rid}" if col == 0 else None))
+                    ax.plot(
+                        t[sel],
+                        e.traces[rid][sel],
+                        color="#d62728",
+                        lw=0.8,
+                        label=(f"failed run {rid}" if col == 0 else None),
+                    )
                 for i, rid in enumerate(w for w in worst_ids if w not in failed_ids and w in e.traces):
                     if i >= max_traces:
                         break
-                    ax.plot(t[sel], e.traces[rid][sel], color=WORST_COLORS[i % 3], lw=0.8,
-                            label=(f"worst run {rid}" if col == 0 and row == 0 else None), zorder=6)
+                    ax.plot(
+                        t[sel],
+                        e.traces[rid][sel],
+                        color=WORST_COLORS[i % 3],
+                        lw=0.8,
+                        label=(f"worst run {rid}" if col == 0 and row == 0 else None),
+                        zorder=6,
+                    )
                 if ts is not None and ts <= t_hi:
-                    ax.axvline(ts, color="#555", lw=1.0, ls="-.", zorder=6,
-                               label="t_settle" if col == 1 and row == 0 else None)
-                if change is not None and change[0] < t_hi:   # extremes over longer intervals from here on
-                    ax.axvspan(change[0], t_hi, color="#fdd0a2", alpha=0.35, lw=0, zorder=0,
-                               label=(f"output step {change[1]:g} -> {change[2]:g} s: extremes over "
-                                      f"{change[2]:g} s intervals" if col == 1 and row == 0 else None))
-                    ax.annotate(f"step {change[1]:g} -> {change[2]:g} s", (change[0], 0.02), xycoords=("data", "axes fraction"),
-                                xytext=(3, 0), textcoords="offset points", fontsize=6.5, color="#a63603")
-                _draw_limits(ax, [lm for lm in limits if col == 1 or lm[0] != "final_abs"], ts, t_hi,
-                             col == 1 and row == 0)
+                    ax.axvline(
+                        ts, color="#555", lw=1.0, ls="-.", zorder=6, label="t_settle" if col == 1 and row == 0 else None
+                    )
+                if change is not None and change[0] < t_hi:  # extremes over longer intervals from here on
+                    ax.axvspan(
+                        change[0],
+                        t_hi,
+                        color="#fdd0a2",
+                        alpha=0.35,
+                        lw=0,
+                        zorder=0,
+                        label=(
+                            f"output step {change[1]:g} -> {change[2]:g} s: extremes over {change[2]:g} s intervals"
+                            if col == 1 and row == 0
+                            else None
+                        ),
+                    )
+                    ax.annotate(
+                        f"step {change[1]:g} -> {change[2]:g} s",
+                        (change[0], 0.02),
+                        xycoords=("data", "axes fraction"),
+                        xytext=(3, 0),
+                        textcoords="offset points",
+                        fontsize=6.5,
+                        color="#a63603",
+                    )
+                _draw_limits(
+                    ax, [lm for lm in limits if col == 1 or lm[0] != "final_abs"], ts, t_hi, col == 1 and row == 0
+                )
                 if key == "tension" and t_min is not None and np.isfinite(t_min):
-                    ax.axhline(t_min, color="#31a354", lw=1.0, ls="--", zorder=7,
-                               label=f"T_min = {t_min:g} N (controller floor)" if col == 1 and row == 0 else None)
+                    ax.axhline(
+                        t_min,
+                        color="#31a354",
+                        lw=1.0,
+                        ls="--",
+                        zorder=7,
+                        label=f"T_min = {t_min:g} N (controller floor)" if col == 1 and row == 0 else None,
+                    )
                 ax.set_xlim(0.0, t_hi * 1.005)
                 if spin:
                     vals = [e.min[sel], e.max[sel], e.q[0.005][sel], e.q[0.995][sel]]
@@ -201,7 +310,9 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
             axes[row, 0].set_title(f"deployment phase 0 .. {zoom_s:g} s" if row == 0 else "", fontsize=8)
             axes[row, 1].set_title("", fontsize=8)
         axes[0, 0].legend(fontsize=6.5, ncol=2, loc="best")
-        if any(h.get_label() and not h.get_label().startswith("_") for h in axes[0, 1].get_lines() + axes[0, 1].patches):
+        if any(
+            h.get_label() and not h.get_label().startswith("_") for h in axes[0, 1].get_lines() + axes[0, 1].patches
+        ):
             axes[0, 1].legend(fontsize=6.5, loc="best")
         _tau_axis(axes[0, 1], omega_orb, "whole run;  ")
         axes[-1, 0].set_xlabel("t (s)", fontsize=8)
@@ -211,16 +322,24 @@ def plot_envelopes(envs: dict[str, Envelope], out_dir, omega_orb: float, *, fail
         h = fig.get_figheight()
         fig.subplots_adjust(left=0.08, right=0.975, top=1.0 - 0.75 / h, bottom=0.45 / h, hspace=0.22, wspace=0.16)
         lim_txt = "; requirement limits red dashed where they apply, dotted where they do not" if limits else ""
-        step_txt = (f" The output step changes from {change[1]:g} s to {change[2]:g} s at t = {change[0]:g} s "
-                    f"(shaded from there on): these channels are extremes over each output interval, so they step up there "
-                    f"by construction, not by physics." if change is not None else "")
-        made.append((_save(fig, out_dir, f"envelope_{key}.png"),
-                     f"{title}: median, 50/90/99 % bands and min/max over completed runs, the nominal program thin "
-                     f"black; at most {max_traces} worst runs (smallest margin over all criteria) and failed runs"
-                     + (", spin on a log axis in 1/s (no clipping), the final-spin band at t_end in red" if spin else "")
-                     + (", T_min green dashed" if key == "tension" and t_min is not None else "")
-                     + f"{lim_txt}; t_settle dash-dotted. Left: 0 .. {zoom_s:g} s; right: the whole run."
-                     + step_txt))
+        step_txt = (
+            f" The output step changes from {change[1]:g} s to {change[2]:g} s at t = {change[0]:g} s "
+            f"(shaded from there on): these channels are extremes over each output interval, so they step up there "
+            f"by construction, not by physics."
+            if change is not None
+            else ""
+        )
+        made.append(
+            (
+                _save(fig, out_dir, f"envelope_{key}.png"),
+                f"{title}: median, 50/90/99 % bands and min/max over completed runs, the nominal program thin "
+                f"black; at most {max_traces} worst runs (smallest margin over all criteria) and failed runs"
+                + (", spin on a log axis in 1/s (no clipping), the final-spin band at t_end in red" if spin else "")
+                + (", T_min green dashed" if key == "tension" and t_min is not None else "")
+                + f"{lim_txt}; t_settle dash-dotted. Left: 0 .. {zoom_s:g} s; right: the whole run."
+                + step_txt,
+            )
+        )
     return made
 
 
@@ -249,6 +368,7 @@ def extra_limits(reqs) -> dict:
     a criterion's limit on the same quantity over the whole run (check.WHOLE_RUN_OF: it does not apply
     before t_settle) and the [parameters] ratings (check.PARAMETER_LIMITS)."""
     from .check import PARAMETER_LIMITS, WHOLE_RUN_OF
+
     out: dict = {}
     for c in getattr(reqs, "criteria", ()):
         for col in c.columns:
@@ -288,8 +408,18 @@ def informative(values) -> bool:
     return span > 1e-9 * max(float(np.max(np.abs(v))), 1e-300)
 
 
-def plot_histograms(summary: pd.DataFrame, ok: np.ndarray, reqs, out_dir, *, extra=(), nominal=None,
-                    flat: list | None = None, ncol: int = 3, t_min: float | None = None) -> list[tuple[str, str]]:
+def plot_histograms(
+    summary: pd.DataFrame,
+    ok: np.ndarray,
+    reqs,
+    out_dir,
+    *,
+    extra=(),
+    nominal=None,
+    flat: list | None = None,
+    ncol: int = 3,
+    t_min: float | None = None,
+) -> list[tuple[str, str]]:
     """Histograms + ECDF in two grids: one panel per graded requirement (``hist_criteria.png``, limits red
     dashed) and one per ``extra`` output (``hist_outputs.png``, limits that do not apply to it dotted, see
     :func:`extra_limits`); the nominal run's value black dotted.  An output whose histogram would be one bar
@@ -298,15 +428,18 @@ def plot_histograms(summary: pd.DataFrame, ok: np.ndarray, reqs, out_dir, *, ext
     made = []
     colors = ["#1f77b4", "#2ca02c", "#9467bd"]
     xlim_extra = extra_limits(reqs)
-    if t_min is not None and np.isfinite(t_min):   # the controller's tension floor, where tensions are shown
+    if t_min is not None and np.isfinite(t_min):  # the controller's tension floor, where tensions are shown
         xlim_extra.setdefault("tension_min_after_deploy_N", []).append((float(t_min), "T_min (controller floor)"))
     groups = {"criteria": [], "outputs": []}
     for name, c in _hist_items(summary, reqs, extra):
         if c is not None:
             vals = c.values(summary)
             vals = vals[:, None] if vals.ndim == 1 else vals
-            labels = list(c.columns) if c.reduce == "all" else [f"{c.reduce}({', '.join(c.columns)})" if c.reduce != "spread"
-                                                              else "side spread"]
+            labels = (
+                list(c.columns)
+                if c.reduce == "all"
+                else [f"{c.reduce}({', '.join(c.columns)})" if c.reduce != "spread" else "side spread"]
+            )
             thr = [(x, "requirement") for x in c.thresholds()]
             title = f"{c.name}: {c.label}"
         else:
@@ -321,18 +454,27 @@ def plot_histograms(summary: pd.DataFrame, ok: np.ndarray, reqs, out_dir, *, ext
         if not informative(allfin):
             if flat is not None:
                 u = unit_of(c.columns[0] if c is not None else name)
-                flat.append(f"{title}: {allfin[0]:.6g} {'' if u == '-' else u} in all {allfin.size} completed runs "
-                            f"(no spread: no histogram)")
+                flat.append(
+                    f"{title}: {allfin[0]:.6g} {'' if u == '-' else u} in all {allfin.size} completed runs "
+                    f"(no spread: no histogram)"
+                )
             continue
         cols = list(c.columns) if c is not None else [name]
-        nom = [float(nominal[col]) for col in cols if nominal and isinstance(nominal.get(col), (int, float))
-               and not isinstance(nominal.get(col), bool) and np.isfinite(nominal.get(col))]
+        nom = [
+            float(nominal[col])
+            for col in cols
+            if nominal
+            and isinstance(nominal.get(col), (int, float))
+            and not isinstance(nominal.get(col), bool)
+            and np.isfinite(nominal.get(col))
+        ]
         if c is not None and c.reduce == "spread":
             nom = []
         if c is not None and c.reduce not in ("all",):
             nom = nom[:1]
         groups["criteria" if c is not None else "outputs"].append(
-            dict(name=name, c=c, fin=fin, labels=labels, thr=thr, title=title, nom=nom, col=cols[0]))
+            dict(name=name, c=c, fin=fin, labels=labels, thr=thr, title=title, nom=nom, col=cols[0])
+        )
     nf = int((~np.asarray(ok, bool)).sum())
     for gname, panels in groups.items():
         if not panels:
@@ -368,23 +510,45 @@ def plot_histograms(summary: pd.DataFrame, ok: np.ndarray, reqs, out_dir, *, ext
             ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
             ax.tick_params(labelsize=6.5)
             ax2.tick_params(labelsize=6.5)
-        for ax in axes.ravel()[len(panels):]:
+        for ax in axes.ravel()[len(panels) :]:
             ax.axis("off")
         what = "requirement values" if gname == "criteria" else "other outputs"
-        fig.suptitle(f"{what}: histograms (bars) and ECDF (lines) over completed runs"
-                     + (f" ({nf} failed runs not shown)" if nf else ""), fontsize=9)
-        h = fig.get_figheight()   # fixed margins: tight_layout costs a third of these figures' time
+        fig.suptitle(
+            f"{what}: histograms (bars) and ECDF (lines) over completed runs"
+            + (f" ({nf} failed runs not shown)" if nf else ""),
+            fontsize=9,
+        )
+        h = fig.get_figheight()  # fixed margins: tight_layout costs a third of these figures' time
         fig.subplots_adjust(left=0.055, right=0.955, bottom=0.5 / h, top=1 - 0.62 / h, hspace=0.62, wspace=0.5)
-        made.append((_save(fig, out_dir, f"hist_{gname}.png"),
-                     f"{what}: " + ("limits red dashed" if gname == "criteria" else
-                                    "limits that do not apply to these outputs red dotted (a criterion's limit after "
-                                    "t_settle drawn on the whole-run quantity; mechanism ratings)")
-                     + "; the nominal run's value black dotted"))
+        made.append(
+            (
+                _save(fig, out_dir, f"hist_{gname}.png"),
+                f"{what}: "
+                + (
+                    "limits red dashed"
+                    if gname == "criteria"
+                    else "limits that do not apply to these outputs red dotted (a criterion's limit after "
+                    "t_settle drawn on the whole-run quantity; mechanism ratings)"
+                )
+                + "; the nominal run's value black dotted",
+            )
+        )
     return made
 
 
-def plot_scatter(summary: pd.DataFrame, ok: np.ndarray, inputs: list[str], out_dir, *, output="omega_final",
-                 bands=(), passed=None, max_points: int = 20000, seed: int = 0, units=None) -> list[tuple[str, str]]:
+def plot_scatter(
+    summary: pd.DataFrame,
+    ok: np.ndarray,
+    inputs: list[str],
+    out_dir,
+    *,
+    output="omega_final",
+    bands=(),
+    passed=None,
+    max_points: int = 20000,
+    seed: int = 0,
+    units=None,
+) -> list[tuple[str, str]]:
     """Scatter of the given inputs against ``output``; ``bands`` = horizontal requirement lines."""
     out_dir = Path(out_dir)
     if output not in summary or not inputs:
@@ -416,17 +580,22 @@ def plot_scatter(summary: pd.DataFrame, ok: np.ndarray, inputs: list[str], out_d
         ax.set_xlabel(f"{name} ({(units or {}).get(name) or unit_of(name)})", fontsize=8)
         ax.set_ylabel(axis_label(output), fontsize=8)
         ax.tick_params(labelsize=7)
-    for ax in axes.ravel()[len(inputs):]:
+    for ax in axes.ravel()[len(inputs) :]:
         ax.axis("off")
     axes[0, 0].legend(fontsize=6, loc="best")
     fig.suptitle(f"most influential inputs (|Spearman|) against {output}", fontsize=9)
     fig.tight_layout()
-    return [(_save(fig, out_dir, f"scatter_{output}.png"),
-             f"{output} against its most influential inputs; requirement bounds dashed red")]
+    return [
+        (
+            _save(fig, out_dir, f"scatter_{output}.png"),
+            f"{output} against its most influential inputs; requirement bounds dashed red",
+        )
+    ]
 
 
-def plot_tornado(table: pd.DataFrame, output: str, out_dir, *, top: int = 12, confidence=0.95,
-                 show_prcc: bool = True) -> list[tuple[str, str]]:
+def plot_tornado(
+    table: pd.DataFrame, output: str, out_dir, *, top: int = 12, confidence=0.95, show_prcc: bool = True
+) -> list[tuple[str, str]]:
     out_dir = Path(out_dir)
     t = table.head(top).iloc[::-1]
     if t.empty:
@@ -434,12 +603,15 @@ def plot_tornado(table: pd.DataFrame, output: str, out_dir, *, top: int = 12, co
     yy = np.arange(len(t))
     fig, ax = plt.subplots(figsize=(6.4, 0.32 * len(t) + 1.3))
     h = 0.38
+
     def err(c):  # a percentile-bootstrap interval need not contain the estimate: clip at 0
         lo = np.clip(np.nan_to_num(t[c] - t[c + "_lo"]), 0, None)
         hi = np.clip(np.nan_to_num(t[c + "_hi"] - t[c]), 0, None)
         return [lo, hi]
-    ax.barh(yy + h / 2, t["spearman"], h, color="#1f77b4", label="Spearman", xerr=err("spearman"),
-            error_kw=dict(lw=0.8))
+
+    ax.barh(
+        yy + h / 2, t["spearman"], h, color="#1f77b4", label="Spearman", xerr=err("spearman"), error_kw=dict(lw=0.8)
+    )
     if show_prcc:
         ax.barh(yy - h / 2, t["prcc"], h, color="#ff7f0e", label="PRCC", xerr=err("prcc"), error_kw=dict(lw=0.8))
     ax.set_yticks(yy)
@@ -493,13 +665,22 @@ def plot_drivers(d, out_dir) -> list[tuple[str, str]]:
             ax.set_title(label_of(o), fontsize=8)
             ax.tick_params(labelsize=7)
         from matplotlib.patches import Patch
-        fig.legend(handles=[Patch(color="#d62728", label="internal diagnostic"), Patch(color="#1f77b4", label="input")],
-                   fontsize=7, loc="upper right", ncol=2)
+
+        fig.legend(
+            handles=[Patch(color="#d62728", label="internal diagnostic"), Patch(color="#1f77b4", label="input")],
+            fontsize=7,
+            loc="upper right",
+            ncol=2,
+        )
         fig.suptitle("Spearman rank correlation of key outputs with inputs and internal diagnostics", fontsize=9)
         fig.subplots_adjust(left=0.12, right=0.99, top=0.84, bottom=0.1, wspace=0.75)
-        made.append((_save(fig, out_dir, "drivers_spearman.png"),
-                     "strongest rank correlations (top 8 by |rho|) of each key output; red: internal diagnostics "
-                     "(stick-slip, peak tension), blue: dispersed inputs"))
+        made.append(
+            (
+                _save(fig, out_dir, "drivers_spearman.png"),
+                "strongest rank correlations (top 8 by |rho|) of each key output; red: internal diagnostics "
+                "(stick-slip, peak tension), blue: dispersed inputs",
+            )
+        )
     if d.regime is not None and d.regime_table:
         outs = list(d.regime_table)
         fig, axes = plt.subplots(1, len(outs), figsize=(2.6 * len(outs) + 0.6, 3.2), squeeze=False)
@@ -507,8 +688,9 @@ def plot_drivers(d, out_dir) -> list[tuple[str, str]]:
             groups = [d.values[o][d.regime], d.values[o][~d.regime]]
             ax.boxplot([g[np.isfinite(g)] for g in groups], widths=0.55)
             ax.set_xticks([1, 2])
-            ax.set_xticklabels([f"stick-slip\n{d.regime.mean():.0%}", f"no stick-slip\n{(~d.regime).mean():.0%}"],
-                               fontsize=7)
+            ax.set_xticklabels(
+                [f"stick-slip\n{d.regime.mean():.0%}", f"no stick-slip\n{(~d.regime).mean():.0%}"], fontsize=7
+            )
             ax.set_title(label_of(o), fontsize=8)
             ax.set_ylabel(axis_label(o), fontsize=7)
             ax.tick_params(labelsize=7)
@@ -519,8 +701,9 @@ def plot_drivers(d, out_dir) -> list[tuple[str, str]]:
     return made
 
 
-def plot_inputs(summary: pd.DataFrame, inputs: list[str], units: dict, out_dir, *, ncol: int = 6,
-                max_panels: int = 48) -> list[tuple[str, str]]:
+def plot_inputs(
+    summary: pd.DataFrame, inputs: list[str], units: dict, out_dir, *, ncol: int = 6, max_panels: int = 48
+) -> list[tuple[str, str]]:
     """Histograms of the sampled inputs (every run, failed ones included: the design is what was asked)."""
     out_dir = Path(out_dir)
     cols = [c for c in inputs if c in summary][:max_panels]
@@ -540,7 +723,7 @@ def plot_inputs(summary: pd.DataFrame, inputs: list[str], units: dict, out_dir, 
         ax.tick_params(labelsize=5.5)
         ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
         ax.xaxis.get_offset_text().set_fontsize(5.5)
-    for ax in axes.ravel()[len(cols):]:
+    for ax in axes.ravel()[len(cols) :]:
         ax.axis("off")
     fig.suptitle(f"sampled inputs ({len(summary)} runs)", fontsize=9)
     h = fig.get_figheight()
@@ -564,8 +747,7 @@ def plot_effects(effects: dict, out_dir, *, top: int = 8) -> list[tuple[str, str
         t = e.table.head(top).iloc[::-1]
         yy = np.arange(len(t))
         err = [np.clip(t["effect"] - t["lo"], 0, None), np.clip(t["hi"] - t["effect"], 0, None)]
-        ax.barh(yy, t["effect"], color=np.where(t["effect"] > 0, "#3182bd", "#e6550d"), xerr=err,
-                error_kw=dict(lw=0.8))
+        ax.barh(yy, t["effect"], color=np.where(t["effect"] > 0, "#3182bd", "#e6550d"), xerr=err, error_kw=dict(lw=0.8))
         ax.set_yticks(yy)
         ax.set_yticklabels(t["input"], fontsize=6.5)
         ax.axvline(0, color="k", lw=0.6)
@@ -573,12 +755,16 @@ def plot_effects(effects: dict, out_dir, *, top: int = 8) -> list[tuple[str, str
         ax.set_title(f"{o}: R^2 = {e.r2:.2f} (linear in the inputs)", fontsize=7.5)
         ax.tick_params(labelsize=6.5)
         ax.xaxis.get_offset_text().set_fontsize(6)
-    for ax in axes.ravel()[len(outs):]:
+    for ax in axes.ravel()[len(outs) :]:
         ax.axis("off")
     fig.tight_layout()
-    return [(_save(fig, out_dir, "effects.png"),
-             "effect sizes: change of each output per +1 sigma of each input with its confidence interval (least "
-             "squares, all inputs at once); R^2 says how much of the output's variance a linear model explains")]
+    return [
+        (
+            _save(fig, out_dir, "effects.png"),
+            "effect sizes: change of each output per +1 sigma of each input with its confidence interval (least "
+            "squares, all inputs at once); R^2 says how much of the output's variance a linear model explains",
+        )
+    ]
 
 
 def plot_convergence(conv, out_dir) -> list[tuple[str, str]]:
@@ -610,6 +796,10 @@ def plot_convergence(conv, out_dir) -> list[tuple[str, str]]:
     for a in (a1, a2):
         a.tick_params(labelsize=7)
     fig.tight_layout()
-    return [(_save(fig, out_dir, "convergence.png"),
-             "convergence: the overall failure rate and its Clopper-Pearson bounds (left) and, per graded criterion, "
-             "the margin of its limit-side extreme percentile (right) over the first N runs")]
+    return [
+        (
+            _save(fig, out_dir, "convergence.png"),
+            "convergence: the overall failure rate and its Clopper-Pearson bounds (left) and, per graded criterion, "
+            "the margin of its limit-side extreme percentile (right) over the first N runs",
+        )
+    ]

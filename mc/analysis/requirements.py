@@ -27,6 +27,7 @@ A run fails a criterion when its status is non-zero, when the criterion's value 
 finite number (NaN from a failed integration), or when the comparison is false.  Failed
 runs are never dropped.
 """
+
 from __future__ import annotations
 
 import math
@@ -41,8 +42,17 @@ import pandas as pd
 from mc.errors import InputError, reject_unknown_keys
 from mc.paths import read_toml
 
-__all__ = ["Criterion", "ToleranceSpec", "Requirements", "load_requirements", "requirements_from_dict",
-           "default_requirements_path", "OPS", "REDUCES", "MARGIN_NORMALISATION"]
+__all__ = [
+    "Criterion",
+    "ToleranceSpec",
+    "Requirements",
+    "load_requirements",
+    "requirements_from_dict",
+    "default_requirements_path",
+    "OPS",
+    "REDUCES",
+    "MARGIN_NORMALISATION",
+]
 
 OPS = ("<=", ">=", "<", ">", "==", "!=", "within_rel", "within_abs")
 REDUCES = ("all", "max", "min", "spread")
@@ -73,8 +83,11 @@ class Criterion:
     @property
     def label(self) -> str:
         """Human form, e.g. ``side_final_1..3 within 1 % of 500 (L_d_m)``."""
-        col = self.columns[0] if len(self.columns) == 1 else (
-            f"{self.reduce}({', '.join(self.columns)})" if self.reduce != "all" else ", ".join(self.columns))
+        col = (
+            self.columns[0]
+            if len(self.columns) == 1
+            else (f"{self.reduce}({', '.join(self.columns)})" if self.reduce != "all" else ", ".join(self.columns))
+        )
         ref = f" ({self.value_ref})" if self.value_ref else ""
         v = _fmt(self.value)
         if self.op == "within_rel":
@@ -196,7 +209,7 @@ class Criterion:
         rows = np.arange(m.shape[0])
         mm, xv = m[rows, j], x[rows, j]
         bad = ~_status_ok(df) | np.isnan(m).all(axis=1)
-        if m.shape[1] > 1:   # a column without a value fails the run: no margin
+        if m.shape[1] > 1:  # a column without a value fails the run: no margin
             bad |= np.isnan(m).any(axis=1)
         return np.where(bad, np.nan, mm), np.where(bad, np.nan, xv)
 
@@ -212,7 +225,8 @@ MARGIN_NORMALISATION = (
     "of the band, -1 one band-width outside; within_abs: (tol - |x - v|) / tol; <= v or < v: (v - x) / |v| and "
     ">= v or > v: (x - v) / |v| (the fraction of the limit left); == / != (flags, counts, status) and a "
     "one-sided limit of 0 (no scale): +1 when it holds, -1 when not.  With several columns the smallest margin counts.  A run with "
-    "status != 0 or a non-finite value has no margin (null): it fails the criterion.")
+    "status != 0 or a non-finite value has no margin (null): it fails the criterion."
+)
 """How :meth:`Criterion.margin` is normalised (printed by the report and `mc check --json`)."""
 
 
@@ -238,8 +252,7 @@ class Requirements:
         raise KeyError(name)
 
     def by_column(self, column: str) -> list[Criterion]:
-        return [c for c in self.criteria if column in c.columns or
-                (c.reduce == "spread" and column == "side_spread")]
+        return [c for c in self.criteria if column in c.columns or (c.reduce == "spread" and column == "side_spread")]
 
 
 # ------------------------------------------------------------------------------------------
@@ -281,8 +294,9 @@ _TOL_KEYS = {"column", "side", "coverage", "confidence"}
 def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
     unknown = set(data) - {"parameters", "check", "tolerance", "title", "description"}
     if unknown:
-        raise InputError(f"{origin}: {sorted(unknown)[0]}: unknown top-level key "
-                        "(expected [parameters], [[check]], [[tolerance]])")
+        raise InputError(
+            f"{origin}: {sorted(unknown)[0]}: unknown top-level key (expected [parameters], [[check]], [[tolerance]])"
+        )
     params_raw = data.get("parameters", {})
     if not isinstance(params_raw, dict):
         raise InputError(f"{origin}: parameters: expected a table")
@@ -304,7 +318,7 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
         seen.add(name)
         reject_unknown_keys(where, c, _CHECK_KEYS)
         if ("column" in c) == ("columns" in c):
-            raise InputError(f"{where}: column: give exactly one of column = \"...\" or columns = [...]")
+            raise InputError(f'{where}: column: give exactly one of column = "..." or columns = [...]')
         cols = [c["column"]] if "column" in c else c["columns"]
         if not isinstance(cols, list) or not cols or not all(isinstance(x, str) and x for x in cols):
             raise InputError(f"{where}: column{'s' if 'columns' in c else ''}: expected column name(s), got {cols!r}")
@@ -348,8 +362,19 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
         unit = c.get("unit", "")
         if not isinstance(unit, str):
             raise InputError(f"{where}: unit: expected a string")
-        crits.append(Criterion(name=name, columns=tuple(cols), op=op, value=value, reason=reason.strip(),
-                               tol=tol, reduce=reduce, unit=unit, value_ref=ref))
+        crits.append(
+            Criterion(
+                name=name,
+                columns=tuple(cols),
+                op=op,
+                value=value,
+                reason=reason.strip(),
+                tol=tol,
+                reduce=reduce,
+                unit=unit,
+                value_ref=ref,
+            )
+        )
     tols = []
     tl = data.get("tolerance", [])
     if not isinstance(tl, list):
@@ -365,10 +390,14 @@ def requirements_from_dict(data: dict, origin: str = "<dict>") -> Requirements:
         side = t.get("side", "lower")
         if side not in ("lower", "upper"):
             raise InputError(f"{where}: side: expected 'lower' or 'upper', got {side!r}")
-        tols.append(ToleranceSpec(column=col, side=side,
-                                  coverage=_num(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
-                                  confidence=_num(t.get("confidence", 0.95), f"{where}: confidence",
-                                                  unit_interval=True)))
+        tols.append(
+            ToleranceSpec(
+                column=col,
+                side=side,
+                coverage=_num(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
+                confidence=_num(t.get("confidence", 0.95), f"{where}: confidence", unit_interval=True),
+            )
+        )
     return Requirements(path=origin, criteria=tuple(crits), parameters=params, tolerances=tuple(tols))
 
 

@@ -9,6 +9,7 @@
   the campaign was sampled with a Saltelli design (manifest design == "saltelli"); the rows
   in run_id order are the Saltelli sample.
 """
+
 from __future__ import annotations
 
 import json
@@ -23,9 +24,20 @@ from mc.errors import DatasetError, InputError
 
 from .dataset_reader import Campaign, load_campaign
 
-__all__ = ["DEFAULT_OUTPUTS", "DEFAULT_N_BOOT", "SensitivityResult", "sensitivity", "rank_correlations", "prcc",
-           "sobol_indices", "format_sensitivity", "Effects", "effect_sizes", "RegimePrediction",
-           "regime_prediction"]
+__all__ = [
+    "DEFAULT_OUTPUTS",
+    "DEFAULT_N_BOOT",
+    "SensitivityResult",
+    "sensitivity",
+    "rank_correlations",
+    "prcc",
+    "sobol_indices",
+    "format_sensitivity",
+    "Effects",
+    "effect_sizes",
+    "RegimePrediction",
+    "regime_prediction",
+]
 
 DEFAULT_OUTPUTS = ("omega_final", "alpha_max_deg", "side_spread", "tension_min_after_deploy_N")
 _RERANK_MAX_N = 20000  # above: bootstrap reuses the sample's ranks (see _bootstrap)
@@ -41,7 +53,7 @@ def _ranks(a: np.ndarray) -> np.ndarray:
 def _corr_with_last(R: np.ndarray) -> np.ndarray:
     """Pearson correlation of each of the first D columns with the last one."""
     Z = R - R.mean(axis=0)
-    sd = np.sqrt((Z ** 2).sum(axis=0))
+    sd = np.sqrt((Z**2).sum(axis=0))
     with np.errstate(invalid="ignore", divide="ignore"):
         return (Z[:, :-1] * Z[:, -1:]).sum(axis=0) / (sd[:-1] * sd[-1])
 
@@ -92,11 +104,11 @@ def _resample_ranks(G: np.ndarray, counts: np.ndarray, idx: np.ndarray) -> np.nd
     (the group's size in the resample + 1) / 2.  O(B n) per column."""
     B, n = idx.shape
     p = G.shape[1]
-    R = np.empty((B, p, n))        # (resample, column, row): rows contiguous for the matrix products
+    R = np.empty((B, p, n))  # (resample, column, row): rows contiguous for the matrix products
     off = np.arange(B)[:, None]
     for j in range(p):
         k = int(counts[j])
-        g = G[idx, j]                                               # (B, n) tie group of each drawn row
+        g = G[idx, j]  # (B, n) tie group of each drawn row
         cnt = np.bincount((off * k + g).ravel(), minlength=B * k).reshape(B, k)
         avg = (np.cumsum(cnt, axis=1) - cnt) + (cnt + 1) / 2.0
         R[:, j, :] = np.take_along_axis(avg, g, axis=1)
@@ -113,7 +125,7 @@ def _boot_block(A, R0, idx, groups=None):
     else:
         R = np.ascontiguousarray(R0[idx].transpose(0, 2, 1))
     Z = R - R.mean(axis=2, keepdims=True)
-    C = np.einsum("bin,bjn->bij", Z, Z)    # (B, p, p) scatter matrices; einsum: no BLAS threads (they thrash
+    C = np.einsum("bin,bjn->bij", Z, Z)  # (B, p, p) scatter matrices; einsum: no BLAS threads (they thrash
     # on a loaded 2-core machine: 25 s instead of 1 s for 200 resamples of 5000 x 31)
     d = np.sqrt(np.einsum("bii->bi", C))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -132,7 +144,7 @@ def _boot_block(A, R0, idx, groups=None):
     return sp, np.clip(pr, -1.0, 1.0)
 
 
-_BOOT_BLOCK_BYTES = 64 * 2 ** 20
+_BOOT_BLOCK_BYTES = 64 * 2**20
 
 
 def _bootstrap(X, y, n_boot, confidence, rng):
@@ -148,7 +160,7 @@ def _bootstrap(X, y, n_boot, confidence, rng):
     groups = _tie_groups(A) if n <= _RERANK_MAX_N else None
     sps, prs = [], []
     for b0 in range(0, n_boot, block):
-        sp, pr = _boot_block(A, R0, idx[b0:b0 + block], groups)
+        sp, pr = _boot_block(A, R0, idx[b0 : b0 + block], groups)
         sps.append(sp)
         prs.append(pr)
     a = (1.0 - confidence) / 2.0
@@ -164,18 +176,20 @@ class Effects:
     """Least-squares effects of the inputs on one output: the change of the output per +1 sigma of each
     input (sigma: the input's sample standard deviation over the runs used, i.e. the dispersion's sigma for
     a normal, width / sqrt(12) for a uniform), all inputs fitted at once, with t intervals."""
+
     output: str
     unit: str
     n: int
     r2: float
     confidence: float
-    table: pd.DataFrame          # input, sigma, effect, lo, hi (sorted by |effect|)
+    table: pd.DataFrame  # input, sigma, effect, lo, hi (sorted by |effect|)
 
 
 def effect_sizes(campaign, outputs=None, *, confidence: float = 0.95) -> dict:
     """{output: Effects | None}: ordinary least squares of each output on the standardised inputs
     (numpy.linalg.lstsq; intervals from the residual variance and scipy.stats.t), completed runs only."""
     from mc.outputs import unit_of
+
     camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
     df = camp.summary
     ok = camp.ok
@@ -203,11 +217,18 @@ def effect_sizes(campaign, outputs=None, *, confidence: float = 0.95) -> dict:
         se = np.sqrt(np.clip(np.diag(cov)[1:], 0, None))
         tq = float(stats.t.ppf(0.5 + confidence / 2.0, dof))
         tss = float(((y[m] - y[m].mean()) ** 2).sum())
-        t = pd.DataFrame({"input": inputs, "sigma": sd, "effect": beta[1:], "lo": beta[1:] - tq * se,
-                          "hi": beta[1:] + tq * se})
+        t = pd.DataFrame(
+            {"input": inputs, "sigma": sd, "effect": beta[1:], "lo": beta[1:] - tq * se, "hi": beta[1:] + tq * se}
+        )
         t = t.reindex(t["effect"].abs().sort_values(ascending=False).index).reset_index(drop=True)
-        out[o] = Effects(output=o, unit=unit_of(o), n=n, r2=1.0 - float(resid @ resid) / tss if tss > 0 else 0.0,
-                         confidence=confidence, table=t)
+        out[o] = Effects(
+            output=o,
+            unit=unit_of(o),
+            n=n,
+            r2=1.0 - float(resid @ resid) / tss if tss > 0 else 0.0,
+            confidence=confidence,
+            table=t,
+        )
     return out
 
 
@@ -216,11 +237,12 @@ class RegimePrediction:
     """How well the inputs predict a binary regime (stick-slip): per input the AUC of the Mann-Whitney U
     statistic (0.5: no information, 1 or 0: perfect separation), and the cross-validated AUC of a linear
     score fitted on all inputs (least squares on the 0/1 regime, 5 folds, scored on the held-out runs)."""
+
     n: int
     share: float
-    table: pd.DataFrame            # input, auc, p
+    table: pd.DataFrame  # input, auc, p
     cv_auc: float
-    verdict: str                   # one honest sentence
+    verdict: str  # one honest sentence
 
 
 def _auc(score, label) -> float:
@@ -230,8 +252,9 @@ def _auc(score, label) -> float:
     return float(stats.mannwhitneyu(pos, neg).statistic / (pos.size * neg.size))
 
 
-def regime_prediction(campaign, regime_column: str = "slack_events_total", *, seed: int = 0,
-                      folds: int = 5) -> RegimePrediction | None:
+def regime_prediction(
+    campaign, regime_column: str = "slack_events_total", *, seed: int = 0, folds: int = 5
+) -> RegimePrediction | None:
     camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
     df = camp.summary[camp.ok]
     inputs = _varying_inputs(camp)
@@ -261,10 +284,12 @@ def regime_prediction(campaign, regime_column: str = "slack_events_total", *, se
     cv = _auc(score, reg)
     best = t.loc[0]
     strength = abs(cv - 0.5)
-    how = ("barely predict it" if strength < 0.1 else "predict it weakly" if strength < 0.25 else "predict it")
-    verdict = (f"The dispersed inputs {how}: a linear score on all {len(inputs)} inputs separates the regime with a "
-               f"cross-validated AUC of {cv:.2f} (0.5 = coin toss, 1 = perfect); the best single input, "
-               f"{best['input']}, has AUC {best['auc']:.2f}.")
+    how = "barely predict it" if strength < 0.1 else "predict it weakly" if strength < 0.25 else "predict it"
+    verdict = (
+        f"The dispersed inputs {how}: a linear score on all {len(inputs)} inputs separates the regime with a "
+        f"cross-validated AUC of {cv:.2f} (0.5 = coin toss, 1 = perfect); the best single input, "
+        f"{best['input']}, has AUC {best['auc']:.2f}."
+    )
     return RegimePrediction(n=n, share=float(reg.mean()), table=t, cv_auc=cv, verdict=verdict)
 
 
@@ -288,10 +313,18 @@ def _saltelli_problem(campaign: Campaign, kept: list[str]):
     return dict(m["saltelli_problem"]), bool(m["second_order"]), "problem from the manifest"
 
 
-def sobol_indices(campaign: Campaign, output: str, inputs: list[str], *, seed: int = 0,
-                  num_resamples: int = 200, confidence: float = 0.95):
+def sobol_indices(
+    campaign: Campaign,
+    output: str,
+    inputs: list[str],
+    *,
+    seed: int = 0,
+    num_resamples: int = 200,
+    confidence: float = 0.95,
+):
     """SALib Sobol S1/ST for a Saltelli campaign: (DataFrame | None, note)."""
     from SALib.analyze import sobol as sobol_analyze
+
     df = campaign.summary
     problem, hint, how = _saltelli_problem(campaign, inputs)
     groups = problem.get("groups")
@@ -302,25 +335,38 @@ def sobol_indices(campaign: Campaign, output: str, inputs: list[str], *, seed: i
     y = pd.to_numeric(df[output], errors="coerce").to_numpy(float)
     bad = int((~np.isfinite(y) | ~campaign.ok).sum())
     if bad:
-        return None, (f"Sobol indices of {output} not computed: {bad} failed/non-finite runs break "
-                      "the Saltelli sample structure")
+        return None, (
+            f"Sobol indices of {output} not computed: {bad} failed/non-finite runs break the Saltelli sample structure"
+        )
     fits2, fits1 = n % (2 * D + 2) == 0, n % (D + 2) == 0
     if hint is not None and (fits2 if hint else fits1):
         second = hint
     elif hint is None and fits1 and fits2:
-        return None, (f"Sobol indices not computed: n={n} fits both N(2D+2) and N(D+2) for {D} factors and "
-                      "the manifest does not say second_order")
+        return None, (
+            f"Sobol indices not computed: n={n} fits both N(2D+2) and N(D+2) for {D} factors and "
+            "the manifest does not say second_order"
+        )
     elif hint is None and (fits1 or fits2):
         second = fits2
     else:
-        return None, (f"Sobol indices not computed: n={n} is not a Saltelli sample size for {D} factors "
-                      f"({how}; N(2D+2) or N(D+2))")
+        return None, (
+            f"Sobol indices not computed: n={n} is not a Saltelli sample size for {D} factors "
+            f"({how}; N(2D+2) or N(D+2))"
+        )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        Si = sobol_analyze.analyze(problem, y, calc_second_order=second, num_resamples=num_resamples,
-                                   conf_level=confidence, print_to_console=False, seed=seed)
-    tab = pd.DataFrame({"input": factors, "S1": Si["S1"], "S1_conf": Si["S1_conf"],
-                        "ST": Si["ST"], "ST_conf": Si["ST_conf"]})
+        Si = sobol_analyze.analyze(
+            problem,
+            y,
+            calc_second_order=second,
+            num_resamples=num_resamples,
+            conf_level=confidence,
+            print_to_console=False,
+            seed=seed,
+        )
+    tab = pd.DataFrame(
+        {"input": factors, "S1": Si["S1"], "S1_conf": Si["S1_conf"], "ST": Si["ST"], "ST_conf": Si["ST_conf"]}
+    )
     base = n // (2 * D + 2 if second else D + 2)
     return tab, f"SALib Sobol, {how}, N={base} base samples, second order={'yes' if second else 'no'}"
 
@@ -331,11 +377,11 @@ class SensitivityResult:
     inputs: list[str]
     dropped_constant: list[str]
     outputs: list[str]
-    tables: dict                 # output -> DataFrame (input, spearman, lo, hi, prcc, lo, hi)
-    n_used: dict                 # output -> runs used
+    tables: dict  # output -> DataFrame (input, spearman, lo, hi, prcc, lo, hi)
+    n_used: dict  # output -> runs used
     confidence: float
     n_boot: int
-    sobol: dict = field(default_factory=dict)   # output -> DataFrame
+    sobol: dict = field(default_factory=dict)  # output -> DataFrame
     notes: list[str] = field(default_factory=list)
 
     def ranking(self, output: str, by: str = "spearman") -> list[str]:
@@ -345,17 +391,32 @@ class SensitivityResult:
         return list(t.reindex(t[by].abs().sort_values(ascending=False).index)["input"])
 
     def to_dict(self) -> dict:
-        return dict(campaign=self.campaign, inputs=self.inputs, dropped_constant=self.dropped_constant,
-                    outputs=self.outputs, n_used=self.n_used, confidence=self.confidence, n_boot=self.n_boot,
-                    correlations={o: t.to_dict(orient="records") for o, t in self.tables.items()},
-                    sobol={o: t.to_dict(orient="records") for o, t in self.sobol.items()}, notes=self.notes)
+        return dict(
+            campaign=self.campaign,
+            inputs=self.inputs,
+            dropped_constant=self.dropped_constant,
+            outputs=self.outputs,
+            n_used=self.n_used,
+            confidence=self.confidence,
+            n_boot=self.n_boot,
+            correlations={o: t.to_dict(orient="records") for o, t in self.tables.items()},
+            sobol={o: t.to_dict(orient="records") for o, t in self.sobol.items()},
+            notes=self.notes,
+        )
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, default=float)
 
 
-def sensitivity(campaign, outputs=None, *, n_boot: int = DEFAULT_N_BOOT, confidence: float = 0.95, seed: int = 0,
-                sobol: bool | None = None) -> SensitivityResult:
+def sensitivity(
+    campaign,
+    outputs=None,
+    *,
+    n_boot: int = DEFAULT_N_BOOT,
+    confidence: float = 0.95,
+    seed: int = 0,
+    sobol: bool | None = None,
+) -> SensitivityResult:
     """Rank correlations / PRCC with bootstrap CIs (and Sobol for Saltelli designs).
 
     ``campaign``: a :class:`Campaign` or a directory.  ``outputs``: default
@@ -370,8 +431,9 @@ def sensitivity(campaign, outputs=None, *, n_boot: int = DEFAULT_N_BOOT, confide
     for o in outputs:
         if o not in df:
             if explicit:
-                raise InputError(f"{camp.path}: output {o!r} not in the summary "
-                                f"(have: {', '.join(camp.output_columns)})")
+                raise InputError(
+                    f"{camp.path}: output {o!r} not in the summary (have: {', '.join(camp.output_columns)})"
+                )
             notes.append(f"output {o} not in the summary: skipped")
     outputs = [o for o in outputs if o in df]
     ok = camp.ok
@@ -388,12 +450,23 @@ def sensitivity(campaign, outputs=None, *, n_boot: int = DEFAULT_N_BOOT, confide
         m = ok & np.isfinite(y) & np.isfinite(X_all).all(axis=1)
         n_used[o] = int(m.sum())
         if n_used[o] < max(10, len(inputs) + 3) or np.ptp(y[m]) == 0 or not inputs:
-            notes.append(f"output {o}: {n_used[o]} usable runs{' (constant)' if n_used[o] and np.ptp(y[m]) == 0 else ''}: "
-                         "no correlations")
+            notes.append(
+                f"output {o}: {n_used[o]} usable runs{' (constant)' if n_used[o] and np.ptp(y[m]) == 0 else ''}: "
+                "no correlations"
+            )
             continue
         sp, sl, sh, pr, pl, ph = _bootstrap(X_all[m], y[m], n_boot, confidence, rng)
-        t = pd.DataFrame({"input": inputs, "spearman": sp, "spearman_lo": sl, "spearman_hi": sh,
-                          "prcc": pr, "prcc_lo": pl, "prcc_hi": ph})
+        t = pd.DataFrame(
+            {
+                "input": inputs,
+                "spearman": sp,
+                "spearman_lo": sl,
+                "spearman_hi": sh,
+                "prcc": pr,
+                "prcc_lo": pl,
+                "prcc_hi": ph,
+            }
+        )
         tables[o] = t.reindex(t["spearman"].abs().sort_values(ascending=False).index).reset_index(drop=True)
     sob = {}
     if sobol or (sobol is None and camp.design == "saltelli"):
@@ -402,22 +475,35 @@ def sensitivity(campaign, outputs=None, *, n_boot: int = DEFAULT_N_BOOT, confide
             notes.append(f"{o}: {note}")
             if tab is not None:
                 sob[o] = tab.reindex(tab["ST"].sort_values(ascending=False).index).reset_index(drop=True)
-    return SensitivityResult(campaign=str(camp.path), inputs=inputs, dropped_constant=dropped, outputs=outputs,
-                             tables=tables, n_used=n_used, confidence=confidence, n_boot=n_boot, sobol=sob,
-                             notes=notes)
+    return SensitivityResult(
+        campaign=str(camp.path),
+        inputs=inputs,
+        dropped_constant=dropped,
+        outputs=outputs,
+        tables=tables,
+        n_used=n_used,
+        confidence=confidence,
+        n_boot=n_boot,
+        sobol=sob,
+        notes=notes,
+    )
 
 
 def format_sensitivity(res: SensitivityResult, top: int = 10) -> str:
     cl = f"{res.confidence:.0%}"
-    out = [f"sensitivity of {res.campaign}: {len(res.inputs)} inputs"
-           + (f" (dropped constant: {', '.join(res.dropped_constant)})" if res.dropped_constant else "")
-           + f", bootstrap {res.n_boot}x, {cl} CI"]
+    out = [
+        f"sensitivity of {res.campaign}: {len(res.inputs)} inputs"
+        + (f" (dropped constant: {', '.join(res.dropped_constant)})" if res.dropped_constant else "")
+        + f", bootstrap {res.n_boot}x, {cl} CI"
+    ]
     for o, t in res.tables.items():
         out.append(f"\n{o}  (n={res.n_used[o]})")
         out.append(f"  {'input':<26}{'spearman':>9}  {cl + ' CI':<17}{'PRCC':>7}  {cl + ' CI':<17}")
         for _, r in t.head(top).iterrows():
-            out.append(f"  {r['input']:<26}{r['spearman']:>+9.3f}  [{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]"
-                       f"{r['prcc']:>+8.3f}  [{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]")
+            out.append(
+                f"  {r['input']:<26}{r['spearman']:>+9.3f}  [{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]"
+                f"{r['prcc']:>+8.3f}  [{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]"
+            )
     for o, t in res.sobol.items():
         out.append(f"\nSobol indices of {o}")
         out.append(f"  {'input':<26}{'S1':>8} {'+-':>7}{'ST':>8} {'+-':>7}")

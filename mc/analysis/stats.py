@@ -1,5 +1,6 @@
 """Small exact statistics for the verdict: Clopper-Pearson bounds, the number of runs needed
 to claim a failure rate, and distribution-free (order-statistic) tolerance bounds."""
+
 from __future__ import annotations
 
 import math
@@ -7,9 +8,24 @@ import math
 import numpy as np
 from scipy import stats
 
-__all__ = ["cp_upper", "cp_lower", "runs_needed", "order_stat_index", "tolerance_bound",
-           "runs_needed_tolerance", "PASS", "FAIL", "INCONCLUSIVE", "verdict", "clean_runs_to_pass",
-           "failures_to_fail", "SequentialTest", "cp_coverage", "coverage_ok", "Convergence"]
+__all__ = [
+    "cp_upper",
+    "cp_lower",
+    "runs_needed",
+    "order_stat_index",
+    "tolerance_bound",
+    "runs_needed_tolerance",
+    "PASS",
+    "FAIL",
+    "INCONCLUSIVE",
+    "verdict",
+    "clean_runs_to_pass",
+    "failures_to_fail",
+    "SequentialTest",
+    "cp_coverage",
+    "coverage_ok",
+    "Convergence",
+]
 
 PASS, FAIL, INCONCLUSIVE = "PASS", "FAIL", "INCONCLUSIVE"
 
@@ -114,7 +130,7 @@ def clean_runs_to_pass(k: int, n: int, allowed: float, confidence: float = 0.95)
     """Smallest m >= 0 such that k failures in n + m runs (m further clean runs) give PASS."""
     if cp_upper(k, n, confidence) < allowed:
         return 0
-    lo, hi = 0, 1                        # invariant: lo does not pass, hi is a candidate
+    lo, hi = 0, 1  # invariant: lo does not pass, hi is a candidate
     while cp_upper(k, n + hi, confidence) >= allowed:
         lo, hi = hi, 2 * hi
     while hi - lo > 1:
@@ -169,11 +185,13 @@ class SequentialTest:
     def log_evidence(self, k, n):
         """log M_n (vectorised over k, n)."""
         from scipy.special import betaln
+
         k = np.asarray(k, dtype=float)
         n = np.asarray(n, dtype=float)
         p0 = self.allowed
-        return (betaln(self.a + k, self.b + n - k) - betaln(self.a, self.b)
-                - (k * math.log(p0) + (n - k) * math.log1p(-p0)))
+        return (
+            betaln(self.a + k, self.b + n - k) - betaln(self.a, self.b) - (k * math.log(p0) + (n - k) * math.log1p(-p0))
+        )
 
     def verdict(self, k: int, n: int) -> str:
         if n <= 0:
@@ -204,8 +222,16 @@ def _design_units(design: str, reps: int, n: int, dim: int, rng) -> np.ndarray:
     return U
 
 
-def cp_coverage(n: int, design: str = "lhs", *, rates=(0.001, 0.005, 0.01, 0.03), dim: int = 6,
-                reps: int = 400, confidence: float = 0.95, seed: int = 0) -> list[dict]:
+def cp_coverage(
+    n: int,
+    design: str = "lhs",
+    *,
+    rates=(0.001, 0.005, 0.01, 0.03),
+    dim: int = 6,
+    reps: int = 400,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> list[dict]:
     """Simulated coverage of the one-sided Clopper-Pearson upper bound when the n runs come from ``design``.
 
     The output is a failure indicator, a threshold exceedance of a smooth function of the inputs (as every
@@ -216,9 +242,9 @@ def cp_coverage(n: int, design: str = "lhs", *, rates=(0.001, 0.005, 0.01, 0.03)
     ``confidence``) with its binomial standard error, and the variance of k relative to the binomial's."""
     rng = np.random.default_rng(seed)
     w = np.linspace(1.0, 2.0, dim)
-    w /= np.sqrt((w ** 2).sum())
+    w /= np.sqrt((w**2).sum())
     ks = {(p, kind): [] for p in rates for kind in ("additive", "corner")}
-    for r0 in range(0, reps, 50):          # 50 campaigns at a time: bounded memory
+    for r0 in range(0, reps, 50):  # 50 campaigns at a time: bounded memory
         U = _design_units(design, min(50, reps - r0), n, dim, rng)
         Z = stats.norm.ppf(np.clip(U, 1e-12, 1 - 1e-12))
         S = Z @ w
@@ -231,23 +257,45 @@ def cp_coverage(n: int, design: str = "lhs", *, rates=(0.001, 0.005, 0.01, 0.03)
         k = np.concatenate(parts)
         up = np.where(k >= n, 1.0, stats.beta.ppf(confidence, k + 1, np.maximum(n - k, 1)))
         cov = float((up >= p).mean())
-        out.append(dict(design=design, kind=kind, rate=p, n=n, reps=reps, coverage=cov,
-                        se=math.sqrt(cov * (1 - cov) / reps), var_ratio=float(k.var(ddof=1) / (n * p * (1 - p)))))
+        out.append(
+            dict(
+                design=design,
+                kind=kind,
+                rate=p,
+                n=n,
+                reps=reps,
+                coverage=cov,
+                se=math.sqrt(cov * (1 - cov) / reps),
+                var_ratio=float(k.var(ddof=1) / (n * p * (1 - p))),
+            )
+        )
     return out
 
 
 def coverage_ok(rows: list[dict], confidence: float = 0.95, z: float = 3.0) -> bool:
     """True when no simulated coverage is below ``confidence`` by more than ``z`` standard errors."""
-    return all(r["coverage"] >= confidence - z * max(r["se"], math.sqrt(confidence * (1 - confidence) / r["reps"]))
-               for r in rows)
+    return all(
+        r["coverage"] >= confidence - z * max(r["se"], math.sqrt(confidence * (1 - confidence) / r["reps"]))
+        for r in rows
+    )
 
 
 class Convergence:
     """Overall failure rate with its Clopper-Pearson bounds and each graded criterion's limit-side percentile
     margin over the first N runs (run_id order), N on a geometric grid."""
 
-    def __init__(self, fail, margins: dict, *, allowed: float, confidence: float, pct_lo=0.1, pct_hi=99.9,
-                 sides: dict | None = None, points: int = 24):
+    def __init__(
+        self,
+        fail,
+        margins: dict,
+        *,
+        allowed: float,
+        confidence: float,
+        pct_lo=0.1,
+        pct_hi=99.9,
+        sides: dict | None = None,
+        points: int = 24,
+    ):
         fail = np.asarray(fail, bool)
         n = fail.size
         self.allowed, self.confidence, self.pct_lo, self.pct_hi = allowed, confidence, pct_lo, pct_hi

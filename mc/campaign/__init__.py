@@ -8,15 +8,43 @@
 See docs in :mod:`mc.campaign.spec` (TOML syntax), :mod:`mc.campaign.sampling` (designs and the
 reproducibility contract) and :mod:`mc.campaign.dataset_store` (on-disk layout).
 """
-from .api import CampaignOptions, CampaignResult, compare_rerun, default_chunk_size, load_campaign_spec, rerun, run_campaign
+
+from .api import (
+    CampaignOptions,
+    CampaignResult,
+    compare_rerun,
+    default_chunk_size,
+    load_campaign_spec,
+    rerun,
+    run_campaign,
+)
 from .dataset_store import read_histories, read_manifest, read_summary
 from .execute import CampaignError, HistoryPolicy, parse_history
 from .sampling import case_for_run, n_runs, sample, unit_design
 from .spec import Spec, SpecError, load_spec, parse_spec
 from .types import RunOutput
 
-__all__ = ["run_campaign", "CampaignOptions", "rerun", "compare_rerun", "default_chunk_size", "load_campaign_spec",
-           "read_summary", "read_histories", "read_manifest", "CampaignError", "HistoryPolicy",
-           "parse_history", "case_for_run", "n_runs", "sample", "unit_design", "Spec", "SpecError",
-           "load_spec", "parse_spec", "CampaignResult", "RunOutput"]
-
+__all__ = [
+    "run_campaign",
+    "CampaignOptions",
+    "rerun",
+    "compare_rerun",
+    "default_chunk_size",
+    "load_campaign_spec",
+    "read_summary",
+    "read_histories",
+    "read_manifest",
+    "CampaignError",
+    "HistoryPolicy",
+    "parse_history",
+    "case_for_run",
+    "n_runs",
+    "sample",
+    "unit_design",
+    "Spec",
+    "SpecError",
+    "load_spec",
+    "parse_spec",
+    "CampaignResult",
+    "RunOutput",
+]

@@ -5,6 +5,7 @@ A campaign runs in stages: :func:`plan_campaign` checks every input and draws th
 lock, keeps the chunks a previous writer completed (verified by checksum), runs the missing ones and
 writes the manifest (:func:`mc.campaign.dataset_store.build_manifest`) as it goes and at the end.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -25,13 +26,33 @@ from mc.model.case import Case, CaseError, case_from_dict
 from mc.paths import check_output_dir, make_dirs, remove_created
 
 from . import dataset_store as ds
-from .execute import (CampaignError, ChunkResult, ChunkTask, HistoryPolicy, Progress, SimulatorRunner,
-                      iter_chunk_results, normalise_backend, parse_history, run_one)
+from .execute import (
+    CampaignError,
+    ChunkResult,
+    ChunkTask,
+    HistoryPolicy,
+    Progress,
+    SimulatorRunner,
+    iter_chunk_results,
+    normalise_backend,
+    parse_history,
+    run_one,
+)
 from .sampling import case_for_run, resolve_design, resolve_seed, sample, saltelli_problem
 from .spec import Spec, case_to_dict, load_spec, parse_spec
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
 
-__all__ = ["run_campaign", "CampaignOptions", "CampaignPlan", "plan_campaign", "CampaignResult", "rerun", "default_chunk_size", "compare_rerun", "load_campaign_spec"]
+__all__ = [
+    "run_campaign",
+    "CampaignOptions",
+    "CampaignPlan",
+    "plan_campaign",
+    "CampaignResult",
+    "rerun",
+    "default_chunk_size",
+    "compare_rerun",
+    "load_campaign_spec",
+]
 
 log = logging.getLogger(__name__)
 
@@ -39,8 +60,12 @@ _MANIFEST_EVERY_S = 5.0
 
 
 _BUDGET_FIELDS = ("max_rhs_evals", "max_events")
-_BUDGET_KEYS = {"rhs": "max_rhs_evals", "events": "max_events", "max_rhs_evals": "max_rhs_evals",
-                "max_events": "max_events"}
+_BUDGET_KEYS = {
+    "rhs": "max_rhs_evals",
+    "events": "max_events",
+    "max_rhs_evals": "max_rhs_evals",
+    "max_events": "max_events",
+}
 
 
 def parse_run_budget(budget) -> dict:
@@ -84,8 +109,10 @@ def parse_run_budget(budget) -> dict:
         except (TypeError, ValueError):
             ok = False
         if field is None or not ok:
-            raise CampaignError(f"--run-budget: {budget!r}: expected N or rhs=N,events=M with counts >= 1 "
-                                f"(right-hand-side evaluations, located events per run)")
+            raise CampaignError(
+                f"--run-budget: {budget!r}: expected N or rhs=N,events=M with counts >= 1 "
+                f"(right-hand-side evaluations, located events per run)"
+            )
         out[field] = int(x)
     return out
 
@@ -117,16 +144,17 @@ class CampaignResult:
     stopped : bool
         Stopped early by the sequential rule (``run_campaign(stop=...)``).
     """
+
     out_dir: Path
     n_runs: int
-    n_done: int            # runs present in the dataset (complete chunks)
-    n_failed: int          # of those, status != 0
+    n_done: int  # runs present in the dataset (complete chunks)
+    n_failed: int  # of those, status != 0
     chunks_total: int
-    chunks_run: int        # computed by this call
-    chunks_skipped: int    # already complete (verified by checksum) and kept
+    chunks_run: int  # computed by this call
+    chunks_skipped: int  # already complete (verified by checksum) and kept
     wall_s: float
     interrupted: bool = False
-    stopped: bool = False   # stopped early by the sequential rule (run_campaign(stop=...))
+    stopped: bool = False  # stopped early by the sequential rule (run_campaign(stop=...))
 
     @property
     def complete(self) -> bool:
@@ -160,10 +188,17 @@ def _chunks(n_runs: int, size: int) -> list[tuple[int, int, int]]:
     return [(k, a, min(a + size, n_runs)) for k, a in enumerate(range(0, n_runs, size))]
 
 
-def _identity(spec: Spec, seed: int, n: int, design: str, n_runs: int, chunk_size: int,
-              policy: HistoryPolicy) -> dict:
-    return {"format": ds.FORMAT, "spec_identity": spec.identity(), "seed": seed, "n": n, "design": design,
-            "n_runs": n_runs, "chunk_size": chunk_size, "history": policy.canonical()}
+def _identity(spec: Spec, seed: int, n: int, design: str, n_runs: int, chunk_size: int, policy: HistoryPolicy) -> dict:
+    return {
+        "format": ds.FORMAT,
+        "spec_identity": spec.identity(),
+        "seed": seed,
+        "n": n,
+        "design": design,
+        "n_runs": n_runs,
+        "chunk_size": chunk_size,
+        "history": policy.canonical(),
+    }
 
 
 MAX_SPEC_BYTES = 1 << 20
@@ -189,10 +224,12 @@ def check_spec_size(spec_path) -> None:
     try:
         size = os.stat(spec_path).st_size
     except OSError:
-        return      # missing or unreadable: the loader says so in its own words
+        return  # missing or unreadable: the loader says so in its own words
     if size > MAX_SPEC_BYTES:
-        raise CampaignError(f"{spec_path}: spec is {size / 2**20:.1f} MiB, the limit is {MAX_SPEC_BYTES // 2**20} MiB "
-                            f"(a spec is a short TOML file; its text is copied into the manifest and the report)")
+        raise CampaignError(
+            f"{spec_path}: spec is {size / 2**20:.1f} MiB, the limit is {MAX_SPEC_BYTES // 2**20} MiB "
+            f"(a spec is a short TOML file; its text is copied into the manifest and the report)"
+        )
 
 
 def _budget_text(d: dict) -> str:
@@ -206,15 +243,24 @@ def _check_identity(out: Path, manifest: dict, new: dict, spec: Spec) -> None:
     old_budget = {k: (manifest.get("base_case") or {}).get(k) for k in _BUDGET_FIELDS}
     new_budget = {k: getattr(spec.base, k) for k in _BUDGET_FIELDS}
     if old_budget != new_budget and all(v is not None for v in old_budget.values()):
-        raise CampaignError(f"{out}: --run-budget: the campaign was made with --run-budget {_budget_text(old_budget)}, "
-                            f"not {_budget_text(new_budget)}; a budget decides which runs fail, so chunks of two "
-                            f"budgets cannot be mixed; resume with --run-budget {_budget_text(old_budget)}, "
-                            f"or choose another --out")
-    for key, opt in (("seed", "--seed"), ("n", "-n"), ("design", "--design"), ("chunk_size", "--chunk-size"),
-                     ("history", "--history"), ("format", "format")):
+        raise CampaignError(
+            f"{out}: --run-budget: the campaign was made with --run-budget {_budget_text(old_budget)}, "
+            f"not {_budget_text(new_budget)}; a budget decides which runs fail, so chunks of two "
+            f"budgets cannot be mixed; resume with --run-budget {_budget_text(old_budget)}, "
+            f"or choose another --out"
+        )
+    for key, opt in (
+        ("seed", "--seed"),
+        ("n", "-n"),
+        ("design", "--design"),
+        ("chunk_size", "--chunk-size"),
+        ("history", "--history"),
+        ("format", "format"),
+    ):
         if oid.get(key) != new[key]:
-            raise CampaignError(f"{out}: {key}: the campaign was made with {opt} {oid.get(key)!r}, "
-                                f"not {new[key]!r}; {hint}")
+            raise CampaignError(
+                f"{out}: {key}: the campaign was made with {opt} {oid.get(key)!r}, not {new[key]!r}; {hint}"
+            )
     if oid.get("spec_identity") != new["spec_identity"]:
         what = "the spec"
         old_p = manifest.get("spec", {}).get("parsed", {}).get("params", {})
@@ -224,12 +270,12 @@ def _check_identity(out: Path, manifest: dict, new: dict, spec: Spec) -> None:
             what = f"params.{diff[0]}"
         elif manifest.get("base_case") != _jsonish(case_to_dict(spec.base)):
             what = "the base case"
-        raise CampaignError(f"{out}: spec: differs from the campaign's spec ({what} changed); "
-                            f"refusing to mix; {hint}")
+        raise CampaignError(f"{out}: spec: differs from the campaign's spec ({what} changed); refusing to mix; {hint}")
 
 
 def _jsonish(obj):
     import json
+
     return json.loads(json.dumps(obj, default=ds._json_default))
 
 
@@ -325,8 +371,18 @@ class CampaignPlan:
         return self.out / ds.MANIFEST
 
 
-def run_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = None, *, runner=None,
-                 progress=None, stop=None, on_start=None, **option_kw) -> CampaignResult:
+def run_campaign(
+    spec_path,
+    n: int,
+    out_dir,
+    options: CampaignOptions | None = None,
+    *,
+    runner=None,
+    progress=None,
+    stop=None,
+    on_start=None,
+    **option_kw,
+) -> CampaignResult:
     """Run (or resume) a Monte Carlo campaign and write the dataset ``out_dir``.
 
     The stages: :func:`plan_campaign` checks every input (nothing is written on bad input), the folder
@@ -370,7 +426,7 @@ def run_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = N
     Validation errors (:class:`mc.errors.InputError`) are raised before anything is written.
     """
     plan = plan_campaign(spec_path, n, out_dir, _options(options, option_kw), runner)
-    created = make_dirs(plan.out)        # the folders this command made: removed again if it fails first
+    created = make_dirs(plan.out)  # the folders this command made: removed again if it fails first
     try:
         lock = ds.campaign_lock(plan.out)
         lock.__enter__()
@@ -392,13 +448,14 @@ def _options(options: CampaignOptions | None, option_kw: dict) -> CampaignOption
     if options is None:
         options = CampaignOptions()
     elif not isinstance(options, CampaignOptions):
-        raise TypeError(f"run_campaign(): options must be a CampaignOptions, got {type(options).__name__} "
-                        f"(pass seed, design, ... by keyword)")
+        raise TypeError(
+            f"run_campaign(): options must be a CampaignOptions, got {type(options).__name__} "
+            f"(pass seed, design, ... by keyword)"
+        )
     return dataclasses.replace(options, **option_kw) if option_kw else options
 
 
-def plan_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = None,
-                  runner=None) -> CampaignPlan:
+def plan_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = None, runner=None) -> CampaignPlan:
     """Check every input of a campaign and draw its samples; nothing is written.
 
     Parameters
@@ -434,9 +491,9 @@ def plan_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = 
     backend = normalise_backend(o.backend, o.scheduler)
     jobs = _check_jobs(o.jobs)
     _check_watchdog(o.chunk_watchdog_s)
-    out = check_output_dir(out_dir)      # before the sampling and any run
+    out = check_output_dir(out_dir)  # before the sampling and any run
     samples = sample(spec, seed, n, design)
-    _check_sizes(spec, samples)          # before any allocation in a worker (exit 2, nothing written)
+    _check_sizes(spec, samples)  # before any allocation in a worker (exit 2, nothing written)
     n_runs = len(samples)
     if runner is None:
         runner = SimulatorRunner(spec.base, history=policy.any)
@@ -445,10 +502,25 @@ def plan_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = 
     identity = _identity(spec, seed, n, design, n_runs, chunk_size, policy)
     if manifest_old is not None:
         _check_identity(out, manifest_old, identity, spec)
-    return CampaignPlan(spec=spec, n=n, seed=seed, design=design, policy=policy, backend=backend, jobs=jobs,
-                        scheduler=o.scheduler, chunk_watchdog_s=o.chunk_watchdog_s, out=out, samples=samples,
-                        runner=runner, manifest_old=manifest_old, chunk_size=chunk_size, identity=identity,
-                        chunks=_chunks(n_runs, chunk_size), t_start=t_start)
+    return CampaignPlan(
+        spec=spec,
+        n=n,
+        seed=seed,
+        design=design,
+        policy=policy,
+        backend=backend,
+        jobs=jobs,
+        scheduler=o.scheduler,
+        chunk_watchdog_s=o.chunk_watchdog_s,
+        out=out,
+        samples=samples,
+        runner=runner,
+        manifest_old=manifest_old,
+        chunk_size=chunk_size,
+        identity=identity,
+        chunks=_chunks(n_runs, chunk_size),
+        t_start=t_start,
+    )
 
 
 def _load_spec(spec_path, o: CampaignOptions) -> Spec:
@@ -469,8 +541,12 @@ def _check_jobs(jobs) -> int:
 
 
 def _check_watchdog(chunk_watchdog_s) -> None:
-    if chunk_watchdog_s is not None and (isinstance(chunk_watchdog_s, bool) or not isinstance(
-            chunk_watchdog_s, (int, float)) or not chunk_watchdog_s > 0 or not math.isfinite(chunk_watchdog_s)):
+    if chunk_watchdog_s is not None and (
+        isinstance(chunk_watchdog_s, bool)
+        or not isinstance(chunk_watchdog_s, (int, float))
+        or not chunk_watchdog_s > 0
+        or not math.isfinite(chunk_watchdog_s)
+    ):
         raise CampaignError(f"--chunk-watchdog: expected seconds > 0, got {chunk_watchdog_s!r}")
 
 
@@ -486,8 +562,9 @@ def _existing_manifest(out: Path, resume: bool) -> dict | None:
     if (out / ds.MANIFEST).exists():
         manifest_old = _read_manifest_or_fail(out)
         if not resume:
-            raise CampaignError(f"{out}: already holds a campaign; pass --resume to continue it, "
-                                f"or choose another --out")
+            raise CampaignError(
+                f"{out}: already holds a campaign; pass --resume to continue it, or choose another --out"
+            )
         return manifest_old
     if out.exists() and (not out.is_dir() or any(p.name != ds.LOCK for p in out.iterdir())):
         raise CampaignError(f"{out}: exists and is not a campaign (no {ds.MANIFEST}); choose another --out")
@@ -509,14 +586,14 @@ class _Writing:
 
     plan: CampaignPlan
     head: ds.ManifestHead
-    created: list[Path]          # folders this command made (removed if it fails before its first chunk)
-    manifest_old: dict | None    # as read under the lock
-    done: dict[int, dict]        # chunk index -> completion record
-    skipped: int                 # chunks already complete (verified by checksum) and kept
+    created: list[Path]  # folders this command made (removed if it fails before its first chunk)
+    manifest_old: dict | None  # as read under the lock
+    done: dict[int, dict]  # chunk index -> completion record
+    skipped: int  # chunks already complete (verified by checksum) and kept
     created_utc: str
-    prov: dict                   # git revision of this code
-    versions: dict               # software versions
-    ran_on: dict = dataclasses.field(default_factory=dict)   # filled by iter_chunk_results
+    prov: dict  # git revision of this code
+    versions: dict  # software versions
+    ran_on: dict = dataclasses.field(default_factory=dict)  # filled by iter_chunk_results
     nominal: dict | None = None
     ran: int = 0
     interrupted: bool = False
@@ -525,9 +602,15 @@ class _Writing:
 
     def write_manifest(self, status: str) -> None:
         software = {**self.versions, "git_revision": self.prov["revision"], "git_dirty": self.prov["dirty"]}
-        man = ds.build_manifest(self.head, status, created_utc=self.created_utc, software=software,
-                                ran_on=self.ran_on, records=[self.done[k] for k in sorted(self.done)],
-                                nominal=self.nominal)
+        man = ds.build_manifest(
+            self.head,
+            status,
+            created_utc=self.created_utc,
+            software=software,
+            ran_on=self.ran_on,
+            records=[self.done[k] for k in sorted(self.done)],
+            nominal=self.nominal,
+        )
         ds.write_json_atomic(man, self.plan.manifest_path)
 
 
@@ -537,7 +620,7 @@ def _open_for_writing(plan: CampaignPlan, created: list[Path]) -> _Writing:
     manifest_old = plan.manifest_old
     if manifest_old is None and plan.manifest_path.exists():
         raise CampaignError(f"{out}: another writer started a campaign here meanwhile; choose another --out")
-    if manifest_old is not None:     # read again under the lock: the last writer may have changed it
+    if manifest_old is not None:  # read again under the lock: the last writer may have changed it
         manifest_old = _read_manifest_or_fail(out)
     for d in (ds.SUMMARY_DIR, ds.CHUNK_DIR) + ((ds.HISTORY_DIR,) if plan.policy.any else ()):
         created += make_dirs(out / d)
@@ -547,13 +630,27 @@ def _open_for_writing(plan: CampaignPlan, created: list[Path]) -> _Writing:
     if manifest_old is not None:
         old_sw = manifest_old.get("software", {})
         if (old_sw.get("git_revision"), old_sw.get("mc")) != (prov["revision"], versions["mc"]):
-            log.warning("resuming %s with code revision %s (mc %s); the campaign started with %s (mc %s); "
-                        "each chunk records its own revision", out, prov["revision"], versions["mc"],
-                        old_sw.get("git_revision"), old_sw.get("mc"))
+            log.warning(
+                "resuming %s with code revision %s (mc %s); the campaign started with %s (mc %s); "
+                "each chunk records its own revision",
+                out,
+                prov["revision"],
+                versions["mc"],
+                old_sw.get("git_revision"),
+                old_sw.get("mc"),
+            )
     done = _verified_chunks(plan)
-    return _Writing(plan=plan, head=_manifest_head(plan), created=created, manifest_old=manifest_old, done=done,
-                    skipped=len(done), created_utc=(manifest_old or {}).get("created_utc") or ds.utc_now(),
-                    prov=prov, versions=versions)
+    return _Writing(
+        plan=plan,
+        head=_manifest_head(plan),
+        created=created,
+        manifest_old=manifest_old,
+        done=done,
+        skipped=len(done),
+        created_utc=(manifest_old or {}).get("created_utc") or ds.utc_now(),
+        prov=prov,
+        versions=versions,
+    )
 
 
 def _verified_chunks(plan: CampaignPlan) -> dict[int, dict]:
@@ -576,20 +673,41 @@ def _manifest_head(plan: CampaignPlan) -> ds.ManifestHead:
     """What the manifest says of the campaign itself (fixed while it runs)."""
     spec, salt = plan.spec, plan.design == "saltelli"
     return ds.ManifestHead(
-        name=plan.out.name, identity=plan.identity,
-        spec={"origin": spec.origin, "name": spec.name, "base": spec.base_name, "text": spec.text,
-              "parsed": _jsonish(spec.to_dict())},
-        base_case=_jsonish(case_to_dict(spec.base)), base_case_table=_base_case_table(spec.base),
-        seed=plan.seed, n=plan.n, n_runs=plan.n_runs, design=plan.design, chunk_size=plan.chunk_size,
-        n_chunks=len(plan.chunks), history=plan.policy.canonical(),
-        columns={"inputs": spec.input_columns(), "outputs": list(SUMMARY_KEYS),
-                 "unit_columns": [c for c, _ in spec.unit_columns()],
-                 "nondeterministic": list(NONDETERMINISTIC_COLUMNS)},
-        units=_units(spec), saltelli_problem=saltelli_problem(spec) if salt else None,
+        name=plan.out.name,
+        identity=plan.identity,
+        spec={
+            "origin": spec.origin,
+            "name": spec.name,
+            "base": spec.base_name,
+            "text": spec.text,
+            "parsed": _jsonish(spec.to_dict()),
+        },
+        base_case=_jsonish(case_to_dict(spec.base)),
+        base_case_table=_base_case_table(spec.base),
+        seed=plan.seed,
+        n=plan.n,
+        n_runs=plan.n_runs,
+        design=plan.design,
+        chunk_size=plan.chunk_size,
+        n_chunks=len(plan.chunks),
+        history=plan.policy.canonical(),
+        columns={
+            "inputs": spec.input_columns(),
+            "outputs": list(SUMMARY_KEYS),
+            "unit_columns": [c for c, _ in spec.unit_columns()],
+            "nondeterministic": list(NONDETERMINISTIC_COLUMNS),
+        },
+        units=_units(spec),
+        saltelli_problem=saltelli_problem(spec) if salt else None,
         second_order=spec.second_order if salt else None,
-        execution={"backend": plan.backend, "jobs": plan.jobs, "scheduler": plan.scheduler,
-                   "run_budget": {k: getattr(spec.base, k) for k in _BUDGET_FIELDS},
-                   "chunk_watchdog_s": plan.chunk_watchdog_s})
+        execution={
+            "backend": plan.backend,
+            "jobs": plan.jobs,
+            "scheduler": plan.scheduler,
+            "run_budget": {k: getattr(spec.base, k) for k in _BUDGET_FIELDS},
+            "chunk_watchdog_s": plan.chunk_watchdog_s,
+        },
+    )
 
 
 def _tasks(plan: CampaignPlan, done: dict[int, dict]):
@@ -603,16 +721,26 @@ def _tasks(plan: CampaignPlan, done: dict[int, dict]):
                 cases.append(case_for_run(plan.spec, row))
             except CaseError as exc:
                 cases.append(str(exc))
-        yield ChunkTask(index=k, run_ids=list(range(a, b)), cases=cases, runner=plan.runner, history=plan.policy,
-                        watchdog_s=plan.chunk_watchdog_s)
+        yield ChunkTask(
+            index=k,
+            run_ids=list(range(a, b)),
+            cases=cases,
+            runner=plan.runner,
+            history=plan.policy,
+            watchdog_s=plan.chunk_watchdog_s,
+        )
 
 
 def _run(plan: CampaignPlan, w: _Writing, progress, stop, on_start) -> CampaignResult:
     """Run the missing chunks and write the final manifest."""
     w.write_manifest("running")
     schemas = (ds.summary_schema(plan.spec.input_columns(), plan.spec.input_units()), ds.history_schema())
-    prog = Progress(plan.n_runs, initial=sum(r["rows"] for r in w.done.values()),
-                    failed=sum(r["n_failed"] for r in w.done.values()), mode=progress)
+    prog = Progress(
+        plan.n_runs,
+        initial=sum(r["rows"] for r in w.done.values()),
+        failed=sum(r["n_failed"] for r in w.done.values()),
+        mode=progress,
+    )
     w.t_manifest = time.monotonic()
     w.nominal = (w.manifest_old or {}).get("nominal")
     if on_start is not None and len(w.done) < len(plan.chunks):
@@ -626,13 +754,14 @@ def _run_chunks(plan: CampaignPlan, w: _Writing, prog: Progress, stop, schemas: 
     before the first chunk of a new campaign) and say so."""
     out, results = plan.out, None
     try:
-        results = iter_chunk_results(_tasks(plan, w.done), jobs=plan.jobs, backend=plan.backend,
-                                     scheduler=plan.scheduler, info=w.ran_on)
+        results = iter_chunk_results(
+            _tasks(plan, w.done), jobs=plan.jobs, backend=plan.backend, scheduler=plan.scheduler, info=w.ran_on
+        )
         _chunk_loop(plan, w, prog, stop, results, schemas)
         _close_quietly(results)
         if (len(w.done) == len(plan.chunks) or w.stopped) and (w.nominal is None or not (out / ds.NOMINAL).is_file()):
             w.nominal = _fly_nominal(out, plan.spec, plan.runner, schemas[1])  # once: complete or decided
-    except KeyboardInterrupt:      # Ctrl-C, and SIGTERM (the CLI turns it into KeyboardInterrupt)
+    except KeyboardInterrupt:  # Ctrl-C, and SIGTERM (the CLI turns it into KeyboardInterrupt)
         w.interrupted = True
         _close_quietly(results)
     except SchedulerLost as exc:
@@ -642,10 +771,12 @@ def _run_chunks(plan: CampaignPlan, w: _Writing, prog: Progress, stop, schemas: 
             _remove_fresh(out, w.created)
             raise SchedulerLost(f"{exc}; no chunk had finished: nothing kept") from None
         w.write_manifest("incomplete")
-        raise SchedulerLost(f"{exc}; {len(w.done)}/{len(plan.chunks)} chunks kept in {out}; the same command "
-                            f"with --resume continues (on any backend)") from None
+        raise SchedulerLost(
+            f"{exc}; {len(w.done)}/{len(plan.chunks)} chunks kept in {out}; the same command "
+            f"with --resume continues (on any backend)"
+        ) from None
     except BaseException:
-        _close_quietly(results)    # before the error line: no pool warning may come after it
+        _close_quietly(results)  # before the error line: no pool warning may come after it
         if w.manifest_old is None and not w.done:  # failed before its first chunk: leave nothing behind
             prog.close("failed before the first chunk; nothing kept")
             _remove_fresh(out, w.created)
@@ -660,7 +791,7 @@ def _chunk_loop(plan: CampaignPlan, w: _Writing, prog: Progress, stop, results, 
     chunks = plan.chunks
     if stop is not None and _prefix_runs(w.done, chunks) and stop(plan.out, _prefix_runs(w.done, chunks)):
         w.stopped = True
-    for res in (() if w.stopped else results):
+    for res in () if w.stopped else results:
         w.done[res.index] = _write_chunk(plan, w, res, *schemas)
         w.ran += 1
         prog.update(len(res.records), res.n_failed)
@@ -680,15 +811,28 @@ def _finish(plan: CampaignPlan, w: _Writing, prog: Progress) -> CampaignResult:
     complete = len(w.done) == n_chunks
     n_done = sum(r["rows"] for r in w.done.values())
     n_failed = sum(r["n_failed"] for r in w.done.values())
-    note = (f"interrupted: {len(w.done)}/{n_chunks} chunks kept in {plan.out}; run the same command with --resume "
-            f"to continue" if w.interrupted else f"{n_done} runs, {n_failed} failed -> {plan.out}"
-            + (" (stopped: decided)" if w.stopped else ""))
+    note = (
+        f"interrupted: {len(w.done)}/{n_chunks} chunks kept in {plan.out}; run the same command with --resume "
+        f"to continue"
+        if w.interrupted
+        else f"{n_done} runs, {n_failed} failed -> {plan.out}" + (" (stopped: decided)" if w.stopped else "")
+    )
     prog.close(note)
-    w.write_manifest("complete" if complete else "interrupted" if w.interrupted
-                     else ("stopped" if w.stopped else "incomplete"))
-    return CampaignResult(out_dir=plan.out, n_runs=plan.n_runs, n_done=n_done, n_failed=n_failed,
-                          chunks_total=n_chunks, chunks_run=w.ran, chunks_skipped=w.skipped,
-                          wall_s=time.monotonic() - plan.t_start, interrupted=w.interrupted, stopped=w.stopped)
+    w.write_manifest(
+        "complete" if complete else "interrupted" if w.interrupted else ("stopped" if w.stopped else "incomplete")
+    )
+    return CampaignResult(
+        out_dir=plan.out,
+        n_runs=plan.n_runs,
+        n_done=n_done,
+        n_failed=n_failed,
+        chunks_total=n_chunks,
+        chunks_run=w.ran,
+        chunks_skipped=w.skipped,
+        wall_s=time.monotonic() - plan.t_start,
+        interrupted=w.interrupted,
+        stopped=w.stopped,
+    )
 
 
 def _prefix_runs(done: dict, chunks: list) -> int:
@@ -706,20 +850,29 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
     campaign writes its chunks exactly as an uninterrupted one) and store it in the dataset (history as
     ``nominal.parquet``, run_id -1; the real simulator's program as ``program.parquet``), so that the
     analysis overlays the nominal without running the simulator.  Returns the manifest's record."""
-    if isinstance(runner, SimulatorRunner) and not runner.history:   # stored whatever the runs' policy
+    if isinstance(runner, SimulatorRunner) and not runner.history:  # stored whatever the runs' policy
         runner = dataclasses.replace(runner, history=True)
     rec, hist, _ = run_one(runner, spec.base, ds.NOMINAL_RUN_ID, want_history=True)
-    info = {"status": rec["status"], "fail_reason": rec["fail_reason"], "history": None, "program": None,
-            "summary": _jsonish({k: rec.get(k) for k in SUMMARY_KEYS})}   # the report's nominal markers
+    info = {
+        "status": rec["status"],
+        "fail_reason": rec["fail_reason"],
+        "history": None,
+        "program": None,
+        "summary": _jsonish({k: rec.get(k) for k in SUMMARY_KEYS}),
+    }  # the report's nominal markers
     if hist is not None:
         n = hist["t"].size
         cols = {"run_id": np.full(n, ds.NOMINAL_RUN_ID, dtype=np.int32), **hist}  # cast by the schema
-        info["history"] = {**ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL),
-                           "file": ds.NOMINAL}  # relative to the campaign folder
+        info["history"] = {
+            **ds.write_parquet_atomic(ds.history_table(cols, hschema), out / ds.NOMINAL),
+            "file": ds.NOMINAL,
+        }  # relative to the campaign folder
     if isinstance(runner, SimulatorRunner):
         runner.program().write_parquet(out / ds.PROGRAM)
         info["program"] = ds.PROGRAM
     return info
+
+
 PAPER_CASE = "paper_table"
 """The built-in case that holds the paper's Tables 1-2 as read in docs/MODEL.md."""
 
@@ -729,14 +882,23 @@ def _base_case_table(base: Case) -> list[dict]:
     Tables 1-2 (case paper_table) for the parameters those tables give, else None."""
     import dataclasses
     from mc.model.case import load_case
+
     paper = case_to_dict(load_case(PAPER_CASE))
     mine = case_to_dict(base)
     rows = []
     for f in dataclasses.fields(type(base)):
         src = str(f.metadata.get("source", ""))
         in_paper = "Table 1" in src or "Table 2" in src
-        rows.append({"name": f.name, "value": mine.get(f.name), "unit": f.metadata.get("unit", ""), "source": src,
-                     "paper": paper.get(f.name) if in_paper else None, "in_paper": in_paper})
+        rows.append(
+            {
+                "name": f.name,
+                "value": mine.get(f.name),
+                "unit": f.metadata.get("unit", ""),
+                "source": src,
+                "paper": paper.get(f.name) if in_paper else None,
+                "in_paper": in_paper,
+            }
+        )
     return _jsonish(rows)
 
 
@@ -766,6 +928,7 @@ def _check_sizes(spec: Spec, samples: pd.DataFrame) -> None:
     """Bounds before allocation: the base case and the extremes of the drawn time spans and output steps
     must give tables that fit the limits of :func:`mc.model.nominal.check_sizes` (exit 2, nothing written)."""
     from mc.model.nominal import check_sizes
+
     check_sizes(spec.base)
     worst = {}
     for col, pick in (("t_end_s", max), ("dt_out_deploy_s", min), ("dt_out_settled_s", min)):
@@ -775,12 +938,15 @@ def _check_sizes(spec: Spec, samples: pd.DataFrame) -> None:
         try:
             case = spec.base.replace(**worst)
         except (CaseError, ValueError, TypeError):
-            return   # not a valid case on its own: each run's case is validated when it is built
-        check_sizes(case, what=f"{spec.origin}: the drawn extremes ({', '.join(f'{k} = {v:g}' for k, v in worst.items())})")
+            return  # not a valid case on its own: each run's case is validated when it is built
+        check_sizes(
+            case, what=f"{spec.origin}: the drawn extremes ({', '.join(f'{k} = {v:g}' for k, v in worst.items())})"
+        )
 
 
 def _units(spec: Spec) -> dict:
     from .types import HISTORY_UNITS, OUTPUT_UNITS
+
     return {"summary": {**spec.input_units(), **OUTPUT_UNITS}, "histories": HISTORY_UNITS}
 
 
@@ -795,12 +961,24 @@ def _write_chunk(plan: CampaignPlan, w: _Writing, res: ChunkResult, schema, hsch
     rows = [{**inputs[r["run_id"]], **r, "seed": plan.seed} for r in res.records]
     hist_part = None
     if plan.policy.any:
-        hist_part = ds.write_parquet_atomic(ds.history_table(res.history, hschema),
-                                            out / ds.part_name(ds.HISTORY_DIR, res.index))
+        hist_part = ds.write_parquet_atomic(
+            ds.history_table(res.history, hschema), out / ds.part_name(ds.HISTORY_DIR, res.index)
+        )
     sum_part = ds.write_parquet_atomic(ds.summary_table(rows, schema), out / ds.part_name(ds.SUMMARY_DIR, res.index))
-    rec = {"index": res.index, "run_start": a, "run_stop": b, "rows": b - a, "n_failed": res.n_failed,
-           "summary": sum_part, "history": hist_part, "wall_s": round(res.wall_s, 6), "host": res.host,
-           "finished_utc": ds.utc_now(), "git_revision": w.prov["revision"], "mc": w.versions["mc"]}
+    rec = {
+        "index": res.index,
+        "run_start": a,
+        "run_stop": b,
+        "rows": b - a,
+        "n_failed": res.n_failed,
+        "summary": sum_part,
+        "history": hist_part,
+        "wall_s": round(res.wall_s, 6),
+        "host": res.host,
+        "finished_utc": ds.utc_now(),
+        "git_revision": w.prov["revision"],
+        "mc": w.versions["mc"],
+    }
     ds.write_json_atomic(rec, ds.chunk_record_path(out, res.index))
     return rec
 
@@ -838,8 +1016,10 @@ def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
             raise
         raise CampaignError(f"{mp}: unreadable manifest: {exc}") from None
     if spec.identity() != man["identity"]["spec_identity"]:
-        raise CampaignError(f"{mp}: spec: this version of mc parses the campaign's spec differently "
-                            f"(identity mismatch); rerun with the revision {man['software'].get('git_revision')}")
+        raise CampaignError(
+            f"{mp}: spec: this version of mc parses the campaign's spec differently "
+            f"(identity mismatch); rerun with the revision {man['software'].get('git_revision')}"
+        )
     return man, spec
 
 
@@ -885,13 +1065,16 @@ def rerun(campaign_dir, run_id: int, runner=None, full: bool = False) -> tuple[d
     part = Path(campaign_dir) / ds.part_name(ds.SUMMARY_DIR, k)
     if part.is_file():
         import pyarrow.parquet as pq
+
         tab = pq.read_table(part, filters=[("run_id", "=", run_id)]).to_pylist()
         if tab:
             row = tab[0]
             bad = [c for c in spec.input_columns() if row[c] != inputs[c]]
             if bad:
-                raise CampaignError(f"{part}: {bad[0]}: stored input {row[bad[0]]!r} differs from the value "
-                                    f"regenerated from the manifest {inputs[bad[0]]!r}")
+                raise CampaignError(
+                    f"{part}: {bad[0]}: stored input {row[bad[0]]!r} differs from the value "
+                    f"regenerated from the manifest {inputs[bad[0]]!r}"
+                )
     case = case_for_run(spec, inputs)
     if runner is None:
         runner = SimulatorRunner(spec.base, history=True, full=full)

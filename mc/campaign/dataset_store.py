@@ -18,6 +18,7 @@ so a reader (or a resume after SIGKILL) never sees a half-written part.  Part fi
 of every column in the parquet schema metadata (key ``units``, a JSON object column -> unit).  A
 chunk counts as done only when its record exists and the checksums of its parts match.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -47,11 +48,35 @@ from mc.paths import is_temporary, os_reason, sha256_file, write_bytes_atomic
 from ..version import __version__
 from .types import HISTORY_UNITS
 
-__all__ = ["FORMAT", "MANIFEST", "SUMMARY_DIR", "HISTORY_DIR", "CHUNK_DIR", "NOMINAL", "PROGRAM", "NOMINAL_RUN_ID", "summary_schema", "history_schema",
-           "summary_table", "history_table", "write_parquet_atomic", "write_json_atomic", "sha256_file",
-           "part_name", "chunk_record_path", "load_chunk_records", "verify_chunk", "read_manifest",
-           "read_summary", "read_histories", "git_revision", "software_versions", "utc_now", "ManifestHead",
-           "build_manifest"]
+__all__ = [
+    "FORMAT",
+    "MANIFEST",
+    "SUMMARY_DIR",
+    "HISTORY_DIR",
+    "CHUNK_DIR",
+    "NOMINAL",
+    "PROGRAM",
+    "NOMINAL_RUN_ID",
+    "summary_schema",
+    "history_schema",
+    "summary_table",
+    "history_table",
+    "write_parquet_atomic",
+    "write_json_atomic",
+    "sha256_file",
+    "part_name",
+    "chunk_record_path",
+    "load_chunk_records",
+    "verify_chunk",
+    "read_manifest",
+    "read_summary",
+    "read_histories",
+    "git_revision",
+    "software_versions",
+    "utc_now",
+    "ManifestHead",
+    "build_manifest",
+]
 
 FORMAT = 1
 PARQUET_ZSTD_LEVEL = 9
@@ -68,8 +93,14 @@ LOCK = ".mc-lock"
 NOMINAL_RUN_ID = -1
 """run_id of the nominal run in ``nominal.parquet``."""
 
-_ARROW = {"float64": pa.float64(), "float32": pa.float32(), "int64": pa.int64(), "int32": pa.int32(),
-          "bool": pa.bool_(), "string": pa.string()}
+_ARROW = {
+    "float64": pa.float64(),
+    "float32": pa.float32(),
+    "int64": pa.int64(),
+    "int32": pa.int32(),
+    "bool": pa.bool_(),
+    "string": pa.string(),
+}
 
 
 def _field(name: str, dtype, unit: str, description: str = "") -> pa.Field:
@@ -87,8 +118,10 @@ def utc_now() -> str:
 # --- schemas (from the output contract, mc/outputs.py) ----------------------------------------------
 def summary_schema(input_columns: list[str], input_units: dict[str, str]) -> pa.Schema:
     meta = [o for o in SUMMARY if o.group == "meta"]
-    fields = [_field("run_id", pa.int64(), "-", "index of the run in the campaign design"),
-              _field("seed", pa.int64(), "-", "random seed of the run's draw")]
+    fields = [
+        _field("run_id", pa.int64(), "-", "index of the run in the campaign design"),
+        _field("seed", pa.int64(), "-", "random seed of the run's draw"),
+    ]
     fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in meta]
     fields += [_field(c, pa.float64(), input_units[c], "dispersed input") for c in input_columns]
     fields += [_field(o.name, _ARROW[o.dtype], o.unit, o.description) for o in SUMMARY if o.group != "meta"]
@@ -130,13 +163,22 @@ def write_parquet_atomic(table: pa.Table, path: Path) -> dict:
     """Write a parquet file atomically; returns {file, sha256, bytes, rows}."""
     buf = pa.BufferOutputStream()
     floats = [f.name for f in table.schema if pa.types.is_floating(f.type)]
-    pq.write_table(table, buf, compression="zstd", compression_level=PARQUET_ZSTD_LEVEL,
-                   use_byte_stream_split=floats or False,
-                   use_dictionary=[f.name for f in table.schema if f.name not in floats] or False)
+    pq.write_table(
+        table,
+        buf,
+        compression="zstd",
+        compression_level=PARQUET_ZSTD_LEVEL,
+        use_byte_stream_split=floats or False,
+        use_dictionary=[f.name for f in table.schema if f.name not in floats] or False,
+    )
     data = buf.getvalue().to_pybytes()
     _atomic_bytes(data, path)
-    return {"file": f"{path.parent.name}/{path.name}", "sha256": hashlib.sha256(data).hexdigest(),
-            "bytes": len(data), "rows": table.num_rows}
+    return {
+        "file": f"{path.parent.name}/{path.name}",
+        "sha256": hashlib.sha256(data).hexdigest(),
+        "bytes": len(data),
+        "rows": table.num_rows,
+    }
 
 
 def write_json_atomic(obj: Any, path: Path) -> None:
@@ -166,7 +208,7 @@ _HELD: dict[str, int] = {}
 def _holder_text(raw: bytes) -> str:
     try:
         h = json.loads(raw.decode())
-        return (f"pid {h['pid']} on host {h['host']}, {h.get('command', 'mc')} since {h.get('since_utc', '?')}")
+        return f"pid {h['pid']} on host {h['host']}, {h.get('command', 'mc')} since {h.get('since_utc', '?')}"
     except (ValueError, KeyError, TypeError, UnicodeDecodeError):
         return "a process that did not say who it is"
 
@@ -205,21 +247,25 @@ def campaign_lock(out: Path, command: str = "mc run"):
         raw = _read_fd(fd)
         os.close(fd)
         if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-            raise CampaignLocked(f"{out}: locked by another writer ({_holder_text(raw)}); wait for it to end, "
-                                 f"or choose another --out") from None
+            raise CampaignLocked(
+                f"{out}: locked by another writer ({_holder_text(raw)}); wait for it to end, or choose another --out"
+            ) from None
         raise PathError(f"{path}: cannot lock: {os_reason(exc)}") from None
     stale = _read_fd(fd)
     if stale.strip():
         import logging
-        logging.getLogger(__name__).warning("%s: took over the lock of %s, which ended without releasing it "
-                                            "(killed?)", out, _holder_text(stale))
-    me = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "command": command,
-                     "since_utc": utc_now()}).encode()
+
+        logging.getLogger(__name__).warning(
+            "%s: took over the lock of %s, which ended without releasing it (killed?)", out, _holder_text(stale)
+        )
+    me = json.dumps(
+        {"pid": os.getpid(), "host": socket.gethostname(), "command": command, "since_utc": utc_now()}
+    ).encode()
     try:
         os.ftruncate(fd, 0)
         os.pwrite(fd, me, 0)
     except OSError:
-        pass   # a full disk: the lock holds all the same, only its holder's name is missing
+        pass  # a full disk: the lock holds all the same, only its holder's name is missing
     _HELD[key] = fd
     try:
         yield
@@ -373,8 +419,16 @@ class ManifestHead:
     execution: dict
 
 
-def build_manifest(head: ManifestHead, status: str, *, created_utc: str, software: dict, ran_on: dict,
-                   records: list[dict], nominal: dict | None) -> dict:
+def build_manifest(
+    head: ManifestHead,
+    status: str,
+    *,
+    created_utc: str,
+    software: dict,
+    ran_on: dict,
+    records: list[dict],
+    nominal: dict | None,
+) -> dict:
     """The ``manifest.json`` document of a campaign (rewritten while it runs).
 
     Parameters
@@ -401,16 +455,40 @@ def build_manifest(head: ManifestHead, status: str, *, created_utc: str, softwar
     """
     ex = head.execution
     return {
-        "format": FORMAT, "name": head.name, "status": status, "created_utc": created_utc,
-        "updated_utc": utc_now(), "identity": head.identity, "spec": head.spec, "base_case": head.base_case,
-        "base_case_table": head.base_case_table, "seed": head.seed, "n": head.n, "n_runs": head.n_runs,
-        "design": head.design, "chunk_size": head.chunk_size, "n_chunks": head.n_chunks, "history": head.history,
-        "columns": head.columns, "units": head.units, "saltelli_problem": head.saltelli_problem,
-        "second_order": head.second_order, "software": software,
-        "execution": {"backend": ex["backend"], "jobs": ex["jobs"], "scheduler": ex["scheduler"], "ran": dict(ran_on),
-                      "run_budget": ex["run_budget"], "chunk_watchdog_s": ex["chunk_watchdog_s"]},
-        "counts": {"runs_done": sum(r["rows"] for r in records), "runs_failed": sum(r["n_failed"] for r in records),
-                   "chunks_done": len(records)},
+        "format": FORMAT,
+        "name": head.name,
+        "status": status,
+        "created_utc": created_utc,
+        "updated_utc": utc_now(),
+        "identity": head.identity,
+        "spec": head.spec,
+        "base_case": head.base_case,
+        "base_case_table": head.base_case_table,
+        "seed": head.seed,
+        "n": head.n,
+        "n_runs": head.n_runs,
+        "design": head.design,
+        "chunk_size": head.chunk_size,
+        "n_chunks": head.n_chunks,
+        "history": head.history,
+        "columns": head.columns,
+        "units": head.units,
+        "saltelli_problem": head.saltelli_problem,
+        "second_order": head.second_order,
+        "software": software,
+        "execution": {
+            "backend": ex["backend"],
+            "jobs": ex["jobs"],
+            "scheduler": ex["scheduler"],
+            "ran": dict(ran_on),
+            "run_budget": ex["run_budget"],
+            "chunk_watchdog_s": ex["chunk_watchdog_s"],
+        },
+        "counts": {
+            "runs_done": sum(r["rows"] for r in records),
+            "runs_failed": sum(r["n_failed"] for r in records),
+            "chunks_done": len(records),
+        },
         "chunks": records,
         "nominal": nominal,
     }
@@ -456,12 +534,21 @@ def git_revision() -> dict:
     """{'revision': sha or None, 'dirty': bool or None} of the checkout holding the mc package."""
     here = Path(__file__).resolve().parent
     try:
-        rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
-                             timeout=5).stdout.strip() or None
+        rev = (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
+            ).stdout.strip()
+            or None
+        )
         if rev is None:
             return {"revision": None, "dirty": None}
-        st = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                            capture_output=True, text=True, timeout=5)
+        st = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
         return {"revision": rev, "dirty": bool(st.stdout.strip()) if st.returncode == 0 else None}
     except (OSError, subprocess.SubprocessError):
         return {"revision": None, "dirty": None}

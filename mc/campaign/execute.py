@@ -20,6 +20,7 @@ same status on any machine.  The wall-clock watchdog of a chunk (``--chunk-watch
 is only the last resort: once it has expired, the chunk's remaining runs are not started and are
 recorded as such (status 102 watchdog, machine-dependent by nature).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -44,8 +45,18 @@ from mc.status import BAD_OUTPUT, INVALID_CASE, RUNNER_EXCEPTION, WATCHDOG
 
 from .types import HISTORY_KEYS, SUMMARY_KEYS
 
-__all__ = ["HistoryPolicy", "parse_history", "ChunkTask", "execute_chunk", "run_one", "iter_chunk_results",
-           "Progress", "SimulatorRunner", "BACKENDS", "one_line"]
+__all__ = [
+    "HistoryPolicy",
+    "parse_history",
+    "ChunkTask",
+    "execute_chunk",
+    "run_one",
+    "iter_chunk_results",
+    "Progress",
+    "SimulatorRunner",
+    "BACKENDS",
+    "one_line",
+]
 
 BACKENDS = ("loky", "threads", "dask")
 _BACKEND_ALIASES = {"threading": "threads", "processes": "loky", "process": "loky", "thread": "threads"}
@@ -61,9 +72,10 @@ class SimulatorRunner:
     designed once from the campaign's *undispersed* base case (the controller does not know the
     dispersed truth, so a dispersed case never gets a program of its own).  Picklable and small: the
     program is built (and cached) in each worker process on first use."""
+
     base: Any
     history: bool = True
-    full: bool = False          # also every state and derived channel (mc rerun --out)
+    full: bool = False  # also every state and derived channel (mc rerun --out)
 
     def program(self):
         """The nominal program every run of the campaign flies (:class:`mc.model.nominal.NominalProgram`)."""
@@ -71,6 +83,7 @@ class SimulatorRunner:
 
     def __call__(self, case):
         from mc.model.simulate import run_case  # noqa: PLC0415 - in the worker: the parent stays light
+
         prog = self.program()
         return run_case(case, prog, history=self.history, full=self.full, t_settle_s=prog.summary.t99_s)
 
@@ -78,20 +91,22 @@ class SimulatorRunner:
 @functools.lru_cache(maxsize=4)
 def _base_program(base):
     from mc.model.simulate import nominal_program_for  # noqa: PLC0415 - in the worker
+
     return nominal_program_for(base)
 
 
 def one_line(exc: BaseException, limit: int = 300) -> str:
     msg = str(exc).strip().splitlines()
     text = f"{type(exc).__name__}: {msg[0]}" if msg and msg[0].strip() else type(exc).__name__
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # --- history retention ------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class HistoryPolicy:
     """Which runs keep their time histories: all, none, or a union of failed / first:K / listed ids."""
-    mode: str = "all"                  # all | none | select
+
+    mode: str = "all"  # all | none | select
     first: int = 0
     ids: frozenset = frozenset()
     failed: bool = False
@@ -150,8 +165,9 @@ def parse_history(text) -> HistoryPolicy:
                 if not body.strip() or any(i < 0 for i in ids):
                     raise ValueError
         except ValueError:
-            raise CampaignError(f"--history: {text!r}: expected all, none, or a '+'-joined union of "
-                                f"failed, first:K, ids:i,j,k") from None
+            raise CampaignError(
+                f"--history: {text!r}: expected all, none, or a '+'-joined union of failed, first:K, ids:i,j,k"
+            ) from None
     return HistoryPolicy("select", first=first, ids=frozenset(ids), failed=failed)
 
 
@@ -168,6 +184,8 @@ def _stored(name: str, values: np.ndarray) -> np.ndarray:
     if o.keep_bits:
         return round_outward(values, o.keep_bits, o.source.rsplit(":", 1)[1])
     return values.astype(_HIST_DTYPE[name])
+
+
 _BOOL_KEYS = {k for k, (t, _) in SUMMARY_KEYS.items() if t == "bool"}
 
 
@@ -244,8 +262,11 @@ def run_one(runner, case, run_id: int, *, want_history: bool = True) -> tuple[di
     try:
         out = runner(case)
     except Exception as exc:  # noqa: BLE001 - fault isolation is the point
-        return ({"status": RUNNER_EXCEPTION, "fail_reason": one_line(exc),
-                 "wall_s": time.perf_counter() - t0}, None, None)
+        return (
+            {"status": RUNNER_EXCEPTION, "fail_reason": one_line(exc), "wall_s": time.perf_counter() - t0},
+            None,
+            None,
+        )
     elapsed = time.perf_counter() - t0
     rec, problem = _normalise_summary(getattr(out, "summary", None))
     hist = None
@@ -255,8 +276,16 @@ def run_one(runner, case, run_id: int, *, want_history: bool = True) -> tuple[di
             problem = hproblem
     if problem is not None:
         keep = {k: v for k, v in rec.items() if k not in ("status", "fail_reason")}
-        return ({**keep, "status": BAD_OUTPUT, "fail_reason": f"bad output: {problem}"[:300],
-                 "wall_s": rec.get("wall_s") or elapsed}, None, out)
+        return (
+            {
+                **keep,
+                "status": BAD_OUTPUT,
+                "fail_reason": f"bad output: {problem}"[:300],
+                "wall_s": rec.get("wall_s") or elapsed,
+            },
+            None,
+            out,
+        )
     if rec.get("wall_s") is None:
         rec["wall_s"] = elapsed
     return rec, hist, out
@@ -266,10 +295,10 @@ def run_one(runner, case, run_id: int, *, want_history: bool = True) -> tuple[di
 class ChunkTask:
     index: int
     run_ids: list[int]
-    cases: list                       # Case, or the one-line error text when the case was invalid
-    runner: Any                       # callable(Case) -> RunOutput (see mc.campaign.types.Runner)
+    cases: list  # Case, or the one-line error text when the case was invalid
+    runner: Any  # callable(Case) -> RunOutput (see mc.campaign.types.Runner)
     history: HistoryPolicy = field(default_factory=HistoryPolicy)
-    watchdog_s: float | None = None   # wall-clock watchdog of the whole chunk (last resort), None: off
+    watchdog_s: float | None = None  # wall-clock watchdog of the whole chunk (last resort), None: off
     parent_pid: int | None = field(default_factory=os.getpid)
     """The campaign's main process: a local (loky) worker dies with it.  None: no watch (dask workers)."""
 
@@ -277,7 +306,7 @@ class ChunkTask:
 @dataclass
 class ChunkResult:
     index: int
-    records: list[dict]               # one per run, with run_id
+    records: list[dict]  # one per run, with run_id
     history: dict[str, np.ndarray] | None
     wall_s: float
     n_failed: int
@@ -306,6 +335,7 @@ def watch_parent(parent_pid: int) -> None:
         return
     _WATCHED[parent_pid] = True
     import threading
+
     first_ppid = os.getppid()
 
     def loop():
@@ -327,9 +357,14 @@ def execute_chunk(task: ChunkTask) -> ChunkResult:
     for rid, case in zip(task.run_ids, task.cases):
         elapsed = time.perf_counter() - t0
         if task.watchdog_s is not None and elapsed > task.watchdog_s:
-            rec, hist = {"status": WATCHDOG,
-                         "fail_reason": f"not run: the chunk's wall-clock watchdog expired ({elapsed:.3g} s > "
-                                        f"{task.watchdog_s:g} s; last resort, machine-dependent)"}, None
+            rec, hist = (
+                {
+                    "status": WATCHDOG,
+                    "fail_reason": f"not run: the chunk's wall-clock watchdog expired ({elapsed:.3g} s > "
+                    f"{task.watchdog_s:g} s; last resort, machine-dependent)",
+                },
+                None,
+            )
         else:
             want = task.history.keep(rid, True) or task.history.keep(rid, False)
             rec, hist, _ = run_one(task.runner, case, rid, want_history=want)
@@ -346,9 +381,14 @@ def execute_chunk(task: ChunkTask) -> ChunkResult:
                 history[k] = _stored(k, np.concatenate([h[k] for _, h in hist_parts]))
         else:
             history = {"run_id": np.empty(0, np.int32), **{k: np.empty(0, _HIST_DTYPE[k]) for k in HISTORY_KEYS}}
-    return ChunkResult(index=task.index, records=records, history=history, wall_s=time.perf_counter() - t0,
-                       n_failed=sum(r["status"] != 0 for r in records),
-                       host=f"{socket.gethostname()}:{os.getpid()}")
+    return ChunkResult(
+        index=task.index,
+        records=records,
+        history=history,
+        wall_s=time.perf_counter() - t0,
+        n_failed=sum(r["status"] != 0 for r in records),
+        host=f"{socket.gethostname()}:{os.getpid()}",
+    )
 
 
 # --- backends ---------------------------------------------------------------------------------------
@@ -369,7 +409,8 @@ def check_scheduler_address(address: str) -> None:
     """A dask scheduler address must read ``[tcp|tls|inproc|ucx]://host:port`` (or ``host:port``);
     checked before anything is written."""
     import re
-    if str(address).startswith("inproc://"):   # an in-process cluster (tests, notebooks)
+
+    if str(address).startswith("inproc://"):  # an in-process cluster (tests, notebooks)
         return
     m = re.fullmatch(r"(?:(tcp|tls|ucx|ws|wss)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})", str(address))
     if not m or not 0 < int(m.group(3)) < 65536:
@@ -388,6 +429,7 @@ def _dask_lost_types() -> tuple:
     if _DASK_LOST is None:
         from concurrent.futures import CancelledError
         from distributed.comm.core import CommClosedError
+
         _DASK_LOST = (CommClosedError, CancelledError, OSError, TimeoutError)
     return _DASK_LOST
 
@@ -397,8 +439,19 @@ def _quiet_dask_logs():
     """distributed logs every reconnect attempt with tracebacks on stderr; mc says what happened in one
     line instead.  Its loggers are raised to CRITICAL for the campaign and restored after."""
     import logging
-    names = ("distributed", "distributed.client", "distributed.core", "distributed.comm", "distributed.batched",
-             "distributed.worker", "distributed.scheduler", "distributed.nanny", "tornado", "asyncio")
+
+    names = (
+        "distributed",
+        "distributed.client",
+        "distributed.core",
+        "distributed.comm",
+        "distributed.batched",
+        "distributed.worker",
+        "distributed.scheduler",
+        "distributed.nanny",
+        "tornado",
+        "asyncio",
+    )
     old = {n: logging.getLogger(n).level for n in names}
     for n in names:
         logging.getLogger(n).setLevel(logging.CRITICAL)
@@ -412,6 +465,7 @@ def _quiet_dask_logs():
 @contextmanager
 def _dask_client(scheduler: str | None, jobs: int):
     from dask.distributed import Client, LocalCluster
+
     cluster = None
     if scheduler:
         try:
@@ -419,8 +473,7 @@ def _dask_client(scheduler: str | None, jobs: int):
         except (OSError, TimeoutError, ValueError) as exc:
             raise CampaignError(f"--scheduler: cannot connect to {scheduler}: {one_line(exc)}") from None
     else:
-        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster, set_as_default=False)
     try:
         yield client
@@ -435,6 +488,7 @@ def _dask_client(scheduler: str | None, jobs: int):
 
 def _lost_reason(exc: BaseException) -> str:
     from concurrent.futures import CancelledError
+
     if isinstance(exc, CancelledError):
         return f"the connection broke and did not come back within {DASK_CONNECT_S:g} s"
     return one_line(exc)
@@ -446,6 +500,7 @@ def _iter_dask(tasks: Iterable[ChunkTask], jobs: int, scheduler: str | None, inf
     clients' data stay.  A lost scheduler raises :class:`mc.errors.SchedulerLost`."""
     import uuid
     from dask.distributed import as_completed
+
     where = scheduler or "a LocalCluster"
     token = uuid.uuid4().hex[:8]
     with _quiet_dask_logs(), _dask_client(scheduler, jobs) as client:
@@ -453,11 +508,16 @@ def _iter_dask(tasks: Iterable[ChunkTask], jobs: int, scheduler: str | None, inf
         try:
             nthreads = sum(client.nthreads().values())
         except lost as exc:
-            raise SchedulerLost(f"--scheduler {where}: lost the scheduler before the first chunk "
-                                f"({_lost_reason(exc)})") from None
-        info.update(scheduler=scheduler, cluster="external" if scheduler else "local",
-                    workers_at_start=len(client.nthreads()), threads_at_start=nthreads,
-                    runs_on="the dask workers")
+            raise SchedulerLost(
+                f"--scheduler {where}: lost the scheduler before the first chunk ({_lost_reason(exc)})"
+            ) from None
+        info.update(
+            scheduler=scheduler,
+            cluster="external" if scheduler else "local",
+            workers_at_start=len(client.nthreads()),
+            threads_at_start=nthreads,
+            runs_on="the dask workers",
+        )
         if scheduler and nthreads == 0:
             print(f"[mc run] {scheduler}: no workers yet; the chunks wait for one", file=sys.stderr, flush=True)
         it = iter(tasks)
@@ -468,7 +528,7 @@ def _iter_dask(tasks: Iterable[ChunkTask], jobs: int, scheduler: str | None, inf
             t = next(it, None)
             if t is None:
                 return False
-            t = dataclasses.replace(t, parent_pid=None)   # a dask worker never watches mc's process
+            t = dataclasses.replace(t, parent_pid=None)  # a dask worker never watches mc's process
             fut = client.submit(execute_chunk, t, pure=False, key=f"mc-chunk-{t.index}-{token}")
             pending[fut.key] = fut
             ac.add(fut)
@@ -495,8 +555,13 @@ def _iter_dask(tasks: Iterable[ChunkTask], jobs: int, scheduler: str | None, inf
                     pass
 
 
-def iter_chunk_results(tasks: Iterable[ChunkTask], jobs: int = 1, backend: str = "loky",
-                       scheduler: str | None = None, info: dict | None = None) -> Iterator[ChunkResult]:
+def iter_chunk_results(
+    tasks: Iterable[ChunkTask],
+    jobs: int = 1,
+    backend: str = "loky",
+    scheduler: str | None = None,
+    info: dict | None = None,
+) -> Iterator[ChunkResult]:
     """Yield chunk results as they complete (unordered).  ``info`` (a dict) receives where the chunks
     actually run (the manifest's ``execution.ran``)."""
     backend = normalise_backend(backend, scheduler)
@@ -510,9 +575,15 @@ def iter_chunk_results(tasks: Iterable[ChunkTask], jobs: int = 1, backend: str =
             yield execute_chunk(t)
         return
     from joblib import Parallel, delayed
+
     info.update(runs_on=f"{jobs} local {'threads' if backend == 'threads' else 'loky processes'}")
-    par = Parallel(n_jobs=jobs, backend="threading" if backend == "threads" else "loky", batch_size=1,
-                   pre_dispatch="2*n_jobs", return_as="generator_unordered")
+    par = Parallel(
+        n_jobs=jobs,
+        backend="threading" if backend == "threads" else "loky",
+        batch_size=1,
+        pre_dispatch="2*n_jobs",
+        return_as="generator_unordered",
+    )
     gen = par(delayed(execute_chunk)(t) for t in tasks)
     finished = False
     try:
@@ -529,7 +600,8 @@ def _shutdown_loky() -> None:
     loky's resource tracker finds nothing leaked when mc exits and prints no warning after the error line."""
     try:
         from joblib.externals.loky import reusable_executor
-        executor = reusable_executor._executor      # the one joblib used (None: nothing to stop)
+
+        executor = reusable_executor._executor  # the one joblib used (None: nothing to stop)
         if executor is not None:
             executor.shutdown(wait=True, kill_workers=True)
     except Exception:  # noqa: BLE001 - best effort on the way out
@@ -547,8 +619,16 @@ def _fmt_eta(s: float) -> str:
 class Progress:
     """tqdm bar on a TTY, periodic plain log lines on stderr otherwise, or nothing."""
 
-    def __init__(self, total: int, initial: int = 0, failed: int = 0, mode=None, label: str = "mc run",
-                 interval_s: float = 10.0, stream=None):
+    def __init__(
+        self,
+        total: int,
+        initial: int = 0,
+        failed: int = 0,
+        mode=None,
+        label: str = "mc run",
+        interval_s: float = 10.0,
+        stream=None,
+    ):
         self.stream = stream or sys.stderr
         if mode is None:
             mode = "tqdm" if getattr(self.stream, "isatty", lambda: False)() else "log"
@@ -564,8 +644,16 @@ class Progress:
         self.bar = None
         if mode == "tqdm":
             from tqdm import tqdm
-            self.bar = tqdm(total=total, initial=initial, unit="run", desc=label, file=self.stream,
-                            dynamic_ncols=True, smoothing=0.1)
+
+            self.bar = tqdm(
+                total=total,
+                initial=initial,
+                unit="run",
+                desc=label,
+                file=self.stream,
+                dynamic_ncols=True,
+                smoothing=0.1,
+            )
             self.bar.set_postfix(failed=failed)
         elif mode == "log" and initial:
             self._line(f"resuming: {initial}/{total} runs already done")
@@ -578,8 +666,10 @@ class Progress:
         rate = (self.done - self.initial) / el if el > 0 else 0.0
         eta = (self.total - self.done) / rate if rate > 0 else math.inf
         pct = 100.0 * self.done / self.total if self.total else 100.0
-        return (f"{self.done}/{self.total} runs ({pct:.0f}%), {rate:.2f} runs/s, {self.failed} failed, "
-                f"elapsed {_fmt_eta(el)}, ETA {_fmt_eta(eta)}")
+        return (
+            f"{self.done}/{self.total} runs ({pct:.0f}%), {rate:.2f} runs/s, {self.failed} failed, "
+            f"elapsed {_fmt_eta(el)}, ETA {_fmt_eta(eta)}"
+        )
 
     def update(self, n: int, failed: int) -> None:
         self.done += n

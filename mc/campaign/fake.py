@@ -11,6 +11,7 @@ sensitivity tools see structure; ``echo = True`` adds the full received case as 
 (``case_json``, stored in the dataset's ``extra_json`` column) so tests can prove each dispersed
 value reached the runner.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -45,18 +46,18 @@ def _scalar_of(case, name: str) -> float:
 
 @dataclass(frozen=True)
 class FakeRunner:
-    sleep_s: float = 0.0                 # sleep per run (kill/progress tests)
-    fail_ids: frozenset = frozenset()    # runs that return status 3 (a simulator-level failure)
-    raise_ids: frozenset = frozenset()   # runs that raise RuntimeError
-    slow_ids: frozenset = frozenset()    # runs that sleep slow_s instead of sleep_s
+    sleep_s: float = 0.0  # sleep per run (kill/progress tests)
+    fail_ids: frozenset = frozenset()  # runs that return status 3 (a simulator-level failure)
+    raise_ids: frozenset = frozenset()  # runs that raise RuntimeError
+    slow_ids: frozenset = frozenset()  # runs that sleep slow_s instead of sleep_s
     slow_s: float = 0.0
-    n_out: int | None = 21               # history length (None: the case's n_out)
-    echo: bool = False                   # add case_json to the summary
-    busy_s: float = 0.0                  # burn this much CPU per run (benchmarks: a stand-in for work)
-    fail_if_below: tuple = ()            # (a, b): the run does not form when case.a < case.b -- with a
-                                         # uniform(0, 1) draw of a and a design value b, P(fail) = b exactly
-    fail_above_line: tuple = ()          # (a, b, c): the run does not form when case.a + case.b > c -- a known
-                                         # straight PASS/FAIL boundary in the plane of two design values
+    n_out: int | None = 21  # history length (None: the case's n_out)
+    echo: bool = False  # add case_json to the summary
+    busy_s: float = 0.0  # burn this much CPU per run (benchmarks: a stand-in for work)
+    fail_if_below: tuple = ()  # (a, b): the run does not form when case.a < case.b -- with a
+    # uniform(0, 1) draw of a and a design value b, P(fail) = b exactly
+    fail_above_line: tuple = ()  # (a, b, c): the run does not form when case.a + case.b > c -- a known
+    # straight PASS/FAIL boundary in the plane of two design values
 
     def __call__(self, case) -> RunOutput:
         rid = run_id_of(case)
@@ -77,8 +78,10 @@ class FakeRunner:
         dD = np.asarray(case.dD_over_D, dtype=float)
         asym = np.asarray(case.inertia_asym, dtype=float)
         # a made-up "final spin": angular momentum grows with thrust impulse, shrinks with mass
-        omega_final = float(np.linalg.norm(w0) * 0.2 + 1e-3 * F.sum() * case.t_e_s / m.sum()
-                            * math.sin(math.radians(phi.mean())) / (1.0 + case.E_Pa / 1e12))
+        omega_final = float(
+            np.linalg.norm(w0) * 0.2
+            + 1e-3 * F.sum() * case.t_e_s / m.sum() * math.sin(math.radians(phi.mean())) / (1.0 + case.E_Pa / 1e12)
+        )
         side = case.L_d_m * (1.0 + 0.01 * (F - F.mean()) + 1e-3 * (m - m.mean()))
         alpha_max = float(5.0 + 100.0 * dD.sum() + 20.0 * asym.sum() + 50.0 * abs(w0[0]) + 50.0 * abs(w0[1]))
         failed = rid in self.fail_ids
@@ -86,14 +89,16 @@ class FakeRunner:
         if self.fail_above_line:
             a, b, c = self.fail_above_line
             below = below or _scalar_of(case, a) + _scalar_of(case, b) > c
-        n = self.n_out or case.n_out or 21   # case.n_out = 0: the two-step grid, not known here
+        n = self.n_out or case.n_out or 21  # case.n_out = 0: the two-step grid, not known here
         t = np.linspace(0.0, case.t_end_s, n)
         summary = {
             "status": 3 if failed else 0,
             "fail_reason": "fake: integration failure" if failed else "",
             "omega_final": omega_final,
             "omega_final_rel": omega_final / 0.02,
-            "side_final_1": float(side[0]), "side_final_2": float(side[1]), "side_final_3": float(side[2]),
+            "side_final_1": float(side[0]),
+            "side_final_2": float(side[1]),
+            "side_final_3": float(side[2]),
             "alpha_max_deg": alpha_max,
             "alpha_prev_dev_max_deg": 0.5 * alpha_max,
             "alpha_max_all_deg": 1.5 * alpha_max,
@@ -106,12 +111,17 @@ class FakeRunner:
             "steps": 1000 + rid % 7,
             "rejected": rid % 3,
             "rhs_evals": 6000 + 6 * (rid % 7),
-            "wall_s": 1e-3 + self.busy_s,   # nominal, deterministic (tests compare it)
+            "wall_s": 1e-3 + self.busy_s,  # nominal, deterministic (tests compare it)
         }
-        for o in SUMMARY:   # every other contract column: a deterministic made-up value
+        for o in SUMMARY:  # every other contract column: a deterministic made-up value
             if o.name not in summary:
-                summary[o.name] = (rid % 5 if o.dtype.startswith("int") else
-                                   (rid % 2 == 0) if o.dtype == "bool" else float(rid % 11) * 0.1)
+                summary[o.name] = (
+                    rid % 5
+                    if o.dtype.startswith("int")
+                    else (rid % 2 == 0)
+                    if o.dtype == "bool"
+                    else float(rid % 11) * 0.1
+                )
         if self.echo:
             summary["case_json"] = json.dumps(dataclasses.asdict(case))
         hist = {"t": t, "omega": omega_final * (1.0 - np.exp(-t / 100.0))}
@@ -171,11 +181,12 @@ class SyntheticRunner:
     known violations: pairs (kind, run ids) with the kinds of :data:`VIOLATIONS`.  Histories: ``n_out``
     points on [0, t_end_s] of every history channel, consistent with the summary (degrees for angles).
     """
+
     seed: int = 0
     n_out: int = 41
-    violate: tuple = ()          # ((kind, (run ids...)), ...)
+    violate: tuple = ()  # ((kind, (run ids...)), ...)
 
-    T_SETTLE_S = 250.0 * math.log(100.0)   # where the synthetic tether length reaches 0.99 L_d
+    T_SETTLE_S = 250.0 * math.log(100.0)  # where the synthetic tether length reaches 0.99 L_d
 
     def __post_init__(self):
         for kind, _ in self.violate:
@@ -190,41 +201,56 @@ class SyntheticRunner:
         rng = np.random.default_rng([self.seed, rid + 1])
         F = np.asarray(case.thrust_N, dtype=float)
         thrust = F.mean()
-        omega = OMEGA_NOM_RADPS * (1.0 + 0.6 * (case.omega0_radps[2] - 0.1) / 0.1 + 0.8 * (thrust - 1.0)
-                                   + 0.6 * (case.t_e_s - 150.0) / 150.0 + 0.004 * rng.standard_normal())
+        omega = OMEGA_NOM_RADPS * (
+            1.0
+            + 0.6 * (case.omega0_radps[2] - 0.1) / 0.1
+            + 0.8 * (thrust - 1.0)
+            + 0.6 * (case.t_e_s - 150.0) / 150.0
+            + 0.004 * rng.standard_normal()
+        )
         L_d = case.L_d_m
         sides = L_d * (1.0 + 0.0015 * rng.standard_normal(3))
         amax = 4.0 + 80.0 * float(np.mean(case.dD_over_D)) + abs(rng.normal(0, 1.0))
         apmax = 2.0 + 60.0 * float(np.mean(case.inertia_asym)) + abs(rng.normal(0, 1.0))
         slack = int(rng.poisson(3e4)) if F.std() > 0.01 else 0
         s = {
-            "status": 0, "fail_reason": "",
-            "omega_final": omega, "omega_final_rel": omega - 1.1068e-3,
-            "side_final_1": sides[0], "side_final_2": sides[1], "side_final_3": sides[2],
-            "alpha_max_deg": amax, "alpha_prev_dev_max_deg": apmax,
-            "alpha_max_all_deg": amax + 20.0, "alpha_prev_dev_max_all_deg": apmax + 15.0,
+            "status": 0,
+            "fail_reason": "",
+            "omega_final": omega,
+            "omega_final_rel": omega - 1.1068e-3,
+            "side_final_1": sides[0],
+            "side_final_2": sides[1],
+            "side_final_3": sides[2],
+            "alpha_max_deg": amax,
+            "alpha_prev_dev_max_deg": apmax,
+            "alpha_max_all_deg": amax + 20.0,
+            "alpha_prev_dev_max_all_deg": apmax + 15.0,
             "tension_max_N": 1.0 + 0.5 * (thrust - 1.0) + 0.05 * abs(rng.standard_normal()),
             "tension_min_after_deploy_N": 0.05 + 2.0 * (omega - OMEGA_NOM_RADPS) + 0.002 * rng.standard_normal(),
             "slack_events_after_deploy": 0,
             "dist_min_m": 0.6 + 0.05 * rng.standard_normal(),
             "formed": True,
-            "steps": int(rng.integers(2000, 4000)), "rejected": int(rng.integers(0, 50)),
-            "rhs_evals": int(rng.integers(12000, 24000)), "wall_s": float(rng.uniform(1.0, 3.0)),
+            "steps": int(rng.integers(2000, 4000)),
+            "rejected": int(rng.integers(0, 50)),
+            "rhs_evals": int(rng.integers(12000, 24000)),
+            "wall_s": float(rng.uniform(1.0, 3.0)),
             "slack_events_total": slack,
             "stickslip_duration_s": float(rng.uniform(100.0, 200.0)) if slack else 0.0,
             "reel_restarts": slack + int(rng.integers(50, 250)),
         }
-        s.update({
-            "wrap_max_after_deg": float(rng.uniform(20.0, 60.0)),
-            "first_slack_s": float(rng.uniform(5.0, 50.0)) if slack else math.nan,
-            "last_slack_s": float(rng.uniform(200.0, 300.0)) if slack else math.nan,
-            "reel_stops": s["reel_restarts"] + int(rng.integers(0, 3)),
-            "reel_cycling_span_s": float(rng.uniform(100.0, 250.0)),
-            "body_rate_max_radps": float(np.abs(case.omega0_radps).max() + abs(rng.normal(0.0, 0.01))),
-            "t_settle_s": self.T_SETTLE_S,   # the nominal program's t99: the same for every run
-            "events": slack + int(rng.integers(10, 100)),
-            "t_reached_s": float(case.t_end_s),
-        })
+        s.update(
+            {
+                "wrap_max_after_deg": float(rng.uniform(20.0, 60.0)),
+                "first_slack_s": float(rng.uniform(5.0, 50.0)) if slack else math.nan,
+                "last_slack_s": float(rng.uniform(200.0, 300.0)) if slack else math.nan,
+                "reel_stops": s["reel_restarts"] + int(rng.integers(0, 3)),
+                "reel_cycling_span_s": float(rng.uniform(100.0, 250.0)),
+                "body_rate_max_radps": float(np.abs(case.omega0_radps).max() + abs(rng.normal(0.0, 0.01))),
+                "t_settle_s": self.T_SETTLE_S,  # the nominal program's t99: the same for every run
+                "events": slack + int(rng.integers(10, 100)),
+                "t_reached_s": float(case.t_end_s),
+            }
+        )
         for k, share in zip((1, 2, 3), rng.dirichlet(np.ones(3))):
             s[f"slack_events_{k}"] = int(round(slack * share))
         for k in (1, 2, 3):
@@ -234,10 +260,15 @@ class SyntheticRunner:
             s[f"reel_brake_max_{k}_N"] = float(rng.uniform(1.0, 5.0))
             s[f"reel_rate_max_{k}_mps"] = float(rng.uniform(1.0, 2.5))
             s[f"reel_power_max_{k}_W"] = float(rng.uniform(1.0, 15.0))
-        for o in SUMMARY:   # contract columns without a model here: a plausible deterministic value
+        for o in SUMMARY:  # contract columns without a model here: a plausible deterministic value
             if o.name not in s:
-                s[o.name] = (int(rng.integers(0, 5)) if o.dtype.startswith("int") else True if o.dtype == "bool"
-                             else float(rng.uniform(0.0, 1.0)))
+                s[o.name] = (
+                    int(rng.integers(0, 5))
+                    if o.dtype.startswith("int")
+                    else True
+                    if o.dtype == "bool"
+                    else float(rng.uniform(0.0, 1.0))
+                )
         kinds = self.kinds(rid)
         self._plant(s, kinds, L_d)
         hist = self._history(case, s, rng, truncated="failed" in kinds)
@@ -250,16 +281,22 @@ class SyntheticRunner:
             for o in SUMMARY:
                 if o.name not in keep and o.dtype.startswith("float"):
                     s[o.name] = math.nan
-            s.update(status=3, fail_reason="max_steps exceeded (synthetic)", formed=False, t_settle_s=SyntheticRunner.T_SETTLE_S)
-        for kind, values in _PLANTED.items():       # in the table's order, as the planted kinds overlap
-            if kind in kinds:                       # (short_tether then spread on the sides)
+            s.update(
+                status=3,
+                fail_reason="max_steps exceeded (synthetic)",
+                formed=False,
+                t_settle_s=SyntheticRunner.T_SETTLE_S,
+            )
+        for kind, values in _PLANTED.items():  # in the table's order, as the planted kinds overlap
+            if kind in kinds:  # (short_tether then spread on the sides)
                 s.update(values(L_d))
 
     def _history(self, case, s: dict, rng, truncated: bool) -> dict:
         from mc.outputs import HISTORY_BY_NAME
+
         t = np.linspace(0.0, case.t_end_s, self.n_out)
-        if truncated:   # a failed run stops early
-            t = t[:self.n_out // 3 + (run_id_of(case) % max(1, self.n_out // 3))]
+        if truncated:  # a failed run stops early
+            t = t[: self.n_out // 3 + (run_id_of(case) % max(1, self.n_out // 3))]
         om_f = s["omega_final"] if math.isfinite(s["omega_final"]) else OMEGA_NOM_RADPS
         amax = s["alpha_max_deg"] if math.isfinite(s["alpha_max_deg"]) else 10.0
         L_d = case.L_d_m
@@ -275,7 +312,7 @@ class SyntheticRunner:
         for k in (1, 2, 3):
             Lk = L * (1.0 + 0.001 * rng.standard_normal())
             h[f"L_{k}"] = Lk
-            T = 0.01 + 3.0 * om_f ** 2 * Lk * (1.0 + 0.3 * np.exp(-t / 400.0) * np.sin(2 * np.pi * t / 120.0 + k))
+            T = 0.01 + 3.0 * om_f**2 * Lk * (1.0 + 0.3 * np.exp(-t / 400.0) * np.sin(2 * np.pi * t / 120.0 + k))
             h[f"T_{k}_min"] = 0.9 * T
             h[f"T_{k}_max"] = 1.1 * T
         h["omega"] = om_f + (0.1 - om_f) * np.exp(-t / 200.0)

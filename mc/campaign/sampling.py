@@ -11,6 +11,7 @@ worker count, the chunking or the backend.  For ``random`` they depend on (spec,
 whole n-point design once from the seed and take row i; so does a spec with rank correlations
 (Iman-Conover rearranges whole columns).
 """
+
 from __future__ import annotations
 
 import math
@@ -25,8 +26,17 @@ from mc.model.case import Case, case_from_dict
 
 from .spec import DESIGNS, Spec, SpecError, _values_to_case
 
-__all__ = ["DESIGNS", "unit_design", "sample", "case_for_run", "n_runs", "saltelli_problem",
-           "resolve_design", "resolve_seed", "run_name"]
+__all__ = [
+    "DESIGNS",
+    "unit_design",
+    "sample",
+    "case_for_run",
+    "n_runs",
+    "saltelli_problem",
+    "resolve_design",
+    "resolve_seed",
+    "run_name",
+]
 
 _TAG_LHS, _TAG_SOBOL, _TAG_IC = 0x4C4853, 0x534F42, 0x4943  # stream keys: "LHS", "SOB", "IC"
 
@@ -80,14 +90,17 @@ def _check_n(spec: Spec, n: int, design: str) -> None:
     runs = n_runs(spec, int(n), design)
     if runs > MAX_RUNS:
         gib = runs * max(1, len(spec.input_columns())) * 8 / 2**30
-        raise SpecError(f"{spec.origin}: n: {runs} runs exceed the limit of {MAX_RUNS} per campaign (the sample "
-                        f"table alone would need ~{gib:.0f} GiB); split it into several campaigns")
+        raise SpecError(
+            f"{spec.origin}: n: {runs} runs exceed the limit of {MAX_RUNS} per campaign (the sample "
+            f"table alone would need ~{gib:.0f} GiB); split it into several campaigns"
+        )
     if design == "saltelli":
         if spec.dimension == 0:
             raise SpecError(f"{spec.origin}: params: saltelli needs at least one dispersed parameter")
         if n & (n - 1):
-            raise SpecError(f"{spec.origin}: n: saltelli needs a power of 2 base samples "
-                            f"(Sobol' sequence balance), got {n}")
+            raise SpecError(
+                f"{spec.origin}: n: saltelli needs a power of 2 base samples (Sobol' sequence balance), got {n}"
+            )
 
 
 def unit_design(spec: Spec, seed: int, n: int, design: str) -> np.ndarray:
@@ -108,8 +121,8 @@ def unit_design(spec: Spec, seed: int, n: int, design: str) -> np.ndarray:
             U = qmc.Sobol(d, scramble=True, rng=np.random.default_rng([seed, _TAG_SOBOL])).random(n)
     elif design == "saltelli":
         from SALib.sample import sobol as salib_sobol
-        U = salib_sobol.sample(saltelli_problem(spec), n, calc_second_order=spec.second_order,
-                               scramble=True, seed=seed)
+
+        U = salib_sobol.sample(saltelli_problem(spec), n, calc_second_order=spec.second_order, scramble=True, seed=seed)
     else:
         raise SpecError(f"{spec.origin}: design: unknown design {design!r}")
     if spec.correlations:
@@ -156,7 +169,7 @@ def sample(spec: Spec, seed: int | None = None, n: int = 1, design: str | None =
     j = 0
     for p in spec.dispersed:
         k = len(p.unit_columns())
-        vals = p.transform(U[:, j:j + k])
+        vals = p.transform(U[:, j : j + k])
         j += k
         for c, v in zip(p.out_columns(), vals.T):
             cols[c] = np.ascontiguousarray(v, dtype=np.float64)

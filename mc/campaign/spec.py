@@ -53,6 +53,7 @@ Every key is validated; an error is one line ``<file>: <key>: <reason>`` raised 
 so are draws that break the Case's own limits (dD_over_D < 0.5, inertia_asym < 2, l0_m < L_d_m,
 t_e_s < t_end_s).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -70,8 +71,7 @@ from scipy import stats
 from mc.model.case import Case, CaseError, Shape, builtin_case_names, case_from_dict, load_case
 from mc.paths import read_input_text
 
-__all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec",
-           "VECTOR_FIELDS", "DIST_KINDS"]
+__all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec", "VECTOR_FIELDS", "DIST_KINDS"]
 
 _FIELDS = {f.name: f for f in dataclasses.fields(Case)}
 
@@ -80,8 +80,10 @@ VECTOR_FIELDS = ("omega0_radps", "dv_r1_mps", "dv_r3_mps")
 PROGRAM_ONLY_FIELDS = ("p_kgps2", "w_kgps", "T_min_N", "program_case", "name")
 """Case fields that only shape the nominal program (3.1), designed once from the undispersed base."""
 
-UPPER_LIMITS = {"dD_over_D": (0.5, "the centre of mass must stay inside the sphere"),
-                "inertia_asym": (2.0, "J_y = J_s(1 - a/2) must stay > 0")}
+UPPER_LIMITS = {
+    "dD_over_D": (0.5, "the centre of mass must stay inside the sphere"),
+    "inertia_asym": (2.0, "J_y = J_s(1 - a/2) must stay > 0"),
+}
 """Strict upper limits that mc.model.case enforces on per-satellite fields (value < limit)."""
 
 CROSS_LIMITS = (("l0_m", "L_d_m"), ("t_e_s", "t_end_s"))
@@ -99,7 +101,7 @@ _KEYS_1D = {
 _TOP_KEYS = {"base", "design", "seed", "description", "params", "correlation", "second_order"}
 DESIGNS = ("random", "lhs", "sobol", "saltelli")
 
-_U_EPS = 2.0 ** -53
+_U_EPS = 2.0**-53
 
 
 class SpecError(CaseError):
@@ -114,10 +116,11 @@ def _num(v) -> bool:
 @dataclass(frozen=True)
 class Dist1:
     """A one-dimensional distribution: fixed, (truncated) normal, or uniform."""
+
     kind: str
-    mean: float = math.nan      # normal: mean; fixed: the value
-    sigma: float = math.nan     # normal
-    low: float = -math.inf      # normal: truncation bound; uniform: lower end
+    mean: float = math.nan  # normal: mean; fixed: the value
+    sigma: float = math.nan  # normal
+    low: float = -math.inf  # normal: truncation bound; uniform: lower end
     high: float = math.inf
 
     @property
@@ -172,8 +175,10 @@ def _parse_1d(kind: str, table: dict, base: float, where: str) -> Dist1:
         mean = float(table.get("mean", base))
         given = [k for k in _SIGMA_KEYS if k in table]
         if len(given) != 1:
-            raise SpecError(f"{where}: normal needs exactly one of {', '.join(_SIGMA_KEYS)}"
-                            + (f" (got {', '.join(given)})" if given else ""))
+            raise SpecError(
+                f"{where}: normal needs exactly one of {', '.join(_SIGMA_KEYS)}"
+                + (f" (got {', '.join(given)})" if given else "")
+            )
         k = given[0]
         s = float(table[k])
         if s < 0:
@@ -203,8 +208,9 @@ def _parse_1d(kind: str, table: dict, base: float, where: str) -> Dist1:
                 raise SpecError(f"{where}.{halves[0]}: give either low/high or one half_width(_rel)")
             centre = float(table.get("mean", base))
             if halves[0].endswith("_rel") and centre == 0.0:
-                raise SpecError(f"{where}.{halves[0]}: a relative half-width needs a non-zero mean (the mean "
-                                f"is 0); give half_width")
+                raise SpecError(
+                    f"{where}.{halves[0]}: a relative half-width needs a non-zero mean (the mean is 0); give half_width"
+                )
             h = float(table[halves[0]]) * (abs(centre) if halves[0].endswith("_rel") else 1.0)
             if h <= 0:
                 raise SpecError(f"{where}.{halves[0]}: must be > 0, got {table[halves[0]]!r}")
@@ -252,15 +258,16 @@ def _cap_directions(axis, half_angle_deg: float, u_cos: np.ndarray, u_psi: np.nd
 @dataclass(frozen=True)
 class ParamSpec:
     """The dispersion of one Case field."""
+
     name: str
-    dist: str                                # fixed | normal | uniform | cone | sphere
-    shape: Shape                             # of the Case field (metadata vec)
-    comps: tuple[Dist1, ...] = ()            # normal/uniform: 1 (scalar field) or 3 (triple)
-    shared: bool = False                     # triples: one draw for all components
-    value: Any = None                        # fixed: the coerced Case value
-    axes: tuple = ()                         # cone/sphere: unit axis (TRIPLE) or 3 unit axes (DIRECTIONS)
-    half_angle_deg: float = 180.0            # cone/sphere (sphere = 180)
-    magnitude: Dist1 | None = None           # cone/sphere on a vector field
+    dist: str  # fixed | normal | uniform | cone | sphere
+    shape: Shape  # of the Case field (metadata vec)
+    comps: tuple[Dist1, ...] = ()  # normal/uniform: 1 (scalar field) or 3 (triple)
+    shared: bool = False  # triples: one draw for all components
+    value: Any = None  # fixed: the coerced Case value
+    axes: tuple = ()  # cone/sphere: unit axis (TRIPLE) or 3 unit axes (DIRECTIONS)
+    half_angle_deg: float = 180.0  # cone/sphere (sphere = 180)
+    magnitude: Dist1 | None = None  # cone/sphere on a vector field
 
     # -- bookkeeping of the unit-hypercube columns ---------------------------------------------
     def unit_columns(self) -> list[tuple[str, str]]:
@@ -320,7 +327,7 @@ class ParamSpec:
         out = np.empty((n, 9))
         for s in range(3):
             j = 0 if self.shared else 2 * s
-            out[:, 3 * s:3 * s + 3] = _cap_directions(self.axes[s], self.half_angle_deg, U[:, j], U[:, j + 1])
+            out[:, 3 * s : 3 * s + 3] = _cap_directions(self.axes[s], self.half_angle_deg, U[:, j], U[:, j + 1])
         return out
 
     def support(self) -> list[tuple[float, float]]:
@@ -357,10 +364,11 @@ class ParamSpec:
 @dataclass(frozen=True)
 class Spec:
     """A parsed, validated dispersion spec."""
-    origin: str                    # file path (or "<string>") used in error messages
-    text: str                      # verbatim TOML text
-    name: str                      # stem of the spec file
-    base_name: str                 # as written in the spec (or the override)
+
+    origin: str  # file path (or "<string>") used in error messages
+    text: str  # verbatim TOML text
+    name: str  # stem of the spec file
+    base_name: str  # as written in the spec (or the override)
     base: Case
     params: tuple[ParamSpec, ...]
     design: str | None = None
@@ -392,9 +400,14 @@ class Spec:
 
     def to_dict(self) -> dict:
         """Canonical parsed form (JSON-able); two specs with equal to_dict() draw identical samples."""
-        return {"base": self.base_name, "design": self.design, "seed": self.seed,
-                "params": {p.name: p.to_dict() for p in self.params},
-                "correlation": [list(c) for c in self.correlations], "second_order": self.second_order}
+        return {
+            "base": self.base_name,
+            "design": self.design,
+            "seed": self.seed,
+            "params": {p.name: p.to_dict() for p in self.params},
+            "correlation": [list(c) for c in self.correlations],
+            "second_order": self.second_order,
+        }
 
     def identity(self) -> str:
         """sha256 of the canonical parsed spec (less its default seed and design, which campaigns record
@@ -406,8 +419,10 @@ class Spec:
 
 def case_to_dict(case: Case) -> dict:
     """JSON-able dict of a Case that :func:`mc.model.case.case_from_dict` turns back into an equal Case."""
+
     def conv(v):
         return [conv(x) for x in v] if isinstance(v, (tuple, list)) else v
+
     return {f.name: conv(getattr(case, f.name)) for f in dataclasses.fields(Case)}
 
 
@@ -444,7 +459,7 @@ def _component_tables(table: dict, keys: set, ncomp: int, where: str) -> list[di
 
 def _parse_magnitude(raw, base_mag: float, where: str) -> Dist1:
     if not isinstance(raw, dict):
-        raise SpecError(f"{where}: expected a table like {{ dist = \"normal\", mean = 0.1, sigma = 0.01, low = 0 }}")
+        raise SpecError(f'{where}: expected a table like {{ dist = "normal", mean = 0.1, sigma = 0.01, low = 0 }}')
     kind = _ALIASES.get(raw.get("dist", ""), raw.get("dist"))
     if kind not in _KEYS_1D:
         raise SpecError(f"{where}.dist: magnitude dist must be fixed, normal or uniform, got {raw.get('dist')!r}")
@@ -460,15 +475,16 @@ def _parse_magnitude(raw, base_mag: float, where: str) -> Dist1:
 @dataclass(frozen=True)
 class _ParamTable:
     """One ``[params.X]`` table with what every parser of a distribution kind needs."""
+
     name: str
-    kind: str                   # the distribution kind, aliases resolved
-    table: dict                 # the table as written
-    where: str                  # error prefix "<file>: params.<name>"
-    md: Any                     # the Case field's metadata
+    kind: str  # the distribution kind, aliases resolved
+    table: dict  # the table as written
+    where: str  # error prefix "<file>: params.<name>"
+    md: Any  # the Case field's metadata
     shape: Shape
-    base_val: Any               # the base case's value of the field
-    shared: bool                # triples: one draw for all components
-    flag_keys: frozenset        # shared / per_satellite where allowed (triples)
+    base_val: Any  # the base case's value of the field
+    shared: bool  # triples: one draw for all components
+    flag_keys: frozenset  # shared / per_satellite where allowed (triples)
 
 
 def _parse_param(name: str, table, base: Case, origin: str) -> ParamSpec:
@@ -477,8 +493,10 @@ def _parse_param(name: str, table, base: Case, origin: str) -> ParamSpec:
     if name not in _FIELDS:
         raise SpecError(f"{where}: unknown parameter (see `mc params`)")
     if name in PROGRAM_ONLY_FIELDS:
-        raise SpecError(f"{where}: parameter of the nominal program only; every run flies the program of "
-                        f"the base case, so a draw would never reach the simulator (set it in the base case)")
+        raise SpecError(
+            f"{where}: parameter of the nominal program only; every run flies the program of "
+            f"the base case, so a draw would never reach the simulator (set it in the base case)"
+        )
     if not isinstance(table, dict):
         raise SpecError(f"{where}: expected a table with a dist key, got {table!r}")
     md = _FIELDS[name].metadata
@@ -490,10 +508,19 @@ def _parse_param(name: str, table, base: Case, origin: str) -> ParamSpec:
     if kind not in DIST_KINDS:
         raise SpecError(f"{where}.dist: unknown distribution {raw_kind!r} (one of {', '.join(DIST_KINDS)})")
     if kind_t is not float and kind != "fixed":
-        raise SpecError(f"{where}.dist: {name} is a {kind_t.__name__}; only dist = \"fixed\" is allowed")
+        raise SpecError(f'{where}.dist: {name} is a {kind_t.__name__}; only dist = "fixed" is allowed')
     shared, flag_keys = _shared_flag(table, shape, where)
-    p = _ParamTable(name=name, kind=kind, table=table, where=where, md=md, shape=shape,
-                    base_val=getattr(base, name), shared=shared, flag_keys=flag_keys)
+    p = _ParamTable(
+        name=name,
+        kind=kind,
+        table=table,
+        where=where,
+        md=md,
+        shape=shape,
+        base_val=getattr(base, name),
+        shared=shared,
+        flag_keys=flag_keys,
+    )
     return _PARSERS[kind](p)
 
 
@@ -549,8 +576,10 @@ def _parse_direction(p: _ParamTable) -> ParamSpec:
     """``cone`` / ``sphere``: a 3-D vector field (magnitude and direction) or per-satellite directions."""
     if p.shape == Shape.SCALAR or (p.shape == Shape.TRIPLE and p.name not in VECTOR_FIELDS):
         what = "a scalar" if p.shape == Shape.SCALAR else "a per-satellite triple"
-        raise SpecError(f"{p.where}.dist: {p.name} is {what}; {p.kind} applies to vectors "
-                        f"({', '.join(VECTOR_FIELDS)}) and cm_offset_dir")
+        raise SpecError(
+            f"{p.where}.dist: {p.name} is {what}; {p.kind} applies to vectors "
+            f"({', '.join(VECTOR_FIELDS)}) and cm_offset_dir"
+        )
     allowed = {"dist"} | p.flag_keys
     if p.kind == "cone":
         allowed |= {"axis", "half_angle_deg"}
@@ -606,8 +635,13 @@ def _parse_satellite_directions(p: _ParamTable, half_angle_deg: float) -> ParamS
     return ParamSpec(p.name, p.kind, p.shape, shared=p.shared, axes=axes, half_angle_deg=half_angle_deg)
 
 
-_PARSERS = {"fixed": _parse_fixed, "normal": _parse_per_component, "uniform": _parse_per_component,
-            "cone": _parse_direction, "sphere": _parse_direction}
+_PARSERS = {
+    "fixed": _parse_fixed,
+    "normal": _parse_per_component,
+    "uniform": _parse_per_component,
+    "cone": _parse_direction,
+    "sphere": _parse_direction,
+}
 """The parser of each distribution kind (:data:`DIST_KINDS`)."""
 
 
@@ -615,11 +649,15 @@ def _check_range(p: ParamSpec, md, where: str) -> None:
     for i, (lo, hi) in enumerate(p.support()):
         c = "" if p.shape == Shape.SCALAR else f", component {i + 1}"
         if md["positive"] and lo <= 0:
-            raise SpecError(f"{where}: can be drawn <= 0 (min {lo}{c}) but {p.name} must be > 0 "
-                            f"({md['unit']}); truncate with low > 0")
+            raise SpecError(
+                f"{where}: can be drawn <= 0 (min {lo}{c}) but {p.name} must be > 0 "
+                f"({md['unit']}); truncate with low > 0"
+            )
         if md["nonneg"] and lo < 0:
-            raise SpecError(f"{where}: can be drawn < 0 (min {lo}{c}) but {p.name} must be >= 0 "
-                            f"({md['unit']}); truncate with low >= 0")
+            raise SpecError(
+                f"{where}: can be drawn < 0 (min {lo}{c}) but {p.name} must be >= 0 "
+                f"({md['unit']}); truncate with low >= 0"
+            )
         if p.name in UPPER_LIMITS:
             lim, why = UPPER_LIMITS[p.name]
             if hi >= lim:
@@ -684,8 +722,10 @@ def parse_spec(text: str, origin: str = "<string>", base: str | Case | None = No
     else:
         base_name = base if base is not None else data.get("base")
         if not isinstance(base_name, str) or not base_name:
-            raise SpecError(f"{origin}: base: expected the name of a built-in case "
-                            f"({', '.join(builtin_case_names())}) or a case file path")
+            raise SpecError(
+                f"{origin}: base: expected the name of a built-in case "
+                f"({', '.join(builtin_case_names())}) or a case file path"
+            )
         ref = base_name
         if (ref.endswith(".toml") or "/" in ref) and not Path(ref).is_absolute() and origin != "<string>":
             ref = str(Path(origin).parent / ref)
@@ -718,14 +758,23 @@ def parse_spec(text: str, origin: str = "<string>", base: str | Case | None = No
             fc = case_from_dict(fixed, origin, base_case)
         except CaseError as exc:
             msg = str(exc)
-            if msg.startswith(f"{origin}: ") and msg[len(origin) + 2:].split(":")[0].split("[")[0] in fixed:
-                msg = f"{origin}: params." + msg[len(origin) + 2:]
+            if msg.startswith(f"{origin}: ") and msg[len(origin) + 2 :].split(":")[0].split("[")[0] in fixed:
+                msg = f"{origin}: params." + msg[len(origin) + 2 :]
             raise SpecError(msg) from None
-        params = tuple(dataclasses.replace(p, value=getattr(fc, p.name)) if p.dist == "fixed" else p
-                       for p in params)
+        params = tuple(dataclasses.replace(p, value=getattr(fc, p.name)) if p.dist == "fixed" else p for p in params)
     name = Path(origin).stem if origin != "<string>" else "spec"
-    spec = Spec(origin=origin, text=text, name=name, base_name=base_name, base=base_case, params=params,
-                design=design, seed=seed, description=desc, second_order=so)
+    spec = Spec(
+        origin=origin,
+        text=text,
+        name=name,
+        base_name=base_name,
+        base=base_case,
+        params=params,
+        design=design,
+        seed=seed,
+        description=desc,
+        second_order=so,
+    )
     spec = dataclasses.replace(spec, correlations=_parse_correlations(data.get("correlation", []), spec))
     _check_whole(spec)
     return spec
@@ -748,8 +797,9 @@ def _parse_correlations(raw, spec: Spec) -> tuple:
             if k not in t:
                 raise SpecError(f"{w}.{k}: missing")
             if t[k] not in cols:
-                raise SpecError(f"{w}.{k}: {t[k]!r} is not a dispersed normal/uniform draw "
-                                f"(one of: {', '.join(cols) or 'none'})")
+                raise SpecError(
+                    f"{w}.{k}: {t[k]!r} is not a dispersed normal/uniform draw (one of: {', '.join(cols) or 'none'})"
+                )
         if t["a"] == t["b"]:
             raise SpecError(f"{w}.b: a parameter cannot be correlated with itself")
         rho = t.get("rho")
@@ -780,7 +830,7 @@ def _check_whole(spec: Spec) -> None:
 
     def rng_of(name):
         if name in by and by[name].support():
-            (lo, hi), = by[name].support()
+            ((lo, hi),) = by[name].support()
             return lo, hi
         v = float(getattr(spec.base, name))
         return v, v
@@ -790,8 +840,10 @@ def _check_whole(spec: Spec) -> None:
             (_, ahi), (blo, _) = rng_of(a), rng_of(b)
             if ahi >= blo:
                 key = a if a in by else b
-                raise SpecError(f"{o}: params.{key}: {a} can be drawn >= {b} (max {a} {ahi} >= min {b} {blo}); "
-                                f"the case needs {a} < {b}")
+                raise SpecError(
+                    f"{o}: params.{key}: {a} can be drawn >= {b} (max {a} {ahi} >= min {b} {blo}); "
+                    f"the case needs {a} < {b}"
+                )
     # the median draw must make a valid case (catches anything the range checks above do not cover)
     data = dict(spec.fixed_overrides)
     for p in spec.dispersed:
@@ -811,4 +863,4 @@ def _values_to_case(p: ParamSpec, vals) -> Any:
         return vals[0]
     if p.shape == Shape.TRIPLE:
         return tuple(vals)
-    return tuple(tuple(vals[3 * s:3 * s + 3]) for s in range(3))
+    return tuple(tuple(vals[3 * s : 3 * s + 3]) for s in range(3))

@@ -52,6 +52,7 @@ program summaries, per-point campaign counts) and ``OUT/points/pNNN/``, one ordi
 (:func:`mc.campaign.api.run_campaign`) per point.  Re-running resumes point by point and, inside a
 point, chunk by chunk with ``mc run``'s guarantees; a changed sweep file is refused.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -77,9 +78,20 @@ from .execute import CampaignError
 from .sampling import resolve_design, resolve_seed
 from .spec import Spec, case_to_dict, load_spec
 
-__all__ = ["SweepError", "Sweep", "SweepPoint", "load_sweep", "parse_sweep", "run_sweep", "point_spec",
-           "refine_points", "sequential_sweep",
-           "SWEEP_MANIFEST", "POINTS_DIR", "NOMINAL_FIELDS"]
+__all__ = [
+    "SweepError",
+    "Sweep",
+    "SweepPoint",
+    "load_sweep",
+    "parse_sweep",
+    "run_sweep",
+    "point_spec",
+    "refine_points",
+    "sequential_sweep",
+    "SWEEP_MANIFEST",
+    "POINTS_DIR",
+    "NOMINAL_FIELDS",
+]
 
 SWEEP_MANIFEST = "sweep.json"
 POINTS_DIR = "points"
@@ -88,8 +100,22 @@ DESIGN_KINDS = ("grid", "lhs", "sobol")
 NOMINAL_FIELDS = ("omega_final", "omega_final_rel", "t99_s", "tension_max_N", "l_te_m", "propellant_kg")
 """Nominal program summary fields a requirement parameter may follow (``follow_nominal``)."""
 
-_TOP_KEYS = {"description", "dispersions", "base", "n", "seed", "dispersion_design", "history", "chunk_size",
-             "requirements", "max_failure_rate", "confidence", "follow_nominal", "design", "until_decided"}
+_TOP_KEYS = {
+    "description",
+    "dispersions",
+    "base",
+    "n",
+    "seed",
+    "dispersion_design",
+    "history",
+    "chunk_size",
+    "requirements",
+    "max_failure_rate",
+    "confidence",
+    "follow_nominal",
+    "design",
+    "until_decided",
+}
 _DESIGN_KEYS = {"kind", "n_points", "seed", "params", "refine"}
 MAX_REFINE = 4
 """Most refinement levels of a grid (each halves the spacing: 2^4 = 16 fine steps per coarse step)."""
@@ -104,9 +130,9 @@ class SweepError(CaseError):
 @dataclass(frozen=True)
 class SweepPoint:
     index: int
-    values: dict            # design parameter -> value as given to the Case (float or triple)
-    case: Case              # the point's undispersed base case
-    fine: tuple = ()        # grid: integer coordinates on the finest grid (coarse index * 2^refine)
+    values: dict  # design parameter -> value as given to the Case (float or triple)
+    case: Case  # the point's undispersed base case
+    fine: tuple = ()  # grid: integer coordinates on the finest grid (coarse index * 2^refine)
 
     @property
     def dirname(self) -> str:
@@ -137,19 +163,28 @@ class Sweep:
     description: str = ""
     until_decided: bool = False
     refine: int = 0
-    axes: tuple = ()        # grid: the coarse values of each design parameter (refinement interpolates them)
+    axes: tuple = ()  # grid: the coarse values of each design parameter (refinement interpolates them)
 
     def identity(self) -> str:
         """sha256 of what decides the sweep's data: spec identity per point, n, seed, design, history
         (and the sequential/refinement settings when used: the refined points follow from them)."""
-        d = {"points": [[p.values, point_spec(self, p).identity()] for p in self.points],
-             "n": self.n, "seed": self.seed, "design": self.dispersion_design,
-             "history": self.history, "chunk_size": self.chunk_size}
+        d = {
+            "points": [[p.values, point_spec(self, p).identity()] for p in self.points],
+            "n": self.n,
+            "seed": self.seed,
+            "design": self.dispersion_design,
+            "history": self.history,
+            "chunk_size": self.chunk_size,
+        }
         if self.until_decided or self.refine:
-            d.update(until_decided=self.until_decided, refine=self.refine,
-                     requirements=hashlib.sha256(self.requirements_text.encode()).hexdigest(),
-                     max_failure_rate=self.max_failure_rate, confidence=self.confidence,
-                     follow_nominal=self.follow_nominal)
+            d.update(
+                until_decided=self.until_decided,
+                refine=self.refine,
+                requirements=hashlib.sha256(self.requirements_text.encode()).hexdigest(),
+                max_failure_rate=self.max_failure_rate,
+                confidence=self.confidence,
+                follow_nominal=self.follow_nominal,
+            )
         blob = json.dumps(d, sort_keys=True, default=_json_default)
         return hashlib.sha256(blob.encode()).hexdigest()
 
@@ -157,7 +192,7 @@ class Sweep:
     @property
     def fine_step(self) -> int:
         """Fine-grid index steps per coarse step (2^refine)."""
-        return 2 ** self.refine
+        return 2**self.refine
 
     def value_at(self, axis: int, i: int):
         """Design value of parameter ``axis`` at fine index i: linear between the coarse values."""
@@ -238,6 +273,7 @@ def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[
         rows = [dict(zip(names, combo)) for combo in itertools.product(*axes)]
         return kind, names, rows
     from scipy.stats import qmc
+
     n_points = design.get("n_points")
     if isinstance(n_points, bool) or not isinstance(n_points, int) or n_points < 2:
         raise SweepError(f"{where}.n_points: expected an integer >= 2, got {n_points!r}")
@@ -261,11 +297,12 @@ def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[
         lows.append(math.log(lo) if lg else lo)
         highs.append(math.log(hi) if lg else hi)
         logs.append(lg)
-    rng = np.random.default_rng([seed, 0x535750])   # "SWP"
+    rng = np.random.default_rng([seed, 0x535750])  # "SWP"
     if kind == "lhs":
         U = qmc.LatinHypercube(len(names), rng=rng).random(n_points)
     else:
         import warnings
+
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)
             U = qmc.Sobol(len(names), scramble=True, rng=rng).random(n_points)
@@ -277,8 +314,9 @@ def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[
     return kind, names, rows
 
 
-def _parse_sequential(origin: str, data: dict, kind: str, names, fields: dict, ddesign: str,
-                      req_text: str) -> tuple[bool, int, tuple]:
+def _parse_sequential(
+    origin: str, data: dict, kind: str, names, fields: dict, ddesign: str, req_text: str
+) -> tuple[bool, int, tuple]:
     """``until_decided``, ``design.refine`` and the grid's coarse values (axes), validated: the sequential
     test needs i.i.d. runs and requirements; refinement needs a grid of increasing float values and
     sequential verdicts."""
@@ -286,10 +324,12 @@ def _parse_sequential(origin: str, data: dict, kind: str, names, fields: dict, d
     if not isinstance(until, bool):
         raise SweepError(f"{origin}: until_decided: expected true or false, got {until!r}")
     if until and ddesign != "random":
-        raise SweepError(f"{origin}: until_decided: the sequential test needs i.i.d. runs "
-                         f"(dispersion_design = \"random\"), the sweep's design is {ddesign}")
+        raise SweepError(
+            f"{origin}: until_decided: the sequential test needs i.i.d. runs "
+            f'(dispersion_design = "random"), the sweep\'s design is {ddesign}'
+        )
     if until and not req_text:
-        raise SweepError(f"{origin}: until_decided: needs requirements = \"...\" to decide on")
+        raise SweepError(f'{origin}: until_decided: needs requirements = "..." to decide on')
     refine = data["design"].get("refine", 0)
     if isinstance(refine, bool) or not isinstance(refine, int) or not 0 <= refine <= MAX_REFINE:
         raise SweepError(f"{origin}: design.refine: expected an integer 0..{MAX_REFINE}, got {refine!r}")
@@ -298,16 +338,19 @@ def _parse_sequential(origin: str, data: dict, kind: str, names, fields: dict, d
         axes = tuple(tuple(data["design"]["params"][nm]["values"]) for nm in names)
     if refine:
         if kind != "grid":
-            raise SweepError(f"{origin}: design.refine: refines a grid (kind = \"grid\"), not {kind}")
+            raise SweepError(f'{origin}: design.refine: refines a grid (kind = "grid"), not {kind}')
         if not until:
-            raise SweepError(f"{origin}: design.refine: needs until_decided = true (a refinement decides on "
-                             f"each point's sequential verdict)")
+            raise SweepError(
+                f"{origin}: design.refine: needs until_decided = true (a refinement decides on "
+                f"each point's sequential verdict)"
+            )
         for nm, vals in zip(names, axes):
             w = f"{origin}: design.params.{nm}.values"
             if fields[nm].metadata["kind"] is not float:
                 raise SweepError(f"{w}: refine interpolates between values, {nm} is not a float field")
-            if any(isinstance(v, (bool, list)) or not isinstance(v, (int, float)) or not math.isfinite(v)
-                   for v in vals):
+            if any(
+                isinstance(v, (bool, list)) or not isinstance(v, (int, float)) or not math.isfinite(v) for v in vals
+            ):
                 raise SweepError(f"{w}: refine needs finite scalar values")
             if any(b <= a for a, b in zip(vals, vals[1:])):
                 raise SweepError(f"{w}: refine needs increasing values")
@@ -368,13 +411,14 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
         raise SweepError(f"{origin}: max_failure_rate, confidence: must be in (0, 1)")
     follow = data.get("follow_nominal", {})
     if not isinstance(follow, dict) or not all(isinstance(v, str) for v in follow.values()):
-        raise SweepError(f"{origin}: follow_nominal: expected {{ <requirements parameter> = \"<nominal field>\" }}")
+        raise SweepError(f'{origin}: follow_nominal: expected {{ <requirements parameter> = "<nominal field>" }}')
     for k, v in follow.items():
         if v not in NOMINAL_FIELDS:
-            raise SweepError(f"{origin}: follow_nominal.{k}: {v!r} is not a nominal program field "
-                             f"({', '.join(NOMINAL_FIELDS)})")
+            raise SweepError(
+                f"{origin}: follow_nominal.{k}: {v!r} is not a nominal program field ({', '.join(NOMINAL_FIELDS)})"
+            )
     if follow and not req_text:
-        raise SweepError(f"{origin}: follow_nominal: needs requirements = \"...\"")
+        raise SweepError(f'{origin}: follow_nominal: needs requirements = "..."')
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise SweepError(f"{origin}: description: expected a string")
@@ -386,30 +430,57 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
     raw_params = tomllib.loads(spec0.text).get("params", {})
     for name in names:
         t = raw_params.get(name)
-        if not isinstance(t, dict):      # absent (or malformed, which the spec parser has refused)
+        if not isinstance(t, dict):  # absent (or malformed, which the spec parser has refused)
             continue
         keys = set(t)
         if t.get("dist", "normal") in ("fixed", "const") or keys & _ABSOLUTE_SPEC_KEYS:
-            raise SweepError(f"{origin}: design.params.{name}: the spec {spec0.origin} sets it absolutely "
-                             f"({', '.join(sorted(keys & _ABSOLUTE_SPEC_KEYS)) or 'fixed'}); a design parameter "
-                             f"may only be dispersed relative to the point's value (sigma, sigma_rel, half_width, "
-                             f"truncate_sigma)")
+            raise SweepError(
+                f"{origin}: design.params.{name}: the spec {spec0.origin} sets it absolutely "
+                f"({', '.join(sorted(keys & _ABSOLUTE_SPEC_KEYS)) or 'fixed'}); a design parameter "
+                f"may only be dispersed relative to the point's value (sigma, sigma_rel, half_width, "
+                f"truncate_sigma)"
+            )
     from mc.model.simulate import PROGRAM_FIELDS
+
     if spec0.base.program_case and set(names) & set(PROGRAM_FIELDS):
         name = sorted(set(names) & set(PROGRAM_FIELDS))[0]
-        raise SweepError(f"{origin}: design.params.{name}: the base case flies the program of case "
-                         f"{spec0.base.program_case!r} (program_case), so a program parameter would not reach "
-                         f"the controller; sweep from a base without program_case")
-    points = [_make_point(i, row, names, fields, spec0.base, origin,
-                          tuple(c * 2 ** refine for c in coarse[i])) for i, row in enumerate(rows)]
+        raise SweepError(
+            f"{origin}: design.params.{name}: the base case flies the program of case "
+            f"{spec0.base.program_case!r} (program_case), so a program parameter would not reach "
+            f"the controller; sweep from a base without program_case"
+        )
+    points = [
+        _make_point(i, row, names, fields, spec0.base, origin, tuple(c * 2**refine for c in coarse[i]))
+        for i, row in enumerate(rows)
+    ]
     units = {k: fields[k].metadata["unit"] for k in names}
     name = Path(origin).stem if origin != "<string>" else "sweep"
-    sw = Sweep(origin=origin, text=text, name=name, spec_path=spec_path, base=base, n=n, seed=seed,
-               dispersion_design=ddesign, history=history, chunk_size=chunk, requirements_path=req_path,
-               requirements_text=req_text, max_failure_rate=mfr, confidence=conf, follow_nominal=dict(follow),
-               kind=kind, params=names, units=units, points=tuple(points), description=desc,
-               until_decided=until, refine=refine, axes=axes)
-    for p in sw.points:       # every point's spec must validate against its base case
+    sw = Sweep(
+        origin=origin,
+        text=text,
+        name=name,
+        spec_path=spec_path,
+        base=base,
+        n=n,
+        seed=seed,
+        dispersion_design=ddesign,
+        history=history,
+        chunk_size=chunk,
+        requirements_path=req_path,
+        requirements_text=req_text,
+        max_failure_rate=mfr,
+        confidence=conf,
+        follow_nominal=dict(follow),
+        kind=kind,
+        params=names,
+        units=units,
+        points=tuple(points),
+        description=desc,
+        until_decided=until,
+        refine=refine,
+        axes=axes,
+    )
+    for p in sw.points:  # every point's spec must validate against its base case
         try:
             point_spec(sw, p)
         except CaseError as exc:
@@ -422,10 +493,12 @@ def sequential_sweep(sweep: Sweep) -> Sweep:
     if sweep.until_decided:
         return sweep
     if sweep.dispersion_design != "random":
-        raise SweepError(f"{sweep.origin}: --until-decided: the sequential test needs i.i.d. runs "
-                         f"(dispersion_design = \"random\"), the sweep's design is {sweep.dispersion_design}")
+        raise SweepError(
+            f"{sweep.origin}: --until-decided: the sequential test needs i.i.d. runs "
+            f'(dispersion_design = "random"), the sweep\'s design is {sweep.dispersion_design}'
+        )
     if not sweep.requirements_text:
-        raise SweepError(f"{sweep.origin}: --until-decided: needs requirements = \"...\" to decide on")
+        raise SweepError(f'{sweep.origin}: --until-decided: needs requirements = "..." to decide on')
     return dataclasses.replace(sweep, until_decided=True)
 
 
@@ -441,8 +514,7 @@ def _make_point(i: int, row: dict, names, fields: dict, base: Case, origin: str,
         case = case_from_dict(vals, f"{origin}: design point {i}", base)
     except CaseError as exc:
         raise SweepError(str(exc)) from None
-    values = {k: (list(getattr(case, k)) if isinstance(getattr(case, k), tuple) else getattr(case, k))
-              for k in names}
+    values = {k: (list(getattr(case, k)) if isinstance(getattr(case, k), tuple) else getattr(case, k)) for k in names}
     case = case.replace(name=f"{base.name}@{_point_label(values)}")
     return SweepPoint(index=i, values=values, case=case, fine=tuple(fine))
 
@@ -486,6 +558,7 @@ def _point_label(values: dict) -> str:
         if isinstance(v, list):
             v = v[0] if len(set(v)) == 1 else v
         return f"{v:g}" if isinstance(v, float) else str(v)
+
     return ",".join(f"{k}={f(v)}" for k, v in values.items())
 
 
@@ -496,6 +569,7 @@ def point_spec(sweep: Sweep, point: SweepPoint) -> Spec:
 
 def _nominal_summary(case: Case) -> dict:
     from mc.model.simulate import nominal_program_for
+
     s = dataclasses.asdict(nominal_program_for(case).summary)
     return {k: s[k] for k in NOMINAL_FIELDS if k in s}
 
@@ -516,8 +590,10 @@ def _old_sweep_manifest(out: Path, ident: str, resume: bool) -> dict | None:
         if not resume:
             raise CampaignError(f"{out}: already holds a sweep; pass --resume to continue it, or another --out")
         if old.get("identity") != ident:
-            raise CampaignError(f"{out}: the sweep file differs from the one this sweep was made with "
-                                f"(points, spec, n, seed or design changed); refusing to mix; use another --out")
+            raise CampaignError(
+                f"{out}: the sweep file differs from the one this sweep was made with "
+                f"(points, spec, n, seed or design changed); refusing to mix; use another --out"
+            )
     elif out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise CampaignError(f"{out}: exists and is not a sweep (no {SWEEP_MANIFEST}); choose another --out")
     return old
@@ -525,8 +601,16 @@ def _old_sweep_manifest(out: Path, ident: str, resume: bool) -> dict | None:
 
 def _point_options(sweep: Sweep, jobs: int, backend: str, run_budget) -> CampaignOptions:
     """The campaign options of every design point (each resumed where it stopped)."""
-    return CampaignOptions(seed=sweep.seed, design=sweep.dispersion_design, jobs=jobs, backend=backend, resume=True,
-                           chunk_size=sweep.chunk_size, history=sweep.history, run_budget=run_budget)
+    return CampaignOptions(
+        seed=sweep.seed,
+        design=sweep.dispersion_design,
+        jobs=jobs,
+        backend=backend,
+        resume=True,
+        chunk_size=sweep.chunk_size,
+        history=sweep.history,
+        run_budget=run_budget,
+    )
 
 
 def _point_record(p: SweepPoint, old_pts: dict[int, dict]) -> dict:
@@ -534,11 +618,19 @@ def _point_record(p: SweepPoint, old_pts: dict[int, dict]) -> dict:
     rec = old_pts.get(p.index) or {}
     if rec and rec.get("values") != p.values:
         rec = {}
-    return {"index": p.index, "dir": f"{POINTS_DIR}/{p.dirname}", "values": p.values,
-            "label": _point_label(p.values), "fine": list(p.fine), "level": 0,
-            "base_case": case_to_dict(p.case), "nominal": rec.get("nominal"),
-            "status": rec.get("status", "pending"), "counts": rec.get("counts"),
-            "sequential": rec.get("sequential")}
+    return {
+        "index": p.index,
+        "dir": f"{POINTS_DIR}/{p.dirname}",
+        "values": p.values,
+        "label": _point_label(p.values),
+        "fine": list(p.fine),
+        "level": 0,
+        "base_case": case_to_dict(p.case),
+        "nominal": rec.get("nominal"),
+        "status": rec.get("status", "pending"),
+        "counts": rec.get("counts"),
+        "sequential": rec.get("sequential"),
+    }
 
 
 def _refined_points(sweep: Sweep, points: list[SweepPoint], pts: list[dict], level: int) -> list[SweepPoint]:
@@ -554,8 +646,19 @@ def _refined_points(sweep: Sweep, points: list[SweepPoint], pts: list[dict], lev
     return new
 
 
-def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", resume: bool = True,
-              runner=None, progress=None, run_budget=None, nominal=None, stop_for=None) -> dict:
+def run_sweep(
+    sweep_or_path,
+    out_dir,
+    *,
+    jobs: int = 1,
+    backend: str = "loky",
+    resume: bool = True,
+    runner=None,
+    progress=None,
+    run_budget=None,
+    nominal=None,
+    stop_for=None,
+) -> dict:
     """Run (or resume) every design point's campaign under ``out_dir``.
 
     Refinement (``design.refine``) adds points level by level where the verdicts of a cell's corners
@@ -629,13 +732,20 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
         if progress != "none":
             print(f"[mc sweep] point {p.index + 1}/{len(points)} {rec['label']}", file=sys.stderr)
         stop, state = stop_for(sweep, p, rec["nominal"]) if sweep.until_decided else (None, None)
-        res = run_campaign(point_spec(sweep, p), sweep.n, out / rec["dir"], _point_options(sweep, jobs, backend, run_budget),
-                           runner=runner, progress=progress, stop=stop)
+        res = run_campaign(
+            point_spec(sweep, p),
+            sweep.n,
+            out / rec["dir"],
+            _point_options(sweep, jobs, backend, run_budget),
+            runner=runner,
+            progress=progress,
+            stop=stop,
+        )
         rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
         finished = (res.complete or res.stopped) and not res.interrupted
         rec["status"] = "complete" if finished else "incomplete"
         if state is not None and finished:
-            if not res.stopped:          # the last look: all n runs
+            if not res.stopped:  # the last look: all n runs
                 stop(out / rec["dir"], res.n_runs)
             write_json_atomic(state, out / rec["dir"] / "sequential.json")
             rec["sequential"] = {k: state[k] for k in ("k", "n", "verdict")}
@@ -671,28 +781,53 @@ def run_sweep(sweep_or_path, out_dir, *, jobs: int = 1, backend: str = "loky", r
     return m
 
 
-def _sweep_manifest(sweep: Sweep, name: str, status: str, created: str, ident: str, spec_text: str,
-                    versions: dict, prov: dict, pts: list) -> dict:
+def _sweep_manifest(
+    sweep: Sweep,
+    name: str,
+    status: str,
+    created: str,
+    ident: str,
+    spec_text: str,
+    versions: dict,
+    prov: dict,
+    pts: list,
+) -> dict:
     """The sweep manifest (``OUT/sweep.json``): the sweep file, spec and requirements texts, the design,
     and one record per point (values, base case, nominal summary, status, counts, sequential verdict)."""
-    return {"format": SWEEP_FORMAT, "kind": "sweep", "name": name, "status": status,
-            "created_utc": created, "updated_utc": ds.utc_now(), "identity": ident,
-            "sweep": {"origin": sweep.origin, "name": sweep.name, "text": sweep.text,
-                      "description": sweep.description},
-            "spec": {"path": sweep.spec_path, "text": spec_text},
-            "requirements": {"path": sweep.requirements_path, "text": sweep.requirements_text,
-                             "max_failure_rate": sweep.max_failure_rate, "confidence": sweep.confidence,
-                             "follow_nominal": sweep.follow_nominal},
-            "design": {"kind": sweep.kind, "params": list(sweep.params), "units": sweep.units,
-                       "until_decided": sweep.until_decided, "refine": sweep.refine,
-                       "axes": [list(a) for a in sweep.axes]},
-            "n": sweep.n, "seed": sweep.seed, "dispersion_design": sweep.dispersion_design,
-            "common_random_numbers": "run i of every point draws the same unit-hypercube sample "
-                                     "(same spec, seed, n and design)"
-                                     + ("; sequential points share the prefix of run ids both ran"
-                                        if sweep.until_decided else ""),
-            "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
-            "points": pts}
+    return {
+        "format": SWEEP_FORMAT,
+        "kind": "sweep",
+        "name": name,
+        "status": status,
+        "created_utc": created,
+        "updated_utc": ds.utc_now(),
+        "identity": ident,
+        "sweep": {"origin": sweep.origin, "name": sweep.name, "text": sweep.text, "description": sweep.description},
+        "spec": {"path": sweep.spec_path, "text": spec_text},
+        "requirements": {
+            "path": sweep.requirements_path,
+            "text": sweep.requirements_text,
+            "max_failure_rate": sweep.max_failure_rate,
+            "confidence": sweep.confidence,
+            "follow_nominal": sweep.follow_nominal,
+        },
+        "design": {
+            "kind": sweep.kind,
+            "params": list(sweep.params),
+            "units": sweep.units,
+            "until_decided": sweep.until_decided,
+            "refine": sweep.refine,
+            "axes": [list(a) for a in sweep.axes],
+        },
+        "n": sweep.n,
+        "seed": sweep.seed,
+        "dispersion_design": sweep.dispersion_design,
+        "common_random_numbers": "run i of every point draws the same unit-hypercube sample "
+        "(same spec, seed, n and design)"
+        + ("; sequential points share the prefix of run ids both ran" if sweep.until_decided else ""),
+        "software": {**versions, "git_revision": prov["revision"], "git_dirty": prov["dirty"]},
+        "points": pts,
+    }
 
 
 def _base_of(sweep: Sweep) -> Case:

@@ -5,6 +5,7 @@ A *runner* is any callable ``runner(case: Case) -> RunOutput`` (:data:`Runner`);
 campaign accepts any object with ``.summary`` and ``.history`` attributes of the shape documented on
 :class:`RunOutput`.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -15,8 +16,12 @@ import numpy as np
 from mc.outputs import HISTORY, SUMMARY
 
 __all__ = [
-    "RunOutput", "Runner",
-    "SUMMARY_KEYS", "HISTORY_KEYS", "OUTPUT_UNITS", "NONDETERMINISTIC_COLUMNS",
+    "RunOutput",
+    "Runner",
+    "SUMMARY_KEYS",
+    "HISTORY_KEYS",
+    "OUTPUT_UNITS",
+    "NONDETERMINISTIC_COLUMNS",
 ]
 
 # --- the runner's summary contract: derived from the one output contract (mc/outputs.py) -------
@@ -47,5 +52,6 @@ class RunOutput:
              the keys of :data:`SUMMARY_KEYS`.
     history: equal-length float arrays on a common time grid, keys :data:`HISTORY_KEYS`.
     """
+
     summary: dict[str, Any]
     history: dict[str, np.ndarray] = field(default_factory=dict)

@@ -3,6 +3,7 @@
 Every user error (bad case file, unknown key, bad value) prints one line naming the file/key and
 the reason and exits with status 2; nothing is written in that case.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,8 +29,14 @@ class _Parser(argparse.ArgumentParser):
 
 def _add_case_args(p):
     p.add_argument("--case", default=None, help="built-in case name or a case TOML file")
-    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a case parameter (TOML value, e.g. t_e_s=140 or masses_kg=[8,10,12])")
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a case parameter (TOML value, e.g. t_e_s=140 or masses_kg=[8,10,12])",
+    )
 
 
 def _resolve_case(args, default: str):
@@ -62,9 +69,10 @@ def cmd_params(args) -> int:
 
 def cmd_nominal(args) -> int:
     from ..model.nominal import AperiodicityWarning, compute_nominal
+
     case = _resolve_case(args, "paper_table")
     if args.out:
-        check_output_file(args.out, force=args.force)   # before the computation
+        check_output_file(args.out, force=args.force)  # before the computation
     prog = compute_nominal(case)
     s = prog.summary
     if not s.aperiodic:
@@ -81,15 +89,22 @@ def cmd_nominal(args) -> int:
     print(f"nominal program for case '{case.name}' (planar Lagrange model, eqs 2.1-3.8)")
     print(f"  engine cut-off      t_e = {s.t_e_s:.1f} s, tau_e = omega_orb t_e = {s.tau_e:.4f}")
     print(f"  side at cut-off     l(t_e) = {s.l_te_m:.2f} m, theta'(t_e) = {s.thetadot_te:.5f} 1/s")
-    print(f"  final spin          absolute {s.omega_final:.5f} 1/s, relative to orbital frame "
-          f"{s.omega_final_rel:.5f} 1/s")
-    print(f"  limit rate (3.8)    {s.omega_final_analytic:.5f} 1/s (absolute); literal reading of (3.6) "
-          f"on theta': {s.omega_final_analytic_literal:.5f} 1/s")
-    print(f"  t99 (all sides >= 0.99 L_d) = {s.t99_s:.1f} s; final sides {', '.join(f'{x:.3f}' for x in s.l_final_m)} m")
+    print(
+        f"  final spin          absolute {s.omega_final:.5f} 1/s, relative to orbital frame {s.omega_final_rel:.5f} 1/s"
+    )
+    print(
+        f"  limit rate (3.8)    {s.omega_final_analytic:.5f} 1/s (absolute); literal reading of (3.6) "
+        f"on theta': {s.omega_final_analytic_literal:.5f} 1/s"
+    )
+    print(
+        f"  t99 (all sides >= 0.99 L_d) = {s.t99_s:.1f} s; final sides {', '.join(f'{x:.3f}' for x in s.l_final_m)} m"
+    )
     print(f"  max tension {s.tension_max_N:.4f} N; propellant (3 engines) {s.propellant_kg:.4f} kg")
     print(f"  aperiodicity: {s.aperiodicity_message}")
-    print(f"  closed form (3.5)-(3.6) vs numerical after t_e: max rel. error l {s.closed_form_max_rel_err_l:.2e}, "
-          f"spin {s.closed_form_max_rel_err_omega:.2e}")
+    print(
+        f"  closed form (3.5)-(3.6) vs numerical after t_e: max rel. error l {s.closed_form_max_rel_err_l:.2e}, "
+        f"spin {s.closed_form_max_rel_err_omega:.2e}"
+    )
     if args.out:
         print(f"  table written to {args.out}")
     return 0
@@ -97,10 +112,12 @@ def cmd_nominal(args) -> int:
 
 def cmd_simulate(args) -> int:
     from ..model.simulate import _clean, run_case, write_history
+
     case = _resolve_case(args, "nominal")
     if args.out:
-        check_output_file(args.out, force=args.force)   # before the run: a bad path must not cost a simulation
+        check_output_file(args.out, force=args.force)  # before the run: a bad path must not cost a simulation
     from ..model.nominal import check_sizes
+
     check_sizes(case)
     announce_compile()
     res = run_case(case, full=bool(args.out))
@@ -121,9 +138,13 @@ def cmd_simulate(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="mc", description="tether-mc: Monte Carlo dispersion pipeline for a rotating "
-                 "triangular tethered formation (Zabolotnov & Chen 2023)")
+    ap = _Parser(
+        prog="mc",
+        description="tether-mc: Monte Carlo dispersion pipeline for a rotating "
+        "triangular tethered formation (Zabolotnov & Chen 2023)",
+    )
     from ..version import __version__
+
     ap.add_argument("--version", action="version", version=f"tether-mc {__version__}")
     ap.add_argument("-v", "--verbose", action="count", default=0, help="more log messages (-vv: debug)")
     ap.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors in the log")
@@ -151,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .campaign import add_cli as add_campaign
     from .report import add_cli as add_report
     from .sweep_command import add_cli as add_sweep
+
     add_campaign(sub)
     add_report(sub)
     add_sweep(sub)

@@ -9,6 +9,7 @@ Exit codes (mc/errors.py): 0 done (failed runs are data, not errors), 1 rerun di
 ``mc run: error: ...``, nothing written), 3 the dask scheduler was lost (finished chunks kept),
 130 interrupted by Ctrl-C or SIGTERM (finished chunks kept, manifest status "interrupted").
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,51 +27,92 @@ __all__ = ["add_cli", "cmd_run", "cmd_rerun"]
 
 def add_cli(subparsers) -> None:
     from ..campaign.sampling import DESIGNS
+
     p = subparsers.add_parser(
-        "run", help="run a Monte Carlo campaign from a dispersion spec",
+        "run",
+        help="run a Monte Carlo campaign from a dispersion spec",
         description="Run (or resume) a Monte Carlo campaign; writes OUT/manifest.json, OUT/summary/*.parquet, "
-                    "OUT/histories/*.parquet.  The same command with --resume continues it: complete chunks are kept.")
+        "OUT/histories/*.parquet.  The same command with --resume continues it: complete chunks are kept.",
+    )
     p.add_argument("spec", help="dispersion spec (dispersions/*.toml)")
-    p.add_argument("-n", "--n", type=int, required=True,
-                   help="number of runs (saltelli: base samples N, a power of 2; runs = N*(2G+2) or N*(G+2))")
+    p.add_argument(
+        "-n",
+        "--n",
+        type=int,
+        required=True,
+        help="number of runs (saltelli: base samples N, a power of 2; runs = N*(2G+2) or N*(G+2))",
+    )
     p.add_argument("--out", required=True, help="campaign directory, e.g. runs/NAME")
     p.add_argument("--seed", type=int, default=None, help="campaign seed (default: the spec's, else 0)")
     p.add_argument("--design", choices=DESIGNS, default=None, help="sampling design (default: the spec's, else random)")
     p.add_argument("--jobs", type=int, default=1, help="parallel workers (-1: all cores; default 1)")
-    p.add_argument("--backend", choices=("loky", "threads", "dask"), default="loky",
-                   help="loky processes, threads (nogil simulator), or dask (LocalCluster of --jobs workers)")
+    p.add_argument(
+        "--backend",
+        choices=("loky", "threads", "dask"),
+        default="loky",
+        help="loky processes, threads (nogil simulator), or dask (LocalCluster of --jobs workers)",
+    )
     p.add_argument("--scheduler", default=None, help="dask scheduler address tcp://host:port (implies --backend dask)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--resume", dest="resume", action="store_true", default=False,
-                   help="continue an existing identical campaign (without it, an existing campaign is refused)")
-    g.add_argument("--no-resume", dest="resume", action="store_false",
-                   help="refuse to touch an existing campaign (the default)")
-    p.add_argument("--chunk-size", type=int, default=None, help="runs per chunk (default: min(50, max(5, ceil(runs/32))))")
-    p.add_argument("--history", default="all",
-                   help="keep time histories of: all | none | failed | first:K | ids:i,j,k (join with '+')")
-    p.add_argument("--run-budget", default=None, metavar="N|rhs=N,events=M",
-                   help="deterministic per-run budgets inside the integrator: right-hand-side evaluations (and "
-                        "located events); a run that exhausts one is a failed row (status 2 / 4) on any machine. "
-                        "Default: the case's max_rhs_evals / max_events")
-    p.add_argument("--chunk-watchdog", type=float, default=None, metavar="S",
-                   help="last resort, off by default: wall-clock seconds per chunk after which its remaining runs "
-                        "are not started (status 102 watchdog; machine-dependent)")
+    g.add_argument(
+        "--resume",
+        dest="resume",
+        action="store_true",
+        default=False,
+        help="continue an existing identical campaign (without it, an existing campaign is refused)",
+    )
+    g.add_argument(
+        "--no-resume", dest="resume", action="store_false", help="refuse to touch an existing campaign (the default)"
+    )
+    p.add_argument(
+        "--chunk-size", type=int, default=None, help="runs per chunk (default: min(50, max(5, ceil(runs/32))))"
+    )
+    p.add_argument(
+        "--history",
+        default="all",
+        help="keep time histories of: all | none | failed | first:K | ids:i,j,k (join with '+')",
+    )
+    p.add_argument(
+        "--run-budget",
+        default=None,
+        metavar="N|rhs=N,events=M",
+        help="deterministic per-run budgets inside the integrator: right-hand-side evaluations (and "
+        "located events); a run that exhausts one is a failed row (status 2 / 4) on any machine. "
+        "Default: the case's max_rhs_evals / max_events",
+    )
+    p.add_argument(
+        "--chunk-watchdog",
+        type=float,
+        default=None,
+        metavar="S",
+        help="last resort, off by default: wall-clock seconds per chunk after which its remaining runs "
+        "are not started (status 102 watchdog; machine-dependent)",
+    )
     p.add_argument("--base", default=None, help="override the spec's base case (built-in name or case file)")
-    p.add_argument("--progress", choices=("auto", "tqdm", "log", "none"), default="auto",
-                   help="progress display (auto: a bar on a TTY, log lines otherwise)")
+    p.add_argument(
+        "--progress",
+        choices=("auto", "tqdm", "log", "none"),
+        default="auto",
+        help="progress display (auto: a bar on a TTY, log lines otherwise)",
+    )
     q = p.add_argument_group("sequential stopping (--until-decided)")
-    q.add_argument("--until-decided", action="store_true",
-                   help="run chunk after chunk (at most -n runs) until the requirements' verdict is PASS or FAIL "
-                        "by an anytime-valid test (beta-binomial mixture, Howard et al. 2021); needs --design random")
+    q.add_argument(
+        "--until-decided",
+        action="store_true",
+        help="run chunk after chunk (at most -n runs) until the requirements' verdict is PASS or FAIL "
+        "by an anytime-valid test (beta-binomial mixture, Howard et al. 2021); needs --design random",
+    )
     q.add_argument("--requirements", default=None, help="requirements TOML (default pipelines/requirements.toml)")
     q.add_argument("--max-failure-rate", type=float, default=0.01, help="allowed failure rate (default 0.01)")
     q.add_argument("--confidence", type=float, default=0.95, help="confidence (default 0.95)")
     p.set_defaults(func=cmd_run, handler=cmd_run)
 
     r = subparsers.add_parser(
-        "rerun", help="reproduce one run of a campaign from its manifest",
+        "rerun",
+        help="reproduce one run of a campaign from its manifest",
         description="Re-run run i of a campaign from its manifest (spec text, seed, N, design) and compare the "
-                    "result with the stored row.")
+        "result with the stored row.",
+    )
     r.add_argument("campaign", help="campaign directory (runs/NAME)")
     r.add_argument("--run", type=int, required=True, help="run id")
     r.add_argument("--out", default=None, help="write the run's time history to this parquet file")
@@ -91,9 +133,11 @@ def sequential_stop(requirements, max_failure_rate: float, confidence: float, lo
     from ..analysis.stats import INCONCLUSIVE, SequentialTest
     from ..campaign.dataset_store import read_summary
     from ..analysis.requirements import Requirements
+
     reqs = requirements if isinstance(requirements, Requirements) else load_requirements(requirements)
-    if columns is not None:    # before the first chunk: every criterion's column must be in the summary
+    if columns is not None:  # before the first chunk: every criterion's column must be in the summary
         import pandas as pd
+
         have = set(derived_columns(pd.DataFrame({c: pd.Series(dtype=float) for c in columns})).columns)
         for c in reqs.criteria:
             missing = [col for col in c.columns if col not in have]
@@ -103,9 +147,18 @@ def sequential_stop(requirements, max_failure_rate: float, confidence: float, lo
         test = SequentialTest(max_failure_rate, confidence)
     except ValueError as exc:
         raise InputError(f"--max-failure-rate/--confidence: {exc}") from None
-    state = {"k": 0, "n": 0, "verdict": INCONCLUSIVE, "allowed": max_failure_rate, "confidence": confidence,
-             "method": "beta-binomial mixture martingale (Howard et al. 2021), Beta(a, b) prior",
-             "prior_a": test.a, "prior_b": test.b, "requirements": str(reqs.path), "looks": []}
+    state = {
+        "k": 0,
+        "n": 0,
+        "verdict": INCONCLUSIVE,
+        "allowed": max_failure_rate,
+        "confidence": confidence,
+        "method": "beta-binomial mixture martingale (Howard et al. 2021), Beta(a, b) prior",
+        "prior_a": test.a,
+        "prior_b": test.b,
+        "requirements": str(reqs.path),
+        "looks": [],
+    }
     log = log or (lambda msg: print(msg, file=sys.stderr))
 
     def stop(out, n_prefix: int) -> bool:
@@ -141,40 +194,69 @@ def cmd_run(ns: argparse.Namespace) -> int:
     from ..campaign import dataset_store as ds
     from ..campaign.api import CampaignOptions, check_spec_size, run_campaign
     from .compile_note import announce_compile
+
     stop, state = None, None
     if ns.until_decided:
         from ..campaign.sampling import resolve_design
         from ..campaign.spec import load_spec
+
         check_spec_size(ns.spec)
         spec = load_spec(ns.spec, base=ns.base)
         design = resolve_design(spec, ns.design)
         if design != "random":
-            raise InputError(f"--until-decided: the sequential test needs i.i.d. runs (--design random), "
-                             f"the campaign's design is {design}")
+            raise InputError(
+                f"--until-decided: the sequential test needs i.i.d. runs (--design random), "
+                f"the campaign's design is {design}"
+            )
         columns = ds.summary_schema(spec.input_columns(), spec.input_units()).names
         stop, state = sequential_stop(ns.requirements, ns.max_failure_rate, ns.confidence, columns=columns)
-    options = CampaignOptions(seed=ns.seed, design=ns.design, jobs=ns.jobs, backend=ns.backend,
-                              scheduler=ns.scheduler, resume=ns.resume, chunk_size=ns.chunk_size,
-                              history=ns.history, run_budget=ns.run_budget, base=ns.base,
-                              chunk_watchdog_s=ns.chunk_watchdog)
-    res = run_campaign(ns.spec, ns.n, ns.out, options, progress=None if ns.progress == "auto" else ns.progress,
-                       stop=stop, on_start=announce_compile)
+    options = CampaignOptions(
+        seed=ns.seed,
+        design=ns.design,
+        jobs=ns.jobs,
+        backend=ns.backend,
+        scheduler=ns.scheduler,
+        resume=ns.resume,
+        chunk_size=ns.chunk_size,
+        history=ns.history,
+        run_budget=ns.run_budget,
+        base=ns.base,
+        chunk_watchdog_s=ns.chunk_watchdog,
+    )
+    res = run_campaign(
+        ns.spec,
+        ns.n,
+        ns.out,
+        options,
+        progress=None if ns.progress == "auto" else ns.progress,
+        stop=stop,
+        on_start=announce_compile,
+    )
     if res.interrupted:
-        print(f"mc run: interrupted: {res.n_done}/{res.n_runs} runs kept in {res.out_dir}; the same command with "
-              f"--resume continues", file=sys.stderr)
+        print(
+            f"mc run: interrupted: {res.n_done}/{res.n_runs} runs kept in {res.out_dir}; the same command with "
+            f"--resume continues",
+            file=sys.stderr,
+        )
         return EXIT_INTERRUPTED
-    print(f"{res.out_dir}: {res.n_done}/{res.n_runs} runs, {res.n_failed} failed "
-          f"({res.chunks_run} chunks run, {res.chunks_skipped} kept) in {res.wall_s:.1f} s")
+    print(
+        f"{res.out_dir}: {res.n_done}/{res.n_runs} runs, {res.n_failed} failed "
+        f"({res.chunks_run} chunks run, {res.chunks_skipped} kept) in {res.wall_s:.1f} s"
+    )
     if state is None:
         return 0
-    if not res.stopped and res.complete:     # the last look: all N runs
+    if not res.stopped and res.complete:  # the last look: all N runs
         stop(res.out_dir, res.n_runs)
     with ds.campaign_lock(res.out_dir, "mc run --until-decided"):
-        write_atomic_with(Path(res.out_dir) / "sequential.json",
-                          lambda tmp: Path(tmp).write_text(json.dumps(state, indent=1) + "\n"))
-    print(f"sequential verdict: {state['verdict']}: {state['k']} failing of the first {state['n']} runs "
-          f"(allowed {state['allowed']:g}, confidence {state['confidence']:g}, anytime-valid"
-          + (f"; N = {res.n_runs} reached undecided" if state["verdict"] == "INCONCLUSIVE" else "") + ")")
+        write_atomic_with(
+            Path(res.out_dir) / "sequential.json", lambda tmp: Path(tmp).write_text(json.dumps(state, indent=1) + "\n")
+        )
+    print(
+        f"sequential verdict: {state['verdict']}: {state['k']} failing of the first {state['n']} runs "
+        f"(allowed {state['allowed']:g}, confidence {state['confidence']:g}, anytime-valid"
+        + (f"; N = {res.n_runs} reached undecided" if state["verdict"] == "INCONCLUSIVE" else "")
+        + ")"
+    )
     return 0 if state["verdict"] == "PASS" else 1
 
 
@@ -190,13 +272,14 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
     from ..campaign.api import compare_rerun, rerun
     from ..campaign.execute import _history_arrays
     from .compile_note import announce_compile
+
     if ns.out:
-        check_output_file(ns.out, force=ns.force)   # before the run: a bad path must not cost a simulation
+        check_output_file(ns.out, force=ns.force)  # before the run: a bad path must not cost a simulation
     announce_compile()
     try:
         row, out = rerun(ns.campaign, ns.run, full=bool(ns.out))
     except McError:
-        raise          # one line with the `mc rerun: error:` prefix (mc.cli.main)
+        raise  # one line with the `mc rerun: error:` prefix (mc.cli.main)
     except Exception:  # noqa: BLE001 - the runner raised: show the whole traceback, it is a debugging tool
         traceback.print_exc()
         return 1
@@ -206,8 +289,9 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
     if ns.out:
         import numpy as np
         import pandas as pd
+
         full = getattr(out, "full", None)
-        if full:      # the simulator's full time history: every state and derived channel, SI units
+        if full:  # the simulator's full time history: every state and derived channel, SI units
             arrays = {k: np.asarray(v) for k, v in full.items()}
         else:
             arrays, problem = _history_arrays(getattr(out, "history", None))
@@ -218,15 +302,28 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
         df = pd.DataFrame({"run_id": np.full(n_t, ns.run, dtype=np.int64), **arrays})
         import pyarrow as pa
         import pyarrow.parquet as pq
+
         table = pa.Table.from_pandas(df, preserve_index=False)
         units = getattr(out, "units", None) or {}
-        table = table.replace_schema_metadata({**(table.schema.metadata or {}),
-                                               b"tether_mc.units": json.dumps(units).encode()})
+        table = table.replace_schema_metadata(
+            {**(table.schema.metadata or {}), b"tether_mc.units": json.dumps(units).encode()}
+        )
         write_atomic_with(ns.out, lambda tmp: pq.write_table(table, tmp))
     if ns.json:
-        print(json.dumps({"run_id": ns.run, "row": {k: _jsonable(v) for k, v in row.items()},
-                          "rerun_summary": summ, "stored": stored, "identical": stored and not diffs,
-                          "differs": diffs}, indent=1, default=str))
+        print(
+            json.dumps(
+                {
+                    "run_id": ns.run,
+                    "row": {k: _jsonable(v) for k, v in row.items()},
+                    "rerun_summary": summ,
+                    "stored": stored,
+                    "identical": stored and not diffs,
+                    "differs": diffs,
+                },
+                indent=1,
+                default=str,
+            )
+        )
     else:
         print(f"run {ns.run} of {ns.campaign}: status {summ.get('status')} {summ.get('fail_reason') or ''}".rstrip())
         keys = [k for k in summ if k != "case_json"]

@@ -1,5 +1,6 @@
 """The line a first run prints before numba compiles the kernels (a fresh checkout is otherwise silent
 for a minute or more)."""
+
 from __future__ import annotations
 
 import sys
@@ -16,6 +17,7 @@ def numba_cache_cold() -> bool:
     """True when the integrator's numba cache index is missing or older than the newest source of mc/core
     (the rule of mc.core.models.drop_stale_caches): the next run compiles."""
     from pathlib import Path
+
     core = Path(__file__).resolve().parent.parent / "core"
     try:
         newest = max(p.stat().st_mtime for p in core.glob("*.py"))
@@ -28,6 +30,9 @@ def numba_cache_cold() -> bool:
 def announce_compile(stream=None) -> None:
     """One line before numba compiles the kernels on first use (a fresh clone is otherwise silent)."""
     if numba_cache_cold():
-        print(f"[mc] compiling the numba kernels on first use (once per checkout, about {COMPILE_NOTE_S} on "
-              f"2 cores; `make venv` does it ahead); the first progress comes after it", file=stream or sys.stderr,
-              flush=True)
+        print(
+            f"[mc] compiling the numba kernels on first use (once per checkout, about {COMPILE_NOTE_S} on "
+            f"2 cores; `make venv` does it ahead); the first progress comes after it",
+            file=stream or sys.stderr,
+            flush=True,
+        )

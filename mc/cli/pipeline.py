@@ -50,6 +50,7 @@ Relative paths are relative to the working directory (the repository root for ``
 The return value is the check's exit code (0 pass, 1 fail); any broken stage (mc run
 failing, a bad requirements file, a missing campaign) returns 2, never a verdict.
 """
+
 from __future__ import annotations
 
 import logging
@@ -70,17 +71,49 @@ __all__ = ["load_pipeline", "run_pipeline", "mc_command", "STAGES"]
 STAGES = ("run", "report", "check", "sweep")
 _KEYS = {
     "sweep": {"sweep": str, "out": str, "jobs": int, "report": str},
-    "run": {"spec": str, "base": str, "n": int, "seed": int, "jobs": int, "out": str, "resume": bool, "design": str,
-            "command": list, "args": list, "until_decided": bool, "requirements": str,
-            "max_failure_rate": float, "confidence": float},
-    "report": {"campaign": str, "out": str, "requirements": str, "nominal": str,
-               "n_boot": int, "max_failure_rate": float, "confidence": float, "memory_mb": float,
-               "allow_incomplete": bool},
-    "check": {"campaign": str, "requirements": str, "max_failure_rate": float, "confidence": float,
-              "placeholder": bool, "json": str, "allow_incomplete": bool},
+    "run": {
+        "spec": str,
+        "base": str,
+        "n": int,
+        "seed": int,
+        "jobs": int,
+        "out": str,
+        "resume": bool,
+        "design": str,
+        "command": list,
+        "args": list,
+        "until_decided": bool,
+        "requirements": str,
+        "max_failure_rate": float,
+        "confidence": float,
+    },
+    "report": {
+        "campaign": str,
+        "out": str,
+        "requirements": str,
+        "nominal": str,
+        "n_boot": int,
+        "max_failure_rate": float,
+        "confidence": float,
+        "memory_mb": float,
+        "allow_incomplete": bool,
+    },
+    "check": {
+        "campaign": str,
+        "requirements": str,
+        "max_failure_rate": float,
+        "confidence": float,
+        "placeholder": bool,
+        "json": str,
+        "allow_incomplete": bool,
+    },
 }
-_REQUIRED = {"run": ("spec", "n", "out"), "report": ("campaign", "out"), "check": ("campaign", "max_failure_rate"),
-             "sweep": ("sweep", "out")}
+_REQUIRED = {
+    "run": ("spec", "n", "out"),
+    "report": ("campaign", "out"),
+    "check": ("campaign", "max_failure_rate"),
+    "sweep": ("sweep", "out"),
+}
 
 
 def mc_command() -> list[str]:
@@ -149,7 +182,9 @@ def load_pipeline(path, overrides=None) -> dict:
     origin = str(p)
     bad = set(data) - {"name", "stages", "description", *STAGES}
     if bad:
-        raise InputError(f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [report], [check], [sweep])")
+        raise InputError(
+            f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [report], [check], [sweep])"
+        )
     name = data.get("name", p.stem)
     if not isinstance(name, str) or not name:
         raise InputError(f"{origin}: name: expected a string")
@@ -160,7 +195,7 @@ def load_pipeline(path, overrides=None) -> dict:
     if dup:
         raise InputError(f"{origin}: stages: {dup[0]!r} is listed {stages.count(dup[0])} times; each stage runs once")
     if "sweep" in stages and stages != ["sweep"]:
-        raise InputError(f"{origin}: stages: a design sweep is a pipeline of its own: stages = [\"sweep\"]")
+        raise InputError(f'{origin}: stages: a design sweep is a pipeline of its own: stages = ["sweep"]')
     if stages[-1] not in ("check", "sweep"):
         raise InputError(f"{origin}: stages: the last stage must be 'check' (the pipeline's verdict)")
     cfg = {"name": name, "stages": stages, "origin": origin}
@@ -200,14 +235,17 @@ def _stage_run(c: dict) -> int:
             cmd += ["--jobs", str(c["jobs"])]
         if "design" in c:
             cmd += ["--design", c["design"]]
-        if c.get("base"):               # the spec's base case overridden (mc run --base)
+        if c.get("base"):  # the spec's base case overridden (mc run --base)
             cmd += ["--base", c["base"]]
         if "resume" in c:
             cmd += ["--resume" if c["resume"] else "--no-resume"]
-        if c.get("until_decided"):     # sequential stopping; the verdict is the check stage's
+        if c.get("until_decided"):  # sequential stopping; the verdict is the check stage's
             cmd += ["--until-decided"]
-            for key, opt in (("requirements", "--requirements"), ("max_failure_rate", "--max-failure-rate"),
-                             ("confidence", "--confidence")):
+            for key, opt in (
+                ("requirements", "--requirements"),
+                ("max_failure_rate", "--max-failure-rate"),
+                ("confidence", "--confidence"),
+            ):
                 if key in c:
                     cmd += [opt, str(c[key])]
     cmd += [str(x).format(**fmt) for x in c.get("args", [])]
@@ -215,7 +253,7 @@ def _stage_run(c: dict) -> int:
     if rc is None:
         return 2
     decided = c.get("until_decided") and rc == 1 and (Path(c["out"]) / "sequential.json").is_file()
-    if rc != 0 and not decided:        # --until-decided exits 1 on FAIL / undecided: a verdict, not a break
+    if rc != 0 and not decided:  # --until-decided exits 1 on FAIL / undecided: a verdict, not a break
         _say(f"run: exited {rc}: stage broken")
         return 2
     if not Path(c["out"]).is_dir():
@@ -254,6 +292,7 @@ def _call(stage: str, cmd: list[str]) -> int | None:
 def _stage_sweep(c: dict) -> int:
     """mc sweep, then the verdict of its report: 0 some design point recommended, 1 none."""
     import json
+
     report = c.get("report") or str(Path(c["out"]) / "report")
     cmd = mc_command() + ["sweep", c["sweep"], "--out", c["out"], "--report", report]
     if "jobs" in c:
@@ -273,14 +312,15 @@ def _stage_sweep(c: dict) -> int:
 def check_pipeline_outputs(cfg: dict) -> None:
     """Every stage's output path is usable (PathError otherwise), checked before the first stage runs."""
     from mc.analysis.html import REPORT_MANIFEST
+
     st = cfg["stages"]
     if "run" in st and "command" not in cfg["run"]:
         check_output_dir(cfg["run"]["out"], f"{cfg['origin']}: run.out")
     if "report" in st:
-        OwnedDir(cfg["report"]["out"], REPORT_MANIFEST, owner="mc report",
-                 what=f"{cfg['origin']}: report.out").check()
+        OwnedDir(cfg["report"]["out"], REPORT_MANIFEST, owner="mc report", what=f"{cfg['origin']}: report.out").check()
     if "sweep" in st:
         from mc.analysis.sweep_report import check_report_dir
+
         check_output_dir(cfg["sweep"]["out"], f"{cfg['origin']}: sweep.out")
         check_report_dir(cfg["sweep"].get("report") or Path(cfg["sweep"]["out"]) / "report")
     if "check" in st and cfg["check"].get("json"):
@@ -303,18 +343,33 @@ def run_pipeline(path, overrides=None) -> int:
                     return 2
             elif st == "report":
                 from ..analysis.html import make_report
-                make_report(c["campaign"], c["out"], c.get("requirements"), nominal=c.get("nominal"),
-                            max_failure_rate=c.get("max_failure_rate", cfg["check"].get("max_failure_rate", 0.01)),
-                            confidence=c.get("confidence", cfg["check"].get("confidence", 0.95)),
-                            n_boot=c.get("n_boot", 100), memory_budget_mb=c.get("memory_mb", 512.0),
-                            allow_incomplete=c.get("allow_incomplete", False))
+
+                make_report(
+                    c["campaign"],
+                    c["out"],
+                    c.get("requirements"),
+                    nominal=c.get("nominal"),
+                    max_failure_rate=c.get("max_failure_rate", cfg["check"].get("max_failure_rate", 0.01)),
+                    confidence=c.get("confidence", cfg["check"].get("confidence", 0.95)),
+                    n_boot=c.get("n_boot", 100),
+                    memory_budget_mb=c.get("memory_mb", 512.0),
+                    allow_incomplete=c.get("allow_incomplete", False),
+                )
             else:
                 from ..analysis.check import check
+
                 if c.get("placeholder"):
-                    _say(f"warning: check.max_failure_rate = {c['max_failure_rate']} is a PLACEHOLDER "
-                         "(to be set from the measured failure rate of the default spec plus a margin)")
-                res = check(c["campaign"], c.get("requirements"), c["max_failure_rate"], c.get("confidence", 0.95),
-                            allow_incomplete=c.get("allow_incomplete", False))
+                    _say(
+                        f"warning: check.max_failure_rate = {c['max_failure_rate']} is a PLACEHOLDER "
+                        "(to be set from the measured failure rate of the default spec plus a margin)"
+                    )
+                res = check(
+                    c["campaign"],
+                    c.get("requirements"),
+                    c["max_failure_rate"],
+                    c.get("confidence", 0.95),
+                    allow_incomplete=c.get("allow_incomplete", False),
+                )
                 if c.get("json"):
                     write_text_atomic(res.to_json(), c["json"])
                 _say(f"check: exit {res.exit_code}")

@@ -4,6 +4,7 @@ The main CLI (mc/cli/__init__.py) calls :func:`add_cli` on its sub-parsers; each
 ``func=<handler>``: ``handler(args) -> int`` (0 pass/ok, 1 requirement not met, 2 bad input:
 one line on stderr).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -26,9 +27,16 @@ def _err(cmd: str, exc: BaseException) -> int:
 
 def cmd_check(args) -> int:
     from ..analysis.check import check
+
     try:
-        res = check(args.campaign, args.requirements, args.max_failure_rate, args.confidence,
-                    print_table=not args.json, allow_incomplete=args.allow_incomplete)
+        res = check(
+            args.campaign,
+            args.requirements,
+            args.max_failure_rate,
+            args.confidence,
+            print_table=not args.json,
+            allow_incomplete=args.allow_incomplete,
+        )
     except (McError, FileNotFoundError) as exc:
         return _err("check", exc)
     if args.json:
@@ -38,11 +46,19 @@ def cmd_check(args) -> int:
 
 def cmd_report(args) -> int:
     from ..analysis.html import make_report
+
     try:
-        r = make_report(args.campaign, args.out, args.requirements, nominal=args.nominal,
-                        max_failure_rate=args.max_failure_rate,
-                        allow_incomplete=args.allow_incomplete,
-                        confidence=args.confidence, n_boot=args.n_boot, memory_budget_mb=args.memory_mb)
+        r = make_report(
+            args.campaign,
+            args.out,
+            args.requirements,
+            nominal=args.nominal,
+            max_failure_rate=args.max_failure_rate,
+            allow_incomplete=args.allow_incomplete,
+            confidence=args.confidence,
+            n_boot=args.n_boot,
+            memory_budget_mb=args.memory_mb,
+        )
     except (McError, FileNotFoundError) as exc:
         return _err("report", exc)
     print(r.index)
@@ -51,9 +67,11 @@ def cmd_report(args) -> int:
 
 def cmd_sensitivity(args) -> int:
     from ..analysis.sensitivity import format_sensitivity, sensitivity
+
     try:
-        res = sensitivity(args.campaign, args.outputs or None, n_boot=args.n_boot, confidence=args.confidence,
-                          seed=args.seed)
+        res = sensitivity(
+            args.campaign, args.outputs or None, n_boot=args.n_boot, confidence=args.confidence, seed=args.seed
+        )
     except (McError, FileNotFoundError) as exc:
         return _err("sensitivity", exc)
     print(res.to_json() if args.json else format_sensitivity(res, top=args.top))
@@ -62,6 +80,7 @@ def cmd_sensitivity(args) -> int:
 
 def cmd_pipeline(args) -> int:
     from .pipeline import run_pipeline
+
     try:
         return run_pipeline(args.pipeline, args.set or [])
     except McError as exc:
@@ -79,16 +98,22 @@ def _rate(s: str) -> float:
 
 
 def _add_allow_incomplete(p) -> None:
-    p.add_argument("--allow-incomplete", action="store_true",
-                   help="judge an incomplete campaign (fewer runs than planned) on the runs done; without it such "
-                        "a verdict is never PASS")
+    p.add_argument(
+        "--allow-incomplete",
+        action="store_true",
+        help="judge an incomplete campaign (fewer runs than planned) on the runs done; without it such "
+        "a verdict is never PASS",
+    )
 
 
 def add_cli(subparsers) -> None:
     """Register check / report / sensitivity / pipeline on an argparse sub-parsers object."""
-    p = subparsers.add_parser("check", help="verdict of a campaign against its requirements (exit 0 pass, 1 fail, 2 bad input)",
-                              description="Failures per criterion and overall with one-sided Clopper-Pearson "
-                                          "upper bounds; pass when the overall bound < the allowed failure rate.")
+    p = subparsers.add_parser(
+        "check",
+        help="verdict of a campaign against its requirements (exit 0 pass, 1 fail, 2 bad input)",
+        description="Failures per criterion and overall with one-sided Clopper-Pearson "
+        "upper bounds; pass when the overall bound < the allowed failure rate.",
+    )
     p.add_argument("campaign", help="campaign directory (runs/NAME)")
     p.add_argument("--requirements", default=None, help="requirements TOML (default pipelines/requirements.toml)")
     p.add_argument("--max-failure-rate", type=_rate, default=0.01, help="allowed failure rate (default 0.01)")
@@ -101,20 +126,32 @@ def add_cli(subparsers) -> None:
     p.add_argument("campaign", help="campaign directory (runs/NAME)")
     p.add_argument("--out", required=True, help="output directory (reports/NAME)")
     p.add_argument("--requirements", default=None, help="requirements TOML (default pipelines/requirements.toml)")
-    p.add_argument("--nominal", default=None, help="nominal history parquet (run_id -1) to overlay (default: the campaign's nominal.parquet)")
+    p.add_argument(
+        "--nominal",
+        default=None,
+        help="nominal history parquet (run_id -1) to overlay (default: the campaign's nominal.parquet)",
+    )
     p.add_argument("--max-failure-rate", type=_rate, default=0.01)
     p.add_argument("--confidence", type=_rate, default=0.95)
-    p.add_argument("--n-boot", type=int, default=DEFAULT_N_BOOT,
-                   help=f"bootstrap resamples for the sensitivity CIs (default {DEFAULT_N_BOOT}, as mc sensitivity "
-                        "and pipelines/dispersion.toml)")
+    p.add_argument(
+        "--n-boot",
+        type=int,
+        default=DEFAULT_N_BOOT,
+        help=f"bootstrap resamples for the sensitivity CIs (default {DEFAULT_N_BOOT}, as mc sensitivity "
+        "and pipelines/dispersion.toml)",
+    )
     p.add_argument("--memory-mb", type=float, default=512.0, help="memory budget of the streamed envelopes")
     _add_allow_incomplete(p)
     p.set_defaults(func=cmd_report)
 
     p = subparsers.add_parser("sensitivity", help="rank correlations / PRCC (and Sobol for Saltelli designs)")
     p.add_argument("campaign", help="campaign directory (runs/NAME)")
-    p.add_argument("--outputs", nargs="+", default=None,
-                   help="outputs (default omega_final alpha_max_deg side_spread tension_min_after_deploy_N)")
+    p.add_argument(
+        "--outputs",
+        nargs="+",
+        default=None,
+        help="outputs (default omega_final alpha_max_deg side_spread tension_min_after_deploy_N)",
+    )
     p.add_argument("--n-boot", type=int, default=DEFAULT_N_BOOT)
     p.add_argument("--confidence", type=_rate, default=0.95)
     p.add_argument("--seed", type=int, default=0)
@@ -124,6 +161,10 @@ def add_cli(subparsers) -> None:
 
     p = subparsers.add_parser("pipeline", help="run a pipeline TOML (run -> report -> check); exit = the check's")
     p.add_argument("pipeline", help="pipelines/dispersion.toml, pipelines/ci.toml, ...")
-    p.add_argument("--set", action="append", metavar="STAGE.KEY=VALUE",
-                   help="override a stage parameter, e.g. --set run.n=100 (repeatable)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="STAGE.KEY=VALUE",
+        help="override a stage parameter, e.g. --set run.n=100 (repeatable)",
+    )
     p.set_defaults(func=cmd_pipeline)

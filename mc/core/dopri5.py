@@ -24,6 +24,7 @@ anticipation (_anticipate, _anticipate_recurrence, _anticipate_after_switch), pe
 _peaks_at_end, _output_and_advance, _handle_switches, _after_switch, _after_step) and integrate.  The
 driver's arrays travel in three namedtuples grouped by role (Stages, EventScratch, PeakScratch).
 """
+
 import math
 from collections import namedtuple
 from dataclasses import dataclass
@@ -33,52 +34,63 @@ from numba import njit
 
 from . import tableau as _tb
 from . import tableau8 as _tb8
-from .models import (rhs, n_events as _n_events, n_work as _n_work, events, event_one, on_event,
-                     on_stop, observe, post_step, n_peaks as _n_peaks, peak_rates, peak_threshold)
+from .models import (
+    rhs,
+    n_events as _n_events,
+    n_work as _n_work,
+    events,
+    event_one,
+    on_event,
+    on_stop,
+    observe,
+    post_step,
+    n_peaks as _n_peaks,
+    peak_rates,
+    peak_threshold,
+)
 from .jit import ALLOC, KERNEL
-from ..status import (OK, STEP_UNDERFLOW, MAX_RHS_EVALS, NONFINITE_STATE, TOO_MANY_EVENTS,
-                     INVALID_INPUT, describe)
+from ..status import OK, STEP_UNDERFLOW, MAX_RHS_EVALS, NONFINITE_STATE, TOO_MANY_EVENTS, INVALID_INPUT, describe
 
 # ---------------------------------------------------------------- named constants
 SAFETY = float(_tb.SAFETY)
 MIN_FACTOR = float(_tb.MIN_FACTOR)
 MAX_FACTOR = float(_tb.MAX_FACTOR)
-ERROR_EXPONENT = float(_tb.ERROR_EXPONENT + 0.75 * _tb.BETA)   # HNW DOPRI5 expo1
+ERROR_EXPONENT = float(_tb.ERROR_EXPONENT + 0.75 * _tb.BETA)  # HNW DOPRI5 expo1
 BETA = float(_tb.BETA)
 ERR_OLD_MIN = float(_tb.ERR_OLD_MIN)
-MIN_STEP_ULPS = 10.0       # STEP_UNDERFLOW when |h| < 10 ulp(t)  (SciPy: 10*|nextafter(t)-t|)
-EPS = float(np.finfo(np.float64).eps)   # unit roundoff u (2.2e-16)
-EVENT_TOL_U = 100.0        # event time tolerance 100 u (|t| + |h|), SUNDIALS' (docs/MODEL.md)
-EVENT_MAX_ITER = 200       # iteration cap of the root finder (never reached in practice)
-DENSE_ERR_RATIO = 1.0      # bound of |dense output - re-taken step| / err at a switch (measured)
-DENSE_SWITCH_ERR = 0.01    # dense state at a switch when its error bound is <= this (x tolerance)
-RETAKE_MARGIN = 0.01       # otherwise re-take the step to (1 + this) (t* - t) and locate again
-ANTICIPATE_MARGIN = 0.02   # a step towards a predicted crossing ends (1 + this) past it
-ANTICIPATE_FD = 1e-3       # after a switch, g' by a forward difference over this fraction of the step
-RECUR_TOL = 0.01           # a recurring event's interval is predicted when its last two agree to this
-N_RECUR = 5                # firing times kept per event for the recurrence prediction
-STAGE_RHS = 6              # rhs evaluations per step attempt (FSAL)
+MIN_STEP_ULPS = 10.0  # STEP_UNDERFLOW when |h| < 10 ulp(t)  (SciPy: 10*|nextafter(t)-t|)
+EPS = float(np.finfo(np.float64).eps)  # unit roundoff u (2.2e-16)
+EVENT_TOL_U = 100.0  # event time tolerance 100 u (|t| + |h|), SUNDIALS' (docs/MODEL.md)
+EVENT_MAX_ITER = 200  # iteration cap of the root finder (never reached in practice)
+DENSE_ERR_RATIO = 1.0  # bound of |dense output - re-taken step| / err at a switch (measured)
+DENSE_SWITCH_ERR = 0.01  # dense state at a switch when its error bound is <= this (x tolerance)
+RETAKE_MARGIN = 0.01  # otherwise re-take the step to (1 + this) (t* - t) and locate again
+ANTICIPATE_MARGIN = 0.02  # a step towards a predicted crossing ends (1 + this) past it
+ANTICIPATE_FD = 1e-3  # after a switch, g' by a forward difference over this fraction of the step
+RECUR_TOL = 0.01  # a recurring event's interval is predicted when its last two agree to this
+N_RECUR = 5  # firing times kept per event for the recurrence prediction
+STAGE_RHS = 6  # rhs evaluations per step attempt (FSAL)
 MICRO_STEP_FRACTION = 1e-3  # an anticipated step <= this x the controller's proposal is a micro-step
-MICRO_ERR_MAX = 1e-3       # a micro-step is accepted when its Euler error estimate is <= this
-MICRO_RHS = 1              # rhs evaluations of a micro-step (f at its start is the FSAL stage)
-_H1_EXPONENT = 1.0 / (_tb.ERROR_ORDER + 1)   # initial-step formula, HNW II.4 (4.14)
-PEAK_TOL_X = 1e-5          # a peak's q' = 0 located to this fraction of its step (value error ~1e-10 of its bulge)
-PEAK_MAX_ITER = 30         # iteration cap of the peak locator (never reached in practice)
+MICRO_ERR_MAX = 1e-3  # a micro-step is accepted when its Euler error estimate is <= this
+MICRO_RHS = 1  # rhs evaluations of a micro-step (f at its start is the FSAL stage)
+_H1_EXPONENT = 1.0 / (_tb.ERROR_ORDER + 1)  # initial-step formula, HNW II.4 (4.14)
+PEAK_TOL_X = 1e-5  # a peak's q' = 0 located to this fraction of its step (value error ~1e-10 of its bulge)
+PEAK_MAX_ITER = 30  # iteration cap of the peak locator (never reached in practice)
 
 # ---- step trace (integrate(..., trace=...)): one row per accepted step, these columns
-TR_T = 0                   # s, time at the end of the step (at a switch: the switch)
-TR_H = 1                   # s, the step taken (to its switch, where one ended it)
-TR_H_CTRL = 2              # s, the step-size controller's proposal for it
-TR_EVENT = 3               # the event located at its end, -1 if none
-TR_FLAGS = 4               # sum of TRF_* below
-TR_RHS = 5                 # rhs evaluations so far (before the handlers at its end)
-TR_ERR = 6                 # its scaled error estimate (a micro-step's: the Euler estimate)
-TR_REJECTED = 7            # attempts rejected before it was accepted
+TR_T = 0  # s, time at the end of the step (at a switch: the switch)
+TR_H = 1  # s, the step taken (to its switch, where one ended it)
+TR_H_CTRL = 2  # s, the step-size controller's proposal for it
+TR_EVENT = 3  # the event located at its end, -1 if none
+TR_FLAGS = 4  # sum of TRF_* below
+TR_RHS = 5  # rhs evaluations so far (before the handlers at its end)
+TR_ERR = 6  # its scaled error estimate (a micro-step's: the Euler estimate)
+TR_REJECTED = 7  # attempts rejected before it was accepted
 N_TRACE = 8
-TRF_ANTICIPATED = 1.0      # shortened to a predicted crossing
-TRF_MICRO = 2.0            # a micro-step
-TRF_RETAKEN = 4.0          # re-taken to just past its switch
-TRF_PEAK = 8.0             # a peak located inside it (_refine_peaks)
+TRF_ANTICIPATED = 1.0  # shortened to a predicted crossing
+TRF_MICRO = 2.0  # a micro-step
+TRF_RETAKEN = 4.0  # re-taken to just past its switch
+TRF_PEAK = 8.0  # a peak located inside it (_refine_peaks)
 
 # Tableau entries as Python floats: numba freezes them as compile-time constants.
 _C2, _C3, _C4, _C5 = (float(_tb.C[i]) for i in (1, 2, 3, 4))
@@ -96,22 +108,22 @@ _E1, _E3, _E4, _E5, _E6, _E7 = (float(_tb.E[j]) for j in (0, 2, 3, 4, 5, 6))
 (_P60, _P61, _P62, _P63) = (float(v) for v in _tb.P[5])
 (_P70, _P71, _P72, _P73) = (float(v) for v in _tb.P[6])
 (_CS1, _CS2, _CS3, _CS4, _CS5, _CS6) = (float(_tb.C[i]) for i in range(1, 7))
-assert _tb.B[1] == 0.0 and _tb.E[1] == 0.0 and not _tb.P[1].any()   # stage 2 unused in B, E, P
+assert _tb.B[1] == 0.0 and _tb.E[1] == 0.0 and not _tb.P[1].any()  # stage 2 unused in B, E, P
 
 # DOP853 (mc/core/tableau8.py) as read-only arrays, frozen into the kernels by numba
-_N8 = _tb8.N_STAGES                   # 12 stages; K8[12] = f(t_new, y_new)
-_N8_EXT = _tb8.N_STAGES_EXTENDED      # 16: with the dense output's three extra stages
-_N8_F = _tb8.INTERPOLATOR_POWER       # 7 rows of the dense output F
+_N8 = _tb8.N_STAGES  # 12 stages; K8[12] = f(t_new, y_new)
+_N8_EXT = _tb8.N_STAGES_EXTENDED  # 16: with the dense output's three extra stages
+_N8_F = _tb8.INTERPOLATOR_POWER  # 7 rows of the dense output F
 _A8 = np.ascontiguousarray(_tb8.A)
 _B8 = np.ascontiguousarray(_tb8.B)
 _C8 = np.ascontiguousarray(_tb8.C)
-_E8_3 = np.ascontiguousarray(_tb8.E3)   # (not _E3/_E5: those are DOPRI5's error weights above)
+_E8_3 = np.ascontiguousarray(_tb8.E3)  # (not _E3/_E5: those are DOPRI5's error weights above)
 _E8_5 = np.ascontiguousarray(_tb8.E5)
 _D8 = np.ascontiguousarray(_tb8.D)
-STAGE_RHS8 = _N8                       # rhs evaluations per DOP853 attempt (FSAL: k_0 is the last f)
-ERROR_EXPONENT8 = -1.0 / (_tb8.ERROR_ORDER + 1)   # -1/8 (SciPy DOP853)
+STAGE_RHS8 = _N8  # rhs evaluations per DOP853 attempt (FSAL: k_0 is the last f)
+ERROR_EXPONENT8 = -1.0 / (_tb8.ERROR_ORDER + 1)  # -1/8 (SciPy DOP853)
 _H1_EXPONENT8 = 1.0 / (_tb8.ERROR_ORDER + 1)
-DENSE8_RHS = _N8_EXT - _N8 - 1        # 3 extra stages for the 7th-order dense output
+DENSE8_RHS = _N8_EXT - _N8 - 1  # 3 extra stages for the 7th-order dense output
 
 _JIT = KERNEL
 
@@ -128,12 +140,11 @@ and F (7, n) its dense output's rows; dk int64[2]: dk[0] which dense output the 
 DENSE_F: F, DENSE_F_PENDING: F not yet computed), dk[1] rhs evaluations of extra stages not yet
 counted by the driver."""
 
-DENSE_K = 0            # the step's dense output is DOPRI5's, on K (a DOPRI5 step or a micro-step)
-DENSE_F = 1            # a DOP853 step whose 7th-order dense output F is computed
-DENSE_F_PENDING = 2    # a DOP853 step whose F needs its three extra stages first (_ensure_dense)
+DENSE_K = 0  # the step's dense output is DOPRI5's, on K (a DOPRI5 step or a micro-step)
+DENSE_F = 1  # a DOP853 step whose 7th-order dense output F is computed
+DENSE_F_PENDING = 2  # a DOP853 step whose F needs its three extra stages first (_ensure_dense)
 
-EventScratch = namedtuple("EventScratch", ["n", "g_cur", "g_new", "g_tmp", "armed", "fire", "order", "x_lin",
-                                           "t_fire"])
+EventScratch = namedtuple("EventScratch", ["n", "g_cur", "g_new", "g_tmp", "armed", "fire", "order", "x_lin", "t_fire"])
 """The event arrays (models.n_events = n, at least 1 entry each): g at the step's start (g_cur) and end
 (g_new), a scratch g (g_tmp), the armed and handled flags, the root finder's order and linear estimates,
 and t_fire (n, N_RECUR) the last firing times per event, newest first."""
@@ -143,13 +154,39 @@ PeakScratch = namedtuple("PeakScratch", ["n", "q_a", "dq_a", "q_b", "dq_b", "q_s
 quantities and rates at the step's start (q_a, dq_a) and end (q_b, dq_b), the locator's scratch (q_s,
 dq_s) and a dense derivative f_d (state size)."""
 
-Controls = namedtuple("Controls", ["rtol", "atol", "h0", "h_max", "max_rhs", "max_events", "switch_dense",
-                                   "anticipate", "micro", "peaks", "high_order"])
+Controls = namedtuple(
+    "Controls",
+    [
+        "rtol",
+        "atol",
+        "h0",
+        "h_max",
+        "max_rhs",
+        "max_events",
+        "switch_dense",
+        "anticipate",
+        "micro",
+        "peaks",
+        "high_order",
+    ],
+)
 """What integrate is asked to do beyond the interval (build it with :func:`controls`)."""
 
 
-def controls(rtol, atol, *, h0=-1.0, h_max=-1.0, max_rhs=0, max_events=-1, switch_dense=True,
-             anticipate=True, micro=True, peaks=True, high_order=False):
+def controls(
+    rtol,
+    atol,
+    *,
+    h0=-1.0,
+    h_max=-1.0,
+    max_rhs=0,
+    max_events=-1,
+    switch_dense=True,
+    anticipate=True,
+    micro=True,
+    peaks=True,
+    high_order=False,
+):
     """The :class:`Controls` of an integrate call, with the canonical types (one numba specialisation).
 
     Parameters
@@ -189,17 +226,36 @@ def controls(rtol, atol, *, h0=-1.0, h_max=-1.0, max_rhs=0, max_events=-1, switc
     -------
     Controls
     """
-    return Controls(float(rtol), np.ascontiguousarray(atol, dtype=np.float64), float(h0), float(h_max),
-                    int(max_rhs), int(max_events), bool(switch_dense), bool(anticipate), bool(micro),
-                    bool(peaks), bool(high_order))
+    return Controls(
+        float(rtol),
+        np.ascontiguousarray(atol, dtype=np.float64),
+        float(h0),
+        float(h_max),
+        int(max_rhs),
+        int(max_events),
+        bool(switch_dense),
+        bool(anticipate),
+        bool(micro),
+        bool(peaks),
+        bool(high_order),
+    )
 
 
 @njit(**ALLOC)
 def _alloc_stages(model, n):
     """Stages for a state of n components of model ``model`` (uninitialised)."""
-    return Stages(np.empty((7, n)), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-                  np.empty(max(_n_work(model), 1)), np.zeros((_N8_EXT, n)), np.zeros((_N8_F, n)),
-                  np.zeros(2, dtype=np.int64))
+    return Stages(
+        np.empty((7, n)),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty(max(_n_work(model), 1)),
+        np.zeros((_N8_EXT, n)),
+        np.zeros((_N8_F, n)),
+        np.zeros(2, dtype=np.int64),
+    )
 
 
 @njit(**ALLOC)
@@ -207,9 +263,17 @@ def _alloc_events(model):
     """EventScratch of model ``model``: g = 1, nothing armed, no firing recorded."""
     ne = _n_events(model)
     ne1 = max(ne, 1)
-    return EventScratch(ne, np.ones(ne1), np.ones(ne1), np.ones(ne1), np.zeros(ne1, dtype=np.bool_),
-                        np.zeros(ne1, dtype=np.bool_), np.zeros(ne1, dtype=np.int64), np.zeros(ne1),
-                        np.full((ne1, N_RECUR), np.nan))
+    return EventScratch(
+        ne,
+        np.ones(ne1),
+        np.ones(ne1),
+        np.ones(ne1),
+        np.zeros(ne1, dtype=np.bool_),
+        np.zeros(ne1, dtype=np.bool_),
+        np.zeros(ne1, dtype=np.int64),
+        np.zeros(ne1),
+        np.full((ne1, N_RECUR), np.nan),
+    )
 
 
 @njit(**ALLOC)
@@ -217,8 +281,16 @@ def _alloc_peaks(model, n, peaks):
     """PeakScratch of model ``model`` (n: state size); n_peaks = 0 when ``peaks`` is off."""
     n_pk = _n_peaks(model) if peaks else 0
     npk1 = max(n_pk, 1)
-    return PeakScratch(n_pk, np.zeros(npk1), np.zeros(npk1), np.zeros(npk1), np.zeros(npk1), np.zeros(npk1),
-                       np.zeros(npk1), np.empty(n))
+    return PeakScratch(
+        n_pk,
+        np.zeros(npk1),
+        np.zeros(npk1),
+        np.zeros(npk1),
+        np.zeros(npk1),
+        np.zeros(npk1),
+        np.zeros(npk1),
+        np.empty(n),
+    )
 
 
 # ---------------------------------------------------------------- building blocks
@@ -238,16 +310,13 @@ def _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work):
         ytmp[i] = y[i] + h * (_A41 * K[0, i] + _A42 * K[1, i] + _A43 * K[2, i])
     rhs(model, t + _C4 * h, ytmp, modes, params, K[3], work)
     for i in range(n):
-        ytmp[i] = y[i] + h * (_A51 * K[0, i] + _A52 * K[1, i] + _A53 * K[2, i]
-                              + _A54 * K[3, i])
+        ytmp[i] = y[i] + h * (_A51 * K[0, i] + _A52 * K[1, i] + _A53 * K[2, i] + _A54 * K[3, i])
     rhs(model, t + _C5 * h, ytmp, modes, params, K[4], work)
     for i in range(n):
-        ytmp[i] = y[i] + h * (_A61 * K[0, i] + _A62 * K[1, i] + _A63 * K[2, i]
-                              + _A64 * K[3, i] + _A65 * K[4, i])
+        ytmp[i] = y[i] + h * (_A61 * K[0, i] + _A62 * K[1, i] + _A63 * K[2, i] + _A64 * K[3, i] + _A65 * K[4, i])
     rhs(model, t_new, ytmp, modes, params, K[5], work)
     for i in range(n):
-        y_new[i] = y[i] + h * (_B1 * K[0, i] + _B3 * K[2, i] + _B4 * K[3, i]
-                               + _B5 * K[4, i] + _B6 * K[5, i])
+        y_new[i] = y[i] + h * (_B1 * K[0, i] + _B3 * K[2, i] + _B4 * K[3, i] + _B5 * K[4, i] + _B6 * K[5, i])
     rhs(model, t_new, y_new, modes, params, K[6], work)
 
 
@@ -342,8 +411,7 @@ def _error_norm(y, y_new, K, h, rtol, atol, sq):
     n = y.size
     for i in range(n):
         yn = y_new[i]
-        e = h * (_E1 * K[0, i] + _E3 * K[2, i] + _E4 * K[3, i] + _E5 * K[4, i]
-                 + _E6 * K[5, i] + _E7 * K[6, i])
+        e = h * (_E1 * K[0, i] + _E3 * K[2, i] + _E4 * K[3, i] + _E5 * K[4, i] + _E6 * K[5, i] + _E7 * K[6, i])
         r = e / _error_weight(atol[i], rtol, y[i], yn)
         sq[i] = r * r + 0.0 * yn
     s0 = 0.0
@@ -375,8 +443,7 @@ def _dense(y, K, h, x, out):
     w6 = x * (_P60 + x * (_P61 + x * (_P62 + x * _P63)))
     w7 = x * (_P70 + x * (_P71 + x * (_P72 + x * _P73)))
     for i in range(y.size):
-        out[i] = y[i] + h * (w1 * K[0, i] + w3 * K[2, i] + w4 * K[3, i] + w5 * K[4, i]
-                             + w6 * K[5, i] + w7 * K[6, i])
+        out[i] = y[i] + h * (w1 * K[0, i] + w3 * K[2, i] + w4 * K[3, i] + w5 * K[4, i] + w6 * K[5, i] + w7 * K[6, i])
 
 
 @njit(**_JIT)
@@ -390,8 +457,7 @@ def _dense_deriv(K, x, out):
     w6 = _P60 + x * (2.0 * _P61 + x * (3.0 * _P62 + x * 4.0 * _P63))
     w7 = _P70 + x * (2.0 * _P71 + x * (3.0 * _P72 + x * 4.0 * _P73))
     for i in range(out.size):
-        out[i] = (w1 * K[0, i] + w3 * K[2, i] + w4 * K[3, i] + w5 * K[4, i] + w6 * K[5, i]
-                  + w7 * K[6, i])
+        out[i] = w1 * K[0, i] + w3 * K[2, i] + w4 * K[3, i] + w5 * K[4, i] + w6 * K[5, i] + w7 * K[6, i]
 
 
 @njit(inline="always", **_JIT)
@@ -811,7 +877,7 @@ def _locate(model, k, t, h, lo, hi, tol_x, modes, params, S, gtmp):
     half_tol = 0.5 * tol_x
     it = 0
     while it < EVENT_MAX_ITER:
-        if abs(fc) < abs(fb):              # b the end with the smaller |g|
+        if abs(fc) < abs(fb):  # b the end with the smaller |g|
             a = b
             b = c
             c = a
@@ -823,10 +889,10 @@ def _locate(model, k, t, h, lo, hi, tol_x, modes, params, S, gtmp):
             break
         if abs(e) >= half_tol and abs(fa) > abs(fb):
             s = fb / fa
-            if a == c:                     # secant
+            if a == c:  # secant
                 p = 2.0 * m * s
                 q = 1.0 - s
-            else:                          # inverse quadratic interpolation
+            else:  # inverse quadratic interpolation
                 q = fa / fc
                 r = fb / fc
                 p = s * (2.0 * m * q * (q - r) - (b - a) * (r - 1.0))
@@ -838,7 +904,7 @@ def _locate(model, k, t, h, lo, hi, tol_x, modes, params, S, gtmp):
             if 2.0 * p < min(3.0 * m * q - abs(half_tol * q), abs(e * q)):
                 e = d
                 d = p / q
-            else:                          # interpolation too slow or outside: bisect
+            else:  # interpolation too slow or outside: bisect
                 d = m
                 e = m
         else:
@@ -853,7 +919,7 @@ def _locate(model, k, t, h, lo, hi, tol_x, modes, params, S, gtmp):
         _dense_any(S, h, b, yint)
         fb = event_one(model, k, t + b * h, yint, modes, params, gtmp, work)
         it += 1
-        if (fb > 0.0) == (fc > 0.0):       # the sign change is now between a and b
+        if (fb > 0.0) == (fc > 0.0):  # the sign change is now between a and b
             c = a
             fc = fa
             d = b - a
@@ -937,9 +1003,9 @@ def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, high, modes
             if err == 0.0:
                 factor = MAX_FACTOR
             else:
-                factor = SAFETY * err ** expo
+                factor = SAFETY * err**expo
                 if BETA != 0.0:
-                    factor *= err_old ** BETA
+                    factor *= err_old**BETA
                 factor = min(MAX_FACTOR, factor)
             if rejected:
                 factor = min(1.0, factor)
@@ -947,7 +1013,7 @@ def _attempt_step(model, t, h_abs, target, min_step, err_old, n_rhs, high, modes
         n_rej += 1
         rejected = True
         nonfinite = False
-        h_abs = h * max(MIN_FACTOR, SAFETY * err ** expo)
+        h_abs = h * max(MIN_FACTOR, SAFETY * err**expo)
 
 
 @njit(**_JIT)
@@ -990,7 +1056,7 @@ def _earliest_crossing(model, t, h, x_guess, tol_x, modes, params, S, ev):
     for k in range(g_new.size):
         if armed[k] and g_new[k] <= 0.0:
             xl = g_cur[k] / (g_cur[k] - g_new[k])
-            i = n_c                            # insertion sort (at most n_events entries)
+            i = n_c  # insertion sort (at most n_events entries)
             while i > 0 and x_lin[i - 1] > xl:
                 x_lin[i] = x_lin[i - 1]
                 order[i] = order[i - 1]
@@ -1027,7 +1093,7 @@ def _earliest_crossing(model, t, h, x_guess, tol_x, modes, params, S, ev):
         gk = event_one(model, k, t + x_first * h, yint, modes, params, gtmp, work)
         n_it += 1
         if gk > 0.0:
-            continue                   # crosses after the earliest one found so far
+            continue  # crosses after the earliest one found so far
         xk, it = _locate(model, k, t, h, (0.0, g_cur[k]), (x_first, gk), tol_x, modes, params, S, gtmp)
         n_it += it
         if xk < x_first or (xk == x_first and k < j_first):
@@ -1103,7 +1169,7 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
     max_rhs = ctl.max_rhs
     ne = g_new.size
     fresh = False
-    high = S.dk[0] != DENSE_K              # a DOP853 step: its re-take is one too
+    high = S.dk[0] != DENSE_K  # a DOP853 step: its re-take is one too
     retake_rhs = STAGE_RHS8 if high else STAGE_RHS
     _ensure_dense(model, t, h, modes, params, S)
     for sweep in range(2):
@@ -1126,9 +1192,12 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
             t_star = np.nextafter(t, np.inf)
             x = (t_star - t) / h
         x_past = x * (1.0 + RETAKE_MARGIN)
-        dense_ok = (err * DENSE_ERR_RATIO * _dense_switch_weight(x) <= DENSE_SWITCH_ERR
-                    or sweep == 1 or x_past >= 1.0
-                    or (max_rhs > 0 and n_rhs + retake_rhs > max_rhs))
+        dense_ok = (
+            err * DENSE_ERR_RATIO * _dense_switch_weight(x) <= DENSE_SWITCH_ERR
+            or sweep == 1
+            or x_past >= 1.0
+            or (max_rhs > 0 and n_rhs + retake_rhs > max_rhs)
+        )
         if switch_dense and dense_ok:
             _dense_any(S, h, x, y_new)
             events(model, t_star, y_new, modes, params, g_new, work, False)
@@ -1140,7 +1209,7 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
             return OK, -1, t_star, h, True, n_rhs, True
         # re-take the step to just past the switch (5th order), then locate again on it
         if not switch_dense:
-            x_past = x                     # the plain re-take to t* (reference path)
+            x_past = x  # the plain re-take to t* (reference path)
         t_new = t + x_past * h
         h = t_new - t
         if high:
@@ -1205,7 +1274,7 @@ def _anticipate_recurrence(armed, t_fire, t, h_pred):
         i_same = t_fire[k, 1] - t_fire[k, 2]
         i_before = t_fire[k, 3] - t_fire[k, 4]
         if not (i_same > 0.0 and i_before > 0.0) or abs(i_same - i_before) > RECUR_TOL * i_same:
-            continue                            # fewer than five firings (NaN) or not recurring
+            continue  # fewer than five firings (NaN) or not recurring
         dt = t_fire[k, 0] + i_same - t
         if dt > 0.0:
             hp = dt * (1.0 + ANTICIPATE_MARGIN)
@@ -1401,7 +1470,7 @@ def _propose_step(model, t, target, h_abs, h_pred, err_old, n_rhs, modes, params
         h_abs = ctl.h_max
     if h_abs < min_step:
         h_abs = min_step
-    h_ctrl = h_abs                      # the controller's proposal, before the anticipation
+    h_ctrl = h_abs  # the controller's proposal, before the anticipation
     cut = h_pred > 0.0 and h_pred < h_abs
     if cut:
         h_abs = max(h_pred, min_step)
@@ -1411,26 +1480,31 @@ def _propose_step(model, t, target, h_abs, h_pred, err_old, n_rhs, modes, params
     h = 0.0
     err_step = 0.0
     max_rhs = ctl.max_rhs
-    if (ctl.micro and cut and h_abs <= MICRO_STEP_FRACTION * h_ctrl
-            and not (max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs)):
+    if (
+        ctl.micro
+        and cut
+        and h_abs <= MICRO_STEP_FRACTION * h_ctrl
+        and not (max_rhs > 0 and n_rhs + STAGE_RHS > max_rhs)
+    ):
         t_new = t + h_abs
         if t_new >= target:
             t_new = target
         h = t_new - t
         err_step = _micro_step(model, t, h, t_new, modes, params, S, ctl.rtol, ctl.atol)
         n_rhs += MICRO_RHS
-        is_micro = err_step <= MICRO_ERR_MAX    # else (or not finite): a DOPRI5 step instead
+        is_micro = err_step <= MICRO_ERR_MAX  # else (or not finite): a DOPRI5 step instead
     status = OK
     if is_micro:
-        h_abs = h_ctrl                  # the controller's state is left as it was
+        h_abs = h_ctrl  # the controller's state is left as it was
     else:
         # DOP853 for the steps the controller sizes; a step cut to an anticipated crossing is a DOPRI5 step
         # (its size is the crossing's, not the error's, and its dense output costs no extra stages)
         status, t_new, h, h_abs, err_step, n_rhs, rej = _attempt_step(
-            model, t, h_abs, target, min_step, err_old, n_rhs, ctl.high_order and not cut, modes, params, ctl, S)
+            model, t, h_abs, target, min_step, err_old, n_rhs, ctl.high_order and not cut, modes, params, ctl, S
+        )
         err_old = err_step
         if status == OK and cut and rej == 0 and h_abs < h_ctrl:
-            h_abs = h_ctrl              # a step cut short by the anticipation: the proposal before it
+            h_abs = h_ctrl  # a step cut short by the anticipation: the proposal before it
     return status, t_new, h, h_abs, h_ctrl, err_step, err_old, n_rhs, rej, cut, is_micro
 
 
@@ -1475,7 +1549,7 @@ def _find_switch(model, t, h, t_new, err_step, is_micro, n_rhs, modes, params, c
     # fresh: K[6] = f(t_new, y_new) was the last rhs (a DOPRI5 step)
     fresh = not post_step(model, S.y_new, params) and not is_micro
     j_fire = -1
-    f_stale = is_micro                                 # K[6] is not f(t_new, y_new)
+    f_stale = is_micro  # K[6] is not f(t_new, y_new)
     status = OK
     if ev.n > 0:
         events(model, t_new, S.y_new, modes, params, ev.g_new, S.work, fresh)
@@ -1486,8 +1560,9 @@ def _find_switch(model, t, h, t_new, err_step, is_micro, n_rhs, modes, params, c
         geo_ok = True
         if crossed:
             status, j_fire, t_new, h, f_stale, n_rhs, geo_ok = _end_at_switch(
-                model, t, h, t_new, err_step, f_stale, n_rhs, modes, params, ctl, S, ev)
-        fresh = geo_ok                 # events(t_new, y_new) was the last call, after the root finder
+                model, t, h, t_new, err_step, f_stale, n_rhs, modes, params, ctl, S, ev
+            )
+        fresh = geo_ok  # events(t_new, y_new) was the last call, after the root finder
     return status, j_fire, t_new, h, f_stale, fresh, n_rhs
 
 
@@ -1541,7 +1616,7 @@ def _output_and_advance(model, t, h, t_new, t_out, y_out, i_out, modes, params, 
             _dense_any(S, h, (t_out[i_out] - t) / h, y_out[i_out])
         i_out += 1
     f = S.f
-    for i in range(n):              # copies, not a swap of y and y_new: no refcounting per step
+    for i in range(n):  # copies, not a swap of y and y_new: no refcounting per step
         y[i] = y_new[i]
         f[i] = K[6, i]
     return i_out
@@ -1551,8 +1626,12 @@ def _output_and_advance(model, t, h, t_new, t_out, y_out, i_out, modes, params, 
 def _trace_row(row, t_begin, t, h_ctrl, j_fire, cut, is_micro, retaken, peak, n_rhs, err_step, rej):
     """One row of integrate's step trace (the TR_* columns): the step [t_begin, t], the controller's
     proposal, the event at its end, its TRF_* flags, the rhs count, its error norm and rejections."""
-    flags = ((TRF_ANTICIPATED if cut else 0.0) + (TRF_MICRO if is_micro else 0.0)
-             + (TRF_RETAKEN if retaken else 0.0) + (TRF_PEAK if peak else 0.0))
+    flags = (
+        (TRF_ANTICIPATED if cut else 0.0)
+        + (TRF_MICRO if is_micro else 0.0)
+        + (TRF_RETAKEN if retaken else 0.0)
+        + (TRF_PEAK if peak else 0.0)
+    )
     row[TR_T] = t
     row[TR_H] = t - t_begin
     row[TR_H_CTRL] = h_ctrl
@@ -1653,8 +1732,7 @@ def _after_switch(model, t, j_fire, h_abs, n_rhs, modes, params, stats, ctl, S, 
             # that only reverses the velocity) stays disarmed until g > 0 at the end of a later step:
             # the located t* may lie a few ulps before the crossing, and re-arming on g = +tiny would
             # fire the same event again immediately.
-            ev.armed[k] = ev.g_cur[k] > 0.0 and not (j_fire >= 0 and ev.fire[k]
-                                                     and ev.g_cur[k] == ev.g_new[k])
+            ev.armed[k] = ev.g_cur[k] > 0.0 and not (j_fire >= 0 and ev.fire[k] and ev.g_cur[k] == ev.g_new[k])
     observe(model, t, y, modes, params, stats, work, True)
     if pk.n > 0:
         # the handlers changed only some of them (the model knows which)
@@ -1799,7 +1877,7 @@ def _drive(model, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, t
         h_abs = _initial_step(model, t, t_end - t0, modes, params, ctl, S)
         n_rhs += 1
     err_old = ERR_OLD_MIN
-    h_pred = -1.0                          # anticipated step to just past a predicted crossing
+    h_pred = -1.0  # anticipated step to just past a predicted crossing
 
     while t < t_end:
         if i_stop < n_stops and t_stops[i_stop] < t_end:
@@ -1807,14 +1885,16 @@ def _drive(model, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, t
         else:
             target = t_end
         status, t_new, h, h_abs, h_ctrl, err_step, err_old, n_rhs, rej, cut, is_micro = _propose_step(
-            model, t, target, h_abs, h_pred, err_old, n_rhs, modes, params, ctl, S)
+            model, t, target, h_abs, h_pred, err_old, n_rhs, modes, params, ctl, S
+        )
         n_rej += rej
         if status != OK:
             break
         h_taken = h
         t_begin = t
         status, j_fire, t_new, h, f_stale, fresh, n_rhs = _find_switch(
-            model, t, h, t_new, err_step, is_micro, n_rhs, modes, params, ctl, S, ev)
+            model, t, h, t_new, err_step, is_micro, n_rhs, modes, params, ctl, S, ev
+        )
         if status != OK:
             break
         if j_fire < 0:
@@ -1827,16 +1907,18 @@ def _drive(model, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, t
         if pk_end:
             located = _peaks_at_end(model, t, h, t_new, j_fire, f_stale, fresh, modes, params, stats, S, pk)
         i_out = _output_and_advance(model, t, h, t_new, t_out, y_out, i_out, modes, params, S)
-        n_rhs += S.dk[1]                    # a DOP853 step's dense-output stages
+        n_rhs += S.dk[1]  # a DOP853 step's dense-output stages
         S.dk[1] = 0
         t = t_new
         if trace is not None and n_acc < trace.shape[0]:
-            _trace_row(trace[n_acc], t_begin, t, h_ctrl, j_fire, cut, is_micro, h != h_taken, located > 0, n_rhs,
-                       err_step, rej)
+            _trace_row(
+                trace[n_acc], t_begin, t, h_ctrl, j_fire, cut, is_micro, h != h_taken, located > 0, n_rhs, err_step, rej
+            )
         n_acc += 1
 
-        status, n_ev, i_stop, handled = _handle_switches(model, t, j_fire, t_stops, i_stop, n_ev, modes,
-                                                         params, stats, ctl, S, ev)
+        status, n_ev, i_stop, handled = _handle_switches(
+            model, t, j_fire, t_stops, i_stop, n_ev, modes, params, stats, ctl, S, ev
+        )
         if status != OK:
             break
         h_pred = -1.0
@@ -1844,14 +1926,12 @@ def _drive(model, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, t
         if handled:
             if pk_end:
                 _peaks_carry(pk)
-            status, n_rhs, h_pred = _after_switch(model, t, j_fire, h_abs, n_rhs, modes, params, stats, ctl,
-                                                  S, ev, pk)
+            status, n_rhs, h_pred = _after_switch(model, t, j_fire, h_abs, n_rhs, modes, params, stats, ctl, S, ev, pk)
             if status != OK:
                 break
             pk_next = pk.n > 0
         else:
-            n_rhs, h_pred, pk_next = _after_step(model, t, h, is_micro, f_stale, n_rhs, modes, params, ctl,
-                                                 S, ev, pk)
+            n_rhs, h_pred, pk_next = _after_step(model, t, h, is_micro, f_stale, n_rhs, modes, params, ctl, S, ev, pk)
         if pk.n > 0 and not pk_next:
             _peaks_carry(pk)
 
@@ -1918,6 +1998,7 @@ def integrate_fixed(model, y0, modes, params, t0, t_end, n_steps, y_end):
 @dataclass(frozen=True)
 class Solution:
     """Result of :func:`solve` (plain Python)."""
+
     status: int
     t_reached: float
     n_accepted: int
@@ -1938,8 +2019,9 @@ class Solution:
         return describe(self.status)
 
 
-def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None, stats=None, trace=None,
-          **options):
+def solve(
+    model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None, stats=None, trace=None, **options
+):
     """Convenience wrapper around :func:`integrate` (not jitted).
 
     Converts arguments to the canonical dtypes (one numba specialisation), broadcasts a scalar atol,
@@ -1977,19 +2059,20 @@ def solve(model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=
     """
     y0 = np.ascontiguousarray(y0, dtype=np.float64).ravel()
     n = y0.size
-    modes = (np.zeros(1, np.int64) if modes is None
-             else np.array(modes, dtype=np.int64).ravel())
+    modes = np.zeros(1, np.int64) if modes is None else np.array(modes, dtype=np.int64).ravel()
     params = np.ascontiguousarray(params, dtype=np.float64).ravel()
     t_stops = np.ascontiguousarray(t_stops, dtype=np.float64).ravel()
-    t_out = (np.array([t0, t_end], dtype=np.float64) if t_out is None
-             else np.ascontiguousarray(t_out, dtype=np.float64).ravel())
+    t_out = (
+        np.array([t0, t_end], dtype=np.float64)
+        if t_out is None
+        else np.ascontiguousarray(t_out, dtype=np.float64).ravel()
+    )
     rtol = options.pop("rtol", 1e-6)
     atol = np.broadcast_to(np.asarray(options.pop("atol", 1e-9), dtype=np.float64), (n,))
     ctl = controls(rtol, atol, **{"h0": 0.0, "h_max": 0.0, **options})
-    stats = (np.zeros(4) if stats is None
-             else np.array(stats, dtype=np.float64).ravel())
+    stats = np.zeros(4) if stats is None else np.array(stats, dtype=np.float64).ravel()
     y_out = np.empty((t_out.size, n))
-    st, tr, na, nr, nf, nev = integrate(int(model), y0, modes, params, float(t0), float(t_end), t_stops, t_out,
-                                        ctl, stats, y_out, trace)
-    return Solution(int(st), float(tr), int(na), int(nr), int(nf), int(nev), t_out, y_out,
-                    modes, stats)
+    st, tr, na, nr, nf, nev = integrate(
+        int(model), y0, modes, params, float(t0), float(t_end), t_stops, t_out, ctl, stats, y_out, trace
+    )
+    return Solution(int(st), float(tr), int(na), int(nr), int(nf), int(nev), t_out, y_out, modes, stats)

@@ -16,5 +16,6 @@ divisor, which also keeps LLVM from vectorising a loop that divides (the error n
 
 ALLOC: the drivers that allocate their work arrays once per call (dopri5.integrate, integrate_fixed).
 """
+
 KERNEL = dict(cache=True, nogil=True, _nrt=False, error_model="numpy")
 ALLOC = dict(cache=True, nogil=True, error_model="numpy")

@@ -65,6 +65,7 @@ than the newest mc/core/*.py (the next call recompiles). Importing this module c
 process before its first integration (mc.model.simulate), and tests/conftest.py before the tests. With a cache outside the tree (NUMBA_CACHE_DIR) delete it by hand after
 editing a model file.
 """
+
 from pathlib import Path
 
 import numpy as np
@@ -73,16 +74,42 @@ from numba import njit
 from .jit import KERNEL
 
 from .testmodels import (
-    MODEL_HARMONIC, MODEL_KEPLER, MODEL_BOUNCE, MODEL_BLOWUP, MODEL_POISON,
-    harmonic_rhs, harmonic_events, harmonic_on_event, harmonic_observe,
-    kepler_rhs, kepler_observe,
-    bounce_rhs, bounce_events, bounce_on_event, bounce_on_stop, bounce_observe,
-    blowup_rhs, poison_rhs,
+    MODEL_HARMONIC,
+    MODEL_KEPLER,
+    MODEL_BOUNCE,
+    MODEL_BLOWUP,
+    MODEL_POISON,
+    harmonic_rhs,
+    harmonic_events,
+    harmonic_on_event,
+    harmonic_observe,
+    kepler_rhs,
+    kepler_observe,
+    bounce_rhs,
+    bounce_events,
+    bounce_on_event,
+    bounce_on_stop,
+    bounce_observe,
+    blowup_rhs,
+    poison_rhs,
 )
 
-from .geocentric import (N_EVENTS as GEO_N_EVENTS, N_PEAKS as GEO_N_PEAKS, N_WORK as GEO_N_WORK, PK_PART_ALL,
-                         PK_PART_HANDLED, geo_event_one, geo_events, geo_observe, geo_on_event, geo_on_stop,
-                         geo_peak_rates, geo_peak_threshold, geo_post_step, geo_rhs)
+from .geocentric import (
+    N_EVENTS as GEO_N_EVENTS,
+    N_PEAKS as GEO_N_PEAKS,
+    N_WORK as GEO_N_WORK,
+    PK_PART_ALL,
+    PK_PART_HANDLED,
+    geo_event_one,
+    geo_events,
+    geo_observe,
+    geo_on_event,
+    geo_on_stop,
+    geo_peak_rates,
+    geo_peak_threshold,
+    geo_post_step,
+    geo_rhs,
+)
 
 MODEL_GEOCENTRIC = 10
 
@@ -102,10 +129,26 @@ def drop_stale_caches():
     except (OSError, ValueError):
         pass
 
+
 __all__ = [
-    "MODEL_HARMONIC", "MODEL_KEPLER", "MODEL_BOUNCE", "MODEL_BLOWUP", "MODEL_POISON", "MODEL_GEOCENTRIC",
-    "rhs", "n_events", "n_work", "events", "on_event", "on_stop", "observe", "post_step", "drop_stale_caches",
-    "n_peaks", "peak_rates", "peak_threshold",
+    "MODEL_HARMONIC",
+    "MODEL_KEPLER",
+    "MODEL_BOUNCE",
+    "MODEL_BLOWUP",
+    "MODEL_POISON",
+    "MODEL_GEOCENTRIC",
+    "rhs",
+    "n_events",
+    "n_work",
+    "events",
+    "on_event",
+    "on_stop",
+    "observe",
+    "post_step",
+    "drop_stale_caches",
+    "n_peaks",
+    "peak_rates",
+    "peak_threshold",
 ]
 
 _JIT = KERNEL

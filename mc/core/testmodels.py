@@ -25,6 +25,7 @@ MODEL_BOUNCE    y = [z, v], ball under gravity: z' = v, v' = -g * modes[0],
 MODEL_BLOWUP    y' = params[0] * y^2 (componentwise); y0 = 1, params = [1] blows up at t = 1.
 MODEL_POISON    y' = 1 for t < params[0], NaN for t >= params[0]  (nonfinite rhs test).
 """
+
 import numpy as np
 from numba import njit
 
@@ -82,7 +83,7 @@ def harmonic_events(t, y, modes, params, g):
     if modes.size > 0 and modes[0] != 0:
         g[0] = y[0]
     else:
-        g[0] = 1.0          # inactive: positive constant
+        g[0] = 1.0  # inactive: positive constant
 
 
 @njit(**_JIT)
@@ -228,7 +229,7 @@ def bounce_events(t, y, modes, params, g):
     if params.size > 2 and params[2] != 0.0:
         g[1] = y[1]
     else:
-        g[1] = 1.0          # apex event inactive
+        g[1] = 1.0  # apex event inactive
 
 
 @njit(**_JIT)

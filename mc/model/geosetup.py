@@ -3,6 +3,7 @@
 Everything here is plain NumPy executed once per run; the numba kernels live in mc/core (geocentric.py names them).
 SI units: m, s, kg, N, rad.
 """
+
 from __future__ import annotations
 
 import math
@@ -23,7 +24,7 @@ def inertia_diag(case: Case) -> np.ndarray:
     (homogeneous sphere, section 6), a = |J_z - J_y|/J_s (inertia_asym)."""
     J = np.empty((3, 3))
     for k in range(3):
-        Js = 0.1 * case.masses_kg[k] * case.D_m ** 2
+        Js = 0.1 * case.masses_kg[k] * case.D_m**2
         a = case.inertia_asym[k]
         J[k] = (Js, Js * (1.0 - a / 2.0), Js * (1.0 + a / 2.0))
     return J
@@ -41,9 +42,9 @@ def body_frames(case: Case):
     """Sphere centres (3, 3) relative to the triangle's geometric centre and DCMs (3, 3, 3) of the
     ideal rigid triangle: body x_k along side k (towards satellite k+1), z_k the orbit normal."""
     O = orbital_frame(case)
-    d = case.l0_m + case.D_m        # centre distance: attachment points on the line of centres
+    d = case.l0_m + case.D_m  # centre distance: attachment points on the line of centres
     th = math.radians(case.theta0_deg)
-    ang = th + np.array([0.0, 2.0, 4.0]) * math.pi / 3      # directions of the sides 1, 2, 3
+    ang = th + np.array([0.0, 2.0, 4.0]) * math.pi / 3  # directions of the sides 1, 2, 3
     P = np.zeros((3, 2))
     for k in range(2):
         P[k + 1] = P[k] + d * np.array([math.cos(ang[k]), math.sin(ang[k])])
@@ -60,10 +61,11 @@ def body_frames(case: Case):
 @dataclass(frozen=True)
 class GeoSetup:
     """Inputs of the numba kernel for one run."""
-    params: np.ndarray     # float64 (N_PARAMS_FIXED + 6 n_tab,)
-    y0: np.ndarray         # float64 (N_STATE,)
-    modes0: np.ndarray     # int64 (N_MODES,)
-    atol: np.ndarray       # float64 (N_STATE,)
+
+    params: np.ndarray  # float64 (N_PARAMS_FIXED + 6 n_tab,)
+    y0: np.ndarray  # float64 (N_STATE,)
+    modes0: np.ndarray  # int64 (N_MODES,)
+    atol: np.ndarray  # float64 (N_STATE,)
     n_hat_orbit: np.ndarray  # orbit normal (3,)
     t_settle_s: float
     t_out: np.ndarray = None  # float64 output grid, s (also appended to params for the observer)
@@ -77,7 +79,7 @@ def output_grid(case: Case, t_settle_s: float) -> np.ndarray:
     if case.n_out >= 2:
         return np.linspace(0.0, case.t_end_s, case.n_out)
     ts = float(t_settle_s)
-    if not math.isfinite(ts):   # a program that never settles (t99 NaN): the whole run is deployment
+    if not math.isfinite(ts):  # a program that never settles (t99 NaN): the whole run is deployment
         ts = case.t_end_s
     ts = min(max(ts, 0.0), case.t_end_s)
     n1 = max(int(math.ceil(ts / case.dt_out_deploy_s - 1e-9)), 1) if ts > 0 else 0
@@ -103,8 +105,12 @@ def separation(case: Case, centres, E, J):
     M = m.sum()
     D = case.D_m
     # centre-of-mass offsets in body axes (static asymmetry dD/D, direction cm_offset_dir)
-    off_b = np.array([case.dD_over_D[k] * D * np.asarray(case.cm_offset_dir[k]) /
-                      np.linalg.norm(case.cm_offset_dir[k]) for k in range(3)])
+    off_b = np.array(
+        [
+            case.dD_over_D[k] * D * np.asarray(case.cm_offset_dir[k]) / np.linalg.norm(case.cm_offset_dir[k])
+            for k in range(3)
+        ]
+    )
     a_front = np.array([[D / 2, 0.0, 0.0]] * 3) - off_b
     c60, s60 = 0.5, math.sqrt(3) / 2
     a_back = np.array([[D / 2 * c60, D / 2 * s60, 0.0]] * 3) - off_b
@@ -118,16 +124,20 @@ def separation(case: Case, centres, E, J):
     e23 = (centres[2] - centres[1]) / np.linalg.norm(centres[2] - centres[1])
     Vr1 = case.v_sep_mps * e21 + O @ np.asarray(case.dv_r1_mps)
     Vr3 = case.v_sep_mps * e23 + O @ np.asarray(case.dv_r3_mps)
-    d2 = -(m[0] * Vr1 + m[2] * Vr3) / M           # (5.1)
+    d2 = -(m[0] * Vr1 + m[2] * Vr3) / M  # (5.1)
     dv = np.array([d2 + Vr1, d2, d2 + Vr3])
     v = v + dv
-    S1, S3 = m[0] * dv[0], m[2] * dv[2]           # (5.3)
+    S1, S3 = m[0] * dv[0], m[2] * dv[2]  # (5.3)
     if case.sep_impulse_at_attachment:
         # (5.2) literally: impulses applied at the tether attachment points
         arm = [E[0] @ a_front[0], None, E[2] @ a_back[2]]
-        dK = np.array([np.cross(arm[0], S1),
-                       np.cross(E[1] @ a_back[1], -S1) + np.cross(E[1] @ a_front[1], -S3),
-                       np.cross(arm[2], S3)])
+        dK = np.array(
+            [
+                np.cross(arm[0], S1),
+                np.cross(E[1] @ a_back[1], -S1) + np.cross(E[1] @ a_front[1], -S3),
+                np.cross(arm[2], S3),
+            ]
+        )
     else:
         # (5.2) with the impulses' lines through the spheres' geometric centres (the separation
         # system is aligned on the design centre of mass): the arm about the actual CM is the
@@ -136,7 +146,7 @@ def separation(case: Case, centres, E, J):
         dK = np.array([np.cross(arm_c[0], S1), np.cross(arm_c[1], -S1 - S3), np.cross(arm_c[2], S3)])
     w = np.empty((3, 3))
     for k in range(3):
-        w[k] = E[k].T @ w0_in + (E[k].T @ dK[k]) / J[k]       # (5.4) in principal axes
+        w[k] = E[k].T @ w0_in + (E[k].T @ dK[k]) / J[k]  # (5.4) in principal axes
     return rho, v, w, a_front, a_back
 
 
@@ -157,16 +167,18 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     params = np.zeros(g.N_PARAMS_FIXED + tab.size + 1 + t_out.size)
     params[g.P_MU] = MU_EARTH_M3PS2
     params[g.P_R0] = R0
-    params[g.P_NORB] = math.sqrt(MU_EARTH_M3PS2 / R0 ** 3)
+    params[g.P_NORB] = math.sqrt(MU_EARTH_M3PS2 / R0**3)
     params[g.P_COSI], params[g.P_SINI] = ci, si
-    params[g.P_MASS:g.P_MASS + 3] = case.masses_kg
-    params[g.P_J:g.P_J + 9] = J.ravel()
-    params[g.P_AFRONT:g.P_AFRONT + 9] = a_front.ravel()
-    params[g.P_ABACK:g.P_ABACK + 9] = a_back.ravel()
+    params[g.P_MASS : g.P_MASS + 3] = case.masses_kg
+    params[g.P_J : g.P_J + 9] = J.ravel()
+    params[g.P_AFRONT : g.P_AFRONT + 9] = a_front.ravel()
+    params[g.P_ABACK : g.P_ABACK + 9] = a_back.ravel()
     for k in range(3):
         ph = math.radians(case.phi_deg[k])
         # thrust in the body x-y plane at phi_k from x_k, turned away from the other tether (D2)
-        params[g.P_FDIR + 3 * k:g.P_FDIR + 3 * k + 3] = case.thrust_N[k] * np.array([math.cos(ph), -math.sin(ph), 0.0])
+        params[g.P_FDIR + 3 * k : g.P_FDIR + 3 * k + 3] = case.thrust_N[k] * np.array(
+            [math.cos(ph), -math.sin(ph), 0.0]
+        )
     params[g.P_CS] = case.C_s_N
     params[g.P_ME] = case.m_e_kg
     params[g.P_PG] = case.p_g_kgps2
@@ -179,18 +191,18 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     params[g.P_TAB_T0] = program.t_s[0]
     params[g.P_TAB_DT] = program.t_s[1] - program.t_s[0]
     params[g.P_TAB_N] = len(program.t_s)
-    params[g.P_TAB:g.P_TAB + tab.size] = tab.ravel()
-    og = g.out_grid_offset(params)                 # the output grid for the observer's interval extremes
+    params[g.P_TAB : g.P_TAB + tab.size] = tab.ravel()
+    og = g.out_grid_offset(params)  # the output grid for the observer's interval extremes
     params[og] = t_out.size
-    params[og + 1:og + 1 + t_out.size] = t_out
+    params[og + 1 : og + 1 + t_out.size] = t_out
 
     y0 = np.zeros(g.N_STATE)
     for k in range(3):
         o = g.SAT_STRIDE * k
-        y0[o + g.OFF_RHO:o + g.OFF_RHO + 3] = rho[k]
-        y0[o + g.OFF_V:o + g.OFF_V + 3] = v[k]
-        y0[o + g.OFF_E:o + g.OFF_E + 9] = E[k].ravel()
-        y0[o + g.OFF_W:o + g.OFF_W + 3] = w[k]
+        y0[o + g.OFF_RHO : o + g.OFF_RHO + 3] = rho[k]
+        y0[o + g.OFF_V : o + g.OFF_V + 3] = v[k]
+        y0[o + g.OFF_E : o + g.OFF_E + 9] = E[k].ravel()
+        y0[o + g.OFF_W : o + g.OFF_W + 3] = w[k]
     # reels: unstretched tethers between the attachment points, paying out at the rate at which
     # the attachment points separate
     work = np.zeros(g.N_WORK)
@@ -199,11 +211,11 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     modes0[g.MODE_THRUST] = 1
     for k in range(3):
         j = (k + 1) % 3
-        dr = work[g.W_DR + 3 * k:g.W_DR + 3 * k + 3]
+        dr = work[g.W_DR + 3 * k : g.W_DR + 3 * k + 3]
         wk_in = E[k] @ w[k]
         wj_in = E[j] @ w[j]
-        vel_front = v[k] + np.cross(wk_in, work[g.W_FRONT + 3 * k:g.W_FRONT + 3 * k + 3])
-        vel_back = v[j] + np.cross(wj_in, work[g.W_BACK + 3 * j:g.W_BACK + 3 * j + 3])
+        vel_front = v[k] + np.cross(wk_in, work[g.W_FRONT + 3 * k : g.W_FRONT + 3 * k + 3])
+        vel_back = v[j] + np.cross(wj_in, work[g.W_BACK + 3 * j : g.W_BACK + 3 * j + 3])
         rate = float(dr @ (vel_back - vel_front)) / work[g.W_LEN + k]
         y0[g.OFF_REEL + 2 * k] = work[g.W_LEN + k]
         modes0[g.MODE_TAUT + k] = 1
@@ -215,10 +227,10 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     atol = np.empty(g.N_STATE)
     for k in range(3):
         o = g.SAT_STRIDE * k
-        atol[o + g.OFF_RHO:o + g.OFF_RHO + 3] = case.atol_pos_m
-        atol[o + g.OFF_V:o + g.OFF_V + 3] = case.atol_pos_m * 1e-2       # m/s
-        atol[o + g.OFF_E:o + g.OFF_E + 9] = case.atol_pos_m * 1e-3      # DCM entries (-): 1e-9 at the default
-        atol[o + g.OFF_W:o + g.OFF_W + 3] = case.atol_pos_m * 1e-3      # body rates, 1/s
+        atol[o + g.OFF_RHO : o + g.OFF_RHO + 3] = case.atol_pos_m
+        atol[o + g.OFF_V : o + g.OFF_V + 3] = case.atol_pos_m * 1e-2  # m/s
+        atol[o + g.OFF_E : o + g.OFF_E + 9] = case.atol_pos_m * 1e-3  # DCM entries (-): 1e-9 at the default
+        atol[o + g.OFF_W : o + g.OFF_W + 3] = case.atol_pos_m * 1e-3  # body rates, 1/s
     for k in range(3):
         atol[g.OFF_REEL + 2 * k] = case.atol_pos_m
         atol[g.OFF_REEL + 2 * k + 1] = case.atol_pos_m * 1e-2

@@ -27,6 +27,7 @@ measured from the tether against the spin (docs/MODEL.md, decision D2).
 
 All quantities SI: m, s, kg, N, rad, rad/s.
 """
+
 from __future__ import annotations
 
 import json
@@ -41,8 +42,14 @@ from .case import Case
 from ..errors import InputError
 from mc.paths import write_atomic_with
 
-__all__ = ["NominalProgram", "compute_nominal", "closed_form_after_cutoff", "aperiodicity",
-           "initial_state_planar", "AperiodicityWarning"]
+__all__ = [
+    "NominalProgram",
+    "compute_nominal",
+    "closed_form_after_cutoff",
+    "aperiodicity",
+    "initial_state_planar",
+    "AperiodicityWarning",
+]
 
 
 class NominalError(InputError):
@@ -60,11 +67,12 @@ class AperiodicityWarning(UserWarning):
 @dataclass(frozen=True)
 class Aperiodicity:
     """Condition (3.7): w > 0 and 0 < 4 m p / (9 w^2) < 1 (m = total mass, kg)."""
-    ratio: float            # 4 m p / (9 w^2), dimensionless
+
+    ratio: float  # 4 m p / (9 w^2), dimensionless
     w_positive: bool
     holds: bool
-    lambda1_1ps: float      # fast root of (3.5), 1/s (nan if complex)
-    lambda2_1ps: float      # slow root of (3.5), 1/s (nan if complex)
+    lambda1_1ps: float  # fast root of (3.5), 1/s (nan if complex)
+    lambda2_1ps: float  # slow root of (3.5), 1/s (nan if complex)
     message: str
 
 
@@ -225,7 +233,7 @@ def _make_rhs(case: Case):
         """Side lengths, rates, angles and tensions for states Y (n, 12)."""
         P = Y[:, :6].reshape(-1, 3, 2)
         V = Y[:, 6:].reshape(-1, 3, 2)
-        d = np.roll(P, -1, axis=1) - P           # d_k = r_{k+1} - r_k
+        d = np.roll(P, -1, axis=1) - P  # d_k = r_{k+1} - r_k
         dv = np.roll(V, -1, axis=1) - V
         l = np.sqrt((d * d).sum(2))
         e = d / l[..., None]
@@ -249,6 +257,7 @@ def _make_rhs(case: Case):
 @dataclass(frozen=True)
 class NominalSummary:
     """Scalar results of the nominal program (SI units; rates in 1/s)."""
+
     tau_e: float
     t_e_s: float
     l_te_m: float
@@ -272,6 +281,7 @@ class NominalSummary:
 @dataclass(frozen=True)
 class NominalProgram:
     """Tables of the nominal program on a uniform grid t_s (shape (n,)), per tether arrays (n, 3)."""
+
     case: Case
     t_s: np.ndarray
     l_m: np.ndarray
@@ -283,6 +293,7 @@ class NominalProgram:
 
     def to_frame(self):
         import pandas as pd
+
         cols = {"t_s": self.t_s}
         for k in range(3):
             cols[f"l_{k + 1}_m"] = self.l_m[:, k]
@@ -297,11 +308,19 @@ class NominalProgram:
         :mod:`mc.paths`: a path that exists and is not a regular file is refused)."""
         import pyarrow as pa
         import pyarrow.parquet as pq
+
         table = pa.Table.from_pandas(self.to_frame(), preserve_index=False)
         units = {"t_s": "s"}
         for k in range(1, 4):
-            units.update({f"l_{k}_m": "m", f"ldot_{k}_mps": "m/s", f"theta_{k}_rad": "rad",
-                          f"thetadot_{k}_radps": "1/s (relative to the orbital frame)", f"T_{k}_N": "N"})
+            units.update(
+                {
+                    f"l_{k}_m": "m",
+                    f"ldot_{k}_mps": "m/s",
+                    f"theta_{k}_rad": "rad",
+                    f"thetadot_{k}_radps": "1/s (relative to the orbital frame)",
+                    f"T_{k}_N": "N",
+                }
+            )
         meta = dict(table.schema.metadata or {})
         meta[b"tether_mc.case"] = json.dumps(asdict(self.case)).encode()
         meta[b"tether_mc.summary"] = json.dumps(asdict(self.summary)).encode()
@@ -321,7 +340,8 @@ MAX_GRID_POINTS = 5_000_000
 def _grid_bytes_per_point() -> int:
     """Memory one output point of the geocentric run costs: its state, the interval extremes of the
     observer and the derived channels (float64)."""
-    from mc.core import geocentric as g   # noqa: PLC0415 - only the layout constants
+    from mc.core import geocentric as g  # noqa: PLC0415 - only the layout constants
+
     return 8 * (g.N_STATE + 2 * g.N_EXT_CH + 20)
 
 
@@ -341,37 +361,42 @@ def check_sizes(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = None, 
     t_end = float(case.t_end_s if t_end_s is None else t_end_s)
     rows = t_end / dt_s + 1
     if not rows <= MAX_PROGRAM_ROWS:
-        raise NominalError(f"{where}: t_end_s = {t_end:g} s gives a nominal program of {rows:.3g} rows "
-                           f"(step {dt_s:g} s) needing ~{_size(rows * PROGRAM_BYTES_PER_ROW)}; the limit is "
-                           f"{MAX_PROGRAM_ROWS:.0e} rows (~{_size(MAX_PROGRAM_ROWS * PROGRAM_BYTES_PER_ROW)}); "
-                           f"shorten t_end_s")
+        raise NominalError(
+            f"{where}: t_end_s = {t_end:g} s gives a nominal program of {rows:.3g} rows "
+            f"(step {dt_s:g} s) needing ~{_size(rows * PROGRAM_BYTES_PER_ROW)}; the limit is "
+            f"{MAX_PROGRAM_ROWS:.0e} rows (~{_size(MAX_PROGRAM_ROWS * PROGRAM_BYTES_PER_ROW)}); "
+            f"shorten t_end_s"
+        )
     if case.n_out >= 2:
         pts, how = float(case.n_out), f"n_out = {case.n_out}"
     else:
         step = min(case.dt_out_deploy_s, case.dt_out_settled_s)
         pts, how = math.ceil(t_end / step) + 2, f"t_end_s / {step:g} s (dt_out_*_s)"
     if not pts <= MAX_GRID_POINTS:
-        raise NominalError(f"{where}: the output grid ({how}) has {pts:.3g} points needing "
-                           f"~{_size(pts * _grid_bytes_per_point())}; the limit is {MAX_GRID_POINTS:.0e} points "
-                           f"(~{_size(MAX_GRID_POINTS * _grid_bytes_per_point())}); lower n_out or t_end_s, "
-                           f"or raise dt_out_deploy_s / dt_out_settled_s")
+        raise NominalError(
+            f"{where}: the output grid ({how}) has {pts:.3g} points needing "
+            f"~{_size(pts * _grid_bytes_per_point())}; the limit is {MAX_GRID_POINTS:.0e} points "
+            f"(~{_size(MAX_GRID_POINTS * _grid_bytes_per_point())}); lower n_out or t_end_s, "
+            f"or raise dt_out_deploy_s / dt_out_settled_s"
+        )
 
 
-def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = None,
-                    rtol: float = 1e-10, atol: float = 1e-9) -> NominalProgram:
+def compute_nominal(
+    case: Case, *, dt_s: float = 0.1, t_end_s: float | None = None, rtol: float = 1e-10, atol: float = 1e-9
+) -> NominalProgram:
     """Integrate the planar Lagrange model with the tension law (3.1) and relay thrust (3.2).
 
     SciPy's DOP853 integrates the two arcs [0, t_e] and [t_e, t_end] separately so that the thrust
     switch (3.2) is a segment boundary.  The tables are sampled on a uniform grid of step ``dt_s``
     (the geocentric reel controller (4.5) interpolates them).
     """
-    check_sizes(case, dt_s=dt_s, t_end_s=t_end_s)     # before the grid is allocated
+    check_sizes(case, dt_s=dt_s, t_end_s=t_end_s)  # before the grid is allocated
     t_end = case.t_end_s if t_end_s is None else t_end_s
     rhs_raw, sides = _make_rhs(case)
     budget = int(case.nominal_max_rhs_evals)
     count = [0, 0.0]
 
-    def rhs(t, y, thrust_on):   # the budget is a count (deterministic), not seconds
+    def rhs(t, y, thrust_on):  # the budget is a count (deterministic), not seconds
         count[0] += 1
         count[1] = t
         if count[0] > budget:
@@ -383,21 +408,33 @@ def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = No
     t_grid = np.linspace(0.0, t_end, n)
     t_e = case.t_e_s
     segs = []
-    for (ta, tb, on) in ((0.0, t_e, True), (t_e, t_end, False)):
+    for ta, tb, on in ((0.0, t_e, True), (t_e, t_end, False)):
         sel = t_grid[(t_grid >= ta) & (t_grid <= tb)]
         if not on:
             sel = sel[sel > ta]
         try:
-            sol = solve_ivp(rhs, (ta, tb), y0, method="DOP853", rtol=rtol, atol=atol, t_eval=sel,
-                            args=(1 if on else 0,), dense_output=False)
+            sol = solve_ivp(
+                rhs,
+                (ta, tb),
+                y0,
+                method="DOP853",
+                rtol=rtol,
+                atol=atol,
+                t_eval=sel,
+                args=(1 if on else 0,),
+                dense_output=False,
+            )
         except _BudgetExhausted:
-            raise NominalError(f"case {case.name!r}: nominal program: budget of {budget} right-hand-side "
-                               f"evaluations (nominal_max_rhs_evals) exhausted at t = {count[1]:.4g} s of "
-                               f"{t_end:g} s; check the case (thrust_N, L_d_m, l0_m ...) or raise "
-                               f"nominal_max_rhs_evals") from None
+            raise NominalError(
+                f"case {case.name!r}: nominal program: budget of {budget} right-hand-side "
+                f"evaluations (nominal_max_rhs_evals) exhausted at t = {count[1]:.4g} s of "
+                f"{t_end:g} s; check the case (thrust_N, L_d_m, l0_m ...) or raise "
+                f"nominal_max_rhs_evals"
+            ) from None
         if sol.status != 0:
-            raise NominalError(f"case {case.name!r}: nominal program: integration failed at t = {sol.t[-1]:.4g} s: "
-                               f"{sol.message}")
+            raise NominalError(
+                f"case {case.name!r}: nominal program: integration failed at t = {sol.t[-1]:.4g} s: {sol.message}"
+            )
         segs.append(sol.y.T)
         y0 = sol.y[:, -1] if sol.t[-1] == tb else None
         if y0 is None:  # pragma: no cover - t_eval always contains tb here
@@ -412,8 +449,9 @@ def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = No
     Omega_e = thd_e + w
     ap = aperiodicity(case)
     if ap.w_positive and ap.ratio <= 1.0:
-        lc, ldc, Oc = closed_form_after_cutoff(t_grid[i_e:], t_e, float(l[i_e].mean() - case.L_d_m),
-                                               float(ld[i_e].mean()), Omega_e, case)
+        lc, ldc, Oc = closed_form_after_cutoff(
+            t_grid[i_e:], t_e, float(l[i_e].mean() - case.L_d_m), float(ld[i_e].mean()), Omega_e, case
+        )
         err_l = float(np.max(np.abs(l[i_e:].mean(1) - lc) / lc))
         err_O = float(np.max(np.abs(thd[i_e:].mean(1) + w - Oc) / np.abs(Oc)))
     else:
@@ -421,14 +459,23 @@ def compute_nominal(case: Case, *, dt_s: float = 0.1, t_end_s: float | None = No
     reached = np.all(l >= 0.99 * case.L_d_m, axis=1)
     t99 = float(t_grid[np.argmax(reached)]) if reached.any() else math.nan
     summary = NominalSummary(
-        tau_e=w * t_e, t_e_s=t_e, l_te_m=l_e, thetadot_te=thd_e,
-        omega_final=float(thd[-1].mean() + w), omega_final_rel=float(thd[-1].mean()),
+        tau_e=w * t_e,
+        t_e_s=t_e,
+        l_te_m=l_e,
+        thetadot_te=thd_e,
+        omega_final=float(thd[-1].mean() + w),
+        omega_final_rel=float(thd[-1].mean()),
         omega_final_analytic=limit_rate(l_e, Omega_e, case.L_d_m),
         omega_final_analytic_literal=limit_rate(l_e, thd_e, case.L_d_m),
-        t99_s=t99, tension_max_N=float(T.max()),
+        t99_s=t99,
+        tension_max_N=float(T.max()),
         propellant_kg=float(sum(case.thrust_N) * t_e / case.isp_mps),
-        aperiodic=ap.holds, aperiodicity_ratio=ap.ratio, aperiodicity_message=ap.message,
+        aperiodic=ap.holds,
+        aperiodicity_ratio=ap.ratio,
+        aperiodicity_message=ap.message,
         ldot_min_after_te_mps=float(ld[i_e:].min()),
         l_final_m=tuple(float(x) for x in l[-1]),
-        closed_form_max_rel_err_l=err_l, closed_form_max_rel_err_omega=err_O)
+        closed_form_max_rel_err_l=err_l,
+        closed_form_max_rel_err_omega=err_O,
+    )
     return NominalProgram(case, t_grid, l, ld, th, thd, T, summary)

@@ -4,6 +4,7 @@
 computed from ``case`` itself; a campaign passes the program designed once from its undispersed base
 case (``mc.campaign.SimulatorRunner``), because the controller does not know the dispersed truth.
 """
+
 from __future__ import annotations
 
 import functools
@@ -25,8 +26,7 @@ from .nominal import NominalProgram, compute_nominal
 from mc.outputs import HISTORY, SUMMARY
 from mc.paths import write_atomic_with
 
-__all__ = ["run_case", "SimResult", "nominal_program_for", "derived_channels", "write_history",
-           "FORMED_RULE"]
+__all__ = ["run_case", "SimResult", "nominal_program_for", "derived_channels", "write_history", "FORMED_RULE"]
 
 MAX_RHS_EVALS = Case().max_rhs_evals
 """Default per-run budget of right-hand-side evaluations (the case field ``max_rhs_evals`` rules a run)."""
@@ -37,9 +37,11 @@ SIDE_TOL_REL = 0.01
 WRAP_MAX_DEG = 90.0
 """formed: a tether never makes more than 90 deg with the outward normal at its attachment point
 after deployment (beyond it the straight tether would pass through the sphere: the model is invalid)."""
-FORMED_RULE = ("status ok; every final side |Delta r_k| within 1 % of L_d; no taut->slack switch after "
-               "t_settle (the nominal program's t99); every tether within 90 deg of the outward normal at "
-               "both attachment points after t_settle")
+FORMED_RULE = (
+    "status ok; every final side |Delta r_k| within 1 % of L_d; no taut->slack switch after "
+    "t_settle (the nominal program's t99); every tether within 90 deg of the outward normal at "
+    "both attachment points after t_settle"
+)
 
 
 @functools.lru_cache(maxsize=8)
@@ -52,13 +54,31 @@ def nominal_program_for(case: Case) -> NominalProgram:
     controller does not know the perturbed truth), else of ``case`` itself (cached in-process)."""
     if case.program_case:
         from .case import load_case
+
         return nominal_program_for(load_case(case.program_case))
     return _nominal_cached(_program_key(case))
 
 
-PROGRAM_FIELDS = ("masses_kg", "altitude_m", "L_d_m", "l0_m", "theta0_deg", "v_sep_mps", "dv_r1_mps", "dv_r3_mps",
-                  "omega0_radps", "thrust_N", "phi_deg", "t_e_s", "isp_mps", "p_kgps2", "w_kgps", "T_min_N",
-                  "t_end_s", "nominal_max_rhs_evals")
+PROGRAM_FIELDS = (
+    "masses_kg",
+    "altitude_m",
+    "L_d_m",
+    "l0_m",
+    "theta0_deg",
+    "v_sep_mps",
+    "dv_r1_mps",
+    "dv_r3_mps",
+    "omega0_radps",
+    "thrust_N",
+    "phi_deg",
+    "t_e_s",
+    "isp_mps",
+    "p_kgps2",
+    "w_kgps",
+    "T_min_N",
+    "t_end_s",
+    "nominal_max_rhs_evals",
+)
 """Case fields the nominal program (planar Lagrange model) depends on."""
 
 
@@ -71,18 +91,21 @@ _PY_TYPE = {"float64": float, "float32": float, "int64": int, "int32": int, "boo
 
 
 def _summary_doc() -> str:
-    lines = ["The scalar outputs of one run, one field per column of the output contract (mc.outputs.SUMMARY).",
-             "",
-             "Read a field as an attribute (``s.omega_final``) or as a mapping key (``s['omega_final']``,",
-             "``dict(s)``: the shape a campaign runner returns).  NaN where the run could not compute it.",
-             "",
-             "Fields (unit: description):"]
+    lines = [
+        "The scalar outputs of one run, one field per column of the output contract (mc.outputs.SUMMARY).",
+        "",
+        "Read a field as an attribute (``s.omega_final``) or as a mapping key (``s['omega_final']``,",
+        "``dict(s)``: the shape a campaign runner returns).  NaN where the run could not compute it.",
+        "",
+        "Fields (unit: description):",
+    ]
     lines += [f"    {o.name} ({o.unit}): {o.description}" for o in SUMMARY]
     return "\n".join(lines)
 
 
 class _MappingView(Mapping):
     """Read-only mapping over a dataclass's fields (kept so that ``summary[name]`` still works)."""
+
     __slots__ = ()
 
     def __getitem__(self, key):
@@ -97,8 +120,9 @@ class _MappingView(Mapping):
         return len(self.__dataclass_fields__)
 
 
-RunSummary = make_dataclass("RunSummary", [(o.name, _PY_TYPE[o.dtype]) for o in SUMMARY],
-                            bases=(_MappingView,), frozen=True)
+RunSummary = make_dataclass(
+    "RunSummary", [(o.name, _PY_TYPE[o.dtype]) for o in SUMMARY], bases=(_MappingView,), frozen=True
+)
 RunSummary.__module__, RunSummary.__doc__ = __name__, _summary_doc()
 
 
@@ -117,6 +141,7 @@ class SimResult:
     full:    with ``full=True``, every state and derived channel on the output grid (``mc simulate --out``).
     units:   channel name -> SI unit of ``full``.
     """
+
     summary: RunSummary
     history: dict
     full: dict = field(default_factory=dict)
@@ -141,6 +166,7 @@ class SimResult:
         """``history`` as a pandas DataFrame (one row per output time), units in ``.attrs["units"]``."""
         import pandas as pd
         from ..outputs import unit_of
+
         df = pd.DataFrame({k: np.asarray(v) for k, v in self.history.items()})
         df.attrs["units"] = {c: unit_of(c) for c in df.columns}
         return df
@@ -155,10 +181,26 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
     T = np.full((n, 3), np.nan)
     om = np.full(n, np.nan)
     om_rel = np.full(n, np.nan)
-    g.grid_channels(np.ascontiguousarray(y_out, dtype=np.float64), setup.params,
-                    np.ascontiguousarray(setup.n_hat_orbit, dtype=np.float64), work, ang, side, T, om, om_rel)
-    return dict(alpha=np.degrees(ang[:, 0:3]), alpha_prev=np.degrees(ang[:, 3:6]),
-                wrap_back=np.degrees(ang[:, 6:9]), side=side, T=T, omega=om, omega_rel=om_rel)
+    g.grid_channels(
+        np.ascontiguousarray(y_out, dtype=np.float64),
+        setup.params,
+        np.ascontiguousarray(setup.n_hat_orbit, dtype=np.float64),
+        work,
+        ang,
+        side,
+        T,
+        om,
+        om_rel,
+    )
+    return dict(
+        alpha=np.degrees(ang[:, 0:3]),
+        alpha_prev=np.degrees(ang[:, 3:6]),
+        wrap_back=np.degrees(ang[:, 6:9]),
+        side=side,
+        T=T,
+        omega=om,
+        omega_rel=om_rel,
+    )
 
 
 _fresh_core_cache = functools.lru_cache(maxsize=1)(models.drop_stale_caches)
@@ -174,16 +216,29 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     g.init_stats(stats)
     modes = setup.modes0.copy()
     t_stops = np.array([case.t_e_s])
-    ctl = controls(case.rtol, setup.atol, max_rhs=case.max_rhs_evals, max_events=case.max_events,
-                   high_order=case.high_order)
+    ctl = controls(
+        case.rtol, setup.atol, max_rhs=case.max_rhs_evals, max_events=case.max_events, high_order=case.high_order
+    )
     t0 = time.perf_counter()
     status, t_reached, n_acc, n_rej, n_rhs, n_ev = integrate(
-        models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out, ctl, stats,
-        y_out)
+        models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out, ctl, stats, y_out
+    )
     wall = time.perf_counter() - t0
-    return setup, t_out, y_out, stats, dict(status=int(status), t_reached=float(t_reached), n_accepted=int(n_acc),
-                                             n_rejected=int(n_rej), n_rhs=int(n_rhs), n_events=int(n_ev),
-                                             wall=wall)
+    return (
+        setup,
+        t_out,
+        y_out,
+        stats,
+        dict(
+            status=int(status),
+            t_reached=float(t_reached),
+            n_accepted=int(n_acc),
+            n_rejected=int(n_rej),
+            n_rhs=int(n_rhs),
+            n_events=int(n_ev),
+            wall=wall,
+        ),
+    )
 
 
 def _stat_index(src: str) -> int:
@@ -205,8 +260,11 @@ def _interval_extremes(stats, t, ch, setup) -> dict:
             continue
         _, chan, side = o.source.split(":")
         c = _stat_index(chan)
-        base, k = (g.EXT_T, c - g.EXT_T) if c < g.EXT_ALPHA else (
-            (g.EXT_ALPHA, c - g.EXT_ALPHA) if c < g.EXT_APREV else (g.EXT_APREV, c - g.EXT_APREV))
+        base, k = (
+            (g.EXT_T, c - g.EXT_T)
+            if c < g.EXT_ALPHA
+            else ((g.EXT_ALPHA, c - g.EXT_ALPHA) if c < g.EXT_APREV else (g.EXT_APREV, c - g.EXT_APREV))
+        )
         smp = samples[base][:, k]
         ok = np.isfinite(smp)
         if side == "min":
@@ -241,8 +299,14 @@ def _fold_samples(stats, t, ch, t_settle):
         stats[g.S_TMIN_AFTER] = min(stats[g.S_TMIN_AFTER], T[after].min())
 
 
-def run_case(case: Case, program: NominalProgram | None = None, *, history: bool = True,
-             full: bool = False, t_settle_s: float | None = None) -> SimResult:
+def run_case(
+    case: Case,
+    program: NominalProgram | None = None,
+    *,
+    history: bool = True,
+    full: bool = False,
+    t_settle_s: float | None = None,
+) -> SimResult:
     """Simulate one deployment (eqs 4.1-4.10, 5.1-5.4) and extract its outputs.
 
     The summary and the histories are built from the output contract (mc.outputs): every column it
@@ -279,17 +343,20 @@ def run_case(case: Case, program: NominalProgram | None = None, *, history: bool
     L_d = case.L_d_m
     side_end = ch["side"][-1]
     restarts = stats[g.S_UNLOCKS]
-    derived = dict(omega_final=float(ch["omega"][-1]) if ok else math.nan,
-                   omega_final_rel=float(ch["omega_rel"][-1]) if ok else math.nan,
-                   stickslip_duration_s=float(stats[g.S_LAST_SLACK_T] - stats[g.S_FIRST_SLACK_T])
-                   if stats[g.S_SLACK_ALL] > 0 else 0.0,
-                   reel_cycling_span_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T])
-                   if restarts > 0 else 0.0)
+    derived = dict(
+        omega_final=float(ch["omega"][-1]) if ok else math.nan,
+        omega_final_rel=float(ch["omega_rel"][-1]) if ok else math.nan,
+        stickslip_duration_s=float(stats[g.S_LAST_SLACK_T] - stats[g.S_FIRST_SLACK_T])
+        if stats[g.S_SLACK_ALL] > 0
+        else 0.0,
+        reel_cycling_span_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T]) if restarts > 0 else 0.0,
+    )
     for k in range(3):
         derived[f"side_final_{k + 1}"] = float(side_end[k]) if ok else math.nan
     sides_ok = bool(np.all(np.abs(side_end - L_d) <= SIDE_TOL_REL * L_d)) if ok else False
-    derived["formed"] = bool(ok and sides_ok and stats[g.S_SLACK_AFTER] == 0
-                             and math.degrees(stats[g.S_WRAP_MAX_AFTER]) < WRAP_MAX_DEG)
+    derived["formed"] = bool(
+        ok and sides_ok and stats[g.S_SLACK_AFTER] == 0 and math.degrees(stats[g.S_WRAP_MAX_AFTER]) < WRAP_MAX_DEG
+    )
     s = {}
     for o in SUMMARY:
         kind, _, src = o.source.partition(":")
@@ -362,10 +429,13 @@ def write_history(res: SimResult, case: Case, path) -> None:
     """Write the full time history (atomic, through :mod:`mc.paths`)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
+
     table = pa.table({k: np.asarray(v) for k, v in res.full.items()})
-    meta = {b"tether_mc.units": json.dumps(res.units).encode(),
-            b"tether_mc.case": json.dumps(asdict(case)).encode(),
-            b"tether_mc.summary": json.dumps(_clean(res.summary)).encode()}
+    meta = {
+        b"tether_mc.units": json.dumps(res.units).encode(),
+        b"tether_mc.case": json.dumps(asdict(case)).encode(),
+        b"tether_mc.summary": json.dumps(_clean(res.summary)).encode(),
+    }
     table = table.replace_schema_metadata(meta)
     write_atomic_with(path, lambda tmp: pq.write_table(table, tmp))
 
