@@ -396,29 +396,7 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
     chunk = data.get("chunk_size")
     if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
         raise SweepError(f"{origin}: chunk_size: expected a positive integer, got {chunk!r}")
-    req = data.get("requirements")
-    req_text, req_path = "", None
-    if req is not None:
-        if not isinstance(req, str):
-            raise SweepError(f"{origin}: requirements: expected a path")
-        req_path = _resolve(origin, req)
-        if not Path(req_path).is_file():
-            raise SweepError(f"{origin}: requirements: {req_path}: file not found")
-        req_text = Path(req_path).read_text()
-    mfr = _num(data.get("max_failure_rate", 0.01), f"{origin}: max_failure_rate")
-    conf = _num(data.get("confidence", 0.95), f"{origin}: confidence")
-    if not 0 < mfr < 1 or not 0 < conf < 1:
-        raise SweepError(f"{origin}: max_failure_rate, confidence: must be in (0, 1)")
-    follow = data.get("follow_nominal", {})
-    if not isinstance(follow, dict) or not all(isinstance(v, str) for v in follow.values()):
-        raise SweepError(f'{origin}: follow_nominal: expected {{ <requirements parameter> = "<nominal field>" }}')
-    for k, v in follow.items():
-        if v not in NOMINAL_FIELDS:
-            raise SweepError(
-                f"{origin}: follow_nominal.{k}: {v!r} is not a nominal program field ({', '.join(NOMINAL_FIELDS)})"
-            )
-    if follow and not req_text:
-        raise SweepError(f'{origin}: follow_nominal: needs requirements = "..."')
+    req_text, req_path, mfr, conf, follow = _parse_requirements(origin, data)
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise SweepError(f"{origin}: description: expected a string")
@@ -426,29 +404,7 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
     kind, names, rows = _design_values(origin, data.get("design"), fields)
     until, refine, axes = _parse_sequential(origin, data, kind, names, fields, ddesign, req_text)
     coarse = list(itertools.product(*[range(len(a)) for a in axes])) if kind == "grid" else [()] * len(rows)
-    # a design parameter the spec fixes or disperses around absolute values would override the design
-    raw_params = tomllib.loads(spec0.text).get("params", {})
-    for name in names:
-        t = raw_params.get(name)
-        if not isinstance(t, dict):  # absent (or malformed, which the spec parser has refused)
-            continue
-        keys = set(t)
-        if t.get("dist", "normal") in ("fixed", "const") or keys & _ABSOLUTE_SPEC_KEYS:
-            raise SweepError(
-                f"{origin}: design.params.{name}: the spec {spec0.origin} sets it absolutely "
-                f"({', '.join(sorted(keys & _ABSOLUTE_SPEC_KEYS)) or 'fixed'}); a design parameter "
-                f"may only be dispersed relative to the point's value (sigma, sigma_rel, half_width, "
-                f"truncate_sigma)"
-            )
-    from mc.model.simulate import PROGRAM_FIELDS
-
-    if spec0.base.program_case and set(names) & set(PROGRAM_FIELDS):
-        name = sorted(set(names) & set(PROGRAM_FIELDS))[0]
-        raise SweepError(
-            f"{origin}: design.params.{name}: the base case flies the program of case "
-            f"{spec0.base.program_case!r} (program_case), so a program parameter would not reach "
-            f"the controller; sweep from a base without program_case"
-        )
+    _check_design_params(origin, names, spec0)
     points = [
         _make_point(i, row, names, fields, spec0.base, origin, tuple(c * 2**refine for c in coarse[i]))
         for i, row in enumerate(rows)
@@ -486,6 +442,63 @@ def parse_sweep(text: str, origin: str = "<string>") -> Sweep:
         except CaseError as exc:
             raise SweepError(f"{origin}: design point {p.index}: {exc}") from None
     return sw
+
+
+def _parse_requirements(origin: str, data: dict):
+    """The sweep file's requirements, verdict level and follow_nominal: (requirements text, its path,
+    max_failure_rate, confidence, follow_nominal); each value checked as parse_sweep reports it."""
+    req = data.get("requirements")
+    req_text, req_path = "", None
+    if req is not None:
+        if not isinstance(req, str):
+            raise SweepError(f"{origin}: requirements: expected a path")
+        req_path = _resolve(origin, req)
+        if not Path(req_path).is_file():
+            raise SweepError(f"{origin}: requirements: {req_path}: file not found")
+        req_text = Path(req_path).read_text()
+    mfr = _num(data.get("max_failure_rate", 0.01), f"{origin}: max_failure_rate")
+    conf = _num(data.get("confidence", 0.95), f"{origin}: confidence")
+    if not 0 < mfr < 1 or not 0 < conf < 1:
+        raise SweepError(f"{origin}: max_failure_rate, confidence: must be in (0, 1)")
+    follow = data.get("follow_nominal", {})
+    if not isinstance(follow, dict) or not all(isinstance(v, str) for v in follow.values()):
+        raise SweepError(f'{origin}: follow_nominal: expected {{ <requirements parameter> = "<nominal field>" }}')
+    for k, v in follow.items():
+        if v not in NOMINAL_FIELDS:
+            raise SweepError(
+                f"{origin}: follow_nominal.{k}: {v!r} is not a nominal program field ({', '.join(NOMINAL_FIELDS)})"
+            )
+    if follow and not req_text:
+        raise SweepError(f'{origin}: follow_nominal: needs requirements = "..."')
+    return req_text, req_path, mfr, conf, follow
+
+
+def _check_design_params(origin: str, names, spec0) -> None:
+    """Refuse design parameters the spec sets absolutely, or program parameters of a base that flies
+    another case's program (program_case): either would override the design point's value."""
+    # a design parameter the spec fixes or disperses around absolute values would override the design
+    raw_params = tomllib.loads(spec0.text).get("params", {})
+    for name in names:
+        t = raw_params.get(name)
+        if not isinstance(t, dict):  # absent (or malformed, which the spec parser has refused)
+            continue
+        keys = set(t)
+        if t.get("dist", "normal") in ("fixed", "const") or keys & _ABSOLUTE_SPEC_KEYS:
+            raise SweepError(
+                f"{origin}: design.params.{name}: the spec {spec0.origin} sets it absolutely "
+                f"({', '.join(sorted(keys & _ABSOLUTE_SPEC_KEYS)) or 'fixed'}); a design parameter "
+                f"may only be dispersed relative to the point's value (sigma, sigma_rel, half_width, "
+                f"truncate_sigma)"
+            )
+    from mc.model.simulate import PROGRAM_FIELDS
+
+    if spec0.base.program_case and set(names) & set(PROGRAM_FIELDS):
+        name = sorted(set(names) & set(PROGRAM_FIELDS))[0]
+        raise SweepError(
+            f"{origin}: design.params.{name}: the base case flies the program of case "
+            f"{spec0.base.program_case!r} (program_case), so a program parameter would not reach "
+            f"the controller; sweep from a base without program_case"
+        )
 
 
 def sequential_sweep(sweep: Sweep) -> Sweep:
@@ -741,35 +754,12 @@ def run_sweep(
             progress=progress,
             stop=stop,
         )
-        rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
-        finished = (res.complete or res.stopped) and not res.interrupted
-        rec["status"] = "complete" if finished else "incomplete"
-        if state is not None and finished:
-            if not res.stopped:  # the last look: all n runs
-                stop(out / rec["dir"], res.n_runs)
-            write_json_atomic(state, out / rec["dir"] / "sequential.json")
-            rec["sequential"] = {k: state[k] for k in ("k", "n", "verdict")}
+        _record_point_result(rec, res, stop, state, out / rec["dir"])
         _write_manifest(manifest("running"), mpath)
         return not res.interrupted
 
     try:
-        queue = list(zip(points, pts))
-        level = 0
-        while True:
-            for p, rec in queue:
-                rec["level"] = level
-                if not run_point(p, rec):
-                    interrupted = True
-                    break
-            if interrupted or level >= sweep.refine:
-                break
-            queue = []
-            for p in _refined_points(sweep, points, pts, level):
-                add(p)
-                queue.append((p, pts[-1]))
-            level += 1
-            if not queue:
-                break
+        interrupted = _run_levels(sweep, points, pts, add, run_point)
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -779,6 +769,40 @@ def run_sweep(
         m["wall_s_last_call"] = round(time.monotonic() - t0, 3)
         _write_manifest(m, mpath)
     return m
+
+
+def _record_point_result(rec: dict, res, stop, state, point_dir: Path) -> None:
+    """A point's campaign result into its manifest record; a finished sequential point's last look and
+    its sequential.json."""
+    rec["counts"] = {"runs": res.n_runs, "done": res.n_done, "failed_status": res.n_failed}
+    finished = (res.complete or res.stopped) and not res.interrupted
+    rec["status"] = "complete" if finished else "incomplete"
+    if state is not None and finished:
+        if not res.stopped:  # the last look: all n runs
+            stop(point_dir, res.n_runs)
+        write_json_atomic(state, point_dir / "sequential.json")
+        rec["sequential"] = {k: state[k] for k in ("k", "n", "verdict")}
+
+
+def _run_levels(sweep, points, pts, add, run_point) -> bool:
+    """The points level by level: the design's, then each refinement level's new points (add() appends
+    a point and its record).  Returns True when a point's campaign was interrupted."""
+    queue = list(zip(points, pts))
+    level = 0
+    while True:
+        for p, rec in queue:
+            rec["level"] = level
+            if not run_point(p, rec):
+                return True
+        if level >= sweep.refine:
+            return False
+        queue = []
+        for p in _refined_points(sweep, points, pts, level):
+            add(p)
+            queue.append((p, pts[-1]))
+        level += 1
+        if not queue:
+            return False
 
 
 def _sweep_manifest(

@@ -1111,6 +1111,29 @@ def _dense_switch_weight(x):
     return 16.0 * u * u
 
 
+@njit(inline="always", **_JIT)
+def _retake(model, t, h, t_new, high, modes, params, ctl, S):
+    """_end_at_switch's re-take of the step from t to t_new = t + h with the method of the step it
+    replaces (high: DOP853, with its dense output; else DOPRI5).  Returns (finite, err): whether y_new
+    is finite, and (if it is) the step's error norm."""
+    y = S.y
+    y_new = S.y_new
+    ytmp = S.ytmp
+    if high:
+        _dp8_step(model, t, h, t_new, modes, params, S)
+    else:
+        _dp_step(model, t, h, t_new, y, S.f, modes, params, S.K, ytmp, y_new, S.work)
+        S.dk[0] = DENSE_K
+    for i in range(y.size):
+        if not math.isfinite(y_new[i]):
+            return False, np.inf
+    if high:
+        err = _error_norm8(y, y_new, S.K8, h, ctl.rtol, ctl.atol, ytmp, S.yint)
+        _ensure_dense(model, t, h, modes, params, S)
+        return True, err
+    return True, _error_norm(y, y_new, S.K, h, ctl.rtol, ctl.atol, ytmp)
+
+
 @njit(**_JIT)
 def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, S, ev):
     """An armed event crossed in the accepted step [t, t_new = t + h] (y_new, K its end and
@@ -1155,17 +1178,11 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
     ev : EventScratch
         armed, g_cur read; g_new updated; g_tmp, order, x_lin scratch.
     """
-    y = S.y
-    f = S.f
-    K = S.K
-    ytmp = S.ytmp
     y_new = S.y_new
     work = S.work
     armed = ev.armed
     g_new = ev.g_new
     switch_dense = ctl.switch_dense
-    rtol = ctl.rtol
-    atol = ctl.atol
     max_rhs = ctl.max_rhs
     ne = g_new.size
     fresh = False
@@ -1212,21 +1229,11 @@ def _end_at_switch(model, t, h, t_new, err, f_stale, n_rhs, modes, params, ctl, 
             x_past = x  # the plain re-take to t* (reference path)
         t_new = t + x_past * h
         h = t_new - t
-        if high:
-            _dp8_step(model, t, h, t_new, modes, params, S)
-        else:
-            _dp_step(model, t, h, t_new, y, f, modes, params, K, ytmp, y_new, work)
-            S.dk[0] = DENSE_K
         n_rhs += retake_rhs
         f_stale = False
-        for i in range(y.size):
-            if not math.isfinite(y_new[i]):
-                return NONFINITE_STATE, -1, t_new, h, False, n_rhs, False
-        if high:
-            err = _error_norm8(y, y_new, S.K8, h, rtol, atol, ytmp, S.yint)
-            _ensure_dense(model, t, h, modes, params, S)
-        else:
-            err = _error_norm(y, y_new, K, h, rtol, atol, ytmp)
+        finite, err = _retake(model, t, h, t_new, high, modes, params, ctl, S)
+        if not finite:
+            return NONFINITE_STATE, -1, t_new, h, False, n_rhs, False
         fresh = not post_step(model, y_new, params)
         if not switch_dense:
             events(model, t_new, y_new, modes, params, g_new, work, fresh)

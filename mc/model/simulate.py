@@ -357,6 +357,15 @@ def run_case(
     derived["formed"] = bool(
         ok and sides_ok and stats[g.S_SLACK_AFTER] == 0 and math.degrees(stats[g.S_WRAP_MAX_AFTER]) < WRAP_MAX_DEG
     )
+    s = _summary_values(status, stats, derived, info, setup)
+    hist = _history_values(stats, t, ch, setup, y_out) if history else {}
+    full_d, units = _full_channels(t, y_out, ch, program) if full else ({}, {})
+    return SimResult(RunSummary(**s), hist, full_d, units)
+
+
+def _summary_values(status, stats, derived, info, setup) -> dict:
+    """The summary row by the output contract (mc.outputs SUMMARY): each column from its source."""
+    ok = status == OK
     s = {}
     for o in SUMMARY:
         kind, _, src = o.source.partition(":")
@@ -381,48 +390,56 @@ def run_case(
         else:  # pragma: no cover - the contract test lists the kinds
             raise AssertionError(o.source)
         s[o.name] = v
+    return s
+
+
+def _history_values(stats, t, ch, setup, y_out) -> dict:
+    """The histories by the output contract (mc.outputs HISTORY) on the output grid t."""
     hist = {}
-    if history:
-        ext = _interval_extremes(stats, t, ch, setup)
-        for o in HISTORY:
-            kind, _, src = o.source.partition(":")
-            if kind == "ext":
-                hist[o.name] = ext[o.name]
-            elif src == "t_out":
-                hist[o.name] = t
-            elif src == "omega":
-                hist[o.name] = ch["omega"]
-            elif src.startswith("L_"):
-                hist[o.name] = y_out[:, g.OFF_REEL + 2 * (int(src[2:]) - 1)]
-            else:  # pragma: no cover
-                raise AssertionError(o.source)
+    ext = _interval_extremes(stats, t, ch, setup)
+    for o in HISTORY:
+        kind, _, src = o.source.partition(":")
+        if kind == "ext":
+            hist[o.name] = ext[o.name]
+        elif src == "t_out":
+            hist[o.name] = t
+        elif src == "omega":
+            hist[o.name] = ch["omega"]
+        elif src.startswith("L_"):
+            hist[o.name] = y_out[:, g.OFF_REEL + 2 * (int(src[2:]) - 1)]
+        else:  # pragma: no cover
+            raise AssertionError(o.source)
+    return hist
+
+
+def _full_channels(t, y_out, ch, program) -> tuple[dict, dict]:
+    """Every state and derived channel with its unit (``mc rerun --out``): (values, units)."""
     full_d, units = {}, {}
 
     def put(name, values, unit):
         full_d[name] = values
         units[name] = unit
 
-    if full:
-        put("t_s", t, "s")
-        for k in range(3):
-            o, n = g.SAT_STRIDE * k, k + 1
-            for c, ax in enumerate("xyz"):
-                put(f"rho_{n}_{ax}_m", y_out[:, o + g.OFF_RHO + c], "m")
-                put(f"v_{n}_{ax}_mps", y_out[:, o + g.OFF_V + c], "m/s")
-                put(f"w_{n}_{ax}_radps", y_out[:, o + g.OFF_W + c], "1/s")
-            for i in range(9):
-                put(f"E_{n}_{i // 3}{i % 3}", y_out[:, o + g.OFF_E + i], "-")
-            put(f"L_{n}_m", y_out[:, g.OFF_REEL + 2 * k], "m")
-            put(f"Ldot_{n}_mps", y_out[:, g.OFF_REEL + 2 * k + 1], "m/s")
-            put(f"side_{n}_m", ch["side"][:, k], "m")
-            put(f"T_{n}_N", ch["T"][:, k], "N")
-            put(f"alpha_{n}_deg", ch["alpha"][:, k], "deg")
-            put(f"alpha_prev_{n}_deg", ch["alpha_prev"][:, k], "deg")
-            put(f"l_nom_{n}_m", np.interp(t, program.t_s, program.l_m[:, k]), "m")
-            put(f"ldot_nom_{n}_mps", np.interp(t, program.t_s, program.ldot_mps[:, k]), "m/s")
-        put("omega_radps", ch["omega"], "1/s (absolute)")
-        put("omega_rel_radps", ch["omega_rel"], "1/s (relative to the orbital frame)")
-    return SimResult(RunSummary(**s), hist, full_d, units)
+    put("t_s", t, "s")
+    for k in range(3):
+        o, n = g.SAT_STRIDE * k, k + 1
+        for c, ax in enumerate("xyz"):
+            put(f"rho_{n}_{ax}_m", y_out[:, o + g.OFF_RHO + c], "m")
+            put(f"v_{n}_{ax}_mps", y_out[:, o + g.OFF_V + c], "m/s")
+            put(f"w_{n}_{ax}_radps", y_out[:, o + g.OFF_W + c], "1/s")
+        for i in range(9):
+            put(f"E_{n}_{i // 3}{i % 3}", y_out[:, o + g.OFF_E + i], "-")
+        put(f"L_{n}_m", y_out[:, g.OFF_REEL + 2 * k], "m")
+        put(f"Ldot_{n}_mps", y_out[:, g.OFF_REEL + 2 * k + 1], "m/s")
+        put(f"side_{n}_m", ch["side"][:, k], "m")
+        put(f"T_{n}_N", ch["T"][:, k], "N")
+        put(f"alpha_{n}_deg", ch["alpha"][:, k], "deg")
+        put(f"alpha_prev_{n}_deg", ch["alpha_prev"][:, k], "deg")
+        put(f"l_nom_{n}_m", np.interp(t, program.t_s, program.l_m[:, k]), "m")
+        put(f"ldot_nom_{n}_mps", np.interp(t, program.t_s, program.ldot_mps[:, k]), "m/s")
+    put("omega_radps", ch["omega"], "1/s (absolute)")
+    put("omega_rel_radps", ch["omega_rel"], "1/s (relative to the orbital frame)")
+    return full_d, units
 
 
 def write_history(res: SimResult, case: Case, path) -> None:
