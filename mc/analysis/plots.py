@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -164,6 +165,18 @@ def _draw_limits(ax, limits, t_settle, t_end, show_label, t_lo=0.0):
                 )
 
 
+@dataclass(frozen=True)
+class _EnvelopeOptions:
+    """The per-call options of :func:`plot_envelopes` that every panel reads."""
+
+    failed_ids: list
+    worst_ids: list
+    max_traces: int
+    t_settle: float | None
+    t_min: float | None
+    zoom_s: float
+
+
 def plot_envelopes(
     envs: dict[str, Envelope],
     out_dir,
@@ -183,6 +196,7 @@ def plot_envelopes(
     on the tension panels, t_settle and, on the interval-extreme channels, the change of output step."""
     out_dir = Path(out_dir)
     failed_ids, worst_ids = [int(i) for i in failed_ids], [int(i) for i in worst_ids]
+    opt = _EnvelopeOptions(failed_ids, worst_ids, max_traces, t_settle, t_min, zoom_s)
     made = []
     for key, (title, chans, unit) in ENVELOPE_GROUPS.items():
         chans = [c for c in chans if c in envs]
@@ -197,150 +211,181 @@ def plot_envelopes(
             sharex="col",
             gridspec_kw=dict(width_ratios=(1, 1.35)),
         )
-        spin = key == "omega"
         extremes = any(c.endswith(("_max", "_min")) for c in chans)
         change = None
         for row, c in enumerate(chans):
-            e = envs[c]
-            t = e.t
-            t_end = float(np.nanmax(t)) if t.size else 1.0
-            ts = t_settle if (t_settle is not None and 0 < t_settle < t_end) else None
-            change = grid_change(t) if extremes else None
-            partner = envs.get(c.replace("_max", "_min")) if c.endswith("_max") else None
-            for col, ax in enumerate(axes[row]):
-                t_hi = min(zoom_s, t_end) if col == 0 else t_end
-                sel = t <= t_hi
-                for lv, lo, hi in ((0.99, 0.005, 0.995), (0.90, 0.05, 0.95), (0.50, 0.25, 0.75)):
-                    if lo in e.q and hi in e.q:
-                        ax.fill_between(
-                            t[sel],
-                            e.q[lo][sel],
-                            e.q[hi][sel],
-                            color=_BAND_COLORS[lv],
-                            lw=0,
-                            label=f"{lv:.0%} band" if col == 0 else None,
-                        )
-                lo_line = partner.min if partner is not None else e.min
-                ax.plot(t[sel], e.max[sel], color="#6baed6", lw=0.6, ls=":", label="min / max" if col == 0 else None)
-                ax.plot(t[sel], lo_line[sel], color="#6baed6", lw=0.6, ls=":")
-                ax.plot(t[sel], e.median[sel], color="#08306b", lw=1.2, label="median" if col == 0 else None, zorder=5)
-                if e.nominal is not None:
-                    ax.plot(
-                        t[sel],
-                        e.nominal[sel],
-                        color="k",
-                        lw=0.6,
-                        label="nominal program" if col == 0 else None,
-                        zorder=6,
-                    )
-                shown = [r for r in failed_ids if r in e.traces][:max_traces]
-                for rid in shown:
-                    ax.plot(
-                        t[sel],
-                        e.traces[rid][sel],
-                        color="#d62728",
-                        lw=0.8,
-                        label=(f"failed run {rid}" if col == 0 else None),
-                    )
-                for i, rid in enumerate(w for w in worst_ids if w not in failed_ids and w in e.traces):
-                    if i >= max_traces:
-                        break
-                    ax.plot(
-                        t[sel],
-                        e.traces[rid][sel],
-                        color=WORST_COLORS[i % 3],
-                        lw=0.8,
-                        label=(f"worst run {rid}" if col == 0 and row == 0 else None),
-                        zorder=6,
-                    )
-                if ts is not None and ts <= t_hi:
-                    ax.axvline(
-                        ts, color="#555", lw=1.0, ls="-.", zorder=6, label="t_settle" if col == 1 and row == 0 else None
-                    )
-                if change is not None and change[0] < t_hi:  # extremes over longer intervals from here on
-                    ax.axvspan(
-                        change[0],
-                        t_hi,
-                        color="#fdd0a2",
-                        alpha=0.35,
-                        lw=0,
-                        zorder=0,
-                        label=(
-                            f"output step {change[1]:g} -> {change[2]:g} s: extremes over {change[2]:g} s intervals"
-                            if col == 1 and row == 0
-                            else None
-                        ),
-                    )
-                    ax.annotate(
-                        f"step {change[1]:g} -> {change[2]:g} s",
-                        (change[0], 0.02),
-                        xycoords=("data", "axes fraction"),
-                        xytext=(3, 0),
-                        textcoords="offset points",
-                        fontsize=6.5,
-                        color="#a63603",
-                    )
-                _draw_limits(
-                    ax, [lm for lm in limits if col == 1 or lm[0] != "final_abs"], ts, t_hi, col == 1 and row == 0
-                )
-                if key == "tension" and t_min is not None and np.isfinite(t_min):
-                    ax.axhline(
-                        t_min,
-                        color="#31a354",
-                        lw=1.0,
-                        ls="--",
-                        zorder=7,
-                        label=f"T_min = {t_min:g} N (controller floor)" if col == 1 and row == 0 else None,
-                    )
-                ax.set_xlim(0.0, t_hi * 1.005)
-                if spin:
-                    vals = [e.min[sel], e.max[sel], e.q[0.005][sel], e.q[0.995][sel]]
-                    if e.nominal is not None:
-                        vals.append(e.nominal[sel])
-                    if col == 1:
-                        vals += [np.asarray(v, float) for k_, v, _ in limits if k_ == "final_abs"]
-                    allv = np.concatenate([np.ravel(v) for v in vals])
-                    allv = allv[np.isfinite(allv) & (allv > 0)]
-                    if allv.size:
-                        ax.set_yscale("log")
-                        ax.set_ylim(allv.min() / 1.08, allv.max() * 1.08)
-                ax.set_ylabel(f"{c} ({unit})", fontsize=8)
-                ax.tick_params(labelsize=7)
-                ax.grid(alpha=0.3)
-            axes[row, 0].set_title(f"deployment phase 0 .. {zoom_s:g} s" if row == 0 else "", fontsize=8)
-            axes[row, 1].set_title("", fontsize=8)
-        axes[0, 0].legend(fontsize=6.5, ncol=2, loc="best")
-        if any(
-            h.get_label() and not h.get_label().startswith("_") for h in axes[0, 1].get_lines() + axes[0, 1].patches
-        ):
-            axes[0, 1].legend(fontsize=6.5, loc="best")
-        _tau_axis(axes[0, 1], omega_orb, "whole run;  ")
-        axes[-1, 0].set_xlabel("t (s)", fontsize=8)
-        axes[-1, 1].set_xlabel("t (s)", fontsize=8)
-        n = int(np.nanmax(envs[chans[0]].count)) if envs[chans[0]].count.size else 0
-        fig.suptitle(f"{title}: envelopes over {n} completed runs", fontsize=10)
-        h = fig.get_figheight()
-        fig.subplots_adjust(left=0.08, right=0.975, top=1.0 - 0.75 / h, bottom=0.45 / h, hspace=0.22, wspace=0.16)
-        lim_txt = "; requirement limits red dashed where they apply, dotted where they do not" if limits else ""
-        step_txt = (
-            f" The output step changes from {change[1]:g} s to {change[2]:g} s at t = {change[0]:g} s "
-            f"(shaded from there on): these channels are extremes over each output interval, so they step up there "
-            f"by construction, not by physics."
-            if change is not None
-            else ""
-        )
+            change = _envelope_row(axes, row, envs, c, unit, key, limits, extremes, opt)
+        _envelope_finish(fig, axes, envs, chans, title, omega_orb)
         made.append(
             (
                 _save(fig, out_dir, f"envelope_{key}.png"),
-                f"{title}: median, 50/90/99 % bands and min/max over completed runs, the nominal program thin "
-                f"black; at most {max_traces} worst runs (smallest margin over all criteria) and failed runs"
-                + (", spin on a log axis in 1/s (no clipping), the final-spin band at t_end in red" if spin else "")
-                + (", T_min green dashed" if key == "tension" and t_min is not None else "")
-                + f"{lim_txt}; t_settle dash-dotted. Left: 0 .. {zoom_s:g} s; right: the whole run."
-                + step_txt,
+                _envelope_caption(title, key, limits, change, opt),
             )
         )
     return made
+
+
+def _envelope_row(axes, row, envs, c, unit, key, limits, extremes, opt) -> tuple[float, float, float] | None:
+    """Draw channel ``c``'s row of an envelope figure (both panels); return its change of output step."""
+    e = envs[c]
+    t = e.t
+    t_end = float(np.nanmax(t)) if t.size else 1.0
+    t_settle = opt.t_settle
+    ts = t_settle if (t_settle is not None and 0 < t_settle < t_end) else None
+    change = grid_change(t) if extremes else None
+    partner = envs.get(c.replace("_max", "_min")) if c.endswith("_max") else None
+    for col, ax in enumerate(axes[row]):
+        t_hi = min(opt.zoom_s, t_end) if col == 0 else t_end
+        sel = t <= t_hi
+        _envelope_curves(ax, e, partner, sel, row, col, opt)
+        _envelope_marks(ax, ts, t_hi, change, row, col)
+        _draw_limits(ax, [lm for lm in limits if col == 1 or lm[0] != "final_abs"], ts, t_hi, col == 1 and row == 0)
+        if key == "tension" and opt.t_min is not None and np.isfinite(opt.t_min):
+            ax.axhline(
+                opt.t_min,
+                color="#31a354",
+                lw=1.0,
+                ls="--",
+                zorder=7,
+                label=f"T_min = {opt.t_min:g} N (controller floor)" if col == 1 and row == 0 else None,
+            )
+        ax.set_xlim(0.0, t_hi * 1.005)
+        if key == "omega":
+            _spin_log_axis(ax, e, sel, col, limits)
+        ax.set_ylabel(f"{c} ({unit})", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    axes[row, 0].set_title(f"deployment phase 0 .. {opt.zoom_s:g} s" if row == 0 else "", fontsize=8)
+    axes[row, 1].set_title("", fontsize=8)
+    return change
+
+
+def _envelope_curves(ax, e: Envelope, partner, sel, row, col, opt) -> None:
+    """Draw one envelope panel's bands, min/max, median, nominal program and failed and worst runs."""
+    t = e.t
+    for lv, lo, hi in ((0.99, 0.005, 0.995), (0.90, 0.05, 0.95), (0.50, 0.25, 0.75)):
+        if lo in e.q and hi in e.q:
+            ax.fill_between(
+                t[sel],
+                e.q[lo][sel],
+                e.q[hi][sel],
+                color=_BAND_COLORS[lv],
+                lw=0,
+                label=f"{lv:.0%} band" if col == 0 else None,
+            )
+    lo_line = partner.min if partner is not None else e.min
+    ax.plot(t[sel], e.max[sel], color="#6baed6", lw=0.6, ls=":", label="min / max" if col == 0 else None)
+    ax.plot(t[sel], lo_line[sel], color="#6baed6", lw=0.6, ls=":")
+    ax.plot(t[sel], e.median[sel], color="#08306b", lw=1.2, label="median" if col == 0 else None, zorder=5)
+    if e.nominal is not None:
+        ax.plot(
+            t[sel],
+            e.nominal[sel],
+            color="k",
+            lw=0.6,
+            label="nominal program" if col == 0 else None,
+            zorder=6,
+        )
+    failed_ids, max_traces = opt.failed_ids, opt.max_traces
+    shown = [r for r in failed_ids if r in e.traces][:max_traces]
+    for rid in shown:
+        ax.plot(
+            t[sel],
+            e.traces[rid][sel],
+            color="#d62728",
+            lw=0.8,
+            label=(f"failed run {rid}" if col == 0 else None),
+        )
+    for i, rid in enumerate(w for w in opt.worst_ids if w not in failed_ids and w in e.traces):
+        if i >= max_traces:
+            break
+        ax.plot(
+            t[sel],
+            e.traces[rid][sel],
+            color=WORST_COLORS[i % 3],
+            lw=0.8,
+            label=(f"worst run {rid}" if col == 0 and row == 0 else None),
+            zorder=6,
+        )
+
+
+def _envelope_marks(ax, ts, t_hi, change, row, col) -> None:
+    """Mark t_settle and, from the change of output step on, the interval-extreme shading on one panel."""
+    if ts is not None and ts <= t_hi:
+        ax.axvline(ts, color="#555", lw=1.0, ls="-.", zorder=6, label="t_settle" if col == 1 and row == 0 else None)
+    if change is not None and change[0] < t_hi:  # extremes over longer intervals from here on
+        ax.axvspan(
+            change[0],
+            t_hi,
+            color="#fdd0a2",
+            alpha=0.35,
+            lw=0,
+            zorder=0,
+            label=(
+                f"output step {change[1]:g} -> {change[2]:g} s: extremes over {change[2]:g} s intervals"
+                if col == 1 and row == 0
+                else None
+            ),
+        )
+        ax.annotate(
+            f"step {change[1]:g} -> {change[2]:g} s",
+            (change[0], 0.02),
+            xycoords=("data", "axes fraction"),
+            xytext=(3, 0),
+            textcoords="offset points",
+            fontsize=6.5,
+            color="#a63603",
+        )
+
+
+def _spin_log_axis(ax, e: Envelope, sel, col, limits) -> None:
+    """Put a spin panel on a log axis spanning its positive values (and, right, the final-spin band)."""
+    vals = [e.min[sel], e.max[sel], e.q[0.005][sel], e.q[0.995][sel]]
+    if e.nominal is not None:
+        vals.append(e.nominal[sel])
+    if col == 1:
+        vals += [np.asarray(v, float) for k_, v, _ in limits if k_ == "final_abs"]
+    allv = np.concatenate([np.ravel(v) for v in vals])
+    allv = allv[np.isfinite(allv) & (allv > 0)]
+    if allv.size:
+        ax.set_yscale("log")
+        ax.set_ylim(allv.min() / 1.08, allv.max() * 1.08)
+
+
+def _envelope_finish(fig, axes, envs, chans, title, omega_orb) -> None:
+    """Legends, time axes, title and margins of one envelope figure."""
+    axes[0, 0].legend(fontsize=6.5, ncol=2, loc="best")
+    if any(h.get_label() and not h.get_label().startswith("_") for h in axes[0, 1].get_lines() + axes[0, 1].patches):
+        axes[0, 1].legend(fontsize=6.5, loc="best")
+    _tau_axis(axes[0, 1], omega_orb, "whole run;  ")
+    axes[-1, 0].set_xlabel("t (s)", fontsize=8)
+    axes[-1, 1].set_xlabel("t (s)", fontsize=8)
+    n = int(np.nanmax(envs[chans[0]].count)) if envs[chans[0]].count.size else 0
+    fig.suptitle(f"{title}: envelopes over {n} completed runs", fontsize=10)
+    h = fig.get_figheight()
+    fig.subplots_adjust(left=0.08, right=0.975, top=1.0 - 0.75 / h, bottom=0.45 / h, hspace=0.22, wspace=0.16)
+
+
+def _envelope_caption(title, key, limits, change, opt) -> str:
+    """The caption of one envelope figure."""
+    spin = key == "omega"
+    max_traces, t_min, zoom_s = opt.max_traces, opt.t_min, opt.zoom_s
+    lim_txt = "; requirement limits red dashed where they apply, dotted where they do not" if limits else ""
+    step_txt = (
+        f" The output step changes from {change[1]:g} s to {change[2]:g} s at t = {change[0]:g} s "
+        f"(shaded from there on): these channels are extremes over each output interval, so they step up there "
+        f"by construction, not by physics."
+        if change is not None
+        else ""
+    )
+    return (
+        f"{title}: median, 50/90/99 % bands and min/max over completed runs, the nominal program thin "
+        f"black; at most {max_traces} worst runs (smallest margin over all criteria) and failed runs"
+        + (", spin on a log axis in 1/s (no clipping), the final-spin band at t_end in red" if spin else "")
+        + (", T_min green dashed" if key == "tension" and t_min is not None else "")
+        + f"{lim_txt}; t_settle dash-dotted. Left: 0 .. {zoom_s:g} s; right: the whole run."
+        + step_txt
+    )
 
 
 def _ecdf(ax, x, color):
@@ -427,6 +472,43 @@ def plot_histograms(
     out_dir = Path(out_dir)
     made = []
     colors = ["#1f77b4", "#2ca02c", "#9467bd"]
+    groups = _hist_groups(summary, ok, reqs, extra, nominal, flat, t_min)
+    nf = int((~np.asarray(ok, bool)).sum())
+    for gname, panels in groups.items():
+        if not panels:
+            continue
+        nrow = int(np.ceil(len(panels) / ncol))
+        fig, axes = plt.subplots(nrow, ncol, figsize=(3.8 * ncol, 2.75 * nrow + 0.4), squeeze=False)
+        for ax, pn in zip(axes.ravel(), panels):
+            _hist_panel(ax, pn, colors)
+        for ax in axes.ravel()[len(panels) :]:
+            ax.axis("off")
+        what = "requirement values" if gname == "criteria" else "other outputs"
+        fig.suptitle(
+            f"{what}: histograms (bars) and ECDF (lines) over completed runs"
+            + (f" ({nf} failed runs not shown)" if nf else ""),
+            fontsize=9,
+        )
+        h = fig.get_figheight()  # fixed margins: tight_layout costs a third of these figures' time
+        fig.subplots_adjust(left=0.055, right=0.955, bottom=0.5 / h, top=1 - 0.62 / h, hspace=0.62, wspace=0.5)
+        made.append(
+            (
+                _save(fig, out_dir, f"hist_{gname}.png"),
+                f"{what}: "
+                + (
+                    "limits red dashed"
+                    if gname == "criteria"
+                    else "limits that do not apply to these outputs red dotted (a criterion's limit after "
+                    "t_settle drawn on the whole-run quantity; mechanism ratings)"
+                )
+                + "; the nominal run's value black dotted",
+            )
+        )
+    return made
+
+
+def _hist_groups(summary, ok, reqs, extra, nominal, flat, t_min) -> dict:
+    """The histogram panels (values, labels, limits, nominal values) of the criteria and of the other outputs."""
     xlim_extra = extra_limits(reqs)
     if t_min is not None and np.isfinite(t_min):  # the controller's tension floor, where tensions are shown
         xlim_extra.setdefault("tension_min_after_deploy_N", []).append((float(t_min), "T_min (controller floor)"))
@@ -475,65 +557,39 @@ def plot_histograms(
         groups["criteria" if c is not None else "outputs"].append(
             dict(name=name, c=c, fin=fin, labels=labels, thr=thr, title=title, nom=nom, col=cols[0])
         )
-    nf = int((~np.asarray(ok, bool)).sum())
-    for gname, panels in groups.items():
-        if not panels:
-            continue
-        nrow = int(np.ceil(len(panels) / ncol))
-        fig, axes = plt.subplots(nrow, ncol, figsize=(3.8 * ncol, 2.75 * nrow + 0.4), squeeze=False)
-        for ax, pn in zip(axes.ravel(), panels):
-            fin, thr, nom = pn["fin"], pn["thr"], pn["nom"]
-            data = np.concatenate([f for f in fin if f.size])
-            lo, hi = float(np.min(data)), float(np.max(data))
-            integer = all(np.allclose(f, np.round(f)) for f in fin if f.size) and hi - lo < 60
-            bins = np.arange(np.floor(lo) - 0.5, np.ceil(hi) + 1.5) if integer else np.linspace(lo, hi, 41)
-            ax2 = ax.twinx()
-            for k, (f, lab) in enumerate(zip(fin, pn["labels"])):
-                if f.size:
-                    ax.hist(f, bins=bins, alpha=0.5 if len(fin) > 1 else 0.8, color=colors[k % 3], label=lab)
-                    _ecdf(ax2, f, colors[k % 3])
-            for i, (x, lab) in enumerate(thr):
-                ls = "--" if lab == "requirement" else ":"
-                color = "#31a354" if lab.startswith("T_min") else "#d62728"
-                ax.axvline(x, color=color, lw=1.4, ls=ls, label=lab if lab not in [t[1] for t in thr[:i]] else None)
-            for i, x in enumerate(nom):
-                ax.axvline(x, color="k", lw=1.0, ls=":", label="nominal run" if i == 0 else None)
-            span = [lo, hi] + [x for x, _ in thr] + nom
-            pad = 0.04 * (max(span) - min(span) or 1.0)
-            ax.set_xlim(min(span) - pad, max(span) + pad)
-            ax.set_xlabel(_x_label(pn["c"], pn["col"]), fontsize=7.5)
-            ax2.set_ylim(0, 1.02)
-            ax2.set_ylabel("ECDF (-)", fontsize=7)
-            ax.set_ylabel("runs (count)", fontsize=7)
-            ax.set_title(pn["title"] if len(pn["title"]) < 58 else pn["title"][:55] + "...", fontsize=7.5)
-            ax.legend(fontsize=6, loc="best", framealpha=0.7)
-            ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
-            ax.tick_params(labelsize=6.5)
-            ax2.tick_params(labelsize=6.5)
-        for ax in axes.ravel()[len(panels) :]:
-            ax.axis("off")
-        what = "requirement values" if gname == "criteria" else "other outputs"
-        fig.suptitle(
-            f"{what}: histograms (bars) and ECDF (lines) over completed runs"
-            + (f" ({nf} failed runs not shown)" if nf else ""),
-            fontsize=9,
-        )
-        h = fig.get_figheight()  # fixed margins: tight_layout costs a third of these figures' time
-        fig.subplots_adjust(left=0.055, right=0.955, bottom=0.5 / h, top=1 - 0.62 / h, hspace=0.62, wspace=0.5)
-        made.append(
-            (
-                _save(fig, out_dir, f"hist_{gname}.png"),
-                f"{what}: "
-                + (
-                    "limits red dashed"
-                    if gname == "criteria"
-                    else "limits that do not apply to these outputs red dotted (a criterion's limit after "
-                    "t_settle drawn on the whole-run quantity; mechanism ratings)"
-                )
-                + "; the nominal run's value black dotted",
-            )
-        )
-    return made
+    return groups
+
+
+def _hist_panel(ax, pn: dict, colors: list) -> None:
+    """Draw one histogram + ECDF panel with its limits and nominal values."""
+    fin, thr, nom = pn["fin"], pn["thr"], pn["nom"]
+    data = np.concatenate([f for f in fin if f.size])
+    lo, hi = float(np.min(data)), float(np.max(data))
+    integer = all(np.allclose(f, np.round(f)) for f in fin if f.size) and hi - lo < 60
+    bins = np.arange(np.floor(lo) - 0.5, np.ceil(hi) + 1.5) if integer else np.linspace(lo, hi, 41)
+    ax2 = ax.twinx()
+    for k, (f, lab) in enumerate(zip(fin, pn["labels"])):
+        if f.size:
+            ax.hist(f, bins=bins, alpha=0.5 if len(fin) > 1 else 0.8, color=colors[k % 3], label=lab)
+            _ecdf(ax2, f, colors[k % 3])
+    for i, (x, lab) in enumerate(thr):
+        ls = "--" if lab == "requirement" else ":"
+        color = "#31a354" if lab.startswith("T_min") else "#d62728"
+        ax.axvline(x, color=color, lw=1.4, ls=ls, label=lab if lab not in [t[1] for t in thr[:i]] else None)
+    for i, x in enumerate(nom):
+        ax.axvline(x, color="k", lw=1.0, ls=":", label="nominal run" if i == 0 else None)
+    span = [lo, hi] + [x for x, _ in thr] + nom
+    pad = 0.04 * (max(span) - min(span) or 1.0)
+    ax.set_xlim(min(span) - pad, max(span) + pad)
+    ax.set_xlabel(_x_label(pn["c"], pn["col"]), fontsize=7.5)
+    ax2.set_ylim(0, 1.02)
+    ax2.set_ylabel("ECDF (-)", fontsize=7)
+    ax.set_ylabel("runs (count)", fontsize=7)
+    ax.set_title(pn["title"] if len(pn["title"]) < 58 else pn["title"][:55] + "...", fontsize=7.5)
+    ax.legend(fontsize=6, loc="best", framealpha=0.7)
+    ax.xaxis.set_major_locator(MaxNLocator(nbins=5))
+    ax.tick_params(labelsize=6.5)
+    ax2.tick_params(labelsize=6.5)
 
 
 def plot_scatter(

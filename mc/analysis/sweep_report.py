@@ -141,116 +141,16 @@ def _scalar(v) -> float:
 def analyse_sweep(sweep_dir) -> SweepAnalysis:
     """Per-point statistics and neighbour differences of a sweep directory (complete or not)."""
     path = Path(sweep_dir)
-    mp = path / SWEEP_MANIFEST
-    if not mp.is_file():
-        raise SweepReportError(f"{path}: not a sweep (no {SWEEP_MANIFEST})")
-    try:
-        man = json.loads(mp.read_text())
-    except (OSError, ValueError) as exc:
-        raise SweepReportError(f"{mp}: unreadable sweep manifest: {exc}") from None
+    man = _read_manifest(path)
     params = list(man["design"]["params"])
     units = dict(man["design"]["units"])
     conf = float(man["requirements"]["confidence"])
     mfr = float(man["requirements"]["max_failure_rate"])
     rows, per_run, crit_names = [], {}, []
     for pt in man["points"]:
-        pdir = path / pt["dir"]
-        row = {
-            "index": pt["index"],
-            "label": pt["label"],
-            **{p: _scalar(pt["values"][p]) for p in params},
-            **{f"{p}__text": _fmt_value(pt["values"][p]) for p in params},
-            "status": pt.get("status"),
-        }
-        nom = pt.get("nominal") or {}
-        row["nominal_omega_final"] = float(nom.get("omega_final", math.nan))
-        try:
-            camp = load_campaign(pdir)
-        except InputError:
-            row["n"] = 0
-            rows.append(row)
-            continue
-        df = camp.summary
-        ok = camp.ok
-        n = len(df)
-        row["n"] = n
-        row["n_incomplete_status"] = int((~ok).sum())
-        reqs = _requirements_for(man, nom)
-        run = pd.DataFrame({"run_id": df["run_id"].to_numpy()})
-        any_fail = np.zeros(n, bool)
-        if reqs is not None:
-            for c in reqs.criteria:
-                fail = ~c.passes(df)
-                any_fail |= fail
-                run[f"fail_{c.name}"] = fail.astype(float)
-                if c.name not in crit_names:
-                    crit_names.append(c.name)
-                k = int(fail.sum())
-                lo, hi = _two_sided(k, n, conf)
-                row.update(
-                    {
-                        f"k_{c.name}": k,
-                        f"rate_{c.name}": k / n if n else math.nan,
-                        f"lo_{c.name}": lo,
-                        f"hi_{c.name}": hi,
-                    }
-                )
-        run["fail_overall"] = any_fail.astype(float)
-        k = int(any_fail.sum())
-        lo, hi = _two_sided(k, n, conf)
-        up1, lo1 = cp_upper(k, n, conf), cp_lower(k, n, conf)
-        row.update(
-            {
-                "k_overall": k,
-                "rate_overall": k / n if n else math.nan,
-                "lo_overall": lo,
-                "hi_overall": hi,
-                "upper_1sided": up1,
-                "lower_1sided": lo1,
-                "verdict": ("PASS" if up1 < mfr else "FAIL" if lo1 > mfr else "INCONCLUSIVE")
-                if reqs is not None
-                else "-",
-                "verdict_rule": "fixed-N Clopper-Pearson",
-            }
-        )
-        seq = pt.get("sequential") or {}
-        if seq.get("verdict"):  # a sequential point: its anytime-valid verdict (a fixed-N bound after
-            row.update(
-                verdict=seq["verdict"],
-                verdict_rule="sequential",  # looks would over-claim)
-                n_sequential=int(seq["n"]),
-                k_sequential=int(seq["k"]),
-            )
-        row["level"] = int(pt.get("level", 0))
-        restarts = _extra(df, STICKSLIP_COLUMN)
-        ss = np.where(np.isfinite(restarts), restarts > 0, np.nan)
-        run["stickslip"] = ss
-        kss, nss = int(np.nansum(ss)), int(np.isfinite(ss).sum())
-        lo, hi = _two_sided(kss, nss, conf)
-        row.update(
-            {
-                "k_stickslip": kss,
-                "n_stickslip": nss,
-                "rate_stickslip": kss / nss if nss else math.nan,
-                "lo_stickslip": lo,
-                "hi_stickslip": hi,
-            }
-        )
-        om = np.where(ok, pd.to_numeric(df["omega_final"], errors="coerce").to_numpy(dtype=float), np.nan)
-        run["omega_final"] = om
-        run["spin_rel_pct"] = 100.0 * (om / row["nominal_omega_final"] - 1.0)
-        run["tension_max_N"] = np.where(ok, pd.to_numeric(df["tension_max_N"], errors="coerce").to_numpy(float), np.nan)
-        # "after deployment" is undefined when the point's program never settles (t_settle NaN): no value, not 0
-        settled = np.isfinite(_extra(df, "t_settle_s")) if "t_settle_s" in df else np.ones(n, bool)
-        run["alpha_max_deg"] = np.where(
-            ok & settled, pd.to_numeric(df["alpha_max_deg"], errors="coerce").to_numpy(float), np.nan
-        )
-        for col in ("omega_final", "spin_rel_pct", "tension_max_N", "alpha_max_deg"):
-            x = run[col].to_numpy()
-            x = x[np.isfinite(x)]
-            for q in PERCENTILES:
-                row[f"{col}_p{q}"] = float(np.percentile(x, q)) if x.size else math.nan
-        per_run[pt["index"]] = run
+        row, run = _analyse_point(path, man, pt, params, crit_names)
+        if run is not None:
+            per_run[pt["index"]] = run
         rows.append(row)
     points = pd.DataFrame(rows)
     paired = _paired(points, per_run, params, conf)
@@ -266,6 +166,135 @@ def analyse_sweep(sweep_dir) -> SweepAnalysis:
         max_failure_rate=mfr,
         per_run=per_run,
     )
+
+
+def _read_manifest(path: Path) -> dict:
+    """The sweep manifest of ``path``, or a one-line error when there is none or it is unreadable."""
+    mp = path / SWEEP_MANIFEST
+    if not mp.is_file():
+        raise SweepReportError(f"{path}: not a sweep (no {SWEEP_MANIFEST})")
+    try:
+        return json.loads(mp.read_text())
+    except (OSError, ValueError) as exc:
+        raise SweepReportError(f"{mp}: unreadable sweep manifest: {exc}") from None
+
+
+def _analyse_point(path: Path, man: dict, pt: dict, params: list[str], crit_names: list) -> tuple[dict, object]:
+    """One design point's table row and per-run frame (None when its campaign cannot be read yet)."""
+    conf = float(man["requirements"]["confidence"])
+    mfr = float(man["requirements"]["max_failure_rate"])
+    pdir = path / pt["dir"]
+    row = {
+        "index": pt["index"],
+        "label": pt["label"],
+        **{p: _scalar(pt["values"][p]) for p in params},
+        **{f"{p}__text": _fmt_value(pt["values"][p]) for p in params},
+        "status": pt.get("status"),
+    }
+    nom = pt.get("nominal") or {}
+    row["nominal_omega_final"] = float(nom.get("omega_final", math.nan))
+    try:
+        camp = load_campaign(pdir)
+    except InputError:
+        row["n"] = 0
+        return row, None
+    df = camp.summary
+    ok = camp.ok
+    n = len(df)
+    row["n"] = n
+    row["n_incomplete_status"] = int((~ok).sum())
+    reqs = _requirements_for(man, nom)
+    run = pd.DataFrame({"run_id": df["run_id"].to_numpy()})
+    any_fail = np.zeros(n, bool)
+    if reqs is not None:
+        any_fail = _criteria_failures(reqs, df, run, row, any_fail, conf, crit_names)
+    run["fail_overall"] = any_fail.astype(float)
+    k = int(any_fail.sum())
+    lo, hi = _two_sided(k, n, conf)
+    up1, lo1 = cp_upper(k, n, conf), cp_lower(k, n, conf)
+    row.update(
+        {
+            "k_overall": k,
+            "rate_overall": k / n if n else math.nan,
+            "lo_overall": lo,
+            "hi_overall": hi,
+            "upper_1sided": up1,
+            "lower_1sided": lo1,
+            "verdict": ("PASS" if up1 < mfr else "FAIL" if lo1 > mfr else "INCONCLUSIVE") if reqs is not None else "-",
+            "verdict_rule": "fixed-N Clopper-Pearson",
+        }
+    )
+    seq = pt.get("sequential") or {}
+    if seq.get("verdict"):  # a sequential point: its anytime-valid verdict (a fixed-N bound after
+        row.update(
+            verdict=seq["verdict"],
+            verdict_rule="sequential",  # looks would over-claim)
+            n_sequential=int(seq["n"]),
+            k_sequential=int(seq["k"]),
+        )
+    row["level"] = int(pt.get("level", 0))
+    _stickslip_stats(df, run, row, conf)
+    _output_stats(df, ok, run, row)
+    return row, run
+
+
+def _criteria_failures(reqs, df, run, row, any_fail, conf, crit_names) -> np.ndarray:
+    """Per-criterion failure indicators into ``run`` and counts and bounds into ``row``; the overall indicator."""
+    n = len(df)
+    for c in reqs.criteria:
+        fail = ~c.passes(df)
+        any_fail |= fail
+        run[f"fail_{c.name}"] = fail.astype(float)
+        if c.name not in crit_names:
+            crit_names.append(c.name)
+        k = int(fail.sum())
+        lo, hi = _two_sided(k, n, conf)
+        row.update(
+            {
+                f"k_{c.name}": k,
+                f"rate_{c.name}": k / n if n else math.nan,
+                f"lo_{c.name}": lo,
+                f"hi_{c.name}": hi,
+            }
+        )
+    return any_fail
+
+
+def _stickslip_stats(df, run, row, conf) -> None:
+    """The stick-slip indicator into ``run`` and its count, rate and two-sided bounds into ``row``."""
+    restarts = _extra(df, STICKSLIP_COLUMN)
+    ss = np.where(np.isfinite(restarts), restarts > 0, np.nan)
+    run["stickslip"] = ss
+    kss, nss = int(np.nansum(ss)), int(np.isfinite(ss).sum())
+    lo, hi = _two_sided(kss, nss, conf)
+    row.update(
+        {
+            "k_stickslip": kss,
+            "n_stickslip": nss,
+            "rate_stickslip": kss / nss if nss else math.nan,
+            "lo_stickslip": lo,
+            "hi_stickslip": hi,
+        }
+    )
+
+
+def _output_stats(df, ok, run, row) -> None:
+    """Final spin, peak tension and max alpha per run into ``run`` and their percentiles into ``row``."""
+    n = len(df)
+    om = np.where(ok, pd.to_numeric(df["omega_final"], errors="coerce").to_numpy(dtype=float), np.nan)
+    run["omega_final"] = om
+    run["spin_rel_pct"] = 100.0 * (om / row["nominal_omega_final"] - 1.0)
+    run["tension_max_N"] = np.where(ok, pd.to_numeric(df["tension_max_N"], errors="coerce").to_numpy(float), np.nan)
+    # "after deployment" is undefined when the point's program never settles (t_settle NaN): no value, not 0
+    settled = np.isfinite(_extra(df, "t_settle_s")) if "t_settle_s" in df else np.ones(n, bool)
+    run["alpha_max_deg"] = np.where(
+        ok & settled, pd.to_numeric(df["alpha_max_deg"], errors="coerce").to_numpy(float), np.nan
+    )
+    for col in ("omega_final", "spin_rel_pct", "tension_max_N", "alpha_max_deg"):
+        x = run[col].to_numpy()
+        x = x[np.isfinite(x)]
+        for q in PERCENTILES:
+            row[f"{col}_p{q}"] = float(np.percentile(x, q)) if x.size else math.nan
 
 
 def _neighbours(points: pd.DataFrame, params: list[str], p: str) -> list[tuple[int, int]]:
@@ -349,6 +378,7 @@ def _groups(points: pd.DataFrame, params: list[str], p: str):
 
 
 def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
+    """Write the sweep report's figures into ``out``; return (file name, caption) per figure."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -358,160 +388,171 @@ def _plots(an: SweepAnalysis, out: Path) -> list[tuple[str, str]]:
     pts = an.points[an.points["n"] > 0]
     if pts.empty:
         return figs
-    cl = f"{an.confidence:.0%}"
     line_style = "-o" if an.manifest["design"]["kind"] == "grid" else "o"
-
-    def xaxis(ax, p, labels):
-        ax.set_xlabel(f"{p} ({an.units.get(p, '-')})")
-        if labels is not None:
-            ax.set_xticks(range(len(labels)), labels)
-
     varied = [p for p in an.params if pts[f"{p}__text"].nunique() > 1]
     if len(varied) >= 2:
         figs.append(_design_map(an, pts, varied, out, plt))
     for p in an.params:
-        # failure rates
-        fig, ax = plt.subplots(figsize=(9.5, 4.5))
-        for gname, g in _groups(pts, an.params, p):
-            g = g.sort_values(p)
-            x, labels = _x_positions(g, p)
-            names = ["overall"] + [c for c in an.criteria if (g.get(f"k_{c}", pd.Series([0])) > 0).any()]
-            span = (np.nanmax(x) - np.nanmin(x)) if len(x) > 1 else 1.0
-            for j, c in enumerate(names):
-                if f"rate_{c}" not in g:
-                    continue
-                y = g[f"rate_{c}"].to_numpy()
-                err = np.vstack([y - g[f"lo_{c}"].to_numpy(), g[f"hi_{c}"].to_numpy() - y])
-                dx = 0.006 * span * (j - (len(names) - 1) / 2)  # side by side: equal curves stay visible
-                ax.errorbar(
-                    x + dx,
-                    y,
-                    yerr=err,
-                    fmt=line_style,
-                    capsize=3,
-                    lw=2.2 if c == "overall" else 1,
-                    label=f"{c}{' ' + gname if gname else ''}",
-                )
-            xaxis(ax, p, labels)
-        ax.axhline(an.max_failure_rate, color="k", ls="--", lw=1, label=f"allowed {an.max_failure_rate:g}")
-        ax.set_ylabel("failure rate (-)")
-        ax.set_ylim(-0.02, 1.02)
-        ax.set_title(f"failure rate vs {p}: k/n with two-sided {cl} Clopper-Pearson bounds", fontsize=10)
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-        figs.append(
-            (
-                _save(fig, out, f"failure_{p}.png"),
-                f"Failure rate per criterion and overall against {p}; the dashed line is the allowed "
-                f"rate; a point passes when its one-sided {cl} upper bound is below it.",
-            )
-        )
-        # stick-slip
-        fig, ax = plt.subplots(figsize=(7.5, 4.0))
-        for gname, g in _groups(pts, an.params, p):
-            g = g.sort_values(p)
-            x, labels = _x_positions(g, p)
-            y = g["rate_stickslip"].to_numpy()
-            ax.errorbar(
-                x,
-                y,
-                yerr=np.vstack([y - g["lo_stickslip"], g["hi_stickslip"] - y]),
-                fmt=line_style,
-                capsize=3,
-                label=gname or None,
-            )
-            xaxis(ax, p, labels)
-        ax.set_ylabel("fraction of runs in stick-slip (-)")
-        ax.set_ylim(-0.02, 1.02)
-        ax.set_title(f"reel stick-slip vs {p} ({cl} bounds)")
-        figs.append(
-            (
-                _save(fig, out, f"stickslip_{p}.png"),
-                f"Fraction of runs in reel stick-slip ({STICKSLIP_RULE}) against {p}.",
-            )
-        )
-        # percentiles
-        fig, axes = plt.subplots(2, 2, figsize=(10, 7))
-        spec = [
-            ("omega_final", "final spin, absolute (1/s)"),
-            ("spin_rel_pct", "final spin vs own nominal (%)"),
-            ("tension_max_N", "peak tension (N)"),
-            ("alpha_max_deg", "max alpha after deployment (deg)"),
-        ]
-        for ax, (col, ylab) in zip(axes.ravel(), spec):
-            for gname, g in _groups(pts, an.params, p):
-                g = g.sort_values(p)
-                x, labels = _x_positions(g, p)
-                ax.fill_between(
-                    x, g[f"{col}_p5"], g[f"{col}_p95"], alpha=0.25, step=None, label=f"5-95 % {gname}".strip()
-                )
-                ax.plot(x, g[f"{col}_p50"], line_style, label=f"median {gname}".strip())
-                if col == "omega_final":
-                    ax.plot(x, g["nominal_omega_final"], "k^", ms=5, label="nominal program")
-                xaxis(ax, p, labels)
-            ax.set_ylabel(ylab)
-            ax.legend(fontsize=7)
-        fig.suptitle(f"percentiles over the dispersed runs vs {p}")
-        figs.append(
-            (
-                _save(fig, out, f"percentiles_{p}.png"),
-                f"5th, 50th and 95th percentiles of the completed runs against {p}: final spin "
-                f"(absolute, triangles: each point's nominal program), final spin relative to the "
-                f"point's own nominal program, peak tension, max alpha after deployment (no value at a point whose "
-                f"program never settles: t_settle undefined).",
-            )
-        )
-        # paired differences
+        figs.append(_failure_figure(an, pts, p, line_style, out, plt))
+        figs.append(_stickslip_figure(an, pts, p, line_style, out, plt))
+        figs.append(_percentiles_figure(an, pts, p, line_style, out, plt))
         pr = an.paired[an.paired["param"] == p] if not an.paired.empty else an.paired
         if not pr.empty:
-            outs = ["fail_overall", "stickslip", "spin_rel_pct", "tension_max_N"]
-            fig, axes = plt.subplots(1, len(outs), figsize=(13, 4))
-            for ax, o in zip(axes, outs):
-                q = pr[pr["output"] == o]
-                if q.empty:
-                    ax.set_visible(False)
-                    continue
-                xs = np.arange(len(q))
-                y = q["mean_diff"].to_numpy()
-                ax.errorbar(
-                    xs - 0.1,
-                    y,
-                    yerr=np.vstack([y - q["ci_low"], q["ci_high"] - y]),
-                    fmt="o",
-                    capsize=3,
-                    label="paired (CRN)",
-                )
-                ax.errorbar(
-                    xs + 0.1,
-                    y,
-                    yerr=q["half_width_independent"].to_numpy(),
-                    fmt="none",
-                    capsize=3,
-                    ecolor="tab:red",
-                    alpha=0.7,
-                    label="if independent",
-                )
-                ax.axhline(0, color="k", lw=0.8)
-                ax.set_xticks(
-                    xs,
-                    [f"{a.split('=')[-1]}\u2192{b.split('=')[-1]}" for a, b in zip(q["label_a"], q["label_b"])],
-                    rotation=45,
-                    fontsize=7,
-                )
-                unit = PAIRED_OUTPUTS[o][1]
-                ax.set_ylabel(f"difference b - a ({unit})")
-                ax.set_xlabel(f"neighbouring {p} values ({an.units.get(p, '-')})")
-                ax.set_title(PAIRED_OUTPUTS[o][0], fontsize=9)
-                ax.legend(fontsize=7)
-            fig.suptitle(f"paired differences between neighbouring {p} values, {cl} t intervals")
-            figs.append(
-                (
-                    _save(fig, out, f"paired_{p}.png"),
-                    f"Mean paired difference (next point minus this one) over the same run ids, with "
-                    f"its {cl} t interval (blue) and the interval the same n would give with "
-                    f"independent draws (red).",
-                )
-            )
+            figs.append(_paired_figure(an, pr, p, out, plt))
     return figs
+
+
+def _xaxis(an: SweepAnalysis, ax, p: str, labels) -> None:
+    """Label the x axis with design parameter p and its unit; category tick labels where given."""
+    ax.set_xlabel(f"{p} ({an.units.get(p, '-')})")
+    if labels is not None:
+        ax.set_xticks(range(len(labels)), labels)
+
+
+def _failure_figure(an: SweepAnalysis, pts: pd.DataFrame, p: str, line_style: str, out: Path, plt) -> tuple[str, str]:
+    """The failure rates per criterion and overall against p, with their two-sided bounds."""
+    cl = f"{an.confidence:.0%}"
+    fig, ax = plt.subplots(figsize=(9.5, 4.5))
+    for gname, g in _groups(pts, an.params, p):
+        g = g.sort_values(p)
+        x, labels = _x_positions(g, p)
+        names = ["overall"] + [c for c in an.criteria if (g.get(f"k_{c}", pd.Series([0])) > 0).any()]
+        span = (np.nanmax(x) - np.nanmin(x)) if len(x) > 1 else 1.0
+        for j, c in enumerate(names):
+            if f"rate_{c}" not in g:
+                continue
+            y = g[f"rate_{c}"].to_numpy()
+            err = np.vstack([y - g[f"lo_{c}"].to_numpy(), g[f"hi_{c}"].to_numpy() - y])
+            dx = 0.006 * span * (j - (len(names) - 1) / 2)  # side by side: equal curves stay visible
+            ax.errorbar(
+                x + dx,
+                y,
+                yerr=err,
+                fmt=line_style,
+                capsize=3,
+                lw=2.2 if c == "overall" else 1,
+                label=f"{c}{' ' + gname if gname else ''}",
+            )
+        _xaxis(an, ax, p, labels)
+    ax.axhline(an.max_failure_rate, color="k", ls="--", lw=1, label=f"allowed {an.max_failure_rate:g}")
+    ax.set_ylabel("failure rate (-)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"failure rate vs {p}: k/n with two-sided {cl} Clopper-Pearson bounds", fontsize=10)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return (
+        _save(fig, out, f"failure_{p}.png"),
+        f"Failure rate per criterion and overall against {p}; the dashed line is the allowed "
+        f"rate; a point passes when its one-sided {cl} upper bound is below it.",
+    )
+
+
+def _stickslip_figure(an: SweepAnalysis, pts: pd.DataFrame, p: str, line_style: str, out: Path, plt) -> tuple[str, str]:
+    """The fraction of runs in reel stick-slip against p, with its bounds."""
+    cl = f"{an.confidence:.0%}"
+    fig, ax = plt.subplots(figsize=(7.5, 4.0))
+    for gname, g in _groups(pts, an.params, p):
+        g = g.sort_values(p)
+        x, labels = _x_positions(g, p)
+        y = g["rate_stickslip"].to_numpy()
+        ax.errorbar(
+            x,
+            y,
+            yerr=np.vstack([y - g["lo_stickslip"], g["hi_stickslip"] - y]),
+            fmt=line_style,
+            capsize=3,
+            label=gname or None,
+        )
+        _xaxis(an, ax, p, labels)
+    ax.set_ylabel("fraction of runs in stick-slip (-)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(f"reel stick-slip vs {p} ({cl} bounds)")
+    return (
+        _save(fig, out, f"stickslip_{p}.png"),
+        f"Fraction of runs in reel stick-slip ({STICKSLIP_RULE}) against {p}.",
+    )
+
+
+def _percentiles_figure(
+    an: SweepAnalysis, pts: pd.DataFrame, p: str, line_style: str, out: Path, plt
+) -> tuple[str, str]:
+    """Percentiles of final spin, peak tension and max alpha over the completed runs against p."""
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7))
+    spec = [
+        ("omega_final", "final spin, absolute (1/s)"),
+        ("spin_rel_pct", "final spin vs own nominal (%)"),
+        ("tension_max_N", "peak tension (N)"),
+        ("alpha_max_deg", "max alpha after deployment (deg)"),
+    ]
+    for ax, (col, ylab) in zip(axes.ravel(), spec):
+        for gname, g in _groups(pts, an.params, p):
+            g = g.sort_values(p)
+            x, labels = _x_positions(g, p)
+            ax.fill_between(x, g[f"{col}_p5"], g[f"{col}_p95"], alpha=0.25, step=None, label=f"5-95 % {gname}".strip())
+            ax.plot(x, g[f"{col}_p50"], line_style, label=f"median {gname}".strip())
+            if col == "omega_final":
+                ax.plot(x, g["nominal_omega_final"], "k^", ms=5, label="nominal program")
+            _xaxis(an, ax, p, labels)
+        ax.set_ylabel(ylab)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"percentiles over the dispersed runs vs {p}")
+    return (
+        _save(fig, out, f"percentiles_{p}.png"),
+        f"5th, 50th and 95th percentiles of the completed runs against {p}: final spin "
+        f"(absolute, triangles: each point's nominal program), final spin relative to the "
+        f"point's own nominal program, peak tension, max alpha after deployment (no value at a point whose "
+        f"program never settles: t_settle undefined).",
+    )
+
+
+def _paired_figure(an: SweepAnalysis, pr: pd.DataFrame, p: str, out: Path, plt) -> tuple[str, str]:
+    """The paired differences between neighbouring values of p, against what independent draws would give."""
+    cl = f"{an.confidence:.0%}"
+    outs = ["fail_overall", "stickslip", "spin_rel_pct", "tension_max_N"]
+    fig, axes = plt.subplots(1, len(outs), figsize=(13, 4))
+    for ax, o in zip(axes, outs):
+        q = pr[pr["output"] == o]
+        if q.empty:
+            ax.set_visible(False)
+            continue
+        xs = np.arange(len(q))
+        y = q["mean_diff"].to_numpy()
+        ax.errorbar(
+            xs - 0.1,
+            y,
+            yerr=np.vstack([y - q["ci_low"], q["ci_high"] - y]),
+            fmt="o",
+            capsize=3,
+            label="paired (CRN)",
+        )
+        ax.errorbar(
+            xs + 0.1,
+            y,
+            yerr=q["half_width_independent"].to_numpy(),
+            fmt="none",
+            capsize=3,
+            ecolor="tab:red",
+            alpha=0.7,
+            label="if independent",
+        )
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xticks(
+            xs,
+            [f"{a.split('=')[-1]}\u2192{b.split('=')[-1]}" for a, b in zip(q["label_a"], q["label_b"])],
+            rotation=45,
+            fontsize=7,
+        )
+        unit = PAIRED_OUTPUTS[o][1]
+        ax.set_ylabel(f"difference b - a ({unit})")
+        ax.set_xlabel(f"neighbouring {p} values ({an.units.get(p, '-')})")
+        ax.set_title(PAIRED_OUTPUTS[o][0], fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"paired differences between neighbouring {p} values, {cl} t intervals")
+    return (
+        _save(fig, out, f"paired_{p}.png"),
+        f"Mean paired difference (next point minus this one) over the same run ids, with "
+        f"its {cl} t interval (blue) and the interval the same n would give with "
+        f"independent draws (red).",
+    )
 
 
 VERDICT_COLOURS = {"PASS": "tab:green", "FAIL": "tab:red", "INCONCLUSIVE": "tab:orange", "-": "tab:gray"}
@@ -641,10 +682,26 @@ def check_report_dir(out_dir) -> None:
 
 
 def _write_report(an: SweepAnalysis, out: Path) -> None:
-    import html as _h
-
+    """Write the figures, ``index.html`` and ``sweep_summary.json`` of the sweep report into ``out``."""
     figs = _plots(an, out)
-    man = an.manifest
+    table, crit = _point_tables(an)
+    doc = _report_html(an, figs, table, crit, _region_html(an), _paired_html(an))
+    write_text_atomic(doc, out / "index.html")
+    summ = {
+        "sweep": str(an.path),
+        "confidence": an.confidence,
+        "max_failure_rate": an.max_failure_rate,
+        "points": json.loads(
+            an.points.drop(columns=[c for c in an.points if c.endswith("__text")]).to_json(orient="records")
+        ),
+        "paired": json.loads(an.paired.to_json(orient="records")) if not an.paired.empty else [],
+        "recommended": an.recommended["label"].tolist() if "verdict" in an.points else [],
+    }
+    write_text_atomic(json.dumps(summ, indent=1), out / "sweep_summary.json")
+
+
+def _point_tables(an: SweepAnalysis) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The per-point table and the failures-per-criterion table of the report."""
     cl = f"{an.confidence:.0%}"
     pts = an.points
     cols = [
@@ -685,6 +742,15 @@ def _write_report(an: SweepAnalysis, out: Path) -> None:
     )
     crit_cols = ["label"] + [f"k_{c}" for c in an.criteria if f"k_{c}" in pts]
     crit = pts[[c for c in crit_cols if c in pts]].rename(columns={f"k_{c}": c for c in an.criteria})
+    return table, crit
+
+
+def _region_html(an: SweepAnalysis) -> str:
+    """The report's recommended-region paragraph(s), with the inconclusive points."""
+    import html as _h
+
+    cl = f"{an.confidence:.0%}"
+    pts = an.points
     rec = an.recommended
     if rec.empty:
         region = (
@@ -701,6 +767,13 @@ def _write_report(an: SweepAnalysis, out: Path) -> None:
     incl = pts[pts["verdict"] == "INCONCLUSIVE"]["label"].tolist() if "verdict" in pts else []
     if incl:
         region += f"<p>Inconclusive (more runs needed): {_h.escape(', '.join(incl))}.</p>"
+    return region
+
+
+def _paired_html(an: SweepAnalysis) -> str:
+    """The report's paired-differences section body: median variance ratios and the table."""
+    import html as _h
+
     paired_html = "<p>No neighbouring points (not a grid, or one point).</p>"
     if not an.paired.empty:
         ptab = an.paired[
@@ -726,6 +799,16 @@ def _write_report(an: SweepAnalysis, out: Path) -> None:
             + ".</p>"
             + paired_html
         )
+    return paired_html
+
+
+def _report_html(an: SweepAnalysis, figs, table, crit, region: str, paired_html: str) -> str:
+    """The report's HTML document from its parts."""
+    import html as _h
+
+    man = an.manifest
+    cl = f"{an.confidence:.0%}"
+    pts = an.points
     incomplete = man.get("status") != "complete"
     banner = (
         "<p style='background:#fdd;padding:6px'><b>INCOMPLETE SWEEP</b>: some points have fewer runs "
@@ -738,7 +821,7 @@ def _write_report(an: SweepAnalysis, out: Path) -> None:
         for f, c in figs
     )
     req = man.get("requirements", {})
-    doc = f"""<!doctype html><html><head><meta charset="utf-8"><title>sweep {_h.escape(man["sweep"]["name"])}</title>
+    return f"""<!doctype html><html><head><meta charset="utf-8"><title>sweep {_h.escape(man["sweep"]["name"])}</title>
 <style>body{{font-family:sans-serif;max-width:1150px;margin:auto}} table.t{{border-collapse:collapse;font-size:12px}}
 table.t td,table.t th{{border:1px solid #ccc;padding:2px 5px}} figure{{margin:12px 0}} img{{max-width:100%}}
 pre{{background:#f4f4f4;padding:6px;font-size:11px;white-space:pre-wrap}}</style></head><body>
@@ -759,15 +842,3 @@ parameters that follow each point's own nominal program: {_h.escape(json.dumps(r
 <h2>Sweep file</h2><pre>{_h.escape(man["sweep"]["text"])}</pre>
 <p>code revision {_h.escape(str(man.get("software", {}).get("git_revision")))}</p>
 </body></html>"""
-    write_text_atomic(doc, out / "index.html")
-    summ = {
-        "sweep": str(an.path),
-        "confidence": an.confidence,
-        "max_failure_rate": an.max_failure_rate,
-        "points": json.loads(
-            an.points.drop(columns=[c for c in an.points if c.endswith("__text")]).to_json(orient="records")
-        ),
-        "paired": json.loads(an.paired.to_json(orient="records")) if not an.paired.empty else [],
-        "recommended": an.recommended["label"].tolist() if "verdict" in an.points else [],
-    }
-    write_text_atomic(json.dumps(summ, indent=1), out / "sweep_summary.json")
