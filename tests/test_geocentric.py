@@ -83,6 +83,29 @@ def run(setup, t_end, modes=None, rtol=1e-10, n_out=3, t_stops=None):
     return res, y_out, modes, stats
 
 
+def _fly(setup, t_e_s, t_end, t_out, ctl, params=None):
+    """One run of the geocentric model from its set-up, thrust cut off at t_e_s: (integrate's result
+    tuple, stats, y_out on t_out)."""
+    stats = np.zeros(g.N_STATS)
+    g.init_stats(stats)
+    y_out = np.empty((len(t_out), g.N_STATE))
+    p = setup.params if params is None else params
+    res = integrate(
+        models.MODEL_GEOCENTRIC,
+        setup.y0,
+        setup.modes0.copy(),
+        p,
+        0.0,
+        t_end,
+        np.array([t_e_s]),
+        np.asarray(t_out, float),
+        ctl,
+        stats,
+        y_out,
+    )
+    return res, stats, y_out
+
+
 def _spun_up(base, program, **kw):
     """A perturbed 3-D state for invariant tests: 5 m tethers pre-stretched by 1e-4 and locked, thrust
     off, unequal masses, offsets and inertial asymmetry, satellites tumbling (omega0 = (0.1,-0.1,0.1))."""
@@ -241,25 +264,11 @@ def test_reel_force_saturates_at_the_case_limits(base, program, U_min, U_max):
 def _stick_slip_window(base, setup, switch_dense=True, micro=True, two_events=False):
     """paper_table's first 20 s (~1e4 reel stick-slip cycles): (integrate's result tuple, stats, y(20 s)).
     two_events: the reference path, slack and taut again as two located events per cycle."""
-    stats = np.zeros(g.N_STATS)
-    g.init_stats(stats)
-    y_out = np.empty((1, g.N_STATE))
     params = setup.params.copy()
     if two_events:
         params[g.P_STOPSLACK] = g.STOPSLACK_TWO_EVENTS
-    res = integrate(
-        models.MODEL_GEOCENTRIC,
-        setup.y0,
-        setup.modes0.copy(),
-        params,
-        0.0,
-        20.0,
-        np.array([base.t_e_s]),
-        np.array([20.0]),
-        controls(base.rtol, setup.atol, switch_dense=switch_dense, micro=micro),
-        stats,
-        y_out,
-    )
+    ctl = controls(base.rtol, setup.atol, switch_dense=switch_dense, micro=micro)
+    res, stats, y_out = _fly(setup, base.t_e_s, 20.0, [20.0], ctl, params)
     return res, stats, y_out[0].copy()
 
 
@@ -334,22 +343,7 @@ def test_one_event_per_cycle_regression_dispersed_run_keeps_its_snap_load():
         params = setup.params.copy()
         if two:
             params[g.P_STOPSLACK] = g.STOPSLACK_TWO_EVENTS
-        stats = np.zeros(g.N_STATS)
-        g.init_stats(stats)
-        y_out = np.empty((1, g.N_STATE))
-        res = integrate(
-            models.MODEL_GEOCENTRIC,
-            setup.y0,
-            setup.modes0.copy(),
-            params,
-            0.0,
-            case.t_end_s,
-            np.array([case.t_e_s]),
-            np.array([case.t_end_s]),
-            controls(case.rtol, setup.atol),
-            stats,
-            y_out,
-        )
+        res, stats, _ = _fly(setup, case.t_e_s, case.t_end_s, [case.t_end_s], controls(case.rtol, setup.atol), params)
         assert res[0] == 0
         out.append((res, stats))
     (ra, sa), (rb, sb) = out
@@ -405,22 +399,7 @@ def test_grid_channels_equal_the_per_state_kernels(base, program):
     (4.2), formation_spin), and leaves rows that are not finite untouched."""
     setup = build_setup(base, program)
     t_out = np.linspace(0.0, 30.0, 31)
-    y_out = np.empty((t_out.size, g.N_STATE))
-    stats = np.zeros(g.N_STATS)
-    g.init_stats(stats)
-    integrate(
-        models.MODEL_GEOCENTRIC,
-        setup.y0,
-        setup.modes0.copy(),
-        setup.params,
-        0.0,
-        30.0,
-        np.array([base.t_e_s]),
-        t_out,
-        controls(base.rtol, setup.atol),
-        stats,
-        y_out,
-    )
+    _, _, y_out = _fly(setup, base.t_e_s, 30.0, t_out, controls(base.rtol, setup.atol))
     y_out[7, 3] = np.nan
     n = t_out.size
     ang, side, T = np.full((n, 9), -7.0), np.full((n, 3), -7.0), np.full((n, 3), -7.0)
@@ -496,22 +475,7 @@ def test_observe_angle_statistics_are_the_extremes_of_the_per_state_angles(base,
     state."""
     setup = build_setup(base, program, t_settle_s=20.0)
     ts = np.linspace(0.0, 40.0, 401)
-    y_out = np.empty((ts.size, g.N_STATE))
-    st = np.zeros(g.N_STATS)
-    g.init_stats(st)
-    res = integrate(
-        models.MODEL_GEOCENTRIC,
-        setup.y0,
-        setup.modes0.copy(),
-        setup.params,
-        0.0,
-        40.0,
-        np.array([base.t_e_s]),
-        ts,
-        controls(base.rtol, setup.atol),
-        st,
-        y_out,
-    )
+    res, st, y_out = _fly(setup, base.t_e_s, 40.0, ts, controls(base.rtol, setup.atol))
     assert res[0] == 0
     og = g.out_grid_offset(setup.params)
     grid = setup.params[og + 1 : og + 1 + int(setup.params[og])]
@@ -755,22 +719,7 @@ def test_peak_rates_are_the_time_derivatives_of_the_peak_quantities(base, progra
 
 
 def _peaks_window(base, setup, rtol, atol, peaks):
-    stats = np.zeros(g.N_STATS)
-    g.init_stats(stats)
-    y_out = np.empty((1, g.N_STATE))
-    res = integrate(
-        models.MODEL_GEOCENTRIC,
-        setup.y0,
-        setup.modes0.copy(),
-        setup.params,
-        0.0,
-        20.0,
-        np.array([base.t_e_s]),
-        np.array([20.0]),
-        controls(rtol, atol, peaks=peaks),
-        stats,
-        y_out,
-    )
+    res, stats, y_out = _fly(setup, base.t_e_s, 20.0, [20.0], controls(rtol, atol, peaks=peaks))
     assert res[0] == 0
     return stats, y_out[0].copy()
 
