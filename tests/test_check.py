@@ -213,11 +213,22 @@ def test_known_k_and_n(bad_campaign, capsys):
     assert res.exit_code == 1 and not res.passed
     out = capsys.readouterr().out
     assert "overall" in out and "verdict: FAIL" in out and "no_slack" in out
+    # the verdict line counts the failing requirements (k > 0) and names the three most failed, as the
+    # report's first screen does; --json carries the same
+    failing = sorted((c for c in CHECK_NAMES if exp[c]), key=lambda c: -exp[c])
+    top = ", ".join(f"{c} ({exp[c]} runs)" for c in failing[:3])
+    line = out.strip().splitlines()[-1]
+    assert line == res.verdict_line() and line.endswith(f"; {len(failing)} failing requirements: {top} and 9 more")
+    d = json.loads(res.to_json())
+    assert d["n_failing_requirements"] == len(failing) == 12 and d["verdict_line"] == line
+    assert [(f["name"], f["k"]) for f in d["failing_requirements"]] == [(c, exp[c]) for c in failing]
 
 
 def test_pass_and_zero_failure_small_n(tmp_path):
     big = make_fake_campaign(tmp_path / "big", 400, histories=False, chunk_size=150)
     res = check(big["path"], REQ, 0.01, 0.95, print_table=False)
+    assert res.verdict_line().endswith("(upper bound < allowed); 0 failing requirements")
+    assert res.to_dict()["failing_requirements"] == [] and res.to_dict()["n_failing_requirements"] == 0
     assert res.overall.k == 0 and res.overall.runs_needed == 299
     assert res.overall.upper == pytest.approx(1 - 0.05 ** (1 / 400))
     assert res.exit_code == 0

@@ -212,8 +212,10 @@ def test_first_screen_margins_and_exceeded_limits(report):
     for c in r.check.criteria:
         assert f"<td title='{html.escape(c.reason)}'><b>{c.name}</b></td>" in top  # the reason as tooltip
     failing = sorted((c for c in r.check.criteria if c.k), key=lambda c: -c.k)
-    if failing:  # the most-failed criterion is named on the first screen with its reason
-        assert f"Failing: <b>{failing[0].name}</b> ({failing[0].k} runs): {html.escape(failing[0].reason)}" in top
+    if failing:  # the most-failed criterion is named on the first screen with its reason, counted as mc check does
+        n = f"{len(failing)} failing requirement{'' if len(failing) == 1 else 's'}"
+        assert f"{n}: <b>{failing[0].name}</b> ({failing[0].k} runs): {html.escape(failing[0].reason)}" in top
+        assert f"; {n}: {failing[0].name} ({failing[0].k} run" in r.check.verdict_line()
     b = r.check.binding
     assert f"Binding criterion (smallest margin): <b>{b.name}</b>" in top and f"--run {b.worst_run} " in top
     assert "aside class=warn" in top

@@ -60,10 +60,15 @@ __all__ = [
     "WHOLE_RUN_OF",
     "PARAMETER_LIMITS",
     "MARGIN_PERCENTILES",
+    "FAILING_NAMED",
 ]
 
 MARGIN_PERCENTILES = (0.1, 99.9)
 """Percentiles (%) of each criterion's value shown beside its worst value."""
+
+FAILING_NAMED = 3
+"""Failing requirements named in the verdict line and on the report's first screen (most failing runs
+first); the rest are counted."""
 
 
 @dataclass(frozen=True)
@@ -282,8 +287,28 @@ class CheckResult:
         """0 for PASS; 1 for FAIL and for INCONCLUSIVE (a gate must not pass on missing evidence)."""
         return EXIT_OK if self.passed else EXIT_NOT_PASS
 
+    @property
+    def failing_criteria(self) -> list[CriterionResult]:
+        """The requirements that at least one run fails, most failing runs first (then in file order)."""
+        return sorted((c for c in self.criteria if c.k), key=lambda c: -c.k)
+
+    def failing_text(self) -> str:
+        """'k failing requirements: a (3 runs), b (1 run) and 2 more' (the FAILING_NAMED first); a failed
+        integration fails every requirement (see the table)."""
+        f = self.failing_criteria
+        head = f"{len(f)} failing requirement{'' if len(f) == 1 else 's'}"
+        if not f:
+            return head
+        shown = ", ".join(f"{c.name} ({c.k} run{'' if c.k == 1 else 's'})" for c in f[:FAILING_NAMED])
+        more = f" and {len(f) - FAILING_NAMED} more" if len(f) > FAILING_NAMED else ""
+        return f"{head}: {shown}{more}"
+
     def verdict_line(self) -> str:
-        """One line: the verdict, the bounds against the allowed rate and what would decide it."""
+        """One line: the verdict, the bounds against the allowed rate, what would decide it and how many
+        requirements fail (named, the FAILING_NAMED with most failing runs)."""
+        return f"{self._verdict_head()}; {self.failing_text()}"
+
+    def _verdict_head(self) -> str:
         cl = f"{self.confidence:.0%}"
         o = self.overall
         head = (
@@ -325,6 +350,9 @@ class CheckResult:
             max_failure_rate=self.max_failure_rate,
             confidence=self.confidence,
             verdict=self.verdict,
+            verdict_line=self.verdict_line(),
+            n_failing_requirements=len(self.failing_criteria),
+            failing_requirements=[dict(name=c.name, k=c.k) for c in self.failing_criteria],
             passed=self.passed,
             exit_code=self.exit_code,
             incomplete=self.incomplete,

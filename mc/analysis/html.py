@@ -21,7 +21,7 @@ from mc.errors import PathError
 from mc.outputs import label_of
 from mc.paths import OwnedDir, os_reason
 
-from .check import CheckResult, evaluate, incomplete_banner
+from .check import FAILING_NAMED, CheckResult, evaluate, incomplete_banner
 from .dataset_reader import Campaign, load_campaign
 from .envelopes import compute_envelopes, load_nominal
 from .gsa import share_text
@@ -522,11 +522,11 @@ def _first_screen_html(res: CheckResult, rerun: dict) -> str:
             "<p class=binding-line>Failing runs not yet classified robust / boundary: "
             f"<code>mc classify {E(str(res.campaign))}</code> re-flies them at two tighter tolerances.</p>"
         )
-    failing = sorted((c for c in res.criteria if c.k), key=lambda c: -c.k)
+    failing = res.failing_criteria  # the verdict line's count and order (mc check)
     if failing:  # why the failing criteria matter, in the requirement's own words
-        shown = "; ".join(f"<b>{E(c.name)}</b> ({c.k} runs): {E(c.reason)}" for c in failing[:3])
-        more = f"; and {len(failing) - 3} more criteria" if len(failing) > 3 else ""
-        bind += f"<p class=binding-line>Failing: {shown}{more}.</p>"
+        shown = "; ".join(f"<b>{E(c.name)}</b> ({c.k} runs): {E(c.reason)}" for c in failing[:FAILING_NAMED])
+        more = f"; and {len(failing) - FAILING_NAMED} more" if len(failing) > FAILING_NAMED else ""
+        bind += f"<p class=binding-line>{len(failing)} failing requirement{'' if len(failing) == 1 else 's'}: {shown}{more}.</p>"
     exc = [e for e in res.exposures if e.count]
     if exc:
 
