@@ -33,7 +33,7 @@ def __getattr__(name):  # lazy (PEP 562): ``import mc`` must not load numba, pan
     elif name == "load_spec":
         from .campaign.spec import load_spec as obj
     elif name == "run_campaign":
-        from .campaign.api import run_campaign as obj
+        from .campaign.run import run_campaign as obj
     elif name == "open_campaign":
         from .analysis.dataset_reader import load_campaign as obj
     elif name == "check":

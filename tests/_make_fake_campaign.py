@@ -22,7 +22,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mc.campaign.api import _base_case_table, run_campaign
+from mc.campaign.api import run_campaign
+from mc.campaign.writing import _base_case_table
 from mc.campaign.fake import SyntheticRunner
 from mc.campaign.spec import case_to_dict
 from mc.model.case import load_case

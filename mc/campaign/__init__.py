@@ -9,15 +9,9 @@ See docs in :mod:`mc.campaign.spec` (TOML syntax), :mod:`mc.campaign.sampling` (
 reproducibility contract) and :mod:`mc.campaign.dataset_store` (on-disk layout).
 """
 
-from .api import (
-    CampaignOptions,
-    CampaignResult,
-    compare_rerun,
-    default_chunk_size,
-    load_campaign_spec,
-    rerun,
-    run_campaign,
-)
+from .plan import CampaignOptions, default_chunk_size
+from .rerun import compare_rerun, load_campaign_spec, rerun
+from .run import CampaignResult, run_campaign
 from .dataset_store import read_histories, read_manifest, read_summary
 from .execute import CampaignError, HistoryPolicy, parse_history
 from .sampling import case_for_run, n_runs, sample, unit_design

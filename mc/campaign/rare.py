@@ -715,7 +715,7 @@ def run_rare(
     """
     from mc.paths import check_output_dir, make_dirs
 
-    from .api import _load_spec
+    from .plan import _load_spec
 
     settings.check()
     o = options if options is not None else CampaignOptions(history="none")

@@ -187,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 class _LogFormat(logging.Formatter):
-    """``[mc.campaign.api] message`` for information, ``[...] warning: message`` above it."""
+    """``[mc.campaign.run] message`` for information, ``[...] warning: message`` above it."""
 
     def format(self, record):
         level = "" if record.levelno == logging.INFO else f"{record.levelname.lower()}: "

@@ -1,0 +1,199 @@
+"""Reproducing one run of a campaign from its manifest: :func:`rerun`, :func:`compare_rerun`.
+
+The manifest alone rebuilds the spec and its base case (:func:`load_campaign_spec`); the run's inputs
+are regenerated from it (spec text, seed, n, design, or the stored given rows) and checked against the
+stored summary row before the run is flown again.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mc.model.case import CaseError, case_from_dict
+
+from . import dataset_store as ds
+from . import given_rows
+from .execute import (
+    CampaignError,
+    SimulatorRunner,
+    numeric_stack,
+    stack_differences,
+)
+from .sampling import case_for_run, sample
+from .spec import Spec, parse_spec
+from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
+
+__all__ = ["rerun", "compare_rerun", "load_campaign_spec", "rerun_stack_differences"]
+
+
+def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
+    """The manifest and the spec of a campaign, rebuilt from the manifest alone (spec text and resolved
+    base case).
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+
+    Returns
+    -------
+    tuple of (dict, Spec)
+        The manifest and the spec.
+
+    Raises
+    ------
+    CampaignError
+        Not a campaign, an unreadable manifest, or a spec this version parses differently.
+    """
+    out = Path(campaign_dir)
+    mp = out / ds.MANIFEST
+    if not mp.is_file():
+        raise CampaignError(f"{out}: not a campaign (no {ds.MANIFEST})")
+    try:
+        man = ds.read_manifest(out)
+        base = case_from_dict(man["base_case"], f"{mp}: base_case")
+        spec = parse_spec(man["spec"]["text"], man["spec"]["origin"], base=base)
+    except (ValueError, KeyError) as exc:
+        if isinstance(exc, CaseError):
+            raise
+        raise CampaignError(f"{mp}: unreadable manifest: {exc}") from None
+    if spec.identity() != man["identity"]["spec_identity"]:
+        raise CampaignError(
+            f"{mp}: spec: this version of mc parses the campaign's spec differently "
+            f"(identity mismatch); rerun with the revision {man['software'].get('git_revision')}"
+        )
+    return man, spec
+
+
+def rerun(campaign_dir, run_id: int, runner=None, full: bool = False, rtol: float | None = None) -> tuple[dict, Any]:
+    """Reproduce run ``run_id`` of a campaign from its manifest.
+
+    The inputs are regenerated from the manifest (spec text, seed, n, design) and checked against the
+    stored row.  Exceptions of the runner propagate (this is a debugging tool).
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+    run_id : int
+        The run, 0..n_runs-1.
+    runner : callable, optional
+        ``runner(Case) -> RunOutput`` (default :class:`SimulatorRunner` of the campaign's base case,
+        with histories).
+    full : bool
+        The default runner also returns every state and derived channel (``mc rerun --out``).
+    rtol : float, optional
+        Fly the run at this relative tolerance instead of its own (atol unchanged; the inputs and the
+        program stay the campaign's): ``mc rerun --rtol``, the re-flights of ``mc classify``.
+
+    Returns
+    -------
+    tuple of (dict, object)
+        The stored summary row (inputs and outputs) when the run's chunk is complete, else the sampled
+        inputs (with run_id); and what the runner returned.
+
+    Raises
+    ------
+    CampaignError
+        A bad run id, or a stored input that differs from the regenerated one.
+    """
+    man, spec = load_campaign_spec(campaign_dir)
+    n_runs = man["n_runs"]
+    if isinstance(run_id, bool) or not isinstance(run_id, (int, np.integer)) or not 0 <= run_id < n_runs:
+        raise CampaignError(f"{campaign_dir}: --run: expected a run id in 0..{n_runs - 1}, got {run_id!r}")
+    run_id = int(run_id)
+    if man["design"] == given_rows.GIVEN:
+        samples = given_rows.read_inputs(campaign_dir, man["identity"].get("rows_sha256"), spec.input_columns())
+    else:
+        samples = sample(spec, man["seed"], man["n"], man["design"])
+    inputs = {k: _py(v) for k, v in samples.iloc[run_id].to_dict().items()}
+    inputs["run_id"] = run_id
+    row = dict(inputs)
+    k = run_id // man["chunk_size"]
+    part = Path(campaign_dir) / ds.part_name(ds.SUMMARY_DIR, k)
+    if part.is_file():
+        import pyarrow.parquet as pq
+
+        tab = pq.read_table(part, filters=[("run_id", "=", run_id)]).to_pylist()
+        if tab:
+            row = tab[0]
+            bad = [c for c in spec.input_columns() if row[c] != inputs[c]]
+            if bad:
+                raise CampaignError(
+                    f"{part}: {bad[0]}: stored input {row[bad[0]]!r} differs from the value "
+                    f"regenerated from the manifest {inputs[bad[0]]!r}"
+                )
+    case = case_for_run(spec, inputs)
+    if rtol is not None:
+        if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1:
+            raise CampaignError(f"--rtol: expected a number in (0, 1), got {rtol!r}")
+        case = case.replace(rtol=float(rtol))
+    if runner is None:
+        runner = SimulatorRunner(spec.base, history=True, full=full)
+    out = runner(case)
+    return row, out
+
+
+def _py(v):
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def compare_rerun(row: dict, output, tolerance: dict | None = None) -> list[str]:
+    """Summary keys whose rerun value differs from the stored row (NaN == NaN; wall_s ignored).
+
+    Parameters
+    ----------
+    row : dict
+        The stored summary row (from :func:`rerun`).
+    output : RunOutput
+        What the runner returned.
+    tolerance : dict, optional
+        None: bit for bit (the same numeric stack).  A run computed on another stack
+        (:func:`rerun_stack_differences`) is compared with :data:`CROSS_STACK_TOLERANCE`: floats to its
+        ``omega_final_rel`` relative, counts (steps, events, ...) to ``event_count_rel``, the rest exactly.
+
+    Returns
+    -------
+    list of str
+        The keys that differ (empty: the run is reproduced).
+    """
+    diffs = []
+    summ = getattr(output, "summary", {}) or {}
+    for k in ["status", "fail_reason", *SUMMARY_KEYS]:
+        if k in NONDETERMINISTIC_COLUMNS or k not in row:
+            continue
+        a, b = row[k], _py(summ.get(k))
+        if _numeric(a) and _numeric(b) and not (isinstance(a, float) and math.isnan(a) and math.isnan(float(b))):
+            if a == b:
+                continue
+            if tolerance is not None:
+                rel = tolerance["omega_final_rel"] if isinstance(a, float) else tolerance["event_count_rel"]
+                if abs(float(b) - float(a)) <= rel * max(abs(float(a)), abs(float(b))):
+                    continue
+            diffs.append(k)
+        elif _numeric(a) and _numeric(b):
+            continue  # NaN == NaN
+        elif a != b and not (a is None and b is None):
+            diffs.append(k)
+    return diffs
+
+
+def _numeric(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def rerun_stack_differences(campaign_dir, run_id: int) -> list[str]:
+    """How this process's numeric stack differs from the one that computed run ``run_id`` (as the
+    manifest records it; empty: the same stack, or one the manifest does not record): bits are
+    reproduced only on the same stack (issue 29 A.2)."""
+    man = ds.read_manifest(Path(campaign_dir))
+    k = int(run_id) // int(man.get("chunk_size") or 1)
+    rec = ds.load_chunk_records(Path(campaign_dir)).get(k) or next(
+        (c for c in man.get("chunks", []) if c.get("index") == k), {}
+    )
+    stack = (man.get("numeric_stacks") or {}).get(rec.get("stack"))
+    return stack_differences(stack, numeric_stack()) if stack else []
