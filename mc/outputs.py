@@ -33,6 +33,10 @@ __all__ = [
     "history_names",
     "unit_of",
     "label_of",
+    "VECTOR_COMPONENTS",
+    "input_component",
+    "input_label",
+    "input_axis_label",
     "describe",
     "REGIME_COLUMN",
     "STICKSLIP_RULE",
@@ -547,15 +551,30 @@ VECTOR_COMPONENTS = {
 """Names of the components _1.._3 of the 3-D vector inputs, in the frame the case field states."""
 
 
-def input_label(col: str) -> str:
-    """A sampled-input column with its component named: ``dv_r1_mps_2`` -> ``dv_r1_mps_2 (along-track)``;
-    per-satellite triples ``masses_kg_1`` -> ``masses_kg_1 (satellite 1)``; other names as they are."""
+def input_component(col: str) -> str:
+    """What component ``_1.._3`` of a sampled-input column is: ``dv_r1_mps_2`` -> ``along-track``,
+    ``masses_kg_1`` -> ``satellite 1``, ``thrust_N_2`` -> ``engine 2``; '' for other names."""
     stem, _, k = col.rpartition("_")
     if stem in VECTOR_COMPONENTS and k in ("1", "2", "3"):
-        return f"{col} ({VECTOR_COMPONENTS[stem][int(k) - 1]})"
+        return VECTOR_COMPONENTS[stem][int(k) - 1]
     if k in ("1", "2", "3") and stem.endswith(("_kg", "_N", "_deg", "D_over_D", "_asym")):
-        return f"{col} ({'engine' if stem.endswith(('thrust_N', 'phi_deg')) else 'satellite'} {k})"
-    return col
+        return f"{'engine' if stem.endswith(('thrust_N', 'phi_deg')) else 'satellite'} {k}"
+    return ""
+
+
+def input_label(col: str) -> str:
+    """A sampled-input column with its component named (the label of text, tables and figure ticks):
+    ``dv_r1_mps_2`` -> ``dv_r1_mps_2 (along-track)``, ``masses_kg_1`` -> ``masses_kg_1 (satellite 1)``;
+    other names as they are."""
+    c = input_component(col)
+    return f"{col} ({c})" if c else col
+
+
+def input_axis_label(col: str, unit: str) -> str:
+    """A sampled input's axis label, component and unit in one parenthesis: ``dv_r1_mps_2 (along-track,
+    m/s)``, ``t_e_s (s)``."""
+    inner = ", ".join(x for x in (input_component(col), unit) if x)
+    return f"{col} ({inner})" if inner else col
 
 
 def describe(name: str) -> str:

@@ -74,3 +74,33 @@ def test_vector_components_named_in_the_frame_the_case_states():
     assert input_label("dv_r3_mps_1") == "dv_r3_mps_1 (radial)"
     assert input_label("omega0_radps_3") == "omega0_radps_3 (z orbit normal)"
     assert input_label("thrust_N_2") == "thrust_N_2 (engine 2)" and input_label("t_e_s") == "t_e_s"
+
+
+def test_figures_name_vector_components_as_the_text_does(tmp_path, monkeypatch):
+    """The tornado, Sobol and scatter figures label inputs by mc.outputs.input_label (the text's label)
+    and outputs by label_of, never by the raw column name alone."""
+    import numpy as np
+    import pandas as pd
+
+    from mc.analysis import plots
+    from mc.outputs import input_axis_label, input_label, label_of
+
+    figs = []
+    orig = plots._save
+    monkeypatch.setattr(plots, "_save", lambda fig, d, name: figs.append(fig) or orig(fig, d, name))
+    inputs = ["dv_r1_mps_2", "masses_kg_1", "t_e_s"]
+    t = pd.DataFrame({"input": inputs})
+    for c in ("spearman", "prcc", "S1", "ST"):
+        t[c], t[c + "_lo"], t[c + "_hi"], t[c + "_conf"] = 0.5, 0.4, 0.6, 0.1
+    plots.plot_tornado(t, "omega_final", tmp_path)
+    plots.plot_sobol(t, "omega_final", tmp_path)
+    rng = np.random.default_rng(1)
+    summary = pd.DataFrame({c: rng.normal(size=40) for c in [*inputs, "omega_final"]})
+    plots.plot_scatter(summary, np.ones(40, bool), inputs, tmp_path, units={"dv_r1_mps_2": "m/s", "masses_kg_1": "kg"})
+    tornado, sobol, scatter = (f.axes[0] for f in figs)
+    assert [x.get_text() for x in tornado.get_yticklabels()] == [input_label(i) for i in inputs[::-1]]
+    assert [x.get_text() for x in sobol.get_xticklabels()] == [input_label(i) for i in inputs]
+    assert input_label("dv_r1_mps_2") in [x.get_text() for x in sobol.get_xticklabels()]
+    assert tornado.get_title().startswith(label_of("omega_final") + ":") and label_of("omega_final") != "omega_final"
+    assert scatter.get_xlabel() == input_axis_label("dv_r1_mps_2", "m/s") == "dv_r1_mps_2 (along-track, m/s)"
+    assert figs[2].axes[1].get_xlabel() == "masses_kg_1 (satellite 1, kg)"

@@ -14,7 +14,7 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from mc.outputs import label_of, unit_of  # noqa: E402
+from mc.outputs import input_axis_label, input_label, label_of, unit_of  # noqa: E402
 
 from .envelopes import Envelope  # noqa: E402
 from .gsa import share_text  # noqa: E402
@@ -634,13 +634,13 @@ def plot_scatter(
             ax.plot([], [], color="#d62728", lw=0.6, label="failed run (no output)")
         for b in bands:
             ax.axhline(b, color="#d62728", ls="--", lw=1)
-        ax.set_xlabel(f"{name} ({(units or {}).get(name) or unit_of(name)})", fontsize=8)
+        ax.set_xlabel(input_axis_label(name, (units or {}).get(name) or unit_of(name)), fontsize=8)
         ax.set_ylabel(axis_label(output), fontsize=8)
         ax.tick_params(labelsize=7)
     for ax in axes.ravel()[len(inputs) :]:
         ax.axis("off")
     axes[0, 0].legend(fontsize=6, loc="best")
-    fig.suptitle(f"most influential inputs (|Spearman|) against {output}", fontsize=9)
+    fig.suptitle(f"most influential inputs (|Spearman|) against {label_of(output)}", fontsize=9)
     fig.tight_layout()
     return [
         (
@@ -672,11 +672,11 @@ def plot_tornado(
     if show_prcc:
         ax.barh(yy - h / 2, t["prcc"], h, color="#ff7f0e", label="PRCC", xerr=err("prcc"), error_kw=dict(lw=0.8))
     ax.set_yticks(yy)
-    ax.set_yticklabels(t["input"], fontsize=7)
+    ax.set_yticklabels([input_label(i) for i in t["input"]], fontsize=7)
     ax.axvline(0, color="k", lw=0.6)
     ax.set_xlim(-1.05, 1.05)
     ax.set_xlabel("rank correlation with the output (-)", fontsize=8)
-    ax.set_title(f"{output}: rank correlations with {confidence:.0%} bootstrap CI", fontsize=9)
+    ax.set_title(f"{label_of(output)}: rank correlations with {confidence:.0%} bootstrap CI", fontsize=9)
     ax.legend(fontsize=7, loc="lower right")
     ax.tick_params(labelsize=7)
     fig.tight_layout()
@@ -716,11 +716,11 @@ def plot_sobol(table: pd.DataFrame, output: str, out_dir, *, top: int = 12, stat
     ax.axhspan(lo_ax, 0.0, color="#fdecea", zorder=0)
     ax.set_ylim(lo_ax, hi_ax)
     ax.set_xticks(xx)
-    ax.set_xticklabels(t["input"], rotation=45, ha="right", fontsize=7)
+    ax.set_xticklabels([input_label(i) for i in t["input"]], rotation=45, ha="right", fontsize=7)
     ax.set_ylabel("share of the output variance (-)", fontsize=8)
     flagged = status == "flagged"
     ax.set_title(
-        f"Sobol indices of {output} (SALib)" + (": FLAGGED, not variance shares" if flagged else ""),
+        f"Sobol indices of {label_of(output)} (SALib)" + (": FLAGGED, not variance shares" if flagged else ""),
         fontsize=9,
         color="#b71c1c" if flagged else "k",
     )
@@ -736,14 +736,14 @@ def plot_drivers(d, out_dir) -> list[tuple[str, str]]:
     made = []
     outs = [o for o in d.tables if not d.tables[o].empty]
     if outs:
-        fig, axes = plt.subplots(1, len(outs), figsize=(3.1 * len(outs) + 0.8, 3.6), squeeze=False)
+        fig, axes = plt.subplots(1, len(outs), figsize=(3.6 * len(outs) + 0.8, 3.6), squeeze=False)
         for ax, o in zip(axes[0], outs):
             t = d.tables[o].head(8).iloc[::-1]
             yy = np.arange(len(t))
             colors = ["#d62728" if k == "diagnostic" else "#1f77b4" for k in t["kind"]]
             ax.barh(yy, t["spearman"], color=colors)
             ax.set_yticks(yy)
-            ax.set_yticklabels(t["driver"], fontsize=6.5)
+            ax.set_yticklabels([input_label(i) for i in t["driver"]], fontsize=6.5)
             ax.axvline(0, color="k", lw=0.6)
             ax.set_xlim(-1.05, 1.05)
             ax.set_xlabel("Spearman rho (-)", fontsize=7)
@@ -758,7 +758,7 @@ def plot_drivers(d, out_dir) -> list[tuple[str, str]]:
             ncol=2,
         )
         fig.suptitle("Spearman rank correlation of key outputs with inputs and internal diagnostics", fontsize=9)
-        fig.subplots_adjust(left=0.12, right=0.99, top=0.84, bottom=0.1, wspace=0.75)
+        fig.subplots_adjust(left=0.12, right=0.99, top=0.84, bottom=0.1, wspace=1.0)  # room for the input labels
         made.append(
             (
                 _save(fig, out_dir, "drivers_spearman.png"),
@@ -807,7 +807,7 @@ def plot_inputs(
             ax.hist(x, bins=30, color="#6a51a3", alpha=0.85)
         elif x.size:
             ax.text(0.5, 0.5, f"constant\n{x[0]:.4g}", ha="center", va="center", fontsize=7, transform=ax.transAxes)
-        ax.set_xlabel(f"{c} ({units.get(c) or unit_of(c)})", fontsize=6)
+        ax.set_xlabel(input_axis_label(c, units.get(c) or unit_of(c)), fontsize=6)
         ax.set_ylabel("runs (count)", fontsize=5.5)
         ax.tick_params(labelsize=5.5)
         ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
@@ -838,11 +838,12 @@ def plot_effects(effects: dict, out_dir, *, top: int = 8) -> list[tuple[str, str
         err = [np.clip(t["effect"] - t["lo"], 0, None), np.clip(t["hi"] - t["effect"], 0, None)]
         ax.barh(yy, t["effect"], color=np.where(t["effect"] > 0, "#3182bd", "#e6550d"), xerr=err, error_kw=dict(lw=0.8))
         ax.set_yticks(yy)
-        ax.set_yticklabels(t["input"], fontsize=6.5)
+        ax.set_yticklabels([input_label(i) for i in t["input"]], fontsize=6.5)
         ax.axvline(0, color="k", lw=0.6)
-        ax.set_xlabel(f"change of {o} per +1 sigma ({e.unit})", fontsize=7)
-        ax.set_title(f"{o}: R^2 = {e.r2:.2f} (linear in the inputs)", fontsize=7.5)
+        ax.set_xlabel(f"change per +1 sigma of the input ({e.unit})", fontsize=7)
+        ax.set_title(f"{label_of(o)}: R^2 = {e.r2:.2f} (linear in the inputs)", fontsize=7.5)
         ax.tick_params(labelsize=6.5)
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
         ax.xaxis.get_offset_text().set_fontsize(6)
     for ax in axes.ravel()[len(outs) :]:
         ax.axis("off")
