@@ -218,6 +218,8 @@ def test_first_screen_margins_and_exceeded_limits(report):
         assert f"; {n}: {failing[0].name} ({failing[0].k} run" in r.check.verdict_line()
     b = r.check.binding
     assert f"Binding criterion (smallest margin): <b>{b.name}</b>" in top and f"--run {b.worst_run} " in top
+    # inputs are named with their component in every table (mc.outputs.input_label), never bare
+    assert "<td>omega0_radps_3 (z orbit normal)</td>" in text and "<td>omega0_radps_3</td>" not in text
     assert "aside class=warn" in top
     for e in r.check.exposures:
         if e.count:

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from mc.errors import PathError
-from mc.outputs import label_of
+from mc.outputs import input_label, label_of
 from mc.paths import OwnedDir, os_reason
 
 from .check import FAILING_NAMED, CheckResult, evaluate, incomplete_banner
@@ -354,7 +354,7 @@ def _sens_html(sens, sens_figs, top=10, prcc_ok: bool = True, rule: str = "", ef
     ]
     for o, t in sens.tables.items():
         rows = "".join(
-            f"<tr><td>{E(r['input'])}</td><td class=num>{r['spearman']:+.3f}</td>"
+            f"<tr><td>{E(input_label(r['input']))}</td><td class=num>{r['spearman']:+.3f}</td>"
             f"<td class=num>[{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]</td>"
             + (
                 f"<td class=num>{r['prcc']:+.3f}</td><td class=num>[{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]</td>"
@@ -407,7 +407,7 @@ def _sobol_html(o: str, t, check: dict, top: int) -> str:
 
     cls, word = _SOBOL_STATUS.get(check.get("status", ""), ("", ""))
     rows = "".join(
-        f"<tr><td>{E(r['input'])}</td><td class=num>{_g3(r['S1'])} &plusmn; {_g3(r['S1_conf'])}</td>"
+        f"<tr><td>{E(input_label(r['input']))}</td><td class=num>{_g3(r['S1'])} &plusmn; {_g3(r['S1_conf'])}</td>"
         f"<td class=num>{_g3(r['ST'])} &plusmn; {_g3(r['ST_conf'])}</td><td class=num>{_g3(r['S1_half'])}</td>"
         f"<td class=num>{_g3(r['ST_half'])}</td><td class='{'fail' if r['flag'] else ''}'>{E(r['flag'])}</td></tr>"
         for _, r in t.head(top).iterrows()
@@ -457,7 +457,7 @@ def _given_html(sens, top: int) -> str:
                     f"<td class='num{cls}'>{r['S1']:+.3f} [{r['S1_lo']:+.3f}, {r['S1_hi']:+.3f}]</td>"
                     f"<td class=num>{r['pawn']:.3f}</td>"
                 )
-            rows.append(f"<tr><td>{E(inp)}</td>{cells}</tr>")
+            rows.append(f"<tr><td>{E(input_label(inp))}</td>{cells}</tr>")
         parts.append(f"<h4>{E(o)}</h4><table><tr><th>input</th>{head}</tr>{''.join(rows)}</table>")
     return "".join(parts)
 
@@ -818,7 +818,7 @@ def _questions_html(sens) -> str:
     if len(sp["rows"]):
         parts.append("<ul>" + "".join(f"<li>{E(x)}</li>" for x in sp["sentences"]) + "</ul>")
         rows = "".join(
-            f"<tr><td>{E(label_of(r['output']))}</td><td class=num>{r['rank']}</td><td>{E(r['input'])}</td>"
+            f"<tr><td>{E(label_of(r['output']))}</td><td class=num>{r['rank']}</td><td>{E(input_label(r['input']))}</td>"
             f"<td class=num>{r['index']:.3f} [{r['lo']:.3f}, {r['hi']:.3f}]</td><td>{E(sp['method'])}</td>"
             f"<td class=num>{r['runs']}</td></tr>"
             for _, r in sp["rows"].iterrows()
@@ -835,7 +835,7 @@ def _questions_html(sens) -> str:
     if len(fl["rows"]):
         rows = "".join(
             f"<tr><td>{E(r['target'])}</td><td class=num>{r['rank']}</td><td>"
-            + (f"<b>{E(r['input'])}</b>" if r["significant"] else E(r["input"]))
+            + (f"<b>{E(input_label(r['input']))}</b>" if r["significant"] else E(input_label(r["input"])))
             + f"</td><td class=num>{r['index']:.3f} [{r['lo']:.3f}, {r['hi']:.3f}]</td><td class=num>{r['p']:.2g}</td>"
             f"<td>{E(fl['method'])}</td><td class=num>{r['events']} of {r['runs']}</td></tr>"
             for _, r in fl["rows"].iterrows()
@@ -867,7 +867,7 @@ def _failure_html(sens, top: int = 6) -> str:
             parts.append(f"<p><b>{E(e['target'])}</b>: {E(e['note'])}.</p>")
             continue
         rows = "".join(
-            f"<tr><td>{'<b>' if r['significant'] else ''}{E(r['input'])}{'</b>' if r['significant'] else ''}</td>"
+            f"<tr><td>{'<b>' if r['significant'] else ''}{E(input_label(r['input']))}{'</b>' if r['significant'] else ''}</td>"
             f"<td class=num>{r['ks']:.3f} [{r['ks_lo']:.3f}, {r['ks_hi']:.3f}]</td><td class=num>{r['p']:.2g}</td></tr>"
             for _, r in e["table"].head(top).iterrows()
         )
@@ -883,7 +883,7 @@ def _regime_html(rp) -> str:
     if rp is None:
         return "<p class=note>regime prediction not computed (no regime column, or one regime only)</p>"
     rows = "".join(
-        f"<tr><td>{E(r['input'])}</td><td class=num>{r['auc']:.3f}</td><td class=num>{r['p']:.2g}</td></tr>"
+        f"<tr><td>{E(input_label(r['input']))}</td><td class=num>{r['auc']:.3f}</td><td class=num>{r['p']:.2g}</td></tr>"
         for _, r in rp.table.head(6).iterrows()
     )
     cls = "fail" if abs(rp.cv_auc - 0.5) < 0.1 else ""

@@ -21,6 +21,7 @@ import pandas as pd
 from scipy import stats
 
 from mc.errors import DatasetError, InputError, McError
+from mc.outputs import input_label
 
 from .dataset_reader import Campaign, load_campaign
 from .gsa import (
@@ -299,7 +300,7 @@ def regime_prediction(
     verdict = (
         f"The dispersed inputs {how}: a linear score on all {len(inputs)} inputs separates the regime with a "
         f"cross-validated AUC of {cv:.2f} (0.5 = coin toss, 1 = perfect); the best single input, "
-        f"{best['input']}, has AUC {best['auc']:.2f}."
+        f"{input_label(best['input'])}, has AUC {best['auc']:.2f}."
     )
     return RegimePrediction(n=n, share=float(reg.mean()), table=t, cv_auc=cv, verdict=verdict)
 
@@ -660,10 +661,10 @@ def format_sensitivity(res: SensitivityResult, top: int = 10) -> str:
         out.append(f"\n!! Sobol indices FLAGGED (not variance shares) for: {', '.join(flagged)}; see below")
     for o, t in res.tables.items():
         out.append(f"\n{o}  (n={res.n_used[o]})")
-        out.append(f"  {'input':<26}{'spearman':>9}  {cl + ' CI':<17}{'PRCC':>7}  {cl + ' CI':<17}")
+        out.append(f"  {'input':<{INPUT_W}}{'spearman':>9}  {cl + ' CI':<17}{'PRCC':>7}  {cl + ' CI':<17}")
         for _, r in t.head(top).iterrows():
             out.append(
-                f"  {r['input']:<26}{r['spearman']:>+9.3f}  [{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]"
+                f"  {input_label(r['input']):<{INPUT_W}}{r['spearman']:>+9.3f}  [{r['spearman_lo']:+.3f}, {r['spearman_hi']:+.3f}]"
                 f"{r['prcc']:>+8.3f}  [{r['prcc_lo']:+.3f}, {r['prcc_hi']:+.3f}]"
             )
     out.extend(_format_failure(res.failure, min(top, 5)))
@@ -677,6 +678,10 @@ def format_sensitivity(res: SensitivityResult, top: int = 10) -> str:
         out.append(f"note: {n}")
     return "\n".join(out)
 
+
+INPUT_W = 34
+"""Width of the input column of the text tables: the longest input_label ('omega0_radps_1 (x along
+tether 1)') and a space."""
 
 _STATUS_WORD = {"trusted": "trusted", "screening": "SCREENING ONLY", "flagged": "!! FLAGGED: NOT A VARIANCE SHARE"}
 
@@ -705,10 +710,10 @@ def _format_sobol(o: str, t: pd.DataFrame, check: dict, top: int) -> list[str]:
                 else "more base samples of this design do not fix a flagged output: see the given-data indices"
             )
         )
-    out.append(f"  {'input':<22}{'S1':>8} {'+-':>8}{'ST':>8} {'+-':>8}{'S1(N/2)':>9}{'ST(N/2)':>9}  flag")
+    out.append(f"  {'input':<{INPUT_W}}{'S1':>8} {'+-':>8}{'ST':>8} {'+-':>8}{'S1(N/2)':>9}{'ST(N/2)':>9}  flag")
     for _, r in t.head(top).iterrows():
         out.append(
-            f"  {r['input']:<22}{_num(r['S1'])} {_num(r['S1_conf'])}{_num(r['ST'])} {_num(r['ST_conf'])}"
+            f"  {input_label(r['input']):<{INPUT_W}}{_num(r['S1'])} {_num(r['S1_conf'])}{_num(r['ST'])} {_num(r['ST_conf'])}"
             f"{_num(r['S1_half'], 9)}{_num(r['ST_half'], 9)}  {r['flag']}"
         )
     return out
@@ -721,7 +726,7 @@ def _format_given(o: str, g: dict, top: int, confidence: float) -> list[str]:
     head = "  ".join(f"{k} (n={g[k]['n']}, top 1 % carry {g[k]['concentration']:.0%})" for k in names)
     out = [f"\nGiven-data indices of {o}: rank-Sobol S1 [{confidence:.0%} CI] (OpenTURNS), PAWN (SALib); {head}"]
     cols = "".join(f"{'S1 ' + k:>27}{'PAWN':>7}" for k in names)
-    out.append(f"  {'input':<22}{cols}  flag")
+    out.append(f"  {'input':<{INPUT_W}}{cols}  flag")
     tabs = {k: g[k]["table"].set_index("input") for k in names}
     for inp in tabs[names[0]].index[:top]:
         cells, flags = "", []
@@ -730,7 +735,7 @@ def _format_given(o: str, g: dict, top: int, confidence: float) -> list[str]:
             cells += f"{r['S1']:>+10.3f} [{r['S1_lo']:+.3f}, {r['S1_hi']:+.3f}]{r['pawn']:>7.3f}"
             if r["flag"]:
                 flags.append(f"{k}: {r['flag']}")
-        out.append(f"  {inp:<22}{cells}  {'; '.join(flags)}")
+        out.append(f"  {input_label(inp):<{INPUT_W}}{cells}  {'; '.join(flags)}")
     return out
 
 
@@ -749,7 +754,7 @@ def _format_failure(fd: dict, top: int) -> list[str]:
             continue
         for _, r in e["table"].head(top).iterrows():
             out.append(
-                f"    {r['input']:<22}KS {r['ks']:.3f} [{r['ks_lo']:.3f}, {r['ks_hi']:.3f}]  p {r['p']:.2g}"
+                f"    {input_label(r['input']):<{INPUT_W}}KS {r['ks']:.3f} [{r['ks_lo']:.3f}, {r['ks_hi']:.3f}]  p {r['p']:.2g}"
                 + (" *" if r["significant"] else "")
             )
     return out
@@ -787,9 +792,9 @@ def ranked_questions(res: SensitivityResult, top: int = 3) -> dict:
             )
         a, b = t.iloc[0], t.iloc[1] if len(t) > 1 else None
         sent.append(
-            f"{label_of(o)} of the {n} working deployments: {a['input']} alone explains "
+            f"{label_of(o)} of the {n} working deployments: {input_label(a['input'])} alone explains "
             f"{_pct_iv(a['S1'], a['S1_lo'], a['S1_hi'])} of its variance"
-            + (f", {b['input']} {_pct_iv(b['S1'], b['S1_lo'], b['S1_hi'])}" if b is not None else "")
+            + (f", {input_label(b['input'])} {_pct_iv(b['S1'], b['S1_lo'], b['S1_hi'])}" if b is not None else "")
             + (" (none is clearly above zero)" if a["S1_lo"] <= 0 else "")
             + "."
         )
@@ -821,13 +826,13 @@ def ranked_questions(res: SensitivityResult, top: int = 3) -> dict:
             a = t.iloc[0]
             sent.append(
                 f"{e['target']}: no input separates these runs from the others beyond chance "
-                f"(closest: {a['input']}, KS {a['ks']:.2f}, p {a['p']:.2g}"
+                f"(closest: {input_label(a['input'])}, KS {a['ks']:.2f}, p {a['p']:.2g}"
                 + (f"; {e['n_event']} runs are too few to tell" if e["n_event"] < 30 else "")
                 + ")."
             )
         else:
             names = " and ".join(
-                f"{r['input']} (KS {r['ks']:.2f} [{r['ks_lo']:.2f}, {r['ks_hi']:.2f}], p {r['p']:.1g})"
+                f"{input_label(r['input'])} (KS {r['ks']:.2f} [{r['ks_lo']:.2f}, {r['ks_hi']:.2f}], p {r['p']:.1g})"
                 for _, r in sig.head(2).iterrows()
             )
             sent.append(f"{e['target']}: these runs differ most from the others in {names}.")
