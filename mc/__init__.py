@@ -39,7 +39,7 @@ def __getattr__(name):  # lazy (PEP 562): ``import mc`` must not load numba, pan
     elif name == "check":
         from .analysis.check import check as obj
     elif name == "make_report":
-        from .analysis.html import make_report as obj
+        from .analysis.report import make_report as obj
     else:
         raise AttributeError(f"module 'mc' has no attribute {name!r}")
     return obj

@@ -102,12 +102,13 @@ def test_dispersion_table_reads_the_spec_and_its_comments():
     import json
     from pathlib import Path
     from types import SimpleNamespace
-    from mc.analysis.html import _dispersion_html, _seed_html, _spec_comments, _spec_of
+    from mc.analysis.report.inputs import dispersion_html, spec_comments, spec_of
+    from mc.analysis.report.statistics import seed_html
     from mc.campaign.spec import load_spec
 
     path = Path(__file__).resolve().parents[1] / "dispersions" / "default.toml"
     text = path.read_text()
-    why = _spec_comments(text)
+    why = spec_comments(text)
     assert why["masses_kg"].startswith("Mass properties: weighed to +-1 %")
     assert why["dv_r3_mps"] == why["dv_r1_mps"] and why["cm_offset_dir"] == why["dD_over_D"]
     spec = load_spec(path)
@@ -118,13 +119,13 @@ def test_dispersion_table_reads_the_spec_and_its_comments():
         "seed": 20230501,
     }
     camp = SimpleNamespace(manifest=manifest, input_columns=spec.input_columns())
-    view = _spec_of(camp)
+    view = spec_of(camp)
     assert view.seed == 1 and len(view.dispersed) == len(spec.dispersed)
     assert sum(len(d[3]) for d in view.dispersed) == len(spec.input_columns())
-    page = _dispersion_html(camp, view, "")
+    page = dispersion_html(camp, view, "")
     assert "normal, truncated at 3 sigma" in page and "[149, 151]" in page and "Young&#x27;s modulus" in page
     assert "direction uniform on the sphere" in page
-    seed = _seed_html(camp, view)
+    seed = seed_html(camp, view)
     assert "Seed <b>20230501</b>" in seed and "overriding the spec's <code>seed = 1</code>" in seed
-    same = _seed_html(SimpleNamespace(manifest={"seed": 1}), view)
+    same = seed_html(SimpleNamespace(manifest={"seed": 1}), view)
     assert "the spec's <code>seed = 1</code>" in same
