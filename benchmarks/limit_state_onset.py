@@ -52,7 +52,12 @@ def main(argv=None):
     args = ap.parse_args(argv)
     lams = [float(x) for x in args.lam.split(",")]
     df = fly_path(args.spec, args.seed, args.n, args.design, args.a, args.b, lams)
-    ls = limit_state(df, load_requirements(args.requirements))
+    reqs = load_requirements(args.requirements)
+    if reqs.refs:  # case.X / nominal.X limits: the spec's base case and the nominal program its runs fly
+        from mc.cli.campaign import _context
+
+        reqs = reqs.resolve(_context(load_spec(args.spec)), f"spec {args.spec}")
+    ls = limit_state(df, reqs)
     out = pd.DataFrame(
         {
             "lam": df["lam"],

@@ -132,3 +132,25 @@ def test_new_outputs_on_a_real_run():
     assert 0.0 <= s.tension_min_N <= s.tension_min_after_deploy_N
     assert s.budget_used_frac == max(s.rhs_evals / case.max_rhs_evals, s.events / case.max_events)
     assert 0.0 < s.budget_used_frac < 1.0
+
+
+def test_shipped_no_slack_margin_is_the_tension_after_deployment():
+    """docs/MODEL.md D23: no_slack (no slack event after t_settle) is graded by the least tension after deployment,
+    tension_min_after_deploy_N / tension_ref_N, not by the least tension since separation: a run that touches 0 N
+    at the separation bounce without a slack event keeps the full margin; a run with slack after deployment
+    gets -1 whatever its sampled tension (D18's one-cycle events can leave it above 0)."""
+    reqs = load_requirements(REQ)
+    no_slack = reqs.criterion("no_slack")
+    ref = reqs.parameters["tension_ref_N"]
+    df = pd.DataFrame(
+        {
+            "run_id": [0, 1, 2],
+            "status": [0, 0, 0],
+            "slack_events_after_deploy": [0, 0, 7],
+            "tension_min_N": [0.0, 0.12, 0.0],  # since separation: 0 N at the bounce in run 0
+            "tension_min_after_deploy_N": [0.27, 0.12, 3.2e-8],
+        }
+    )
+    m = no_slack.margin(df)
+    np.testing.assert_allclose(m[:2], [0.27 / ref, 0.12 / ref], rtol=1e-15)
+    assert m[2] == -1.0 and ref == pytest.approx(0.3)

@@ -21,7 +21,7 @@ Syntax::
     unit   = "m"                      # optional, for display
     reason = "why this bound"         # required
     [[check.margin]]                  # optional, for a pass/fail test (==, a flag, a count): the
-    column = "tension_min_N"          #   physical measure its margin is, as terms with the keys above
+    column = "tension_min_after_deploy_N"  # physical measure its margin is, as terms with the keys above
     op = ">"                          #   (no name / reason); the margin is the smallest term's, its
     value = 0.0                       #   sign forced to the test's verdict (MARGIN_NORMALISATION)
     scale = "tension_ref_N"
