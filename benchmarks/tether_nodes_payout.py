@@ -1,5 +1,5 @@
-"""Angular momentum through the pay-out of the lumped-mass tether (issue 27, docs/MODEL.md D20): how far
-the interpolated births move it, against n.
+"""Angular momentum through the pay-out of the lumped-mass tether (issue 27, docs/MODEL.md D20): how well
+the births at the deployer keep it, against n.
 
     .venv/bin/python benchmarks/tether_nodes_payout.py            # n = 2, 4, 8, 16, 32
     .venv/bin/python benchmarks/tether_nodes_payout.py --n 8 16
@@ -8,10 +8,13 @@ Two free 10 kg end masses in free space (MODEL_TETHER_CHAIN, no gravity) spin ab
 while the tether (0.6 mm, EA of mc/model/case.py, rho = 0.213 g/m, L_d = 500 m) is paid out from D at a
 constant 1 m/s from 20 m to 500 m: a centrifugal deployment, taut throughout (20 N at the start, 1.3 mN
 at the end, T = H^2 / (5 L^3)).  D's mass holds the tether still on its reel.  A continuum tether would
-keep the total angular momentum H exactly (the reel's force on the tether is along it); the lumped
-chain's births move H by m_node (r_new - r_D) x v_new each.  Printed per n: the births, the relative
-change of H_z over the deployment, the same predicted from the births' levers (m_node l_s / (20 L) per
-birth, for a straight tether rotating about its midpoint), steps and CPU s.  Nothing is asserted.
+keep the total angular momentum H exactly (the reel's force on the tether is along it); the chain's
+births at D keep it to rounding and the central segment forces to the integrator's tolerance (the
+earlier births halfway along the deployer segment moved it by m_node (r_new - r_D) x v_new each: run
+this script in a worktree of commit e124d6b for those figures).  Printed per n: the births, the
+relative change of H_z over the deployment, the largest |P| change over the ends' momentum scale, the
+final tension against T = H^2 / (5 L^3) (the two-body value, the tether's mass aside), steps and CPU s
+(numba compilation included in the first row).  Nothing is asserted.
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if not os.environ.get("PYTHONPATH"):
     sys.path.insert(0, str(ROOT))
 
+import numpy as np  # noqa: E402
+
 from mc.core.rk import solve  # noqa: E402
 from mc.core.tether_chain_model import (  # noqa: E402
     MD_ACTIVE,
@@ -35,11 +40,13 @@ from mc.core.tether_chain_model import (  # noqa: E402
     MODEL_TETHER_CHAIN,
     O_SLOTS,
     TC_L0,
+    TC_N_WORK,
     TC_TP,
+    _fill_bc,
     deployer_mass,
     straight_chain,
 )
-from mc.core.tether_nodes import NODE_STRIDE, TP_M_NODE  # noqa: E402
+from mc.core.tether_nodes import LD_FD, N_BC, N_LOADS, NODE_STRIDE, TP_M_NODE, chain_loads  # noqa: E402
 from mc.model.case import Case  # noqa: E402
 
 RHO = 2.13e-4
@@ -72,6 +79,13 @@ def h_z(y, p, n, a):
     return sum(mk * (y[o] * y[o + 4] - y[o + 1] * y[o + 3]) for mk, o in zip(ms, offs))
 
 
+def p_xy(y, p, n, a):
+    od = O_SLOTS + NODE_STRIDE * n
+    ms = [M] + [p[TC_TP + TP_M_NODE]] * a + [deployer_mass(a, p)]
+    offs = [0] + [O_SLOTS + NODE_STRIDE * j for j in range(a)] + [od]
+    return sum(mk * y[o + 3 : o + 6] for mk, o in zip(ms, offs))
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, nargs="+", default=[2, 4, 8, 16, 32])
@@ -79,7 +93,7 @@ def main(argv=None) -> int:
     EA = Case().C_s_N
     t_end = (L_D - L0) / U
     print(f"tether_nodes_payout: {L0:.0f} -> {L_D:.0f} m at {U} m/s, ends {M} kg, T0 = {T0} N, rho = {RHO} kg/m")
-    print(f"{'n':>4}{'births':>8}{'dH/H':>12}{'predicted':>12}{'steps':>9}{'CPU s':>8}")
+    print(f"{'n':>4}{'births':>8}{'dH/H':>12}{'dP/P':>11}{'T_end N':>10}{'2-body N':>10}{'steps':>9}{'CPU s':>8}")
     for n in a.n:
         y0, p, m = start(n, EA)
         H0 = h_z(y0, p, n, 0)
@@ -87,13 +101,18 @@ def main(argv=None) -> int:
         s = solve(MODEL_TETHER_CHAIN, y0, t_end, modes=m, params=p, rtol=1e-9, atol=1e-9, high_order=True)
         cpu = time.thread_time() - c0
         nb = int(s.modes[MD_BIRTHS])
-        H1 = h_z(s.y_out[-1], p, n, int(s.modes[MD_ACTIVE]))
-        l_s = L_D / (n + 1)
-        mn = p[TC_TP + TP_M_NODE]
-        pred = -sum(mn * l_s / (20 * (k + 1.5) * l_s) for k in range(nb))
+        a_end = int(s.modes[MD_ACTIVE])
+        y1 = s.y_out[-1]
+        H1 = h_z(y1, p, n, a_end)
+        dP = np.abs(p_xy(y1, p, n, a_end) - p_xy(y0, p, n, 0)).max() / (M * U)
+        lo = np.zeros(N_LOADS)
+        bc = np.zeros(TC_N_WORK)
+        _fill_bc(t_end, y1, p, bc)
+        chain_loads(y1, O_SLOTS, a_end, p, TC_TP, bc[:N_BC], lo)
+        T_end = float(np.linalg.norm(lo[LD_FD : LD_FD + 3]))
         print(
-            f"{n:>4}{nb:>8}{(H1 - H0) / H0:>12.3e}{pred:>12.3e}{s.n_accepted:>9}{cpu:>8.2f}"
-            + ("" if s.success else f"  status {s.status}"),
+            f"{n:>4}{nb:>8}{(H1 - H0) / H0:>12.3e}{dP:>11.1e}{T_end:>10.4f}{H1**2 / (5 * L_D**3):>10.4f}"
+            f"{s.n_accepted:>9}{cpu:>8.2f}" + ("" if s.success else f"  status {s.status}"),
             flush=True,
         )
     return 0

@@ -43,8 +43,9 @@ from mc.core.tether_nodes import (
     TN_OK,
     TP_CD,
     TP_M_NODE,
+    REST_FLOOR_RATIO,
     activate_node,
-    birth_momentum,
+    birth_recoil,
     chain_elastic_energy,
     chain_loads,
     chain_rhs,
@@ -104,17 +105,25 @@ def test_encke_accel_is_the_satellites_encke_form():
 
 def test_segment_is_one_sided_and_kelvin_voigt_clipped():
     # slack (s <= l): no force; taut: EA (s - l)/l; damping adds c_d eps' but never makes it push
-    assert segment_tension(0.9, 0.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0.0, EA, 0.0)[0] == 0.0
-    assert segment_tension(1.0, 0.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0.0, EA, 100.0)[0] == 0.0
-    T, s = segment_tension(0.0, 1.001, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, EA, 0.0)
+    f = 1e-6  # the floor l_f, below every rest length here but the short segment's
+    assert segment_tension(0.9, 0.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0.0, EA, 0.0, f)[0] == 0.0
+    assert segment_tension(1.0, 0.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0.0, EA, 100.0, f)[0] == 0.0
+    T, s = segment_tension(0.0, 1.001, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, EA, 0.0, f)
     assert s == pytest.approx(1.001, rel=1e-15) and T == pytest.approx(EA * 1e-3, rel=1e-12)
-    T, _ = segment_tension(1.001, 0.0, 0.0, 0.01, 0.0, 0.0, 1.0, 0.0, EA, 100.0)
+    T, _ = segment_tension(1.001, 0.0, 0.0, 0.01, 0.0, 0.0, 1.0, 0.0, EA, 100.0, f)
     assert T == pytest.approx(EA * 1e-3 + 100.0 * 0.01, rel=1e-12)
     # paying out (l' > 0) relaxes the strain rate: eps' = (s' l - s l') / l^2
-    T, _ = segment_tension(1.001, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.5, EA, 1.0)
+    T, _ = segment_tension(1.001, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.5, EA, 1.0, f)
     assert T == pytest.approx(EA * 1e-3 - 1.001 * 0.5, rel=1e-12)
-    T, _ = segment_tension(1.001, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0, EA, 100.0)
+    T, _ = segment_tension(1.001, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0, EA, 100.0, f)
     assert T == 0.0
+    # a deployer segment shorter than the floor (just after a birth): strain (s - l) / l_f, rate (s' - l') / l_f
+    T, _ = segment_tension(3e-7, 0.0, 0.0, 1.2, 0.0, 0.0, 1e-7, 1.0, EA, 0.0, f)
+    assert T == pytest.approx(EA * 2e-7 / f, rel=1e-9)
+    T, _ = segment_tension(3e-7, 0.0, 0.0, 1.2, 0.0, 0.0, 1e-7, 1.0, EA, 1e-3, f)
+    assert T == pytest.approx(EA * 2e-7 / f + 1e-3 * 0.2 / f, rel=1e-9)
+    # zero length (a node born at D): no direction, no force, even below a rest length of a rounding below 0
+    assert segment_tension(0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1e-12, 1.0, EA, 0.0, f) == (0.0, 0.0)
 
 
 def _bc_of(t, y, p):
@@ -151,7 +160,7 @@ def test_kernels_return_status_codes():
     loads = np.zeros(N_LOADS)
     assert chain_rhs(y0, O_SLOTS, 4, p, TC_TP, bc, f, loads) == TN_BAD_COUNT
     assert chain_rhs(y0, O_SLOTS, -1, p, TC_TP, bc, f, loads) == TN_BAD_COUNT
-    bc[BC_L] = 3 * L / 4  # three slots active need more than 3 l_s paid out
+    bc[BC_L] = 3 * L / 4 - 1e-3  # three slots active need 3 l_s paid out (to the floor l_f = 1.25e-4 m)
     assert chain_rhs(y0, O_SLOTS, 3, p, TC_TP, bc, f, loads) == TN_BAD_REST
     assert activate_node(y0, O_SLOTS, 3, p, TC_TP, bc) == TN_FULL
     assert math.isnan(chain_elastic_energy(y0, O_SLOTS, 5, p, TC_TP, bc))
@@ -291,7 +300,8 @@ def test_free_tether_conserves_momentum_angular_momentum_and_energy():
     assert np.max(np.abs(E - E[0])) < 1e-6 * swing
 
 
-def test_birth_interpolates_on_the_deployer_segment_and_hands_its_momentum_over():
+def test_birth_is_at_the_deployer_with_the_exit_velocity():
+    # the new node appears at D, with D's velocity plus the pay-out along the deployer segment, L' (s_D/l_D) e
     n = 4
     l_s = L / (n + 1)
     y, p, m = straight_chain(n, L, EA, RHO)
@@ -300,25 +310,59 @@ def test_birth_interpolates_on_the_deployer_segment_and_hands_its_momentum_over(
     y[0:6] = rng.normal(size=6)  # B
     y[_slot(0) : _slot(0) + 6] = [l_s, 1.0, 0.5, 0.1, -0.2, 0.3]  # slot 0, active
     bc = _bc_of(0.0, y, p)
-    bc[BC_RD : BC_RD + 3] = [l_s + 2.0 * l_s * 1.01, 3.0, -1.0]  # D
+    bc[BC_RD : BC_RD + 3] = [l_s + l_s * 1.01, 3.0, -1.0]  # D
     bc[BC_VD : BC_VD + 3] = [0.4, 0.0, -0.1]
-    bc[BC_L] = l_s + 2.0 * l_s  # deployer segment rest length 2 l_s
+    bc[BC_L] = 2.0 * l_s  # the deployer segment's rest length has reached l_s
     bc[BC_LDOT] = 0.7
     assert activate_node(y, O_SLOTS, 1, p, TC_TP, bc) == TN_OK
-    rP, vP = y[_slot(0) : _slot(0) + 3], y[_slot(0) + 3 : _slot(0) + 6]
+    rP = y[_slot(0) : _slot(0) + 3]
     rD, vD = bc[BC_RD : BC_RD + 3], bc[BC_VD : BC_VD + 3]
-    f = 0.5  # l_s of a 2 l_s segment
     e = (rP - rD) / np.linalg.norm(rP - rD)
-    v_exit = vD + 0.7 * np.linalg.norm(rP - rD) / (2 * l_s) * e
-    assert np.allclose(y[_slot(1) : _slot(1) + 3], rP + f * (rD - rP), rtol=1e-14, atol=1e-12)
-    assert np.allclose(y[_slot(1) + 3 : _slot(1) + 6], vP + f * (v_exit - vP), rtol=1e-14, atol=1e-14)
-    out = np.zeros(3)
-    assert birth_momentum(y, O_SLOTS, 2, p, TC_TP, bc, out) == TN_OK
-    assert np.allclose(out, p[TC_TP + TP_M_NODE] * (y[_slot(1) + 3 : _slot(1) + 6] - vD), rtol=1e-14)
-    assert birth_momentum(y, O_SLOTS, 0, p, TC_TP, bc, out) == TN_BAD_COUNT
-    # a deployer segment not longer than l_s cannot give birth
-    bc[BC_L] = 1.9 * l_s
+    v_exit = vD + 0.7 * np.linalg.norm(rP - rD) / l_s * e
+    assert np.array_equal(y[_slot(1) : _slot(1) + 3], rD)
+    assert np.allclose(y[_slot(1) + 3 : _slot(1) + 6], v_exit, rtol=1e-14, atol=1e-15)
+    # a deployer segment shorter than l_s (less its floor) cannot give birth
+    bc[BC_L] = (2.0 - 2 * REST_FLOOR_RATIO) * l_s
     assert activate_node(y, O_SLOTS, 1, p, TC_TP, bc) == TN_BAD_REST
+
+
+def _rigid_recoil_case(rng):
+    m, M = 0.0213, 10.0
+    J = np.array([0.9, 1.3, 1.7])
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    E = q * np.sign(np.linalg.det(q))  # a rotation
+    return m, M, J, E, rng.normal(size=3) * 0.4, np.array([0.3, -0.1, 0.25]), rng.normal(size=3)
+
+
+def test_birth_recoil_keeps_momentum_centre_of_mass_and_angular_momentum_of_a_rigid_deployer():
+    # deployer (10 kg, its reel with the stored tether at its centre of mass, exit 0.4 m off it) + node:
+    # P, the centre of mass and H (orbital about the origin + E J w) are the same after the birth to rounding,
+    # and the node leaves the exit at u_e relative to the deployer's motion after the birth
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        m, M, J, E, w, a_b, u_e = _rigid_recoil_case(rng)
+        r_c, v_c = rng.normal(size=3) * 300.0, rng.normal(size=3) * 2.0
+        a = E @ a_b
+        r_n, v_n = r_c + a, v_c + E @ np.cross(w, a_b) + u_e  # activate_node's node: at D, v_D + u_e
+        out = np.zeros(12)
+        birth_recoil(m, M, J, E.ravel().copy(), w, a_b, u_e, out)
+        r_c1, v_c1, w1 = r_c + out[0:3], v_c + out[3:6], w + out[6:9]
+        r_n1, v_n1 = r_n + out[0:3], v_n + out[9:12]
+        P0, P1 = M * v_c, (M - m) * v_c1 + m * v_n1
+        C0, C1 = M * r_c, (M - m) * r_c1 + m * r_n1
+        H0 = M * np.cross(r_c, v_c) + E @ (J * w)
+        H1 = (M - m) * np.cross(r_c1, v_c1) + m * np.cross(r_n1, v_n1) + E @ (J * w1)
+        assert np.allclose(P1, P0, rtol=0, atol=8 * np.spacing(M * np.abs(v_c).max()))
+        assert np.allclose(C1, C0, rtol=0, atol=8 * np.spacing(M * np.abs(r_c).max()))
+        assert np.allclose(H1, H0, rtol=0, atol=64 * np.spacing(M * np.abs(r_c).max() * np.abs(v_c).max()))
+        assert np.allclose(r_n1, r_c1 + a, rtol=0, atol=1e-12)  # still at the exit
+        v_exit1 = v_c1 + E @ np.cross(w1, a_b)
+        assert np.allclose(v_n1 - v_exit1, u_e, rtol=0, atol=1e-14)
+        assert np.linalg.norm(out[6:9]) > 1e-5  # the spin does take up the recoil
+    # a point deployer: only its velocity changes, by -(m / M) u_e
+    birth_recoil(m, M, J, E.ravel().copy(), w, np.zeros(3), u_e, out)
+    assert not np.any(out[0:3]) and not np.any(out[6:9])
+    assert np.allclose(out[3:6], -(m / M) * u_e, rtol=1e-15) and np.allclose(out[9:12], out[3:6], rtol=0)
 
 
 def _paying_out(n, u, free):
@@ -333,13 +377,13 @@ def _paying_out(n, u, free):
     return y, p, m, L0
 
 
-def test_pay_out_births_at_one_and_a_half_segments_and_the_paid_out_tether_moves_rigidly():
+def test_pay_out_births_at_each_segment_and_the_paid_out_tether_moves_rigidly():
     # a tether paid out from a fixed deployer at the speed its far end recedes stays at its rest length:
-    # each node is born where L = (a + 1.5) l_s, moving with B, and no segment is ever stretched
+    # each node is born at D where L = (a + 1) l_s, moving with B, and no segment is ever stretched
     n, u = 4, 10.0
     l_s = L / (n + 1)
     y0, p, m, L0 = _paying_out(n, u, False)
-    births = [((a + 1.5) * l_s - L0) / u for a in range(n)]
+    births = [((a + 1) * l_s - L0) / u for a in range(n)]
     for k, t_b in enumerate(births):
         for t_end, expect in ((t_b - 0.01, k), (t_b + 0.01, k + 1)):
             s = solve(MODEL_TETHER_CHAIN, y0, t_end, modes=m.copy(), params=p, rtol=1e-9, atol=1e-9, stats=np.zeros(2))
@@ -388,46 +432,78 @@ def test_a_jerked_end_feels_the_tethers_impedance_sqrt_EA_rho():
     assert fb[t_out > 0.01].mean() == pytest.approx(math.sqrt(EA * RHO) * v, rel=0.01)
 
 
-def test_a_birth_moves_angular_momentum_by_m_node_times_its_lever_on_the_deployer_segment():
-    # the handler keeps P exactly; H cannot be kept as well by any birth velocity but one along r_new - r_D
-    # (docs/MODEL.md D20): it moves by m_node (r_new - r_D) x v_new, the lumping's error, which this checks
-    # to rounding on a handler call with free ends
+def _spin_payout(n, L0, u=1.0, T_start=20.0):
+    """Two free 10 kg ends on the x axis about the origin, spinning about z at the rate that gives T_start
+    at L0 on one segment, separating at u while D pays out at u (benchmarks/tether_nodes_payout.py)."""
+    y, p, m = straight_chain(n, L, EA, RHO, free_ends=True, pay_out_mps=u)
+    y[:] = 0.0
+    p[8] = L0  # TC_L0
+    w = math.sqrt(5 * L0**3 * T_start) / (5 * L0**2)  # T = H^2 / (5 L^3), H = 5 L^2 w for two 10 kg ends
+    h = L0 * (1 + T_start / EA) / 2
+    od = _slot(n)
+    y[0], y[3], y[4] = -h, -u / 2, -w * h
+    y[od], y[od + 3], y[od + 4] = h, u / 2, w * h
+    m[MD_ACTIVE] = 0
+    return y, p, m
+
+
+def _P_H(y, p, a):
+    n = int(p[TC_TP + 4])
+    ms = np.array([10.0] + [p[TC_TP + TP_M_NODE]] * a + [deployer_mass(a, p)])
+    offs = [0] + [_slot(j) for j in range(a)] + [_slot(n)]
+    r = np.array([y[o : o + 3] for o in offs])
+    v = np.array([y[o + 3 : o + 6] for o in offs])
+    return (ms[:, None] * v).sum(0), (ms[:, None] * np.cross(r, v)).sum(0), (ms[:, None] * r).sum(0)
+
+
+def test_a_birth_keeps_momentum_centre_of_mass_and_angular_momentum_to_rounding():
+    # the handler (free ends, D swinging): the node is born at D, so P, the centre of mass and H of ends +
+    # nodes are unchanged to rounding, and it leaves D at the exit velocity relative to D after the recoil
     from mc.core.tether_chain_model import chain_model_on_event
 
     n = 4
     l_s = L / (n + 1)
-    y, p, m = straight_chain(n, L, EA, RHO, free_ends=True, pay_out_mps=2.0)
-    y[:] = 0.0
-    p[8] = 1.5 * l_s + 1.0  # TC_L0: the deployer segment just past 1.5 l_s
+    y, p, m = _spin_payout(n, l_s * (1 + 1e-12))
+    y[0:6] += [-3.0, 40.0, 2.0, -1.0, -0.3, 0.2]  # B off the axis and drifting: H about the origin is general
     od = _slot(n)
-    y[0:6] = [-(1.5 * l_s + 1.0), 0.0, 0.0, -1.0, -0.3, 0.0]  # B, swinging round D
-    y[od + 3 : od + 6] = [0.0, 0.2, 0.0]
-    m[MD_ACTIVE] = 0
+    P0, H0, C0 = _P_H(y, p, 0)
+    bc = _bc_of(0.0, y, p)
+    u_e = bc[BC_LDOT] / (bc[BC_L]) * (y[0:3] - y[od : od + 3])
     w = np.zeros(TC_N_WORK)
-
-    def P_H(yy, a):
-        ms = np.array([10.0] + [p[TC_TP + TP_M_NODE]] * a + [deployer_mass(a, p)])
-        offs = [0] + [_slot(j) for j in range(a)] + [od]
-        r = np.array([yy[o : o + 3] for o in offs])
-        v = np.array([yy[o + 3 : o + 6] for o in offs])
-        return (ms[:, None] * v).sum(0), (ms[:, None] * np.cross(r, v)).sum(0)
-
-    P0, H0 = P_H(y, 0)
     chain_model_on_event(0, 0.0, y, m, p, w)
     assert m[MD_ACTIVE] == 1 and m[MD_STATUS] == 0
-    P1, H1 = P_H(y, 1)
-    assert np.allclose(P1, P0, rtol=0, atol=1e-14)
-    r_new, v_new = y[_slot(0) : _slot(0) + 3], y[_slot(0) + 3 : _slot(0) + 6]
-    dH = p[TC_TP + TP_M_NODE] * np.cross(r_new - y[od : od + 3], v_new)
-    assert np.linalg.norm(dH) > 1e-3  # the lever is there
-    assert np.allclose(H1 - H0, dH, rtol=1e-12, atol=1e-12)
+    P1, H1, C1 = _P_H(y, p, 1)
+    assert np.array_equal(y[_slot(0) : _slot(0) + 3], y[od : od + 3])
+    assert np.allclose(y[_slot(0, 3) : _slot(0, 6)] - y[od + 3 : od + 6], u_e, rtol=1e-14, atol=1e-15)
+    # to 16 ulp of the sums' scales (sum m |v|, sum m |r|, sum m |r| |v|: 20 kg, ~10 m/s, ~100 m)
+    ulp_p, ulp_c = np.spacing(20.0 * np.abs(y[0:6]).max()), np.spacing(20.0 * np.abs(y).max())
+    assert np.allclose(P1, P0, rtol=0, atol=16 * ulp_p)
+    assert np.allclose(C1, C0, rtol=0, atol=16 * ulp_c)
+    assert np.allclose(H1, H0, rtol=0, atol=16 * np.spacing(20.0 * np.abs(y).max() ** 2))
+
+
+def test_a_centrifugal_pay_out_keeps_angular_momentum():
+    # the two ends spin apart while D pays out at 1 m/s from 0.95 l_s to 2.2 l_s (two births, taut
+    # throughout): a continuum tether keeps H exactly; the chain keeps it to the integrator's tolerance
+    # (-3.7e-14 measured; the earlier birth halfway along the deployer segment, at 1.5 l_s, lost 2.4e-4 of H
+    # over the same pay-out with its one birth: docs/MODEL.md D20)
+    n = 4
+    l_s = L / (n + 1)
+    y0, p, m = _spin_payout(n, 0.95 * l_s)
+    t_end = 1.25 * l_s
+    sol = solve(MODEL_TETHER_CHAIN, y0, t_end, modes=m, params=p, rtol=1e-10, atol=1e-10, high_order=True)
+    assert sol.success and sol.modes[MD_BIRTHS] == 2 and sol.modes[MD_STATUS] == 0
+    P0, H0, _ = _P_H(y0, p, 0)
+    P1, H1, _ = _P_H(sol.y_out[-1], p, 2)
+    assert np.allclose(P1, P0, rtol=0, atol=1e-12)
+    assert abs(H1[2] - H0[2]) < 1e-8 * abs(H0[2])
 
 
 def test_no_active_slot_is_the_massless_tether_of_4_2():
-    # a = 0 (less than 1.5 l_s paid out): the chain is one segment B - D of rest length L, the paper's
+    # a = 0 (less than l_s paid out): the chain is one segment B - D of rest length L, the paper's
     # massless spring (4.2); two free 10 kg ends stretched by 1 mm and released contract harmonically at
     # omega = sqrt((EA / L) / mu), mu = 5 kg, reaching the rest length at a quarter period
-    n, length = 8, 50.0  # 50 m < 1.5 l_s = 83 m: no birth
+    n, length = 8, 50.0  # 50 m < l_s = 55.6 m: no birth
     y0, p, m = straight_chain(n, L, EA, RHO, free_ends=True)
     y0[:] = 0.0
     p[8] = length  # TC_L0

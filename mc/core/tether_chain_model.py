@@ -13,9 +13,10 @@ params (TC_*): the tether block of tether_nodes (TP_*) at TC_TP, then TC_FREE_EN
 prescribed), TC_M_B, TC_M_D (kg), TC_L0 (m), TC_LDOT (m/s), TC_K3 (1/s^2), TC_R0 (m), TC_NORB (1/s).
 modes (MD_*): MD_ACTIVE active slots, MD_BIRTHS births located, MD_STATUS the first non-OK TN_* status
 (then the rhs is NaN and the integrator stops with NONFINITE_STATE).
-Event 0: the next birth (tether_nodes.birth_event); its handler switches the slot on and, with free
-ends, takes the newborn node's momentum relative to D from D, whose mass is TC_M_D less the active nodes'
-(deployer_mass: D holds the tether still on its reel), so that a birth keeps the total momentum.  stats[0] = the largest segment tension
+Event 0: the next birth (tether_nodes.birth_event); its handler switches the slot on at D and, with free
+ends, books the birth's recoil on D (tether_nodes.birth_recoil for a point deployer), whose mass is TC_M_D
+less the active nodes' (deployer_mass: D holds the tether still on its reel), so that a birth keeps the
+total momentum, the centre of mass and the angular momentum to rounding.  stats[0] = the largest segment tension
 seen (N), stats[1] = the largest |force on D| (N).
 """
 
@@ -49,7 +50,7 @@ from .tether_nodes import (
     TP_N_SLOTS,
     activate_node,
     birth_event,
-    birth_momentum,
+    birth_recoil,
     chain_loads,
     chain_rhs,
     encke_accel,
@@ -73,11 +74,12 @@ MD_BIRTHS = 1
 MD_STATUS = 2
 N_MD = 3
 
-# work: the boundary data, the loads, the birth momentum
+# work: the boundary data, the loads, birth_recoil's output and its inputs (J, E, w, a_b, u_exit)
 W_BC = 0
 W_LOADS = N_BC
 W_BIRTH = N_BC + N_LOADS
-TC_N_WORK = N_BC + N_LOADS + 3
+W_RIN = W_BIRTH + 12
+TC_N_WORK = W_RIN + 21
 TC_N_EVENTS = 1
 
 O_SLOTS = 6  # slot 0 at y[6]
@@ -198,8 +200,8 @@ def chain_model_events(t, y, modes, params, g, work):
 
 @njit(**KERNEL)
 def chain_model_on_event(j, t, y, modes, params, work):
-    """MODEL_TETHER_CHAIN: a birth (event 0): activate_node, then with free ends D gives up the newborn
-    node's momentum relative to it (birth_momentum); counts it in modes.
+    """MODEL_TETHER_CHAIN: a birth (event 0): activate_node (at D), then with free ends the recoil on D
+    (birth_recoil); counts it in modes.
 
     Parameters
     ----------
@@ -223,14 +225,40 @@ def chain_model_on_event(j, t, y, modes, params, work):
         if modes[MD_STATUS] == TN_OK:
             modes[MD_STATUS] = st
         return
+    if params[TC_FREE_ENDS] != 0.0:
+        _point_recoil(y, modes[MD_ACTIVE], params, work)
     modes[MD_ACTIVE] += 1
     modes[MD_BIRTHS] += 1
-    if params[TC_FREE_ENDS] != 0.0:
-        birth_momentum(y, O_SLOTS, modes[MD_ACTIVE], params, TC_TP, bc, work[W_BIRTH:])
-        od = _o_d(params)
-        m = deployer_mass(modes[MD_ACTIVE], params)
-        for c in range(3):
-            y[od + 3 + c] -= work[W_BIRTH + c] / m
+
+
+@njit(**KERNEL)
+def _point_recoil(y, a, params, work):
+    """Book the recoil of the birth of slot a on the free point deployer D (birth_recoil with a_b = 0):
+    D's velocity and the node's change so that P is kept and the node leaves D' at the exit velocity."""
+    od = _o_d(params)
+    r = W_RIN
+    for c in range(21):
+        work[r + c] = 0.0
+    work[r + 3] = work[r + 7] = work[r + 11] = 1.0  # E = I
+    b = O_SLOTS + NODE_STRIDE * a
+    for c in range(3):
+        work[r + 18 + c] = y[b + 3 + c] - y[od + 3 + c]  # u_exit
+    out = work[W_BIRTH : W_BIRTH + 12]
+    birth_recoil(
+        params[TC_TP + TP_M_NODE],
+        deployer_mass(a, params),
+        work[r : r + 3],
+        work[r + 3 : r + 12],
+        work[r + 12 : r + 15],
+        work[r + 15 : r + 18],
+        work[r + 18 : r + 21],
+        out,
+    )
+    for c in range(3):
+        y[od + c] += out[c]
+        y[b + c] += out[c]
+        y[od + 3 + c] += out[3 + c]
+        y[b + 3 + c] += out[9 + c]
 
 
 @njit(**KERNEL)

@@ -37,19 +37,30 @@ nodes are, like the satellites' rho_k, relative to the exact circular reference 
 
 Pay-out (fixed state size): the slots' state is always there; an inactive slot's derivative is 0, its
 state is not read.  Slot a is switched on (``activate_node``) when the deployer segment's rest length
-reaches ``BIRTH_RATIO`` l_s = 1.5 l_s (an event of the calling model: g = BIRTH_RATIO l_s - l_D, see
-``birth_event``); the new node is born on the deployer segment at rest distance l_s from its first
-point (slot a-1, or B), its position and velocity interpolated linearly between that point and D at
-the rest-length fraction f = l_s / l_D (a uniformly stretched segment; at D the velocity of the tether
-leaving the reel, v_D + L' along the segment), so that afterwards the
-deployer segment has the rest length 0.5 l_s and the new interior segment l_s.  With births at
-1.5 l_s the last slot is born at L = L_d - l_s / 2 (before the reel reaches L_d) and the deployer
-segment's rest length stays within [0.5 l_s, 1.5 l_s] once a node exists.  The new node's mass is taken
-from the deployer satellite (which holds the tether still on its reel); ``birth_momentum`` gives the
-momentum it carries away relative to D, which the wiring subtracts from that satellite so that the
-total momentum is unchanged by a birth.  The angular momentum is not: a birth moves it by
-m_node (r_new - r_D) x v_new (the lumping's error, no birth velocity but one along r_new - r_D could
-avoid it; measured and open in docs/MODEL.md D20).
+reaches ``BIRTH_RATIO`` l_s = l_s (an event of the calling model: g = BIRTH_RATIO l_s - l_D, see
+``birth_event``).  The new node is born *at the deployer*: at D's position, with the velocity of the
+tether leaving the reel there, v_exit = v_D + L' (s_D / l_D) e (e the unit vector from D towards the
+segment's first point P, slot a-1 or B; s_D / l_D the segment's stretch: a uniformly stretched segment
+paid out at L').  The former deployer segment P - D becomes the interior segment P - slot a, of rest
+length l_s (its tension is unchanged by the birth, to the event's location), and the new deployer
+segment slot a - D starts from the rest length L - (a + 1) l_s = 0 (to the event's location) and grows
+at L'.  The new node's mass m_node is taken from the deployer (which holds the tether still on its
+reel), and ``birth_recoil`` gives what the deployer gives up with it (velocity; for a rigid deployer
+whose reel sits at its centre of mass and whose exit D is offset from it, also a shift that keeps the
+centre of mass and a spin change), so that the node leaves the exit at the exit velocity relative to the
+deployer after the birth.  Because the mass appears where the deployer releases it, a birth keeps the
+total momentum, the centre of mass and the angular momentum of deployer + chain to rounding.  Between births every force
+is central (along a segment), so the chain keeps P and H to the integrator's tolerance
+(docs/MODEL.md D20: the earlier birth halfway along the deployer segment moved the mass by 0.5 l_s and
+lost 4-9e-4 of H over a deployment).
+
+A short deployer segment: its strain is (s - l) / max(l, l_f) with l_f = ``REST_FLOOR_RATIO`` l_s (1e-6
+l_s), so that a birth (l = 0, s = 0) divides by nothing; below l_f the segment is a spring of stiffness
+EA / l_f (a stretch error of at most T l_f / EA, 2e-8 m at l_s = 100 m, T = 1.5 N).  The rest length may
+be negative by the event's location error right after a birth (down to -l_f: TN_BAD_REST below that); a
+segment of zero length has no direction and carries no force.  With births at l_s the deployer segment's
+rest length stays within [0, l_s] once a node exists, every segment is l_s at L = L_d, and the last slot
+is born at L = n_slots l_s.
 
 Arrays
 ------
@@ -104,12 +115,13 @@ LD_TMAX = 6  # N, largest segment tension
 N_LOADS = 7
 
 # ---- pay-out
-BIRTH_RATIO = 1.5  # a slot is switched on when the deployer segment's rest length reaches 1.5 l_s
+BIRTH_RATIO = 1.0  # a slot is switched on (at D) when the deployer segment's rest length reaches l_s
+REST_FLOOR_RATIO = 1e-6  # l_f / l_s: the strain of a deployer segment shorter than l_f is (s - l) / l_f
 
 # ---- status codes of the kernels (the model layer maps them to mc.status codes)
 TN_OK = 0
 TN_BAD_COUNT = 1  # n_active outside 0..n_slots
-TN_BAD_REST = 2  # deployer segment rest length <= 0 (L < a l_s: more nodes active than tether paid out)
+TN_BAD_REST = 2  # deployer segment rest length < -l_f (L < a l_s: more nodes active than tether paid out)
 TN_FULL = 3  # activate_node with every slot active
 
 
@@ -138,23 +150,27 @@ def encke_accel(px, py, pz, rx, ry, rz, R0, k3):
 
 
 @njit(inline="always", **KERNEL)
-def segment_tension(dx, dy, dz, dvx, dvy, dvz, rest_m, rest_rate_mps, EA_N, cd_Ns):
-    """Tension of one segment, N: EA (s - l)/l (+ c_d eps', clipped at 0) while s > l, 0 while slack.
+def segment_tension(dx, dy, dz, dvx, dvy, dvz, rest_m, rest_rate_mps, EA_N, cd_Ns, floor_m):
+    """Tension of one segment, N: EA eps (+ c_d eps', clipped at 0) while s > l, 0 while slack, with the
+    strain eps = (s - l) / max(l, l_f) (the floor l_f matters only for a deployer segment just after a
+    birth; every interior segment has l = l_s > l_f).
 
     Parameters
     ----------
     dx, dy, dz : float
-        The segment vector P_next - P_prev, m (s its length).
+        The segment vector P_next - P_prev, m (s its length; s = 0: no direction, no force).
     dvx, dvy, dvz : float
         Its rate, m/s.
     rest_m : float
-        Rest length l, m (> 0).
+        Rest length l, m (>= -l_f; a deployer segment's just after a birth may be a rounding below 0).
     rest_rate_mps : float
         Rest-length rate l', m/s (the pay-out rate for the deployer segment, else 0).
     EA_N : float
         Axial stiffness EA, N.
     cd_Ns : float
         Kelvin-Voigt damping c_d, N s (0: elastic).
+    floor_m : float
+        The floor l_f of the strain's gauge length, m (> 0).
 
     Returns
     -------
@@ -162,12 +178,16 @@ def segment_tension(dx, dy, dz, dvx, dvy, dvz, rest_m, rest_rate_mps, EA_N, cd_N
         The tension T, N, and the length s, m.
     """
     s = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if s <= rest_m:
+    if s <= rest_m or s == 0.0:
         return 0.0, s
-    T = EA_N * (s - rest_m) / rest_m
+    gauge = rest_m if rest_m > floor_m else floor_m
+    T = EA_N * (s - rest_m) / gauge
     if cd_Ns != 0.0:
         s_rate = (dx * dvx + dy * dvy + dz * dvz) / s
-        T += cd_Ns * (s_rate * rest_m - s * rest_rate_mps) / (rest_m * rest_m)
+        if rest_m > floor_m:  # eps' = (s' l - s l') / l^2
+            T += cd_Ns * (s_rate * rest_m - s * rest_rate_mps) / (rest_m * rest_m)
+        else:  # eps' = (s' - l') / l_f
+            T += cd_Ns * (s_rate - rest_rate_mps) / floor_m
         if T < 0.0:
             T = 0.0
     return T, s
@@ -208,6 +228,7 @@ def _segments(y, o, a, params, op, bc, l_dep, dydt, loads, nodes):
             bc[BC_LDOT] if last else 0.0,
             EA,
             cd,
+            REST_FLOOR_RATIO * l_s,
         )
         if T == 0.0:
             continue
@@ -256,7 +277,7 @@ def chain_loads(y, o, n_active, params, op, bc, loads):
     if n_active < 0 or n_active > n:
         return TN_BAD_COUNT
     l_dep = bc[BC_L] - n_active * params[op + TP_L_SEG]
-    if not l_dep > 0.0:
+    if not l_dep >= -REST_FLOOR_RATIO * params[op + TP_L_SEG]:
         return TN_BAD_REST
     _segments(y, o, n_active, params, op, bc, l_dep, loads, loads, False)
     return TN_OK
@@ -299,7 +320,7 @@ def chain_rhs(y, o, n_active, params, op, bc, dydt, loads):
         return TN_BAD_COUNT
     l_s = params[op + TP_L_SEG]
     l_dep = bc[BC_L] - a * l_s
-    if not l_dep > 0.0:
+    if not l_dep >= -REST_FLOOR_RATIO * l_s:
         return TN_BAD_REST
     rx, ry, rz = bc[BC_RREF], bc[BC_RREF + 1], bc[BC_RREF + 2]
     R0, k3 = bc[BC_R0], bc[BC_K3]
@@ -327,8 +348,8 @@ def chain_rhs(y, o, n_active, params, op, bc, dydt, loads):
 
 @njit(**KERNEL)
 def chain_elastic_energy(y, o, n_active, params, op, bc):
-    """Elastic energy of the chain, J: the sum of EA (s - l)^2 / (2 l) over its taut segments (the
-    potential of the elastic part of the segment tension; 0 for a slack one).
+    """Elastic energy of the chain, J: the sum of EA (s - l)^2 / (2 max(l, l_f)) over its taut segments (the
+    potential of the elastic part of the segment tension at fixed rest lengths; 0 for a slack one).
 
     Parameters
     ----------
@@ -354,7 +375,8 @@ def chain_elastic_energy(y, o, n_active, params, op, bc):
     a = n_active
     l_s = params[op + TP_L_SEG]
     l_dep = bc[BC_L] - a * l_s
-    if a < 0 or a > n or not l_dep > 0.0:
+    floor = REST_FLOOR_RATIO * l_s
+    if a < 0 or a > n or not l_dep >= -floor:
         return math.nan
     EA = params[op + TP_EA]
     e = 0.0
@@ -368,14 +390,14 @@ def chain_elastic_energy(y, o, n_active, params, op, bc):
             s2 += d * d
         s = math.sqrt(s2)
         if s > l:
-            e += 0.5 * EA * (s - l) * (s - l) / l
+            e += 0.5 * EA * (s - l) * (s - l) / (l if l > floor else floor)
     return e
 
 
 @njit(inline="always", **KERNEL)
 def birth_event(n_active, params, op, bc):
     """Event function of the next birth, m: BIRTH_RATIO l_s - l_D (fires when it falls to 0, i.e. when the
-    deployer segment's rest length l_D = L - a l_s reaches 1.5 l_s); a positive constant once every slot
+    deployer segment's rest length l_D = L - a l_s reaches l_s); a positive constant once every slot
     is active.
 
     Parameters
@@ -402,11 +424,11 @@ def birth_event(n_active, params, op, bc):
 
 @njit(**KERNEL)
 def activate_node(y, o, n_active, params, op, bc):
-    """Switch slot a = n_active on: its position and velocity interpolated on the deployer segment at rest
-    distance l_s from the segment's first point P (slot a-1, or B when a = 0), at the rest-length fraction
-    f = l_s / l_D towards D: r = r_P + f (r_D - r_P), v = v_P + f (v_exit - v_P), where v_exit = v_D +
-    L' (s_D / l_D) e is the velocity of the tether leaving D (e the unit vector from D to P, s_D = |r_P -
-    r_D|: a uniformly stretched segment paid out at L').  The caller then counts a + 1 active slots.
+    """Switch slot a = n_active on, born at the deployer: at D's position r_D, with the velocity of the
+    tether leaving the reel there, v_exit = v_D + L' (s_D / l_D) e (e the unit vector from D to the
+    deployer segment's first point P, slot a-1 or B when a = 0; s_D = |r_P - r_D|: a uniformly stretched
+    segment paid out at L').  The caller then counts a + 1 active slots, and takes the node's mass and
+    momentum from the deployer (birth_recoil).
 
     Parameters
     ----------
@@ -426,7 +448,8 @@ def activate_node(y, o, n_active, params, op, bc):
     Returns
     -------
     int
-        TN_OK, TN_FULL (every slot already active), TN_BAD_COUNT or TN_BAD_REST (nothing written).
+        TN_OK, TN_FULL (every slot already active), TN_BAD_COUNT or TN_BAD_REST (the deployer segment's rest
+        length is below l_s - l_f: no birth is due; nothing written).
     """
     n = int(params[op + TP_N_SLOTS])
     a = n_active
@@ -436,61 +459,102 @@ def activate_node(y, o, n_active, params, op, bc):
         return TN_FULL
     l_s = params[op + TP_L_SEG]
     l_dep = bc[BC_L] - a * l_s
-    if not l_dep > l_s:
+    if not l_dep >= (BIRTH_RATIO - REST_FLOOR_RATIO) * l_s:
         return TN_BAD_REST
-    f = l_s / l_dep
     jp = a - 1  # -1: B
     b = o + NODE_STRIDE * a
-    # the tether leaves D along e (D towards the segment's first point) at the spatial pay-out rate
-    # L' s / l_D (a uniformly stretched segment): the velocity of the material at D
-    ex = _point(y, o, jp, bc, 0) - bc[BC_RD]
-    ey = _point(y, o, jp, bc, 1) - bc[BC_RD + 1]
-    ez = _point(y, o, jp, bc, 2) - bc[BC_RD + 2]
-    s_dep = math.sqrt(ex * ex + ey * ey + ez * ez)
-    w = bc[BC_LDOT] / l_dep if s_dep > 0.0 else 0.0  # L' s / l_D times the unit vector e / s
+    # the tether leaves D along e at the spatial pay-out rate L' s_D / l_D: (L' / l_D) (r_P - r_D)
+    w = bc[BC_LDOT] / l_dep
     for k in range(3):
-        p = _point(y, o, jp, bc, k)
-        y[b + k] = p + f * (bc[BC_RD + k] - p)
-    for k in range(3):
-        p = _point(y, o, jp, bc, 3 + k)
-        e_k = (ex, ey, ez)[k]
-        y[b + 3 + k] = p + f * (bc[BC_VD + k] + w * e_k - p)
+        y[b + k] = bc[BC_RD + k]
+        y[b + 3 + k] = bc[BC_VD + k] + w * (_point(y, o, jp, bc, k) - bc[BC_RD + k])
     return TN_OK
 
 
 @njit(**KERNEL)
-def birth_momentum(y, o, n_active, params, op, bc, out):
-    """Momentum the newest node carries relative to D, kg m/s: m_node (v_a - v_D) for the slot a =
-    n_active - 1 just born.  The satellite at D gives it up (its stored tether becomes the node), so the
-    wiring subtracts it from that satellite's momentum and the total momentum is unchanged by the birth.
+def birth_recoil(m_node_kg, m_donor_kg, J_body, E, w_body, att_body, u_exit, out):
+    """What the deployer gives up at a birth, so that the momentum, the centre of mass and the angular
+    momentum of deployer (its stored tether included) + node are kept to rounding, and the node leaves the
+    exit at the exit velocity relative to the deployer *after* the birth.
+
+    The deployer: mass M before the birth (its reel, with the tether on it, at its centre of mass r_c),
+    velocity v_c, rotation E (body to inertial), body rate w, principal inertia J (the stored tether at the
+    centre of mass adds none), exit (attachment) point D at body offset a_b (a = E a_b).  ``activate_node``
+    has put the node at r_D with the velocity v_D + u_e (u_e the exit velocity relative to D).  The birth
+    moves m from the reel at r_c to the exit at r_D; keeping the centre of mass shifts deployer and node by
+    delta = -m a / M (the node stays at the exit: r_n = r_c' + a).  With the final velocities v_c' = v_c
+    + dv, w' = w + dw and v_n = v_c' + E (w' x a_b) + u_e, kept momentum gives dv = -(m / M) (E (w' x a_b)
+    + u_e) and kept angular momentum (orbital about the origin plus E J w) gives, in body axes,
+
+        (J - mu A^2) dw = mu A^2 w - mu A u_b,   mu = m (1 - m / M),  A = [a_b]x,  u_b = E^T u_e,
+
+    a 3 x 3 symmetric positive definite system (J - mu A^2 = J + mu (|a_b|^2 I - a_b a_b^T)): the recoil of
+    the paid-out material on the deployer, which the massless model neglects (it is the time integral,
+    over one birth interval, of the exit's momentum flux rho L'^2 at the lever a, and of the moved mass's
+    share of the inertia).  A point deployer (a_b = 0) keeps its J and w (dw = 0).  The kernel only
+    computes; the caller applies the changes.
 
     Parameters
     ----------
-    y : float64[:]
-        State (after activate_node).
-    o : int
-        Offset of slot 0.
-    n_active : int
-        Active slots after the birth (>= 1).
-    params : float64[:]
-        Parameters (the tether's block at params[op:]).
-    op : int
-        Offset of the block.
-    bc : float64[N_BC]
-        Boundary data (BC_VD is read).
-    out : float64[3]
-        Output: the momentum, kg m/s.
-
-    Returns
-    -------
-    int
-        TN_OK or TN_BAD_COUNT (n_active outside 1..n_slots; out not written).
+    m_node_kg : float
+        The node's mass m, kg.
+    m_donor_kg : float
+        The deployer's mass M before the birth, kg (> m).
+    J_body : float64[3]
+        Its principal moments of inertia, kg m^2 (unused for a_b = 0).
+    E : float64[9]
+        Its direction-cosine matrix, row-major, v_in = E v_body.
+    w_body : float64[3]
+        Its body rate, 1/s.
+    att_body : float64[3]
+        The exit's offset from its centre of mass, body axes, m.
+    u_exit : float64[3]
+        The exit velocity relative to D, inertial, m/s (activate_node's v_node - v_D).
+    out : float64[12]
+        Output: the shift delta of deployer and node (m, inertial), dv of the deployer (m/s), dw (1/s, body),
+        and the change of the node's velocity from activate_node's (m/s): dv + E (dw x a_b).
     """
-    n = int(params[op + TP_N_SLOTS])
-    if n_active < 1 or n_active > n:
-        return TN_BAD_COUNT
-    m = params[op + TP_M_NODE]
-    b = o + NODE_STRIDE * (n_active - 1)
-    for c in range(3):
-        out[c] = m * (y[b + 3 + c] - bc[BC_VD + c])
-    return TN_OK
+    m = m_node_kg
+    M = m_donor_kg
+    mu = m * (1.0 - m / M)
+    ax, ay, az = att_body[0], att_body[1], att_body[2]
+    ub0 = E[0] * u_exit[0] + E[3] * u_exit[1] + E[6] * u_exit[2]
+    ub1 = E[1] * u_exit[0] + E[4] * u_exit[1] + E[7] * u_exit[2]
+    ub2 = E[2] * u_exit[0] + E[5] * u_exit[1] + E[8] * u_exit[2]
+    d0 = d1 = d2 = 0.0
+    a2 = ax * ax + ay * ay + az * az
+    if a2 > 0.0:
+        # K = J + mu (|a|^2 I - a a^T); rhs = mu (A^2 w - A u_b), A^2 w = a (a.w) - |a|^2 w, A u_b = a x u_b
+        aw = ax * w_body[0] + ay * w_body[1] + az * w_body[2]
+        r0 = mu * (ax * aw - a2 * w_body[0] - (ay * ub2 - az * ub1))
+        r1 = mu * (ay * aw - a2 * w_body[1] - (az * ub0 - ax * ub2))
+        r2 = mu * (az * aw - a2 * w_body[2] - (ax * ub1 - ay * ub0))
+        k00 = J_body[0] + mu * (a2 - ax * ax)
+        k11 = J_body[1] + mu * (a2 - ay * ay)
+        k22 = J_body[2] + mu * (a2 - az * az)
+        k01 = -mu * ax * ay
+        k02 = -mu * ax * az
+        k12 = -mu * ay * az
+        c00 = k11 * k22 - k12 * k12  # the cofactors (K symmetric)
+        c01 = k02 * k12 - k01 * k22
+        c02 = k01 * k12 - k02 * k11
+        c11 = k00 * k22 - k02 * k02
+        c12 = k01 * k02 - k00 * k12
+        c22 = k00 * k11 - k01 * k01
+        det = k00 * c00 + k01 * c01 + k02 * c02
+        d0 = (c00 * r0 + c01 * r1 + c02 * r2) / det
+        d1 = (c01 * r0 + c11 * r1 + c12 * r2) / det
+        d2 = (c02 * r0 + c12 * r1 + c22 * r2) / det
+    # the exit's velocity relative to the centre of mass after the birth, E (w' x a_b), inertial
+    w0, w1, w2 = w_body[0] + d0, w_body[1] + d1, w_body[2] + d2
+    q0, q1, q2 = w1 * az - w2 * ay, w2 * ax - w0 * az, w0 * ay - w1 * ax
+    g = m / M
+    dq0, dq1, dq2 = d1 * az - d2 * ay, d2 * ax - d0 * az, d0 * ay - d1 * ax
+    for i in range(3):
+        out[i] = -g * (E[3 * i] * ax + E[3 * i + 1] * ay + E[3 * i + 2] * az)
+        qi = E[3 * i] * q0 + E[3 * i + 1] * q1 + E[3 * i + 2] * q2
+        out[3 + i] = -g * (qi + u_exit[i])
+        out[9 + i] = out[3 + i] + E[3 * i] * dq0 + E[3 * i + 1] * dq1 + E[3 * i + 2] * dq2
+    out[6] = d0
+    out[7] = d1
+    out[8] = d2
