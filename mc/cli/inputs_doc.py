@@ -12,7 +12,7 @@ import sys
 
 from mc.analysis import requirements as rq
 from mc.campaign import spec as sp
-from mc.campaign import sweep_run as sw
+from mc.campaign import sweep_spec as sw
 from mc.cli import pipeline as pl
 from mc.model.case import load_case, param_table
 
