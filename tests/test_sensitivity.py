@@ -122,7 +122,7 @@ def test_cli_sensitivity(fake, capsys, tmp_path):
 
 
 def test_batched_bootstrap_equals_one_resample_at_a_time():
-    from mc.analysis.sensitivity import _boot_block, _corr_with_last, _prcc_from_ranks, _ranks
+    from mc.analysis.correlations import _boot_block, _corr_with_last, _prcc_from_ranks, _ranks
 
     rng = np.random.default_rng(3)
     X = rng.normal(size=(300, 4))

@@ -4,7 +4,9 @@
   input j and output after removing the linear effect of the ranks of all other inputs,
   computed from the inverse of the rank-correlation matrix) with percentile-bootstrap
   confidence intervals.  Constant inputs are dropped.  Only completed runs with a finite
-  output are used (the failure rate itself is judged by ``mc check``).
+  output are used (the failure rate itself is judged by ``mc check``).  The estimators and their
+  bootstrap are in :mod:`mc.analysis.correlations`; effect sizes and the regime prediction in
+  :mod:`mc.analysis.effects`.
 * Variance-based Sobol first-order and total indices through ``SALib.analyze.sobol`` when
   the campaign was sampled with a Saltelli design (manifest design == "saltelli"); the rows
   in run_id order are the Saltelli sample.
@@ -13,17 +15,17 @@
 from __future__ import annotations
 
 import json
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from mc.errors import DatasetError, InputError, McError
 from mc.outputs import input_label
 
+from .correlations import _bootstrap, prcc, rank_correlations
 from .dataset_reader import Campaign, load_campaign
+from .effects import DEFAULT_OUTPUTS, Effects, RegimePrediction, effect_sizes, regime_prediction
 from .gsa import (
     CONCENTRATION_LIMIT,
     CONCENTRATION_TOP,
@@ -51,269 +53,9 @@ __all__ = [
     "ranked_questions",
 ]
 
-DEFAULT_OUTPUTS = ("omega_final", "alpha_max_deg", "side_spread", "tension_min_after_deploy_N")
-_RERANK_MAX_N = 20000  # above: bootstrap reuses the sample's ranks (see _bootstrap)
 DEFAULT_N_BOOT = 200
 """Bootstrap resamples of the rank-correlation intervals: the one default of mc sensitivity, mc report and
 the pipeline's report stage (pipelines/dispersion.toml), so that each reproduces the others' figures."""
-
-
-def _ranks(a: np.ndarray) -> np.ndarray:
-    return stats.rankdata(a, axis=0, method="average")
-
-
-def _corr_with_last(R: np.ndarray) -> np.ndarray:
-    """Pearson correlation of each of the first D columns with the last one."""
-    Z = R - R.mean(axis=0)
-    sd = np.sqrt((Z**2).sum(axis=0))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return (Z[:, :-1] * Z[:, -1:]).sum(axis=0) / (sd[:-1] * sd[-1])
-
-
-def _prcc_from_ranks(R: np.ndarray) -> np.ndarray:
-    with np.errstate(invalid="ignore", divide="ignore"):
-        C = np.corrcoef(R, rowvar=False)
-    C = np.nan_to_num(C, nan=0.0)
-    np.fill_diagonal(C, 1.0)
-    try:
-        P = np.linalg.inv(C)
-    except np.linalg.LinAlgError:
-        P = np.linalg.pinv(C)
-    d = np.diag(P)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        r = -P[:-1, -1] / np.sqrt(d[:-1] * d[-1])
-    return np.clip(r, -1.0, 1.0)
-
-
-def rank_correlations(X: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Spearman rho of each column of X with y."""
-    return _corr_with_last(_ranks(np.column_stack([X, y])))
-
-
-def prcc(X: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Partial rank correlation coefficient of each column of X with y."""
-    return _prcc_from_ranks(_ranks(np.column_stack([X, y])))
-
-
-def _tie_groups(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per column j: the index of each row's value among the column's distinct values in ascending order
-    (G[:, j]) and the number of distinct values (counts[j])."""
-    n, p = A.shape
-    G = np.empty((n, p), np.int64)
-    counts = np.empty(p, np.int64)
-    for j in range(p):
-        order = np.argsort(A[:, j], kind="stable")
-        v = A[order, j]
-        gid = np.cumsum(np.r_[True, v[1:] != v[:-1]]) - 1
-        G[order, j] = gid
-        counts[j] = gid[-1] + 1 if n else 0
-    return G, counts
-
-
-def _resample_ranks(G: np.ndarray, counts: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Average ranks (as scipy.stats.rankdata(method='average')) of each resample ``A[idx[b]]`` along the
-    rows, without sorting: a value's rank is the number of resampled values below its tie group plus
-    (the group's size in the resample + 1) / 2.  O(B n) per column."""
-    B, n = idx.shape
-    p = G.shape[1]
-    R = np.empty((B, p, n))  # (resample, column, row): rows contiguous for the matrix products
-    off = np.arange(B)[:, None]
-    for j in range(p):
-        k = int(counts[j])
-        g = G[idx, j]  # (B, n) tie group of each drawn row
-        cnt = np.bincount((off * k + g).ravel(), minlength=B * k).reshape(B, k)
-        avg = (np.cumsum(cnt, axis=1) - cnt) + (cnt + 1) / 2.0
-        R[:, j, :] = np.take_along_axis(avg, g, axis=1)
-    return R
-
-
-def _boot_block(A, R0, idx, groups=None):
-    """Spearman and PRCC of each input with the output for a block of resamples ``idx`` (B, n) at once
-    (the resamples re-ranked exactly, see _resample_ranks; R0 is used above _RERANK_MAX_N runs)."""
-    n = A.shape[0]
-    if n <= _RERANK_MAX_N:
-        G, counts = groups if groups is not None else _tie_groups(A)
-        R = _resample_ranks(G, counts, idx)
-    else:
-        R = np.ascontiguousarray(R0[idx].transpose(0, 2, 1))
-    Z = R - R.mean(axis=2, keepdims=True)
-    C = np.einsum("bin,bjn->bij", Z, Z)  # (B, p, p) scatter matrices; einsum: no BLAS threads (they thrash
-    # on a loaded 2-core machine: 25 s instead of 1 s for 200 resamples of 5000 x 31)
-    d = np.sqrt(np.einsum("bii->bi", C))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        C = C / (d[:, :, None] * d[:, None, :])
-    sp = C[:, :-1, -1].copy()
-    C = np.nan_to_num(C, nan=0.0)
-    k = C.shape[1]
-    C[:, np.arange(k), np.arange(k)] = 1.0
-    try:
-        P = np.linalg.inv(C)
-    except np.linalg.LinAlgError:
-        P = np.linalg.pinv(C)
-    dp = np.einsum("bii->bi", P)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pr = -P[:, :-1, -1] / np.sqrt(dp[:, :-1] * dp[:, -1:])
-    return sp, np.clip(pr, -1.0, 1.0)
-
-
-_BOOT_BLOCK_BYTES = 64 * 2**20
-
-
-def _bootstrap(X, y, n_boot, confidence, rng):
-    """Percentile-bootstrap intervals of Spearman and PRCC.  The resamples are drawn at once and evaluated
-    in blocks of ~64 MB: exact ranks of each resample from the sample's tie groups (no sort per resample),
-    correlation matrices and their inverses batched in numpy."""
-    n = len(y)
-    A = np.column_stack([X, y])
-    R0 = _ranks(A)
-    sp0, pr0 = _corr_with_last(R0), _prcc_from_ranks(R0)
-    idx = rng.integers(0, n, (n_boot, n))
-    block = max(1, int(_BOOT_BLOCK_BYTES // (8 * A.size * 3)))
-    groups = _tie_groups(A) if n <= _RERANK_MAX_N else None
-    sps, prs = [], []
-    for b0 in range(0, n_boot, block):
-        sp, pr = _boot_block(A, R0, idx[b0 : b0 + block], groups)
-        sps.append(sp)
-        prs.append(pr)
-    a = (1.0 - confidence) / 2.0
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        sp_lo, sp_hi = np.nanquantile(np.concatenate(sps), [a, 1 - a], axis=0) if n_boot else (sp0 * np.nan,) * 2
-        pr_lo, pr_hi = np.nanquantile(np.concatenate(prs), [a, 1 - a], axis=0) if n_boot else (pr0 * np.nan,) * 2
-    return sp0, sp_lo, sp_hi, pr0, pr_lo, pr_hi
-
-
-@dataclass
-class Effects:
-    """Least-squares effects of the inputs on one output: the change of the output per +1 sigma of each
-    input (sigma: the input's sample standard deviation over the runs used, i.e. the dispersion's sigma for
-    a normal, width / sqrt(12) for a uniform), all inputs fitted at once, with t intervals."""
-
-    output: str
-    unit: str
-    n: int
-    r2: float
-    confidence: float
-    table: pd.DataFrame  # input, sigma, effect, lo, hi (sorted by |effect|)
-
-
-def effect_sizes(campaign, outputs=None, *, confidence: float = 0.95) -> dict:
-    """{output: Effects | None}: ordinary least squares of each output on the standardised inputs
-    (numpy.linalg.lstsq; intervals from the residual variance and scipy.stats.t), completed runs only."""
-    from mc.outputs import unit_of
-
-    camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
-    df = camp.summary
-    ok = camp.ok
-    inputs = _varying_inputs(camp)
-    out = {}
-    X_all = df[inputs].to_numpy(float) if inputs else np.zeros((len(df), 0))
-    for o in outputs or DEFAULT_OUTPUTS:
-        if o not in df or not inputs:
-            continue
-        y = pd.to_numeric(df[o], errors="coerce").to_numpy(float)
-        m = ok & np.isfinite(y) & np.isfinite(X_all).all(axis=1)
-        n, D = int(m.sum()), len(inputs)
-        if n < D + 5 or np.ptp(y[m]) == 0:
-            out[o] = None
-            continue
-        X = X_all[m]
-        sd = X.std(axis=0, ddof=1)
-        Z = (X - X.mean(axis=0)) / np.where(sd > 0, sd, 1.0)
-        A = np.column_stack([np.ones(n), Z])
-        beta, *_ = np.linalg.lstsq(A, y[m], rcond=None)
-        resid = y[m] - A @ beta
-        dof = n - D - 1
-        s2 = float(resid @ resid) / dof
-        cov = s2 * np.linalg.pinv(A.T @ A)
-        se = np.sqrt(np.clip(np.diag(cov)[1:], 0, None))
-        tq = float(stats.t.ppf(0.5 + confidence / 2.0, dof))
-        tss = float(((y[m] - y[m].mean()) ** 2).sum())
-        t = pd.DataFrame(
-            {"input": inputs, "sigma": sd, "effect": beta[1:], "lo": beta[1:] - tq * se, "hi": beta[1:] + tq * se}
-        )
-        t = t.reindex(t["effect"].abs().sort_values(ascending=False).index).reset_index(drop=True)
-        out[o] = Effects(
-            output=o,
-            unit=unit_of(o),
-            n=n,
-            r2=1.0 - float(resid @ resid) / tss if tss > 0 else 0.0,
-            confidence=confidence,
-            table=t,
-        )
-    return out
-
-
-@dataclass
-class RegimePrediction:
-    """How well the inputs predict a binary regime (stick-slip): per input the AUC of the Mann-Whitney U
-    statistic (0.5: no information, 1 or 0: perfect separation), and the cross-validated AUC of a linear
-    score fitted on all inputs (least squares on the 0/1 regime, 5 folds, scored on the held-out runs)."""
-
-    n: int
-    share: float
-    table: pd.DataFrame  # input, auc, p
-    cv_auc: float
-    verdict: str  # one honest sentence
-
-
-def _auc(score, label) -> float:
-    pos, neg = score[label], score[~label]
-    if pos.size == 0 or neg.size == 0:
-        return float("nan")
-    return float(stats.mannwhitneyu(pos, neg).statistic / (pos.size * neg.size))
-
-
-def regime_prediction(
-    campaign, regime_column: str = "slack_events_total", *, seed: int = 0, folds: int = 5
-) -> RegimePrediction | None:
-    camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
-    df = camp.summary[camp.ok]
-    inputs = _varying_inputs(camp)
-    if regime_column not in df or not inputs:
-        return None
-    reg = pd.to_numeric(df[regime_column], errors="coerce").fillna(0).to_numpy() > 0
-    X = df[inputs].to_numpy(float)
-    m = np.isfinite(X).all(axis=1)
-    X, reg = X[m], reg[m]
-    n = len(reg)
-    if n < 20 or reg.all() or not reg.any():
-        return None
-    rows = []
-    for j, c in enumerate(inputs):
-        auc = _auc(X[:, j], reg)
-        rows.append(dict(input=c, auc=auc, p=float(stats.mannwhitneyu(X[reg, j], X[~reg, j]).pvalue)))
-    t = pd.DataFrame(rows)
-    t = t.reindex((t["auc"] - 0.5).abs().sort_values(ascending=False).index).reset_index(drop=True)
-    Z = (X - X.mean(axis=0)) / np.where(X.std(axis=0) > 0, X.std(axis=0), 1.0)
-    A = np.column_stack([np.ones(n), Z])
-    fold = np.random.default_rng(seed).permutation(n) % folds
-    score = np.empty(n)
-    for f in range(folds):
-        tr = fold != f
-        beta, *_ = np.linalg.lstsq(A[tr], reg[tr].astype(float), rcond=None)
-        score[~tr] = A[~tr] @ beta
-    cv = _auc(score, reg)
-    best = t.loc[0]
-    strength = max(cv - 0.5, 0.0)  # below 0.5 out of sample: the fit does not carry over, no prediction
-    how = "barely predict it" if strength < 0.1 else "predict it weakly" if strength < 0.25 else "predict it"
-    verdict = (
-        f"The dispersed inputs {how}: a linear score on all {len(inputs)} inputs separates the regime with a "
-        f"cross-validated AUC of {cv:.2f} (0.5 = coin toss, 1 = perfect); the best single input, "
-        f"{input_label(best['input'])}, has AUC {best['auc']:.2f}."
-    )
-    return RegimePrediction(n=n, share=float(reg.mean()), table=t, cv_auc=cv, verdict=verdict)
-
-
-def _varying_inputs(camp: Campaign) -> list[str]:
-    df, ok = camp.summary, camp.ok
-    keep = []
-    for c in camp.input_columns:
-        v = pd.to_numeric(df[c], errors="coerce").to_numpy(float)[ok]
-        v = v[np.isfinite(v)]
-        if v.size > 1 and np.ptp(v) > 0:
-            keep.append(c)
-    return keep
 
 
 def _saltelli_problem(campaign: Campaign, kept: list[str]):
