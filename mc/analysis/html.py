@@ -5,6 +5,6 @@ The report lives in :mod:`mc.analysis.report`, one module per section; this modu
 path of its public names.
 """
 
-from .report import REPORT_MANIFEST, ReportResult, make_report, worst_runs
+from .report import REPORT_MANIFEST, ReportOptions, ReportResult, make_report, worst_runs
 
-__all__ = ["ReportResult", "make_report", "worst_runs", "REPORT_MANIFEST"]
+__all__ = ["ReportResult", "ReportOptions", "make_report", "worst_runs", "REPORT_MANIFEST"]

@@ -12,7 +12,8 @@
 The numbers in the cells are formatted by :mod:`mc.analysis.fmt`.
 """
 
-from .build import REPORT_MANIFEST, ReportResult, make_report
+from .build import REPORT_MANIFEST, make_report
+from .context import ReportOptions, ReportResult
 from .worst import worst_runs
 
-__all__ = ["ReportResult", "make_report", "worst_runs", "REPORT_MANIFEST"]
+__all__ = ["ReportResult", "ReportOptions", "make_report", "worst_runs", "REPORT_MANIFEST"]

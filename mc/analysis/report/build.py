@@ -21,7 +21,7 @@ from ..check import evaluate, incomplete_banner
 from ..dataset_reader import load_campaign
 from ..envelopes import compute_envelopes, load_nominal
 from ..requirements import for_campaign, load_requirements
-from .context import ReportArgs, ReportContext, ReportFigures, ReportResult
+from .context import ReportContext, ReportFigures, ReportOptions, ReportResult, report_options
 from .inputs import spec_of
 from .page import body_html, head_html, tail_html
 from .worst import worst_runs
@@ -31,20 +31,7 @@ REPORT_MANIFEST = ".mc-report.json"
 
 
 def make_report(
-    campaign_dir,
-    out_dir,
-    requirements_path=None,
-    *,
-    nominal=None,
-    max_failure_rate: float | None = None,
-    confidence: float | None = None,
-    success: float | None = None,
-    n_boot: int | None = None,
-    memory_budget_mb: float = 512.0,
-    n_worst: int = 10,
-    campaign_arg: str | None = None,
-    log=None,
-    allow_incomplete: bool = False,
+    campaign_dir, out_dir, requirements_path=None, options: ReportOptions | None = None, **option_kw
 ) -> ReportResult:
     """Write ``out_dir/index.html`` and its PNGs.
 
@@ -62,26 +49,14 @@ def make_report(
         The report's folder (``reports/NAME``).
     requirements_path : str or Path, optional
         Requirements TOML (default ``pipelines/requirements.toml``).
-    nominal : str or Path, optional
-        A nominal history parquet (run_id -1) to overlay (default: the campaign's ``nominal.parquet``).
-    max_failure_rate : float, optional
-        Allowed failure rate of the verdict (0..1); default the requirements' [acceptance] (mc.check).
-    confidence : float, optional
-        Confidence of the verdict's Clopper-Pearson bound and of the intervals (0..1); the same default.
-    success : float, optional
-        The level as a success probability (1 - max_failure_rate).
-    n_boot : int, optional
-        Bootstrap resamples of the sensitivity intervals (default 200).
-    memory_budget_mb : float
-        Memory budget of the streamed envelopes in MiB.
-    n_worst : int
-        Rows of the worst-runs table.
-    campaign_arg : str, optional
-        The campaign as the user named it, for the printed ``mc rerun`` commands (default ``campaign_dir``).
-    log : callable, optional
-        ``log(str)`` for progress lines (default: this module's logger, level INFO).
-    allow_incomplete : bool
-        Judge an incomplete campaign on the runs done (without it such a verdict is never PASS).
+    options : ReportOptions, optional
+        How the report is made (nominal overlay, verdict level, bootstrap resamples, memory budget, rows
+        of the worst-runs table, the campaign's name in the rerun commands, the progress log, incomplete
+        campaigns); keyword arguments named as its fields (``nominal``, ``max_failure_rate``,
+        ``confidence``, ``success``, ``n_boot``, ``memory_budget_mb``, ``n_worst``, ``campaign_arg``,
+        ``log``, ``allow_incomplete``) override it.
+    **option_kw
+        Fields of :class:`ReportOptions`.
 
     Returns
     -------
@@ -93,22 +68,11 @@ def make_report(
     mc.errors.McError
         Bad input (one line); nothing is written.
     """
+    args = report_options(options, option_kw)
     owned = OwnedDir(out_dir, REPORT_MANIFEST, owner="mc report")
     owned.check()  # before any work, and before anything is created:
     load_requirements(requirements_path)  # bad inputs leave --out untouched
     load_campaign(campaign_dir)
-    args = ReportArgs(
-        nominal=nominal,
-        max_failure_rate=max_failure_rate,
-        confidence=confidence,
-        success=success,
-        n_boot=n_boot,
-        memory_budget_mb=memory_budget_mb,
-        n_worst=n_worst,
-        campaign_arg=campaign_arg,
-        log=log,
-        allow_incomplete=allow_incomplete,
-    )
     try:
         with owned as stage:
             return _render_report(campaign_dir, Path(out_dir), stage, requirements_path, args)
@@ -116,7 +80,7 @@ def make_report(
         raise PathError(f"{out_dir}: cannot write the report: {os_reason(exc)}") from None
 
 
-def _render_report(campaign_dir, out: Path, stage: Path, requirements_path, a: ReportArgs) -> ReportResult:
+def _render_report(campaign_dir, out: Path, stage: Path, requirements_path, a: ReportOptions) -> ReportResult:
     """The report's files, written into ``stage`` (their final folder is ``out``)."""
     from ..sensitivity import DEFAULT_N_BOOT
 

@@ -3,6 +3,7 @@ the report being made (:class:`ReportContext`), its figures and its result."""
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,8 +28,32 @@ WRITE_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO)
 
 
 @dataclass(frozen=True)
-class ReportArgs:
-    """The keyword options of :func:`make_report` (see there)."""
+class ReportOptions:
+    """How a report is made: every option of :func:`~mc.analysis.report.build.make_report` but its folders.
+
+    Parameters
+    ----------
+    nominal : str or Path, optional
+        A nominal history parquet (run_id -1) to overlay (default: the campaign's ``nominal.parquet``).
+    max_failure_rate : float, optional
+        Allowed failure rate of the verdict (0..1); default the requirements' [acceptance] (mc.check).
+    confidence : float, optional
+        Confidence of the verdict's Clopper-Pearson bound and of the intervals (0..1); the same default.
+    success : float, optional
+        The level as a success probability (1 - max_failure_rate).
+    n_boot : int, optional
+        Bootstrap resamples of the sensitivity intervals (default 200).
+    memory_budget_mb : float
+        Memory budget of the streamed envelopes in MiB.
+    n_worst : int
+        Rows of the worst-runs table.
+    campaign_arg : str, optional
+        The campaign as the user named it, for the printed ``mc rerun`` commands (default ``campaign_dir``).
+    log : callable, optional
+        ``log(str)`` for progress lines (default: the module's logger, level INFO).
+    allow_incomplete : bool
+        Judge an incomplete campaign on the runs done (without it such a verdict is never PASS).
+    """
 
     nominal: Any = None
     max_failure_rate: float | None = None
@@ -40,6 +65,37 @@ class ReportArgs:
     campaign_arg: str | None = None
     log: Any = None
     allow_incomplete: bool = False
+
+
+def report_options(options: ReportOptions | None, option_kw: dict) -> ReportOptions:
+    """``options`` (default: all defaults) with the keyword arguments of ``make_report`` applied.
+
+    Parameters
+    ----------
+    options : ReportOptions or None
+        The options passed as one bundle.
+    option_kw : dict
+        Keyword arguments named as fields of :class:`ReportOptions`; they override ``options``.
+
+    Returns
+    -------
+    ReportOptions
+        The options of the report.
+
+    Raises
+    ------
+    TypeError
+        A keyword that is no field, or ``options`` of another type (as Python does for a bad keyword).
+    """
+    names = {f.name for f in dataclasses.fields(ReportOptions)}
+    for k in option_kw:
+        if k not in names:
+            raise TypeError(f"make_report() got an unexpected keyword argument {k!r}")
+    if options is None:
+        options = ReportOptions()
+    elif not isinstance(options, ReportOptions):
+        raise TypeError(f"make_report(): options must be a ReportOptions, got {type(options).__name__}")
+    return dataclasses.replace(options, **option_kw) if option_kw else options
 
 
 @dataclass(frozen=True)
