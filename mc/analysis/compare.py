@@ -56,8 +56,23 @@ def _wilson(k: int, n: int, z: float) -> tuple[float, float]:
 def newcombe_interval(k_a: int, n_a: int, k_b: int, n_b: int, confidence: float = 0.95, sided: int = 2):
     """Newcombe's hybrid score interval for p_B - p_A (Newcombe 1998, method 10).
 
-    ``sided = 2``: the two-sided interval at ``confidence``; ``sided = 1``: each end is a one-sided bound
-    at ``confidence`` (the interval then has two-sided level 2 confidence - 1)."""
+    Parameters
+    ----------
+    k_a, n_a : int
+        Failures and runs of A.
+    k_b, n_b : int
+        Failures and runs of B.
+    confidence : float
+        Level (0..1).
+    sided : {1, 2}
+        2: the two-sided interval at ``confidence``; 1: each end is a one-sided bound at ``confidence``
+        (the interval then has two-sided level 2 confidence - 1).
+
+    Returns
+    -------
+    tuple of (float, float)
+        (lower, upper), clipped to [-1, 1].
+    """
     alpha = 1 - confidence
     z = stats.norm.ppf(1 - alpha / (2 if sided == 2 else 1))
     pa, pb = k_a / n_a, k_b / n_b
@@ -70,7 +85,20 @@ def newcombe_interval(k_a: int, n_a: int, k_b: int, n_b: int, confidence: float 
 
 
 def cliffs_delta(a: np.ndarray, b: np.ndarray) -> float:
-    """P(B > A) - P(B < A) over all pairs (ties count half to neither), from ranks: O(n log n)."""
+    """Cliff's delta P(B > A) - P(B < A) over all pairs (ties count half to neither), from ranks: O(n log n).
+
+    Parameters
+    ----------
+    a : ndarray
+        The values of A.
+    b : ndarray
+        The values of B.
+
+    Returns
+    -------
+    float
+        Delta in [-1, 1]; NaN when either is empty.
+    """
     a, b = np.asarray(a, float), np.asarray(b, float)
     if not len(a) or not len(b):
         return math.nan
@@ -79,8 +107,23 @@ def cliffs_delta(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def paired(a: Campaign, b: Campaign) -> bool:
-    """Common random numbers: the same spec text, seed, design and run count, so run i drew the same unit
-    sample in both, whatever base case each flew (``mc run SPEC --base X`` vs ``--base Y``: mc sweep's CRN)."""
+    """Whether two campaigns used common random numbers.
+
+    The same spec text, seed, design and run count, so run i drew the same unit sample in both, whatever
+    base case each flew (``mc run SPEC --base X`` vs ``--base Y``: mc sweep's CRN).
+
+    Parameters
+    ----------
+    a : Campaign
+        The reference.
+    b : Campaign
+        The candidate.
+
+    Returns
+    -------
+    bool
+        True when run i of A and of B are paired.
+    """
     ia, ib = a.manifest.get("identity") or {}, b.manifest.get("identity") or {}
     keys = ("seed", "design", "n", "n_runs")
     same = all(ia.get(k) == ib.get(k) for k in keys) and ia.get("seed") is not None
@@ -283,8 +326,35 @@ def _envelope_figure(a: Campaign, b: Campaign, out: Path, labels) -> list[str]:
 def compare(
     a_dir, b_dir, requirements=None, *, confidence: float = 0.95, margin: float = 0.0, out_dir=None
 ) -> CompareResult:
-    """Compare campaign B with the reference A (see the module docstring); ``out_dir``: also draw the
-    overlaid envelopes there.  Raises :class:`mc.errors.InputError` on broken input (exit 2)."""
+    """Compare campaign B with the reference A (``mc compare A B``; the tests are in the module docstring).
+
+    Parameters
+    ----------
+    a_dir : str or Path
+        The reference campaign (a baseline, the old design or code).
+    b_dir : str or Path
+        The candidate campaign.
+    requirements : str or Path, optional
+        Requirements TOML judging both (default ``pipelines/requirements.toml``); ``case.X`` / ``nominal.X``
+        limits follow each campaign.
+    confidence : float
+        Level of the intervals and of the gate (0..1).
+    margin : float
+        Non-inferiority margin d of the gate on p_B - p_A (0: B fails only when significantly worse).
+    out_dir : str or Path, optional
+        Also draw the overlaid envelopes there.
+
+    Returns
+    -------
+    CompareResult
+        Rates with their difference and tests, margins per criterion, outputs with tests and effect sizes,
+        the figures, the verdict and its exit code.
+
+    Raises
+    ------
+    mc.errors.InputError
+        Broken input (one line, exit 2).
+    """
     if not 0 < confidence < 1:
         raise InputError(f"--confidence: must be in (0, 1), got {confidence}")
     if not 0 <= margin < 1:
@@ -320,7 +390,20 @@ def _pct(x: float) -> str:
 
 
 def format_compare(r: CompareResult, top: int = 12) -> str:
-    """The text of ``mc compare``: rates and the gate, margins per criterion, the outputs that moved most."""
+    """The text of ``mc compare``: rates and the gate, margins per criterion, the outputs that moved most.
+
+    Parameters
+    ----------
+    r : CompareResult
+        What :func:`compare` returned.
+    top : int
+        Outputs listed.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     q = r.rates
     lo, hi = q["interval"]
     out = [

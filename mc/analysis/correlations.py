@@ -48,12 +48,41 @@ def _prcc_from_ranks(R: np.ndarray) -> np.ndarray:
 
 
 def rank_correlations(X: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Spearman rho of each column of X with y."""
+    """Spearman rho of each column of X with y.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, d)
+        The inputs, one column per input.
+    y : ndarray, shape (n,)
+        The output.
+
+    Returns
+    -------
+    ndarray, shape (d,)
+        The rank correlation of each input with the output (NaN for a constant column).
+    """
     return _corr_with_last(_ranks(np.column_stack([X, y])))
 
 
 def prcc(X: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Partial rank correlation coefficient of each column of X with y."""
+    """Partial rank correlation coefficient of each column of X with y.
+
+    The correlation of the ranks of input j and the output after removing the linear effect of the ranks
+    of all other inputs, from the inverse of the rank-correlation matrix.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, d)
+        The inputs, one column per input.
+    y : ndarray, shape (n,)
+        The output.
+
+    Returns
+    -------
+    ndarray, shape (d,)
+        The PRCC of each input with the output.
+    """
     return _prcc_from_ranks(_ranks(np.column_stack([X, y])))
 
 

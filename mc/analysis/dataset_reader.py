@@ -38,12 +38,34 @@ HISTORY_CHANNELS = tuple(o.name for o in HISTORY if o.name != "t")
 
 
 def omega_orb(altitude_m: float) -> float:
-    """Orbital rate sqrt(mu / (R + h)^3), 1/s (1.1068e-3 for 500 km)."""
+    """Orbital rate sqrt(mu / (R + h)^3) of a circular orbit (1.1068e-3 1/s at 500 km).
+
+    Parameters
+    ----------
+    altitude_m : float
+        Altitude above the Earth's equatorial radius, m.
+
+    Returns
+    -------
+    float
+        The rate, 1/s.
+    """
     return math.sqrt(MU_EARTH_M3PS2 / (R_EARTH_M + altitude_m) ** 3)
 
 
 def derived_columns(df: pd.DataFrame) -> pd.DataFrame:
-    """Add report-derived outputs in place: ``side_spread`` = max/min - 1 of the final sides."""
+    """Add the report-derived outputs in place: ``side_spread`` = max/min - 1 of the final sides.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        A campaign's summary (with ``side_final_1`` .. ``side_final_3``, m, for side_spread).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``df`` itself.
+    """
     sides = [c for c in ("side_final_1", "side_final_2", "side_final_3") if c in df]
     if len(sides) == 3 and "side_spread" not in df:
         s = df[sides].to_numpy(dtype=float)

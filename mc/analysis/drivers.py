@@ -29,6 +29,20 @@ multiple-regression-type statistics; below it the bootstrap intervals span most 
 
 
 def prcc_supported(n_runs: int, n_inputs: int) -> bool:
+    """Whether PRCC is shown: at least :data:`PRCC_RUNS_PER_INPUT` completed runs per varying input.
+
+    Parameters
+    ----------
+    n_runs : int
+        Completed runs.
+    n_inputs : int
+        Varying inputs.
+
+    Returns
+    -------
+    bool
+        True when PRCC is supported.
+    """
     return n_inputs > 0 and n_runs >= PRCC_RUNS_PER_INPUT * n_inputs
 
 
@@ -48,6 +62,23 @@ class Drivers:
 
 
 def drivers(camp: Campaign, outputs=KEY_OUTPUTS, diagnostics=DIAGNOSTICS) -> Drivers:
+    """What drives the results of a campaign's completed runs (the report's section).
+
+    Parameters
+    ----------
+    camp : Campaign
+        The campaign.
+    outputs : sequence of str
+        Key outputs (default :data:`mc.outputs.KEY_OUTPUTS`).
+    diagnostics : sequence of str
+        Internal diagnostics correlated beside the inputs (default :data:`mc.outputs.DIAGNOSTICS`).
+
+    Returns
+    -------
+    Drivers
+        Per output the Spearman table of inputs and diagnostics, the strongest driver, the outputs by
+        regime (stick-slip or not) and the rule that decides whether PRCC and Sobol indices are shown.
+    """
     df = camp.summary[camp.ok].reset_index(drop=True)
     inputs = [c for c in camp.input_columns if c in df and np.ptp(pd.to_numeric(df[c], errors="coerce")) > 0]
     n = len(df)

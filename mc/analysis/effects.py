@@ -37,8 +37,25 @@ class Effects:
 
 
 def effect_sizes(campaign, outputs=None, *, confidence: float = 0.95) -> dict:
-    """{output: Effects | None}: ordinary least squares of each output on the standardised inputs
-    (numpy.linalg.lstsq; intervals from the residual variance and scipy.stats.t), completed runs only."""
+    """Least-squares effect of each input on each output, per +1 sigma of the input.
+
+    Ordinary least squares of each output on the standardised inputs (numpy.linalg.lstsq; intervals
+    from the residual variance and scipy.stats.t), completed runs with finite values only.
+
+    Parameters
+    ----------
+    campaign : Campaign, str or Path
+        The campaign (or its folder).
+    outputs : sequence of str, optional
+        Summary columns (default :data:`DEFAULT_OUTPUTS`).
+    confidence : float
+        Level of the t intervals (0..1).
+
+    Returns
+    -------
+    dict
+        Output -> :class:`Effects`, or None where too few runs (< inputs + 5) or a constant output.
+    """
     from mc.outputs import unit_of
 
     camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
@@ -106,6 +123,25 @@ def _auc(score, label) -> float:
 def regime_prediction(
     campaign, regime_column: str = "slack_events_total", *, seed: int = 0, folds: int = 5
 ) -> RegimePrediction | None:
+    """How well the dispersed inputs predict a binary regime (default: any slack event, stick-slip).
+
+    Parameters
+    ----------
+    campaign : Campaign, str or Path
+        The campaign (or its folder).
+    regime_column : str
+        Summary column whose value > 0 marks the regime.
+    seed : int
+        Seed of the cross-validation folds.
+    folds : int
+        Folds of the cross-validated AUC of a linear score on all inputs.
+
+    Returns
+    -------
+    RegimePrediction or None
+        The AUC per input, the cross-validated AUC and one sentence; None with fewer than 20 completed runs,
+        no varying input, or one regime only.
+    """
     camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
     df = camp.summary[camp.ok]
     inputs = _varying_inputs(camp)

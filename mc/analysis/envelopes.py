@@ -77,7 +77,18 @@ def _iter(f: Path, columns: list[str]):
 
 
 def time_grid(files: list[Path]) -> np.ndarray:
-    """Sorted union of the time values (the common grid; truncated runs are a subset)."""
+    """The common time grid: the sorted union of the time values of the history files.
+
+    Parameters
+    ----------
+    files : list of Path
+        The history parts.
+
+    Returns
+    -------
+    ndarray
+        The times, s (truncated runs are a subset); empty without files.
+    """
     grid = None
     for f in files:
         for b in _iter(f, ["t"]):
@@ -99,8 +110,27 @@ def _locate(grid: np.ndarray, t: np.ndarray) -> np.ndarray:
 def plan_passes(
     n_rows: int, n_t: int, channels: list[str], memory_budget_mb: float
 ) -> list[tuple[list[str], int, int]]:
-    """Passes [(channels, j0, j1)] whose (n_rows x (j1-j0) x len(channels)) matrices fit the budget (planned at
-    8 bytes a value: the interval extremes are float64 so that envelopes of peaks are exact)."""
+    """The passes of :func:`compute_envelopes` whose matrices fit the memory budget.
+
+    Each pass holds an (n_rows x (j1 - j0) x len(channels)) matrix, planned at 8 bytes a value (the
+    interval extremes are float64 so that envelopes of peaks are exact).
+
+    Parameters
+    ----------
+    n_rows : int
+        Runs read (completed and traced).
+    n_t : int
+        Points of the time grid.
+    channels : list of str
+        The channels.
+    memory_budget_mb : float
+        The budget in MiB.
+
+    Returns
+    -------
+    list of tuple of (list of str, int, int)
+        (channels, j0, j1) per pass: whole channels grouped when one fits, else time slices of one channel.
+    """
     budget = max(memory_budget_mb, 1.0) * 2**20
     per_ch = max(n_rows, 1) * n_t * _ITEM
     if per_ch <= budget:
@@ -160,11 +190,32 @@ def compute_envelopes(
     nominal=None,
     quantiles=QUANTILES,
 ) -> dict[str, Envelope]:
-    """Exact per-time-point quantiles of each channel over completed runs, streamed.
+    """Exact per-time-point quantiles of each channel over the completed runs, streamed.
 
-    ``highlight_ids``: extra run ids whose traces are returned (e.g. the worst runs); failed
-    runs (status != 0) are returned as traces too, at most ``max_failed_traces``.
-    ``nominal``: a DataFrame (t + channels) to interpolate onto the grid, or None.
+    The histories are read in passes that fit ``memory_budget_mb`` (:func:`plan_passes`); no run's
+    history is held whole.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The campaign.
+    channels : sequence of str, optional
+        History channels (default: every channel of the contract present in the files).
+    memory_budget_mb : float
+        Memory budget of one pass in MiB.
+    highlight_ids : sequence of int, optional
+        Extra run ids whose traces are returned (e.g. the worst runs).
+    max_failed_traces : int
+        Failed runs (status != 0) are returned as traces too, at most this many.
+    nominal : pandas.DataFrame, optional
+        The nominal history (t and channels) to interpolate onto the grid.
+    quantiles : sequence of float
+        The quantile levels (default :data:`QUANTILES`).
+
+    Returns
+    -------
+    dict
+        Channel -> :class:`Envelope` on the common time grid; empty when the campaign kept no histories.
     """
     files = list(campaign.history_files)
     if not files:
@@ -269,11 +320,23 @@ def _nominal_on_grid(nominal, grid, channels):
 
 
 def load_nominal(path=None, campaign: Campaign | None = None):
-    """The nominal history (DataFrame: t and channels) and a note saying where it came from.
+    """The nominal history and a note saying where it came from.
 
     From ``path`` when given, else from the campaign's ``nominal.parquet`` (the undispersed base case,
     flown by the campaign's runner and stored with run_id -1).  The report never runs the simulator: a
     campaign without a stored nominal gets no overlay, and the note says so.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        A nominal history parquet.
+    campaign : Campaign, optional
+        The campaign whose stored nominal is used without ``path``.
+
+    Returns
+    -------
+    tuple of (pandas.DataFrame or None, str)
+        The history (t and channels) or None, and the note.
     """
     if path is None and campaign is None:
         return None, "no nominal overlay"

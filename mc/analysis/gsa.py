@@ -86,8 +86,25 @@ def variance_concentration(y, top: float = CONCENTRATION_TOP) -> float:
 
 
 def base_samples_for(N: int, half_width: float, target: float = TARGET_HALF_WIDTH) -> int:
-    """The base-sample count (a power of 2, at least N) at which an interval of half-width ``half_width``
-    at N base samples shrinks to ``target`` (half-widths scale as 1/sqrt(N))."""
+    """The base-sample count at which an interval of half-width ``half_width`` shrinks to ``target``.
+
+    Half-widths scale as 1/sqrt(N).
+
+    Parameters
+    ----------
+    N : int
+        The base samples the half-width was measured at.
+    half_width : float
+        The measured half-width.
+    target : float
+        The wanted half-width.
+
+    Returns
+    -------
+    int
+        The power of 2 at or above N (half_width / target)^2; N itself when the half-width is within
+        target already (or not finite).
+    """
     if not math.isfinite(half_width) or half_width <= target:
         return int(N)
     need = N * (half_width / target) ** 2
@@ -225,9 +242,22 @@ PAWN_SLIDES = 10
 
 
 def rank_sobol(X, y, *, confidence: float = 0.95, n_boot: int = GIVEN_DATA_BOOT, seed: int = 0):
-    """First-order Sobol' indices from a given sample (any design, iid rows): OpenTURNS's
-    RankSobolSensitivityAlgorithm (the rank-based estimator of Gamboa, Klein and Lagnoux 2022) with its
-    bootstrap interval.
+    """First-order Sobol' indices from a given sample, with their bootstrap interval.
+
+    OpenTURNS's RankSobolSensitivityAlgorithm (the rank-based estimator of Gamboa, Klein and Lagnoux 2022).
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, d)
+        The inputs, one column per input (any design, i.i.d. rows).
+    y : ndarray, shape (n,)
+        The output.
+    confidence : float
+        Level of the bootstrap interval (0..1).
+    n_boot : int
+        Bootstrap resamples.
+    seed : int
+        Seed of the bootstrap.
 
     Returns
     -------
@@ -248,10 +278,30 @@ def rank_sobol(X, y, *, confidence: float = 0.95, n_boot: int = GIVEN_DATA_BOOT,
 
 
 def pawn_median(X, y, names, *, seed: int = 0, slides: int = PAWN_SLIDES) -> np.ndarray:
-    """SALib's PAWN index (the median over ``slides`` conditioning intervals of the Kolmogorov-Smirnov
-    distance between the output's unconditional and conditional distributions) of each column of X.
-    Moment-independent: a rare regime with huge outputs weighs by its share of runs, not its variance.
-    SALib gives no interval."""
+    """SALib's PAWN index of each column of X.
+
+    The median over ``slides`` conditioning intervals of the Kolmogorov-Smirnov distance between the
+    output's unconditional and conditional distributions.  Moment-independent: a rare regime with huge
+    outputs weighs by its share of runs, not its variance.  SALib gives no interval.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, d)
+        The inputs, one column per input (any design, i.i.d. rows).
+    y : ndarray, shape (n,)
+        The output.
+    names : list of str
+        The inputs' names.
+    seed : int
+        SALib's seed.
+    slides : int
+        Conditioning intervals.
+
+    Returns
+    -------
+    ndarray, shape (d,)
+        The index of each input, in [0, 1].
+    """
     from SALib.analyze import pawn
 
     X = np.asarray(X, float)
@@ -264,9 +314,29 @@ def pawn_median(X, y, names, *, seed: int = 0, slides: int = PAWN_SLIDES) -> np.
 def given_data_indices(
     X, y, names, *, confidence: float = 0.95, n_boot: int = GIVEN_DATA_BOOT, seed: int = 0
 ) -> pd.DataFrame:
-    """Rank-Sobol S1 (with interval) and PAWN of every input, from any sample of (X, y) rows: a table
-    (input, S1, S1_lo, S1_hi, pawn, flag) sorted by S1, descending.  ``flag``: 'outside' when the
-    interval lies wholly outside [0, 1], 'wide' when its half-width exceeds :data:`TARGET_HALF_WIDTH`."""
+    """Rank-Sobol S1 (with interval) and PAWN of every input, from any sample of (X, y) rows.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, d)
+        The inputs, one column per input (any design, i.i.d. rows).
+    y : ndarray, shape (n,)
+        The output.
+    names : list of str
+        The inputs' names.
+    confidence : float
+        Level of the S1 intervals (0..1).
+    n_boot : int
+        Bootstrap resamples.
+    seed : int
+        Seed of the bootstrap and of PAWN.
+
+    Returns
+    -------
+    DataFrame
+        input, S1, S1_lo, S1_hi, pawn, flag; sorted by S1, descending.  ``flag``: 'outside' when the
+        interval lies wholly outside [0, 1], 'wide' when its half-width exceeds :data:`TARGET_HALF_WIDTH`.
+    """
     s1, lo, hi = rank_sobol(X, y, confidence=confidence, n_boot=n_boot, seed=seed)
     pw = pawn_median(X, y, names, seed=seed)
     t = pd.DataFrame({"input": list(names), "S1": s1, "S1_lo": lo, "S1_hi": hi, "pawn": pw})
@@ -285,7 +355,20 @@ MIN_EVENTS = 5
 
 
 def share_text(k: int, n: int) -> str:
-    """k of n in percent without rounding a rare event to nothing: 18 of 5000 is '0.36 %', not '0 %'."""
+    """k of n in percent without rounding a rare event to nothing: 18 of 5000 is '0.36 %', not '0 %'.
+
+    Parameters
+    ----------
+    k : int
+        The count.
+    n : int
+        Of how many.
+
+    Returns
+    -------
+    str
+        The share, e.g. '36 %', '0.36 %'.
+    """
     x = 100.0 * k / max(n, 1)
     return f"{x:.0f} %" if x >= 10 or x == 0 else f"{x:.2g} %"
 
@@ -301,15 +384,33 @@ def _ks_weighted(xs_order, ev_sorted, w, k, m):
 def filtering(
     X, event, names, *, n_boot: int = FILTER_BOOT, confidence: float = 0.95, seed: int = 0, boot_top: int = 10
 ) -> pd.DataFrame:
-    """Monte Carlo filtering (regional sensitivity analysis) of a binary event: per input the two-sample
-    Kolmogorov-Smirnov distance between its distribution in the event's runs and in the others, its
-    p-value (scipy.stats.ks_2samp: exact for small samples) and a stratified percentile-bootstrap interval
-    (the event's and the other runs resampled separately, so every resample holds the same counts) for
-    the ``boot_top`` inputs of largest distance (the others' interval: nan).
+    """Monte Carlo filtering (regional sensitivity analysis) of a binary event.
+
+    Per input the two-sample Kolmogorov-Smirnov distance between its distribution in the event's runs and
+    in the others, its p-value (scipy.stats.ks_2samp: exact for small samples) and a stratified
+    percentile-bootstrap interval (the event's and the other runs resampled separately, so every resample
+    holds the same counts) for the ``boot_top`` inputs of largest distance (the others' interval: nan).
 
     The partition is that of SALib's ``rsa`` (behavioural / non-behavioural runs); SALib scores it with a
     Cramer-von Mises statistic per output-quantile bin, without a p-value or an interval, and drops a bin
     whose outputs are all equal (a 0/1 event), hence scipy's test here.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, d)
+        The inputs, one column per input.
+    event : ndarray of bool, shape (n,)
+        The runs in the event.
+    names : list of str
+        The inputs' names.
+    n_boot : int
+        Bootstrap resamples.
+    confidence : float
+        Level of the intervals (0..1).
+    seed : int
+        Seed of the bootstrap.
+    boot_top : int
+        Inputs that get an interval.
 
     Returns
     -------
@@ -357,10 +458,27 @@ def failure_drivers(
     confidence: float = 0.95,
     seed: int = 0,
 ) -> dict:
-    """What drives the failures: :func:`filtering` of each failure event (``events``: name -> bool per
-    run: the overall failure and each criterion's) and, for each continuous margin (``margins``: name ->
-    signed margin per run, negative = failing), of its near-failure tail (the runs in its lowest
-    :data:`TAIL_SHARE`), which exists even where no run fails.
+    """What drives the failures: :func:`filtering` of each failure event and of each margin's near-failure tail.
+
+    The tail of a continuous margin (the runs in its lowest :data:`TAIL_SHARE`) exists even where no run
+    fails.
+
+    Parameters
+    ----------
+    X : ndarray, shape (n, d)
+        The inputs, one column per input.
+    names : list of str
+        The inputs' names.
+    events : dict
+        Name -> bool per run: the overall failure and each criterion's.
+    margins : dict, optional
+        Name -> signed margin per run (negative = failing).
+    n_boot : int
+        Bootstrap resamples.
+    confidence : float
+        Level of the intervals (0..1).
+    seed : int
+        Seed of the bootstrap.
 
     Returns
     -------

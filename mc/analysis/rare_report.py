@@ -15,7 +15,18 @@ __all__ = ["read_rare", "level_plot", "rare_section", "write_rare_report"]
 
 
 def read_rare(rare_dir) -> dict:
-    """The rare.json document of a rare-event folder."""
+    """The rare.json document of a rare-event folder.
+
+    Parameters
+    ----------
+    rare_dir : str or Path
+        The folder ``mc rare`` wrote.
+
+    Returns
+    -------
+    dict
+        The document (method, p_f, interval, levels, ...).
+    """
     p = Path(rare_dir) / "rare.json"
     return json.loads(p.read_text())
 
@@ -28,8 +39,23 @@ def _calls(rare_dir):
 
 
 def level_plot(rare_dir, path) -> Path:
-    """Two panels: g of every call against the call index with each level's threshold, and the
-    cumulative probability P(g <= threshold) per level (log scale) with the final p_f and its interval."""
+    """Draw the levels of a rare-event estimate.
+
+    Two panels: g of every call against the call index with each level's threshold, and the cumulative
+    probability P(g <= threshold) per level (log scale) with the final p_f and its interval.
+
+    Parameters
+    ----------
+    rare_dir : str or Path
+        The folder ``mc rare`` wrote.
+    path : str or Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -95,7 +121,20 @@ def _fmt(x, f=".3e") -> str:
 
 
 def rare_section(rare_dir, plot_name: str = "levels.png") -> str:
-    """HTML of the rare-event section (the plot file ``plot_name`` beside the page)."""
+    """HTML of the rare-event section.
+
+    Parameters
+    ----------
+    rare_dir : str or Path
+        The folder ``mc rare`` wrote.
+    plot_name : str
+        The plot's file name beside the page.
+
+    Returns
+    -------
+    str
+        The ``<section>``.
+    """
     d = read_rare(rare_dir)
     e = html.escape
     rows = "".join(
@@ -126,7 +165,20 @@ def rare_section(rare_dir, plot_name: str = "levels.png") -> str:
 
 
 def write_rare_report(rare_dir, out_dir) -> Path:
-    """Write ``out_dir/index.html`` and ``out_dir/levels.png`` for a rare-event folder; returns the page."""
+    """Write ``out_dir/index.html`` and ``out_dir/levels.png`` for a rare-event folder.
+
+    Parameters
+    ----------
+    rare_dir : str or Path
+        The folder ``mc rare`` wrote.
+    out_dir : str or Path
+        The report's folder (made when missing).
+
+    Returns
+    -------
+    Path
+        The page.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     level_plot(rare_dir, out / "levels.png")

@@ -76,8 +76,31 @@ def sobol_indices(
     num_resamples: int = 200,
     confidence: float = 0.95,
 ):
-    """SALib Sobol S1/ST for a Saltelli campaign with the honesty check of :func:`mc.analysis.gsa.sobol_checked`:
-    (DataFrame | None, check | None, note)."""
+    """SALib Sobol S1/ST of one output of a Saltelli campaign, with the honesty check of
+    :func:`mc.analysis.gsa.sobol_checked`.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        A campaign sampled with design ``saltelli`` (rows in run_id order are the Saltelli sample).
+    output : str
+        The summary column.
+    inputs : list of str
+        The varying inputs kept.
+    seed : int
+        Seed of SALib's bootstrap.
+    num_resamples : int
+        Bootstrap resamples of the intervals.
+    confidence : float
+        Level of the intervals (0..1).
+
+    Returns
+    -------
+    tuple of (DataFrame or None, dict or None, str)
+        The indices (S1, ST with intervals, half-design values, flags), the check (status trusted,
+        screening or flagged, with its flags), and a note on how they were computed or why not (failed or
+        non-finite runs break the Saltelli structure).
+    """
     df = campaign.summary
     problem, hint, how = _saltelli_problem(campaign, inputs)
     groups = problem.get("groups")
@@ -204,16 +227,48 @@ def sensitivity(
     given_boot: int = GIVEN_DATA_BOOT,
     requirements=None,
 ) -> SensitivityResult:
-    """Rank correlations / PRCC with bootstrap CIs, given-data indices on all and on clean runs (and Sobol
-    for Saltelli designs).
+    """Sensitivity of the key outputs to the dispersed inputs (``mc sensitivity``, the report's section).
 
-    ``campaign``: a :class:`Campaign` or a directory.  ``outputs``: default
-    omega_final, alpha_max_deg, side_spread, tension_min_after_deploy_N (missing ones are
-    skipped with a note).  ``sobol``: None = when design == 'saltelli'.  ``given``: the rank-Sobol /
-    PAWN indices of :func:`mc.analysis.gsa.given_data_indices` on the completed runs and on the clean
-    ones (no stick-slip, and not failing a criterion where ``failed``, a bool per summary row, is given).
-    ``requirements``: a :class:`~mc.analysis.requirements.Requirements` (or a path; None: no failure
-    drivers): what drives the failures (:func:`failure_analysis`), and ``failed`` from it when not given.
+    Rank correlations and PRCC with bootstrap intervals, given-data indices on all completed runs and on the
+    clean ones, the failure drivers, and Sobol indices for Saltelli designs.
+
+    Parameters
+    ----------
+    campaign : Campaign, str or Path
+        The campaign (or its folder).
+    outputs : sequence of str, optional
+        Summary columns (default :data:`DEFAULT_OUTPUTS`: omega_final, alpha_max_deg, side_spread,
+        tension_min_after_deploy_N; the defaults a campaign lacks are skipped with a note).
+    n_boot : int
+        Bootstrap resamples of the Spearman / PRCC intervals.
+    confidence : float
+        Level of every interval (0..1).
+    seed : int
+        Seed of the bootstraps and of the failure drivers.
+    sobol : bool, optional
+        Compute SALib's Sobol indices (None: when the design is ``saltelli``).
+    given : bool
+        The rank-Sobol / PAWN indices of :func:`mc.analysis.gsa.given_data_indices` on the completed runs and
+        on the clean ones (no stick-slip, and not failing a criterion where ``failed`` says so).
+    failed : array of bool, optional
+        Per summary row, the run fails a criterion (default: from ``requirements`` when given).
+    given_boot : int
+        Bootstrap resamples of the given-data intervals.
+    requirements : Requirements, str or Path, optional
+        The criteria (or their file) whose failures :func:`failure_analysis` explains (None: no failure
+        drivers).
+
+    Returns
+    -------
+    SensitivityResult
+        Tables per output, the given-data and Sobol indices with their checks, the failure drivers and notes.
+
+    Raises
+    ------
+    mc.errors.InputError
+        An output named in ``outputs`` that the summary lacks (one line).
+    mc.errors.McError
+        An unreadable campaign or requirements file (one line).
     """
     camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
     df = camp.summary
@@ -298,12 +353,31 @@ def sensitivity(
 
 
 def failure_analysis(camp: Campaign, requirements, inputs, *, confidence: float = 0.95, seed: int = 0):
-    """What drives the failures (:func:`mc.analysis.gsa.failure_drivers`): Monte Carlo filtering of the
-    overall failure (any criterion), of each criterion's failures, and of the lowest 10 % of the continuous
-    margins: the limit state g (:func:`mc.analysis.limit_state.limit_state`, the smallest margin, g <= 0
-    exactly when a run fails) and each graded criterion's margin; over every run with finite inputs (a run
-    that did not complete fails every criterion).  Returns (drivers dict, the overall failure flag per
-    summary row)."""
+    """What drives the failures (:func:`mc.analysis.gsa.failure_drivers`).
+
+    Monte Carlo filtering of the overall failure (any criterion), of each criterion's failures, and of the
+    lowest 10 % of the continuous margins: the limit state g (:func:`mc.analysis.limit_state.limit_state`,
+    the smallest margin, g <= 0 exactly when a run fails) and each graded criterion's margin; over every
+    run with finite inputs (a run that did not complete fails every criterion).
+
+    Parameters
+    ----------
+    camp : Campaign
+        The campaign.
+    requirements : Requirements
+        Its criteria.
+    inputs : list of str
+        The varying inputs.
+    confidence : float
+        Level of the KS distances' bootstrap intervals (0..1).
+    seed : int
+        Seed of the bootstrap.
+
+    Returns
+    -------
+    tuple of (dict, ndarray of bool)
+        The drivers per failure target, and the overall failure flag per summary row.
+    """
     from .gsa import failure_drivers
     from .limit_state import limit_state
     from .requirements import Requirements, for_campaign, load_requirements
@@ -385,6 +459,21 @@ def _given_data(camp: Campaign, outputs, inputs, failed, *, confidence, seed, n_
 
 
 def format_sensitivity(res: SensitivityResult, top: int = 10) -> str:
+    """The sensitivity result as the text ``mc sensitivity`` prints.
+
+    Parameters
+    ----------
+    res : SensitivityResult
+        What :func:`sensitivity` returned.
+    top : int
+        Rows per table.
+
+    Returns
+    -------
+    str
+        The two questions with their answers, the Spearman / PRCC table per output, the failure drivers,
+        the given-data and Sobol indices, and the notes.
+    """
     cl = f"{res.confidence:.0%}"
     out = [
         f"sensitivity of {res.campaign}: {len(res.inputs)} inputs"
@@ -519,7 +608,17 @@ def ranked_questions(res: SensitivityResult, top: int = 3) -> dict:
     * ``failure``: what makes a deployment fail: per failure target (failing runs, a margin's lowest
       10 %), the ``top`` inputs by Monte Carlo filtering distance.
 
-    Returns {"spread" | "failure": {"rows": DataFrame, "sentences": [str], "method": str}}.
+    Parameters
+    ----------
+    res : SensitivityResult
+        What :func:`sensitivity` returned.
+    top : int
+        Inputs per output or failure target.
+
+    Returns
+    -------
+    dict
+        ``{"spread" | "failure": {"rows": DataFrame, "sentences": [str], "method": str}}``.
     """
     from mc.outputs import label_of
 

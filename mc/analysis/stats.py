@@ -40,6 +40,25 @@ def cp_upper(k: int, n: int, confidence: float = 0.95) -> float:
 
     Same as ``scipy.stats.binomtest(k, n, alternative='less').proportion_ci(confidence,
     method='exact').high``.  With n = 0 nothing is known: 1.
+
+    Parameters
+    ----------
+    k : int
+        Failures, 0..n.
+    n : int
+        Runs.
+    confidence : float
+        Confidence level of the bound (0..1).
+
+    Returns
+    -------
+    float
+        The bound, in [0, 1].
+
+    Raises
+    ------
+    ValueError
+        k outside [0, n].
     """
     if n <= 0:
         return 1.0
@@ -51,15 +70,50 @@ def cp_upper(k: int, n: int, confidence: float = 0.95) -> float:
 
 
 def cp_lower(k: int, n: int, confidence: float = 0.95) -> float:
-    """One-sided Clopper-Pearson lower bound (alternative='greater')."""
+    """One-sided Clopper-Pearson lower bound (alternative='greater'); 0 with no failure or no run.
+
+    Parameters
+    ----------
+    k : int
+        Failures, 0..n.
+    n : int
+        Runs.
+    confidence : float
+        Confidence level of the bound (0..1).
+
+    Returns
+    -------
+    float
+        The bound, in [0, 1].
+    """
     if n <= 0 or k == 0:
         return 0.0
     return float(stats.beta.ppf(1.0 - confidence, k, n - k + 1))
 
 
 def runs_needed(rate: float, confidence: float = 0.95) -> int:
-    """Smallest n with 1 - (1 - rate)^n >= confidence: zero failures in n runs then bound the
-    failure rate at ``rate`` (the rule of three, generalised; 299 for 1 % at 95 %)."""
+    """Smallest n with 1 - (1 - rate)^n >= confidence.
+
+    Zero failures in n runs then bound the failure rate at ``rate`` (the rule of three, generalised; 299
+    for 1 % at 95 %).
+
+    Parameters
+    ----------
+    rate : float
+        The failure rate to bound (0..1).
+    confidence : float
+        Confidence level (0..1).
+
+    Returns
+    -------
+    int
+        The number of runs.
+
+    Raises
+    ------
+    ValueError
+        rate or confidence outside (0, 1).
+    """
     if not 0 < rate < 1 or not 0 < confidence < 1:
         raise ValueError("rate and confidence must be in (0, 1)")
     n = math.ceil(math.log1p(-confidence) / math.log1p(-rate))
@@ -72,13 +126,27 @@ def runs_needed(rate: float, confidence: float = 0.95) -> int:
 
 
 def order_stat_index(n: int, coverage: float, confidence: float) -> int | None:
-    """Largest r (1-based) such that the r-th smallest of n i.i.d. values is a lower bound
-    below which at most (1 - coverage) of the population lies, with the given confidence:
+    """Largest r (1-based) such that the r-th smallest of n i.i.d. values is a lower tolerance bound.
+
+    Below it lies at most (1 - coverage) of the population, with the given confidence::
 
         P(X_(r) <= q_{1-coverage}) = P(Binom(n, 1 - coverage) >= r) >= confidence.
 
-    None when even r = 1 (the minimum) does not reach the confidence, i.e. n is too small.
     By symmetry the upper bound is the r-th largest.
+
+    Parameters
+    ----------
+    n : int
+        Sample size.
+    coverage : float
+        Share of the population the bound covers (0..1).
+    confidence : float
+        Confidence level (0..1).
+
+    Returns
+    -------
+    int or None
+        r; None when even r = 1 (the minimum) does not reach the confidence, i.e. n is too small.
     """
     if n <= 0:
         return None
@@ -92,18 +160,47 @@ def order_stat_index(n: int, coverage: float, confidence: float) -> int | None:
 
 
 def runs_needed_tolerance(coverage: float, confidence: float) -> int:
-    """Smallest n for which the sample minimum is a (coverage, confidence) lower bound
-    (n >= ln(1 - confidence) / ln(coverage); 299 for 99 % / 95 %)."""
+    """Smallest n for which the sample minimum is a (coverage, confidence) lower bound.
+
+    n >= ln(1 - confidence) / ln(coverage); 299 for 99 % / 95 %.
+
+    Parameters
+    ----------
+    coverage : float
+        Share of the population the bound covers (0..1).
+    confidence : float
+        Confidence level (0..1).
+
+    Returns
+    -------
+    int
+        The number of runs.
+    """
     return runs_needed(1.0 - coverage, confidence)
 
 
 def tolerance_bound(values, coverage: float = 0.99, confidence: float = 0.95, side: str = "lower"):
     """Distribution-free one-sided tolerance bound.
 
-    ``side='lower'``: with probability >= confidence, at least ``coverage`` of all runs have a
-    value >= the returned bound.  Non-finite values (failed runs) are counted as the worst
-    possible value (-inf for a lower bound, +inf for an upper bound), never dropped, so the
-    bound is conservative.  Returns ``(bound, r, n)``; bound is None when n is too small.
+    ``side='lower'``: with probability >= confidence, at least ``coverage`` of all runs have a value >= the
+    returned bound.  Non-finite values (failed runs) are counted as the worst possible value (-inf for a
+    lower bound, +inf for an upper bound), never dropped, so the bound is conservative.
+
+    Parameters
+    ----------
+    values : array_like
+        One value per run.
+    coverage : float
+        Share of the population the bound covers (0..1).
+    confidence : float
+        Confidence level (0..1).
+    side : {'lower', 'upper'}
+        Which bound.
+
+    Returns
+    -------
+    tuple of (float or None, int or None, int)
+        The bound, the order statistic r it is, and n; bound and r are None when n is too small.
     """
     x = np.asarray(values, dtype=float).ravel()
     n = x.size
@@ -118,11 +215,27 @@ def tolerance_bound(values, coverage: float = 0.99, confidence: float = 0.95, si
 
 
 def verdict(k: int, n: int, allowed: float, confidence: float = 0.95) -> str:
-    """Three-state verdict on a failure rate p from k failures in n runs against ``allowed``:
+    """Three-state verdict on a failure rate p from k failures in n runs against ``allowed``.
 
-    PASS when the one-sided Clopper-Pearson upper bound at ``confidence`` is below ``allowed``
-    (p < allowed is shown), FAIL when the lower bound is above it (p > allowed is shown), else
-    INCONCLUSIVE: the data do not decide either way (e.g. 0 failures in 40 runs at 1 %).
+    PASS when the one-sided Clopper-Pearson upper bound at ``confidence`` is below ``allowed`` (p < allowed is
+    shown), FAIL when the lower bound is above it (p > allowed is shown), else INCONCLUSIVE: the data do not
+    decide either way (e.g. 0 failures in 40 runs at 1 %).
+
+    Parameters
+    ----------
+    k : int
+        Failures, 0..n.
+    n : int
+        Runs.
+    allowed : float
+        The allowed failure rate (0..1).
+    confidence : float
+        Confidence level of the bound (0..1).
+
+    Returns
+    -------
+    str
+        :data:`PASS`, :data:`FAIL` or :data:`INCONCLUSIVE`.
     """
     if cp_upper(k, n, confidence) < allowed:
         return PASS
@@ -132,7 +245,24 @@ def verdict(k: int, n: int, allowed: float, confidence: float = 0.95) -> str:
 
 
 def clean_runs_to_pass(k: int, n: int, allowed: float, confidence: float = 0.95) -> int:
-    """Smallest m >= 0 such that k failures in n + m runs (m further clean runs) give PASS."""
+    """Smallest m >= 0 such that k failures in n + m runs (m further clean runs) give PASS.
+
+    Parameters
+    ----------
+    k : int
+        Failures, 0..n.
+    n : int
+        Runs.
+    allowed : float
+        The allowed failure rate (0..1).
+    confidence : float
+        Confidence level of the bound (0..1).
+
+    Returns
+    -------
+    int
+        m (0 when the campaign passes already).
+    """
     if cp_upper(k, n, confidence) < allowed:
         return 0
     lo, hi = 0, 1  # invariant: lo does not pass, hi is a candidate
@@ -148,7 +278,24 @@ def clean_runs_to_pass(k: int, n: int, allowed: float, confidence: float = 0.95)
 
 
 def failures_to_fail(k: int, n: int, allowed: float, confidence: float = 0.95) -> int:
-    """Smallest j >= 0 such that j further runs, all failing, give FAIL."""
+    """Smallest j >= 0 such that j further runs, all failing, give FAIL.
+
+    Parameters
+    ----------
+    k : int
+        Failures, 0..n.
+    n : int
+        Runs.
+    allowed : float
+        The allowed failure rate (0..1).
+    confidence : float
+        Confidence level of the bound (0..1).
+
+    Returns
+    -------
+    int
+        j (0 when the campaign fails already).
+    """
     j = 0
     while cp_lower(k + j, n + j, confidence) <= allowed:
         j += 1
@@ -160,7 +307,27 @@ def runs_for_failures(k: int, allowed: float, confidence: float = 0.95) -> int:
 
     The run counts of a verification plan: 852, 1440, 1970, 2473 for k = 0..3 at 99.73 % success and 90 %
     confidence (Hanson & Beard, NASA/TP-2010-216447); for k = 0 it equals :func:`runs_needed` up to the
-    float edge of the bound."""
+    float edge of the bound.
+
+    Parameters
+    ----------
+    k : int
+        Failures.
+    allowed : float
+        The allowed failure rate (0..1).
+    confidence : float
+        Confidence level of the bound (0..1).
+
+    Returns
+    -------
+    int
+        The number of runs.
+
+    Raises
+    ------
+    ValueError
+        allowed or confidence outside (0, 1).
+    """
     if not 0 < allowed < 1 or not 0 < confidence < 1:
         raise ValueError("allowed and confidence must be in (0, 1)")
     k = int(k)
@@ -178,7 +345,22 @@ def runs_for_failures(k: int, allowed: float, confidence: float = 0.95) -> int:
 
 
 def failures_allowed(n: int, allowed: float, confidence: float = 0.95) -> int:
-    """Largest k such that k failures in n runs still give PASS; -1 when even 0 failures do not."""
+    """Largest k such that k failures in n runs still give PASS.
+
+    Parameters
+    ----------
+    n : int
+        Runs.
+    allowed : float
+        The allowed failure rate (0..1).
+    confidence : float
+        Confidence level of the bound (0..1).
+
+    Returns
+    -------
+    int
+        k; -1 when even 0 failures do not pass.
+    """
     k = -1
     while k + 1 <= n and cp_upper(k + 1, n, confidence) < allowed:
         k += 1
@@ -197,8 +379,25 @@ def acceptance_level(
 
     A level is given as ``success`` (the probability a deployment meets every criterion, e.g. 0.9973) or as
     ``max_failure_rate`` (= 1 - success); one is derived from the other.  Both given and disagreeing (by more
-    than 1e-12) is an error.  Missing parts come from ``default`` (rate, confidence); returns None when
-    neither a rate nor a default is there.
+    than 1e-12) is an error.  Missing parts come from ``default``.
+
+    Parameters
+    ----------
+    success : float, optional
+        The level as a success probability (0..1).
+    max_failure_rate : float, optional
+        The level as an allowed failure rate (0..1).
+    confidence : float, optional
+        Confidence of the claim (0..1).
+    where : str
+        What the error message names (a file and key, a CLI option).
+    default : tuple of (float, float), optional
+        (rate, confidence) for the parts not given.
+
+    Returns
+    -------
+    tuple of (float, float) or None
+        (allowed failure rate, confidence); None when neither a rate nor a default is there.
 
     Raises
     ------
@@ -226,14 +425,45 @@ def acceptance_level(
 
 
 def plan_table(allowed: float, confidence: float, k_max: int = 3) -> list[tuple[int, int]]:
-    """[(k, runs needed to PASS with k failures)] for k = 0..k_max (``mc plan``)."""
+    """The runs a PASS needs with k = 0..k_max failures (``mc plan``).
+
+    Parameters
+    ----------
+    allowed : float
+        The allowed failure rate (0..1).
+    confidence : float
+        Confidence level of the bound (0..1).
+    k_max : int
+        The most failures tabulated.
+
+    Returns
+    -------
+    list of tuple of (int, int)
+        (k, runs needed to PASS with k failures) for k = 0..k_max.
+    """
     return [(k, runs_for_failures(k, allowed, confidence)) for k in range(int(k_max) + 1)]
 
 
 def cannot_pass_warning(n: int, allowed: float, confidence: float, *, sequential: bool = False) -> str | None:
-    """One line when a campaign of n runs cannot reach PASS at (allowed, confidence) even with 0 failures; None
-    when it can.  ``sequential``: judged by :class:`SequentialTest` looking after every run (a campaign that
-    looks after every chunk needs a little more)."""
+    """One line when a campaign of n runs cannot reach PASS even with 0 failures.
+
+    Parameters
+    ----------
+    n : int
+        The campaign's runs.
+    allowed : float
+        The allowed failure rate (0..1).
+    confidence : float
+        Confidence level of the bound (0..1).
+    sequential : bool
+        Judged by :class:`SequentialTest` looking after every run (a campaign that looks after every chunk
+        needs a little more).
+
+    Returns
+    -------
+    str or None
+        The warning; None when n runs can reach PASS.
+    """
     need = (
         SequentialTest(allowed, confidence).runs_to_pass_clean()
         if sequential
@@ -334,11 +564,33 @@ def cp_coverage(
     """Simulated coverage of the one-sided Clopper-Pearson upper bound when the n runs come from ``design``.
 
     The output is a failure indicator, a threshold exceedance of a smooth function of the inputs (as every
-    pass/fail criterion is), of two kinds with an exactly known failure probability p:
-    ``additive``: 1{sum_j w_j z_j > c}, z_j = Phi^-1(u_j), sum w_j^2 = 1 (p = 1 - Phi(c)), the case where
-    stratification changes the variance most; ``corner``: 1{z_1 > c and z_2 > c} (p = (1 - Phi(c))^2), an
-    interaction.  For each rate and kind: the share of ``reps`` campaigns whose bound is >= p (nominal:
-    ``confidence``) with its binomial standard error, and the variance of k relative to the binomial's."""
+    pass/fail criterion is), of two kinds with an exactly known failure probability p: ``additive``:
+    1{sum_j w_j z_j > c}, z_j = Phi^-1(u_j), sum w_j^2 = 1 (p = 1 - Phi(c)), the case where stratification
+    changes the variance most; ``corner``: 1{z_1 > c and z_2 > c} (p = (1 - Phi(c))^2), an interaction.
+
+    Parameters
+    ----------
+    n : int
+        Runs per simulated campaign.
+    design : {'lhs', 'random'}
+        Sampling design of the simulated campaigns.
+    rates : sequence of float
+        True failure probabilities simulated.
+    dim : int
+        Inputs of the simulated campaigns.
+    reps : int
+        Simulated campaigns per rate and kind.
+    confidence : float
+        Level of the bound (0..1).
+    seed : int
+        Seed of the simulation.
+
+    Returns
+    -------
+    list of dict
+        Per rate and kind: the share of ``reps`` campaigns whose bound is >= p (nominal: ``confidence``)
+        with its binomial standard error, and the variance of k relative to the binomial's.
+    """
     rng = np.random.default_rng(seed)
     w = np.linspace(1.0, 2.0, dim)
     w /= np.sqrt((w**2).sum())
@@ -372,7 +624,22 @@ def cp_coverage(
 
 
 def coverage_ok(rows: list[dict], confidence: float = 0.95, z: float = 3.0) -> bool:
-    """True when no simulated coverage is below ``confidence`` by more than ``z`` standard errors."""
+    """Whether no simulated coverage is below ``confidence`` by more than ``z`` standard errors.
+
+    Parameters
+    ----------
+    rows : list of dict
+        What :func:`cp_coverage` returned.
+    confidence : float
+        The nominal coverage.
+    z : float
+        Standard errors allowed below it.
+
+    Returns
+    -------
+    bool
+        True when every row's coverage is within z standard errors of ``confidence`` or above.
+    """
     return all(
         r["coverage"] >= confidence - z * max(r["se"], math.sqrt(confidence * (1 - confidence) / r["reps"]))
         for r in rows

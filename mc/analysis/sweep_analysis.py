@@ -79,9 +79,30 @@ class SweepAnalysis:
 def point_requirements(
     text: str, path, follow_nominal: dict, nominal: dict | None, case: dict | None = None
 ) -> Requirements:
-    """The requirements of one design point: the sweep's requirements with the parameters named in
-    ``follow_nominal`` set from the point's own nominal program summary (e.g. the final spin band around
-    the point's program spin).  Used by the report and by ``mc sweep``'s sequential test alike."""
+    """The requirements of one design point.
+
+    The sweep's requirements with the parameters named in ``follow_nominal`` set from the point's own
+    nominal program summary (e.g. the final spin band around the point's program spin).  Used by the
+    report and by ``mc sweep``'s sequential test alike.
+
+    Parameters
+    ----------
+    text : str
+        The requirements TOML text (as the sweep manifest stores it).
+    path : str or Path or None
+        Where the text came from, for error messages.
+    follow_nominal : dict
+        Requirement parameter -> the nominal program summary field it follows.
+    nominal : dict or None
+        The point's nominal program summary (None: nothing followed).
+    case : dict, optional
+        The point's base case (``case.X`` names in the requirements resolve against it).
+
+    Returns
+    -------
+    Requirements
+        The point's criteria.
+    """
     data = tomllib.loads(text)
     params = dict(data.get("parameters", {}))
     for key, field_ in (follow_nominal or {}).items():
@@ -136,7 +157,24 @@ def _scalar(v) -> float:
 
 
 def analyse_sweep(sweep_dir) -> SweepAnalysis:
-    """Per-point statistics and neighbour differences of a sweep directory (complete or not)."""
+    """Per-point statistics and neighbour differences of a sweep folder (complete or not).
+
+    Parameters
+    ----------
+    sweep_dir : str or Path
+        The folder ``mc sweep`` wrote (``sweep.json`` and ``points/pNNN/``).
+
+    Returns
+    -------
+    SweepAnalysis
+        The points table (failures per criterion with bounds, verdicts, stick-slip, output percentiles),
+        the paired differences between neighbours, and what the manifest says of the design.
+
+    Raises
+    ------
+    SweepReportError
+        Not a sweep folder, or an unreadable manifest (one line).
+    """
     path = Path(sweep_dir)
     man = _read_manifest(path)
     params = list(man["design"]["params"])

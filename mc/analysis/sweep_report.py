@@ -38,8 +38,18 @@ def _html_table(df: pd.DataFrame) -> str:
 
 
 def format_sweep_table(an: SweepAnalysis) -> str:
-    """Plain-text summary (what ``mc sweep`` and ``mc sweep-report`` print): one line per point, then the
-    paired differences with their CRN variance ratios."""
+    """The plain-text summary that ``mc sweep`` and ``mc sweep-report`` print.
+
+    Parameters
+    ----------
+    an : SweepAnalysis
+        The analysed sweep.
+
+    Returns
+    -------
+    str
+        One line per point, then the paired differences with their CRN variance ratios.
+    """
     cl = f"{an.confidence:.0%}"
     lw = max([len("point"), *(len(str(x)) for x in an.points.get("label", []))])  # long labels stay aligned
     out = [
@@ -88,8 +98,26 @@ def _follow_sentence(req: dict) -> str:
 
 
 def make_sweep_report(sweep_dir, out_dir) -> Path:
-    """Write ``out_dir/index.html`` (figures, per-point table, paired differences, recommended region)
-    and ``out_dir/sweep_summary.json``; returns the HTML path."""
+    """Write the sweep report into its owned folder.
+
+    Parameters
+    ----------
+    sweep_dir : str or Path
+        The folder ``mc sweep`` wrote.
+    out_dir : str or Path
+        The report's folder (new, empty, or an earlier sweep report's): ``index.html`` (figures, per-point
+        table, paired differences, recommended region), its PNGs and ``sweep_summary.json``.
+
+    Returns
+    -------
+    Path
+        ``out_dir/index.html``.
+
+    Raises
+    ------
+    mc.errors.InputError
+        Not a sweep folder, or a folder the report does not own (one line; nothing written).
+    """
     an = analyse_sweep(sweep_dir)
     with OwnedDir(out_dir, REPORT_MANIFEST, owner=REPORT_OWNER) as stage:
         _write_report(an, stage)
@@ -97,7 +125,18 @@ def make_sweep_report(sweep_dir, out_dir) -> Path:
 
 
 def check_report_dir(out_dir) -> None:
-    """Refuse a report folder that is not ours before any work (mc sweep checks it before running)."""
+    """Refuse a report folder that is not ours, before any work (``mc sweep`` checks it before running).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        The sweep report's folder.
+
+    Raises
+    ------
+    mc.errors.PathError
+        The folder holds files no sweep report wrote (one line).
+    """
     OwnedDir(out_dir, REPORT_MANIFEST, owner=REPORT_OWNER).check()
 
 

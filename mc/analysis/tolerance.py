@@ -71,6 +71,12 @@ def classify_failures(failing_ids, reflights, meta: dict, reqs: Requirements) ->
         ``reflights.json`` (rtols, campaign_rtol).
     reqs : Requirements
         The criteria the verdict used.
+
+    Returns
+    -------
+    Classification
+        The robust failures (failing at every re-flown tolerance), the boundary ones (passing at one, with
+        the tolerances at which they pass) and the runs not re-flown.
     """
     from .dataset_reader import derived_columns
 
@@ -103,7 +109,22 @@ def classify_failures(failing_ids, reflights, meta: dict, reqs: Requirements) ->
 
 
 def load_classification(campaign_dir, failing_ids, reqs: Requirements) -> Classification | None:
-    """The classification of a campaign's failing runs from its re-flights; None when it has none."""
+    """The classification of a campaign's failing runs from its re-flights (``mc classify``).
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+    failing_ids : iterable of int
+        The runs failing overall.
+    reqs : Requirements
+        The criteria the verdict used.
+
+    Returns
+    -------
+    Classification or None
+        None when the campaign has no re-flights.
+    """
     from mc.campaign.dataset_store import read_reflights
 
     rows, meta = read_reflights(campaign_dir)

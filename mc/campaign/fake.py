@@ -42,7 +42,18 @@ __all__ = [
 
 
 def run_id_of(case) -> int:
-    """The campaign run id encoded in the case name ``<spec>#<id>`` (-1 if none)."""
+    """The campaign run id encoded in the case name ``<spec>#<id>``.
+
+    Parameters
+    ----------
+    case : Case
+        A case built by :func:`mc.campaign.sampling.case_for_run`.
+
+    Returns
+    -------
+    int
+        The run id; -1 when the name has none.
+    """
     name = getattr(case, "name", "")
     try:
         return int(name.rsplit("#", 1)[1])
@@ -367,7 +378,24 @@ def exact_pf(kind: str, beta: float, d: int, curvature: float = 0.0) -> float:
     """The exact failure probability P(g < 0) of a known limit state (:data:`LIMIT_STATES`).
 
     The parabolic one is a 1-D integral over the chi-square density, by adaptive quadrature
-    (scipy.integrate.quad, relative error < 1e-10)."""
+    (scipy.integrate.quad, relative error < 1e-10).
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`LIMIT_STATES`.
+    beta : float
+        The reliability index (distance of the limit state from the origin in standard normal space).
+    d : int
+        Dimension of the standard normal inputs.
+    curvature : float
+        c of the parabolic limit state.
+
+    Returns
+    -------
+    float
+        p_f.
+    """
     from scipy import integrate, stats
 
     if kind in ("linear", "flag"):
@@ -393,7 +421,24 @@ def exact_pf(kind: str, beta: float, d: int, curvature: float = 0.0) -> float:
 
 
 def beta_for(kind: str, p_f: float, d: int, curvature: float = 0.0) -> float:
-    """The beta that gives the limit state ``kind`` the failure probability ``p_f`` (root of exact_pf)."""
+    """The beta that gives the limit state ``kind`` the failure probability ``p_f`` (root of :func:`exact_pf`).
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`LIMIT_STATES`.
+    p_f : float
+        The failure probability (0..1).
+    d : int
+        Dimension of the standard normal inputs.
+    curvature : float
+        c of the parabolic limit state.
+
+    Returns
+    -------
+    float
+        beta.
+    """
     from scipy import optimize
 
     return float(optimize.brentq(lambda b: math.log(exact_pf(kind, b, d, curvature)) - math.log(p_f), -5.0, 20.0))

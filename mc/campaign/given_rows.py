@@ -29,7 +29,20 @@ INPUTS = "inputs.parquet"
 
 
 def rows_sha256(samples: pd.DataFrame, columns: list[str]) -> str:
-    """sha256 of the column names and the float64 bytes of each input column, in order."""
+    """sha256 of the column names and the float64 bytes of each input column, in order.
+
+    Parameters
+    ----------
+    samples : pandas.DataFrame
+        The input rows.
+    columns : list of str
+        The input columns hashed.
+
+    Returns
+    -------
+    str
+        The hex digest (part of a given-rows campaign's identity).
+    """
     h = hashlib.sha256()
     for c in columns:
         h.update(c.encode() + b"\0")
@@ -75,7 +88,22 @@ def given_samples(spec: Spec, rows) -> tuple[pd.DataFrame, str]:
 
 
 def write_inputs(out: Path, samples: pd.DataFrame, sha: str) -> None:
-    """Write (or on a resume check) ``out/inputs.parquet``."""
+    """Write ``out/inputs.parquet``, or on a resume check that it holds the same rows.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign folder.
+    samples : pandas.DataFrame
+        The rows (``run_id`` and the input columns).
+    sha : str
+        Their :func:`rows_sha256`.
+
+    Raises
+    ------
+    CampaignError
+        The folder holds other rows (one line).
+    """
     from .dataset_store import write_parquet_atomic
 
     path = Path(out) / INPUTS
@@ -89,7 +117,27 @@ def write_inputs(out: Path, samples: pd.DataFrame, sha: str) -> None:
 
 
 def read_inputs(out: Path, sha: str | None, columns: list[str]) -> pd.DataFrame:
-    """The stored rows of a given-rows campaign, checked against the manifest's sha256."""
+    """The stored rows of a given-rows campaign, checked against the manifest's sha256.
+
+    Parameters
+    ----------
+    out : Path
+        The campaign folder.
+    sha : str or None
+        The manifest's ``rows_sha256`` (None: not checked).
+    columns : list of str
+        The input columns hashed.
+
+    Returns
+    -------
+    pandas.DataFrame
+        The rows as written.
+
+    Raises
+    ------
+    CampaignError
+        No ``inputs.parquet``, or rows that differ from the manifest's sha256.
+    """
     path = Path(out) / INPUTS
     if not path.is_file():
         raise CampaignError(f"{out}: a campaign of given rows without its {INPUTS}")

@@ -60,6 +60,15 @@ def _check_rtols(rtols) -> tuple[float, ...]:
 def reflight_case(campaign_dir, run_id: int, rtol: float | None = None):
     """The Case of run ``run_id`` of a campaign (regenerated from its manifest), with ``rtol`` replaced.
 
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+    run_id : int
+        The run.
+    rtol : float, optional
+        The relative tolerance to fly it at (None: its own).
+
     Returns
     -------
     (Case, Spec, dict)
@@ -78,10 +87,32 @@ def reflight_case(campaign_dir, run_id: int, rtol: float | None = None):
 
 
 def fly_at(campaign_dir, run_ids, rtols=DEFAULT_RTOLS, *, runner=None, log=None) -> tuple[pd.DataFrame, dict]:
-    """Fly runs of a campaign at each of ``rtols`` (nothing written): (rows, meta) as :func:`refly` stores them.
+    """Fly runs of a campaign at each of ``rtols`` (nothing written), as :func:`refly` stores them.
 
-    One row per (run_id, rtol), sorted: ``run_id``, ``rtol`` and the summary outputs (fault-isolated:
-    a crashing run is a row with status 100)."""
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+    run_ids : iterable of int
+        The runs.
+    rtols : sequence of float
+        Relative tolerances, each in (0, 1).
+    runner : callable, optional
+        ``runner(Case) -> RunOutput`` (default: the simulator against the campaign's nominal program).
+    log : callable, optional
+        ``log(str)`` for one line per flight.
+
+    Returns
+    -------
+    tuple of (pandas.DataFrame, dict)
+        One row per (run_id, rtol), sorted: ``run_id``, ``rtol`` and the summary outputs (fault-isolated:
+        a crashing run is a row with status 100); and the meta (rtols, campaign_rtol, run_ids, wall_s).
+
+    Raises
+    ------
+    CampaignError
+        A run id outside the campaign, or a tolerance outside (0, 1).
+    """
     out = Path(campaign_dir)
     rtols = _check_rtols(rtols)
     ids = sorted({int(r) for r in run_ids})

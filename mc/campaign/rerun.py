@@ -187,9 +187,24 @@ def _numeric(v) -> bool:
 
 
 def rerun_stack_differences(campaign_dir, run_id: int) -> list[str]:
-    """How this process's numeric stack differs from the one that computed run ``run_id`` (as the
-    manifest records it; empty: the same stack, or one the manifest does not record): bits are
-    reproduced only on the same stack (issue 29 A.2)."""
+    """How this process's numeric stack differs from the one that computed a run (issue 29 A.2).
+
+    Bits are reproduced only on the same stack; across stacks a rerun agrees to
+    :data:`mc.campaign.execute.CROSS_STACK_TOLERANCE`.
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+    run_id : int
+        The run.
+
+    Returns
+    -------
+    list of str
+        One line per difference (CPU, library versions, ...); empty when the stacks are the same, or when
+        the manifest does not record the run's stack.
+    """
     man = ds.read_manifest(Path(campaign_dir))
     k = int(run_id) // int(man.get("chunk_size") or 1)
     rec = ds.load_chunk_records(Path(campaign_dir)).get(k) or next(

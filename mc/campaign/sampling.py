@@ -42,6 +42,25 @@ _TAG_LHS, _TAG_SOBOL, _TAG_IC = 0x4C4853, 0x534F42, 0x4943  # stream keys: "LHS"
 
 
 def resolve_design(spec: Spec, design: str | None) -> str:
+    """The campaign's sampling design: the option, else the spec's ``design``, else ``random``.
+
+    Parameters
+    ----------
+    spec : Spec
+        The dispersion spec.
+    design : str or None
+        The option (``--design``).
+
+    Returns
+    -------
+    str
+        One of :data:`mc.campaign.spec.DESIGNS`.
+
+    Raises
+    ------
+    SpecError
+        An unknown design, or ``saltelli`` with correlated inputs (one line).
+    """
     d = design or spec.design or "random"
     if d not in DESIGNS:
         raise SpecError(f"{spec.origin}: design: expected one of {', '.join(DESIGNS)}, got {d!r}")
@@ -51,6 +70,25 @@ def resolve_design(spec: Spec, design: str | None) -> str:
 
 
 def resolve_seed(spec: Spec, seed: int | None) -> int:
+    """The campaign's seed: the option, else the spec's ``seed``, else 0.
+
+    Parameters
+    ----------
+    spec : Spec
+        The dispersion spec.
+    seed : int or None
+        The option (``--seed``).
+
+    Returns
+    -------
+    int
+        The seed, >= 0.
+
+    Raises
+    ------
+    SpecError
+        Not an integer >= 0 (one line).
+    """
     s = spec.seed if seed is None else seed
     s = 0 if s is None else s
     if not isinstance(s, (int, np.integer)) or isinstance(s, bool) or s < 0:
@@ -63,7 +101,19 @@ def _groups(spec: Spec) -> list[str]:
 
 
 def saltelli_problem(spec: Spec) -> dict:
-    """SALib problem over the unit columns; factor groups are the spec's draw groups."""
+    """The SALib problem over the spec's unit columns; factor groups are the spec's draw groups.
+
+    Parameters
+    ----------
+    spec : Spec
+        The dispersion spec.
+
+    Returns
+    -------
+    dict
+        ``num_vars``, ``names`` and ``bounds`` as ``SALib.sample.sobol`` takes them, and ``groups`` when
+        a draw group spans more than one column.
+    """
     cols = spec.unit_columns()
     prob = {"num_vars": len(cols), "names": [c for c, _ in cols], "bounds": [[0.0, 1.0]] * len(cols)}
     if len(_groups(spec)) != len(cols):
@@ -72,7 +122,22 @@ def saltelli_problem(spec: Spec) -> dict:
 
 
 def n_runs(spec: Spec, n: int, design: str) -> int:
-    """Number of runs: n, or for saltelli n*(2G+2) (n*(G+2) without second order), G = factor groups."""
+    """Number of runs of a campaign.
+
+    Parameters
+    ----------
+    spec : Spec
+        The dispersion spec.
+    n : int
+        Runs, or for design ``saltelli`` the base samples.
+    design : str
+        The sampling design.
+
+    Returns
+    -------
+    int
+        n, or for saltelli n*(2G+2) (n*(G+2) without second order), G = factor groups.
+    """
     if design != "saltelli":
         return n
     g = len(_groups(spec))
@@ -104,7 +169,24 @@ def _check_n(spec: Spec, n: int, design: str) -> None:
 
 
 def unit_design(spec: Spec, seed: int, n: int, design: str) -> np.ndarray:
-    """The unit-hypercube design U, shape (n_runs, spec.dimension), values in [0, 1)."""
+    """The unit-hypercube design U of a campaign (the reproducibility contract of this module).
+
+    Parameters
+    ----------
+    spec : Spec
+        The dispersion spec.
+    seed : int
+        The campaign seed.
+    n : int
+        Runs (saltelli: base samples).
+    design : str
+        random | lhs | sobol | saltelli.
+
+    Returns
+    -------
+    ndarray, shape (n_runs, spec.dimension)
+        Values in [0, 1), one row per run.
+    """
     _check_n(spec, n, design)
     d = spec.dimension
     if design == "random":
@@ -160,8 +242,25 @@ def _iman_conover(spec: Spec, U: np.ndarray, seed: int) -> np.ndarray:
 
 
 def sample(spec: Spec, seed: int | None = None, n: int = 1, design: str | None = None) -> pd.DataFrame:
-    """One row per run: ``run_id`` then the sampled Case values (float64), columns
-    ``spec.input_columns()`` (scalars by name, triples ``<field>_1..3``, directions ``<field>_<sat>_<x|y|z>``)."""
+    """The sampled inputs of a campaign: one row per run.
+
+    Parameters
+    ----------
+    spec : Spec
+        The dispersion spec.
+    seed : int, optional
+        The campaign seed (default: the spec's, else 0).
+    n : int
+        Runs (saltelli: base samples).
+    design : str, optional
+        The sampling design (default: the spec's, else random).
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``run_id`` then the sampled Case values (float64), columns ``spec.input_columns()`` (scalars by
+        name, triples ``<field>_1..3``, directions ``<field>_<sat>_<x|y|z>``).
+    """
     design = resolve_design(spec, design)
     seed = resolve_seed(spec, seed)
     U = unit_design(spec, seed, n, design)
@@ -177,11 +276,45 @@ def sample(spec: Spec, seed: int | None = None, n: int = 1, design: str | None =
 
 
 def run_name(spec: Spec, run_id: int) -> str:
+    """The Case name of run ``run_id``: ``<spec name>#<run_id>``.
+
+    Parameters
+    ----------
+    spec : Spec
+        The dispersion spec.
+    run_id : int
+        The run.
+
+    Returns
+    -------
+    str
+        The name.
+    """
     return f"{spec.name}#{int(run_id)}"
 
 
 def case_for_run(spec: Spec, row) -> Case:
-    """The Case of one sampled row (a dict or a pandas Series with the spec's input columns)."""
+    """The Case of one sampled row.
+
+    Parameters
+    ----------
+    spec : Spec
+        The dispersion spec.
+    row : dict or pandas.Series
+        A row of :func:`sample` (the spec's input columns, and ``run_id`` when known).
+
+    Returns
+    -------
+    Case
+        The base case with the row's values and the spec's fixed overrides, named by :func:`run_name`.
+
+    Raises
+    ------
+    SpecError
+        The row lacks a parameter's columns.
+    mc.model.case.CaseError
+        The values make an invalid Case (one line naming the run).
+    """
     get = row.get if hasattr(row, "get") else row.__getitem__
     data = dict(spec.fixed_overrides)
     for p in spec.dispersed:

@@ -89,9 +89,22 @@ def _nominal_summary(case: Case) -> dict:
 
 
 def check_sweep_programs(sweep: Sweep) -> None:
-    """Every design point's nominal program must deploy (:func:`mc.model.nominal.check_deploys`): the first
-    that does not is refused, named by its label, before any point runs (points added by refinement are
-    checked when their campaign is planned)."""
+    """Refuse a sweep whose design point has a nominal program that does not deploy.
+
+    Every point's program is checked (:func:`mc.model.nominal.check_deploys`) before any point runs; the
+    first that does not deploy is refused, named by its label.  Points added by refinement are checked
+    when their campaign is planned.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        The sweep.
+
+    Raises
+    ------
+    mc.errors.NotDeployed
+        A point's program does not deploy the formation (exit 1).
+    """
     from mc.model.nominal import check_deploys
     from mc.model.simulate import nominal_program_for
 

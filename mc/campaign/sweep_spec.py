@@ -215,9 +215,28 @@ def _resolve(origin: str, ref: str) -> str:
 
 
 def load_sweep(path, until_decided: bool = False) -> Sweep:
-    """Read and validate a sweep file; a missing, non-regular or binary file is one line (SweepError).
-    ``until_decided``: as the file's key set to true (``mc sweep --until-decided``), before validation, so
-    that a file with ``design.refine`` and no key of its own is accepted with the flag (issue 29 C.11)."""
+    """Read and validate a sweep file.
+
+    A missing, non-regular or binary file is one line (:class:`SweepError`), as every invalid key is.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep file (``sweeps/*.toml``; syntax in this module's docstring).
+    until_decided : bool
+        As the file's key set to true (``mc sweep --until-decided``), applied before validation, so that a
+        file with ``design.refine`` and no key of its own is accepted with the flag (issue 29 C.11).
+
+    Returns
+    -------
+    Sweep
+        The validated sweep with its design points.
+
+    Raises
+    ------
+    SweepError
+        One line ``<file>: <key>: <reason>``.
+    """
     return parse_sweep(read_input_text(path, "sweep file", SweepError), str(path), until_decided=until_decided)
 
 
@@ -359,8 +378,28 @@ def _parse_sequential(
 
 
 def parse_sweep(text: str, origin: str = "<string>", until_decided: bool = False) -> Sweep:
-    """Parse and validate a sweep file; every point's base case and spec are checked before anything runs.
-    ``until_decided``: as ``until_decided = true`` in the file (the CLI flag)."""
+    """Parse and validate sweep text; every point's base case and spec are checked before anything runs.
+
+    Parameters
+    ----------
+    text : str
+        The sweep file's TOML text.
+    origin : str
+        Its path (or ``"<string>"``): the prefix of error messages and the folder relative paths
+        (``dispersions``, ``requirements``, a ``base`` case file) are resolved from.
+    until_decided : bool
+        As ``until_decided = true`` in the file (the CLI flag).
+
+    Returns
+    -------
+    Sweep
+        The validated sweep with its design points.
+
+    Raises
+    ------
+    SweepError
+        One line ``<file>: <key>: <reason>``.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -506,7 +545,24 @@ def _check_design_params(origin: str, names, spec0) -> None:
 
 
 def sequential_sweep(sweep: Sweep) -> Sweep:
-    """The sweep with ``until_decided`` on (``mc sweep --until-decided``), validated as in the file."""
+    """The sweep with ``until_decided`` on (``mc sweep --until-decided``), validated as in the file.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        The sweep as read.
+
+    Returns
+    -------
+    Sweep
+        The same sweep with ``until_decided`` set (itself when already set).
+
+    Raises
+    ------
+    SweepError
+        The dispersion design is not ``random`` (the sequential test needs i.i.d. runs), or the sweep has no
+        requirements to decide on.
+    """
     if sweep.until_decided:
         return sweep
     if sweep.dispersion_design != "random":
@@ -539,10 +595,26 @@ def _make_point(i: int, row: dict, names, fields: dict, base: Case, origin: str,
 def refine_points(sweep: Sweep, known: dict, verdicts: dict, level: int) -> list[tuple[int, ...]]:
     """Fine-grid coordinates of the points that refinement level ``level`` (0-based) adds.
 
-    known: fine coordinates -> point of every point so far; verdicts: fine coordinates -> verdict.
     The cells at spacing s = 2^(refine - level) whose 2^d corners (d the design parameters with more than
     one value) all have verdicts, not all equal, get every point of spacing s/2 inside them that is not
-    known yet.  Sorted, so the new points' order (their indices) is deterministic."""
+    known yet.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        A grid sweep with ``refine`` > 0.
+    known : dict
+        Fine coordinates -> point, of every point so far.
+    verdicts : dict
+        Fine coordinates -> verdict (PASS, FAIL, INCONCLUSIVE or None while undecided).
+    level : int
+        The refinement level, 0 .. refine - 1.
+
+    Returns
+    -------
+    list of tuple of int
+        The new points' fine coordinates, sorted, so that their order (their indices) is deterministic.
+    """
     s = sweep.fine_step >> level
     h = s // 2
     dims = [a for a, vals in enumerate(sweep.axes) if len(vals) > 1]
@@ -580,7 +652,20 @@ def _point_label(values: dict) -> str:
 
 
 def point_spec(sweep: Sweep, point: SweepPoint) -> Spec:
-    """The dispersion spec of one point: the sweep's spec around the point's base case."""
+    """The dispersion spec of one point: the sweep's spec around the point's base case.
+
+    Parameters
+    ----------
+    sweep : Sweep
+        The sweep.
+    point : SweepPoint
+        One of its design points.
+
+    Returns
+    -------
+    Spec
+        The spec every run of the point draws from (the same scatter, seed and design at every point).
+    """
     return load_spec(sweep.spec_path, base=point.case)
 
 
