@@ -3,6 +3,7 @@ the births at the deployer keep it, against n.
 
     .venv/bin/python benchmarks/tether_nodes_payout.py            # n = 2, 4, 8, 16, 32
     .venv/bin/python benchmarks/tether_nodes_payout.py --n 8 16
+    .venv/bin/python benchmarks/tether_nodes_payout.py --n 4 --stopped   # and a reel stopped after a birth
 
 Two free 10 kg end masses in free space (MODEL_TETHER_CHAIN, no gravity) spin about their centre of mass
 while the tether (0.6 mm, EA of mc/model/case.py, rho = 0.213 g/m, L_d = 500 m) is paid out from D at a
@@ -15,6 +16,12 @@ this script in a worktree of commit e124d6b for those figures).  Printed per n: 
 relative change of H_z over the deployment, the largest |P| change over the ends' momentum scale, the
 final tension against T = H^2 / (5 L^3) (the two-body value, the tether's mass aside), steps and CPU s
 (numba compilation included in the first row).  Nothing is asserted.
+
+With --stopped, the price of a reel that stops just after a birth (the deployer segment then keeps its
+short rest length l_D, and the node next to D sits on the stiff spring EA / max(l_D, l_f)): the same two
+ends, the reel locked (L' = 0) with one node active and l_D = f l_s for f from 1 down to the floor
+1e-6, spinning taut at ~20 N, flown for 10 s at the case's tolerances (rtol 1e-7, atol 1e-6); printed per
+f: steps per simulated second, rejected steps, sqrt(EA / (max(l_D, l_f) m_node)) and CPU s.
 """
 
 from __future__ import annotations
@@ -46,7 +53,15 @@ from mc.core.tether_chain_model import (  # noqa: E402
     deployer_mass,
     straight_chain,
 )
-from mc.core.tether_nodes import LD_FD, N_BC, N_LOADS, NODE_STRIDE, TP_M_NODE, chain_loads  # noqa: E402
+from mc.core.tether_nodes import (  # noqa: E402
+    LD_FD,
+    N_BC,
+    N_LOADS,
+    NODE_STRIDE,
+    REST_FLOOR_RATIO,
+    TP_M_NODE,
+    chain_loads,
+)
 from mc.model.case import Case  # noqa: E402
 
 RHO = 2.13e-4
@@ -86,9 +101,27 @@ def p_xy(y, p, n, a):
     return sum(mk * y[o + 3 : o + 6] for mk, o in zip(ms, offs))
 
 
+def stopped(n, EA, f):
+    """Locked reel, one node active, deployer segment of rest length f l_s, spinning taut (T ~ T0)."""
+    y, p, m = straight_chain(n, L_D, EA, RHO, free_ends=True, end_masses_kg=(M, M))
+    y[:] = 0.0
+    l_s = L_D / (n + 1)
+    Lt = l_s * (1.0 + f)
+    p[TC_L0] = Lt
+    w = math.sqrt(T0 / (M * Lt / 2))  # centripetal M w^2 (L/2) = T0 on each end
+    st = 1.0 + T0 / EA
+    od = O_SLOTS + NODE_STRIDE * n
+    xs = [(0, -Lt * st / 2), (O_SLOTS, -Lt * st / 2 + l_s * st), (od, Lt * st / 2)]
+    for o, x in xs:
+        y[o], y[o + 4] = x, w * x
+    m[MD_ACTIVE] = 1
+    return y, p, m
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, nargs="+", default=[2, 4, 8, 16, 32])
+    ap.add_argument("--stopped", action="store_true", help="also the reel stopped just after a birth")
     a = ap.parse_args(argv)
     EA = Case().C_s_N
     t_end = (L_D - L0) / U
@@ -115,6 +148,23 @@ def main(argv=None) -> int:
             f"{s.n_accepted:>9}{cpu:>8.2f}" + ("" if s.success else f"  status {s.status}"),
             flush=True,
         )
+    if a.stopped:
+        n = a.n[0]
+        l_s = L_D / (n + 1)
+        mn = RHO * l_s
+        print(f"reel stopped after a birth, n = {n}, 10 s, rtol 1e-7, atol 1e-6:")
+        print(f"{'l_D/l_s':>9}{'steps/s':>10}{'rejected':>10}{'omega 1/s':>11}{'CPU s':>8}")
+        for f in (1.0, 0.1, 1e-2, 1e-3, 1e-4, 1e-6):
+            y0, p, m = stopped(n, EA, f)
+            c0 = time.thread_time()
+            s = solve(MODEL_TETHER_CHAIN, y0, 10.0, modes=m, params=p, rtol=1e-7, atol=1e-6, high_order=True)
+            cpu = time.thread_time() - c0
+            om = math.sqrt(EA / (max(f, REST_FLOOR_RATIO) * l_s * mn))
+            print(
+                f"{f:>9.0e}{s.n_accepted / 10.0:>10.0f}{s.n_rejected:>10}{om:>11.0f}{cpu:>8.2f}"
+                + ("" if s.success else f"  status {s.status}"),
+                flush=True,
+            )
     return 0
 
 
