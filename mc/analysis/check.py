@@ -742,11 +742,19 @@ def check(
         if seq.get("verdict"):
             print(
                 f"sequential: mc run --until-decided stopped at {seq.get('n')} runs ({seq.get('k')} failing) with "
-                f"the anytime-valid verdict {seq.get('verdict')} (allowed {seq.get('allowed')}, confidence "
-                f"{seq.get('confidence')}; {camp.path / 'sequential.json'})",
+                f"the anytime-valid verdict {seq.get('verdict')} (allowed {_seq_num(seq.get('allowed'), True)}, "
+                f"confidence {_seq_num(seq.get('confidence'), False)}; {camp.path / 'sequential.json'})",
                 file=file or sys.stdout,
             )
     return res
+
+
+def _seq_num(x, percent: bool) -> str:
+    """A rate or confidence of sequential.json for the table: 0.0027000000000000357 -> 0.27 % (a percent) or
+    0.9 (a fraction); as written when it is not a number."""
+    if not isinstance(x, (int, float)):
+        return str(x)
+    return _pct(x) if percent else f"{x:.6g}"
 
 
 def _pct(x: float) -> str:
