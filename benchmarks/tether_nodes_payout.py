@@ -14,8 +14,12 @@ births at D keep it to rounding and the central segment forces to the integrator
 earlier births halfway along the deployer segment moved it by m_node (r_new - r_D) x v_new each: run
 this script in a worktree of commit e124d6b for those figures).  Printed per n: the births, the
 relative change of H_z over the deployment, the largest |P| change over the ends' momentum scale, the
-final tension against T = H^2 / (5 L^3) (the two-body value, the tether's mass aside), steps and CPU s
-(numba compilation included in the first row).  Nothing is asserted.
+rate of the line B -> D averaged over the last 50 s (omega, the formation's spin) against omega_c = H /
+I_c, the rate of the same H in a straight rigid continuum of the same separation at each output time (B,
+the tether as a uniform rod of rho L_d, D less the tether's mass), averaged alike, their relative
+difference (its convergence in n: the chain's discretisation plus the tether's own motion, which the
+rigid estimate lacks), steps and
+CPU s (numba compilation included in the first row).  Nothing is asserted.
 
 With --stopped, the price of a reel that stops just after a birth (the deployer segment then keeps its
 short rest length l_D, and the node next to D sits on the stiff spring EA / max(l_D, l_f)): the same two
@@ -47,20 +51,14 @@ from mc.core.tether_chain_model import (  # noqa: E402
     MODEL_TETHER_CHAIN,
     O_SLOTS,
     TC_L0,
-    TC_N_WORK,
     TC_TP,
-    _fill_bc,
     deployer_mass,
     straight_chain,
 )
 from mc.core.tether_nodes import (  # noqa: E402
-    LD_FD,
-    N_BC,
-    N_LOADS,
     NODE_STRIDE,
     REST_FLOOR_RATIO,
     TP_M_NODE,
-    chain_loads,
 )
 from mc.model.case import Case  # noqa: E402
 
@@ -73,7 +71,9 @@ M = 10.0
 
 
 def start(n, EA):
-    """Both ends on the x axis about the origin, spinning at the rate that gives T0 at L0 (no slot active)."""
+    """Both ends on the x axis about the origin, spinning at the rate that gives T0 at L0; the floor(L0 / l_s)
+    slots the pay-out has passed already active on the line at l_s from B and each other, moving with the
+    paid-out material (B's radial velocity, the rotation's transverse one)."""
     y, p, m = straight_chain(n, L_D, EA, RHO, free_ends=True, end_masses_kg=(M, M), pay_out_mps=U)
     y[:] = 0.0
     p[TC_L0] = L0
@@ -83,7 +83,12 @@ def start(n, EA):
     s = L0 * (1 + T0 / EA) / 2
     y[0], y[3], y[4] = -s, -U / 2, -w * s
     y[od], y[od + 3], y[od + 4] = s, U / 2, w * s
-    m[MD_ACTIVE] = 0
+    a0 = min(int(L0 // (L_D / (n + 1))), n)
+    for j in range(a0):
+        o = O_SLOTS + NODE_STRIDE * j
+        y[o] = -s + (j + 1) * (L_D / (n + 1)) * (1 + T0 / EA)
+        y[o + 3], y[o + 4] = -U / 2, w * y[o]
+    m[MD_ACTIVE] = a0
     return y, p, m
 
 
@@ -99,6 +104,18 @@ def p_xy(y, p, n, a):
     ms = [M] + [p[TC_TP + TP_M_NODE]] * a + [deployer_mass(a, p)]
     offs = [0] + [O_SLOTS + NODE_STRIDE * j for j in range(a)] + [od]
     return sum(mk * y[o + 3 : o + 6] for mk, o in zip(ms, offs))
+
+
+def rigid_inertia(length_m):
+    """Moment of inertia about the centre of mass of the straight rigid continuum: B (M) at 0, the tether
+    (rho L_d, uniform) on [0, length], D (M - rho L_d) at length, kg m^2."""
+    mt = RHO * L_D
+    m = [M, mt, M - mt]
+    x = [0.0, length_m / 2, length_m]
+    j = [0.0, mt * length_m**2 / 12, 0.0]
+    mass = sum(m)
+    xc = sum(mi * xi for mi, xi in zip(m, x)) / mass
+    return sum(mi * (xi - xc) ** 2 + ji for mi, xi, ji in zip(m, x, j))
 
 
 def stopped(n, EA, f):
@@ -126,25 +143,31 @@ def main(argv=None) -> int:
     EA = Case().C_s_N
     t_end = (L_D - L0) / U
     print(f"tether_nodes_payout: {L0:.0f} -> {L_D:.0f} m at {U} m/s, ends {M} kg, T0 = {T0} N, rho = {RHO} kg/m")
-    print(f"{'n':>4}{'births':>8}{'dH/H':>12}{'dP/P':>11}{'T_end N':>10}{'2-body N':>10}{'steps':>9}{'CPU s':>8}")
+    print(
+        f"{'n':>4}{'births':>8}{'dH/H':>12}{'dP/P':>11}{'omega':>12}{'omega_c':>12}{'rel':>10}{'steps':>9}{'CPU s':>8}"
+    )
     for n in a.n:
         y0, p, m = start(n, EA)
-        H0 = h_z(y0, p, n, 0)
+        H0 = h_z(y0, p, n, int(m[MD_ACTIVE]))
         c0 = time.thread_time()
-        s = solve(MODEL_TETHER_CHAIN, y0, t_end, modes=m, params=p, rtol=1e-9, atol=1e-9, high_order=True)
+        t_out = np.concatenate([[0.0], np.linspace(t_end - 50.0, t_end, 201)])
+        s = solve(MODEL_TETHER_CHAIN, y0, t_end, modes=m, params=p, rtol=1e-9, atol=1e-9, high_order=True, t_out=t_out)
         cpu = time.thread_time() - c0
         nb = int(s.modes[MD_BIRTHS])
         a_end = int(s.modes[MD_ACTIVE])
         y1 = s.y_out[-1]
         H1 = h_z(y1, p, n, a_end)
-        dP = np.abs(p_xy(y1, p, n, a_end) - p_xy(y0, p, n, 0)).max() / (M * U)
-        lo = np.zeros(N_LOADS)
-        bc = np.zeros(TC_N_WORK)
-        _fill_bc(t_end, y1, p, bc)
-        chain_loads(y1, O_SLOTS, a_end, p, TC_TP, bc[:N_BC], lo)
-        T_end = float(np.linalg.norm(lo[LD_FD : LD_FD + 3]))
+        dP = np.abs(p_xy(y1, p, n, a_end) - p_xy(y0, p, n, int(m[MD_ACTIVE]))).max() / (M * U)
+        od = O_SLOTS + NODE_STRIDE * n
+        d = s.y_out[1:, od : od + 2] - s.y_out[1:, 0:2]
+        dv = s.y_out[1:, od + 3 : od + 5] - s.y_out[1:, 3:5]
+        d2 = np.sum(d * d, axis=1)
+        omega_t = (d[:, 0] * dv[:, 1] - d[:, 1] * dv[:, 0]) / d2
+        i_c = np.array([rigid_inertia(math.sqrt(x)) for x in d2])
+        omega = float(np.mean(omega_t))
+        w_c = float(np.mean(H0 / i_c))
         print(
-            f"{n:>4}{nb:>8}{(H1 - H0) / H0:>12.3e}{dP:>11.1e}{T_end:>10.4f}{H1**2 / (5 * L_D**3):>10.4f}"
+            f"{n:>4}{nb:>8}{(H1 - H0) / H0:>12.3e}{dP:>11.1e}{omega:>12.6e}{w_c:>12.6e}{omega / w_c - 1:>10.2e}"
             f"{s.n_accepted:>9}{cpu:>8.2f}" + ("" if s.success else f"  status {s.status}"),
             flush=True,
         )
