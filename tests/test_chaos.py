@@ -191,6 +191,67 @@ def test_sweep_sigkilled_at_random_moments_five_times_ends_identical(tmp_path):
         pd.testing.assert_frame_equal(x, y)
 
 
+CTRL_C_SCRIPT = """
+import sys
+sys.path.insert(0, sys.argv[3])
+import mc.campaign.sweep_run as sr
+from mc.campaign.fake import FakeRunner
+from mc.cli import main
+from test_sweep import _fake_nominal
+real = sr.run_sweep
+sr.run_sweep = lambda *a, **kw: real(*a, **{**kw, "runner": FakeRunner(sleep_s=float(sys.argv[4])),
+                                            "nominal": _fake_nominal})
+sys.exit(main(["sweep", sys.argv[1], "--out", sys.argv[2], "--jobs", "2", "--progress", "log"]))
+"""
+
+
+def test_sweep_ctrl_c_before_a_points_first_chunk_exits_130_on_loky(tmp_path):
+    """Issue 29 C.11 on the loky path, with real signals: SIGINT to mc sweep --jobs 2 at 0, 0.5 and 2 s
+    after it announces point 1 (while loky starts its workers, and while they fly the first chunk of
+    10 runs of 1 s each) exits 130 without a traceback and keeps the point's campaign; the same command
+    then finishes the sweep."""
+    import json
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_sweep import _write
+
+    sw = _write(tmp_path, n=20, values=[0.1, 0.5])
+    script = tmp_path / "ctrl_c_child.py"
+    script.write_text(CTRL_C_SCRIPT)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    out, seen = tmp_path / "out", set()
+    for delay in (0.0, 0.5, 2.0):
+        proc = subprocess.Popen(
+            [sys.executable, str(script), str(sw), str(out), str(Path(__file__).parent), "1.0"],
+            env=env,
+            start_new_session=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        line = proc.stderr.readline()  # "[mc sweep] point 1/2 ...": its nominal is done, its campaign starts
+        assert "point 1/2" in line, line + proc.stderr.read()
+        time.sleep(delay)
+        os.kill(proc.pid, signal.SIGINT)
+        err = line + proc.stderr.read()
+        assert proc.wait(timeout=120) == 130, err
+        assert "Traceback" not in err and "error" not in err, err
+        pt = json.loads((out / "sweep.json").read_text())["points"][0]
+        seen.add(pt["status"])  # pending: stopped before its campaign began; incomplete: inside it, no chunk
+        assert pt["status"] == "pending" or (out / pt["dir"] / "manifest.json").is_file(), (pt, err)
+        assert pt["status"] == "pending" or pt["counts"]["done"] == 0, (pt, err)
+    assert "incomplete" in seen, seen  # the case that exited 2: a point campaign interrupted before its first chunk
+    proc = subprocess.run(
+        [sys.executable, str(script), str(sw), str(out), str(Path(__file__).parent), "0"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]
+    assert json.loads((out / "sweep.json").read_text())["status"] == "complete"
+
+
 def test_report_on_a_full_disk_is_one_line_and_leaves_nothing(setup, tmp_path):
     """mc report onto a 64 KiB tmpfs: one line naming the disk, exit 2, no folder left behind (it died
     of an OSError 28 traceback in html.py).  Needs root for the mount (skipped otherwise)."""

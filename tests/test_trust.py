@@ -290,3 +290,73 @@ def test_ctrl_c_before_a_points_first_chunk_is_an_interruption_of_the_sweep(tmp_
     err = capsys.readouterr().err
     assert m["interrupted"] and m["status"] == "incomplete"
     assert "run the same mc sweep command again to continue" in err and "--resume" not in err, err
+
+
+def test_mc_sweep_interrupted_before_a_points_first_chunk_exits_130(tmp_path, capsys, monkeypatch):
+    """C.11 through the command line: a point interrupted before its first chunk leaves a campaign folder
+    with a manifest and no summary (status incomplete, 0 done).  mc sweep exited 2 on it ("no
+    summary/part-*.parquet"), and the report of a sweep without any run raised KeyError 'verdict'.  Now it
+    exits 130, the table and the report say "(no runs yet)", and the same command then finishes the sweep."""
+    import json
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_sweep import _fake_nominal, _write
+
+    import mc.campaign.sweep_run as sr
+    from mc.cli import main
+
+    class CtrlC(FakeRunner):
+        def __call__(self, case):
+            raise KeyboardInterrupt
+
+    runner = {"now": CtrlC()}
+    real = sr.run_sweep
+    monkeypatch.setattr(
+        sr, "run_sweep", lambda *a, **kw: real(*a, **{**kw, "runner": runner["now"], "nominal": _fake_nominal})
+    )
+    sw = _write(tmp_path, n=20, values=[0.1, 0.5])
+    out = tmp_path / "out"
+    for extra in ([], ["--no-report"]):
+        capsys.readouterr()
+        assert main(["sweep", str(sw), "--out", str(out), "--progress", "none", *extra]) == 130
+        cap = capsys.readouterr()
+        assert "error" not in cap.err and "T_min_N=0.1    0  (no runs yet)" in cap.out, cap
+        pt = json.loads((out / "sweep.json").read_text())["points"][0]
+        assert pt["status"] == "incomplete" and pt["counts"]["done"] == 0
+    html = (out / "report" / "index.html").read_text()
+    assert "INCOMPLETE SWEEP" in html and "No pair of neighbouring points with runs yet" in html
+    runner["now"] = FakeRunner()
+    assert main(["sweep", str(sw), "--out", str(out), "--progress", "none"]) in (0, 1)
+    assert json.loads((out / "sweep.json").read_text())["status"] == "complete"
+
+
+def test_ctrl_c_while_joblib_starts_its_workers_stays_an_interruption(monkeypatch):
+    """C.11, the loky path: Ctrl-C while the loky executor is still starting makes joblib's abort fail in
+    its turn (RuntimeError: cannot join thread before it is started), which replaced the interruption by a
+    traceback and removed the point's campaign.  iter_chunk_results raises the interruption itself (the
+    same object: SIGTERM's mc.errors.Terminated stays one)."""
+    import joblib
+    import pytest
+
+    from mc.campaign import execute
+    from mc.errors import Terminated
+
+    for ki in (KeyboardInterrupt(), Terminated()):
+
+        class Parallel:
+            def __init__(self, **kw):
+                pass
+
+            def __call__(self, tasks, ki=ki):
+                try:
+                    raise ki
+                except KeyboardInterrupt:
+                    raise RuntimeError("cannot join thread before it is started") from None
+
+        monkeypatch.setattr(joblib, "Parallel", Parallel)
+        with pytest.raises(KeyboardInterrupt) as got:
+            list(execute.iter_chunk_results(iter([]), jobs=2, backend="threads"))
+        assert got.value is ki
+    err = RuntimeError("unrelated")
+    assert execute._interrupt_behind(err) is None and execute._interrupt_behind(ki) is ki

@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from mc.errors import InputError
+from mc.errors import DatasetError, InputError
 from mc.outputs import REGIME_COLUMN
 
 from .dataset_reader import load_campaign
@@ -73,6 +73,9 @@ class SweepAnalysis:
 
     @property
     def recommended(self) -> pd.DataFrame:
+        """The points whose verdict is PASS (none while no point has runs: no verdict column yet)."""
+        if "verdict" not in self.points:
+            return self.points.iloc[:0]
         return self.points[self.points["verdict"] == "PASS"]
 
 
@@ -223,6 +226,16 @@ def _read_manifest(path: Path) -> dict:
     return man
 
 
+def _flew_runs(pt: dict) -> bool:
+    """Whether a point's record says its campaign stored runs: not pending, and not a campaign interrupted
+    before its first chunk (status incomplete, counts.done 0: the folder holds a manifest and no summary)."""
+    status = pt.get("status")
+    if status in (None, "pending"):
+        return False
+    counts = pt.get("counts")
+    return not (status == "incomplete" and isinstance(counts, dict) and counts.get("done") == 0)
+
+
 def _analyse_point(path: Path, man: dict, pt: dict, params: list[str], crit_names: list) -> tuple[dict, object]:
     """One design point's table row and per-run frame (None when its campaign cannot be read yet)."""
     conf = float(man["requirements"]["confidence"])
@@ -239,8 +252,8 @@ def _analyse_point(path: Path, man: dict, pt: dict, params: list[str], crit_name
     row["nominal_omega_final"] = float(nom.get("omega_final", math.nan))
     try:
         camp = load_campaign(pdir)
-    except InputError as exc:
-        if pt.get("status") not in (None, "pending"):  # it ran: a missing or damaged folder is no "no runs yet"
+    except (InputError, DatasetError) as exc:
+        if _flew_runs(pt):  # it ran: a missing or damaged folder is no "no runs yet"
             raise SweepReportError(
                 f"{path}: point {pt['index'] + 1} ({pt['label']}) is {pt.get('status')} in {SWEEP_MANIFEST}, "
                 f"but its campaign cannot be read: {str(exc).splitlines()[0]}; run the same mc sweep again "

@@ -233,7 +233,11 @@ def _paired_html(an: SweepAnalysis) -> str:
     """The report's paired-differences section body: median variance ratios and the table."""
     import html as _h
 
-    paired_html = "<p>No neighbouring points (not a grid, or one point).</p>"
+    paired_html = (
+        "<p>No neighbouring points (not a grid, or one point).</p>"
+        if len(an.per_run) > 1 or len(an.manifest.get("points") or []) <= 1
+        else "<p>No pair of neighbouring points with runs yet.</p>"
+    )
     if not an.paired.empty:
         ptab = an.paired[
             [

@@ -715,15 +715,36 @@ def iter_chunk_results(
         pre_dispatch="2*n_jobs",
         return_as="generator_unordered",
     )
-    gen = par(delayed(execute_chunk)(t) for t in tasks)
-    finished = False
+    gen, finished = None, False
     try:
+        gen = par(delayed(execute_chunk)(t) for t in tasks)  # starts the workers: Ctrl-C may land in here
         yield from gen
         finished = True
+    except BaseException as exc:
+        ki = _interrupt_behind(exc)
+        if ki is not None and ki is not exc:  # joblib's abort after Ctrl-C failed in its turn: still Ctrl-C
+            raise ki from None
+        raise
     finally:
-        gen.close()
+        if gen is not None:
+            gen.close()
         if not finished and backend == "loky":
             _shutdown_loky()
+
+
+def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C (or SIGTERM, mc.errors.Terminated) that ``exc`` was raised while handling, if any.
+
+    joblib aborts its workers when a KeyboardInterrupt reaches it; a Ctrl-C while the loky executor is
+    still starting makes that abort fail with its own error (``RuntimeError: cannot join thread before it
+    is started``), which would replace the interruption by a traceback and the removal of the campaign."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__context__
+    return None
 
 
 def _shutdown_loky() -> None:

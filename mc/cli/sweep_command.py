@@ -10,7 +10,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from mc.errors import InputError
+from mc.errors import InputError, McError
 
 __all__ = ["add_cli", "cmd_sweep", "cmd_sweep_report"]
 
@@ -113,16 +113,16 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     n_pts = len(m["points"])
     done = sum(p["status"] == "complete" for p in m["points"])
     print(f"{ns.out}: {done}/{n_pts} points complete, n = {m['n']} runs each ({m['status']})")
-    from mc.analysis.sweep_report import analyse_sweep, format_sweep_table
+    from mc.analysis.sweep_report import analyse_sweep
 
     if not ns.no_report:
         rc = _report_and_table("mc sweep", ns.out, ns.report)
-        if rc:
-            return rc
     else:
-        print(format_sweep_table(analyse_sweep(ns.out)))
-    if m.get("interrupted"):
+        rc = _table("mc sweep", ns.out)
+    if m.get("interrupted"):  # Ctrl-C or SIGTERM: an interruption whatever the points done show
         return 130
+    if rc:
+        return rc
     # the sweep pipeline's rule: 0 when a design point is recommended, 1 when none is
     return 0 if len(analyse_sweep(ns.out).recommended) else 1
 
@@ -138,6 +138,18 @@ def _report_and_table(prog: str, sweep_dir, report_dir) -> int:
         return 2
     print(f"report: {path}")
     print(format_sweep_table(analyse_sweep(sweep_dir)))
+    return 0
+
+
+def _table(prog: str, sweep_dir) -> int:
+    """Print the sweep table alone (--no-report); 2 on broken input."""
+    from mc.analysis.sweep_report import analyse_sweep, format_sweep_table
+
+    try:
+        print(format_sweep_table(analyse_sweep(sweep_dir)))
+    except McError as exc:
+        print(f"{prog}: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        return exc.exit_code
     return 0
 
 
