@@ -360,3 +360,23 @@ def test_ctrl_c_while_joblib_starts_its_workers_stays_an_interruption(monkeypatc
         assert got.value is ki
     err = RuntimeError("unrelated")
     assert execute._interrupt_behind(err) is None and execute._interrupt_behind(ki) is ki
+
+
+def test_lock_takeover_says_whether_its_holder_still_runs():
+    """C.11: taking over a lock whose holder is a live process on this host no longer says that process
+    "ended without releasing it"; a pid that is gone still does."""
+    import json
+    import os
+    import socket
+    import subprocess
+    import sys
+
+    from mc.campaign.dataset_store import _takeover_text
+
+    def raw(pid):
+        return json.dumps({"pid": pid, "host": socket.gethostname()}).encode()
+
+    assert "still running but no longer holds it" in _takeover_text(raw(os.getpid()))
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    assert "ended without releasing it" in _takeover_text(raw(int(gone.stdout)))
+    assert "ended without releasing it" in _takeover_text(b"not json")
