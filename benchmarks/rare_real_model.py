@@ -6,7 +6,7 @@ seeds through the campaign engine; the table says, per method, how many estimate
 brute-force interval.  The limit state is the one ``mc rare`` uses (the requirements' margins, g their
 minimum).  Everything goes under ``--out`` (resumable: the same command keeps what is flown).
 
-    python benchmarks/rare_real_model.py --k 1.5 --brute 3000 --seeds 3 --calls 2000 --jobs 2 --out /tmp/rr
+    python benchmarks/rare_real_model.py --k 1.5 --brute 3000 --seeds 3 --calls 2000 --jobs 2 --out runs/rare_real
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ at the end, T = H^2 / (5 L^3)).  D's mass holds the tether still on its reel.  A
 keep the total angular momentum H exactly (the reel's force on the tether is along it); the chain's
 births at D keep it to rounding and the central segment forces to the integrator's tolerance (the
 earlier births halfway along the deployer segment moved it by m_node (r_new - r_D) x v_new each: run
-this script in a worktree of commit e124d6b for those figures).  Printed per n: the births, the
+this script in a worktree of the commit before the births at D (docs/MODEL.md D20) for those figures).  Printed per n: the births, the
 relative change of H_z over the deployment, the largest |P| change over the ends' momentum scale, the
 rate of the line B -> D averaged over the last 50 s (omega, the formation's spin) against omega_c = H /
 I_c, the rate of the same H in a straight rigid continuum of the same separation at each output time (B,
