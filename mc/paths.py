@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from .errors import PathError
+from .jsonio import json_default
 
 __all__ = [
     "is_path_ref",
@@ -322,7 +323,30 @@ def write_text_atomic(text: str, path, **kw) -> Path:
     return write_bytes_atomic(text.encode("utf-8"), path, **kw)
 
 
-def write_json_atomic(obj: Any, path, *, default=None, **kw) -> Path:
+def write_json_atomic(obj: Any, path, *, default=json_default, **kw) -> Path:
+    """Write ``obj`` as JSON (indent 1, a final newline) to ``path`` atomically.
+
+    Parameters
+    ----------
+    obj : object
+        What to write; numpy scalars, tuples, sets and paths through :func:`mc.jsonio.json_default`.
+    path : str or Path
+        The file.
+    default : callable
+        The encoder of the values :mod:`json` does not know.
+    **kw
+        Passed to :func:`write_bytes_atomic` (``mkdir``).
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    PathError
+        The file cannot be written (one line).
+    """
     return write_bytes_atomic((json.dumps(obj, indent=1, default=default) + "\n").encode(), path, **kw)
 
 

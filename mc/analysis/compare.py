@@ -38,6 +38,7 @@ from scipy import stats
 from mc.errors import EXIT_NOT_PASS, EXIT_OK, InputError
 
 from .dataset_reader import Campaign, derived_columns, load_campaign
+from .fmt import pct
 from .requirements import Requirements, for_campaign, load_requirements
 
 __all__ = ["compare", "CompareResult", "newcombe_interval", "cliffs_delta", "paired", "format_compare"]
@@ -385,10 +386,6 @@ def compare(
     return res
 
 
-def _pct(x: float) -> str:
-    return "nan" if not math.isfinite(x) else f"{100 * x:.3g} %"
-
-
 def format_compare(r: CompareResult, top: int = 12) -> str:
     """The text of ``mc compare``: rates and the gate, margins per criterion, the outputs that moved most.
 
@@ -409,8 +406,8 @@ def format_compare(r: CompareResult, top: int = 12) -> str:
     out = [
         f"A = {r.a}   B = {r.b}   requirements {r.requirements}   "
         f"({'paired: common random numbers, same spec and seed' if r.paired else 'independent samples'})",
-        f"failure rate  A {q['k_a']}/{q['n_a']} = {_pct(q['rate_a'])}   B {q['k_b']}/{q['n_b']} = {_pct(q['rate_b'])}   "
-        f"B - A = {_pct(q['difference'])}, {r.confidence:.0%} interval [{_pct(lo)}, {_pct(hi)}] (Newcombe score)",
+        f"failure rate  A {q['k_a']}/{q['n_a']} = {pct(q['rate_a'])}   B {q['k_b']}/{q['n_b']} = {pct(q['rate_b'])}   "
+        f"B - A = {pct(q['difference'])}, {r.confidence:.0%} interval [{pct(lo)}, {pct(hi)}] (Newcombe score)",
         f"  Boschloo exact, H1 p_B > p_A: p = {q['p_b_worse_boschloo']:.3g}; Fisher two-sided p = {q['p_two_sided_fisher']:.3g}",
     ]
     if "mcnemar" in q:

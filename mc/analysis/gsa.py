@@ -29,6 +29,8 @@ import warnings
 import numpy as np
 import pandas as pd
 
+from .defaults import GIVEN_DATA_BOOT
+
 __all__ = [
     "CONCENTRATION_TOP",
     "CONCENTRATION_LIMIT",
@@ -233,10 +235,6 @@ def sobol_checked(
     return tab, check
 
 
-GIVEN_DATA_BOOT = 30
-"""Bootstrap resamples of OpenTURNS's rank-Sobol interval (each of 80 % of the runs, OpenTURNS's
-RankSobolSensitivityAlgorithm-DefaultBootstrapSampleRatio).  Its coverage is measured, not assumed:
-docs/STATISTICS.md, "Validation of the sensitivity methods" (below 90 % on Ishigami at 1000 runs)."""
 PAWN_SLIDES = 10
 """Conditioning intervals of SALib's PAWN (its S)."""
 

@@ -25,6 +25,7 @@ from mc.outputs import input_label
 
 from .correlations import _bootstrap, prcc, rank_correlations
 from .dataset_reader import Campaign, load_campaign
+from .defaults import DEFAULT_N_BOOT
 from .effects import DEFAULT_OUTPUTS, Effects, RegimePrediction, effect_sizes, regime_prediction
 from .gsa import (
     CONCENTRATION_LIMIT,
@@ -52,10 +53,6 @@ __all__ = [
     "failure_analysis",
     "ranked_questions",
 ]
-
-DEFAULT_N_BOOT = 200
-"""Bootstrap resamples of the rank-correlation intervals: the one default of mc sensitivity, mc report and
-the pipeline's report stage (pipelines/dispersion.toml), so that each reproduces the others' figures."""
 
 
 def _saltelli_problem(campaign: Campaign, kept: list[str]):
@@ -517,7 +514,7 @@ tether 1)') and a space."""
 _STATUS_WORD = {"trusted": "trusted", "screening": "SCREENING ONLY", "flagged": "!! FLAGGED: NOT A VARIANCE SHARE"}
 
 
-def _num(x: float, w: int = 8) -> str:
+def _cell(x: float, w: int = 8) -> str:
     """A number in a fixed-width cell: 3 decimals in [-99, 99], else 2 significant digits (1.7e+06)."""
     if not np.isfinite(x):
         return f"{'nan':>{w}}"
@@ -544,8 +541,8 @@ def _format_sobol(o: str, t: pd.DataFrame, check: dict, top: int) -> list[str]:
     out.append(f"  {'input':<{INPUT_W}}{'S1':>8} {'+-':>8}{'ST':>8} {'+-':>8}{'S1(N/2)':>9}{'ST(N/2)':>9}  flag")
     for _, r in t.head(top).iterrows():
         out.append(
-            f"  {input_label(r['input']):<{INPUT_W}}{_num(r['S1'])} {_num(r['S1_conf'])}{_num(r['ST'])} {_num(r['ST_conf'])}"
-            f"{_num(r['S1_half'], 9)}{_num(r['ST_half'], 9)}  {r['flag']}"
+            f"  {input_label(r['input']):<{INPUT_W}}{_cell(r['S1'])} {_cell(r['S1_conf'])}{_cell(r['ST'])} {_cell(r['ST_conf'])}"
+            f"{_cell(r['S1_half'], 9)}{_cell(r['ST_half'], 9)}  {r['flag']}"
         )
     return out
 

@@ -30,12 +30,11 @@ from scipy import stats
 from mc.errors import DatasetError, InputError
 from mc.outputs import REGIME_COLUMN
 
+from mc.campaign.dataset_store import SWEEP_MANIFEST
+
 from .dataset_reader import load_campaign
 from .requirements import Requirements, requirements_from_dict
 from .stats import cp_lower, cp_upper
-
-
-SWEEP_MANIFEST = "sweep.json"
 
 
 STICKSLIP_COLUMN = REGIME_COLUMN

@@ -29,7 +29,7 @@ __all__ = [
     "PERCENTILES",
 ]
 
-REPORT_MANIFEST = ".mc-sweep-report.json"
+SWEEP_REPORT_MANIFEST = ".mc-sweep-report.json"
 REPORT_OWNER = "mc sweep-report"
 
 
@@ -119,7 +119,7 @@ def make_sweep_report(sweep_dir, out_dir) -> Path:
         Not a sweep folder, or a folder the report does not own (one line; nothing written).
     """
     an = analyse_sweep(sweep_dir)
-    with OwnedDir(out_dir, REPORT_MANIFEST, owner=REPORT_OWNER) as stage:
+    with OwnedDir(out_dir, SWEEP_REPORT_MANIFEST, owner=REPORT_OWNER) as stage:
         _write_report(an, stage)
     return Path(out_dir) / "index.html"
 
@@ -137,7 +137,7 @@ def check_report_dir(out_dir) -> None:
     mc.errors.PathError
         The folder holds files no sweep report wrote (one line).
     """
-    OwnedDir(out_dir, REPORT_MANIFEST, owner=REPORT_OWNER).check()
+    OwnedDir(out_dir, SWEEP_REPORT_MANIFEST, owner=REPORT_OWNER).check()
 
 
 def _write_report(an: SweepAnalysis, out: Path) -> None:

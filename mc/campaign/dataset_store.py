@@ -35,7 +35,7 @@ import time
 from dataclasses import dataclass
 from importlib import metadata as _md
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Iterable
 
 import numpy as np
 import pandas as pd
@@ -44,12 +44,13 @@ import pyarrow.parquet as pq
 
 from mc.outputs import HISTORY, SUMMARY
 from mc.errors import InputError, PathError
-from mc.paths import is_temporary, os_reason, sha256_file, write_bytes_atomic
+from mc.paths import is_temporary, os_reason, sha256_file, write_bytes_atomic, write_json_atomic
 
 from ..version import __version__
 from .types import HISTORY_UNITS
 
 __all__ = [
+    "SWEEP_MANIFEST",
     "FORMAT",
     "MANIFEST",
     "SUMMARY_DIR",
@@ -91,6 +92,8 @@ PARQUET_ZSTD_LEVEL = 9
 """zstd level of the part files; with byte-stream-split float columns (their bytes grouped by significance)
 the interval extremes' zeroed low mantissa bits cost next to nothing (measured: 93 KB per 2000-s run)."""
 MANIFEST = "manifest.json"
+SWEEP_MANIFEST = "sweep.json"
+"""A sweep folder's manifest (mc.campaign.sweep_run writes, mc.analysis.sweep_analysis reads)."""
 REFLIGHTS_FILE = "reflights.parquet"
 """Re-flights of failing runs at tighter tolerances (mc.campaign.reflight writes, mc.analysis.tolerance reads)."""
 REFLIGHTS_META = "reflights.json"
@@ -190,22 +193,6 @@ def write_parquet_atomic(table: pa.Table, path: Path) -> dict:
         "bytes": len(data),
         "rows": table.num_rows,
     }
-
-
-def write_json_atomic(obj: Any, path: Path) -> None:
-    _atomic_bytes((json.dumps(obj, indent=1, sort_keys=False, default=_json_default) + "\n").encode(), path)
-
-
-def _json_default(o):
-    if isinstance(o, (np.integer,)):
-        return int(o)
-    if isinstance(o, (np.floating,)):
-        return float(o)
-    if isinstance(o, (set, frozenset, tuple)):
-        return list(o)
-    if isinstance(o, Path):
-        return str(o)
-    raise TypeError(f"not JSON-serialisable: {type(o).__name__}")
 
 
 class CampaignLocked(InputError):

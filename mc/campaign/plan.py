@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from mc.jsonio import jsonable
 from mc.model.case import Case, CaseError
 from mc.paths import check_output_dir
 
@@ -209,18 +210,12 @@ def _check_identity(out: Path, manifest: dict, new: dict, spec: Spec) -> None:
         what = "the spec"
         old_p = manifest.get("spec", {}).get("parsed", {}).get("params", {})
         new_p = spec.to_dict()["params"]
-        diff = sorted(set(old_p) ^ set(new_p)) or [k for k in new_p if _jsonish(old_p.get(k)) != _jsonish(new_p[k])]
+        diff = sorted(set(old_p) ^ set(new_p)) or [k for k in new_p if jsonable(old_p.get(k)) != jsonable(new_p[k])]
         if diff:
             what = f"params.{diff[0]}"
-        elif manifest.get("base_case") != _jsonish(case_to_dict(spec.base)):
+        elif manifest.get("base_case") != jsonable(case_to_dict(spec.base)):
             what = "the base case"
         raise CampaignError(f"{out}: spec: differs from the campaign's spec ({what} changed); refusing to mix; {hint}")
-
-
-def _jsonish(obj):
-    import json
-
-    return json.loads(json.dumps(obj, default=ds._json_default))
 
 
 @dataclass(frozen=True)

@@ -110,7 +110,7 @@ class SpecError(CaseError):
     """A one-line, user-facing error in a dispersion spec: ``<file>: <key>: <reason>``."""
 
 
-def _num(v) -> bool:
+def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
@@ -259,10 +259,10 @@ def _component_tables(table: dict, keys: set, ncomp: int, where: str) -> list[di
         if isinstance(v, list):
             if ncomp == 1:
                 raise SpecError(f"{where}.{k}: expected a number for a scalar parameter, got a list")
-            if len(v) != ncomp or not all(_num(x) for x in v):
+            if len(v) != ncomp or not all(_is_number(x) for x in v):
                 raise SpecError(f"{where}.{k}: expected a number or a list of {ncomp} numbers, got {v!r}")
             vals = [float(x) for x in v]
-        elif _num(v):
+        elif _is_number(v):
             vals = [float(v)] * ncomp
         else:
             raise SpecError(f"{where}.{k}: expected a number{' or a list of 3' if ncomp > 1 else ''}, got {v!r}")
@@ -381,7 +381,7 @@ def _parse_per_component(p: _ParamTable) -> ParamSpec:
 
 def _axis_of(v, where: str) -> tuple[float, float, float]:
     """A unit axis from a list of 3 numbers (non-zero)."""
-    if not (isinstance(v, list) and len(v) == 3 and all(_num(x) for x in v)):
+    if not (isinstance(v, list) and len(v) == 3 and all(_is_number(x) for x in v)):
         raise SpecError(f"{where}: expected a list of 3 numbers, got {v!r}")
     if float(np.linalg.norm(np.asarray(v, dtype=float))) < 1e-12:
         raise SpecError(f"{where}: axis must be non-zero")
@@ -408,7 +408,7 @@ def _parse_direction(p: _ParamTable) -> ParamSpec:
         if "half_angle_deg" not in p.table:
             raise SpecError(f"{p.where}.half_angle_deg: cone needs a half-angle (deg)")
         ha = p.table["half_angle_deg"]
-        if not _num(ha) or not 0.0 < float(ha) <= 180.0:
+        if not _is_number(ha) or not 0.0 < float(ha) <= 180.0:
             raise SpecError(f"{p.where}.half_angle_deg: expected a number in (0, 180], got {ha!r}")
         ha = float(ha)
     if p.shape == Shape.TRIPLE:
@@ -621,7 +621,7 @@ def _parse_correlations(raw, spec: Spec) -> tuple:
         if t["a"] == t["b"]:
             raise SpecError(f"{w}.b: a parameter cannot be correlated with itself")
         rho = t.get("rho")
-        if not _num(rho) or not -1.0 < float(rho) < 1.0:
+        if not _is_number(rho) or not -1.0 < float(rho) < 1.0:
             raise SpecError(f"{w}.rho: expected a number in (-1, 1), got {rho!r}")
         key = frozenset((t["a"], t["b"]))
         if key in seen:

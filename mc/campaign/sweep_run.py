@@ -42,6 +42,7 @@ from mc.model.case import Case
 from mc.paths import check_output_dir, make_dirs, write_json_atomic
 
 from . import dataset_store as ds
+from .dataset_store import SWEEP_MANIFEST
 from .api import CampaignOptions, run_campaign
 from .execute import CampaignError
 from .spec import case_to_dict
@@ -76,7 +77,6 @@ __all__ = [
     "NOMINAL_FIELDS",
 ]
 
-SWEEP_MANIFEST = "sweep.json"
 POINTS_DIR = "points"
 SWEEP_FORMAT = 1
 
@@ -116,7 +116,7 @@ def check_sweep_programs(sweep: Sweep) -> None:
 
 
 def _write_manifest(obj: dict, path: Path) -> None:
-    write_json_atomic(obj, path, default=ds._json_default)
+    write_json_atomic(obj, path)
 
 
 def _old_sweep_manifest(out: Path, ident: str, resume: bool) -> dict | None:

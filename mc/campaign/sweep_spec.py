@@ -45,6 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from mc.errors import reject_unknown_keys
+from mc.jsonio import json_default
 from mc.model.case import Case, CaseError, Shape, case_from_dict
 from mc.paths import read_input_text
 
@@ -173,7 +174,7 @@ class Sweep:
                 confidence=self.confidence,
                 follow_nominal=self.follow_nominal,
             )
-        blob = json.dumps(d, sort_keys=True, default=_json_default)
+        blob = json.dumps(d, sort_keys=True, default=json_default)
         return hashlib.sha256(blob.encode()).hexdigest()
 
     # ---- grid refinement ------------------------------------------------------------------------
@@ -193,15 +194,7 @@ class Sweep:
         return a + (b - a) * r / s
 
 
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, tuple):
-        return list(o)
-    raise TypeError(type(o))
-
-
-def _num(v, where: str) -> float:
+def _number(v, where: str) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise SweepError(f"{where}: expected a number, got {v!r}")
     return float(v)
@@ -299,7 +292,7 @@ def _design_values(origin: str, design: dict, fields: dict) -> tuple[str, tuple[
             raise SweepError(f"{w}.{sorted(set(t) - {'low', 'high', 'log'})[0]}: {kind} takes low, high, log")
         if fields[name].metadata["kind"] is not float:
             raise SweepError(f"{w}: {kind} designs need a float field")
-        lo, hi = _num(t.get("low"), f"{w}.low"), _num(t.get("high"), f"{w}.high")
+        lo, hi = _number(t.get("low"), f"{w}.low"), _number(t.get("high"), f"{w}.high")
         lg = t.get("log", False)
         if not isinstance(lg, bool):
             raise SweepError(f"{w}.log: expected true or false")
@@ -499,8 +492,8 @@ def _parse_requirements(origin: str, data: dict):
         if not Path(req_path).is_file():
             raise SweepError(f"{origin}: requirements: {req_path}: file not found")
         req_text = Path(req_path).read_text()
-    mfr = _num(data.get("max_failure_rate", 0.01), f"{origin}: max_failure_rate")
-    conf = _num(data.get("confidence", 0.95), f"{origin}: confidence")
+    mfr = _number(data.get("max_failure_rate", 0.01), f"{origin}: max_failure_rate")
+    conf = _number(data.get("confidence", 0.95), f"{origin}: confidence")
     if not 0 < mfr < 1 or not 0 < conf < 1:
         raise SweepError(f"{origin}: max_failure_rate, confidence: must be in (0, 1)")
     follow = data.get("follow_nominal", {})

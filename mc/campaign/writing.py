@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mc.jsonio import jsonable
 from mc.model.case import Case
 from mc.paths import make_dirs, remove_created
 
@@ -30,7 +31,7 @@ from .execute import (
     run_one,
     stack_differences,
 )
-from .plan import _BUDGET_FIELDS, CampaignPlan, _jsonish, _read_manifest_or_fail
+from .plan import _BUDGET_FIELDS, CampaignPlan, _read_manifest_or_fail
 from .sampling import saltelli_problem
 from .spec import Spec, case_to_dict
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
@@ -171,9 +172,9 @@ def _manifest_head(plan: CampaignPlan) -> ds.ManifestHead:
             "name": spec.name,
             "base": spec.base_name,
             "text": spec.text,
-            "parsed": _jsonish(spec.to_dict()),
+            "parsed": jsonable(spec.to_dict()),
         },
-        base_case=_jsonish(case_to_dict(spec.base)),
+        base_case=jsonable(case_to_dict(spec.base)),
         base_case_table=_base_case_table(spec.base),
         seed=plan.seed,
         n=plan.n,
@@ -228,7 +229,7 @@ def _base_case_table(base: Case) -> list[dict]:
                 "in_paper": in_paper,
             }
         )
-    return _jsonish(rows)
+    return jsonable(rows)
 
 
 def _units(spec: Spec) -> dict:
@@ -285,7 +286,7 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
         "fail_reason": rec["fail_reason"],
         "history": None,
         "program": None,
-        "summary": _jsonish({k: rec.get(k) for k in SUMMARY_KEYS}),
+        "summary": jsonable({k: rec.get(k) for k in SUMMARY_KEYS}),
     }  # the report's nominal markers
     if hist is not None:
         n = hist["t"].size
@@ -300,7 +301,7 @@ def _fly_nominal(out: Path, spec: Spec, runner, hschema) -> dict:
         info["program"] = {"file": ds.PROGRAM, "sha256": ds.sha256_file(f), "bytes": f.stat().st_size}
     summary_of = getattr(runner, "program_summary", None)
     if callable(summary_of):  # what requirements' nominal.X name (mc.analysis.requirements)
-        info["program_summary"] = _jsonish(summary_of(spec.base))
+        info["program_summary"] = jsonable(summary_of(spec.base))
     return info
 
 

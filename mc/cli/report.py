@@ -11,13 +11,9 @@ import argparse
 import math
 import sys
 
+from mc.analysis.defaults import DEFAULT_N_BOOT, GIVEN_DATA_BOOT
 from mc.errors import McError
 
-DEFAULT_N_BOOT = 200
-"""= mc.analysis.sensitivity.DEFAULT_N_BOOT (kept here so that building the parser imports no pandas;
-tests/test_sensitivity.py checks they agree)."""
-GIVEN_DATA_BOOT = 30
-"""= mc.analysis.gsa.GIVEN_DATA_BOOT (the same reason; the same test)."""
 
 __all__ = ["add_cli", "cmd_check", "cmd_report", "cmd_sensitivity", "cmd_pipeline", "cmd_plan"]
 
