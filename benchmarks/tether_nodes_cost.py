@@ -11,8 +11,8 @@ DOPRI5 and DOP853 (the integrator of mc.core.rk) at the case's tolerances (rtol 
 1e-8 m/s) times tol x = 100, 1, 0.01 (an accuracy-limited step shrinks by tol^(1/5) or tol^(1/8) per
 factor, a stability-limited one does not).  Printed per n: the analytic periods of the first longitudinal and
 transverse modes, the highest frequency omega_max of the chain's linearised longitudinal stiffness (all
-segments l_s, and with a deployer segment of 0.5 l_s, the shortest under the births at 1.5 l_s before
-2e66229; births at D start it from 0: see tether_nodes_payout.py --stopped), and the
+segments l_s, and with a deployer segment of 0.5 l_s, the shortest under the births at 1.5 l_s before the
+change to births at D (D20); births at D start it from 0: see tether_nodes_payout.py --stopped), and the
 stability bound beta of each pair on the imaginary axis (|R(i y)| <= 1 for 0 < y <= beta, from the
 tableaux).  Per excitation, method and tolerance: accepted and rejected steps, RHS evaluations, the mean step h, h
 omega_max / beta (about 1 when the step is set by stability, not accuracy), and the integrator's CPU per
