@@ -6,7 +6,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ..jit import ALLOC
+from ..jit import ALLOC, KERNEL
 from ..models import (
     n_events as _n_events,
     n_work as _n_work,
@@ -44,7 +44,19 @@ Problem = namedtuple("Problem", ["model", "modes", "params", "stats", "ctl"])
 mc/core/models.py: one compilation in the disk cache serves every model), modes int64[m] (held within a
 step, changed by the handlers), params float64[p] (read only), stats float64[r] (the running
 statistics, observe and on_event), ctl the Controls (None in integrate_fixed).  Under the no-NRT kernels
-a namedtuple costs what its members passed one by one cost (numba passes them flattened)."""
+a namedtuple costs what its members passed one by one cost (numba passes them flattened): free inside the
+inlined phases, but a kernel compiled apart pays for every member it is passed, needed or not.  Those that
+need no Controls (the DOP853 step, the dense output, the peaks, the event location) get :func:`_slim`'s
+Problem, ctl None (passing the whole Problem cost 3-5 % per step; docs/PERFORMANCE.md)."""
+
+
+@njit(inline="always", **KERNEL)
+def _slim(pb):
+    """The Problem without its Controls (ctl None), for the kernels compiled apart (not inlined) that need only
+    the model, its modes, parameters and statistics: numba passes a bundle to such a kernel member by member,
+    and the Controls alone are 17 machine words (atol an array)."""
+    return Problem(pb.model, pb.modes, pb.params, pb.stats, None)
+
 
 Grid = namedtuple("Grid", ["t_stops", "t_out", "y_out"])
 """integrate's times: the stops t_stops float64[s], the output grid t_out float64[q] and its states

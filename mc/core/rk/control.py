@@ -6,6 +6,7 @@ import math
 from numba import njit
 
 from ..jit import KERNEL
+from .bundles import _slim
 from ..models import (
     rhs,
 )
@@ -140,7 +141,7 @@ def _attempt_step(pb, t, h_abs, target, min_step, err_old, n_rhs, high, S):
             t_new = target
         h = t_new - t
         if high:
-            _dp8_step(pb, t, h, t_new, S)
+            _dp8_step(_slim(pb), t, h, t_new, S)
             err = _error_norm8(y, y_new, S.K8, h, rtol, atol, ytmp, S.yint)
         else:
             _dp_step(pb, t, h, t_new, y, f, K, ytmp, y_new, work)

@@ -4,6 +4,7 @@
 from numba import njit
 
 from ..jit import KERNEL
+from .bundles import _slim
 from ..models import (
     observe,
     peak_rates,
@@ -121,7 +122,7 @@ def _refine_peaks(pb, t, h, xe, S, pk):
         s = min(max(s, 0.0), 1.0)
         if not (qa[i] + m0 * s > peak_threshold(model, i, t_end, params, stats)):
             continue
-        _ensure_dense(pb, t, h, S)
+        _ensure_dense(_slim(pb), t, h, S)
         x = _locate_peak(pb, i, t, h, xe, d0, d1, S, pk)
         observe(model, t + x * h, S.yint, modes, params, stats, S.work, True)
         n_loc += 1

@@ -8,6 +8,7 @@ import numpy as np
 from numba import njit
 
 from ..jit import KERNEL
+from .bundles import _slim
 from ..models import (
     rhs,
     events,
@@ -269,10 +270,10 @@ def _peaks_at_end(pb, t, h, t_new, at_fsal, fresh, sc):
     if at_fsal:
         peak_rates(model, t_new, S.y_new, S.K[6], modes, params, S.work, pk.q_b, pk.dq_b, fresh, False)
     else:
-        _ensure_dense(pb, t, h, S)
+        _ensure_dense(_slim(pb), t, h, S)
         _dense_deriv_any(S, h, x_end, pk.f_d)
         peak_rates(model, t_new, S.y_new, pk.f_d, modes, params, S.work, pk.q_b, pk.dq_b, fresh, False)
-    return _refine_peaks(pb, t, h, x_end, S, pk)
+    return _refine_peaks(_slim(pb), t, h, x_end, S, pk)
 
 
 @njit(inline="always", **KERNEL)
@@ -289,7 +290,7 @@ def _output_and_advance(pb, t, h, t_new, grid, i_out, S):
             for i in range(n):
                 y_out[i_out, i] = y_new[i]
         else:
-            _ensure_dense(pb, t, h, S)
+            _ensure_dense(_slim(pb), t, h, S)
             _dense_any(S, h, (t_out[i_out] - t) / h, y_out[i_out])
         i_out += 1
     f = S.f
@@ -424,7 +425,7 @@ def _after_switch(pb, t, j_fire, h_abs, n_rhs, sc):
         peak_rates(model, t, y, f, modes, params, work, pk.q_a, pk.dq_a, ne > 0, True)
     h_pred = -1.0
     if ctl.anticipate and ne > 0:
-        h_pred = _anticipate_after_switch(pb, t, ANTICIPATE_FD * h_abs, S, ev)
+        h_pred = _anticipate_after_switch(_slim(pb), t, ANTICIPATE_FD * h_abs, S, ev)
         h_pred = _anticipate_recurrence(ev.armed, ev.t_fire, t, h_pred)
     return OK, n_rhs, h_pred
 

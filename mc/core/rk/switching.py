@@ -8,6 +8,7 @@ import numpy as np
 from numba import njit
 
 from ..jit import KERNEL
+from .bundles import _slim
 from ..models import (
     events,
     event_one,
@@ -238,7 +239,7 @@ def _retake(pb, t, h, t_new, high, S):
     y_new = S.y_new
     ytmp = S.ytmp
     if high:
-        _dp8_step(pb, t, h, t_new, S)
+        _dp8_step(_slim(pb), t, h, t_new, S)
     else:
         _dp_step(pb, t, h, t_new, y, S.f, S.K, ytmp, y_new, S.work)
         S.dk[0] = DENSE_K
@@ -247,7 +248,7 @@ def _retake(pb, t, h, t_new, high, S):
             return False, np.inf
     if high:
         err = _error_norm8(y, y_new, S.K8, h, ctl.rtol, ctl.atol, ytmp, S.yint)
-        _ensure_dense(pb, t, h, S)
+        _ensure_dense(_slim(pb), t, h, S)
         return True, err
     return True, _error_norm(y, y_new, S.K, h, ctl.rtol, ctl.atol, ytmp)
 
@@ -304,7 +305,7 @@ def _end_at_switch(pb, t, h, t_new, err, f_stale, n_rhs, S, ev):
     fresh = False
     high = S.dk[0] != DENSE_K  # a DOP853 step: its re-take is one too
     retake_rhs = STAGE_RHS8 if high else STAGE_RHS
-    _ensure_dense(pb, t, h, S)
+    _ensure_dense(_slim(pb), t, h, S)
     for sweep in range(2):
         if sweep == 1:
             events(model, t_new, y_new, modes, params, g_new, work, fresh)
@@ -317,7 +318,7 @@ def _end_at_switch(pb, t, h, t_new, err, f_stale, n_rhs, S, ev):
         tol_x = EVENT_TOL_U * EPS * (abs(t_new) + h) / h
         # on the re-taken step the crossing is expected at x = 1/(1 + RETAKE_MARGIN)
         x_guess = -1.0 if sweep == 0 else 1.0 / (1.0 + RETAKE_MARGIN)
-        j_fire, x, _ = _earliest_crossing(pb, t, h, x_guess, tol_x, S, ev)
+        j_fire, x, _ = _earliest_crossing(_slim(pb), t, h, x_guess, tol_x, S, ev)
         if x >= 1.0:
             return OK, j_fire, t_new, h, f_stale, n_rhs, False
         t_star = t + x * h
