@@ -41,12 +41,14 @@ from mc.core.tether_nodes import (
     TN_BAD_REST,
     TN_FULL,
     TN_OK,
+    TN_OVERDUE,
     TP_CD,
     TP_M_NODE,
     REST_FLOOR_RATIO,
     activate_node,
     birth_recoil,
     chain_elastic_energy,
+    initial_nodes,
     chain_loads,
     chain_rhs,
     encke_accel,
@@ -394,6 +396,34 @@ def test_pay_out_births_at_each_segment_and_the_paid_out_tether_moves_rigidly():
         assert yb[_slot(j)] == pytest.approx(xB + (j + 1) * l_s, abs=1e-6)
         assert np.allclose(yb[_slot(j, 3) : _slot(j, 6)], [-u, 0, 0], atol=1e-9)
     # no tension beyond the integrator's tolerance: B's position error ~ rtol |x_B| over a segment of l_s
+    assert s.stats[0] < EA * 10 * 1e-9 * L / l_s
+
+
+def test_a_start_past_l_s_places_the_passed_slots_and_pays_out_on():
+    # L0 = 2.3 l_s at the start: initial_nodes puts floor(2.3) = 2 slots where a pay-out from 0 would have
+    # (rest distance (j + 1) l_s from B, with the paid-out material's velocity); the run then gives birth to
+    # the third at L = 3 l_s and the tether still translates rigidly.  Without them the first birth is
+    # overdue and the kernel stops the run (TN_OVERDUE) instead of flying the massless tether silently.
+    n, u = 4, 10.0
+    l_s = L / (n + 1)
+    y0, p, m, _ = _paying_out(n, u, False)
+    L0 = 2.3 * l_s
+    p[8] = L0  # TC_L0
+    y0[0] = -L0
+    sol = solve(MODEL_TETHER_CHAIN, y0, 1.0, modes=m.copy(), params=p)
+    assert sol.status == NONFINITE_STATE and sol.modes[MD_STATUS] == TN_OVERDUE
+    a0 = initial_nodes(y0, O_SLOTS, p, TC_TP, _bc_of(0.0, y0, p))
+    assert a0 == 2
+    for j in range(2):
+        assert y0[_slot(j)] == pytest.approx(-L0 + (j + 1) * l_s, rel=1e-15, abs=1e-12)
+        assert np.allclose(y0[_slot(j, 3) : _slot(j, 6)], [-u, 0.0, 0.0], rtol=1e-15, atol=1e-15)
+    m[MD_ACTIVE] = a0
+    t_end = (3 * l_s - L0) / u + 0.5
+    s = solve(MODEL_TETHER_CHAIN, y0, t_end, modes=m, params=p, rtol=1e-9, atol=1e-9, stats=np.zeros(2))
+    assert s.success and s.modes[MD_ACTIVE] == 3 and s.modes[MD_BIRTHS] == 1
+    yb = s.y_out[-1]
+    for j in range(3):
+        assert yb[_slot(j)] == pytest.approx(yb[0] + (j + 1) * l_s, abs=1e-6)
     assert s.stats[0] < EA * 10 * 1e-9 * L / l_s
 
 

@@ -123,6 +123,8 @@ TN_OK = 0
 TN_BAD_COUNT = 1  # n_active outside 0..n_slots
 TN_BAD_REST = 2  # deployer segment rest length < -l_f (L < a l_s: more nodes active than tether paid out)
 TN_FULL = 3  # activate_node with every slot active
+TN_OVERDUE = 4  # deployer segment rest length > OVERDUE_RATIO l_s with a slot free: a birth was missed
+OVERDUE_RATIO = 2.0  # l_D / l_s beyond which a free slot's birth is overdue (no step of a run gets there)
 
 
 @njit(inline="always", **KERNEL)
@@ -271,7 +273,7 @@ def chain_loads(y, o, n_active, params, op, bc, loads):
     Returns
     -------
     int
-        TN_OK, TN_BAD_COUNT or TN_BAD_REST (loads not filled).
+        TN_OK, TN_BAD_COUNT, TN_BAD_REST or TN_OVERDUE (loads not filled).
     """
     n = int(params[op + TP_N_SLOTS])
     if n_active < 0 or n_active > n:
@@ -279,6 +281,8 @@ def chain_loads(y, o, n_active, params, op, bc, loads):
     l_dep = bc[BC_L] - n_active * params[op + TP_L_SEG]
     if not l_dep >= -REST_FLOOR_RATIO * params[op + TP_L_SEG]:
         return TN_BAD_REST
+    if n_active < n and l_dep > OVERDUE_RATIO * params[op + TP_L_SEG]:
+        return TN_OVERDUE
     _segments(y, o, n_active, params, op, bc, l_dep, loads, loads, False)
     return TN_OK
 
@@ -312,7 +316,9 @@ def chain_rhs(y, o, n_active, params, op, bc, dydt, loads):
     Returns
     -------
     int
-        TN_OK, TN_BAD_COUNT or TN_BAD_REST (then dydt and loads are not filled).
+        TN_OK, TN_BAD_COUNT, TN_BAD_REST or TN_OVERDUE (then dydt and loads are not filled; TN_OVERDUE: a
+        free slot whose birth the pay-out has passed by more than a segment, e.g. a start with L >= l_s and
+        no slot placed: its birth event started below 0 and cannot fire; initial_nodes places them).
     """
     n = int(params[op + TP_N_SLOTS])
     a = n_active
@@ -322,6 +328,8 @@ def chain_rhs(y, o, n_active, params, op, bc, dydt, loads):
     l_dep = bc[BC_L] - a * l_s
     if not l_dep >= -REST_FLOOR_RATIO * l_s:
         return TN_BAD_REST
+    if a < n and l_dep > OVERDUE_RATIO * l_s:
+        return TN_OVERDUE
     rx, ry, rz = bc[BC_RREF], bc[BC_RREF + 1], bc[BC_RREF + 2]
     R0, k3 = bc[BC_R0], bc[BC_K3]
     for j in range(n):
@@ -469,6 +477,53 @@ def activate_node(y, o, n_active, params, op, bc):
         y[b + k] = bc[BC_RD + k]
         y[b + 3 + k] = bc[BC_VD + k] + w * (_point(y, o, jp, bc, k) - bc[BC_RD + k])
     return TN_OK
+
+
+@njit(**KERNEL)
+def initial_nodes(y, o, params, op, bc):
+    """The slots a start with L already paid out has passed: a0 = min(floor(L / l_s), n_slots) (with births at
+    l_s, the count a pay-out from 0 would have), placed on the straight segment B - D at the rest-length
+    fractions (j + 1) l_s / L from B, with the velocity of the material there, interpolated between v_B and
+    the exit velocity v_D + L' (s / L) e (e from D towards B): a uniformly stretched tether paid out at L'.
+    The caller sets n_active = a0 and books the nodes' mass on the deployer (m less a0 m_node).
+
+    Parameters
+    ----------
+    y : float64[:]
+        State, slots 0..a0-1 written in place.
+    o : int
+        Offset of slot 0.
+    params : float64[:]
+        Parameters (the tether's block at params[op:]).
+    op : int
+        Offset of the block.
+    bc : float64[N_BC]
+        Boundary data at the start (B, D, L, L').
+
+    Returns
+    -------
+    int
+        a0 (>= 0), or -TN_BAD_REST where L <= 0 (nothing written).
+    """
+    L = bc[BC_L]
+    if not L > 0.0:
+        return -TN_BAD_REST
+    l_s = params[op + TP_L_SEG]
+    n = int(params[op + TP_N_SLOTS])
+    a0 = int(L // l_s)
+    if a0 > n:
+        a0 = n
+    w = bc[BC_LDOT] / L  # the exit velocity relative to D: (L' / L) (r_B - r_D)
+    for j in range(a0):
+        f = (j + 1) * l_s / L
+        b = o + NODE_STRIDE * j
+        for k in range(3):
+            rb, rd = bc[BC_RB + k], bc[BC_RD + k]
+            vb = bc[BC_VB + k]
+            ve = bc[BC_VD + k] + w * (rb - rd)
+            y[b + k] = rb + f * (rd - rb)
+            y[b + 3 + k] = vb + f * (ve - vb)
+    return a0
 
 
 @njit(**KERNEL)
