@@ -41,7 +41,12 @@ from mc.core.rk import tableau_dop853 as tb8  # noqa: E402
 from mc.core.rk import tableau_dopri5 as tb5  # noqa: E402
 from mc.core.tether_chain_model import MODEL_TETHER_CHAIN, O_SLOTS, straight_chain  # noqa: E402
 from mc.core.tether_nodes import NODE_STRIDE  # noqa: E402
+from mc.core.models import drop_stale_caches  # noqa: E402
 from mc.model.case import Case  # noqa: E402
+
+# solve() is called directly, not through mc.model.simulate (which does this): without it a kernel whose
+# dependency changed is loaded from a stale numba cache (an n_work of the previous layout, a heap overrun)
+drop_stale_caches()
 
 RHO = 2.13e-4
 L = 500.0

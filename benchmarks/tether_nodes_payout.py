@@ -60,7 +60,12 @@ from mc.core.tether_nodes import (  # noqa: E402
     REST_FLOOR_RATIO,
     TP_M_NODE,
 )
+from mc.core.models import drop_stale_caches  # noqa: E402
 from mc.model.case import Case  # noqa: E402
+
+# solve() is called directly, not through mc.model.simulate (which does this): without it a kernel whose
+# dependency changed is loaded from a stale numba cache (an n_work of the previous layout, a heap overrun)
+drop_stale_caches()
 
 RHO = 2.13e-4
 L_D = 500.0
