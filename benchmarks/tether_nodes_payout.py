@@ -149,7 +149,7 @@ def main(argv=None) -> int:
     t_end = (L_D - L0) / U
     print(f"tether_nodes_payout: {L0:.0f} -> {L_D:.0f} m at {U} m/s, ends {M} kg, T0 = {T0} N, rho = {RHO} kg/m")
     print(
-        f"{'n':>4}{'births':>8}{'dH/H':>12}{'dP/P':>11}{'omega':>12}{'omega_c':>12}{'rel':>10}{'steps':>9}{'CPU s':>8}"
+        f"{'n':>4}{'births':>8}{'dH/H':>12}{'dP/P':>11}{'omega':>14}{'omega_c':>14}{'rel':>10}{'steps':>9}{'CPU s':>8}"
     )
     for n in a.n:
         y0, p, m = start(n, EA)
@@ -172,7 +172,7 @@ def main(argv=None) -> int:
         omega = float(np.mean(omega_t))
         w_c = float(np.mean(H0 / i_c))
         print(
-            f"{n:>4}{nb:>8}{(H1 - H0) / H0:>12.3e}{dP:>11.1e}{omega:>12.6e}{w_c:>12.6e}{omega / w_c - 1:>10.2e}"
+            f"{n:>4}{nb:>8}{(H1 - H0) / H0:>12.3e}{dP:>11.1e}{omega:>14.6e}{w_c:>14.6e}{omega / w_c - 1:>10.2e}"
             f"{s.n_accepted:>9}{cpu:>8.2f}" + ("" if s.success else f"  status {s.status}"),
             flush=True,
         )
