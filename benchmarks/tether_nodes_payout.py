@@ -7,19 +7,18 @@ the births at the deployer keep it, against n.
 
 Two free 10 kg end masses in free space (MODEL_TETHER_CHAIN, no gravity) spin about their centre of mass
 while the tether (0.6 mm, EA of mc/model/case.py, rho = 0.213 g/m, L_d = 500 m) is paid out from D at a
-constant 1 m/s from 20 m to 500 m: a centrifugal deployment, taut throughout (20 N at the start, 1.3 mN
-at the end, T = H^2 / (5 L^3)).  D's mass holds the tether still on its reel.  A continuum tether would
+constant 1 m/s from 20 m to 500 m: a centrifugal deployment, taut at the start (20 N; the two-body
+T = H^2 / (5 L^3) falls to 1.3 mN at the end, where the deployer segment was found slack at t_end).  D's mass holds the tether still on its reel.  A continuum tether would
 keep the total angular momentum H exactly (the reel's force on the tether is along it); the chain's
 births at D keep it to rounding and the central segment forces to the integrator's tolerance (the
 earlier births halfway along the deployer segment moved it by m_node (r_new - r_D) x v_new each: run
-this script in a worktree of the commit before the births at D (docs/MODEL.md D20) for those figures).  Printed per n: the births, the
-relative change of H_z over the deployment, the largest |P| change over the ends' momentum scale, the
+this script in a worktree of the commit before the births at D (docs/MODEL.md D20) for those figures).
+Printed per n: the births, the relative change of H_z over the deployment, the largest |P| change over the ends' momentum scale, the
 rate of the line B -> D averaged over the last 50 s (omega, the formation's spin) against omega_c = H /
 I_c, the rate of the same H in a straight rigid continuum of the same separation at each output time (B,
 the tether as a uniform rod of rho L_d, D less the tether's mass), averaged alike, their relative
 difference (its convergence in n: the chain's discretisation plus the tether's own motion, which the
-rigid estimate lacks), steps and
-CPU s (numba compilation included in the first row).  Nothing is asserted.
+rigid estimate lacks), steps and CPU s (numba compilation included in the first row).  Nothing is asserted.
 
 With --stopped, the price of a reel that stops just after a birth (the deployer segment then keeps its
 short rest length l_D, and the node next to D sits on the stiff spring EA / max(l_D, l_f)): the same two
