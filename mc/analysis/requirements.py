@@ -55,11 +55,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import pandas as pd
 
 from mc.errors import InputError, reject_unknown_keys
 from mc.paths import read_toml
+
+from .criteria import MARGIN_NORMALISATION, OPS, REDUCES, TINY, Criterion, value_text
 
 __all__ = [
     "Criterion",
@@ -75,6 +75,7 @@ __all__ = [
     "campaign_context",
     "for_campaign",
     "fixed_limit_disagreements",
+    "TINY",
 ]
 
 REF_SOURCES = {
@@ -91,236 +92,21 @@ FOLLOWS = {
 """Output columns whose reference value is a quantity of the case: a fixed limit on them is compared with
 the campaign's own (:func:`fixed_limit_disagreements`)."""
 
-OPS = ("<=", ">=", "<", ">", "==", "!=", "within_rel", "within_abs")
-REDUCES = ("all", "max", "min", "spread")
 _NAME = re.compile(r"^[A-Za-z0-9_.-]+$")
 
 
 def default_requirements_path() -> Path:
-    """``pipelines/requirements.toml`` of the source tree (cwd first, then the repository)."""
+    """``pipelines/requirements.toml`` of the source tree (cwd first, then the repository).
+
+    Returns
+    -------
+    Path
+        The file.
+    """
     cand = Path("pipelines/requirements.toml")
     if cand.is_file():
         return cand
     return Path(__file__).resolve().parents[2] / "pipelines" / "requirements.toml"
-
-
-@dataclass(frozen=True)
-class Criterion:
-    name: str
-    columns: tuple[str, ...]
-    op: str
-    value: float | bool
-    reason: str
-    tol: float | None = None
-    reduce: str = "all"
-    unit: str = ""
-    value_ref: str | None = None  # parameter name (or case./nominal. quantity) the value came from
-    scale: float | None = None  # one-sided margins: distance / scale (default |v|)
-    terms: tuple = ()  # (Criterion, ...): the continuous measure of a pass/fail test (its [[check.margin]])
-
-    # ------------------------------------------------------------------------------------
-    @property
-    def label(self) -> str:
-        """Human form, e.g. ``side_final_1..3 within 1 % of 500 (L_d_m)``."""
-        col = (
-            self.columns[0]
-            if len(self.columns) == 1
-            else (f"{self.reduce}({', '.join(self.columns)})" if self.reduce != "all" else ", ".join(self.columns))
-        )
-        ref = f" ({self.value_ref})" if self.value_ref else ""
-        v = _fmt(self.value)
-        if self.op == "within_rel":
-            return f"{col} within {self.tol * 100:g} % of {v}{ref}"
-        if self.op == "within_abs":
-            return f"{col} within +-{_fmt(self.tol)} of {v}{ref}"
-        return f"{col} {self.op} {v}{ref}"
-
-    def thresholds(self) -> list[float]:
-        """Numbers to draw on a histogram of the criterion's value."""
-        if isinstance(self.value, bool):
-            return []
-        v = float(self.value)
-        if self.op == "within_rel":
-            return [v - self.tol * abs(v), v + self.tol * abs(v)]
-        if self.op == "within_abs":
-            return [v - self.tol, v + self.tol]
-        return [v]
-
-    def values(self, df: pd.DataFrame) -> np.ndarray:
-        """Per-run values (n,) for reduce != 'all', else (n, len(columns))."""
-        arr = np.column_stack([_as_float(df[c]) for c in self.columns])
-        if self.reduce == "all":
-            return arr
-        with np.errstate(invalid="ignore", divide="ignore"):
-            if self.reduce == "max":
-                return arr.max(axis=1)
-            if self.reduce == "min":
-                return arr.min(axis=1)
-            return arr.max(axis=1) / arr.min(axis=1) - 1.0  # spread
-
-    def passes(self, df: pd.DataFrame) -> np.ndarray:
-        """Boolean (n,): run satisfies the criterion (status == 0 and every value finite and true)."""
-        missing = [c for c in self.columns if c not in df]
-        if missing:
-            raise InputError(f"requirements: check {self.name!r}: column {missing[0]!r} not in the campaign summary")
-        x = self.values(df)
-        if x.ndim == 1:
-            x = x[:, None]
-        v = float(self.value)
-        with np.errstate(invalid="ignore"):
-            op = self.op
-            if op == "<=":
-                ok = x <= v
-            elif op == ">=":
-                ok = x >= v
-            elif op == "<":
-                ok = x < v
-            elif op == ">":
-                ok = x > v
-            elif op == "==":
-                ok = x == v
-            elif op == "!=":
-                ok = x != v
-            elif op == "within_rel":
-                ok = np.abs(x - v) <= self.tol * abs(v)
-            else:  # within_abs
-                ok = np.abs(x - v) <= self.tol
-        ok = ok & np.isfinite(x)
-        status_ok = _status_ok(df)
-        return ok.all(axis=1) & status_ok
-
-    @property
-    def band(self) -> float:
-        """The scale a margin is divided by (see :data:`MARGIN_NORMALISATION`): ``tol |v|`` (within_rel),
-        ``tol`` (within_abs), ``|v|`` (one-sided), 1 for the +-1 margins of ==/!= and of a limit of 0."""
-        if not self.graded or self.terms:
-            return 1.0
-        v = float(self.value)
-        if self.op == "within_rel":
-            return self.tol * abs(v)
-        if self.op == "within_abs":
-            return self.tol
-        if self.scale is not None:
-            return self.scale
-        return abs(v) if v != 0 else 1.0
-
-    @property
-    def graded(self) -> bool:
-        """True when the margin measures a distance to the limit; False for ==/!= and for a one-sided limit
-        of 0 (no scale to divide by, e.g. a push force <= 0 N): their margin is +1 or -1."""
-        if self.terms:
-            return True
-        if isinstance(self.value, bool) or self.op in ("==", "!="):
-            return False
-        return not (self.op in ("<=", "<", ">=", ">") and float(self.value) == 0.0 and self.scale is None)
-
-    def limit_text(self) -> str:
-        """The allowed region in words, e.g. ``[0.011944, 0.017916]`` or ``<= 30``."""
-        if self.op in ("within_rel", "within_abs"):
-            lo, hi = self.thresholds()
-            return f"[{lo:.6g}, {hi:.6g}]"
-        return f"{self.op} {_fmt(self.value)}"
-
-    def margins_by_column(self, df: pd.DataFrame) -> np.ndarray:
-        """(n, len(columns)) signed normalised margins of each column (reduce 'all'), else (n, 1)."""
-        x = self.values(df)
-        if x.ndim == 1:
-            x = x[:, None]
-        if not self.graded:
-            v = float(self.value)
-            with np.errstate(invalid="ignore"):
-                ok = {"==": x == v, "!=": x != v, "<=": x <= v, "<": x < v, ">=": x >= v, ">": x > v}[self.op]
-            return np.where(np.isfinite(x), np.where(ok, 1.0, -1.0), np.nan)
-        v, b = float(self.value), self.band
-        with np.errstate(invalid="ignore"):
-            if self.op in ("<=", "<"):
-                m = (v - x) / b
-            elif self.op in (">=", ">"):
-                m = (x - v) / b
-            else:  # within_rel / within_abs: 1 at the reference value, 0 at either edge of the band
-                m = (b - np.abs(x - v)) / b
-        if v == 0.0 and self.op in ("<=", ">="):  # a limit of 0 that passing runs sit on (a push force of 0 N
-            m = np.where(x == 0.0, 1.0, m)  # on a brake-only reel): no distance inside, +1; outside x / scale
-        return np.where(np.isfinite(m), m, np.nan)
-
-    def _term_margin(self, df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(margin, value, term index) per run of the smallest of the terms (NaN where a term has no value)."""
-        missing = [col for t in self.terms for col in t.columns if col not in df]
-        if missing:
-            raise InputError(
-                f"requirements: check {self.name!r}: margin column {missing[0]!r} not in the campaign summary "
-                "(a campaign flown before the output existed: fly it again, or drop the [[check.margin]])"
-            )
-        ms, xs = [], []
-        for t in self.terms:
-            m = t.margins_by_column(df)
-            x = t.values(df)
-            x = x[:, None] if x.ndim == 1 else x
-            j = np.argmin(np.where(np.isnan(m), np.inf, m), axis=1)
-            rows = np.arange(m.shape[0])
-            ms.append(np.where(np.isnan(m).any(axis=1), np.nan, m[rows, j]))
-            xs.append(x[rows, j])
-        M, X = np.column_stack(ms), np.column_stack(xs)
-        j = np.argmin(np.where(np.isnan(M), -np.inf, M), axis=1)  # a term without a value governs
-        rows = np.arange(M.shape[0])
-        return M[rows, j], X[rows, j], j
-
-    def governing(self, df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-        """(margin, value) per run: the smallest margin over the columns and the value that gives it.
-        NaN for runs with status != 0 or no finite value (they fail the criterion; see :meth:`passes`)."""
-        if self.terms:
-            return self._governing_terms(df)
-        m = self.margins_by_column(df)
-        x = self.values(df)
-        x = x[:, None] if x.ndim == 1 else x
-        filled = np.where(np.isnan(m), np.inf, m)
-        j = np.argmin(filled, axis=1)
-        rows = np.arange(m.shape[0])
-        mm, xv = m[rows, j], x[rows, j]
-        bad = ~_status_ok(df) | np.isnan(m).all(axis=1)
-        if m.shape[1] > 1:  # a column without a value fails the run: no margin
-            bad |= np.isnan(m).any(axis=1)
-        mm = _sign_of_verdict(mm, self.passes(df), -TINY if self.graded else -1.0)
-        return np.where(bad, np.nan, mm), np.where(bad, np.nan, xv)
-
-    def _governing_terms(self, df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
-        """The terms' margin with its sign forced to the test's verdict: a passing run keeps max(m, TINY), a failing
-        run keeps m where m < 0, else -1 (the measure does not see the failure).  Runs with status != 0 have
-        no margin (NaN), except for a test on the status itself (``completed``), where they are -1."""
-        m, x, _ = self._term_margin(df)
-        ok = self.passes(df)
-        with np.errstate(invalid="ignore"):
-            out = np.where(ok, np.maximum(np.nan_to_num(m, nan=0.0), TINY), np.where(m < 0, m, -1.0))
-        if "status" not in self.columns:
-            out = np.where(_status_ok(df), out, np.nan)
-            x = np.where(_status_ok(df), x, np.nan)
-        return out, x
-
-    def governing_term(self, df: pd.DataFrame) -> np.ndarray:
-        """Index of the term that gives each run's margin (criteria with [[check.margin]] terms only)."""
-        return self._term_margin(df)[2]
-
-    def margin(self, df: pd.DataFrame) -> np.ndarray:
-        """Signed normalised margin per run (> 0 inside the allowed region, 0 on the limit, < 0 outside;
-        NaN for failed runs); the smallest over the columns.  See :data:`MARGIN_NORMALISATION`."""
-        return self.governing(df)[0]
-
-
-MARGIN_NORMALISATION = (
-    "margin = signed distance from a run's value x to the criterion's limit, divided by the criterion's band: "
-    "within_rel (|x - v| <= tol |v|): (tol |v| - |x - v|) / (tol |v|), 1 at the reference v, 0 at either edge "
-    "of the band, -1 one band-width outside; within_abs: (tol - |x - v|) / tol; <= v or < v: (v - x) / |v| and "
-    ">= v or > v: (x - v) / |v| (the fraction of the limit left); == / != (flags, counts, status) and a "
-    "one-sided limit of 0 without a scale: +1 when it holds, -1 when not; with a scale s: (distance) / s, and +1 "
-    "for a run exactly on a limit of 0 it may not cross (a push force of 0 N).  With several columns the smallest "
-    "margin counts.  A pass/fail test (a flag, a count, the status) with [[check.margin]] terms takes the "
-    "smallest term margin as its margin, its sign forced to the test's verdict: a passing run keeps max(m, 0), a "
-    "failing run m if m < 0, else -1.  A margin is never exactly 0: a passing run on its limit has +2.2e-308 "
-    "(the smallest float), a failing one -2.2e-308, so its sign is the verdict whether failure is read as "
-    "margin < 0 or margin <= 0.  A run with status != 0 or a non-finite value has no margin (null): it "
-    "fails the criterion; for the limit state g (mc.analysis.limit_state) a missing margin counts -1."
-)
-"""How :meth:`Criterion.margin` is normalised (printed by the report and `mc check --json`)."""
 
 
 @dataclass(frozen=True)
@@ -363,39 +149,7 @@ class Requirements:
         return [c for c in self.criteria if column in c.columns or (c.reduce == "spread" and column == "side_spread")]
 
 
-# ------------------------------------------------------------------------------------------
-TINY = float(np.finfo(float).tiny)
-"""The margin of a passing run exactly on its limit (2.2e-308): a margin is never 0, so that its sign is the
-verdict under either failure event, margin < 0 or margin <= 0."""
-
-
-def _sign_of_verdict(m: np.ndarray, ok: np.ndarray, beyond: float) -> np.ndarray:
-    """m with a passing run at exactly 0 moved to +TINY and a failing run with m >= 0 (a strict test on its
-    limit) to ``beyond``; NaN kept."""
-    with np.errstate(invalid="ignore"):
-        m = np.where(ok & (m == 0), TINY, m)
-        return np.where(~ok & (m >= 0), beyond, m)
-
-
-def _fmt(v) -> str:
-    if isinstance(v, bool):
-        return str(v).lower()
-    return f"{v:g}"
-
-
-def _as_float(s: pd.Series) -> np.ndarray:
-    if s.dtype == bool or s.dtype == object:
-        s = s.map(lambda v: float(v) if isinstance(v, (bool, int, float, np.bool_, np.number)) else np.nan)
-    return pd.to_numeric(s, errors="coerce").to_numpy(dtype=float)
-
-
-def _status_ok(df: pd.DataFrame) -> np.ndarray:
-    if "status" not in df:
-        return np.ones(len(df), bool)
-    return pd.to_numeric(df["status"], errors="coerce").fillna(-1).to_numpy() == 0
-
-
-def _num(v: Any, where: str, *, positive=False, unit_interval=False) -> float:
+def _number(v: Any, where: str, *, positive=False, unit_interval=False) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise InputError(f"{where}: expected a number, got {v!r}")
     x = float(v)
@@ -468,8 +222,8 @@ def _param_or_num(raw, params: dict, where: str, **kw) -> tuple[float, str | Non
         if raw not in params:
             raise InputError(f"{where}: {raw!r} is not a number, a name in [parameters], case.X or nominal.X")
         v = params[raw]
-        return (v if isinstance(v, float) and math.isnan(v) else _num(v, where, **kw)), raw
-    return _num(raw, where, **kw), None
+        return (v if isinstance(v, float) and math.isnan(v) else _number(v, where, **kw)), raw
+    return _number(raw, where, **kw), None
 
 
 def _parse_test(c: dict, where: str, params: dict, *, term: bool = False) -> dict:
@@ -553,8 +307,30 @@ def _parse_check(c, i: int, origin: str, params: dict, seen: set) -> Criterion:
 def requirements_from_dict(
     data: dict, origin: str = "<dict>", *, context: dict | None = None, ctx_name: str = "the campaign"
 ) -> Requirements:
-    """Parse and validate requirements; ``case.X`` / ``nominal.X`` take their numbers from ``context`` (None:
-    left to :meth:`Requirements.resolve`, their values NaN until then)."""
+    """Parse and validate requirements given as a dict (the TOML's tables).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML.
+    origin : str
+        Where it came from, for error messages.
+    context : dict, optional
+        The numbers ``case.X`` / ``nominal.X`` limits name (:func:`campaign_context`); None: left to
+        :meth:`Requirements.resolve`, their values NaN until then.
+    ctx_name : str
+        What the context is, for error messages.
+
+    Returns
+    -------
+    Requirements
+        The validated requirements.
+
+    Raises
+    ------
+    mc.errors.InputError
+        One line naming the origin, the key and the reason.
+    """
     refs: list[str] = []
     unknown = set(data) - {"parameters", "check", "tolerance", "title", "description", "acceptance"}
     if unknown:
@@ -568,7 +344,7 @@ def requirements_from_dict(
     params = {
         k: _ref_value(v, f"{origin}: parameters.{k}", context, ctx_name, refs)
         if _is_ref(v)
-        else _num(v, f"{origin}: parameters.{k}")
+        else _number(v, f"{origin}: parameters.{k}")
         for k, v in params_raw.items()
     }
     checks = data.get("check", [])
@@ -598,8 +374,8 @@ def requirements_from_dict(
             ToleranceSpec(
                 column=col,
                 side=side,
-                coverage=_num(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
-                confidence=_num(t.get("confidence", 0.95), f"{where}: confidence", unit_interval=True),
+                coverage=_number(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
+                confidence=_number(t.get("confidence", 0.95), f"{where}: confidence", unit_interval=True),
             )
         )
     return Requirements(
@@ -618,7 +394,7 @@ def _scaled(rel, value, ref, params: dict, where: str):
     if isinstance(value, bool):
         raise InputError(f"{where}: rel_to: a boolean value cannot be scaled")
     r, _ = _param_or_num(rel, params, f"{where}: rel_to")
-    head = ref or _fmt(value)
+    head = ref or value_text(value)
     return value * r, (f"{head} x {rel}" if value != 1.0 or ref else str(rel))
 
 
@@ -640,17 +416,44 @@ def _parse_acceptance(raw, origin: str) -> tuple[float, float] | None:
 
 
 def load_requirements(path: str | Path | None = None) -> Requirements:
-    """Parse and validate a requirements TOML; :class:`InputError` names file and key."""
+    """Parse and validate a requirements TOML.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The file (default :func:`default_requirements_path`).
+
+    Returns
+    -------
+    Requirements
+        The criteria, the tolerance specs, the [acceptance] level and the [parameters].
+
+    Raises
+    ------
+    mc.errors.InputError
+        One line naming the file, the key and the reason.
+    """
     p = Path(path) if path is not None else default_requirements_path()
     data = read_toml(p, "requirements file", InputError)
     return requirements_from_dict(data, str(p))
 
 
 def campaign_context(campaign) -> dict:
-    """The quantities a limit may name for ``campaign`` (a :class:`mc.analysis.dataset_reader.Campaign`):
-    ``case``: the fields of its base case; ``nominal``: the summary of the nominal program its
-    runs flew (the manifest's record, else ``program.parquet``'s metadata; absent for a runner without a
-    program)."""
+    """The quantities a limit may name for ``campaign``.
+
+    ``case``: the fields of its base case; ``nominal``: the summary of the nominal program its runs flew
+    (the manifest's record, else ``program.parquet``'s metadata; absent for a runner without a program).
+
+    Parameters
+    ----------
+    campaign : Campaign
+        A campaign (:class:`mc.analysis.dataset_reader.Campaign`).
+
+    Returns
+    -------
+    dict
+        ``{"case": {...}, "nominal": {...}}``.
+    """
     m = campaign.manifest
     case = dict(m.get("base_case") or {})  # every field: a non-number is refused when a limit names it
     ctx = {"case": case}
@@ -671,17 +474,45 @@ def campaign_context(campaign) -> dict:
 
 
 def for_campaign(reqs: Requirements, campaign) -> Requirements:
-    """``reqs`` with its ``case.X`` / ``nominal.X`` limits taken from ``campaign`` (see :func:`campaign_context`)."""
+    """``reqs`` with its ``case.X`` / ``nominal.X`` limits taken from ``campaign`` (:func:`campaign_context`).
+
+    Parameters
+    ----------
+    reqs : Requirements
+        The requirements as read.
+    campaign : Campaign
+        The campaign they judge.
+
+    Returns
+    -------
+    Requirements
+        The resolved requirements (``reqs`` itself when no limit names the case).
+    """
     if not reqs.refs:
         return reqs
     return reqs.resolve(campaign_context(campaign), f"campaign {campaign.path}")
 
 
 def fixed_limit_disagreements(reqs: Requirements, context: dict) -> list[str]:
-    """One line per criterion whose *fixed* reference value (a number, not ``case.X`` / ``nominal.X``) on a
-    column that follows the case (:data:`FOLLOWS`: final sides -> ``case.L_d_m``, final spin ->
-    ``nominal.omega_final``) differs from the campaign's own by more than the criterion's tolerance
-    (within_rel / within_abs).  Such a file was written for another mission."""
+    """The criteria whose fixed reference value disagrees with the campaign's own.
+
+    A *fixed* reference value (a number, not ``case.X`` / ``nominal.X``) on a column that follows the case
+    (:data:`FOLLOWS`: final sides -> ``case.L_d_m``, final spin -> ``nominal.omega_final``) that differs from
+    the campaign's own by more than the criterion's tolerance (within_rel / within_abs): such a file was
+    written for another mission.
+
+    Parameters
+    ----------
+    reqs : Requirements
+        The requirements.
+    context : dict
+        :func:`campaign_context` of the campaign.
+
+    Returns
+    -------
+    list of str
+        One line per such criterion (empty: none).
+    """
     out = []
     for c in reqs.criteria:
         if c.op not in ("within_rel", "within_abs") or isinstance(c.value, bool):
@@ -699,10 +530,10 @@ def fixed_limit_disagreements(reqs: Requirements, context: dict) -> list[str]:
         v = float(c.value)
         band = c.tol * abs(v) if c.op == "within_rel" else c.tol
         if abs(float(own) - v) > band:
-            given = f"{_fmt(v)} ({c.value_ref})" if c.value_ref else _fmt(v)
+            given = f"{value_text(v)} ({c.value_ref})" if c.value_ref else value_text(v)
             out.append(
                 f"{reqs.path}: check.{c.name}: the fixed limit {given} disagrees with the campaign's {ref} = "
-                f"{float(own):.6g} by more than the criterion's tolerance (+-{_fmt(band)}); write "
+                f"{float(own):.6g} by more than the criterion's tolerance (+-{value_text(band)}); write "
                 f'value = "{ref}" to follow the case'
             )
     return out
