@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from mc.analysis import plots
+from mc.analysis import figure_io, plots
 from mc.analysis.envelopes import QUANTILES, Envelope
 from mc.analysis.requirements import requirements_from_dict
 
@@ -57,13 +57,13 @@ def test_envelope_marks_the_step_change_and_caps_worst_traces(tmp_path, monkeypa
     t = _two_step_grid()
     envs = {f"alpha_{k}_max": _env(f"alpha_{k}_max", t, 5.0 * k) for k in (1, 2, 3)}
     figs_seen = []
-    orig = plots._save
+    orig = figure_io.save_figure
 
-    def keep(fig, out_dir, name):
+    def keep(fig, out_dir, name, **kw):
         figs_seen.append(fig)
-        return orig(fig, out_dir, name)
+        return orig(fig, out_dir, name, **kw)
 
-    monkeypatch.setattr(plots, "_save", keep)
+    monkeypatch.setattr(figure_io, "save_figure", keep)
     made = plots.plot_envelopes(envs, tmp_path, 1.1e-3, worst_ids=[0, 1, 2, 3, 4, 5], reqs=REQ, t_settle=480.0)
     ((name, cap),) = made
     assert "changes from 0.5 s to 10 s at t = 480 s" in cap and "by construction" in cap

@@ -247,12 +247,12 @@ def test_every_figure_axis_has_units(tmp_path, monkeypatch):
     """Reads every figure the report saves (matplotlib objects, before savefig): each visible axis that shows
     numbers has a label ending in '(unit)'; categorical axes (text tick labels) are exempt."""
     import matplotlib.pyplot as plt
-    from mc.analysis import plots
+    from mc.analysis import figure_io
 
     bad, seen = [], []
-    orig = plots._save
+    orig = figure_io.save_figure
 
-    def check_save(fig, out_dir, name):
+    def check_save(fig, out_dir, name, **kw):
         seen.append(name)
         for ax in fig.axes:
             if not ax.axison or not (ax.lines or ax.patches or ax.collections or ax.images or ax.texts):
@@ -271,9 +271,9 @@ def test_every_figure_axis_has_units(tmp_path, monkeypatch):
                     continue
                 if not _unit_ok(lab):
                     bad.append(f"{name}: {which} axis {lab!r} of {ax.get_title()!r}")
-        return orig(fig, out_dir, name)
+        return orig(fig, out_dir, name, **kw)
 
-    monkeypatch.setattr(plots, "_save", check_save)
+    monkeypatch.setattr(figure_io, "save_figure", check_save)
     info = make_fake_campaign(
         tmp_path / "runs" / "u", 120, n_t=41, chunk_size=60, design="lhs", violate={"failed": [3], "spin": [5]}
     )

@@ -82,12 +82,14 @@ def test_figures_name_vector_components_as_the_text_does(tmp_path, monkeypatch):
     import numpy as np
     import pandas as pd
 
-    from mc.analysis import plots
+    from mc.analysis import figure_io, plots
     from mc.outputs import input_axis_label, input_label, label_of
 
     figs = []
-    orig = plots._save
-    monkeypatch.setattr(plots, "_save", lambda fig, d, name: figs.append(fig) or orig(fig, d, name))
+    orig = figure_io.save_figure
+    monkeypatch.setattr(
+        figure_io, "save_figure", lambda fig, d, name, **kw: figs.append(fig) or orig(fig, d, name, **kw)
+    )
     inputs = ["dv_r1_mps_2", "masses_kg_1", "t_e_s"]
     t = pd.DataFrame({"input": inputs})
     for c in ("spearman", "prcc", "S1", "ST"):

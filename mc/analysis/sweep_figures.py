@@ -13,7 +13,12 @@ import pandas as pd
 
 from mc.outputs import STICKSLIP_RULE
 
+from . import figure_io
 from .sweep_analysis import PAIRED_OUTPUTS, SweepAnalysis
+
+
+SWEEP_DPI = 90
+"""Resolution of the sweep report's figures, dots per inch."""
 
 
 def _x_positions(pts: pd.DataFrame, p: str):
@@ -100,7 +105,7 @@ def _failure_figure(an: SweepAnalysis, pts: pd.DataFrame, p: str, line_style: st
     ax.set_title(f"failure rate vs {p}: k/n with two-sided {cl} Clopper-Pearson bounds", fontsize=10)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     return (
-        _save(fig, out, f"failure_{p}.png"),
+        figure_io.save_figure(fig, out, f"failure_{p}.png", dpi=SWEEP_DPI, tight=True),
         f"Failure rate per criterion and overall against {p}; the dashed line is the allowed "
         f"rate; a point passes when its one-sided {cl} upper bound is below it.",
     )
@@ -127,7 +132,7 @@ def _stickslip_figure(an: SweepAnalysis, pts: pd.DataFrame, p: str, line_style: 
     ax.set_ylim(-0.02, 1.02)
     ax.set_title(f"reel stick-slip vs {p} ({cl} bounds)")
     return (
-        _save(fig, out, f"stickslip_{p}.png"),
+        figure_io.save_figure(fig, out, f"stickslip_{p}.png", dpi=SWEEP_DPI, tight=True),
         f"Fraction of runs in reel stick-slip ({STICKSLIP_RULE}) against {p}.",
     )
 
@@ -156,7 +161,7 @@ def _percentiles_figure(
         ax.legend(fontsize=7)
     fig.suptitle(f"percentiles over the dispersed runs vs {p}")
     return (
-        _save(fig, out, f"percentiles_{p}.png"),
+        figure_io.save_figure(fig, out, f"percentiles_{p}.png", dpi=SWEEP_DPI, tight=True),
         f"5th, 50th and 95th percentiles of the completed runs against {p}: final spin "
         f"(absolute, triangles: each point's nominal program), final spin relative to the "
         f"point's own nominal program, peak tension, max alpha after deployment (no value at a point whose "
@@ -208,7 +213,7 @@ def _paired_figure(an: SweepAnalysis, pr: pd.DataFrame, p: str, out: Path, plt) 
         ax.legend(fontsize=7)
     fig.suptitle(f"paired differences between neighbouring {p} values, {cl} t intervals")
     return (
-        _save(fig, out, f"paired_{p}.png"),
+        figure_io.save_figure(fig, out, f"paired_{p}.png", dpi=SWEEP_DPI, tight=True),
         f"Mean paired difference (next point minus this one) over the same run ids, with "
         f"its {cl} t interval (blue) and the interval the same n would give with "
         f"independent draws (red).",
@@ -265,7 +270,7 @@ def _design_map(an: SweepAnalysis, pts: pd.DataFrame, varied: list, out: Path, p
         ax2.set_ylabel(f"{py} ({an.units.get(py, '-')})")
         ax2.set_title(f"reel stick-slip{' (' + sub + ')' if sub else ''}", fontsize=10)
         ax2.margins(0.12)
-    name = _save(fig, out, "design_map.png")
+    name = figure_io.save_figure(fig, out, "design_map.png", dpi=SWEEP_DPI, tight=True)
     return name, (
         f"Design map over {px} and {py}{' per ' + ', '.join(rest) if rest else ''}: the verdict of "
         f"each point (sequential points: the anytime-valid verdict at the run where it stopped), the "
@@ -273,13 +278,3 @@ def _design_map(an: SweepAnalysis, pts: pd.DataFrame, varied: list, out: Path, p
         f"Clopper-Pearson interval over all the point's runs; right, the fraction of runs in reel "
         f"stick-slip ({STICKSLIP_RULE})."
     )
-
-
-def _save(fig, out: Path, name: str) -> str:
-    """Write one figure of the sweep report as ``out/name`` (PNG, 90 dpi), close it, return its name."""
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    fig.savefig(out / name, dpi=90)
-    plt.close(fig)
-    return name
