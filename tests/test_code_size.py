@@ -44,9 +44,6 @@ PARAMETER_EXCEPTIONS = {
 """``path::function`` -> why it has more than :data:`MAX_PARAMETERS` parameters."""
 
 MODULE_EXCEPTIONS = {
-    "mc/analysis/check.py": "to be split after the verdict-line work of issue 26/29 lands (issue 28)",
-    "mc/analysis/plots.py": "to be split after the figure-label work of issue 26/29 lands (issue 28)",
-    "mc/analysis/requirements.py": "to be split after the limit-state work of issue 31 lands (issue 28)",
     "mc/campaign/execute.py": "in work for issue 30 (the run loop); to be split after (issue 28)",
     "mc/campaign/rare.py": "in work for issue 31 (rare-event estimation); to be split after (issue 28)",
 }

@@ -19,10 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("mc/analysis", "mc/campaign")
 
 PENDING = {
-    "mc/analysis/check.py": "to be split (issue 28) and documented after the verdict-line work of issue 26/29",
-    "mc/analysis/plots.py": "to be split (issue 28) and documented after the figure-label work of issue 26/29",
-    "mc/analysis/requirements.py": "to be split (issue 28) and documented after the limit-state work of issue 31",
-    "mc/campaign/dataset_store.py": "in work for issue 30 (manifest, dataset): documented after it lands",
+    "mc/campaign/dataset_store.py": "in work for issue 30; its numpydoc (about 270 lines) needs the 692-line module split first",
     "mc/campaign/execute.py": "in work for issue 30 (the run loop): documented after it lands",
     "mc/campaign/rare.py": "in work for issue 31 (rare-event estimation): documented after it lands",
 }
