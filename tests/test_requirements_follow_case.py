@@ -122,3 +122,16 @@ def test_disagreement_needs_more_than_the_tolerance():
     )
     assert fixed_limit_disagreements(r, {"case": {"L_d_m": 504.0}}) == []
     assert len(fixed_limit_disagreements(r, {"case": {"L_d_m": 506.0}})) == 1
+
+
+def test_a_tolerance_bound_without_its_level_follows_the_acceptance_level():
+    """A [[tolerance]] without coverage / confidence states its bound at [acceptance] (issue 26: the
+    tolerance lines were a second place to edit); given ones are kept; no [acceptance]: 0.99 / 0.95."""
+    tol = [{"column": "omega_final"}, {"column": "alpha_max_deg", "side": "upper", "coverage": 0.9}]
+    acc = {"success": 0.9973, "confidence": 0.90}
+    r = requirements_from_dict({**_req(value=0.015), "acceptance": acc, "tolerance": tol}, "r.toml")
+    (a, b) = r.tolerances
+    assert a.coverage == pytest.approx(0.9973, rel=1e-12) and a.confidence == 0.90
+    assert b.coverage == 0.9 and b.confidence == 0.90
+    (c,) = requirements_from_dict({**_req(value=0.015), "tolerance": tol[:1]}, "r.toml").tolerances
+    assert (c.coverage, c.confidence) == (0.99, 0.95)

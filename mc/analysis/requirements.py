@@ -34,7 +34,7 @@ Syntax::
     [[tolerance]]                     # optional order-statistic (distribution-free) bounds
     column = "omega_final"
     side = "lower"                    # "lower": coverage of the runs lie above the bound
-    coverage = 0.99
+    coverage = 0.99                   # left out: coverage and confidence follow [acceptance]
     confidence = 0.95
 
 A limit that names ``case.X`` or ``nominal.X`` follows the campaign it is checked against (its base case
@@ -355,6 +355,9 @@ def requirements_from_dict(
         lookup[ref] = _ref_value(ref, f"{origin}: check", context, ctx_name, refs)
     seen: set = set()
     crits = [_parse_check(c, i, origin, lookup, seen) for i, c in enumerate(checks)]
+    acceptance = _parse_acceptance(data.get("acceptance"), origin)
+    # a [[tolerance]] without coverage / confidence states the bound at the acceptance level
+    cov0, conf0 = (1.0 - acceptance[0], acceptance[1]) if acceptance else (0.99, 0.95)
     tols = []
     tl = data.get("tolerance", [])
     if not isinstance(tl, list):
@@ -374,8 +377,8 @@ def requirements_from_dict(
             ToleranceSpec(
                 column=col,
                 side=side,
-                coverage=_number(t.get("coverage", 0.99), f"{where}: coverage", unit_interval=True),
-                confidence=_number(t.get("confidence", 0.95), f"{where}: confidence", unit_interval=True),
+                coverage=_number(t.get("coverage", cov0), f"{where}: coverage", unit_interval=True),
+                confidence=_number(t.get("confidence", conf0), f"{where}: confidence", unit_interval=True),
             )
         )
     return Requirements(
@@ -383,7 +386,7 @@ def requirements_from_dict(
         criteria=tuple(crits),
         parameters=params,
         tolerances=tuple(tols),
-        acceptance=_parse_acceptance(data.get("acceptance"), origin),
+        acceptance=acceptance,
         refs=tuple(dict.fromkeys(refs)),
         raw=data,
     )

@@ -57,8 +57,8 @@ WORDS = {
     "tolerance": {
         "column": "summary column of the order-statistic (distribution-free) bound",
         "side": "lower (coverage of the runs lie above the bound) | upper",
-        "coverage": "fraction of deployments, in (0, 1) (default 0.99)",
-        "confidence": "confidence of the bound, in (0, 1) (default 0.95)",
+        "coverage": "fraction of deployments, in (0, 1) (default: the [acceptance] success, else 0.99)",
+        "confidence": "confidence of the bound, in (0, 1) (default: the [acceptance] confidence, else 0.95)",
     },
     "requirements": {
         "title": "free text",
