@@ -88,9 +88,11 @@ __all__ = [
 ]
 
 FORMAT = 1
-PARQUET_ZSTD_LEVEL = 9
+PARQUET_ZSTD_LEVEL = 3
 """zstd level of the part files; with byte-stream-split float columns (their bytes grouped by significance)
-the interval extremes' zeroed low mantissa bits cost next to nothing (measured: 93 KB per 2000-s run)."""
+the interval extremes' zeroed low mantissa bits cost next to nothing.  Level 3, not 9: on a real 5000-run
+campaign's histories (benchmarks/bench_parquet.py) 0.61 against 1.62 ms of CPU per run written, for
+91.9 against 90.3 KB per run (lossless either way; docs/PERFORMANCE.md)."""
 MANIFEST = "manifest.json"
 SWEEP_MANIFEST = "sweep.json"
 """A sweep folder's manifest (mc.campaign.sweep_run writes, mc.analysis.sweep_analysis reads)."""
