@@ -89,7 +89,7 @@ def main(argv=None):
 
     out = Path(a.out)
     spec = write_spec(a.k, out)
-    margins = margins_for(a.requirements)
+    margins = margins_for(a.requirements, spec)  # case.X / nominal.X limits resolved for the spec's base case
     print(f"spec: {spec.name} (dispersions/default.toml, every sigma and bound x {a.k:g})", flush=True)
     results = []
     for method in a.methods.split(","):  # the estimates first, the truth after them
