@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Installs Debian's chromium for the report's headless-browser test (tests/test_report_html.py)
+# Installs Debian's chromium for the report's headless-browser test (tests/analysis/test_report_html.py)
 # when /usr/bin/chromium is missing and we are root.  Never fails the build: exit 0 otherwise
 # (the test then skips with the reason).
 set -u

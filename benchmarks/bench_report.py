@@ -4,7 +4,7 @@ points, every history channel of the output contract), optionally side by side w
     .venv/bin/python benchmarks/bench_report.py [-n 5000] [--n-t 1116] [--n-boot 200] [--repeat 1]
         [--old OTHER_CHECKOUT] [--campaign DIR] [--keep DIR]
 
-The campaign is made once by tests/_make_fake_campaign.py (mc.campaign.run_campaign with the synthetic
+The campaign is made once by tests/helpers/fake_campaign.py (mc.campaign.run_campaign with the synthetic
 runner, no simulation; Latin hypercube like dispersions/default.toml) unless ``--campaign`` names an
 existing one.  Each report runs in a child process (``python -m mc report ...``, the handler of
 ``mc report``); with ``--old`` the old checkout's report runs on the same campaign (PYTHONPATH=OLD, cwd OLD),
@@ -27,9 +27,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT))
 
-from _make_fake_campaign import make_fake_campaign  # noqa: E402
+from tests.helpers.fake_campaign import make_fake_campaign  # noqa: E402
 
 
 def run_report(cwd: Path, camp: Path, out: Path, n_boot: int, memory_mb: float) -> tuple[int, float, float]:

@@ -17,7 +17,7 @@ Sections (plain-text tables; nothing is asserted):
    comparison impossible: solve_ivp would need the located mode switches): the window starts where
    our run, chained in windows from t = 200 s, first completes a window without a mode switch; the
    modes are those of our run at its start.  DOP853 and RK45 with the numba geo_rhs through a lambda,
-   and DOP853 with the plain-NumPy RHS (benchmarks/reference_rhs.py), at the case's rtol and atol;
+   and DOP853 with the plain-NumPy RHS (tests/oracles/reference_rhs.py), at the case's rtol and atol;
    cost per simulated second, ratio to ours on the same window, error against a tight run;
 3. tolerance sweep over --n runs of dispersions/default.toml (design 'random', seed 1): each statistic
    at the default tolerances and 100x tighter (rtol and atol), with the change next to the sampling
@@ -46,7 +46,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if not os.environ.get("PYTHONPATH"):
     # PYTHONPATH=OTHER_CHECKOUT runs this script against another checkout (side-by-side figures)
     sys.path.insert(0, str(ROOT))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "tests" / "oracles"))
 
 import mc  # noqa: E402
 

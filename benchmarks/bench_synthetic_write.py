@@ -4,7 +4,7 @@ in several checkouts alternated, as bench_report.py makes its campaign.
     $PY benchmarks/bench_synthetic_write.py --trees OLD,. -n 2000 [--rounds 2]
 
 For each round and checkout, a fresh interpreter (PYTHONPATH = that checkout, its
-tests/_make_fake_campaign.py) writes an N-run synthetic campaign (1116 time points, chunks of 1000,
+tests/helpers/fake_campaign.py) writes an N-run synthetic campaign (1116 time points, chunks of 1000,
 LHS, in-process) into a temporary folder.  Printed per checkout: wall and process CPU seconds per round
 (CPU: robust to the other users of a shared machine), the median CPU, its ratio to the first checkout,
 the peak RSS and the dataset's KB per run.
@@ -27,7 +27,7 @@ import numpy as np
 
 def child(n: int, n_t: int) -> None:
     sys.path.insert(0, str(Path(os.environ["PYTHONPATH"]) / "tests"))
-    from _make_fake_campaign import make_fake_campaign
+    from tests.helpers.fake_campaign import make_fake_campaign
 
     with tempfile.TemporaryDirectory() as tmp:
         camp = Path(tmp) / "c"

@@ -14,7 +14,7 @@ the seeds that gave no estimate.
 ``--path vector`` (default) computes each batch's summary at once from the input rows
 (``LimitStateRunner.summary_of_rows``); ``--path runner`` flies every call's Case through the runner and
 the engine's summary normalisation in this process; ``--path engine`` writes every batch as a campaign.
-The three give the same margins, hence the same estimates (tests/test_rare.py checks it), so the
+The three give the same margins, hence the same estimates (tests/campaign/test_rare.py checks it), so the
 statistics of the fast path are those of the engine.
 """
 

@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT))
 
-from _sensitivity_reference import COLUMNS, exact_indices, one_seed, outlier_case  # noqa: E402
+from tests.helpers.sensitivity_reference import COLUMNS, exact_indices, one_seed, outlier_case  # noqa: E402
 
 
 def main() -> None:

@@ -1,6 +1,6 @@
 """tether-mc from Python, in the style of a notebook: a case, one run, a small campaign, its verdict
 and one plot.  Run it as ``python examples/quickstart.py [OUT_DIR]`` (default: a temporary folder);
-the test suite runs it (tests/test_examples.py), so it stays short: a campaign of 6 runs, which cannot
+the test suite runs it (tests/cli/test_examples.py), so it stays short: a campaign of 6 runs, which cannot
 claim a 1 % failure rate (a real study flies hundreds: ``make dispersion``).  A case whose nominal program
 does not deploy within its window (e.g. ``t_end_s = 300``: the sides reach L_d at t99 = 481 s) is
 refused before the first run (:class:`mc.errors.NotDeployed`).

@@ -15,7 +15,7 @@ the value comes from (``source``):
 
 The model (``run_case``) builds its summary and histories from this table, the campaign builds its
 Parquet schemas from it (units in the field metadata), and the report takes its labels from it.  A
-summary or history column that is not listed here is an error (tests/test_outputs.py).  Ground layer:
+summary or history column that is not listed here is an error (tests/ground/test_outputs.py).  Ground layer:
 no imports from mc.
 """
 

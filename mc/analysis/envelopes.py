@@ -16,7 +16,7 @@ error is hard to state in a report.  Exact order statistics cost one float32 per
 time point *for the channels of one pass only*: N = 100 000 runs x 401 points = 160 MB per
 channel, so a 512 MB budget handles three channels per pass (13 channels -> 5 passes over
 the files, each reading only its columns); beyond that one channel is split in time blocks.
-The result is identical to numpy on the full data (tests/test_report_envelopes.py).
+The result is identical to numpy on the full data (tests/analysis/test_report_envelopes.py).
 
 Completed runs (status == 0) make the bands; failed runs and any requested runs (e.g. the
 worst ones) are kept aside as individual traces to be highlighted.

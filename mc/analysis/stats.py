@@ -499,7 +499,7 @@ class SequentialTest:
     <= alpha, alpha = 1 - confidence, however often one looks.  PASS when k/n < p0 and M_n >= 1/alpha,
     FAIL when k/n > p0 and M_n >= 1/alpha, else INCONCLUSIVE.  For p > p0 a PASS needs M_n(p) >= M_n(p0)
     (the likelihood falls with p above k/n), so the false-PASS rate is <= alpha for every p >= p0
-    (tests/test_sequential.py checks it by simulation).  Runs must be i.i.d. (design random) and looked at
+    (tests/analysis/test_sequential.py checks it by simulation).  Runs must be i.i.d. (design random) and looked at
     in run order (a completed prefix), never in order of completion.
     """
 

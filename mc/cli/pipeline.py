@@ -20,7 +20,7 @@ Syntax::
     # requirements = "..."             #   maximum; design random), with these requirements, level (default
     # success = 0.9973                 #   the check stage's) and confidence; `mc check` then judges by the
     # confidence = 0.90                #   sequential verdict (OUT/sequential.json)
-    # command = ["python", "tests/_make_fake_campaign.py", "{out}", "-n", "{n}"]  # replaces mc run
+    # command = ["python", "tests/helpers/fake_campaign.py", "{out}", "-n", "{n}"]  # replaces mc run
 
     [report]
     campaign = "runs/{name}"

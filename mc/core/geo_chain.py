@@ -6,7 +6,7 @@ Tether k runs from its far end B, the back attachment r_{k+1,k} of satellite k+1
 the front attachment r_{k,k+1} of satellite k, whose reel k pays it out (section 4: "the tether L_k is
 released from the k-th satellite"): the ends of Delta r_k of (4.3), so that with no active node the
 chain is the paper's massless one-sided spring (4.2) between them, its force T_k on k at r_{k,k+1} and
--T_k on k+1 at r_{k+1,k} with the torques of (4.7) (tests/test_geo_chain.py checks it against
+-T_k on k+1 at r_{k+1,k} with the torques of (4.7) (tests/core/test_geo_chain.py checks it against
 tethers.tether_load).  The node slots of tether k sit in a state block at y[o:] (NODE_STRIDE per slot,
 positions and velocities relative to the reference orbit, inertial axes, as rho_k and v_k) and its
 parameters at params[op:] (tether_nodes.TP_*); the caller gives both offsets.

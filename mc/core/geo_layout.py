@@ -4,7 +4,7 @@ statistics and peak quantities, each declared once as rows of (name, size, unit,
 The offsets are derived from the rows in order and bound here as plain module-level ints (``P_MASS = 5``),
 the names the kernels import: numba freezes them into the kernels as compile-time constants, so the
 declaration costs nothing at run time.  docs/ARCHITECTURE.md's layout tables are printed from the same
-rows (:func:`markdown_tables`; ``python -m mc.core.geo_layout --write docs/ARCHITECTURE.md`` rewrites them), and tests/test_layout.py
+rows (:func:`markdown_tables`; ``python -m mc.core.geo_layout --write docs/ARCHITECTURE.md`` rewrites them), and tests/core/test_layout.py
 checks the offsets against the values the kernels were compiled with, that no two rows overlap, that every
 layout fits its array, and that the document matches.
 

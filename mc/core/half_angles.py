@@ -27,7 +27,7 @@ def _half_tan(ax, ay, az, bx, by, bz):
     floating-point computation?", 2006, sec. 12): three square roots and a division, no atan2, and
     2 atan(u) accurate to a few ulps over all of [0, pi], as atan2(|a x b|, a . b) is.  (The shorter
     |a x b| / (|a| |b| + a . b) loses ~2 u / (pi - theta) rad near pi, its denominator cancelling to
-    second order; tests/test_geocentric.py.)  u increases with theta, so angles are compared by their u;
+    second order; tests/core/test_geocentric.py.)  u increases with theta, so angles are compared by their u;
     theta = angle_of_half_tan(u).  Exactly opposite vectors give HALF_TAN_PI, a zero vector 0 (as
     atan2(0, 0)), a NaN component NaN."""
     return _half_tan_normed(

@@ -5,7 +5,7 @@ layout's length is their total.  The layout modules (mc/core/geo_layout.py) turn
 module-level ints the kernels import (``P_MASS = 5``): numba freezes a module-level int into the kernels
 as a compile-time constant, so a declared offset costs what a hand-numbered one did, nothing at run time.
 docs/ARCHITECTURE.md's layout tables are printed from the same rows (:meth:`Layout.markdown`), and
-tests/test_layout.py checks that the rows neither overlap nor overflow and that the document matches.
+tests/core/test_layout.py checks that the rows neither overlap nor overflow and that the document matches.
 
 Variable-length blocks after the fixed rows (the nominal program table and the output grid in params,
 the per-interval extremes in stats; the tether nodes of issue 27 in the state) are declared as

@@ -13,7 +13,7 @@ where f_i = T_i e_i - T_{i-1} e_{i-1} + F_i are the tension and thrust forces of
 term keeps the centre of mass on the circular orbit, as the generalised forces (2.9) do (the
 projection of a net force on d r_i / d q vanishes only for its mass-proportional part).  This is
 the same dynamics as (2.5)-(2.8) in other coordinates: l_i, theta_i are recovered from the
-positions (tests/test_nominal.py checks the symmetric reduction to (3.3)-(3.4) and the closed
+positions (tests/model/test_nominal.py checks the symmetric reduction to (3.3)-(3.4) and the closed
 form (3.5)-(3.8)).
 
 Tether k joins satellite k to satellite k+1 (indices mod 3) and its direction e_k = (r_{k+1} -

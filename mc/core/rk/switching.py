@@ -223,7 +223,7 @@ def _earliest_crossing(pb, t, h, x_guess, tol_x, S, ev):
 @njit(**KERNEL)
 def _dense_switch_weight(x):
     """16 x^2 (1 - x)^2: the dense output reproduces y, f at x = 0 and the 5th-order y_new, f_new
-    at x = 1 (tableau_dopri5.P; tests/test_tableau.py), so its deviation from the step's 5th-order
+    at x = 1 (tableau_dopri5.P; tests/core/test_tableau.py), so its deviation from the step's 5th-order
     solution vanishes quadratically at both ends; 1 at x = 1/2."""
     u = x * (1.0 - x)
     return 16.0 * u * u
