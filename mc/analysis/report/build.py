@@ -18,7 +18,7 @@ from mc.errors import PathError
 from mc.paths import OwnedDir, os_reason
 
 from ..check import evaluate, incomplete_banner
-from ..dataset_reader import load_campaign
+from ..dataset_reader import Campaign, load_campaign
 from ..envelopes import compute_envelopes, load_nominal
 from ..requirements import for_campaign, load_requirements
 from .context import ReportContext, ReportFigures, ReportOptions, ReportResult, report_options
@@ -72,21 +72,23 @@ def make_report(
     owned = OwnedDir(out_dir, REPORT_MANIFEST, owner="mc report")
     owned.check()  # before any work, and before anything is created:
     load_requirements(requirements_path)  # bad inputs leave --out untouched
-    load_campaign(campaign_dir)
+    t0 = time.perf_counter()
+    camp = load_campaign(campaign_dir)  # opened (and its parts' checksums verified) once, passed down
     try:
         with owned as stage:
-            return _render_report(campaign_dir, Path(out_dir), stage, requirements_path, args)
+            return _render_report(camp, campaign_dir, Path(out_dir), stage, requirements_path, args, t0)
     except OSError as exc:  # a full or read-only disk while writing: one line, the old report kept
         raise PathError(f"{out_dir}: cannot write the report: {os_reason(exc)}") from None
 
 
-def _render_report(campaign_dir, out: Path, stage: Path, requirements_path, a: ReportOptions) -> ReportResult:
-    """The report's files, written into ``stage`` (their final folder is ``out``)."""
+def _render_report(
+    camp: Campaign, campaign_dir, out: Path, stage: Path, requirements_path, a: ReportOptions, t0: float
+) -> ReportResult:
+    """The report's files of the campaign ``camp`` (opened from ``campaign_dir`` since ``t0``, a
+    time.perf_counter), written into ``stage`` (their final folder is ``out``)."""
     from ..sensitivity import DEFAULT_N_BOOT
 
-    t0 = time.perf_counter()
     log = a.log or logging.getLogger(__name__).info
-    camp = load_campaign(campaign_dir)
     reqs = for_campaign(load_requirements(requirements_path), camp)  # case.X / nominal.X: this campaign's
     res = evaluate(camp, reqs, a.max_failure_rate, a.confidence, success=a.success, allow_incomplete=a.allow_incomplete)
     if res.incomplete:
