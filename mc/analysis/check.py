@@ -320,7 +320,7 @@ def margin_rows(mdf, df, reqs: Requirements, results: list[CriterionResult]) -> 
         else:
             p_lo = p_hi = math.nan
             worst = (math.nan, None, math.nan)
-        if not c.graded and r.failed_run_ids:  # a flag: its worst run is the first that fails it, or for a
+        if not c.graded_on(df) and r.failed_run_ids:  # a flag: its worst run is the first that fails it, or for a
             i = int(np.searchsorted(run_ids, r.failed_run_ids[0]))  # limit without scale (<= 0) the furthest
             if c.op in ("<=", "<", ">=", ">") and x.size == run_ids.size:  # beyond it (427 N of push, not 0.001)
                 bad = np.isin(run_ids, r.failed_run_ids) & np.isfinite(x)
@@ -333,7 +333,7 @@ def margin_rows(mdf, df, reqs: Requirements, results: list[CriterionResult]) -> 
                 float(x[i]) if i < x.size else math.nan,
             )
         shown = c  # a pass/fail test with [[check.margin]] terms: the limit and unit of the term that governs
-        if c.terms and worst[1] is not None:
+        if c.terms and c.graded_on(df) and worst[1] is not None:
             shown = c.terms[int(c.governing_term(df)[int(np.searchsorted(run_ids, worst[1]))])]
         rows.append(
             MarginRow(
@@ -342,7 +342,7 @@ def margin_rows(mdf, df, reqs: Requirements, results: list[CriterionResult]) -> 
                 unit=_unit(shown),
                 limit=shown.limit_text() if shown is not c else c.limit_text(),
                 measure=shown.label if shown is not c else "",
-                graded=c.graded,
+                graded=c.graded_on(df),
                 worst_margin=worst[0],
                 worst_run=worst[1],
                 worst_value=worst[2],

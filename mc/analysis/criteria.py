@@ -6,12 +6,15 @@ Read from the requirements file by :mod:`mc.analysis.requirements`.
 
 from __future__ import annotations
 
+import functools
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from mc.errors import InputError
+from mc.outputs import SUMMARY_BY_NAME
 
 
 __all__ = ["Criterion", "OPS", "REDUCES", "MARGIN_NORMALISATION"]
@@ -133,6 +136,13 @@ class Criterion:
             return False
         return not (self.op in ("<=", "<", ">=", ">") and float(self.value) == 0.0 and self.scale is None)
 
+    def graded_on(self, df: pd.DataFrame) -> bool:
+        """:attr:`graded` for this campaign: False for a pass/fail test whose every [[check.margin]] term
+        reads an output the campaign predates (its margin is then the test's +1 / -1)."""
+        if self.terms and all(any(col not in df for col in t.columns) for t in self.terms):
+            return False
+        return self.graded
+
     def limit_text(self) -> str:
         """The allowed region in words, e.g. ``[0.011944, 0.017916]`` or ``<= 30``."""
         if self.op in ("within_rel", "within_abs"):
@@ -165,13 +175,22 @@ class Criterion:
     def _term_margin(self, df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(margin, value, term index) per run of the smallest of the terms (NaN where a term has no value)."""
         missing = [col for t in self.terms for col in t.columns if col not in df]
-        if missing:
+        unknown = [col for col in missing if col not in SUMMARY_BY_NAME]
+        if unknown:
             raise InputError(
-                f"requirements: check {self.name!r}: margin column {missing[0]!r} not in the campaign summary "
+                f"requirements: check {self.name!r}: margin column {unknown[0]!r} not in the campaign summary "
                 "(a campaign flown before the output existed: fly it again, or drop the [[check.margin]])"
             )
+        for col in missing:  # an output of today's code that an older campaign predates
+            _warn_predates(self.name, col)
+        keep = [i for i, t in enumerate(self.terms) if not any(col in missing for col in t.columns)]
+        terms = [self.terms[i] for i in keep]
+        if not terms:  # graded by no term: the test's own verdict, +1 / -1 (see _governing_terms)
+            x = self.values(df)
+            x = x if x.ndim == 1 else x.min(axis=1)
+            return np.full(len(df), np.nan), x.astype(float), np.zeros(len(df), dtype=np.int64)
         ms, xs = [], []
-        for t in self.terms:
+        for t in terms:
             m = t.margins_by_column(df)
             x = t.values(df)
             x = x[:, None] if x.ndim == 1 else x
@@ -182,7 +201,7 @@ class Criterion:
         M, X = np.column_stack(ms), np.column_stack(xs)
         j = np.argmin(np.where(np.isnan(M), -np.inf, M), axis=1)  # a term without a value governs
         rows = np.arange(M.shape[0])
-        return M[rows, j], X[rows, j], j
+        return M[rows, j], X[rows, j], np.asarray(keep)[j]  # j indexes self.terms
 
     def governing(self, df: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
         """(margin, value) per run: the smallest margin over the columns and the value that gives it.
@@ -210,6 +229,8 @@ class Criterion:
         ok = self.passes(df)
         with np.errstate(invalid="ignore"):
             out = np.where(ok, np.maximum(np.nan_to_num(m, nan=0.0), TINY), np.where(m < 0, m, -1.0))
+        if not self.graded_on(df):
+            out = np.where(ok, 1.0, -1.0)  # an older campaign without any term's column: ungraded
         if "status" not in self.columns:
             out = np.where(_status_ok(df), out, np.nan)
             x = np.where(_status_ok(df), x, np.nan)
@@ -246,6 +267,17 @@ MARGIN_NORMALISATION = (
 TINY = float(np.finfo(float).tiny)
 """The margin of a passing run exactly on its limit (2.2e-308): a margin is never 0, so that its sign is the
 verdict under either failure event, margin < 0 or margin <= 0."""
+
+
+@functools.lru_cache(maxsize=None)
+def _warn_predates(criterion: str, column: str) -> None:
+    """Say once per process that a margin term is left out because the campaign predates its output."""
+    logging.getLogger(__name__).warning(
+        "check %r: margin term %r left out: the campaign was flown before that output existed "
+        "(its verdict is unchanged; fly it again for the graded margin)",
+        criterion,
+        column,
+    )
 
 
 def _sign_of_verdict(m: np.ndarray, ok: np.ndarray, beyond: float) -> np.ndarray:

@@ -16,6 +16,7 @@ from mc.analysis.check import check, evaluate, exposures
 from mc.analysis.dataset_reader import load_campaign
 from mc.analysis.requirements import TINY, for_campaign, load_requirements, requirements_from_dict
 from mc.cli import main as cli_main
+from mc.errors import InputError
 
 REQ = Path(__file__).resolve().parents[2] / "pipelines" / "requirements.toml"
 
@@ -180,3 +181,25 @@ def test_a_limit_without_scale_names_the_run_furthest_beyond_it():
     row = margin_rows(margin_frame(df, reqs), df, reqs, [res])[0]
     assert not row.graded
     assert (row.worst_run, row.worst_value) == (5, 427.0)
+
+
+def test_a_margin_term_the_campaign_predates_is_left_out_and_the_verdict_kept(caplog):
+    """A campaign flown before an output existed (the 5000-run campaigns of issue 31 lack budget_used_frac):
+    the term that reads it is left out with a one-line warning, the other term still grades, and with no term
+    left the test is graded by its own verdict (+1 / -1).  A column no code ever wrote is still an error."""
+    df = pd.DataFrame({"run_id": [0, 1, 2], "status": [0, 0, 2], "tension_min_after_deploy_N": [0.15, 0.3, 0.0]})
+    terms = [
+        {"column": "budget_used_frac", "op": "<", "value": 1.0, "scale": 1.0},
+        {"column": "tension_min_after_deploy_N", "op": ">", "value": 0.0, "scale": 0.3},
+    ]
+    both = _req(column="status", op="==", value=0, margin=terms)
+    assert both.graded_on(df)
+    np.testing.assert_allclose(both.margin(df)[:2], [0.5, 1.0], rtol=1e-12)
+    assert both.margin(df)[2] == -1.0 and both.governing_term(df)[0] == 1  # indexes the criterion's terms
+    assert "budget_used_frac" in caplog.text and "verdict is unchanged" in caplog.text
+    only = _req(column="status", op="==", value=0, margin=terms[:1])
+    assert not only.graded_on(df)
+    np.testing.assert_array_equal(only.margin(df), [1.0, 1.0, -1.0])
+    bad = _req(column="status", op="==", value=0, margin=[{**terms[0], "column": "nope"}])
+    with pytest.raises(InputError, match="margin column 'nope' not in the campaign summary"):
+        bad.margin(df)
