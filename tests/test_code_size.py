@@ -45,7 +45,6 @@ PARAMETER_EXCEPTIONS = {
 
 MODULE_EXCEPTIONS = {
     "mc/campaign/execute.py": "in work for issue 30 (the run loop); to be split after (issue 28)",
-    "mc/campaign/rare.py": "in work for issue 31 (rare-event estimation); to be split after (issue 28)",
 }
 """``path`` -> why it has more than :data:`MAX_MODULE_LINES` lines."""
 

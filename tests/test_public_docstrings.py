@@ -21,7 +21,6 @@ PACKAGES = ("mc/analysis", "mc/campaign")
 PENDING = {
     "mc/campaign/dataset_store.py": "in work for issue 30; its numpydoc (about 270 lines) needs the 692-line module split first",
     "mc/campaign/execute.py": "in work for issue 30 (the run loop): documented after it lands",
-    "mc/campaign/rare.py": "in work for issue 31 (rare-event estimation): documented after it lands",
 }
 """``path`` -> why its public functions lack numpydoc sections today."""
 
