@@ -8,7 +8,7 @@ paper_table, are simulated twice, each tree in its own subprocess (PYTHONPATH=<t
 worker; the two sample tables are checked identical first).  Printed (the acceptance of the fast switching
 path, issue 10; nothing is asserted):
 
-The targets are mc.campaign.execute.CROSS_STACK_TOLERANCE (one source of truth: mc rerun and --resume on
+The targets are mc.campaign.numeric_stack.CROSS_STACK_TOLERANCE (one source of truth: mc rerun and --resume on
 another numeric stack compare with it):
 
 - omega_final: per-run relative change, the fraction of runs within 1e-3 (target >= 90 %), quantiles;
@@ -134,7 +134,7 @@ def main(argv=None) -> int:
     print(
         f"  failed runs: reference {int(np.sum(col(A, 'status') != 0))}, this tree {int(np.sum(col(B, 'status') != 0))}"
     )
-    from mc.campaign.execute import CROSS_STACK_TOLERANCE as TOL  # one source of truth with mc rerun / resume
+    from mc.campaign.numeric_stack import CROSS_STACK_TOLERANCE as TOL  # one source of truth with mc rerun / resume
 
     oa, ob = col(A, "omega_final")[ok], col(B, "omega_final")[ok]
     rel = np.abs(ob - oa) / np.abs(oa)

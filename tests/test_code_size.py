@@ -43,9 +43,7 @@ PARAMETER_EXCEPTIONS = {
 }
 """``path::function`` -> why it has more than :data:`MAX_PARAMETERS` parameters."""
 
-MODULE_EXCEPTIONS = {
-    "mc/campaign/execute.py": "in work for issue 30 (the run loop); to be split after (issue 28)",
-}
+MODULE_EXCEPTIONS = {}
 """``path`` -> why it has more than :data:`MAX_MODULE_LINES` lines."""
 
 

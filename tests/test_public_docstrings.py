@@ -20,7 +20,6 @@ PACKAGES = ("mc/analysis", "mc/campaign")
 
 PENDING = {
     "mc/campaign/dataset_store.py": "in work for issue 30; its numpydoc (about 270 lines) needs the 692-line module split first",
-    "mc/campaign/execute.py": "in work for issue 30 (the run loop): documented after it lands",
 }
 """``path`` -> why its public functions lack numpydoc sections today."""
 

@@ -565,7 +565,7 @@ def build_manifest(
     nominal : dict or None
         The record of the nominal run stored in the dataset (None until it is flown).
     stacks : dict or None
-        The numeric stacks the chunks were computed on (id -> :func:`mc.campaign.execute.numeric_stack`;
+        The numeric stacks the chunks were computed on (id -> :func:`mc.campaign.numeric_stack.numeric_stack`;
         each chunk record names its ``stack`` id): equal stacks give bit-identical results.
 
     Returns

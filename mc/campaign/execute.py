@@ -31,19 +31,18 @@ import os
 import socket
 import sys
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 import numpy as np
 
-from mc.errors import InputError, SchedulerLost
-from mc.paths import os_reason
+from mc.errors import InputError
 
 from mc.outputs import HISTORY, HISTORY_BY_NAME, round_outward
 
 from mc.status import BAD_OUTPUT, INVALID_CASE, RUNNER_EXCEPTION, WATCHDOG
 
+from .numeric_stack import numeric_stack
 from .types import HISTORY_KEYS, SUMMARY_KEYS
 
 __all__ = [
@@ -52,7 +51,6 @@ __all__ = [
     "ChunkTask",
     "execute_chunk",
     "run_one",
-    "iter_chunk_results",
     "Progress",
     "SimulatorRunner",
     "BACKENDS",
@@ -84,7 +82,6 @@ class SimulatorRunner:
 
     def program_summary(self, base=None) -> dict:  # noqa: ARG002 - the program of self.base
         """The scalar summary of :meth:`program` (the fields of ``mc nominal --json``)."""
-        import dataclasses
 
         return dataclasses.asdict(self.program().summary)
 
@@ -103,6 +100,20 @@ def _base_program(base):
 
 
 def one_line(exc: BaseException, limit: int = 300) -> str:
+    """An exception as one line: ``Type: first line of its message``, cut to ``limit`` characters.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception.
+    limit : int, optional
+        The most characters returned (default 300; longer text ends in "...").
+
+    Returns
+    -------
+    str
+        The line (the summary's ``error`` column, the CLI's one-line errors).
+    """
     msg = str(exc).strip().splitlines()
     text = f"{type(exc).__name__}: {msg[0]}" if msg and msg[0].strip() else type(exc).__name__
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -144,7 +155,23 @@ class HistoryPolicy:
 
 def parse_history(text) -> HistoryPolicy:
     """``all`` | ``none`` | a '+'-joined union of ``failed``, ``first:K``, ``ids:3,17,42`` (or ``3,17,42``);
-    a list/tuple of ints is taken as ids."""
+    a list/tuple of ints is taken as ids.
+
+    Parameters
+    ----------
+    text : str, list of int or HistoryPolicy
+        The ``--history`` value (a policy is returned as it is).
+
+    Returns
+    -------
+    HistoryPolicy
+        Which runs keep their time histories.
+
+    Raises
+    ------
+    CampaignError
+        A term that is none of the above (one line).
+    """
     if isinstance(text, HistoryPolicy):
         return text
     if isinstance(text, (list, tuple, set, frozenset)):
@@ -262,7 +289,25 @@ def _history_arrays(history) -> tuple[dict | None, str | None]:
 
 
 def run_one(runner, case, run_id: int, *, want_history: bool = True) -> tuple[dict, dict | None, Any]:
-    """Run one case with fault isolation: (record, history arrays or None, raw output or None)."""
+    """Run one case with fault isolation: (record, history arrays or None, raw output or None).
+
+    Parameters
+    ----------
+    runner : callable
+        ``runner(Case) -> RunOutput`` (the simulator, or a stand-in).
+    case : Case
+        The case to fly.
+    run_id : int
+        Its run id (for the record).
+    want_history : bool, optional
+        Keep its time histories (default True).
+
+    Returns
+    -------
+    tuple
+        ``(record, history, raw)``: the summary record (a failed run is a record with its status and
+        error), the history arrays or None, the runner's raw output or None.
+    """
     t0 = time.perf_counter()
     if isinstance(case, str):  # the parent could not build the case
         return {"status": INVALID_CASE, "fail_reason": case[:300]}, None, None
@@ -321,83 +366,6 @@ class ChunkResult:
     stack: dict | None = None  # numeric_stack() of the process that computed it
 
 
-# --- the numeric stack: what decides the bits of a result ----------------------------------------------
-STACK_CPU_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512vl", "avx512bw", "avx512_vnni")
-"""CPU features that select code paths of numba (LLVM's target), numpy (its dispatch) and libm (glibc's
-ifunc variants): two hosts that differ in one may differ in the last bits."""
-
-CROSS_STACK_TOLERANCE = {
-    "omega_final_rel": 1e-3,
-    "omega_final_within_frac": 0.90,
-    "median_change_se": 0.5,
-    "nominal_spin_rel": 1e-4,
-    "event_count_rel": 0.02,
-}
-"""What agreement means between two numeric stacks (issue 29 A.2; benchmarks/compare_results.py prints
-against these, one source of truth): a run's final spin within 1e-3 relative (at least 90 % of the runs:
-a stick-slipping run may take another branch), the medians of the other outputs within 0.5 bootstrap
-standard errors, the same `formed` verdicts, the nominal and paper_table cases' final spin within 1e-4 and
-their event counts within 2 %.  On one stack the results are bit-identical."""
-
-_STACK: dict | None = None
-
-
-def numeric_stack() -> dict:
-    """The numeric stack of this process: CPU model and the features of :data:`STACK_CPU_FLAGS`, numba's
-    target CPU, the numpy / numba / llvmlite / scipy versions, the C library (libm), the machine.  Equal
-    stacks give bit-identical results (the README's rule); ``id`` is a short hash of the rest."""
-    global _STACK
-    if _STACK is None:
-        import hashlib
-        import platform
-        from importlib import metadata
-
-        model, flags = "", set()
-        try:
-            with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
-                for line in f:
-                    key, _, val = line.partition(":")
-                    if key.strip() == "model name" and not model:
-                        model = val.strip()
-                    elif key.strip() == "flags":
-                        flags = set(val.split())
-                        break
-        except OSError:
-            model = platform.processor()
-        try:
-            import llvmlite.binding as ll
-
-            from numba.core import config
-
-            target = config.CPU_NAME or ll.get_host_cpu_name()
-        except Exception:  # noqa: BLE001 - a stack without numba still has a name
-            target = "?"
-        versions = {}
-        for dist in ("numpy", "numba", "llvmlite", "scipy"):
-            try:
-                versions[dist] = metadata.version(dist)
-            except metadata.PackageNotFoundError:
-                versions[dist] = None
-        libc = "-".join(x for x in platform.libc_ver() if x) or "?"
-        st = {
-            "cpu_model": model,
-            "cpu_flags": [f for f in STACK_CPU_FLAGS if f in flags],
-            "numba_target": target,
-            **versions,
-            "libm": libc,
-            "machine": platform.machine(),
-        }
-        st["id"] = hashlib.sha256(json.dumps(st, sort_keys=True).encode()).hexdigest()[:12]
-        _STACK = st
-    return dict(_STACK)
-
-
-def stack_differences(a: dict, b: dict) -> list[str]:
-    """What differs between two numeric stacks, as 'key a -> b' (empty: the same stack)."""
-    keys = [k for k in (a.keys() | b.keys()) if k != "id"]
-    return [f"{k} {a.get(k)!r} -> {b.get(k)!r}" for k in sorted(keys) if a.get(k) != b.get(k)]
-
-
 _WATCHED: dict[int, bool] = {}
 PARENT_POLL_S = 0.5
 """How often a worker process checks that the campaign's main process is still alive."""
@@ -434,7 +402,18 @@ def watch_parent(parent_pid: int) -> None:
 
 
 def execute_chunk(task: ChunkTask) -> ChunkResult:
-    """Run every case of a chunk (in a worker); never raises for a run's sake."""
+    """Run every case of a chunk (in a worker); never raises for a run's sake.
+
+    Parameters
+    ----------
+    task : ChunkTask
+        The chunk: its cases, run ids, history policy and the parent process to watch.
+
+    Returns
+    -------
+    ChunkResult
+        Its records, histories, timing, host and numeric stack.
+    """
     if task.parent_pid is not None:
         watch_parent(task.parent_pid)
     t0 = time.perf_counter()
@@ -475,289 +454,6 @@ def execute_chunk(task: ChunkTask) -> ChunkResult:
         host=f"{socket.gethostname()}:{os.getpid()}",
         stack=numeric_stack(),
     )
-
-
-# --- backends ---------------------------------------------------------------------------------------
-def normalise_backend(backend: str | None, scheduler: str | None) -> str:
-    b = _BACKEND_ALIASES.get(backend or "loky", backend or "loky")
-    if scheduler:
-        if backend not in (None, "dask", "loky"):
-            raise CampaignError(f"--scheduler: needs --backend dask, got --backend {backend}")
-        b = "dask"
-    if b not in BACKENDS:
-        raise CampaignError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
-    if scheduler:
-        check_scheduler_address(scheduler)
-    return b
-
-
-def check_scheduler_address(address: str) -> None:
-    """A dask scheduler address must read ``tcp://host:port`` (or ``host:port``); checked before anything
-    is written.  Other protocols are refused in one line (issue 29 C.10: ``tls://`` died of a TypeError, as
-    mc configures no certificates; ``inproc://`` exists only inside one Python process, and its failed
-    client hung 40 s on exit)."""
-    import re
-
-    parts = str(address).split("/")
-    if str(address).startswith("inproc://") and len(parts) == 5 and parts[3] == str(os.getpid()):
-        return  # a scheduler of this very process (LocalCluster(processes=False): tests, notebooks)
-    m = re.fullmatch(r"(?:([a-z]+)://)?(\[[0-9a-fA-F:]+\]|[A-Za-z0-9_.-]+):(\d{1,5})", str(address))
-    proto = m.group(1) if m else (str(address).split("://")[0] if "://" in str(address) else None)
-    if proto not in (None, "tcp"):
-        why = {
-            "tls": "it needs TLS certificates, which mc does not configure (use tcp://, e.g. through an SSH tunnel)",
-            "inproc": "an in-process scheduler exists only inside the Python process that started it",
-        }.get(proto, "mc connects to tcp:// schedulers only")
-        raise CampaignError(f"--scheduler: {address!r}: {proto}:// is not supported: {why}")
-    if not m or not 0 < int(m.group(3)) < 65536:
-        raise CampaignError(f"--scheduler: {address!r}: expected an address tcp://host:port")
-
-
-DASK_PROBE_S = 3.0
-"""How long mc waits for the scheduler's port to answer before dask's own connect (a refused or dead
-address is one line in a few seconds, not after DASK_CONNECT_S)."""
-
-
-def probe_scheduler(address: str) -> None:
-    """Open and close a TCP connection to the scheduler's port; one line when nothing answers."""
-    if address.startswith("inproc://"):
-        return
-    hostport = address.split("://", 1)[-1]
-    host, _, port = hostport.rpartition(":")
-    try:
-        socket.create_connection((host.strip("[]"), int(port)), timeout=DASK_PROBE_S).close()
-    except OSError as exc:
-        reason = "no answer within %g s" % DASK_PROBE_S if isinstance(exc, TimeoutError) else os_reason(exc)
-        raise CampaignError(f"--scheduler: cannot connect to {address}: {reason}") from None
-
-
-DASK_CONNECT_S = 20.0
-"""How long mc waits to connect to a dask scheduler, and to reconnect after losing it."""
-
-_DASK_LOST = None
-
-
-def _dask_lost_types() -> tuple:
-    """Exceptions that mean the scheduler (not a run) went away."""
-    global _DASK_LOST
-    if _DASK_LOST is None:
-        from concurrent.futures import CancelledError
-        from distributed.comm.core import CommClosedError
-
-        _DASK_LOST = (CommClosedError, CancelledError, OSError, TimeoutError)
-    return _DASK_LOST
-
-
-@contextmanager
-def _quiet_dask_logs():
-    """distributed logs every reconnect attempt with tracebacks on stderr; mc says what happened in one
-    line instead.  Its loggers are raised to CRITICAL for the campaign and restored after."""
-    import logging
-
-    names = (
-        "distributed",
-        "distributed.client",
-        "distributed.core",
-        "distributed.comm",
-        "distributed.batched",
-        "distributed.worker",
-        "distributed.scheduler",
-        "distributed.nanny",
-        "tornado",
-        "asyncio",
-    )
-    old = {n: logging.getLogger(n).level for n in names}
-    for n in names:
-        logging.getLogger(n).setLevel(logging.CRITICAL)
-    try:
-        yield
-    finally:
-        for n, lvl in old.items():
-            logging.getLogger(n).setLevel(lvl)
-
-
-@contextmanager
-def _dask_client(scheduler: str | None, jobs: int):
-    from dask.distributed import Client, LocalCluster
-
-    cluster = None
-    if scheduler:
-        probe_scheduler(scheduler)
-        try:
-            client = Client(scheduler, timeout=f"{DASK_CONNECT_S:g}s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise CampaignError(f"--scheduler: cannot connect to {scheduler}: {one_line(exc)}") from None
-    else:
-        cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster, set_as_default=False)
-    try:
-        yield client
-    finally:
-        try:
-            client.close(timeout=5)
-        except Exception:  # noqa: BLE001 - a lost scheduler: nothing left to close
-            pass
-        if cluster is not None:
-            cluster.close()
-
-
-def dask_allowed_failures() -> int:
-    """How many workers a task may kill before dask gives up on it (distributed.scheduler.allowed-failures)."""
-    import dask
-
-    return int(dask.config.get("distributed.scheduler.allowed-failures", 3)) + 1
-
-
-def _lost_reason(exc: BaseException) -> str:
-    from concurrent.futures import CancelledError
-
-    if isinstance(exc, CancelledError):  # at once, not after a wait (issue 29 C.11)
-        return "the connection to it broke and this campaign's futures were cancelled"
-    return one_line(exc)
-
-
-def _iter_dask(tasks: Iterable[ChunkTask], jobs: int, scheduler: str | None, info: dict) -> Iterator[ChunkResult]:
-    """Chunks submitted to a dask cluster (about two per worker thread in flight).  Only this campaign's
-    futures are touched: on any exit they are cancelled and the client is closed; the workers and other
-    clients' data stay.  A lost scheduler raises :class:`mc.errors.SchedulerLost`."""
-    import uuid
-    from dask.distributed import as_completed
-
-    where = scheduler or "a LocalCluster"
-    token = uuid.uuid4().hex[:8]
-    with _quiet_dask_logs(), _dask_client(scheduler, jobs) as client:
-        lost = _dask_lost_types()
-        try:
-            nthreads = sum(client.nthreads().values())
-        except lost as exc:
-            raise SchedulerLost(
-                f"--scheduler {where}: lost the scheduler before the first chunk ({_lost_reason(exc)})"
-            ) from None
-        info.update(
-            scheduler=scheduler,
-            cluster="external" if scheduler else "local",
-            workers_at_start=len(client.nthreads()),
-            threads_at_start=nthreads,
-            runs_on="the dask workers",
-        )
-        if scheduler and nthreads == 0:
-            print(f"[mc run] {scheduler}: no workers yet; the chunks wait for one", file=sys.stderr, flush=True)
-        from distributed import KilledWorker
-
-        it = iter(tasks)
-        ac = as_completed(loop=client.loop)
-        pending: dict = {}
-
-        def submit() -> bool:
-            t = next(it, None)
-            if t is None:
-                return False
-            t = dataclasses.replace(t, parent_pid=None)  # a dask worker never watches mc's process
-            fut = client.submit(execute_chunk, t, pure=False, key=f"mc-chunk-{t.index}-{token}")
-            pending[fut.key] = fut
-            ac.add(fut)
-            return True
-
-        try:
-            for _ in range(max(2, 2 * nthreads)):
-                if not submit():
-                    break
-            for fut in ac:
-                try:
-                    res = fut.result()
-                except lost as exc:
-                    raise SchedulerLost(f"--scheduler {where}: lost the scheduler ({_lost_reason(exc)})") from None
-                except KilledWorker as exc:  # issue 29 C.10: a chunk whose runs kill their process (a traceback)
-                    index = fut.key.split("-")[2]
-                    raise SchedulerLost(  # exit 3, as a cluster that cannot go on; the finished chunks are kept
-                        f"--backend dask: chunk {index} killed every dask worker that ran it ({dask_allowed_failures()}"
-                        f" tries; {type(exc).__name__}): one of its runs ends its process (out of memory, a crash "
-                        f"in a library); mc rerun its runs one by one to find it"
-                    ) from None
-                pending.pop(fut.key, None)
-                fut.release()
-                submit()
-                yield res
-        finally:
-            if pending:
-                try:
-                    client.cancel(list(pending.values()))
-                except Exception:  # noqa: BLE001 - the scheduler is gone: nothing to cancel
-                    pass
-
-
-def iter_chunk_results(
-    tasks: Iterable[ChunkTask],
-    jobs: int = 1,
-    backend: str = "loky",
-    scheduler: str | None = None,
-    info: dict | None = None,
-) -> Iterator[ChunkResult]:
-    """Yield chunk results as they complete (unordered).  ``info`` (a dict) receives where the chunks
-    actually run (the manifest's ``execution.ran``)."""
-    backend = normalise_backend(backend, scheduler)
-    info = {} if info is None else info
-    if backend == "dask":
-        yield from _iter_dask(tasks, jobs, scheduler, info)
-        return
-    if jobs == 1:
-        info.update(runs_on="the mc process (jobs 1: sequential)")
-        for t in tasks:
-            yield execute_chunk(t)
-        return
-    from joblib import Parallel, delayed
-
-    info.update(runs_on=f"{jobs} local {'threads' if backend == 'threads' else 'loky processes'}")
-    par = Parallel(
-        n_jobs=jobs,
-        backend="threading" if backend == "threads" else "loky",
-        batch_size=1,
-        pre_dispatch="2*n_jobs",
-        return_as="generator_unordered",
-    )
-    gen, finished = None, False
-    try:
-        gen = par(delayed(execute_chunk)(t) for t in tasks)  # starts the workers: Ctrl-C may land in here
-        yield from gen
-        finished = True
-    except BaseException as exc:
-        ki = _interrupt_behind(exc)
-        if ki is not None and ki is not exc:  # joblib's abort after Ctrl-C failed in its turn: still Ctrl-C
-            raise ki from None
-        raise
-    finally:
-        if gen is not None:
-            gen.close()
-        if not finished and backend == "loky":
-            _shutdown_loky()
-
-
-def _interrupt_behind(exc: BaseException) -> KeyboardInterrupt | None:
-    """The Ctrl-C (or SIGTERM, mc.errors.Terminated) that ``exc`` was raised while handling, if any.
-
-    joblib aborts its workers when a KeyboardInterrupt reaches it; a Ctrl-C while the loky executor is
-    still starting makes that abort fail with its own error (``RuntimeError: cannot join thread before it
-    is started``), which would replace the interruption by a traceback and the removal of the campaign."""
-    seen = set()
-    while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return exc
-        seen.add(id(exc))
-        exc = exc.__context__
-    return None
-
-
-def _shutdown_loky() -> None:
-    """After a campaign stopped early (an error, Ctrl-C): stop the loky workers and wait for them, so that
-    loky's resource tracker finds nothing leaked when mc exits and prints no warning after the error line."""
-    try:
-        from joblib.externals.loky import reusable_executor
-
-        executor = reusable_executor._executor  # the one joblib used (None: nothing to stop)
-        if executor is not None:
-            executor.shutdown(wait=True, kill_workers=True)
-    except Exception:  # noqa: BLE001 - best effort on the way out
-        pass
 
 
 # --- progress ----------------------------------------------------------------------------------------

@@ -25,14 +25,8 @@ from mc.paths import check_output_dir
 
 from . import dataset_store as ds
 from . import given_rows
-from .execute import (
-    CampaignError,
-    HistoryPolicy,
-    SimulatorRunner,
-    normalise_backend,
-    parse_history,
-    probe_scheduler,
-)
+from .backends import normalise_backend, probe_scheduler
+from .execute import CampaignError, HistoryPolicy, SimulatorRunner, parse_history
 from .sampling import resolve_design, resolve_seed, sample
 from .spec import Spec, case_to_dict, load_spec
 

@@ -17,12 +17,8 @@ from mc.model.case import CaseError, case_from_dict
 
 from . import dataset_store as ds
 from . import given_rows
-from .execute import (
-    CampaignError,
-    SimulatorRunner,
-    numeric_stack,
-    stack_differences,
-)
+from .execute import CampaignError, SimulatorRunner
+from .numeric_stack import numeric_stack, stack_differences
 from .sampling import case_for_run, sample
 from .spec import Spec, parse_spec
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
@@ -190,7 +186,7 @@ def rerun_stack_differences(campaign_dir, run_id: int) -> list[str]:
     """How this process's numeric stack differs from the one that computed a run (issue 29 A.2).
 
     Bits are reproduced only on the same stack; across stacks a rerun agrees to
-    :data:`mc.campaign.execute.CROSS_STACK_TOLERANCE`.
+    :data:`mc.campaign.numeric_stack.CROSS_STACK_TOLERANCE`.
 
     Parameters
     ----------

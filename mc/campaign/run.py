@@ -20,11 +20,8 @@ from mc.model.case import CaseError
 from mc.paths import make_dirs, remove_created
 
 from . import dataset_store as ds
-from .execute import (
-    ChunkTask,
-    Progress,
-    iter_chunk_results,
-)
+from .backends import iter_chunk_results
+from .execute import ChunkTask, Progress
 from .plan import CampaignOptions, CampaignPlan, _options, plan_campaign
 from .sampling import case_for_run
 from .writing import _fly_nominal, _open_for_writing, _remove_fresh, _rows_of, _write_chunk, _Writing

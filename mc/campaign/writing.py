@@ -23,14 +23,8 @@ from mc.paths import make_dirs, remove_created
 
 from . import dataset_store as ds
 from . import given_rows
-from .execute import (
-    CampaignError,
-    ChunkResult,
-    SimulatorRunner,
-    numeric_stack,
-    run_one,
-    stack_differences,
-)
+from .execute import CampaignError, ChunkResult, SimulatorRunner, run_one
+from .numeric_stack import numeric_stack, stack_differences
 from .plan import _BUDGET_FIELDS, CampaignPlan, _read_manifest_or_fail
 from .sampling import saltelli_problem
 from .spec import Spec, case_to_dict
@@ -90,7 +84,7 @@ class _Writing:
             log.warning(
                 "%s: %s is on another numeric stack than the campaign's first chunks (%s); results "
                 "are bit-identical only on one stack, across stacks they agree to the tolerance of "
-                "mc.campaign.execute.CROSS_STACK_TOLERANCE (README, Reproducibility)",
+                "mc.campaign.numeric_stack.CROSS_STACK_TOLERANCE (README, Reproducibility)",
                 self.plan.out,
                 where,
                 "; ".join(stack_differences(first, stack)),

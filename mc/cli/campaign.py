@@ -359,7 +359,7 @@ def _jsonable(v):
 
 def cmd_rerun(ns: argparse.Namespace) -> int:
     from ..campaign.api import compare_rerun, rerun, rerun_stack_differences
-    from ..campaign.execute import CROSS_STACK_TOLERANCE
+    from ..campaign.numeric_stack import CROSS_STACK_TOLERANCE
     from ..campaign.execute import _history_arrays
     from .compile_note import announce_compile
 

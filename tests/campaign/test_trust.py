@@ -209,7 +209,7 @@ def test_manifest_records_the_numeric_stack_and_a_resume_elsewhere_warns(tmp_pat
     import json
 
     from mc.campaign.api import compare_rerun, rerun_stack_differences
-    from mc.campaign.execute import CROSS_STACK_TOLERANCE, numeric_stack
+    from mc.campaign.numeric_stack import CROSS_STACK_TOLERANCE, numeric_stack
 
     (tmp_path / "s.toml").write_text(SPEC)
     out = tmp_path / "c"
@@ -328,7 +328,7 @@ def test_ctrl_c_while_joblib_starts_its_workers_stays_an_interruption(monkeypatc
     import joblib
     import pytest
 
-    from mc.campaign import execute
+    from mc.campaign import backends
     from mc.errors import Terminated
 
     for ki in (KeyboardInterrupt(), Terminated()):
@@ -345,10 +345,10 @@ def test_ctrl_c_while_joblib_starts_its_workers_stays_an_interruption(monkeypatc
 
         monkeypatch.setattr(joblib, "Parallel", Parallel)
         with pytest.raises(KeyboardInterrupt) as got:
-            list(execute.iter_chunk_results(iter([]), jobs=2, backend="threads"))
+            list(backends.iter_chunk_results(iter([]), jobs=2, backend="threads"))
         assert got.value is ki
     err = RuntimeError("unrelated")
-    assert execute._interrupt_behind(err) is None and execute._interrupt_behind(ki) is ki
+    assert backends._interrupt_behind(err) is None and backends._interrupt_behind(ki) is ki
 
 
 def test_lock_takeover_says_whether_its_holder_still_runs():
