@@ -18,9 +18,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("mc/analysis", "mc/campaign")
 
-PENDING = {
-    "mc/campaign/dataset_store.py": "in work for issue 30; its numpydoc (about 270 lines) needs the 692-line module split first",
-}
+PENDING = {}
 """``path`` -> why its public functions lack numpydoc sections today."""
 
 _SECTION = r"^\s*{}\n\s*-{{3,}}\s*$"

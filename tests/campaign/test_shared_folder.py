@@ -244,7 +244,7 @@ def test_sigterm_to_mc_report_removes_its_stage_folder(tmp_path):
 # --- a full disk: the error line is the last ----------------------------------------------------------
 def test_disk_full_error_is_the_last_line(spec, tmp_path):
     extra = """
-    from mc.campaign import dataset_store as _ds
+    from mc.campaign.dataset_store import files as _ds
     from mc.errors import PathError
     _real, _n = _ds._atomic_bytes, [0]
     def _full(data, path):

@@ -360,7 +360,7 @@ def test_lock_takeover_says_whether_its_holder_still_runs():
     import subprocess
     import sys
 
-    from mc.campaign.dataset_store import _takeover_text
+    from mc.campaign.dataset_store.lock import _takeover_text
 
     def raw(pid):
         return json.dumps({"pid": pid, "host": socket.gethostname()}).encode()
