@@ -24,8 +24,9 @@ MAX_PARAMETERS = 10
 
 PARAMETER_EXCEPTIONS = {
     "mc/core/rk/driver.py::integrate": "the numba driver takes the caller's arrays (y0, modes, params, "
-    "t_stops, t_out, stats, y_out, trace) and the Controls bundle; bundling them is the Problem bundle's next "
-    "step, left while issue 30 bisects the 3-5 % per-step slowdown the last bundling step is a candidate for",
+    "t_stops, t_out, stats, y_out, trace) and the Controls bundle.  Issue 30's bisection put the 3-5 % per-step "
+    "slowdown on bundles passed member by member to kernels compiled apart (fixed by bundles._slim); integrate "
+    "is called once per run, so bundling its arrays is cheap but not yet done",
     "mc/core/models.py::peak_rates": "the model interface's dispatch (numba, by integer model id): every model "
     "implements this signature (t, y, f, modes, params, work, q, dq, fresh, handled), documented once in "
     "mc/core/models.py; the scratch arrays are the kernels' own and cannot be allocated inside (no NRT)",
