@@ -12,7 +12,7 @@ from mc.cli import main as report_main
 from mc.cli.pipeline import load_pipeline, mc_command, pipeline_level, run_pipeline
 
 ROOT = Path(__file__).resolve().parents[2]
-FAKE = str(ROOT / "tests" / "_make_fake_campaign.py")
+FAKE = str(ROOT / "tests" / "helpers" / "fake_campaign.py")
 REQ = str(ROOT / "pipelines" / "requirements.toml")
 
 
