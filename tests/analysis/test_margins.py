@@ -187,6 +187,9 @@ def test_a_margin_term_the_campaign_predates_is_left_out_and_the_verdict_kept(ca
     """A campaign flown before an output existed (the 5000-run campaigns of issue 31 lack budget_used_frac):
     the term that reads it is left out with a one-line warning, the other term still grades, and with no term
     left the test is graded by its own verdict (+1 / -1).  A column no code ever wrote is still an error."""
+    from mc.analysis.criteria import _warn_predates
+
+    _warn_predates.cache_clear()  # said once per process: another test may have said it already
     df = pd.DataFrame({"run_id": [0, 1, 2], "status": [0, 0, 2], "tension_min_after_deploy_N": [0.15, 0.3, 0.0]})
     terms = [
         {"column": "budget_used_frac", "op": "<", "value": 1.0, "scale": 1.0},
