@@ -259,6 +259,24 @@ class Case:
         "c_d / (2 sqrt(C_s m_k L / 3)), m_k a satellite's mass (343 N s: 0.05 at L = 500 m)",
         nonneg=True,
     )
+    tether_nodes: int = _p(
+        0,
+        "-",
+        "our extension (issue 27; the paper neglects the tethers' mass, section 2): 0 is the paper's "
+        "massless tether (4.2); docs/MODEL.md D20",
+        "interior nodes per tether of the lumped-mass tether (0: massless, the paper); the nodes are "
+        "switched on at the deployer as the reel pays tether out",
+        nonneg=True,
+        kind=int,
+    )
+    tether_density_kg_m: float = _p(
+        2.13e-4,
+        "kg/m",
+        "braided Dyneema SK75 line, 592 g per 1000 m at 1 mm (R. Moore, kitesite.com.au/kiterecord/"
+        "Dyneema.html) scaled by d^2 to 0.6 mm; docs/MODEL.md D20",
+        "linear density rho of the tethers (used when tether_nodes > 0)",
+        positive=True,
+    )
     # --- satellites ---------------------------------------------------------------------------
     D_m: float = _p(
         0.25,
@@ -478,6 +496,11 @@ def _check_consistency(case: Case, origin: str) -> None:
         raise CaseError(
             f"{origin}: U_min_N: reel force limits need U_min_N <= U_max_N, U_min_N < inf and "
             f"U_max_N > -inf (got {case.U_min_N}, {case.U_max_N})"
+        )
+    if case.tether_nodes > 0:  # issue 27: the Case fields land before the model (docs/MODEL.md D20)
+        raise CaseError(
+            f"{origin}: tether_nodes: the lumped-mass tether is not wired into the geocentric model yet "
+            f"(issue 27); use 0, the massless tether (got {case.tether_nodes})"
         )
     for i, a in enumerate(case.inertia_asym):
         if a >= 2.0:
