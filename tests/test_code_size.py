@@ -27,9 +27,6 @@ PARAMETER_EXCEPTIONS = {
     "t_stops, t_out, stats, y_out, trace) and the Controls bundle.  Issue 30's bisection put the 3-5 % per-step "
     "slowdown on bundles passed member by member to kernels compiled apart (fixed by bundles._slim); integrate "
     "is called once per run, so bundling its arrays is cheap but not yet done",
-    "mc/core/models.py::peak_rates": "the model interface's dispatch (numba, by integer model id): every model "
-    "implements this signature (t, y, f, modes, params, work, q, dq, fresh, handled), documented once in "
-    "mc/core/models.py; the scratch arrays are the kernels' own and cannot be allocated inside (no NRT)",
     "mc/core/rk/bundles.py::controls": "the constructor of the Controls bundle: one keyword per field "
     "(rtol, atol and nine keyword-only options with defaults), so that the kernels take one argument",
     "mc/core/rk/solve.py::solve": "the allocating entry point, shaped as scipy.integrate.solve_ivp: the "

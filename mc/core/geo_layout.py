@@ -268,12 +268,6 @@ for _layout in LAYOUTS:
     globals().update(_layout.constants())
 del _layout
 
-PK_PART_ALL = 0
-PK_PART_HANDLED = 1
-"""geo_peak_rates' ``part``: all quantities, or only those an event handler changes at the same state (the
-tensions: a mode switch, L' = 0; the body rates' derivatives: the tension torques); the angles depend on the
-positions, velocities and DCMs only, which no handler changes."""
-
 DOC_BEGIN = (
     "<!-- layout tables: generated from mc/core/geo_layout.py by"
     " `python -m mc.core.geo_layout --write docs/ARCHITECTURE.md`; do not edit by hand -->"

@@ -137,8 +137,6 @@ from .geo_layout import (
     PK_WRAP,
     PK_W,
     N_PEAKS,
-    PK_PART_ALL,
-    PK_PART_HANDLED,
 )
 from .tethers import (
     _mat_vec,

@@ -36,12 +36,14 @@ observe(t, y, modes, params, stats, work[, fresh])
     beyond stats.size.
 n_peaks() -> int                                    (optional, default 0)
     Number of peak quantities: smooth functions q_i of the state whose maxima the statistics keep.
-peak_rates(t, y, f, modes, params, work, q, dq[, fresh, handled])
+peak_rates(t, y, f, modes, params, work, q, dq, reuse)
     q[0:n_peaks] and their time derivatives dq along f = dy/dt (in the modes of the step); the driver
     locates an interior maximum of q_i on a step's dense output (dq_i = 0) where dq_i goes from > 0 to < 0
     over the step and the tangent lines at its ends allow a value above peak_threshold, and calls
-    observe on the located state (docs/MODEL.md "Numerical soundness").  handled: called right after
-    event handlers at the state whose values q, dq hold (recompute only what handlers change).
+    observe on the located state (docs/MODEL.md "Numerical soundness").  ``reuse`` is a sum of the flags
+    of mc/core/reuse.py: REUSE_WORK, work holds what the previous rhs/events/observe call computed for this
+    y (as ``fresh`` above); REUSE_PEAKS, called right after event handlers at the state whose values q, dq
+    hold (recompute only what handlers change).  The model tests each with ``reuse & FLAG``.
 peak_threshold(i, t, params, stats) -> float
     The value of q_i that an interior maximum at time t must exceed to move a statistic.
 post_step(y, params) -> bool
@@ -98,8 +100,6 @@ from .geocentric import (
     N_EVENTS as GEO_N_EVENTS,
     N_PEAKS as GEO_N_PEAKS,
     N_WORK as GEO_N_WORK,
-    PK_PART_ALL,
-    PK_PART_HANDLED,
     geo_event_one,
     geo_events,
     geo_observe,
@@ -451,7 +451,7 @@ def n_peaks(model):
 
 
 @njit(**_JIT)
-def peak_rates(model, t, y, f, modes, params, work, q, dq, fresh, handled):
+def peak_rates(model, t, y, f, modes, params, work, q, dq, reuse):
     """The peak quantities q and their rates dq along f at (t, y).
 
     Parameters
@@ -474,13 +474,13 @@ def peak_rates(model, t, y, f, modes, params, work, q, dq, fresh, handled):
         Output: the n_peaks(model) peak quantities.
     dq : float64[:]
         Output: their time derivatives.
-    fresh : bool
-        work holds what the previous rhs/events/observe call computed for this very y (may be reused).
-    handled : bool
-        Called right after event handlers at the state (t, y) whose q, dq are in q, dq (the model recomputes what they change).
+    reuse : int
+        Sum of the flags of mc/core/reuse.py: REUSE_WORK, work holds what the previous rhs/events/observe
+        call computed for this very y; REUSE_PEAKS, called right after event handlers at the state (t, y)
+        whose values q, dq hold (the model recomputes what the handlers change).  REUSE_NONE: neither.
     """
     if model == MODEL_GEOCENTRIC:
-        geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh, PK_PART_HANDLED if handled else PK_PART_ALL)
+        geo_peak_rates(t, y, f, modes, params, work, q, dq, reuse)
 
 
 @njit(**_JIT)

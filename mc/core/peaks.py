@@ -15,8 +15,6 @@ from .geo_layout import (
     PK_ALPHA,
     PK_APREV_MAX,
     PK_APREV_MIN,
-    PK_PART_ALL,
-    PK_PART_HANDLED,
     PK_T,
     PK_W,
     PK_WRAP,
@@ -42,6 +40,7 @@ from .geo_layout import (
 )
 from .half_angles import _mcos_of_half_tan
 from .jit import KERNEL
+from .reuse import REUSE_NONE, REUSE_PEAKS, REUSE_WORK
 from .tethers import tether_geometry
 
 
@@ -271,7 +270,7 @@ def _angle_peak_rates(k, y, f, work, q, dq, wrap):
 
 
 @njit(**KERNEL)
-def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PART_ALL):
+def geo_peak_rates(t, y, f, modes, params, work, q, dq, reuse=REUSE_NONE):
     """The N_PEAKS quantities of the PK_* layout at (t, y) and their time derivatives along f = dy/dt, in the
     modes held for the step: q[i], dq[i].
 
@@ -296,13 +295,12 @@ def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PAR
         Output: the peak quantities (PK_*: N, -, 1/s^2).
     dq : float64[N_PEAKS]
         Output: their rates, per s.
-    fresh : bool
-        work already holds tether_geometry(y).
-    part : int
-        PK_PART_ALL, or PK_PART_HANDLED: only the tensions and the body rates (q, dq hold the others' values at
-        this state before the handlers).
+    reuse : int
+        Sum of mc/core/reuse.py's flags: REUSE_WORK, work already holds tether_geometry(y); REUSE_PEAKS, only
+        the tensions and the body rates are recomputed (q, dq hold the others' values at this state before
+        the handlers).
     """
-    if not fresh:
+    if not (reuse & REUSE_WORK):
         tether_geometry(y, params, work)
     _tether_vector_rates(y, f, params, work)
     cs = params[P_CS]
@@ -330,7 +328,7 @@ def geo_peak_rates(t, y, f, modes, params, work, q, dq, fresh=False, part=PK_PAR
         wo = SAT_STRIDE * k + OFF_W
         q[PK_W + k] = 0.5 * (y[wo] * y[wo] + y[wo + 1] * y[wo + 1] + y[wo + 2] * y[wo + 2])
         dq[PK_W + k] = y[wo] * f[wo] + y[wo + 1] * f[wo + 1] + y[wo + 2] * f[wo + 2]
-    if part == PK_PART_HANDLED:
+    if reuse & REUSE_PEAKS:
         return
     for k in range(3):
         _angle_peak_rates(k, y, f, work, q, dq, wrap)

@@ -8,6 +8,7 @@ import pytest
 from mc.model.case import MU_EARTH_M3PS2, load_case
 from mc.core import geocentric as g
 from mc.core import models
+from mc.core.reuse import REUSE_NONE, REUSE_PEAKS
 from mc.core.rk import controls, integrate
 from mc.model.geosetup import body_frames, build_setup, inertia_diag, separation
 from mc.model.simulate import nominal_program_for, run_case
@@ -694,18 +695,18 @@ def test_peak_rates_are_the_time_derivatives_of_the_peak_quantities(base, progra
     f = np.empty(g.N_STATE)
     g.geo_rhs(1.0, y, modes, params, f, work)
     q, dq = np.empty(g.N_PEAKS), np.empty(g.N_PEAKS)
-    g.geo_peak_rates(1.0, y, f, modes, params, work, q, dq, False)
+    g.geo_peak_rates(1.0, y, f, modes, params, work, q, dq, REUSE_NONE)
     e = 1e-5
     qp, qm, scratch = np.empty(g.N_PEAKS), np.empty(g.N_PEAKS), np.empty(g.N_PEAKS)
-    g.geo_peak_rates(1.0 + e, y + e * f, f, modes, params, work, qp, scratch, False)
-    g.geo_peak_rates(1.0 - e, y - e * f, f, modes, params, work, qm, scratch, False)
+    g.geo_peak_rates(1.0 + e, y + e * f, f, modes, params, work, qp, scratch, REUSE_NONE)
+    g.geo_peak_rates(1.0 - e, y - e * f, f, modes, params, work, qm, scratch, REUSE_NONE)
     fd = (qp - qm) / (2 * e)
     assert np.all(np.abs(dq) > 1e-8)  # every quantity moves
     np.testing.assert_allclose(dq, fd, rtol=1e-5, atol=1e-9 * np.abs(dq).max())
     # the handlers' part: tensions and body rates recomputed, the angles kept
     q2, dq2 = q.copy(), dq.copy()
     q2[g.PK_ALPHA : g.PK_W] = 7.0
-    g.geo_peak_rates(1.0, y, f, modes, params, work, q2, dq2, False, g.PK_PART_HANDLED)
+    g.geo_peak_rates(1.0, y, f, modes, params, work, q2, dq2, REUSE_PEAKS)
     np.testing.assert_array_equal(q2[g.PK_T : g.PK_T + 3], q[g.PK_T : g.PK_T + 3])
     np.testing.assert_array_equal(dq2[g.PK_W :], dq[g.PK_W :])
     assert np.all(q2[g.PK_ALPHA : g.PK_W] == 7.0)
@@ -714,7 +715,7 @@ def test_peak_rates_are_the_time_derivatives_of_the_peak_quantities(base, progra
     g.tether_geometry(y, params, work)
     y[g.OFF_REEL :: 2] = work[g.W_LEN : g.W_LEN + 3] / (1.0 + 1e-4)  # stretched by 1e-4
     g.geo_rhs(1.0, y, modes, params, f, work)
-    g.geo_peak_rates(1.0, y, f, modes, params, work, q, dq, False)
+    g.geo_peak_rates(1.0, y, f, modes, params, work, q, dq, REUSE_NONE)
     g.tether_geometry(y, params, work)
     np.testing.assert_allclose(
         q[g.PK_T : g.PK_T + 3], [g.tension_taut(k, y, params, work) for k in range(3)], rtol=1e-13

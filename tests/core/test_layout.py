@@ -84,7 +84,7 @@ def test_every_layout_constant_is_a_declared_row():
         declared |= set(layout.constants())
     prefixes = ("P_", "S_", "W_", "OFF_", "MODE_", "PK_", "EXT_")
     loose = {k for k, v in vars(gl).items() if k.startswith(prefixes) and type(v) is int} - declared
-    assert loose == {"PK_PART_ALL", "PK_PART_HANDLED"}  # geo_peak_rates' argument values, not offsets
+    assert not loose
 
 
 def test_no_kernel_reads_past_a_block_by_a_literal_index():

@@ -10,6 +10,7 @@ from ..models import (
     peak_rates,
     peak_threshold,
 )
+from ..reuse import REUSE_NONE
 from .constants import PEAK_MAX_ITER, PEAK_TOL_X
 from .dense import _dense_any, _dense_deriv_any, _ensure_dense
 
@@ -58,7 +59,7 @@ def _locate_peak(pb, i, t, h, xb, da, db, S, pk):
             x = 0.5 * (a + b)
         _dense_any(S, h, x, yint)
         _dense_deriv_any(S, h, x, fd)
-        peak_rates(model, t + x * h, yint, fd, modes, params, work, qs, dqs, False, False)
+        peak_rates(model, t + x * h, yint, fd, modes, params, work, qs, dqs, REUSE_NONE)
         fx = dqs[i]
         if fx > 0.0:
             a = x

@@ -17,6 +17,7 @@ from ..models import (
     post_step,
     peak_rates,
 )
+from ..reuse import REUSE_NONE, REUSE_PEAKS, REUSE_WORK
 from ...status import OK, NONFINITE_STATE
 from .constants import (
     ANTICIPATE_FD,
@@ -98,7 +99,7 @@ def _start(pb, t0, grid, sc):
             ev.armed[k] = ev.g_cur[k] > 0.0
     observe(model, t0, y, modes, params, stats, work, True)
     if pk.n > 0:
-        peak_rates(model, t0, y, f, modes, params, work, pk.q_a, pk.dq_a, ev.n > 0, False)
+        peak_rates(model, t0, y, f, modes, params, work, pk.q_a, pk.dq_a, REUSE_WORK if ev.n > 0 else REUSE_NONE)
     i_stop = 0
     while i_stop < t_stops.size and t_stops[i_stop] <= t0:
         i_stop += 1
@@ -267,12 +268,13 @@ def _peaks_at_end(pb, t, h, t_new, at_fsal, fresh, sc):
     model, modes, params = pb.model, pb.modes, pb.params
     S, pk = sc.S, sc.pk
     x_end = (t_new - t) / h
+    reuse = REUSE_WORK if fresh else REUSE_NONE
     if at_fsal:
-        peak_rates(model, t_new, S.y_new, S.K[6], modes, params, S.work, pk.q_b, pk.dq_b, fresh, False)
+        peak_rates(model, t_new, S.y_new, S.K[6], modes, params, S.work, pk.q_b, pk.dq_b, reuse)
     else:
         _ensure_dense(_slim(pb), t, h, S)
         _dense_deriv_any(S, h, x_end, pk.f_d)
-        peak_rates(model, t_new, S.y_new, pk.f_d, modes, params, S.work, pk.q_b, pk.dq_b, fresh, False)
+        peak_rates(model, t_new, S.y_new, pk.f_d, modes, params, S.work, pk.q_b, pk.dq_b, reuse)
     return _refine_peaks(_slim(pb), t, h, x_end, S, pk)
 
 
@@ -422,7 +424,9 @@ def _after_switch(pb, t, j_fire, h_abs, n_rhs, sc):
     observe(model, t, y, modes, params, stats, work, True)
     if pk.n > 0:
         # the handlers changed only some of them (the model knows which)
-        peak_rates(model, t, y, f, modes, params, work, pk.q_a, pk.dq_a, ne > 0, True)
+        peak_rates(
+            model, t, y, f, modes, params, work, pk.q_a, pk.dq_a, REUSE_PEAKS | (REUSE_WORK if ne > 0 else REUSE_NONE)
+        )
     h_pred = -1.0
     if ctl.anticipate and ne > 0:
         h_pred = _anticipate_after_switch(_slim(pb), t, ANTICIPATE_FD * h_abs, S, ev)
@@ -468,7 +472,18 @@ def _after_step(pb, t, h, is_micro, f_stale, n_rhs, sc):
             if pk.n > 0:
                 # after a micro-step (~1e-9 s) q_a still holds the values at its start, which stand for
                 # its end: only the part a handler could change is recomputed
-                peak_rates(model, t, S.y, S.f, modes, params, S.work, pk.q_a, pk.dq_a, True, is_micro)
+                peak_rates(
+                    model,
+                    t,
+                    S.y,
+                    S.f,
+                    modes,
+                    params,
+                    S.work,
+                    pk.q_a,
+                    pk.dq_a,
+                    REUSE_WORK | (REUSE_PEAKS if is_micro else REUSE_NONE),
+                )
                 pk_next = True
         for k in range(ne):
             ev.armed[k] = ev.g_new[k] > 0.0
