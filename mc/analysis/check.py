@@ -235,6 +235,9 @@ def evaluate(
     from .tolerance import load_classification
 
     cls = load_classification(campaign.path, overall.failed_run_ids, reqs) if overall.k else None
+    from .fidelity import load_fidelity
+
+    fid = load_fidelity(campaign, any_fail, reqs, confidence)
     mdf = ls.margins
     mtab = margin_rows(mdf, df, reqs, results)
     return CheckResult(
@@ -257,6 +260,7 @@ def evaluate(
         seed=campaign.manifest.get("seed"),
         limit_state=ls,
         classification=cls,
+        fidelity=fid,
     )
 
 

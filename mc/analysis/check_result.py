@@ -165,6 +165,7 @@ class CheckResult:
     seed: object = None
     limit_state: LimitState | None = None  # g per run: the smallest margin (mc.analysis.limit_state)
     classification: object = None  # mc.analysis.tolerance.Classification from mc classify's re-flights, if any
+    fidelity: object = None  # mc.analysis.fidelity.FidelityResult from mc fidelity's re-flights, if any
 
     @property
     def binding(self):
@@ -324,6 +325,7 @@ class CheckResult:
             margins=_margins_dict(self.margins),
             limit_state=_limit_state_dict(self.limit_state),
             tolerance_classification=(self.classification.to_dict() if self.classification is not None else None),
+            fidelity=(self.fidelity.to_dict() if self.fidelity is not None else None),
             exposures=[e.to_dict() for e in self.exposures],
         )
 
@@ -454,6 +456,8 @@ def format_table(res: CheckResult) -> str:
         out.append(res.classification.text())
     elif res.overall.k:
         out.append(f"tolerance: the {res.overall.k} failing runs are not classified (mc classify {res.campaign})")
+    if res.fidelity is not None:
+        out.append(res.fidelity.text())
     out.append(res.verdict_line())
     return "\n".join(out)
 

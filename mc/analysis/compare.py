@@ -41,7 +41,15 @@ from .dataset_reader import Campaign, derived_columns, load_campaign
 from .fmt import pct
 from .requirements import Requirements, for_campaign, load_requirements
 
-__all__ = ["compare", "CompareResult", "newcombe_interval", "cliffs_delta", "paired", "format_compare"]
+__all__ = [
+    "compare",
+    "CompareResult",
+    "newcombe_interval",
+    "cliffs_delta",
+    "paired",
+    "format_compare",
+    "mcnemar_exact",
+]
 
 
 def _wilson(k: int, n: int, z: float) -> tuple[float, float]:
@@ -83,6 +91,32 @@ def newcombe_interval(k_a: int, n_a: int, k_b: int, n_b: int, confidence: float 
     lo = d - math.sqrt((pb - lb) ** 2 + (ua - pa) ** 2)
     hi = d + math.sqrt((ub - pb) ** 2 + (pa - la) ** 2)
     return max(-1.0, lo), min(1.0, hi)
+
+
+def mcnemar_exact(fail_b_only: int, fail_a_only: int) -> dict:
+    """McNemar's exact test on the discordant pairs of two paired verdicts (binomial on b + c, p = 1/2).
+
+    Parameters
+    ----------
+    fail_b_only : int
+        Pairs failing in B (the candidate: the other design, code or model) only.
+    fail_a_only : int
+        Pairs failing in A (the reference) only.
+
+    Returns
+    -------
+    dict
+        ``fail_b_only``, ``fail_a_only``, ``p_b_worse`` (one-sided, H1: B fails more often; exact binomial,
+        :func:`scipy.stats.binomtest`), ``p_b_better`` (one-sided, H1: B fails less often) and
+        ``p_two_sided``; all 1 without discordant pairs.
+    """
+    b, c = int(fail_b_only), int(fail_a_only)
+    n = b + c
+    out = {"fail_b_only": b, "fail_a_only": c, "p_b_worse": 1.0, "p_b_better": 1.0, "p_two_sided": 1.0}
+    if n:
+        for key, alt in (("p_b_worse", "greater"), ("p_b_better", "less"), ("p_two_sided", "two-sided")):
+            out[key] = float(stats.binomtest(b, n, 0.5, alternative=alt).pvalue)
+    return out
 
 
 def cliffs_delta(a: np.ndarray, b: np.ndarray) -> float:
@@ -199,15 +233,8 @@ def _rates(fa, fb, ids_a, ids_b, pair: bool, confidence: float, margin: float) -
         common = np.intersect1d(ids_a, ids_b)
         sa = pd.Series(fa, index=ids_a).loc[common].to_numpy()
         sb = pd.Series(fb, index=ids_b).loc[common].to_numpy()
-        only_b, only_a = int((sb & ~sa).sum()), int((sa & ~sb).sum())
-        r["mcnemar"] = {
-            "pairs": int(len(common)),
-            "fail_b_only": only_b,
-            "fail_a_only": only_a,
-            "p_b_worse": float(stats.binomtest(only_b, only_b + only_a, 0.5, alternative="greater").pvalue)
-            if only_a + only_b
-            else 1.0,
-        }
+        m = mcnemar_exact(int((sb & ~sa).sum()), int((sa & ~sb).sum()))
+        r["mcnemar"] = {"pairs": int(len(common)), **{k: m[k] for k in ("fail_b_only", "fail_a_only", "p_b_worse")}}
     return r
 
 

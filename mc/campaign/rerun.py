@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from mc.model.case import CaseError, case_from_dict
+from mc.model.case import CaseError, case_from_dict, parse_override
 
 from . import dataset_store as ds
 from . import given_rows
@@ -23,7 +23,15 @@ from .sampling import case_for_run, sample
 from .spec import Spec, parse_spec
 from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
 
-__all__ = ["rerun", "compare_rerun", "load_campaign_spec", "rerun_stack_differences"]
+__all__ = [
+    "rerun",
+    "compare_rerun",
+    "load_campaign_spec",
+    "rerun_stack_differences",
+    "campaign_samples",
+    "parse_case_sets",
+    "with_case_sets",
+]
 
 
 def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
@@ -65,7 +73,84 @@ def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
     return man, spec
 
 
-def rerun(campaign_dir, run_id: int, runner=None, full: bool = False, rtol: float | None = None) -> tuple[dict, Any]:
+def campaign_samples(campaign_dir, man: dict, spec: Spec):
+    """The sampled inputs of every run of a campaign, as its runs drew them.
+
+    Regenerated from the manifest's (seed, n, design), or read from the stored rows of a ``given`` design.
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+    man : dict
+        Its manifest (:func:`load_campaign_spec`).
+    spec : Spec
+        Its spec.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run: ``run_id`` and the spec's input columns.
+    """
+    if man["design"] == given_rows.GIVEN:
+        return given_rows.read_inputs(campaign_dir, man["identity"].get("rows_sha256"), spec.input_columns())
+    return sample(spec, man["seed"], man["n"], man["design"])
+
+
+def parse_case_sets(texts, base) -> dict:
+    """``--set KEY=VALUE`` texts parsed (TOML values) and validated by the Case's own field metadata.
+
+    Parameters
+    ----------
+    texts : iterable of str
+        ``KEY=VALUE`` items (``tether_nodes=8``, ``rtol=1e-9``); a key given twice keeps the last value.
+    base : Case
+        The case they are checked against (the campaign's base case): an unknown field, a value of the
+        wrong kind or range, or an inconsistent case is refused before anything is flown.
+
+    Returns
+    -------
+    dict
+        ``{field: value}`` as given (applied to each run's case by :func:`with_case_sets`).
+
+    Raises
+    ------
+    mc.model.case.CaseError
+        One line ``--set: KEY: reason`` (exit 2).
+    """
+    sets = {}
+    for t in texts or ():
+        key, value = parse_override(t)
+        if key in ("name", "program_case"):
+            raise CaseError(f"--set {key}: not a physical field (a re-flight keeps the run's name and program)")
+        sets[key] = value
+    if sets:
+        case_from_dict(sets, "--set", base=base)
+    return sets
+
+
+def with_case_sets(case, sets: dict | None):
+    """``case`` with the fields of ``sets`` replaced (validated again against this case: one line naming
+    the key when a dispersed run makes them inconsistent).
+
+    Parameters
+    ----------
+    case : Case
+        A run's case.
+    sets : dict or None
+        ``{field: value}`` (:func:`parse_case_sets`).
+
+    Returns
+    -------
+    Case
+        The case to fly.
+    """
+    return case_from_dict(dict(sets), "--set", base=case) if sets else case
+
+
+def rerun(
+    campaign_dir, run_id: int, runner=None, full: bool = False, rtol: float | None = None, sets: dict | None = None
+) -> tuple[dict, Any]:
     """Reproduce run ``run_id`` of a campaign from its manifest.
 
     The inputs are regenerated from the manifest (spec text, seed, n, design) and checked against the
@@ -85,6 +170,9 @@ def rerun(campaign_dir, run_id: int, runner=None, full: bool = False, rtol: floa
     rtol : float, optional
         Fly the run at this relative tolerance instead of its own (atol unchanged; the inputs and the
         program stay the campaign's): ``mc rerun --rtol``, the re-flights of ``mc classify``.
+    sets : dict, optional
+        Case fields replaced in the run's case (``mc rerun --set tether_nodes=8``; :func:`parse_case_sets`);
+        the inputs and the program stay the campaign's.
 
     Returns
     -------
@@ -96,16 +184,20 @@ def rerun(campaign_dir, run_id: int, runner=None, full: bool = False, rtol: floa
     ------
     CampaignError
         A bad run id, or a stored input that differs from the regenerated one.
+    mc.model.case.CaseError
+        A bad ``sets`` field or value.
     """
     man, spec = load_campaign_spec(campaign_dir)
     n_runs = man["n_runs"]
     if isinstance(run_id, bool) or not isinstance(run_id, (int, np.integer)) or not 0 <= run_id < n_runs:
         raise CampaignError(f"{campaign_dir}: --run: expected a run id in 0..{n_runs - 1}, got {run_id!r}")
+    if rtol is not None and (isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1):
+        raise CampaignError(f"--rtol: expected a number in (0, 1), got {rtol!r}")
+    sets = {**(sets or {}), **({"rtol": float(rtol)} if rtol is not None else {})}
+    if sets:
+        case_from_dict(sets, "--set", base=spec.base)  # before the run's inputs are drawn
     run_id = int(run_id)
-    if man["design"] == given_rows.GIVEN:
-        samples = given_rows.read_inputs(campaign_dir, man["identity"].get("rows_sha256"), spec.input_columns())
-    else:
-        samples = sample(spec, man["seed"], man["n"], man["design"])
+    samples = campaign_samples(campaign_dir, man, spec)
     inputs = {k: _py(v) for k, v in samples.iloc[run_id].to_dict().items()}
     inputs["run_id"] = run_id
     row = dict(inputs)
@@ -123,11 +215,7 @@ def rerun(campaign_dir, run_id: int, runner=None, full: bool = False, rtol: floa
                     f"{part}: {bad[0]}: stored input {row[bad[0]]!r} differs from the value "
                     f"regenerated from the manifest {inputs[bad[0]]!r}"
                 )
-    case = case_for_run(spec, inputs)
-    if rtol is not None:
-        if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1:
-            raise CampaignError(f"--rtol: expected a number in (0, 1), got {rtol!r}")
-        case = case.replace(rtol=float(rtol))
+    case = with_case_sets(case_for_run(spec, inputs), sets)
     if runner is None:
         runner = SimulatorRunner(spec.base, history=True, full=full)
     out = runner(case)

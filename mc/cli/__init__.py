@@ -172,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .campaign import add_cli as add_campaign
     from .compare_command import add_cli as add_compare
+    from .fidelity_command import add_cli as add_fidelity
     from .init import add_cli as add_init
     from .report import add_cli as add_report
     from .rare_command import add_cli as add_rare
@@ -182,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_report(sub)
     add_sweep(sub)
     add_compare(sub)
+    add_fidelity(sub)
     add_rare(sub)
     return ap
 

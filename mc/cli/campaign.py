@@ -136,6 +136,15 @@ def _add_rerun(subparsers) -> None:
         help="fly it at this relative tolerance instead of the campaign's (atol unchanged): the outputs then "
         "differ from the stored row where the outcome depends on the tolerance",
     )
+    r.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="fly it with this case field replaced (repeatable; any field of `mc params`, a TOML value, e.g. "
+        "tether_nodes=8): same inputs and program, the outputs compared with the stored row",
+    )
     r.set_defaults(func=cmd_rerun, handler=cmd_rerun)
 
 
@@ -358,16 +367,19 @@ def _jsonable(v):
 
 
 def cmd_rerun(ns: argparse.Namespace) -> int:
-    from ..campaign.api import compare_rerun, rerun, rerun_stack_differences
+    from ..campaign.api import compare_rerun, load_campaign_spec, rerun, rerun_stack_differences
     from ..campaign.numeric_stack import CROSS_STACK_TOLERANCE
     from ..campaign.execute import _history_arrays
+    from ..campaign.rerun import parse_case_sets
     from .compile_note import announce_compile
 
+    sets = parse_case_sets(ns.sets, load_campaign_spec(ns.campaign)[1].base) if ns.sets else {}
     if ns.out:
         check_output_file(ns.out, force=ns.force)  # before the run: a bad path must not cost a simulation
     announce_compile()
+    changed = ns.rtol is not None or bool(sets)  # flown otherwise than the campaign: differences are the result
     try:
-        row, out = rerun(ns.campaign, ns.run, full=bool(ns.out), rtol=ns.rtol)
+        row, out = rerun(ns.campaign, ns.run, full=bool(ns.out), rtol=ns.rtol, sets=sets)
     except McError:
         raise  # one line with the `mc rerun: error:` prefix (mc.cli.main)
     except Exception:  # noqa: BLE001 - the runner raised: show the whole traceback, it is a debugging tool
@@ -418,6 +430,7 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
                     "identical": stored and not diffs,
                     "numeric_stack_differs": other,
                     "differs": diffs,
+                    "sets": {**sets, **({"rtol": ns.rtol} if ns.rtol is not None else {})},
                 },
                 indent=1,
                 default=str,
@@ -431,12 +444,15 @@ def cmd_rerun(ns: argparse.Namespace) -> int:
             print(f"  {k:28s} {summ[k]!r}{mark}")
         if not stored:
             print("  (no stored row: the run's chunk is not complete)")
-        elif ns.rtol is not None:
-            print(f"  flown at rtol {ns.rtol:g}: {len(diffs)} output(s) differ from the stored row")
+        elif changed:
+            how = ", ".join(
+                ([f"rtol {ns.rtol:g}"] if ns.rtol is not None else []) + [f"{k}={v!r}" for k, v in sets.items()]
+            )
+            print(f"  flown with {how}: {len(diffs)} output(s) differ from the stored row")
         else:
             same = "reproduced bit for bit" if not other else "reproduced to the cross-stack tolerance"
             print(f"  {same}" if not diffs else f"  {len(diffs)} output(s) differ from the stored row")
-    return 1 if diffs and ns.rtol is None else 0
+    return 1 if diffs and not changed else 0
 
 
 def cmd_classify(ns: argparse.Namespace) -> int:

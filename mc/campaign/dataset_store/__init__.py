@@ -33,6 +33,8 @@ from .files import (
     SWEEP_MANIFEST,
     REFLIGHTS_FILE,
     REFLIGHTS_META,
+    FIDELITY_FILE,
+    FIDELITY_META,
     SUMMARY_DIR,
     HISTORY_DIR,
     CHUNK_DIR,
@@ -60,7 +62,7 @@ from .chunks import (
     resume_command,
 )
 from .manifest import ManifestHead, build_manifest
-from .reading import read_manifest, read_summary, read_histories, units_of, read_reflights
+from .reading import read_manifest, read_summary, read_histories, units_of, read_reflights, read_fidelity
 from .provenance import git_revision, software_versions
 
 __all__ = [
@@ -76,6 +78,9 @@ __all__ = [
     "REFLIGHTS_FILE",
     "REFLIGHTS_META",
     "read_reflights",
+    "FIDELITY_FILE",
+    "FIDELITY_META",
+    "read_fidelity",
     "summary_schema",
     "history_schema",
     "summary_table",

@@ -23,6 +23,8 @@ __all__ = [
     "SWEEP_MANIFEST",
     "REFLIGHTS_FILE",
     "REFLIGHTS_META",
+    "FIDELITY_FILE",
+    "FIDELITY_META",
     "SUMMARY_DIR",
     "HISTORY_DIR",
     "CHUNK_DIR",
@@ -51,6 +53,11 @@ SWEEP_MANIFEST = "sweep.json"
 REFLIGHTS_FILE = "reflights.parquet"
 """Re-flights of failing runs at tighter tolerances (mc.campaign.reflight writes, mc.analysis.tolerance reads)."""
 REFLIGHTS_META = "reflights.json"
+FIDELITY_FILE = "fidelity.parquet"
+"""Re-flights of chosen runs with other case fields (``mc fidelity``: tether mass; mc.campaign.reflight writes,
+mc.analysis.fidelity reads): ``run_id`` and the summary outputs of each run flown with the overrides."""
+FIDELITY_META = "fidelity.json"
+"""The overrides, the runs re-flown (failing ones and a sample of the passing) and how they were chosen."""
 SUMMARY_DIR = "summary"
 HISTORY_DIR = "histories"
 CHUNK_DIR = "chunks"

@@ -11,9 +11,18 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 
-from .files import HISTORY_DIR, MANIFEST, REFLIGHTS_FILE, REFLIGHTS_META, SUMMARY_DIR, history_schema
+from .files import (
+    FIDELITY_FILE,
+    FIDELITY_META,
+    HISTORY_DIR,
+    MANIFEST,
+    REFLIGHTS_FILE,
+    REFLIGHTS_META,
+    SUMMARY_DIR,
+    history_schema,
+)
 
-__all__ = ["read_manifest", "read_summary", "read_histories", "units_of", "read_reflights"]
+__all__ = ["read_manifest", "read_summary", "read_histories", "units_of", "read_reflights", "read_fidelity"]
 
 
 # --- reading ----------------------------------------------------------------------------------------
@@ -118,8 +127,29 @@ def read_reflights(campaign_dir) -> tuple[pd.DataFrame | None, dict]:
     tuple
         ``(rows, meta)``: the re-flights' table and ``reflights.json``.
     """
+    return _rows_and_meta(campaign_dir, REFLIGHTS_FILE, REFLIGHTS_META)
+
+
+def read_fidelity(campaign_dir) -> tuple[pd.DataFrame | None, dict]:
+    """(rows, meta) of a campaign's fidelity re-flights (``mc fidelity``), or (None, {}) when it has none.
+
+    Parameters
+    ----------
+    campaign_dir : str or Path
+        The campaign folder.
+
+    Returns
+    -------
+    tuple
+        ``(rows, meta)``: ``fidelity.parquet`` (run_id and the summary outputs flown with the overrides) and
+        ``fidelity.json`` (the overrides, the runs and how they were chosen).
+    """
+    return _rows_and_meta(campaign_dir, FIDELITY_FILE, FIDELITY_META)
+
+
+def _rows_and_meta(campaign_dir, rows_name: str, meta_name: str) -> tuple[pd.DataFrame | None, dict]:
     out = Path(campaign_dir)
-    p, m = out / REFLIGHTS_FILE, out / REFLIGHTS_META
+    p, m = out / rows_name, out / meta_name
     if not p.is_file() or not m.is_file():
         return None, {}
     return pd.read_parquet(p), json.loads(m.read_text())
