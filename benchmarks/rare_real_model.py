@@ -1,6 +1,7 @@
 """mc rare on the real model against brute force: the default spec with every sigma and bound scaled by k.
 
-Brute force (a random-design campaign of ``--brute`` runs) is the truth with its exact 95 % interval;
+Brute force (a random-design campaign of ``--brute`` runs, flown first; ``--brute 0`` skips it) is the
+truth with its exact 95 % interval;
 subset simulation and CE-IS (``--calls`` at most, ``--per-level`` per level/stage) run over ``--seeds``
 seeds through the campaign engine; the table says, per method, how many estimates fall inside the
 brute-force interval.  The limit state is the one ``mc rare`` uses (the requirements' margins, g their
@@ -76,6 +77,7 @@ def main(argv=None):
     ap.add_argument("--k", type=float, default=1.5)
     ap.add_argument("--brute", type=int, default=3000)
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seed-list", default="", help="comma-separated seeds (instead of 1..--seeds)")
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--per-level", type=int, default=500)
     ap.add_argument("--methods", default="subset,ce-is")
@@ -91,21 +93,28 @@ def main(argv=None):
     spec = write_spec(a.k, out)
     margins = margins_for(a.requirements, spec)  # case.X / nominal.X limits resolved for the spec's base case
     print(f"spec: {spec.name} (dispersions/default.toml, every sigma and bound x {a.k:g})", flush=True)
+    bf = None
+    if a.brute > 0:  # the truth first: a run cut short by the machine's time still has it
+        bf = brute_force(spec, a.brute, out / "brute", a.jobs, margins)
+        lo, hi = bf["ci95"]
+        print(
+            f"brute force: {bf['k']} of {bf['n']} runs fail: p_f = {bf['p']:.3e}, 95 % [{lo:.3e}, {hi:.3e}] "
+            f"({bf['wall_s']:.0f} s)",
+            flush=True,
+        )
+    else:
+        lo, hi = math.nan, math.nan
+        print("brute force: not flown (--brute 0): the methods are compared with each other only", flush=True)
+    seeds = [int(s) for s in a.seed_list.split(",")] if a.seed_list else list(range(1, a.seeds + 1))
     results = []
-    for method in a.methods.split(","):  # the estimates first, the truth after them
-        for s in range(1, a.seeds + 1):
+    for method in a.methods.split(","):
+        for s in seeds:
             t0 = time.perf_counter()
             st = RareSettings(method, a.calls, seed=s, per_level=a.per_level)
             opts = CampaignOptions(jobs=a.jobs, history="none")
             r = run_rare(spec, out / f"{method}-{s}", margins, st, opts, resume=True)
             results.append((method, s, r, time.perf_counter() - t0))
             print(format_rare(r.to_dict()), f"({results[-1][3]:.0f} s)", flush=True)
-    bf = brute_force(spec, a.brute, out / "brute", a.jobs, margins)
-    lo, hi = bf["ci95"]
-    print(
-        f"brute force: {bf['k']} of {bf['n']} runs fail: p_f = {bf['p']:.3e}, 95 % [{lo:.3e}, {hi:.3e}] "
-        f"({bf['wall_s']:.0f} s)"
-    )
     print(
         f"{'method':<7} {'seed':>4} {'status':<16} {'p_f':>10} {'CV':>6} {'95 % interval':>24} {'calls':>6} {'in BF':>6}"
     )
@@ -114,13 +123,15 @@ def main(argv=None):
         for m, s, r, _wall in results:
             if m != method:
                 continue
-            ok = r.status == "converged" and lo <= r.p_f <= hi
+            ok = bf is not None and r.status == "converged" and lo <= r.p_f <= hi
             inside += ok
             ci = f"[{r.ci95[0]:.2e}, {r.ci95[1]:.2e}]" if r.status == "converged" else "-"
             cov = f"{r.cov:.3f}" if math.isfinite(r.cov) else "-"
             pf = f"{r.p_f:.3e}" if math.isfinite(r.p_f) else "-"
             print(f"{method:<7} {s:>4} {r.status:<16} {pf:>10} {cov:>6} {ci:>24} {r.n_calls:>6} {str(ok):>6}")
-        print(f"{method}: {inside} of {a.seeds} estimates inside the brute-force 95 % interval")
+        n = sum(1 for m, *_ in results if m == method)
+        if bf is not None:
+            print(f"{method}: {inside} of {n} estimates inside the brute-force 95 % interval")
 
 
 if __name__ == "__main__":

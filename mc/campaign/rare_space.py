@@ -67,7 +67,17 @@ class StandardSpace:
 
     def rows(self, Z: np.ndarray) -> pd.DataFrame:
         """The Case input values of the points Z (rows), columns ``spec.input_columns()``."""
-        U = self.unit(Z)
+        return self.rows_from_unit(self.unit(Z))
+
+    def rows_from_unit(self, U: np.ndarray) -> pd.DataFrame:
+        """The Case input values of unit-hypercube points U (rows, each column in [0, 1]).
+
+        The spec's support is the image of the closed cube: a truncated normal's 0 and 1 are its
+        truncation bounds, a uniform's are its low and high (the worst-case search walks this cube).
+        """
+        U = np.atleast_2d(np.asarray(U, dtype=float))
+        if U.shape[1] != self.dim or not np.all((U >= 0.0) & (U <= 1.0)):
+            raise RareError(f"unit points: expected {self.dim} columns in [0, 1], got shape {U.shape}")
         cols: dict[str, np.ndarray] = {}
         j = 0
         for p in self.spec.dispersed:
