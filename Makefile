@@ -53,10 +53,12 @@ VERDICT = case $$rc in 0) echo PASS;; 1) echo "not a PASS (FAIL or INCONCLUSIVE)
 # Your own mission: `mc init DIR`, then `make dispersion PIPELINE=DIR/pipeline.toml`.  SPEC, SEED, NAME and
 # BASE override the pipeline's own only when given (the shipped one: dispersions/default.toml, 20230501,
 # default); paths given here are relative to the current folder, those in the pipeline to its file.
+# FIDELITY=1 enables the [fidelity] stage: the failing runs and 200 passing ones re-flown with tether mass.
 dispersion: $(STAMP)
 	@$(BIN)/mc pipeline $(PIPELINE) --set run.n=$(N) --set run.jobs=$(JOBS) \
 	    $(if $(SPEC),--set run.spec=$(SPEC)) $(if $(SEED),--set run.seed=$(SEED)) \
-	    $(if $(NAME),--set name=$(NAME)) $(if $(BASE),--set run.base=$(BASE)); rc=$$?; \
+	    $(if $(NAME),--set name=$(NAME)) $(if $(BASE),--set run.base=$(BASE)) \
+	    $(if $(FIDELITY),--set fidelity.enabled=true); rc=$$?; \
 	echo "mc pipeline exited $$rc: $$($(VERDICT))"; exit $$rc
 
 # CI's regression gate on the default design (pipelines/ci.toml).

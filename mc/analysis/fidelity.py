@@ -31,6 +31,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from mc.campaign.dataset_store import FIDELITY_VARIANT
+
 from .compare import mcnemar_exact
 from .requirements import Requirements
 
@@ -58,6 +60,7 @@ class FidelityResult:
     changes: list = field(default_factory=list)
     per_run: list = field(default_factory=list)
     not_reflown: tuple = ()  # failing runs (by these requirements) without a re-flight
+    not_reproduced: tuple = ()  # re-flown runs whose stored verdict this code's reference re-flight does not repeat
     seed: object = None
     wall_s: float | None = None
 
@@ -78,6 +81,8 @@ class FidelityResult:
         )
         if self.not_reflown:
             s += f"; {len(self.not_reflown)} failing runs not re-flown (mc fidelity again)"
+        if self.not_reproduced:
+            s += f"; {len(self.not_reproduced)} stored verdicts not reproduced by this code's reference re-flight"
         return s
 
     def to_dict(self) -> dict:
@@ -109,15 +114,18 @@ def _cp(k: int, n: int, confidence: float) -> tuple[float, float]:
     return float(ci.low), float(ci.high)
 
 
-def paired_difference(c: int, b: int, m: int, n_passing: int, n_runs: int, confidence: float = 0.95) -> dict:
+def paired_difference(
+    failing: tuple[int, int], passing: tuple[int, int], m: int, n_passing: int, n_runs: int, confidence: float = 0.95
+) -> dict:
     """The paired difference of failure rates p_after - p_before of a campaign, with its exact interval.
 
     Parameters
     ----------
-    c : int
-        Failing runs (all re-flown) that pass after.
-    b : int
-        Re-flown passing runs that fail after.
+    failing : (int, int)
+        Among the campaign's failing runs (all re-flown, a census): how many fail after but not before, and how
+        many fail before but not after (the usual change: ``(0, c)``).
+    passing : (int, int)
+        The same two counts among the ``m`` re-flown passing runs (the usual change: ``(b, 0)``).
     m : int
         Passing runs re-flown (a simple random sample of the ``n_passing``; ``m = n_passing``: all).
     n_passing : int
@@ -130,13 +138,15 @@ def paired_difference(c: int, b: int, m: int, n_passing: int, n_runs: int, confi
     Returns
     -------
     dict
-        ``estimate``, ``interval`` [lo, hi], ``confidence``, ``method``, and for a sampled passing stratum
-        ``p_no_change`` (exact, hypergeometric: this campaign's difference is 0).
+        ``estimate``, ``interval`` [lo, hi], ``confidence``, ``method``, and for a sampled passing stratum whose
+        runs only flip to failing, ``p_no_change`` (exact, hypergeometric: this campaign's difference is 0).
     """
-    if n_runs <= 0 or not 0 <= m <= n_passing or not 0 <= b <= m:
-        raise ValueError(f"paired_difference: inconsistent counts c={c} b={b} m={m} N_P={n_passing} N={n_runs}")
+    (f_up, f_down), (p_up, p_down) = failing, passing
+    if n_runs <= 0 or not 0 <= m <= n_passing or not 0 <= p_up + p_down <= m:
+        raise ValueError(f"paired_difference: inconsistent counts {failing} {passing} m={m} N_P={n_passing} N={n_runs}")
     out = {"confidence": confidence}
     if m == n_passing:  # every run re-flown: the paired campaign
+        b, c = f_up + p_up, f_down + p_down
         nd = b + c
         lo, hi = _cp(b, nd, confidence) if nd else (0.5, 0.5)
         out.update(
@@ -145,22 +155,27 @@ def paired_difference(c: int, b: int, m: int, n_passing: int, n_runs: int, confi
             method="exact conditional on the b + c discordant runs (Clopper-Pearson on b of b + c)",
         )
         return out
-    lo, hi = _cp(b, m, confidence)
-    est = (n_passing * b / m - c) / n_runs if m else math.nan
-    p0 = math.nan
-    if m:  # H0: the passing runs hold exactly c runs that fail after (difference 0); b ~ hypergeom(N_P, c, m)
-        dist = stats.hypergeom(n_passing, min(c, n_passing), m)
-        pmf = dist.pmf(np.arange(0, m + 1))
-        p0 = float(min(1.0, pmf[pmf <= pmf[b] * (1 + 1e-7)].sum()))
-    out.update(
-        estimate=est,
-        interval=[(n_passing * lo - c) / n_runs, (n_passing * hi - c) / n_runs],
-        method=(
-            f"stratified: failing runs a census, {m} of {n_passing} passing runs a random sample; "
-            "Clopper-Pearson on the sample's flips (for this campaign's runs)"
-        ),
-        p_no_change=p0,
-    )
+    s_f = f_up - f_down  # the census stratum's part: known exactly
+    est = (s_f + n_passing * (p_up - p_down) / m) / n_runs if m else math.nan
+    how = f"stratified: failing runs a census, {m} of {n_passing} passing runs a random sample; "
+    if p_down == 0:
+        lo, hi = _cp(p_up, m, confidence)
+        out.update(
+            interval=[(s_f + n_passing * lo) / n_runs, (s_f + n_passing * hi) / n_runs],
+            method=how + "Clopper-Pearson on the sample's flips (for this campaign's runs)",
+        )
+        if m and f_up == 0:  # H0: the passing runs hold exactly f_down flips (difference 0): hypergeometric
+            dist = stats.hypergeom(n_passing, min(f_down, n_passing), m)
+            pmf = dist.pmf(np.arange(0, m + 1))
+            out["p_no_change"] = float(min(1.0, pmf[pmf <= pmf[p_up] * (1 + 1e-7)].sum()))
+    else:  # flips both ways in the sample: a Clopper-Pearson interval for each share, Bonferroni
+        half = 1 - (1 - confidence) / 2
+        (lu, hu), (ld, hd) = _cp(p_up, m, half), _cp(p_down, m, half)
+        out.update(
+            interval=[(s_f + n_passing * (lu - hd)) / n_runs, (s_f + n_passing * (hu - ld)) / n_runs],
+            method=how + "Clopper-Pearson on each way's flips, Bonferroni (for this campaign's runs)",
+        )
+    out["estimate"] = est
     return out
 
 
@@ -176,6 +191,18 @@ def _fails(df: pd.DataFrame, reqs: Requirements) -> tuple[np.ndarray, list[list[
         for i in np.flatnonzero(f):
             names[i].append(c.name)
     return fail, names
+
+
+def _with_outputs(stored: pd.DataFrame, rows: pd.DataFrame, flown: list) -> pd.DataFrame:
+    """The stored rows of ``flown`` with the outputs of re-flight ``rows`` (the inputs, and limits on them, kept)."""
+    out = stored.copy()
+    if not len(rows):  # a re-flight of an older mc fidelity without its reference rows: the stored rows
+        return out
+    outs = rows.drop_duplicates("run_id", keep="last").set_index("run_id").loc[flown]
+    for col in outs.columns:
+        if col != FIDELITY_VARIANT:
+            out[col] = outs[col].to_numpy()
+    return out
 
 
 def _changes(before: pd.DataFrame, after: pd.DataFrame) -> list[dict]:
@@ -234,13 +261,13 @@ def judge_fidelity(summary, before_fail, rows, meta: dict, reqs: Requirements, c
     fail_ids = [int(i) for i in strata.get("failing", [])]
     pass_ids = [int(i) for i in strata.get("passing", [])]
     flown = sorted(set(int(i) for i in rows["run_id"]) & set(fail_ids + pass_ids) & set(int(i) for i in ids))
-    before = summary.set_index("run_id").loc[flown].reset_index()
-    after = before.copy()
-    outs = rows.drop_duplicates("run_id", keep="last").set_index("run_id").loc[flown]
-    for col in outs.columns:  # the re-flight's outputs over the run's inputs (limits on inputs still apply)
-        after[col] = outs[col].to_numpy()
+    stored = summary.set_index("run_id").loc[flown].reset_index()
+    var = rows[FIDELITY_VARIANT] if FIDELITY_VARIANT in rows else pd.Series(["changed"] * len(rows), index=rows.index)
+    before = _with_outputs(stored, rows[var == "reference"], flown)
+    after = _with_outputs(stored, rows[var == "changed"], flown)
+    bf_flown = bf.loc[flown].to_numpy() if flown else np.zeros(0, bool)
+    b4 = _fails(before, reqs)[0] if flown else np.zeros(0, bool)
     af, af_names = _fails(after, reqs) if flown else (np.zeros(0, bool), [])
-    b4 = bf.loc[flown].to_numpy() if flown else np.zeros(0, bool)
     table = {
         "fail_fail": int((b4 & af).sum()),
         "fail_pass": int((b4 & ~af).sum()),
@@ -249,13 +276,22 @@ def judge_fidelity(summary, before_fail, rows, meta: dict, reqs: Requirements, c
     }
     n_runs, n_fail = len(ids), int(bf.sum())
     n_pass_total = int(meta.get("n_passing", n_runs - n_fail))
-    m = sum(1 for i in flown if not bf.loc[i])
-    diff = paired_difference(table["fail_pass"], table["pass_fail"], m, n_pass_total, n_runs, confidence)
+    up, down = ~b4 & af, b4 & ~af
+    m = int((~bf_flown).sum())
+    diff = paired_difference(
+        (int((up & bf_flown).sum()), int((down & bf_flown).sum())),
+        (int((up & ~bf_flown).sum()), int((down & ~bf_flown).sum())),
+        m,
+        n_pass_total,
+        n_runs,
+        confidence,
+    )
     per_run = []
     for i, rid in enumerate(flown):
         rec = {
             "run_id": rid,
-            "stratum": "failing" if rid in set(fail_ids) else "passing",
+            "stratum": "failing" if bf_flown[i] else "passing",
+            "stored": FAIL if bf_flown[i] else PASS,
             "before": FAIL if b4[i] else PASS,
             "after": FAIL if af[i] else PASS,
             "status_after": int(after["status"].iloc[i]),
@@ -272,6 +308,7 @@ def judge_fidelity(summary, before_fail, rows, meta: dict, reqs: Requirements, c
         n_passing=n_pass_total,
         failing_ids=tuple(i for i in flown if bf.loc[i]),
         passing_ids=tuple(i for i in flown if not bf.loc[i]),
+        not_reproduced=tuple(int(r) for r, x, y in zip(flown, bf_flown, b4) if x != y),
         table=table,
         mcnemar=mcnemar_exact(table["pass_fail"], table["fail_pass"]),
         difference=diff,

@@ -11,7 +11,8 @@ rows in the campaign folder (atomically, under its lock, never touching another 
   ids, the campaign's own rtol and why the runs were chosen.
 * :func:`refly_fidelity` (``mc fidelity``): the failing runs and a random sample of the passing ones with a
   higher-fidelity model (``tether_nodes=8``: tethers with mass, docs/MODEL.md D20).
-  ``<campaign>/fidelity.parquet``: one row per run (run_id and the summary outputs); ``fidelity.json``: the
+  Each run is flown twice, as it is (the paired reference, by this code) and with the fields replaced.
+  ``<campaign>/fidelity.parquet``: two rows per run (run_id, variant, the summary outputs); ``fidelity.json``: the
   overrides, the runs of each stratum (failing: all; passing: the sample, its seed and the count it was
   drawn from) and the wall time.
 
@@ -32,7 +33,16 @@ from mc.paths import write_atomic_with
 
 from . import dataset_store as ds
 from .api import load_campaign_spec
-from .dataset_store import FIDELITY_FILE, FIDELITY_META, REFLIGHTS_FILE, REFLIGHTS_META, read_fidelity, read_reflights
+from .dataset_store import (
+    FIDELITY_FILE,
+    FIDELITY_META,
+    FIDELITY_VARIANT,
+    FIDELITY_VARIANTS,
+    REFLIGHTS_FILE,
+    REFLIGHTS_META,
+    read_fidelity,
+    read_reflights,
+)
 from .execute import CampaignError, SimulatorRunner, run_one
 from .rerun import campaign_samples, with_case_sets
 from .sampling import case_for_run
@@ -50,6 +60,8 @@ __all__ = [
     "FIDELITY_META",
     "choose_sample",
     "refly_fidelity",
+    "FIDELITY_VARIANT",
+    "FIDELITY_VARIANTS",
     "read_fidelity",
 ]
 
@@ -305,16 +317,18 @@ def refly_fidelity(campaign_dir, strata: dict, sets: dict, *, runner=None, jobs:
     Returns
     -------
     pandas.DataFrame
-        One row per run, sorted by run_id: ``run_id`` and the summary outputs.
+        Two rows per run, sorted by run_id: ``run_id``, :data:`FIDELITY_VARIANT` (the run's own case flown again,
+        then with ``sets``) and the summary outputs.
     """
     if not sets:
         raise CampaignError("--set: name at least one case field to change (e.g. --set tether_nodes=8)")
     out = Path(campaign_dir)
     ids = sorted({int(i) for s in strata.values() for i in s})
     with ds.campaign_lock(out, "mc fidelity"):  # taken first: a campaign still being written is refused at once
-        recs, meta = fly_runs(out, ids, [sets], runner=runner, jobs=jobs, log=log)
-        rows = [{"run_id": r["run_id"], **_outputs(r)} for r in recs]
+        recs, meta = fly_runs(out, ids, [{}, sets], runner=runner, jobs=jobs, log=log)
+        rows = [{"run_id": r["run_id"], FIDELITY_VARIANT: FIDELITY_VARIANTS[r["variant"]], **_outputs(r)} for r in recs]
         df = pd.DataFrame(rows) if rows else pd.DataFrame({"run_id": pd.Series(dtype="int64")})
+        df = df.sort_values(["run_id", FIDELITY_VARIANT], kind="stable").reset_index(drop=True)
         meta.update(
             sets=dict(sets), strata={k: sorted(int(i) for i in v) for k, v in strata.items()}, jobs=jobs, **(info or {})
         )

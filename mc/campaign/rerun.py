@@ -7,6 +7,7 @@ stored summary row before the run is flown again.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -65,12 +66,26 @@ def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
         if isinstance(exc, CaseError):
             raise
         raise CampaignError(f"{mp}: unreadable manifest: {exc}") from None
-    if spec.identity() != man["identity"]["spec_identity"]:
+    if spec.identity() != man["identity"]["spec_identity"] and not _older_fields(man, spec):
         raise CampaignError(
             f"{mp}: spec: this version of mc parses the campaign's spec differently "
             f"(identity mismatch); rerun with the revision {man['software'].get('git_revision')}"
         )
     return man, spec
+
+
+def _older_fields(man: dict, spec: Spec) -> bool:
+    """Whether the campaign was recorded before some case fields existed and those fields are at their
+    defaults (added fields keep today's model at its default: ``tether_nodes = 0`` is the paper's massless
+    tether, bit for bit), so that its identity over its own fields is the recorded one."""
+    from mc.model.case import Case
+
+    known = set(man.get("base_case") or {})
+    default = Case()
+    later = [f for f in dataclasses.fields(Case) if f.name not in known]
+    if not later or any(getattr(spec.base, f.name) != getattr(default, f.name) for f in later):
+        return False
+    return spec.identity(case_fields=known) == man["identity"]["spec_identity"]
 
 
 def campaign_samples(campaign_dir, man: dict, spec: Spec):

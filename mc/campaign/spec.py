@@ -225,11 +225,15 @@ class Spec:
             "second_order": self.second_order,
         }
 
-    def identity(self) -> str:
+    def identity(self, case_fields=None) -> str:
         """sha256 of the canonical parsed spec (less its default seed and design, which campaigns record
-        as effective values, and the base's name) and the resolved base case."""
+        as effective values, and the base's name) and the resolved base case (``case_fields``: only these of
+        its fields, the identity of a campaign recorded before the others were added)."""
         d = {k: v for k, v in self.to_dict().items() if k not in ("seed", "design", "base")}
-        blob = json.dumps({"spec": d, "base_case": case_to_dict(self.base)}, sort_keys=True)
+        base = case_to_dict(self.base)
+        if case_fields is not None:
+            base = {k: v for k, v in base.items() if k in set(case_fields)}
+        blob = json.dumps({"spec": d, "base_case": base}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()
 
 

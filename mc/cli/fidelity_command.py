@@ -125,8 +125,8 @@ def format_fidelity(fid) -> str:
     t, m, d = fid.table, fid.mcnemar, fid.difference
     lines = [
         fid.text(),
-        f"  re-flown: {len(fid.failing_ids)} failing (all), {len(fid.passing_ids)} of {fid.n_passing} passing; "
-        f"{fid.wall_s:.1f} s"
+        f"  re-flown: {len(fid.failing_ids)} failing (all), {len(fid.passing_ids)} of {fid.n_passing} passing, "
+        f"each as it is (before: the reference, this code) and with the change (after); {fid.wall_s:.1f} s"
         if fid.wall_s is not None
         else "",
         "                 after FAIL  after PASS",
@@ -137,6 +137,11 @@ def format_fidelity(fid) -> str:
         f"  paired difference p_after - p_before = {100 * d['estimate']:+.3g} %, {d['confidence']:.0%} interval "
         f"[{100 * d['interval'][0]:+.3g} %, {100 * d['interval'][1]:+.3g} %] ({d['method']})",
     ]
+    if fid.not_reproduced:
+        lines.append(
+            f"  {len(fid.not_reproduced)} stored verdicts not reproduced by this code's reference re-flight (runs "
+            f"{', '.join(map(str, fid.not_reproduced[:MAX_FLIPS_SHOWN]))}): 'before' is the reference re-flight"
+        )
     if "p_no_change" in d:
         lines.append(f"  exact test of no change for this campaign (hypergeometric): p = {d['p_no_change']:.3g}")
     lines.append("  change after - before (runs completed both times): median [min, max]")

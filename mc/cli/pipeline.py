@@ -4,7 +4,7 @@ pipelines/ci.toml).
 Syntax::
 
     name = "default"                   # substituted for {name} in any string below
-    stages = ["run", "report", "check"]
+    stages = ["run", "fidelity", "report", "check"]   # fidelity: optional, see [fidelity]
 
     [run]                              # `mc run SPEC -n N --out OUT --seed S --jobs K [--resume]`
     spec = "dispersions/default.toml"
@@ -21,6 +21,12 @@ Syntax::
     # success = 0.9973                 #   the check stage's) and confidence; `mc check` then judges by the
     # confidence = 0.90                #   sequential verdict (OUT/sequential.json)
     # command = ["python", "tests/helpers/fake_campaign.py", "{out}", "-n", "{n}"]  # replaces mc run
+
+    [fidelity]                         # `mc fidelity CAMPAIGN --set K=V --passing P`: between run and report
+    enabled = false                    # true: re-fly the failing runs and P passing ones with `set`
+    campaign = "runs/{name}"
+    set = {tether_nodes = 8}           # case fields replaced (tethers with mass, issue 27)
+    passing = 200                      # passing runs drawn at random (seed: the campaign's)
 
     [report]
     campaign = "runs/{name}"
@@ -62,6 +68,7 @@ failing, a bad requirements file, a missing campaign) returns 2, never a verdict
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import os
@@ -79,8 +86,17 @@ from mc.paths import OwnedDir, check_output_dir, check_output_file, is_path_ref,
 
 __all__ = ["load_pipeline", "run_pipeline", "mc_command", "STAGES", "PATH_KEYS"]
 
-STAGES = ("run", "report", "check", "sweep")
+STAGES = ("run", "fidelity", "report", "check", "sweep")
 _KEYS = {
+    "fidelity": {
+        "enabled": bool,
+        "campaign": str,
+        "set": dict,
+        "passing": int,
+        "seed": int,
+        "jobs": int,
+        "requirements": str,
+    },
     "sweep": {"sweep": str, "out": str, "jobs": int, "report": str},
     "run": {
         "spec": str,
@@ -125,6 +141,7 @@ _KEYS = {
     },
 }
 PATH_KEYS = {
+    "fidelity": ("campaign", "requirements"),
     "run": ("spec", "base", "out", "requirements"),
     "report": ("campaign", "out", "requirements", "nominal"),
     "check": ("campaign", "requirements", "json", "baseline"),
@@ -133,6 +150,7 @@ PATH_KEYS = {
 """The keys of each stage that hold paths (relative ones in the file: to the file's folder)."""
 
 _REQUIRED = {
+    "fidelity": ("campaign", "set"),
     "run": ("spec", "n", "out"),
     "report": ("campaign", "out"),
     "check": ("campaign",),
@@ -162,6 +180,8 @@ def _typed(stage: str, key: str, v: Any, origin: str):
             raise InputError(f"{where}: expected an integer, got {v!r}")
         if key in ("n", "jobs", "n_boot") and v <= 0:
             raise InputError(f"{where}: must be > 0, got {v!r}")
+        if key == "passing" and v < 0:
+            raise InputError(f"{where}: must be >= 0 (passing runs re-flown), got {v!r}")
     elif t is float:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise InputError(f"{where}: expected a number, got {v!r}")
@@ -175,6 +195,9 @@ def _typed(stage: str, key: str, v: Any, origin: str):
     elif t is list:
         if not isinstance(v, list) or not all(isinstance(x, (str, int, float)) for x in v):
             raise InputError(f"{where}: expected a list of strings, got {v!r}")
+    elif t is dict:  # fidelity.set: case fields, validated by the Case's own metadata when the stage runs
+        if not isinstance(v, dict) or not v:
+            raise InputError(f"{where}: expected a table of case fields, e.g. {{tether_nodes = 8}}, got {v!r}")
     elif not isinstance(v, str):
         raise InputError(f"{where}: expected a string, got {v!r}")
     return v
@@ -198,6 +221,10 @@ def _apply_overrides(data: dict, overrides, given: set | None = None) -> dict:
             st, k = key.split(".", 1)
             if st not in STAGES:
                 raise InputError(f"--set {key}: unknown stage {st!r} (expected {', '.join(STAGES)})")
+            if "." in k:  # fidelity.set.tether_nodes=8: a key of a table
+                k, sub = k.split(".", 1)
+                tab = data.setdefault(st, {}).get(k)
+                v = {**(tab if isinstance(tab, dict) else {}), sub: v}
             data.setdefault(st, {})[k] = v
             if given is not None:
                 given.add((st, k))
@@ -225,7 +252,8 @@ def load_pipeline(path, overrides=None) -> dict:
     bad = set(data) - {"name", "stages", "description", *STAGES}
     if bad:
         raise InputError(
-            f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [report], [check], [sweep])"
+            f"{origin}: {sorted(bad)[0]}: unknown key (expected name, stages, [run], [fidelity], [report], [check], "
+            "[sweep])"
         )
     name = data.get("name", p.stem)
     if not isinstance(name, str) or not name:
@@ -240,6 +268,11 @@ def load_pipeline(path, overrides=None) -> dict:
         raise InputError(f'{origin}: stages: a design sweep is a pipeline of its own: stages = ["sweep"]')
     if stages[-1] not in ("check", "sweep"):
         raise InputError(f"{origin}: stages: the last stage must be 'check' (the pipeline's verdict)")
+    if "fidelity" in stages and "run" in stages and stages.index("fidelity") < stages.index("run"):
+        raise InputError(f"{origin}: stages: 'fidelity' re-flies the campaign's runs: it comes after 'run'")
+    fid = data.get("fidelity")
+    if isinstance(fid, dict) and fid.get("enabled") is True and "fidelity" not in stages:
+        raise InputError(f"{origin}: fidelity.enabled: true, but 'fidelity' is not in stages (put it after 'run')")
     cfg = {"name": name, "stages": stages, "origin": origin}
     for st in STAGES:
         sec = data.get(st, {})
@@ -397,6 +430,42 @@ def _call(stage: str, cmd: list[str]) -> int | None:
         raise
 
 
+def _toml_value(v) -> str:
+    """A case field's value as the TOML text ``mc fidelity --set`` parses back."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def _stage_fidelity(c: dict, cfg: dict) -> int:
+    """mc fidelity on the campaign when enabled (the failing runs and a sample of the passing ones re-flown with
+    ``set``); 0 done or disabled, 2 broken."""
+    if not c.get("enabled", False):
+        _say("fidelity: skipped (fidelity.enabled = false; make dispersion FIDELITY=1 enables it)")
+        return 0
+    cmd = mc_command() + ["fidelity", c["campaign"]]
+    for k, v in c["set"].items():
+        cmd += ["--set", f"{k}={_toml_value(v)}"]
+    cmd += ["--passing", str(c.get("passing", 200))]
+    if "seed" in c:
+        cmd += ["--seed", str(c["seed"])]
+    jobs = c.get("jobs", cfg.get("run", {}).get("jobs"))
+    if jobs:
+        cmd += ["--jobs", str(jobs)]
+    req = c.get("requirements") or cfg.get("check", {}).get("requirements")
+    if req:
+        cmd += ["--requirements", req]
+    rc = _call("fidelity", cmd)
+    if rc != 0:
+        _say(f"fidelity: exited {rc}: stage broken")
+        return 2
+    return 0
+
+
 def _stage_sweep(c: dict) -> int:
     """mc sweep, then the verdict of its report: 0 some design point recommended, 1 none."""
     import json
@@ -481,6 +550,9 @@ def run_pipeline(path, overrides=None) -> int:
                 run_level = pipeline_level(cfg, "run") if "check" in cfg["stages"] or c.get("until_decided") else None
                 rc = _stage_run(c, run_level)
                 if rc:
+                    return 2
+            elif st == "fidelity":
+                if _stage_fidelity(c, cfg):
                     return 2
             elif st == "report":
                 from ..analysis.html import make_report

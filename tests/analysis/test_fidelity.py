@@ -58,7 +58,7 @@ def test_refly_fidelity_table_tests_and_check(camp):
     assert passing == pool
     runner = MassRunner()
     df = refly_fidelity(path, {"failing": [5, 7, 11], "passing": passing}, SETS, runner=runner, info={"seed": 1})
-    assert len(df) == 40 and all(on for _, on in runner.seen)  # every run flown with the field replaced
+    assert len(df) == 80 and sorted(runner.seen) == sorted((r, on) for r in range(40) for on in (False, True))
     after = {p.name: p.stat().st_mtime_ns for p in Path(path).rglob("*") if p.is_file()}
     assert {k for k in after if k not in before or after[k] != before[k]} <= {
         "fidelity.parquet",
@@ -66,12 +66,13 @@ def test_refly_fidelity_table_tests_and_check(camp):
         ".mc-lock",
     }
     rows, meta = read_fidelity(path)
-    assert meta["sets"] == SETS and meta["strata"]["failing"] == [5, 7, 11] and len(rows) == 40
+    assert meta["sets"] == SETS and meta["strata"]["failing"] == [5, 7, 11] and len(rows) == 80
     res = check(path, REQ, print_table=False)
     f = res.fidelity
     assert f.table == {"fail_fail": 2, "fail_pass": 1, "pass_fail": 1, "pass_pass": 36}
     flips = {r["run_id"]: (r["before"], r["after"]) for r in f.per_run if r["before"] != r["after"]}
     assert flips == {7: ("FAIL", "PASS"), 2: ("PASS", "FAIL")}
+    assert f.not_reproduced == ()  # the reference re-flight repeats every stored verdict
     assert f.mcnemar["p_two_sided"] == pytest.approx(1.0)  # 1 vs 1 discordant
     assert f.difference["estimate"] == 0.0 and "conditional" in f.difference["method"]  # a census: paired campaign
     assert "fidelity (tether_damping_Ns=3.0): 2 of 3 failing runs still fail" in res.table()
@@ -83,17 +84,20 @@ def test_refly_fidelity_table_tests_and_check(camp):
 
 def test_paired_difference_exact_intervals_against_scipy():
     # census (paired campaign): b = 7 fail only after, c = 2 only before, N = 1000
-    d = paired_difference(c=2, b=7, m=990, n_passing=990, n_runs=1000, confidence=0.95)
+    d = paired_difference((0, 2), (7, 0), m=990, n_passing=990, n_runs=1000, confidence=0.95)
     ci = stats.binomtest(7, 9).proportion_ci(0.95, method="exact")
     assert d["estimate"] == pytest.approx(0.005, rel=1e-12)
     assert d["interval"] == pytest.approx([9 * (2 * ci.low - 1) / 1000, 9 * (2 * ci.high - 1) / 1000], rel=1e-12)
     # stratified: 18 failing (census, 5 pass after), 200 of 4982 passing sampled, 1 fails after
-    d = paired_difference(c=5, b=1, m=200, n_passing=4982, n_runs=5000, confidence=0.95)
+    d = paired_difference((0, 5), (1, 0), m=200, n_passing=4982, n_runs=5000, confidence=0.95)
     ci = stats.binomtest(1, 200).proportion_ci(0.95, method="exact")
     assert d["estimate"] == pytest.approx((4982 / 200 - 5) / 5000, rel=1e-12)
     assert d["interval"][0] == pytest.approx((4982 * ci.low - 5) / 5000, rel=1e-12)
     assert d["interval"][1] == pytest.approx((4982 * ci.high - 5) / 5000, rel=1e-12)
     assert 0 < d["p_no_change"] <= 1
+    # flips both ways in the sample: Bonferroni, wider than either one-way interval
+    d2 = paired_difference((0, 5), (1, 1), m=200, n_passing=4982, n_runs=5000, confidence=0.95)
+    assert d2["interval"][0] < d["interval"][0] and "Bonferroni" in d2["method"] and "p_no_change" not in d2
 
 
 def test_stratified_interval_covers_by_simulation():
@@ -106,7 +110,7 @@ def test_stratified_interval_covers_by_simulation():
     hit = 0
     for _ in range(reps):
         b = int(flips[rng.choice(n_p, m, replace=False)].sum())
-        lo, hi = paired_difference(c, b, m, n_p, n_p + 20, 0.95)["interval"]
+        lo, hi = paired_difference((0, c), (b, 0), m, n_p, n_p + 20, 0.95)["interval"]
         hit += lo <= truth <= hi
     assert hit / reps >= 0.95 - 3 * math.sqrt(0.95 * 0.05 / reps)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -43,7 +44,12 @@ json = "{tmp_path}/check.json"
 
 def test_shipped_pipelines_parse():
     d = load_pipeline(ROOT / "pipelines" / "dispersion.toml")
-    assert d["stages"] == ["run", "report", "check"]
+    assert d["stages"] == ["run", "fidelity", "report", "check"]
+    assert (d["fidelity"]["enabled"], d["fidelity"]["set"], d["fidelity"]["passing"]) == (
+        False,
+        {"tether_nodes": 8},
+        200,
+    )
     assert d["run"]["out"] == str(ROOT / "runs" / "default") and (d["check"]["success"], d["check"]["confidence"]) == (
         0.9973,
         0.90,
@@ -70,6 +76,47 @@ def test_pipeline_pass_and_fail(tmp_path):
 def test_pipeline_with_report(tmp_path):
     assert run_pipeline(_pipe(tmp_path, n=30, rate=0.5, stages='["run", "report", "check"]')) == 0
     assert (tmp_path / "reports" / "t" / "index.html").is_file()
+
+
+def _fidelity_pipe(tmp_path, enabled="false"):
+    p = _pipe(tmp_path, n=12, rate=0.9, stages='["run", "fidelity", "check"]')
+    p.write_text(
+        p.read_text()
+        + f'''[fidelity]
+enabled = {enabled}
+campaign = "{tmp_path}/runs/{{name}}"
+set = {{rtol = 1e-8}}
+passing = 1
+'''
+    )
+    return p
+
+
+def test_fidelity_stage_off_by_default(tmp_path, caplog):
+    """[fidelity] between run and check: skipped when disabled; its keys parsed and checked before any stage."""
+    p = _fidelity_pipe(tmp_path)
+    caplog.set_level("INFO", logger="mc")
+    assert run_pipeline(p) == 0 and "fidelity: skipped" in caplog.text
+    assert not (tmp_path / "runs" / "t" / "fidelity.json").exists()
+    cfg = load_pipeline(p, ["fidelity.set.tether_damping_Ns=2", "fidelity.passing=5"])
+    assert cfg["fidelity"]["set"] == {"rtol": 1e-8, "tether_damping_Ns": 2} and cfg["fidelity"]["passing"] == 5
+    with pytest.raises(McError, match="fidelity.passing: must be >= 0"):
+        load_pipeline(p, ["fidelity.passing=-1"])
+    p.write_text(p.read_text().replace('stages = ["run", "fidelity", "check"]', 'stages = ["run", "check"]'))
+    p.write_text(p.read_text().replace("enabled = false", "enabled = true"))
+    with pytest.raises(McError, match="'fidelity' is not in stages"):
+        load_pipeline(p)
+
+
+@pytest.mark.slow
+def test_fidelity_stage_runs_when_enabled(tmp_path):
+    """Enabled, mc fidelity re-flies the campaign's failing runs and a sample of the passing ones (the real
+    simulator; rtol replaced, a field every model has) before the check, which then reports it (~30 s)."""
+    p = _fidelity_pipe(tmp_path, enabled="true")
+    assert run_pipeline(p, ["fidelity.set.rtol=1e-9"]) == 0
+    meta = json.loads((tmp_path / "runs" / "t" / "fidelity.json").read_text())
+    assert meta["sets"] == {"rtol": 1e-9} and len(meta["strata"]["passing"]) == 1
+    assert json.loads((tmp_path / "check.json").read_text())["fidelity"]["table"]
 
 
 def test_broken_stages_never_pass(tmp_path):

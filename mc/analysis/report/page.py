@@ -8,6 +8,7 @@ from html import escape as esc
 
 from .context import ReportContext, ReportFigures
 from .drivers import failure_html, regime_html
+from .fidelity import fidelity_html, fidelity_title
 from .inputs import dispersion_html
 from .provenance import base_case_html, identity_html
 from .reels import reel_html
@@ -35,6 +36,8 @@ requirements <code>{esc(reqs.path)}</code>; <a href="#appendix">provenance</a>)<
 {verdict_html(res)}
 <p id="margins-def" class=small><b>Margins.</b> {esc(MARGIN_NORMALISATION)} Per run in <code>mc check --json</code>
 (<code>margins</code>) and in Python (<code>mc.check(...).margins</code>).</p>
+<h2 id="fidelity">{esc(fidelity_title(res.fidelity))}</h2>
+{fidelity_html(res, r.arg)}
 <h2 id="worst">Worst runs</h2>
 {worst_html(worst, what, camp, r.arg, r.out, reqs)}
 """

@@ -33,6 +33,7 @@ pre{background:#f7f7f7;padding:8px;overflow-x:auto;font-size:.8em} code{font-siz
 
 SECTIONS = (
     ("verdict", "Verdict details"),
+    ("fidelity", "Fidelity"),
     ("worst", "Worst runs"),
     ("envelopes", "Envelopes"),
     ("histograms", "Outputs"),

@@ -63,6 +63,8 @@ def first_screen_html(res: CheckResult, rerun: dict) -> str:
             "<p class=binding-line>Failing runs not yet classified robust / boundary: "
             f"<code>mc classify {esc(str(res.campaign))}</code> re-flies them at two tighter tolerances.</p>"
         )
+    if getattr(res, "fidelity", None) is not None:  # mc fidelity: does the verdict survive tether mass?
+        bind += f"<p class=binding-line><a href='#fidelity'>{esc(res.fidelity.text())}</a>.</p>"
     failing = res.failing_criteria  # the verdict line's count and order (mc check)
     if failing:  # why the failing criteria matter, in the requirement's own words
         shown = "; ".join(f"<b>{esc(c.name)}</b> ({c.k} runs): {esc(c.reason)}" for c in failing[:FAILING_NAMED])

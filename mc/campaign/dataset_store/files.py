@@ -25,6 +25,8 @@ __all__ = [
     "REFLIGHTS_META",
     "FIDELITY_FILE",
     "FIDELITY_META",
+    "FIDELITY_VARIANT",
+    "FIDELITY_VARIANTS",
     "SUMMARY_DIR",
     "HISTORY_DIR",
     "CHUNK_DIR",
@@ -55,9 +57,16 @@ REFLIGHTS_FILE = "reflights.parquet"
 REFLIGHTS_META = "reflights.json"
 FIDELITY_FILE = "fidelity.parquet"
 """Re-flights of chosen runs with other case fields (``mc fidelity``: tether mass; mc.campaign.reflight writes,
-mc.analysis.fidelity reads): ``run_id`` and the summary outputs of each run flown with the overrides."""
+mc.analysis.fidelity reads): ``run_id``, ``variant`` and the summary outputs of each run flown as it is and with
+the overrides."""
 FIDELITY_META = "fidelity.json"
 """The overrides, the runs re-flown (failing ones and a sample of the passing) and how they were chosen."""
+FIDELITY_VARIANT = "variant"
+"""The column of ``fidelity.parquet`` that says how a row was flown: one of :data:`FIDELITY_VARIANTS`."""
+FIDELITY_VARIANTS = ("reference", "changed")
+"""``reference``: the run's own case flown again by this code (the paired reference: a stored row computed by an
+older revision may differ in its last digits, and near a stall boundary in its verdict); ``changed``: with the
+``--set`` fields replaced."""
 SUMMARY_DIR = "summary"
 HISTORY_DIR = "histories"
 CHUNK_DIR = "chunks"
