@@ -92,7 +92,7 @@ class FidelityResult:
 
 
 def _pp(x: float) -> str:
-    return f"{100 * x:+.3g} %"
+    return f"{100 * x:+.3g} %" if math.isfinite(x) else "n/a (no passing run re-flown)"
 
 
 def _finite(x):

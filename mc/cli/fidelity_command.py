@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 from mc.errors import InputError
@@ -120,6 +121,10 @@ def cmd_fidelity(ns: argparse.Namespace) -> int:
     return 1 if fid.not_reflown else 0
 
 
+def _pp(x: float) -> str:
+    return f"{100 * x:+.3g} %" if math.isfinite(x) else "n/a"
+
+
 def format_fidelity(fid) -> str:
     """The analysis as text: the 2x2 table, the tests, the changes and the runs whose verdict changed."""
     t, m, d = fid.table, fid.mcnemar, fid.difference
@@ -134,8 +139,8 @@ def format_fidelity(fid) -> str:
         f"  before PASS   {t['pass_fail']:10d}  {t['pass_pass']:10d}",
         f"  McNemar exact on the discordant pairs ({m['fail_b_only']} fail only after, {m['fail_a_only']} only "
         f"before): two-sided p = {m['p_two_sided']:.3g}, more failures after p = {m['p_b_worse']:.3g}",
-        f"  paired difference p_after - p_before = {100 * d['estimate']:+.3g} %, {d['confidence']:.0%} interval "
-        f"[{100 * d['interval'][0]:+.3g} %, {100 * d['interval'][1]:+.3g} %] ({d['method']})",
+        f"  paired difference p_after - p_before = {_pp(d['estimate'])}, {d['confidence']:.0%} interval "
+        f"[{_pp(d['interval'][0])}, {_pp(d['interval'][1])}] ({d['method']})",
     ]
     if fid.not_reproduced:
         lines.append(

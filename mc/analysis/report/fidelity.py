@@ -69,7 +69,7 @@ def fidelity_html(res, campaign_arg: str) -> str:
         f"<ul class=stat><li>McNemar's exact test on the discordant runs ({m['fail_b_only']} fail only with the "
         f"change, {m['fail_a_only']} only as flown): two-sided p = {m['p_two_sided']:.3g}; more failures with the "
         f"change: p = {m['p_b_worse']:.3g}.</li>"
-        f"<li>Paired difference of the failure rates (with - as flown): <b>{100 * d['estimate']:+.3g} %</b>, "
+        f"<li>Paired difference of the failure rates (with - as flown): <b>{_g(100 * d['estimate'], '+.3g')} %</b>, "
         f"{d['confidence']:.0%} exact interval [{100 * lo:+.3g} %, {100 * hi:+.3g} %] ({esc(d['method'])}).</li>"
         + (
             f"<li>Exact test of no change for this campaign (hypergeometric): p = {d['p_no_change']:.3g}.</li>"
