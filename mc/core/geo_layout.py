@@ -52,6 +52,15 @@ STATE = Layout(
         Row("OFF_SAT", N_SAT * _SAT_STRIDE, "-", "the three satellites, SAT_STRIDE entries each (the table above)"),
         Row("OFF_REEL", 2 * N_SAT, "m, m/s", "reel k at OFF_REEL + 2 k: L_k (m), L_k' (m/s) (4.4)"),
     ],
+    tails=[
+        Tail(
+            "OFF_NODES",
+            "3 n NODE_STRIDE (n = tether_nodes; MODEL_GEOCENTRIC_CHAIN only)",
+            "m, m/s",
+            "the lumped-mass tethers' node slots (issue 27, docs/MODEL.md D20): tether k's slot j at OFF_NODES + "
+            "NODE_STRIDE (n k + j), position then velocity relative to the reference orbit, inertial axes",
+        )
+    ],
 )
 
 # ---- modes (int64[N_MODES]) ---------------------------------------------------------------------------
@@ -62,6 +71,14 @@ MODES = Layout(
         Row("MODE_THRUST", 1, "-", "1 while the engines are on (t < t_e); the integrator lands on t_e (a stop)"),
         Row("MODE_TAUT", N_SAT, "-", "1 while tether k is taut: T_k = C_s (|Delta r_k| - L_k)/L_k (4.2); 0: T_k = 0"),
         Row("MODE_REEL_FREE", N_SAT, "-", "1 while reel k pays out (4.4)-(4.5); 0 when stopped: L_k' = L_k'' = 0"),
+    ],
+    tails=[
+        Tail(
+            "MODE_NODES",
+            "3 (MODEL_GEOCENTRIC_CHAIN only)",
+            "count",
+            "active node slots a_k of tether k (0..n), raised by one at each birth event",
+        )
     ],
 )
 
@@ -88,6 +105,14 @@ WORK = Layout(
         Row("W_DDR", 9, "m/s", "d(Delta r_k)/dt (geo_peak_rates)"),
         Row("W_ILEN", 3, "1/m", "1 / |Delta r_k| (geo_peak_rates)"),
         Row("W_SPARE", 2, "-", "unused"),
+    ],
+    tails=[
+        Tail(
+            "W_CHAIN",
+            "N_CHAIN_WORK (MODEL_GEOCENTRIC_CHAIN only)",
+            "-",
+            "the lumped-mass tethers' scratch (the CHAIN_WORK table below, offsets relative to W_CHAIN)",
+        )
     ],
     aliases=[
         Alias(
@@ -165,6 +190,13 @@ PARAMS = Layout(
             "1 + n_grid",
             "-, s",
             "optionally n_grid, then the output grid t_0 < ... < t_{n_grid-1} (the extremes' intervals)",
+        ),
+        Tail(
+            "chain_param_offset(params)",
+            "N_TP (MODEL_GEOCENTRIC_CHAIN only)",
+            "N, N s, kg, m, -",
+            "the lumped-mass tethers' block (tether_nodes.TP_*: EA, c_d, node mass, rest length l_s, slots n), "
+            "shared by the three tethers",
         ),
     ],
 )
@@ -260,7 +292,28 @@ PEAKS = Layout(
     ],
 )
 
-LAYOUTS = (SATELLITE, STATE, MODES, WORK, PARAMS, STATS, EXT_CHANNELS, PEAKS)
+# ---- the lumped-mass tethers' scratch (MODEL_GEOCENTRIC_CHAIN, issue 27), at work[W_CHAIN:] -------------
+# the "reel segment" of tether k: its deployer segment (last node - D), or the segment behind it while the
+# deployer segment is shorter than geo_chain_model.SHORT_RATIO l_s (docs/MODEL.md D20)
+CHAIN_WORK = Layout(
+    "Chain scratch at `work[W_CHAIN:]`, float64 (MODEL_GEOCENTRIC_CHAIN)",
+    "N_CHAIN_WORK",
+    [
+        Row("CW_BC", 19, "m, m/s", "boundary data of the tether in hand (tether_nodes.BC_*, N_BC = 19)"),
+        Row("CW_LOADS", 7, "N", "its loads (tether_nodes.LD_*, N_LOADS = 7)"),
+        Row("CW_REC", 15, "m/s, -", "satellite_birth's scratch"),
+        Row("CW_RS_LEN", N_SAT, "m", "length s of tether k's reel segment"),
+        Row("CW_RS_REST", N_SAT, "m", "its rest length l"),
+        Row("CW_RS_T", N_SAT, "N", "its tension (segment_tension)"),
+        Row("CW_RS_RATE", N_SAT, "m/s", "its length's rate s'"),
+        Row("CW_TMAX", N_SAT, "N", "largest segment tension of tether k"),
+        Row("CW_DIR_FRONT", 3 * N_SAT, "m", "from D towards B along the reel segment (the tether at r_{k,k+1})"),
+        Row("CW_DIR_BACK", 3 * N_SAT, "m", "from slot 0 (D if none) to B (the tether at r_{k+1,k})"),
+        Row("CW_ANG", 9, "-", "half-angle tangents of the angles read at the back attachments (second pass)"),
+    ],
+)
+
+LAYOUTS = (SATELLITE, STATE, MODES, WORK, PARAMS, STATS, EXT_CHANNELS, PEAKS, CHAIN_WORK)
 """Every layout of the geocentric model, in the order of docs/ARCHITECTURE.md's tables."""
 
 # the module-level ints the kernels import (P_MASS, W_DR, S_TMAX_K, N_WORK, ...), derived from the rows

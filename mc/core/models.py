@@ -121,6 +121,16 @@ from .tether_chain_model import (
     chain_model_rhs,
 )
 
+from .geo_chain_model import (
+    GC_N_EVENTS,
+    GC_N_WORK,
+    MODEL_GEOCENTRIC_CHAIN,
+    chain_geo_events,
+    chain_geo_observe,
+    chain_geo_on_event,
+    chain_geo_rhs,
+)
+
 MODEL_GEOCENTRIC = 10
 
 
@@ -147,6 +157,7 @@ __all__ = [
     "MODEL_POISON",
     "MODEL_GEOCENTRIC",
     "MODEL_TETHER_CHAIN",
+    "MODEL_GEOCENTRIC_CHAIN",
     "rhs",
     "n_events",
     "n_work",
@@ -199,6 +210,8 @@ def rhs(model, t, y, modes, params, dydt, work):
         geo_rhs(t, y, modes, params, dydt, work)
     elif model == MODEL_TETHER_CHAIN:
         chain_model_rhs(t, y, modes, params, dydt, work)
+    elif model == MODEL_GEOCENTRIC_CHAIN:
+        chain_geo_rhs(t, y, modes, params, dydt, work)
     else:
         # unknown model: poison the derivative so the integrator stops (NONFINITE_STATE)
         for i in range(dydt.size):
@@ -226,6 +239,8 @@ def n_events(model):
         return GEO_N_EVENTS
     elif model == MODEL_TETHER_CHAIN:
         return TC_N_EVENTS
+    elif model == MODEL_GEOCENTRIC_CHAIN:
+        return GC_N_EVENTS
     return 0
 
 
@@ -246,6 +261,8 @@ def n_work(model):
         return GEO_N_WORK
     elif model == MODEL_TETHER_CHAIN:
         return TC_N_WORK
+    elif model == MODEL_GEOCENTRIC_CHAIN:
+        return GC_N_WORK
     return 0
 
 
@@ -280,6 +297,8 @@ def events(model, t, y, modes, params, g, work, fresh):
         geo_events(t, y, modes, params, g, work, fresh)
     elif model == MODEL_TETHER_CHAIN:
         chain_model_events(t, y, modes, params, g, work)
+    elif model == MODEL_GEOCENTRIC_CHAIN:
+        chain_geo_events(t, y, modes, params, g, work)
 
 
 @njit(**_JIT)
@@ -347,6 +366,8 @@ def on_event(model, j, t, y, modes, params, stats, work):
         geo_on_event(j, t, y, modes, params, stats, work)
     elif model == MODEL_TETHER_CHAIN:
         chain_model_on_event(j, t, y, modes, params, work)
+    elif model == MODEL_GEOCENTRIC_CHAIN:
+        chain_geo_on_event(j, t, y, modes, params, stats, work)
 
 
 @njit(**_JIT)
@@ -370,7 +391,7 @@ def on_stop(model, i, t, y, modes, params):
     """
     if model == MODEL_BOUNCE:
         bounce_on_stop(i, t, y, modes, params)
-    elif model == MODEL_GEOCENTRIC:
+    elif model == MODEL_GEOCENTRIC or model == MODEL_GEOCENTRIC_CHAIN:
         geo_on_stop(i, t, y, modes, params)
 
 
@@ -407,6 +428,8 @@ def observe(model, t, y, modes, params, stats, work, fresh):
         geo_observe(t, y, modes, params, stats, work, fresh)
     elif model == MODEL_TETHER_CHAIN:
         chain_model_observe(t, y, modes, params, stats, work)
+    elif model == MODEL_GEOCENTRIC_CHAIN:
+        chain_geo_observe(t, y, modes, params, stats, work)
 
 
 @njit(**_JIT)
@@ -427,7 +450,7 @@ def post_step(model, y, params):
     bool
         True if y was changed.
     """
-    if model == MODEL_GEOCENTRIC:
+    if model == MODEL_GEOCENTRIC or model == MODEL_GEOCENTRIC_CHAIN:
         return geo_post_step(y, params)
     return False
 

@@ -497,11 +497,6 @@ def _check_consistency(case: Case, origin: str) -> None:
             f"{origin}: U_min_N: reel force limits need U_min_N <= U_max_N, U_min_N < inf and "
             f"U_max_N > -inf (got {case.U_min_N}, {case.U_max_N})"
         )
-    if case.tether_nodes > 0:  # issue 27: the Case fields land before the model (docs/MODEL.md D20)
-        raise CaseError(
-            f"{origin}: tether_nodes: the lumped-mass tether is not wired into the geocentric model yet "
-            f"(issue 27); use 0, the massless tether (got {case.tether_nodes})"
-        )
     for i, a in enumerate(case.inertia_asym):
         if a >= 2.0:
             raise CaseError(f"{origin}: inertia_asym[{i}]: must be < 2 so that J_y > 0, got {a}")

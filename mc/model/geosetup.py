@@ -6,6 +6,7 @@ SI units: m, s, kg, N, rad.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -13,7 +14,11 @@ import numpy as np
 
 from ..constants import MU_EARTH_M3PS2
 from .case import Case
+from ..core import geo_chain_model as gc
+from ..core import geo_layout as gl
 from ..core import geocentric as g
+from ..core import tether_nodes as tn
+from ..core.models import MODEL_GEOCENTRIC
 from .nominal import NominalProgram
 
 __all__ = ["GeoSetup", "build_setup", "inertia_diag", "body_frames", "separation"]
@@ -87,6 +92,7 @@ class GeoSetup:
     n_hat_orbit: np.ndarray  # orbit normal (3,)
     t_settle_s: float
     t_out: np.ndarray = None  # float64 output grid, s (also appended to params for the observer)
+    model: int = MODEL_GEOCENTRIC  # the integrator's model id: MODEL_GEOCENTRIC_CHAIN with tether_nodes > 0
 
 
 def output_grid(case: Case, t_settle_s: float) -> np.ndarray:
@@ -249,4 +255,47 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     for k in range(3):
         atol[g.OFF_REEL + 2 * k] = case.atol_pos_m
         atol[g.OFF_REEL + 2 * k + 1] = case.atol_pos_m * 1e-2
-    return GeoSetup(params, y0, modes0, atol, orbital_frame(case)[:, 2].copy(), float(t_settle), t_out)
+    setup = GeoSetup(params, y0, modes0, atol, orbital_frame(case)[:, 2].copy(), float(t_settle), t_out)
+    return with_chain(case, setup) if case.tether_nodes > 0 else setup
+
+
+def with_chain(case: Case, setup: GeoSetup) -> GeoSetup:
+    """The set-up of MODEL_GEOCENTRIC_CHAIN (issue 27, docs/MODEL.md D20) from the massless one: the chain's
+    parameter block after the output grid (one block for the three tethers: EA = C_s, c_d, node mass
+    rho l_s, l_s = L_d / (n + 1), n), the node slots after the geocentric state (atol as the satellites'
+    positions and velocities), the active counts after the modes.  The slots the initial length has
+    passed (l0 >= l_s) are placed by tether_nodes.initial_nodes; the separation (5.1)-(5.4) is not
+    re-solved with their mass (the shipped l0 = 0.25 m places none)."""
+    n = case.tether_nodes
+    l_s = case.L_d_m / (n + 1)
+    block = np.zeros(tn.N_TP)
+    block[tn.TP_EA] = case.C_s_N
+    block[tn.TP_CD] = case.tether_damping_Ns
+    block[tn.TP_M_NODE] = case.tether_density_kg_m * l_s
+    block[tn.TP_L_SEG] = l_s
+    block[tn.TP_N_SLOTS] = n
+    params = np.concatenate([setup.params, block])
+    op = int(gc.chain_param_offset(params))
+    if op != setup.params.size:  # pragma: no cover - the layout's promise
+        raise AssertionError("chain block offset")
+    n_y = g.N_STATE + 3 * n * tn.NODE_STRIDE
+    y0 = np.zeros(n_y)
+    y0[: g.N_STATE] = setup.y0
+    modes0 = np.zeros(gl.MODE_NODES + gc.GC_N_MODES_TAIL, dtype=np.int64)
+    modes0[: g.N_MODES] = setup.modes0
+    work = np.zeros(gc.GC_N_WORK)
+    g.tether_geometry(y0, params, work)
+    bc = np.zeros(tn.N_BC)
+    for k in range(3):
+        gc.chain_boundary(k, 0.0, y0, params, work, bc)
+        a0 = int(tn.initial_nodes(y0, int(gc.node_offset(k, n)), params, op, bc))
+        modes0[gl.MODE_NODES + k] = max(a0, 0)
+    atol = np.empty(n_y)
+    atol[: g.N_STATE] = setup.atol
+    for j in range(3 * n):
+        o = gl.OFF_NODES + tn.NODE_STRIDE * j
+        atol[o : o + 3] = case.atol_pos_m
+        atol[o + 3 : o + 6] = case.atol_pos_m * 1e-2
+    return dataclasses.replace(
+        setup, params=params, y0=y0, modes0=modes0, atol=atol, model=int(gc.MODEL_GEOCENTRIC_CHAIN)
+    )

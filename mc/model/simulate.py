@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, field, make_dataclass
 import numpy as np
 
 from .case import Case
+from ..core import geo_chain_model as gc
 from ..core import geocentric as g
 from ..core import models
 from ..core.rk import controls, integrate
@@ -182,7 +183,7 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
     om = np.full(n, np.nan)
     om_rel = np.full(n, np.nan)
     g.grid_channels(
-        np.ascontiguousarray(y_out, dtype=np.float64),
+        np.ascontiguousarray(y_out[:, : g.N_STATE], dtype=np.float64),
         setup.params,
         np.ascontiguousarray(setup.n_hat_orbit, dtype=np.float64),
         work,
@@ -192,6 +193,12 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
         om,
         om_rel,
     )
+    if setup.model == gc.MODEL_GEOCENTRIC_CHAIN:  # tensions and angles of the lumped-mass tethers (D20)
+        y_c = np.ascontiguousarray(y_out, dtype=np.float64)
+        modes = np.zeros(setup.modes0.size, dtype=np.int64)
+        gc.chain_grid_channels(
+            y_c, np.asarray(t, dtype=np.float64), setup.params, modes, np.zeros(gc.GC_N_WORK), ang, T
+        )
     return dict(
         alpha=np.degrees(ang[:, 0:3]),
         alpha_prev=np.degrees(ang[:, 3:6]),
@@ -211,7 +218,7 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     _fresh_core_cache()
     setup = build_setup(case, program, t_settle_s=t_settle_s)
     t_out = setup.t_out
-    y_out = np.empty((t_out.size, g.N_STATE))
+    y_out = np.empty((t_out.size, setup.y0.size))
     stats = np.zeros(g.ext_stats_size(t_out.size))
     g.init_stats(stats)
     modes = setup.modes0.copy()
@@ -221,7 +228,7 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     )
     t0 = time.perf_counter()
     status, t_reached, n_acc, n_rej, n_rhs, n_ev = integrate(
-        models.MODEL_GEOCENTRIC, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out, ctl, stats, y_out
+        setup.model, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out, ctl, stats, y_out
     )
     wall = time.perf_counter() - t0
     return (
