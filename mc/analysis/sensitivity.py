@@ -439,20 +439,53 @@ def _given_data(camp: Campaign, outputs, inputs, failed, *, confidence, seed, n_
         + (", passing every criterion" if failed is not None else "")
         + ("; a Saltelli design's A and B rows only" if camp.design == "saltelli" else "")
     )
-    out = {}
+    cells, tasks = [], []  # (output, regime, n, task number); the distinct (rows, output) pairs
     for o in outputs:
         y = pd.to_numeric(df[o], errors="coerce").to_numpy(float)
-        g = {}
         for name, m in (("all completed", base), ("clean", base & clean)):
             m = m & np.isfinite(y)
             n = int(m.sum())
             if n < max(GIVEN_MIN_RUNS, len(inputs) + 3) or np.ptp(y[m]) == 0:
                 continue
-            t = given_data_indices(X_all[m], y[m], inputs, confidence=confidence, n_boot=n_boot, seed=seed)
-            g[name] = dict(n=n, concentration=variance_concentration(y[m]), table=t)
-        if g:
-            out[o] = g
+            same = [i for i, (o2, m2) in enumerate(tasks) if o2 == o and np.array_equal(m2, m)]
+            if not same:  # the clean runs are often all of them: the same rows, the same table
+                tasks.append((o, m))
+            cells.append((o, name, n, same[0] if same else len(tasks) - 1))
+    tables = _given_tables(
+        [(X_all[m], pd.to_numeric(df[o], errors="coerce").to_numpy(float)[m]) for o, m in tasks],
+        inputs,
+        confidence=confidence,
+        n_boot=n_boot,
+        seed=seed,
+    )
+    out = {}
+    for o, name, n, i in cells:
+        yv = pd.to_numeric(df[o], errors="coerce").to_numpy(float)[tasks[i][1]]
+        out.setdefault(o, {})[name] = dict(n=n, concentration=variance_concentration(yv), table=tables[i].copy())
     return out, rule
+
+
+GIVEN_PARALLEL_MIN = 2_000_000
+"""Runs x inputs x tables above which the given-data tables are computed in worker processes (joblib's
+loky, one per core up to the number of tables).  OpenTURNS's rank-Sobol bootstrap holds the GIL and its
+random generator is global, so threads would neither gain nor give the same intervals; processes give
+both (each call seeds the generator itself).  Below it a worker's start (~2 s: numpy, OpenTURNS, SALib)
+costs more than it saves."""
+
+
+def _given_tables(data, inputs, *, confidence, n_boot, seed):
+    """:func:`given_data_indices` of each (X, y) in ``data``, in worker processes where that pays."""
+    import os
+
+    jobs = min(len(data), os.cpu_count() or 1)
+    if jobs < 2 or sum(X.size for X, _ in data) < GIVEN_PARALLEL_MIN:
+        return [given_data_indices(X, y, inputs, confidence=confidence, n_boot=n_boot, seed=seed) for X, y in data]
+    from joblib import Parallel, delayed
+
+    f = delayed(given_data_indices)
+    return Parallel(n_jobs=jobs, backend="loky")(
+        f(X, y, inputs, confidence=confidence, n_boot=n_boot, seed=seed) for X, y in data
+    )
 
 
 def format_sensitivity(res: SensitivityResult, top: int = 10) -> str:

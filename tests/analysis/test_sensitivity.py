@@ -264,3 +264,21 @@ def test_failure_drivers_note_when_a_column_is_missing(tmp_path):
     info = make_saltelli_campaign(tmp_path / "s", 64, calc_second_order=False)
     res = sensitivity(info["path"], ["omega_final"], n_boot=0, given=False, requirements=default_requirements_path())
     assert res.failure == {} and any(n.startswith("failure drivers not computed") for n in res.notes)
+
+
+def test_given_data_tables_are_the_same_in_worker_processes(monkeypatch):
+    """The given-data tables computed in worker processes (large campaigns) equal those computed in this
+    one, value for value: each call seeds OpenTURNS's and SALib's generators itself."""
+    from tests.helpers.fake_campaign import ishigami
+    from mc.analysis import sensitivity as sens_mod
+
+    rng = np.random.default_rng(3)
+    data = [(X, ishigami(X) + k) for k, X in enumerate(rng.uniform(-math.pi, math.pi, (2, 400, 3)))]
+    kw = dict(confidence=0.9, n_boot=10, seed=4)
+    monkeypatch.setattr(sens_mod, "GIVEN_PARALLEL_MIN", 10**12)
+    here = sens_mod._given_tables(data, ["x_1", "x_2", "x_3"], **kw)
+    monkeypatch.setattr(sens_mod, "GIVEN_PARALLEL_MIN", 0)
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    there = sens_mod._given_tables(data, ["x_1", "x_2", "x_3"], **kw)
+    for a, b in zip(here, there, strict=True):
+        assert a.equals(b), (a, b)

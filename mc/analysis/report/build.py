@@ -6,9 +6,11 @@ then the page (:mod:`mc.analysis.report.page`); each stage's time is logged."""
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import shlex
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -86,6 +88,7 @@ def _render_report(
 ) -> ReportResult:
     """The report's files of the campaign ``camp`` (opened from ``campaign_dir`` since ``t0``, a
     time.perf_counter), written into ``stage`` (their final folder is ``out``)."""
+    from .. import plots
     from ..sensitivity import DEFAULT_N_BOOT
 
     log = a.log or logging.getLogger(__name__).info
@@ -118,11 +121,21 @@ def _render_report(
         spec=spec,
         units=spec.input_units() if spec is not None else {},
     )
-    sens, effects, regime = _analyse(r)
-    phases["sensitivity"], tp = time.perf_counter() - tp, time.perf_counter()
-    envs, nom_note, ok_worst, failed_ids = _envelopes(r, a.nominal, a.memory_budget_mb)
-    phases["nominal+envelopes"], tp = time.perf_counter() - tp, time.perf_counter()
-    f = _output_figures(r, envs, ok_worst, failed_ids, effects)
+    # The sensitivity (numpy, OpenTURNS and SALib, its given-data tables in worker processes) runs in a
+    # thread beside the envelopes and the figures that do not need it (matplotlib, in this thread only).
+    # Its notes go first, as when it ran first; every result is the same (each statistic seeds itself).
+    ra = dataclasses.replace(r, notes=[])
+    with ThreadPoolExecutor(1, thread_name_prefix="mc-sensitivity") as pool:
+        job = pool.submit(_timed, _analyse, ra)
+        envs, nom_note, ok_worst, failed_ids = _envelopes(r, a.nominal, a.memory_budget_mb)
+        phases["nominal+envelopes"], tp = time.perf_counter() - tp, time.perf_counter()
+        f = _output_figures(r, envs, ok_worst, failed_ids)
+        _drivers_figure(r, f)
+        tw = time.perf_counter()
+        (sens, effects, regime), phases["sensitivity (beside them)"] = job.result()
+    r.notes[:0] = ra.notes
+    phases["waiting for it"] = time.perf_counter() - tw
+    f.effects = r.figs("effects", plots.plot_effects, effects or {}, r.stage)
     _driver_figures(r, f, sens)
     phases["figures"], tp = time.perf_counter() - tp, time.perf_counter()
     coverage, conv_figs = _statistics(r)
@@ -142,6 +155,12 @@ def _render_report(
         + f"); verdict {res.verdict}"
     )
     return ReportResult(index=index, images=images, check=res, notes=r.notes, wall_s=wall)
+
+
+def _timed(fn, *a):
+    """(fn(*a), its wall time in s)."""
+    t = time.perf_counter()
+    return fn(*a), time.perf_counter() - t
 
 
 def _analyse(r: ReportContext) -> tuple:
@@ -188,8 +207,9 @@ def _envelopes(r: ReportContext, nominal, memory_budget_mb: float) -> tuple:
     return envs, nom_note, ok_worst, failed_ids
 
 
-def _output_figures(r: ReportContext, envs, ok_worst: list, failed_ids, effects) -> ReportFigures:
-    """Envelopes, histograms and ECDFs of the outputs, the inputs' histograms and the effect sizes."""
+def _output_figures(r: ReportContext, envs, ok_worst: list, failed_ids) -> ReportFigures:
+    """Envelopes, histograms and ECDFs of the outputs and the inputs' histograms (the effect sizes' figure:
+    ``effects``, drawn once the sensitivity is done)."""
     from .. import plots
     from ..check import WHOLE_RUN_OF
 
@@ -237,22 +257,27 @@ def _output_figures(r: ReportContext, envs, ok_worst: list, failed_ids, effects)
         t_min=t_min,
     )
     input_figs = r.figs("inputs", plots.plot_inputs, camp.summary, camp.input_columns, r.units, r.stage)
-    effect_figs = r.figs("effects", plots.plot_effects, effects or {}, r.stage)
-    return ReportFigures(env=env_figs, hist=hist_figs, inputs=input_figs, effects=effect_figs, flat=flat)
+    return ReportFigures(env=env_figs, hist=hist_figs, inputs=input_figs, effects=[], flat=flat)
 
 
-def _driver_figures(r: ReportContext, f: ReportFigures, sens) -> None:
-    """What drives the results (into ``f``): the drivers, the tornado and Sobol plots, the scatter."""
+def _drivers_figure(r: ReportContext, f: ReportFigures) -> None:
+    """The drivers (rank correlations of the summary, :func:`mc.analysis.drivers.drivers`) into ``f``."""
     from .. import plots
     from ..drivers import drivers
 
-    camp = r.camp
     try:
-        f.drv = drivers(camp)
+        f.drv = drivers(r.camp)
         f.drivers = r.figs("drivers", plots.plot_drivers, f.drv, r.stage)
     except Exception as exc:  # noqa: BLE001 - report what we can
         f.drv, f.drivers = None, []
         r.notes.append(f"drivers failed: {type(exc).__name__}: {exc}".splitlines()[0])
+
+
+def _driver_figures(r: ReportContext, f: ReportFigures, sens) -> None:
+    """What the sensitivity found (into ``f``): the tornado and Sobol plots, the scatter."""
+    from .. import plots
+
+    camp = r.camp
     if sens is None:
         return
     for o, t in sens.tables.items():
