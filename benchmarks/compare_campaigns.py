@@ -38,7 +38,9 @@ def _manifest(path: Path) -> dict:
     for k in MANIFEST_SKIP:
         man.pop(k, None)
     man["name"] = None  # the folders' names differ
-    man["chunks"] = [{k: v for k, v in rec.items() if k not in CHUNK_SKIP} for rec in man.get("chunks", [])]
+    recs = ds.load_chunk_records(path) if "chunks" not in man else {r["index"]: r for r in man["chunks"]}
+    man.pop(ds.CHUNK_RECORDS_KEY, None)
+    man["chunks"] = [{k: v for k, v in recs[i].items() if k not in CHUNK_SKIP} for i in sorted(recs)]
     nominal = man.get("nominal") or {}
     for k in NONDETERMINISTIC_COLUMNS:
         (nominal.get("summary") or {}).pop(k, None)

@@ -16,7 +16,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from mc.campaign.dataset_store import history_schema, resume_command, stored_chunks
+from mc.campaign.dataset_store import CHUNK_RECORDS_KEY, history_schema, resume_command, stored_chunks
 from mc.constants import MU_EARTH_M3PS2, R_EARTH_M
 from mc.errors import DatasetError, PathError
 from mc.outputs import HISTORY, SUMMARY
@@ -82,6 +82,7 @@ class Campaign:
     input_columns: list[str]
     output_columns: list[str]
     history_files: list[Path] = field(default_factory=list)
+    chunk_records: list[dict] = field(default_factory=list)  # the chunks' completion records, in chunk order
 
     @property
     def name(self) -> str:
@@ -186,10 +187,10 @@ MANIFEST_KEYS = (
     "base_case",
     "spec",
     "software",
-    "chunks",
     "columns",
 )
-"""Keys of ``manifest.json`` (written by :func:`mc.campaign.run_campaign`) that the analysis reads."""
+"""Keys of ``manifest.json`` (written by :func:`mc.campaign.run_campaign`) that the analysis reads; and the
+chunks' records, ``chunk_records`` (the folder ``chunks/``) or, in a manifest written before it, ``chunks``."""
 
 
 def load_campaign(path: str | Path) -> Campaign:
@@ -217,6 +218,7 @@ def load_campaign(path: str | Path) -> Campaign:
         raise PathError(f"{p}: campaign directory not found")
     manifest = _read_manifest(p)
     missing = [k for k in MANIFEST_KEYS if k not in manifest]
+    missing += [] if "chunks" in manifest or CHUNK_RECORDS_KEY in manifest else ["chunks"]
     if missing:
         raise DatasetError(f"{p / 'manifest.json'}: {missing[0]}: missing (not a campaign written by mc run)")
     records = _verified_records(p, manifest)
@@ -244,6 +246,7 @@ def load_campaign(path: str | Path) -> Campaign:
         input_columns=list(inputs),
         output_columns=outputs,
         history_files=[p / records[k]["history"]["file"] for k in sorted(records) if records[k].get("history")],
+        chunk_records=[records[k] for k in sorted(records)],
     )
 
 

@@ -242,7 +242,7 @@ def _chunk_loop(plan: CampaignPlan, w: _Writing, prog: Progress, stop, results, 
     if stop is not None and _sequential_looks(plan, w, stop):
         return
     for res in results:
-        w.done[res.index] = _write_chunk(plan, w, res, *schemas)
+        w.add_chunk(res.index, _write_chunk(plan, w, res, *schemas))
         w.ran += 1
         prog.update(len(res.records), res.n_failed)
         if time.monotonic() - w.t_manifest > _MANIFEST_EVERY_S:

@@ -58,6 +58,19 @@ class _Writing:
     looked: int = -1  # the last chunk boundary the sequential rule looked at (chunk index)
     t_manifest: float = 0.0
     stacks: dict = dataclasses.field(default_factory=dict)  # numeric stack id -> numeric_stack() (A.2)
+    counts: dict = dataclasses.field(default_factory=lambda: dict(runs_done=0, runs_failed=0, chunks_done=0))
+
+    def add_chunk(self, index: int, rec: dict) -> None:
+        """A chunk done (its record is in ``chunks/``): counted, so that the manifest stays O(1) to write."""
+        old = self.done.get(index)
+        if old is not None:  # re-run in place of an earlier record
+            self.counts["runs_done"] -= old["rows"]
+            self.counts["runs_failed"] -= old["n_failed"]
+            self.counts["chunks_done"] -= 1
+        self.done[index] = rec
+        self.counts["runs_done"] += rec["rows"]
+        self.counts["runs_failed"] += rec["n_failed"]
+        self.counts["chunks_done"] += 1
 
     def write_manifest(self, status: str) -> None:
         software = {**self.versions, "git_revision": self.prov["revision"], "git_dirty": self.prov["dirty"]}
@@ -67,7 +80,7 @@ class _Writing:
             created_utc=self.created_utc,
             software=software,
             ran_on=self.ran_on,
-            records=[self.done[k] for k in sorted(self.done)],
+            counts=self.counts,
             nominal=self.nominal,
             stacks=self.stacks,
         )
@@ -125,12 +138,14 @@ def _open_for_writing(plan: CampaignPlan, created: list[Path]) -> _Writing:
         head=_manifest_head(plan),
         created=created,
         manifest_old=manifest_old,
-        done=done,
+        done={},
         skipped=len(done),
         created_utc=(manifest_old or {}).get("created_utc") or ds.utc_now(),
         prov=prov,
         versions=versions,
     )
+    for k in sorted(done):
+        w.add_chunk(k, done[k])
     old_stacks = (manifest_old or {}).get("numeric_stacks") or {}
     for k in sorted(done):  # the kept chunks' stacks, then this process's: a resume on another stack warns
         w.note_stack(old_stacks.get(done[k].get("stack")), f"chunk {k}")
@@ -261,6 +276,7 @@ def _write_chunk(plan: CampaignPlan, w: _Writing, res: ChunkResult, schema, hsch
         "finished_utc": ds.utc_now(),
         "git_revision": w.prov["revision"],
         "mc": w.versions["mc"],
+        "campaign": ds.identity_digest(w.head.identity),
     }
     ds.write_json_atomic(rec, ds.chunk_record_path(out, res.index))
     w.note_stack(res.stack, f"chunk {res.index} (on {res.host})")

@@ -12,6 +12,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+from tests.helpers.fake_campaign import chunk_list
 from mc.model.case import builtin_case_names
 from mc.campaign import (
     CampaignError,
@@ -90,9 +91,9 @@ def test_dataset_layout_schema_and_manifest(spec, tmp_path):
     m = read_manifest(out)
     assert m["seed"] == 5 and m["n"] == 12 and m["design"] == "lhs" and m["chunk_size"] == 5
     assert m["spec"]["text"] == spec.read_text() and m["spec"]["parsed"]["params"]["masses_kg"]["dist"] == "normal"
-    assert m["status"] == "complete" and len(m["chunks"]) == 3
-    assert [c["rows"] for c in m["chunks"]] == [5, 5, 2]
-    assert all(len(c["summary"]["sha256"]) == 64 for c in m["chunks"])
+    assert m["status"] == "complete" and len(chunk_list(out)) == 3
+    assert [c["rows"] for c in chunk_list(out)] == [5, 5, 2]
+    assert all(len(c["summary"]["sha256"]) == 64 for c in chunk_list(out))
     import mc
 
     assert m["software"]["mc"] == mc.__version__ and "numba" in m["software"] and "numpy" in m["software"]
@@ -214,12 +215,39 @@ class InterruptingRunner:
         return FakeRunner()(case)
 
 
+def test_the_manifest_stays_small_and_old_manifests_are_still_read(spec, tmp_path):
+    """The manifest names chunks/ (one record per chunk, written once) instead of listing the records, so
+    its size does not grow with the chunks; a campaign whose manifest lists them (written before) is read
+    as before, resumed, and rewritten in the new form."""
+    from mc.analysis.dataset_reader import load_campaign
+
+    small, big = tmp_path / "a", tmp_path / "b"
+    run(spec, small, n=10, chunk_size=5)
+    run(spec, big, n=40, chunk_size=5)
+    size = lambda out: len((out / "manifest.json").read_text())  # noqa: E731
+    assert abs(size(big) - size(small)) < 20  # the counts' digits, not 6 more records
+    recs = chunk_list(big)
+    m = read_manifest(big)
+    m["chunks"] = recs  # the older form: the records in the manifest, none naming its campaign
+    del m["chunk_records"]
+    (big / "manifest.json").write_text(json.dumps(m))
+    for r in recs:
+        r.pop("campaign")
+        (big / "chunks" / f"chunk-{r['index']:05d}.json").write_text(json.dumps(r))
+    old = load_campaign(big)
+    assert [c["index"] for c in old.chunk_records] == list(range(8)) and old.n == 40
+    res = run(spec, big, n=40, chunk_size=5)
+    assert res.complete and res.chunks_skipped == 8 and res.chunks_run == 0
+    assert len(chunk_list(big)) == 8  # the new form
+    pd.testing.assert_frame_equal(load_campaign(big).summary, old.summary)
+
+
 def test_ctrl_c_keeps_finished_chunks_and_resume_completes(spec, tmp_path):
     out = tmp_path / "c"
     res = run(spec, out, runner=InterruptingRunner(12))
     assert res.interrupted and not res.complete and res.n_done == 10
     m = read_manifest(out)
-    assert m["status"] == "interrupted" and len(m["chunks"]) == 2
+    assert m["status"] == "interrupted" and len(chunk_list(out)) == 2
     res2 = run(spec, out)
     assert res2.complete and res2.chunks_skipped == 2 and res2.chunks_run == 3
     run(spec, tmp_path / "ref")

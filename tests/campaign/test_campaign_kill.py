@@ -12,6 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from tests.helpers.fake_campaign import chunk_list
 from mc.model.case import builtin_case_names
 from mc.campaign import read_histories, read_manifest, read_summary, run_campaign
 from mc.campaign.fake import FakeRunner
@@ -92,4 +93,4 @@ def test_sigkill_and_resume_equals_uninterrupted(tmp_path):
     assert len(pd.read_parquet(out / "summary")) == N
     assert not [p for p in out.rglob("*") if ".tmp-" in p.name]
     m = read_manifest(out)
-    assert m["status"] == "complete" and sum(c["rows"] for c in m["chunks"]) == N
+    assert m["status"] == "complete" and sum(c["rows"] for c in chunk_list(out)) == N

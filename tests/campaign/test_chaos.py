@@ -15,6 +15,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from tests.helpers.fake_campaign import chunk_list
 from mc.campaign import read_histories, read_manifest, read_summary, run_campaign
 from mc.campaign.fake import FakeRunner
 
@@ -77,7 +78,7 @@ def _same(out: Path, ref: Path) -> None:
     pd.testing.assert_frame_equal(read_histories(out), read_histories(ref))
     assert not [p for p in out.rglob("*") if ".tmp-" in p.name]  # no stray temporaries
     m = read_manifest(out)
-    assert m["status"] == "complete" and sum(c["rows"] for c in m["chunks"]) == N
+    assert m["status"] == "complete" and sum(c["rows"] for c in chunk_list(out)) == N
 
 
 @pytest.fixture(scope="module")

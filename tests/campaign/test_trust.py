@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+from tests.helpers.fake_campaign import chunk_list
 from mc.analysis.dataset_reader import load_campaign
 from mc.campaign import run_campaign
 from mc.campaign.fake import FakeRunner
@@ -217,7 +218,7 @@ def test_manifest_records_the_numeric_stack_and_a_resume_elsewhere_warns(tmp_pat
     run_campaign(tmp_path / "s.toml", 8, out, **kw)
     here = numeric_stack()
     m = json.loads((out / "manifest.json").read_text())
-    assert m["numeric_stacks"] == {here["id"]: here} and {c["stack"] for c in m["chunks"]} == {here["id"]}
+    assert m["numeric_stacks"] == {here["id"]: here} and {c["stack"] for c in chunk_list(out)} == {here["id"]}
     assert {"cpu_model", "cpu_flags", "numba_target", "numpy", "numba", "llvmlite", "scipy", "libm"} <= set(here)
     assert rerun_stack_differences(out, 5) == []
     other = {**here, "numba_target": "icelake-server", "cpu_flags": ["avx512f"], "id": "0ther5tack00"}
@@ -234,7 +235,7 @@ def test_manifest_records_the_numeric_stack_and_a_resume_elsewhere_warns(tmp_pat
     assert "numba_target 'icelake-server' -> " in caplog.text
     m = json.loads((out / "manifest.json").read_text())
     assert set(m["numeric_stacks"]) == {other["id"], here["id"]}
-    assert [c["stack"] for c in m["chunks"]] == [other["id"], here["id"]]
+    assert [c["stack"] for c in chunk_list(out)] == [other["id"], here["id"]]
     assert any(d.startswith("numba_target") for d in rerun_stack_differences(out, 2))
     assert rerun_stack_differences(out, 5) == []
 

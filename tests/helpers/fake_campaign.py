@@ -96,13 +96,25 @@ def restamp(path) -> None:
 
     mf = path / "manifest.json"
     man = json.loads(mf.read_text())
-    for rec in man["chunks"]:
+    for rec in man.get("chunks", []):  # a manifest of the older format holds the records too
         fix(rec)
     mf.write_text(json.dumps(man))
     for cf in sorted((path / "chunks").glob("chunk-*.json")):
         rec = json.loads(cf.read_text())
         fix(rec)
         cf.write_text(json.dumps(rec))
+
+
+def chunk_list(out: Path) -> list[dict]:
+    """The completion records of a campaign's chunks (``chunks/``), in chunk order; the manifest holds none
+    (it names the folder, ``chunk_records``), and its counts are their sums."""
+    from mc.campaign.dataset_store import CHUNK_RECORDS_KEY, load_chunk_records, read_manifest
+
+    recs = [r for _, r in sorted(load_chunk_records(out).items())]
+    m = read_manifest(out)
+    assert "chunks" not in m and m[CHUNK_RECORDS_KEY] == "chunks"
+    assert m["counts"]["chunks_done"] == len(recs) and m["counts"]["runs_done"] == sum(r["rows"] for r in recs)
+    return recs
 
 
 def real_manifest(

@@ -32,7 +32,7 @@ def identity_html(camp: Campaign) -> str:
     )
     vers = {k: v for k, v in sw.items() if k not in ("git_revision", "git_dirty")}
     vtxt = ", ".join(f"{esc(str(k))} {esc(str(v))}" for k, v in vers.items())
-    chunks = m["chunks"]
+    chunks = camp.chunk_records
     ch = "".join(
         f"<tr><td>{esc(c['summary']['file'])}</td><td class=num>{fmt_cell(c['rows'])}</td>"
         f"<td><code>{esc(c['summary']['sha256'][:16])}</code></td></tr>"

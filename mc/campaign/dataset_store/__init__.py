@@ -63,7 +63,7 @@ from .chunks import (
     stored_chunks,
     resume_command,
 )
-from .manifest import ManifestHead, build_manifest
+from .manifest import CHUNK_RECORDS_KEY, ManifestHead, build_manifest, identity_digest
 from .reading import read_manifest, read_summary, read_histories, units_of, read_reflights, read_fidelity
 from .provenance import git_revision, software_versions
 
@@ -108,6 +108,8 @@ __all__ = [
     "utc_now",
     "ManifestHead",
     "build_manifest",
+    "CHUNK_RECORDS_KEY",
+    "identity_digest",
     "PARQUET_ZSTD_LEVEL",
     "LOCK",
     "CampaignLocked",

@@ -9,6 +9,7 @@ from pathlib import Path
 from mc.paths import sha256_file
 
 from .files import CHUNK_DIR
+from .manifest import CHUNK_RECORDS_KEY, identity_digest
 
 __all__ = [
     "part_name",
@@ -213,12 +214,16 @@ def nominal_problem(out: Path, nominal: dict | None) -> str | None:
 def stored_chunks(out: Path, manifest: dict) -> tuple[dict[int, dict], str | None]:
     """The chunk records a reader trusts, and why the folder cannot be trusted (or None).
 
-    The records are the manifest's chunk list, with the completion records of ``chunks/`` that a killed
-    writer left beyond it.  A problem is the first of: a record whose parts are missing, truncated or
-    corrupted (:func:`chunk_problem`, as ``--resume`` checks them); a completion record whose checksum
-    differs from the manifest's (the manifest of another campaign); the nominal's side files
-    (:func:`nominal_problem`).  A part that no record holds (a writer killed between the part and its
-    record) is not a chunk: readers skip it, as ``--resume`` recomputes it.
+    The records are the completion records of ``chunks/`` (the manifest names that folder,
+    :data:`CHUNK_RECORDS_KEY`).  An older manifest holds them itself as the list ``chunks``: then its
+    list, with the records of ``chunks/`` that a killed writer left beyond it.  A problem is the first
+    of: a record whose parts are missing, truncated or corrupted (:func:`chunk_problem`, as ``--resume``
+    checks them); records that are not this campaign's (a completion record whose checksum differs from
+    an older manifest's list; one whose ``campaign``, :func:`identity_digest`, is not the manifest's
+    identity's, or whose run range is not the one the manifest's chunk size gives; fewer chunks or runs
+    than the manifest counts); the nominal's side files (:func:`nominal_problem`).  A part that no
+    record holds (a writer killed between the part and its record) is not a chunk: readers skip it, as
+    ``--resume`` recomputes it.
 
     Parameters
     ----------
@@ -233,6 +238,8 @@ def stored_chunks(out: Path, manifest: dict) -> tuple[dict[int, dict], str | Non
         ``(records, problem)``: chunk index -> record, and the first problem found or None.
     """
     out = Path(out)
+    if "chunks" not in manifest and manifest.get(CHUNK_RECORDS_KEY) == CHUNK_DIR:
+        return _logged_chunks(out, manifest)
     listed = manifest.get("chunks")
     if not isinstance(listed, list):
         return {}, "manifest.json: chunks: not a list"
@@ -257,6 +264,29 @@ def stored_chunks(out: Path, manifest: dict) -> tuple[dict[int, dict], str | Non
             return recs, f"chunk {k}: {problem}"
     problem = nominal_problem(out, manifest.get("nominal"))
     return recs, problem
+
+
+def _logged_chunks(out: Path, manifest: dict) -> tuple[dict[int, dict], str | None]:
+    """:func:`stored_chunks` of a manifest that points at ``chunks/`` (no list of its own)."""
+    recs = load_chunk_records(out)
+    size = manifest.get("chunk_size")
+    digest = identity_digest(manifest.get("identity") or {})
+    for k in sorted(recs):
+        rec = recs[k]
+        if rec.get("campaign", digest) != digest or (isinstance(size, int) and rec.get("run_start") != k * size):
+            return (
+                recs,
+                f"manifest.json: chunk {k} differs from {CHUNK_DIR}/chunk-{k:05d}.json (another campaign's manifest?)",
+            )
+        problem = chunk_problem(out, rec, rec.get("run_start"), rec.get("run_stop"), rec.get("history") is not None)
+        if problem:
+            return recs, f"chunk {k}: {problem}"
+    counts = manifest.get("counts") or {}
+    have = {"chunks_done": len(recs), "runs_done": sum(int(r.get("rows", 0)) for r in recs.values())}
+    for key, n in have.items():
+        if isinstance(counts.get(key), int) and n < counts[key]:
+            return recs, f"manifest.json: counts {key} {counts[key]} but {CHUNK_DIR}/ holds {n} (records lost?)"
+    return recs, nominal_problem(out, manifest.get("nominal"))
 
 
 def resume_command(out: Path, manifest: dict) -> str:

@@ -5,9 +5,35 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-from .files import FORMAT, utc_now
+from .files import CHUNK_DIR, FORMAT, utc_now
 
-__all__ = ["ManifestHead", "build_manifest"]
+__all__ = ["ManifestHead", "build_manifest", "CHUNK_RECORDS_KEY", "identity_digest"]
+
+CHUNK_RECORDS_KEY = "chunk_records"
+"""The manifest's pointer to its chunks' completion records: the folder ``chunks/`` (one file per chunk,
+written once, atomically, when the chunk's parts are stored: an append-only log).  Manifests written before
+it held the records themselves as the list ``chunks``, which grew with every chunk and was rewritten whole
+every few seconds; readers take either (:func:`mc.campaign.dataset_store.stored_chunks`)."""
+
+
+def identity_digest(identity: dict) -> str:
+    """The first 16 hex digits of the sha256 of a campaign's identity (canonical JSON): each chunk record
+    carries it (``campaign``), so that a reader sees a manifest of another campaign copied over this one.
+
+    Parameters
+    ----------
+    identity : dict
+        The manifest's ``identity``.
+
+    Returns
+    -------
+    str
+        16 hex digits.
+    """
+    import hashlib
+    import json
+
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
 
 
 # --- the manifest ---------------------------------------------------------------------------------
@@ -81,7 +107,7 @@ def build_manifest(
     created_utc: str,
     software: dict,
     ran_on: dict,
-    records: list[dict],
+    counts: dict,
     nominal: dict | None,
     stacks: dict | None = None,
 ) -> dict:
@@ -99,8 +125,9 @@ def build_manifest(
         Versions of mc and its libraries, git_revision and git_dirty of this code.
     ran_on : dict
         Where the chunks really run (filled by the executor).
-    records : list of dict
-        Completion records of the chunks done, in chunk order.
+    counts : dict
+        runs_done, runs_failed and chunks_done: the sums over the chunks done (their records are the
+        files of ``chunks/``, :data:`CHUNK_RECORDS_KEY`; the manifest's size does not grow with them).
     nominal : dict or None
         The record of the nominal run stored in the dataset (None until it is flown).
     stacks : dict or None
@@ -143,12 +170,8 @@ def build_manifest(
             "run_budget": ex["run_budget"],
             "chunk_watchdog_s": ex["chunk_watchdog_s"],
         },
-        "counts": {
-            "runs_done": sum(r["rows"] for r in records),
-            "runs_failed": sum(r["n_failed"] for r in records),
-            "chunks_done": len(records),
-        },
-        "chunks": records,
+        "counts": {k: int(counts[k]) for k in ("runs_done", "runs_failed", "chunks_done")},
+        CHUNK_RECORDS_KEY: CHUNK_DIR,
         "numeric_stacks": dict(stacks or {}),
         "nominal": nominal,
     }
