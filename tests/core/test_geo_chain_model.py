@@ -5,9 +5,12 @@
 * a nearly massless chain (rho = 1e-6 kg/m, n = 4) gives the massless model's final spin within 1e-4
   (relative): the default spec's first run in the quick suite (to t = 200 s, past every birth), its first 20
   runs to t_end in the slow one;
+* with gravity and thrust off, momentum and angular momentum of satellites + nodes are kept through the
+  pay-out and its births to the integrator's tolerance.
 """
 
 from __future__ import annotations
+
 
 import numpy as np
 import pytest
@@ -19,6 +22,7 @@ from mc.core import geo_layout as gl
 from mc.core import geocentric as g
 from mc.core import models
 from mc.core import tether_nodes as tn
+from mc.core.rk import controls, integrate
 from mc.model.case import load_case
 from mc.model.geosetup import build_setup
 
@@ -77,3 +81,64 @@ def test_nearly_massless_chain_keeps_the_spin_first_20_runs(spec_runs):
         w4 = _spin(case.replace(tether_nodes=4, tether_density_kg_m=RHO_SMALL), program)
         worst = max(worst, abs(w4 / w0 - 1.0))
     assert worst < 1e-4, worst
+
+
+def _momenta(y, a, params, n):
+    """P and H (about the origin) of the satellites (their masses less the paid-out nodes', their spins E J w)
+    and the active nodes, relative to the reference orbit."""
+    op = gc.chain_param_offset(params)
+    m_node = params[op + tn.TP_M_NODE]
+    P = np.zeros(3)
+    H = np.zeros(3)
+    for k in range(3):
+        o = g.SAT_STRIDE * k
+        m = params[g.P_MASS + k] - a[k] * m_node
+        r, v = y[o + g.OFF_RHO : o + g.OFF_RHO + 3], y[o + g.OFF_V : o + g.OFF_V + 3]
+        E = y[o + g.OFF_E : o + g.OFF_E + 9].reshape(3, 3)
+        J = params[g.P_J + 3 * k : g.P_J + 3 * k + 3]
+        P += m * v
+        H += m * np.cross(r, v) + E @ (J * y[o + g.OFF_W : o + g.OFF_W + 3])
+        for j in range(a[k]):
+            b = gc.node_offset(k, n) + tn.NODE_STRIDE * j
+            P += m_node * y[b + 3 : b + 6]
+            H += m_node * np.cross(y[b : b + 3], y[b + 3 : b + 6])
+    return P, H
+
+
+def test_free_space_chain_keeps_momentum_and_angular_momentum():
+    """Gravity off (mu = 0: no differential gravity, Encke form) and no thrust: the pay-out with its births
+    keeps P and H of satellites + nodes (the births' recoil, geo_chain.satellite_birth, included) to the
+    integrator's tolerance.  The reels do not stop on slack here: without the thrust the nominal program's
+    reels stick-slip for ~1e5 located events at this tolerance; a stop changes only L' (internal)."""
+    n = 4
+    case = load_case("nominal").replace(
+        thrust_N=(0.0, 0.0, 0.0), tether_nodes=n, t_end_s=200.0, reel_stop_on_slack=False
+    )
+    program = sim.nominal_program_for(load_case("nominal"))
+    s = build_setup(case, program)
+    params = s.params.copy()
+    params[g.P_MU] = 0.0
+    t_out = np.linspace(0.0, case.t_end_s, 41)
+    y_out = np.full((t_out.size, s.y0.size), np.nan)
+    stats = np.zeros(g.ext_stats_size(s.t_out.size))
+    g.init_stats(stats)
+    modes = s.modes0.copy()
+    ctl = controls(1e-9, s.atol * 1e-2, max_rhs=5_000_000, max_events=100_000)
+    status, t_reached, *_ = integrate(
+        s.model, s.y0.copy(), modes, params, 0.0, case.t_end_s, np.array([case.t_e_s]), t_out, ctl, stats, y_out
+    )
+    assert status == 0 and t_reached == case.t_end_s
+    assert list(modes[gl.MODE_NODES : gl.MODE_NODES + 3]) == [n, n, n]  # every slot born by t = 200 s
+
+    def active(y):
+        return [
+            sum(1 for j in range(n) if np.any(y[gc.node_offset(k, n) + tn.NODE_STRIDE * j :][:3] != 0.0))
+            for k in range(3)
+        ]
+
+    P0, H0 = _momenta(y_out[0], active(y_out[0]), params, n)
+    scale_P = sum(params[g.P_MASS + k] * np.linalg.norm(s.y0[g.SAT_STRIDE * k + 3 :][:3]) for k in range(3))
+    for y in y_out[1:]:
+        P, H = _momenta(y, active(y), params, n)
+        assert np.linalg.norm(P - P0) < 1e-13 * scale_P  # measured 1.2e-16 kg m/s
+        assert np.linalg.norm(H - H0) < 1e-11 * np.linalg.norm(H0)  # measured 2.7e-14 (rtol 1e-9)
