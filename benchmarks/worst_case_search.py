@@ -72,8 +72,8 @@ def compass_search(f, x0, step0=0.2, step_min=1 / 128, max_calls=2000, log=print
 def relax_failure(f, z0, max_calls=1000, log=print) -> dict:
     """From a failing point z0 of the standard normal space (g(z0) <= 0), move coordinates toward the
     median while g stays <= 0: each round halves each coordinate alone (one batch), then all those that
-    still fail together (one call); if the joint point passes, only the still-failing single move that
-    shortens |z| most is kept.  Stops when no single halving fails.  Returns the failing point of
+    still fail together (one call); if the joint point passes, the half of them whose single halving
+    fails deepest, a quarter, ... (one call each), else the deepest-failing single halving.  Stops when no single halving fails.  Returns the failing point of
     smallest |z| found (an upper bound on the reliability index beta of the failure region it lies in)."""
     log = log or (lambda s: None)
     z = np.asarray(z0, dtype=float).copy()
@@ -92,15 +92,20 @@ def relax_failure(f, z0, max_calls=1000, log=print) -> dict:
         ok = G <= 0
         if not ok.any():
             break
-        joint = z.copy()
-        joint[np.asarray(idx)[ok]] *= 0.5
-        gj = float(f(joint[None, :])[0])
-        calls += 1
-        if gj <= 0:
-            z, gz = joint, gj
-        else:
-            gain = np.where(ok, np.abs(z[idx]), -np.inf)
-            i = int(np.argmax(gain))
+        # the still-failing halvings together, then the half of them that fail deepest, a quarter, ...
+        order = np.asarray(idx)[ok][np.argsort(G[ok], kind="stable")]
+        m, moved = len(order), False
+        while m >= 2 and calls < max_calls:
+            joint = z.copy()
+            joint[order[:m]] *= 0.5
+            gj = float(f(joint[None, :])[0])
+            calls += 1
+            if gj <= 0:
+                z, gz, moved = joint, gj, True
+                break
+            m //= 2
+        if not moved:  # the deepest single halving (it was flown: it fails)
+            i = int(np.argmin(np.where(ok, G, np.inf)))
             z, gz = C[i].copy(), float(G[i])
         hist.append({"calls": calls, "beta": float(np.linalg.norm(z)), "g": gz, "kept": int(ok.sum())})
         log(f"  {calls:>5} calls  |z| {np.linalg.norm(z):.3f}  g {gz:+.4f}  ({int(ok.sum())} halvings still fail)")
@@ -135,6 +140,8 @@ def importance_sampling(space, spec, out: Path, options, margins, centre, n_call
 def starts_from_calls(U: np.ndarray, g: np.ndarray, n: int, min_dist: float) -> list[int]:
     """Indices of the ``n`` lowest-g calls, each at least ``min_dist`` (Euclidean, in u) from the others."""
     chosen: list[int] = []
+    if n <= 0:
+        return chosen
     for i in np.argsort(g):
         if all(np.linalg.norm(U[i] - U[k]) >= min_dist for k in chosen):
             chosen.append(int(i))

@@ -74,6 +74,7 @@ def test_starts_and_regression_corner():
     g = 1.0 + U @ np.array([0.5, -0.3, 0.01])
     corner, r2 = wc.regression_corner(U, g)
     assert corner.tolist() == [0.0, 1.0, 0.0] and r2 == pytest.approx(1.0, abs=1e-12)
+    assert wc.starts_from_calls(U, g, 0, 0.5) == []
     idx = wc.starts_from_calls(U, g, 3, 0.5)
     assert idx[0] == int(np.argmin(g)) and len(idx) == 3
     assert all(np.linalg.norm(U[i] - U[j]) >= 0.5 for i in idx for j in idx if i < j)
