@@ -284,6 +284,34 @@ def chain_state(t, y, modes, params, work):
 
 
 @njit(inline="always", **KERNEL)
+def _reel_tension(k, y, a, params, op, bc, loads):
+    """The tension reel k (4.4) sees, N: its deployer segment's |F_D|, or, while that is shorter than
+    SHORT_RATIO l_s, the tension of the segment behind it (the reel segment: the one its restart rule reads;
+    the short segment's tension is the stiff spring EA / l_D on a position error, D20)."""
+    n = int(params[op + TP_N_SLOTS])
+    l_s = params[op + TP_L_SEG]
+    if a == 0 or y[OFF_REEL + 2 * k] - a * l_s >= SHORT_RATIO * l_s:
+        fx, fy, fz = loads[LD_FD], loads[LD_FD + 1], loads[LD_FD + 2]
+        return math.sqrt(fx * fx + fy * fy + fz * fz)
+    o = node_offset(k, n)
+    jp, jn = a - 2, a - 1
+    T, _ = segment_tension(
+        _point(y, o, jn, bc, 0) - _point(y, o, jp, bc, 0),
+        _point(y, o, jn, bc, 1) - _point(y, o, jp, bc, 1),
+        _point(y, o, jn, bc, 2) - _point(y, o, jp, bc, 2),
+        _point(y, o, jn, bc, 3) - _point(y, o, jp, bc, 3),
+        _point(y, o, jn, bc, 4) - _point(y, o, jp, bc, 4),
+        _point(y, o, jn, bc, 5) - _point(y, o, jp, bc, 5),
+        l_s,
+        0.0,
+        params[op + TP_EA],
+        params[op + TP_CD],
+        REST_FLOOR_RATIO * l_s,
+    )
+    return T
+
+
+@njit(inline="always", **KERNEL)
 def _cm_rates_m(k, y, params, work, thrust, grav, m, dydt):
     """(4.1) of satellite k (dynamics.cm_rates) with its mass m, kg, given."""
     o = SAT_STRIDE * k
@@ -344,8 +372,7 @@ def chain_geo_rhs(t, y, modes, params, dydt, work):
                 dydt[i] = math.nan
             return
         chain_apply_loads(k, loads, work)
-        fx, fy, fz = loads[LD_FD], loads[LD_FD + 1], loads[LD_FD + 2]
-        reel_rates(k, math.sqrt(fx * fx + fy * fy + fz * fz), seg, y, modes, params, dydt)
+        reel_rates(k, _reel_tension(k, y, modes[MODE_NODES + k], params, op, bc, loads), seg, y, modes, params, dydt)
     rx, ry, rz = reference_position(t, params)
     R0 = params[P_R0]
     k3 = params[P_MU] / (R0 * R0 * R0)
@@ -442,10 +469,18 @@ def _on_slack(k, t, y, modes, params, stats, work):
     op = chain_param_offset(params)
     a = modes[MODE_NODES + k]
     l_s = params[op + TP_L_SEG]
-    deployer = a == 0 or y[OFF_REEL + 2 * k] - a * l_s >= SHORT_RATIO * l_s
-    if deployer and work[W_CHAIN + CW_RS_RATE + k] * EV_ONE_CYCLE_MAX_S > 2.0 * EV_EPS_STRETCH_M:
+    L = y[OFF_REEL + 2 * k]
+    deployer = a == 0 or L - a * l_s >= SHORT_RATIO * l_s
+    L_taut = a * l_s + work[W_CHAIN + CW_RS_LEN + k] - EV_EPS_STRETCH_M
+    # only at a located crossing (stretch -eps): not where the reel segment's switch to the deployer segment
+    # made g jump (a deployer segment slack by more than the hysteresis is not taut again at once)
+    if (
+        deployer
+        and L_taut >= L - 3.0 * EV_EPS_STRETCH_M
+        and work[W_CHAIN + CW_RS_RATE + k] * EV_ONE_CYCLE_MAX_S > 2.0 * EV_EPS_STRETCH_M
+    ):
         modes[MODE_TAUT + k] = 1
-        y[OFF_REEL + 2 * k] = a * l_s + work[W_CHAIN + CW_RS_LEN + k] - EV_EPS_STRETCH_M
+        y[OFF_REEL + 2 * k] = L_taut
         chain_state(t, y, modes, params, work)
         _restart_if_pulled_chain(k, t, y, modes, params, stats, work)
 
@@ -504,6 +539,10 @@ def chain_geo_on_event(j, t, y, modes, params, stats, work):
         st = satellite_birth(k, y, node_offset(k, n), a, params, op, bc, sat_mass(k, modes, params, op), rec)
         if st == TN_OK:
             modes[MODE_NODES + k] = a + 1
+            # the new deployer segment's rest length exactly 0: the event's location error (~1e-9 m) moves
+            # L_k, not the rest length, whose error the strain floor l_f = 1e-6 l_s would turn into a tension
+            # spike EA |error| / l_f (70 N per 1e-6 m at l_s = 100 m: measured before this line)
+            y[OFF_REEL + 2 * k] = (a + 1) * params[op + TP_L_SEG]
         elif modes[MODE_NODES + 3] == TN_OK:
             modes[MODE_NODES + 3] = st
 
