@@ -3,6 +3,12 @@
     .venv/bin/python benchmarks/bench_campaign.py --n 64
     .venv/bin/python benchmarks/bench_campaign.py --n 200 --fake --busy-ms 20   # engine overhead only
     .venv/bin/python benchmarks/bench_campaign.py --n 500 --project 5000       # `make dispersion N=5000`
+    .venv/bin/python benchmarks/bench_campaign.py --synthetic 5000,20000,100000 --kill-at 0.5 [--report 5000,20000]
+
+--synthetic N,N,...: synthetic campaigns (no simulation) of each size, written by a fresh interpreter:
+wall and CPU time, peak RSS, KB per run, the manifest's size; --kill-at F: the largest again, SIGKILLed
+at F of its chunks, resumed and compared with the uninterrupted one; --report N,...: `mc report` on those sizes
+(benchmarks/synthetic_scale.py).
 
 --project N: one jobs=2 campaign of --n runs (after a warm-up campaign: worker start, JIT cache load),
 projected linearly to N runs, as `make dispersion N=...` runs them (mc pipeline: the run stage; the report
@@ -79,7 +85,18 @@ def main(argv=None) -> int:
         "--project", type=int, default=None, metavar="N", help="one jobs=2 campaign of --n runs, projected to N runs"
     )
     ap.add_argument("--seed", type=int, default=None, help="campaign seed (default: the spec's)")
+    ap.add_argument("--synthetic", default=None, metavar="N,N,...", help="synthetic campaigns of these sizes")
+    ap.add_argument("--kill-at", type=float, default=None, help="--synthetic: SIGKILL the largest at this share")
+    ap.add_argument("--report", default="", metavar="N,N,...", help="--synthetic: time mc report on these sizes")
+    ap.add_argument("--keep", default=None, help="--synthetic: write the campaigns here and keep them")
     a = ap.parse_args(argv)
+    if a.synthetic:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from synthetic_scale import run as synthetic
+
+        sizes = [int(x) for x in a.synthetic.split(",")]
+        reports = {int(x) for x in a.report.split(",") if x}
+        return synthetic(sizes, a.chunk_size or 1000, a.kill_at, a.keep, reports)
     base = None if "nominal" in builtin_case_names() else "paper_table"
     spec = load_spec(a.spec, base=base)
     runner, what = pick_runner(spec, a.fake, a.busy_ms / 1e3)
