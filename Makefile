@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test]'
-	@echo "warming the numba cache: compiling the simulator's kernels once (about 1 min on 2 cores)"
+	@echo "warming the numba cache: compiling the simulator's kernels once (86 s of CPU measured, one core)"
 	$(BIN)/mc -q simulate --case nominal --set t_end_s=60 --set t_e_s=30 > /dev/null
 	touch $(STAMP)
 

@@ -32,8 +32,9 @@ sys.path.insert(0, str(ROOT))
 from tests.helpers.fake_campaign import make_fake_campaign  # noqa: E402
 
 
-def run_report(cwd: Path, camp: Path, out: Path, n_boot: int, memory_mb: float) -> tuple[int, float, float]:
-    """(exit code, wall s, peak RSS MiB) of one `python -m mc report` in ``cwd`` (its own package first)."""
+def run_report(cwd: Path, camp: Path, out: Path, n_boot: int, memory_mb: float) -> tuple[int, float, float, float]:
+    """(exit code, wall s, peak RSS MiB, CPU s) of one `python -m mc report` in ``cwd`` (its own package
+    first).  CPU: user + system of the report and of the worker processes it waited for."""
     env = {**os.environ, "PYTHONPATH": str(cwd)}
     cmd = [
         sys.executable,
@@ -58,7 +59,7 @@ def run_report(cwd: Path, camp: Path, out: Path, n_boot: int, memory_mb: float) 
     err = p.stderr.read().decode(errors="replace") if p.stderr else ""
     if p.returncode != 0:
         print(f"  {cwd}: exit {p.returncode}: {err.strip().splitlines()[-1] if err.strip() else ''}")
-    return p.returncode, wall, ru.ru_maxrss / 1024  # Linux: KiB
+    return p.returncode, wall, ru.ru_maxrss / 1024, ru.ru_utime + ru.ru_stime  # Linux: KiB
 
 
 def main() -> int:
@@ -99,10 +100,10 @@ def main() -> int:
         res: dict = {k: [] for k in sides}
         for i in range(a.repeat):
             for name, cwd in sides.items():
-                rc, wall, rss = run_report(cwd, camp, base / "reports" / f"{name}-{i}", a.n_boot, a.memory_mb)
+                rc, wall, rss, cpu = run_report(cwd, camp, base / "reports" / f"{name}-{i}", a.n_boot, a.memory_mb)
                 res[name].append((rc, wall, rss))
                 print(
-                    f"  run {i + 1} {name:>3}: exit {rc}, wall {wall:6.1f} s, peak RSS {rss:5.0f} MiB "
+                    f"  run {i + 1} {name:>3}: exit {rc}, wall {wall:6.1f} s, CPU {cpu:6.1f} s, peak RSS {rss:5.0f} MiB "
                     f"(load average {os.getloadavg()[0]:.1f})"
                 )
         print(f"mc report, N={a.n}, --n-boot {a.n_boot}, envelope budget {a.memory_mb:g} MB:")

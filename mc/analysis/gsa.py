@@ -344,6 +344,29 @@ def given_data_indices(
     return t.reindex(t["S1"].sort_values(ascending=False).index).reset_index(drop=True)
 
 
+GIVEN_PARALLEL_MIN = 2_000_000
+"""Runs x inputs x tables above which the given-data tables are computed in worker processes (joblib's
+loky, one per core up to the number of tables).  OpenTURNS's rank-Sobol bootstrap holds the GIL and its
+random generator is global, so threads would neither gain nor give the same intervals; processes give
+both (each call seeds the generator itself).  Below it a worker's start (~2 s: numpy, OpenTURNS, SALib)
+costs more than it saves."""
+
+
+def _given_tables(data, inputs, *, confidence, n_boot, seed):
+    """:func:`given_data_indices` of each (X, y) in ``data``, in worker processes where that pays."""
+    import os
+
+    jobs = min(len(data), os.cpu_count() or 1)
+    if jobs < 2 or sum(X.size for X, _ in data) < GIVEN_PARALLEL_MIN:
+        return [given_data_indices(X, y, inputs, confidence=confidence, n_boot=n_boot, seed=seed) for X, y in data]
+    from joblib import Parallel, delayed
+
+    f = delayed(given_data_indices)
+    return Parallel(n_jobs=jobs, backend="loky")(
+        f(X, y, inputs, confidence=confidence, n_boot=n_boot, seed=seed) for X, y in data
+    )
+
+
 FILTER_BOOT = 200
 """Bootstrap resamples of the Monte Carlo filtering distances."""
 TAIL_SHARE = 0.1

@@ -32,7 +32,7 @@ from .gsa import (
     CONCENTRATION_TOP,
     GIVEN_DATA_BOOT,
     TARGET_HALF_WIDTH,
-    given_data_indices,
+    _given_tables,
     sobol_checked,
     variance_concentration,
 )
@@ -463,29 +463,6 @@ def _given_data(camp: Campaign, outputs, inputs, failed, *, confidence, seed, n_
         yv = pd.to_numeric(df[o], errors="coerce").to_numpy(float)[tasks[i][1]]
         out.setdefault(o, {})[name] = dict(n=n, concentration=variance_concentration(yv), table=tables[i].copy())
     return out, rule
-
-
-GIVEN_PARALLEL_MIN = 2_000_000
-"""Runs x inputs x tables above which the given-data tables are computed in worker processes (joblib's
-loky, one per core up to the number of tables).  OpenTURNS's rank-Sobol bootstrap holds the GIL and its
-random generator is global, so threads would neither gain nor give the same intervals; processes give
-both (each call seeds the generator itself).  Below it a worker's start (~2 s: numpy, OpenTURNS, SALib)
-costs more than it saves."""
-
-
-def _given_tables(data, inputs, *, confidence, n_boot, seed):
-    """:func:`given_data_indices` of each (X, y) in ``data``, in worker processes where that pays."""
-    import os
-
-    jobs = min(len(data), os.cpu_count() or 1)
-    if jobs < 2 or sum(X.size for X, _ in data) < GIVEN_PARALLEL_MIN:
-        return [given_data_indices(X, y, inputs, confidence=confidence, n_boot=n_boot, seed=seed) for X, y in data]
-    from joblib import Parallel, delayed
-
-    f = delayed(given_data_indices)
-    return Parallel(n_jobs=jobs, backend="loky")(
-        f(X, y, inputs, confidence=confidence, n_boot=n_boot, seed=seed) for X, y in data
-    )
 
 
 def format_sensitivity(res: SensitivityResult, top: int = 10) -> str:

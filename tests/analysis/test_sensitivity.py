@@ -270,7 +270,7 @@ def test_given_data_tables_are_the_same_in_worker_processes(monkeypatch):
     """The given-data tables computed in worker processes (large campaigns) equal those computed in this
     one, value for value: each call seeds OpenTURNS's and SALib's generators itself."""
     from tests.helpers.fake_campaign import ishigami
-    from mc.analysis import sensitivity as sens_mod
+    from mc.analysis import gsa as sens_mod
 
     rng = np.random.default_rng(3)
     data = [(X, ishigami(X) + k) for k, X in enumerate(rng.uniform(-math.pi, math.pi, (2, 400, 3)))]
