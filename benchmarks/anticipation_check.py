@@ -25,14 +25,14 @@ if not os.environ.get("PYTHONPATH"):
 
 import mc.model.simulate as sim  # noqa: E402
 from mc.campaign import case_for_run, load_spec, sample  # noqa: E402
+from checkout_compat import replace_controls  # noqa: E402
 
 _real_integrate = sim.integrate
 _flag = {"anticipate": True}
 
 
-def _integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest):
-    ctl = ctl._replace(anticipate=_flag["anticipate"])
-    return _real_integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest)
+def _integrate(*args):
+    return _real_integrate(*replace_controls(args, anticipate=_flag["anticipate"]))
 
 
 def run(case, program, anticipate: bool) -> dict:

@@ -60,7 +60,7 @@ else:  # a checkout from before the layering (mc/simulate.py), for side-by-side 
     from mc.geosetup import build_setup  # noqa: E402
 from mc.core import geocentric as g  # noqa: E402
 from mc.core import models  # noqa: E402
-from mc.core.dopri5 import controls, integrate  # noqa: E402
+from checkout_compat import Record, controls, integrate  # noqa: E402
 from reference_rhs import ReferenceModel  # noqa: E402
 
 CASES = ("nominal", "paper_perturbed", "paper_table")
@@ -153,11 +153,8 @@ def grid_states(case, setup):
         setup.params,
         0.0,
         case.t_end_s,
-        np.array([case.t_e_s]),
-        t_out,
         controls(case.rtol, setup.atol, max_rhs=sim.MAX_RHS_EVALS, max_events=sim.MAX_EVENTS),
-        stats,
-        y_out,
+        Record(np.array([case.t_e_s]), t_out, y_out, stats),
     )
     ok = np.all(np.isfinite(y_out), axis=1)
     return np.ascontiguousarray(t_out[ok]), np.ascontiguousarray(y_out[ok])
@@ -177,11 +174,8 @@ def segment(setup, y, modes, t0, t1, rtol, atol, t_stops=()):
         setup.params,
         t0,
         t1,
-        np.asarray(t_stops, float),
-        np.array([t1]),
         controls(rtol, atol, max_rhs=sim.MAX_RHS_EVALS, max_events=sim.MAX_EVENTS),
-        stats,
-        y_out,
+        Record(np.asarray(t_stops, float), np.array([t1]), y_out, stats),
     )
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     return y_out[0].copy(), modes, dict(status=st, steps=na, rejected=nr, nfev=nf, events=ne), wall, cpu

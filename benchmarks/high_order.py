@@ -29,16 +29,17 @@ if not os.environ.get("PYTHONPATH"):
 
 import mc.model.simulate as sim  # noqa: E402
 from mc.campaign import case_for_run, load_spec, sample  # noqa: E402
+from checkout_compat import replace_controls  # noqa: E402
 from mc.model.case import load_case  # noqa: E402
 
 _real = sim.integrate
 _state = {"high": False, "cpu": 0.0}
 
 
-def _integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest):
-    ctl = ctl._replace(high_order=_state["high"])
+def _integrate(*args):
+    args = replace_controls(args, high_order=_state["high"])
     c0 = time.thread_time()
-    out = _real(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest)
+    out = _real(*args)
     _state["cpu"] = time.thread_time() - c0
     return out
 

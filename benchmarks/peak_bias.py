@@ -57,10 +57,11 @@ def worker(a) -> None:
     from mc.campaign import case_for_run, load_spec, sample
 
     if a.no_peaks:
+        from checkout_compat import replace_controls
         from mc.core.dopri5 import integrate
 
-        def _no_peaks(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, *rest):
-            return integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl._replace(peaks=False), *rest)
+        def _no_peaks(*args):
+            return integrate(*replace_controls(args, peaks=False))
 
         sim.integrate = _no_peaks
     spec = load_spec(a.spec, base=a.base or None)

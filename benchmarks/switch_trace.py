@@ -27,6 +27,7 @@ if not os.environ.get("PYTHONPATH"):
 
 import mc.model.simulate as sim  # noqa: E402
 from mc.campaign import case_for_run, load_spec, sample  # noqa: E402
+from checkout_compat import Record, integrate  # noqa: E402
 from mc.core import dopri5 as dp, geocentric as g, models  # noqa: E402
 from mc.model.case import load_case  # noqa: E402
 from mc.model.geosetup import build_setup  # noqa: E402
@@ -39,15 +40,13 @@ def traced(case, program, micro=True, anticipate=True, max_steps=1_000_000):
     stats = np.zeros(g.ext_stats_size(setup.t_out.size))
     g.init_stats(stats)
     trace = np.full((max_steps, dp.N_TRACE), np.nan)
-    res = dp.integrate(
+    res = integrate(
         models.MODEL_GEOCENTRIC,
         setup.y0,
         setup.modes0.copy(),
         setup.params,
         0.0,
         case.t_end_s,
-        np.array([case.t_e_s]),
-        setup.t_out,
         dp.controls(
             case.rtol,
             setup.atol,
@@ -56,9 +55,7 @@ def traced(case, program, micro=True, anticipate=True, max_steps=1_000_000):
             anticipate=anticipate,
             micro=micro,
         ),
-        stats,
-        y_out,
-        trace,
+        Record(np.array([case.t_e_s]), setup.t_out, y_out, stats, trace),
     )
     return res, trace[: min(int(res[2]), max_steps)]
 

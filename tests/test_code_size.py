@@ -23,15 +23,6 @@ MAX_FUNCTION_LINES = 120
 MAX_PARAMETERS = 10
 
 PARAMETER_EXCEPTIONS = {
-    "mc/core/rk/driver.py::integrate": "the numba driver takes the caller's arrays (y0, modes, params, "
-    "t_stops, t_out, stats, y_out, trace) and the Controls bundle.  Issue 30's bisection put the 3-5 % per-step "
-    "slowdown on bundles passed member by member to kernels compiled apart (fixed by bundles._slim); integrate "
-    "is called once per run, so bundling its arrays is cheap but not yet done",
-    "mc/core/rk/bundles.py::controls": "the constructor of the Controls bundle: one keyword per field "
-    "(rtol, atol and nine keyword-only options with defaults), so that the kernels take one argument",
-    "mc/core/rk/solve.py::solve": "the allocating entry point, shaped as scipy.integrate.solve_ivp: the "
-    "problem (model, y0, t_end, t0, modes, params), what to record (t_stops, t_out, stats, trace) and "
-    "**options for the Controls",
     "mc/core/tether_nodes.py::segment_tension": "an inline scalar numba kernel (issue 27): the segment vector "
     "and its rate come as six floats, not arrays, so that the no-NRT node loop allocates nothing; with rest "
     "length, its rate, EA, c_d and the gauge floor that is 11 floats",

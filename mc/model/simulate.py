@@ -20,7 +20,7 @@ from .case import Case
 from ..core import geo_chain_model as gc
 from ..core import geocentric as g
 from ..core import models
-from ..core.rk import controls, integrate
+from ..core.rk import Record, controls, integrate
 from ..status import OK, describe
 from .geosetup import GeoSetup, build_setup
 from .nominal import FORMED_SIDE_TOL_REL, NominalProgram, compute_nominal
@@ -228,7 +228,7 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     )
     t0 = time.perf_counter()
     status, t_reached, n_acc, n_rej, n_rhs, n_ev = integrate(
-        setup.model, setup.y0, modes, setup.params, 0.0, case.t_end_s, t_stops, t_out, ctl, stats, y_out
+        setup.model, setup.y0, modes, setup.params, 0.0, case.t_end_s, ctl, Record(t_stops, t_out, y_out, stats)
     )
     wall = time.perf_counter() - t0
     return (

@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 from mc.model.case import load_case
 from mc.core import geocentric as g
 from mc.core import models
-from mc.core.rk import controls, integrate
+from mc.core.rk import Record, controls, integrate
 from mc.model.geosetup import build_setup
 from mc.model.simulate import nominal_program_for
 
@@ -186,11 +186,8 @@ def _ours(s, t1, rtol, atol_scale, t_stops):
         s.params,
         0.0,
         t1,
-        np.asarray(t_stops, float),
-        np.array([0.0, t1]),
         controls(rtol, s.atol * atol_scale),
-        stats,
-        y_out,
+        Record(np.asarray(t_stops, float), np.array([0.0, t1]), y_out, stats),
     )
     return dict(status=st, steps=na, rejected=nr, nfev=nf, events=ne, modes=modes.copy(), y=y_out[-1].copy())
 

@@ -9,7 +9,7 @@ from mc.model.case import MU_EARTH_M3PS2, load_case
 from mc.core import geocentric as g
 from mc.core import models
 from mc.core.reuse import REUSE_NONE, REUSE_PEAKS
-from mc.core.rk import controls, integrate
+from mc.core.rk import Record, controls, integrate
 from mc.model.geosetup import body_frames, build_setup, inertia_diag, separation
 from mc.model.simulate import nominal_program_for, run_case
 
@@ -75,11 +75,8 @@ def run(setup, t_end, modes=None, rtol=1e-10, n_out=3, t_stops=None):
         setup.params,
         0.0,
         t_end,
-        ts,
-        t_out,
         controls(rtol, setup.atol, max_rhs=10_000_000, max_events=1_000_000),
-        stats,
-        y_out,
+        Record(ts, t_out, y_out, stats),
     )
     return res, y_out, modes, stats
 
@@ -98,11 +95,8 @@ def _fly(setup, t_e_s, t_end, t_out, ctl, params=None):
         p,
         0.0,
         t_end,
-        np.array([t_e_s]),
-        np.asarray(t_out, float),
         ctl,
-        stats,
-        y_out,
+        Record(np.array([t_e_s]), np.asarray(t_out, float), y_out, stats),
     )
     return res, stats, y_out
 
@@ -657,11 +651,8 @@ def test_kelvin_voigt_damps_the_breathing_mode_at_the_predicted_rate():
         s.params,
         0.0,
         t_end,
-        np.array([]),
-        t,
         controls(1e-10, s.atol, max_rhs=10_000_000, max_events=1_000_000),
-        stats,
-        y_out,
+        Record(np.array([]), t, y_out, stats),
     )
     assert res[0] == 0
     side = np.empty(n_out)

@@ -9,7 +9,7 @@ from scipy.integrate import solve_ivp
 
 from mc import status
 from mc.core import dopri5, models
-from mc.core.rk import controls, integrate, integrate_fixed, solve
+from mc.core.rk import Record, controls, integrate, integrate_fixed, solve
 from mc.core.models import MODEL_BLOWUP, MODEL_BOUNCE, MODEL_HARMONIC, MODEL_KEPLER, MODEL_POISON
 
 G = 9.81
@@ -312,11 +312,8 @@ def test_invalid_input_and_trivial_interval():
             args["params"],
             0.0,
             t_end,
-            args["t_stops"],
-            args["t_out"],
             controls(rtol, atol),
-            args["stats"],
-            y_out,
+            Record(args["t_stops"], args["t_out"], y_out, args["stats"]),
         )[0]
 
     y0 = np.array([1.0, 0.0])
@@ -363,11 +360,8 @@ def test_direct_call_inputs_not_modified_and_modes_in_place():
         np.array([1.0]),
         0.0,
         10.0,
-        np.empty(0),
-        t_out,
         controls(1e-8, np.full(2, 1e-10), h0=0.1, h_max=0.5, max_rhs=1_000_000, max_events=100),
-        stats,
-        y_out,
+        Record(np.empty(0), t_out, y_out, stats),
     )
     st, t_reached, n_acc, n_rej, n_rhs, n_ev = res
     assert st == status.OK and t_reached == 10.0 and n_ev == 2 and modes[1] == 2

@@ -10,12 +10,14 @@ integer id through mc/core/models.py (a function argument would defeat numba's d
 
 Public functions (numba kernels, mc/core/jit.py, except ``controls`` and ``solve``):
 
-controls(rtol, atol, *, h0, h_max, max_rhs, max_events, switch_dense, anticipate, micro, peaks, high_order)
-    -> Controls                                    (what integrate is asked to do)
-integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, trace=None)
+controls(rtol, atol, options=None, **changes) -> Controls
+    (what integrate is asked to do: the tolerances and a ControlOptions, h0, h_max, max_rhs, max_events,
+    switch_dense, anticipate, micro, peaks, high_order, with changes to its fields)
+Record(t_stops, t_out, y_out, stats, trace=None)   (the stops and what a run records)
+integrate(model, y0, modes, params, t0, t_end, ctl, rec)
     -> (status, t_reached, n_accepted, n_rejected, n_rhs, n_events)
 integrate_fixed(model, y0, modes, params, t0, t_end, n_steps, y_end) -> (status, n_rhs)
-solve(model, y0, t_end, ...) -> Solution          (plain-Python convenience wrapper)
+solve(model, y0, t_span, ...) -> Solution         (plain-Python convenience wrapper, as solve_ivp)
 
 Files, lowest first (each imports only those above it):
 
@@ -23,7 +25,7 @@ Files, lowest first (each imports only those above it):
 tableau_dopri5.py      DOPRI5's Butcher tableau and controller constants, as data
 tableau_dop853.py      DOP853's tableau, error weights and dense-output coefficients, as data
 constants.py           named constants; trace columns TR_*/TRF_*; dense-output kinds; the tableaux frozen
-bundles.py             the driver's arrays by role (Stages, EventScratch, PeakScratch), Controls, allocators
+bundles.py             the driver's arrays by role (Stages, EventScratch, PeakScratch), Record, Controls
 steps.py               the steps and their error norms (_dp_step, _micro_step, _dp8_step, _error_norm[8])
 dense.py               dense output (_dense, _dense8, _ensure_dense, _dense_any, their derivatives)
 peaks.py               maxima of the peak quantities on the dense output (_refine_peaks, _locate_peak)
@@ -38,7 +40,7 @@ Kept as measured: the step loop (_drive and every kernel it calls) is compiled w
 counting (jit.KERNEL, ``_nrt=False``); only integrate, integrate_fixed and the allocators use NRT.
 """
 
-from .bundles import Controls, EventScratch, PeakScratch, Stages, controls
+from .bundles import ControlOptions, Controls, EventScratch, PeakScratch, Record, Stages, controls
 from .constants import (
     N_TRACE,
     TR_ERR,
@@ -58,7 +60,9 @@ from .driver import integrate, integrate_fixed
 from .solve import Solution, solve
 
 __all__ = [
+    "ControlOptions",
     "Controls",
+    "Record",
     "EventScratch",
     "PeakScratch",
     "Stages",

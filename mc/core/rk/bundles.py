@@ -1,7 +1,9 @@
-"""The driver's arrays, grouped by role (Stages, EventScratch, PeakScratch), the Controls of an integrate
-call (:func:`controls`) and their allocators (once per integrate call)."""
+"""The driver's arrays, grouped by role (Stages, EventScratch, PeakScratch), what an integrate call records
+(Record), its Controls (:func:`controls` from the tolerances and a ControlOptions) and the allocators (once
+per integrate call)."""
 
 from collections import namedtuple
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit
@@ -65,6 +67,12 @@ y_out float64[q, n]."""
 Scratch = namedtuple("Scratch", ["S", "ev", "pk"])
 """The driver's work arrays by role: Stages, EventScratch, PeakScratch (allocated once per integrate)."""
 
+Record = namedtuple("Record", ["t_stops", "t_out", "y_out", "stats", "trace"], defaults=(None,))
+"""integrate's times and what a run records: t_stops float64[s] (sorted times in (t0, t_end] on which a step
+lands exactly, then on_stop), the output grid t_out float64[q] and its states y_out float64[q, n], the
+running statistics stats float64[r] (observe, on_event) and the step trace, float64[m, N_TRACE] or None
+(the default: nothing recorded)."""
+
 Controls = namedtuple(
     "Controls",
     [
@@ -81,38 +89,24 @@ Controls = namedtuple(
         "high_order",
     ],
 )
-"""What integrate is asked to do beyond the interval (build it with :func:`controls`)."""
+"""What integrate is asked to do beyond the interval (build it with :func:`controls`): the tolerances and
+the fields of :class:`ControlOptions`, with the canonical types."""
 
 
-def controls(
-    rtol,
-    atol,
-    *,
-    h0=-1.0,
-    h_max=-1.0,
-    max_rhs=0,
-    max_events=-1,
-    switch_dense=True,
-    anticipate=True,
-    micro=True,
-    peaks=True,
-    high_order=False,
-):
-    """The :class:`Controls` of an integrate call, with the canonical types (one numba specialisation).
+@dataclass(frozen=True)
+class ControlOptions:
+    """The options of an integrate call beyond its tolerances, with their defaults (:func:`controls` turns
+    them and the tolerances into the :class:`Controls` the kernels read).
 
-    Parameters
+    Attributes
     ----------
-    rtol : float
-        Relative tolerance (>= 0).
-    atol : float64[n]
-        Absolute tolerance per state component (> 0), in the component's unit.
     h0 : float
         Initial step, s (or the model's time unit); <= 0: automatic (HNW II.4).
     h_max : float
         Maximum step; <= 0: unlimited.
     max_rhs : int
-        Budget of rhs evaluations (<= 0: unlimited); the integration stops with MAX_RHS_EVALS before an
-        attempt that would exceed it.
+        Budget of rhs evaluations (<= 0: unlimited); the integration stops with the status MAX_RHS_EVALS
+        before an attempt that would exceed it.
     max_events : int
         Stop with TOO_MANY_EVENTS when event number max_events + 1 is located (its handler is not
         called); < 0: unlimited.
@@ -132,23 +126,51 @@ def controls(
         Take the controller's steps with the DOP853 pair (8th order, 12 rhs per attempt, 7th-order
         dense output at 3 more where a step needs it) instead of DOPRI5; micro-steps and re-taken
         switch steps stay DOPRI5 steps.  Default False (docs/PERFORMANCE.md: where it pays).
+    """
+
+    h0: float = -1.0
+    h_max: float = -1.0
+    max_rhs: int = 0
+    max_events: int = -1
+    switch_dense: bool = True
+    anticipate: bool = True
+    micro: bool = True
+    peaks: bool = True
+    high_order: bool = False
+
+
+def controls(rtol, atol, options=None, **changes):
+    """The :class:`Controls` of an integrate call, with the canonical types (one numba specialisation).
+
+    Parameters
+    ----------
+    rtol : float
+        Relative tolerance (>= 0).
+    atol : float64[n]
+        Absolute tolerance per state component (> 0), in the component's unit.
+    options : ControlOptions, optional
+        The other options (default: ``ControlOptions()``, each field's default).
+    **changes
+        Fields of :class:`ControlOptions` to change (``controls(rtol, atol, max_rhs=10**6)``); an unknown
+        name raises TypeError.
 
     Returns
     -------
     Controls
     """
+    o = replace(ControlOptions() if options is None else options, **changes)
     return Controls(
         float(rtol),
         np.ascontiguousarray(atol, dtype=np.float64),
-        float(h0),
-        float(h_max),
-        int(max_rhs),
-        int(max_events),
-        bool(switch_dense),
-        bool(anticipate),
-        bool(micro),
-        bool(peaks),
-        bool(high_order),
+        float(o.h0),
+        float(o.h_max),
+        int(o.max_rhs),
+        int(o.max_events),
+        bool(o.switch_dense),
+        bool(o.anticipate),
+        bool(o.micro),
+        bool(o.peaks),
+        bool(o.high_order),
     )
 
 

@@ -35,7 +35,7 @@ from .phases import (
 
 
 @njit(**ALLOC)
-def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y_out, trace=None):
+def integrate(model, y0, modes, params, t0, t_end, ctl, rec):
     """Adaptive DOPRI5 integration of model ``model`` from (t0, y0) to t_end, with events, stops,
     output on a grid and running statistics.
 
@@ -55,22 +55,18 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y
         Model parameters (read only by convention).
     t0, t_end : float
         The interval, t_end >= t0 (forward integration only), in the model's time unit (s).
-    t_stops : float64[s]
-        Sorted times in (t0, t_end] on which a step lands exactly; then on_stop(model, i, ...) is called
-        and f recomputed.
-    t_out : float64[q]
-        Sorted output grid; y_out[k] = y(t_out[k]) from the 4th-order dense output (exact step-end
-        values where t_out[k] is t0, a stop, an event time or t_end; at stops/events the value before
-        the handler, i.e. the left limit).  Points < t0 or beyond t_reached stay NaN.
     ctl : Controls
         Tolerances, step limits, budgets and switches (:func:`controls`).
-    stats : float64[r]
-        Running statistics, updated by observe(model, ...) and on_event(model, ...) only.
-    y_out : float64[q, n]
-        Output (filled with NaN first).
-    trace : None or float64[m, N_TRACE]
-        Diagnostics: row k describes accepted step k (columns TR_*) for the first m steps; None
-        (default): nothing recorded.
+    rec : Record
+        The stops and what the run records (bundles.Record): ``rec.t_stops`` sorted times in (t0, t_end]
+        on which a step lands exactly (then on_stop(model, i, ...) is called and f recomputed);
+        ``rec.t_out`` the sorted output grid and ``rec.y_out`` float64[q, n] its states, y_out[k] =
+        y(t_out[k]) from the 4th-order dense output (filled with NaN first; exact step-end values where
+        t_out[k] is t0, a stop, an event time or t_end; at stops/events the value before the handler,
+        i.e. the left limit; points < t0 or beyond t_reached stay NaN); ``rec.stats`` the running
+        statistics, updated by observe(model, ...) and on_event(model, ...) only; ``rec.trace`` None
+        (nothing recorded) or float64[m, N_TRACE], row k describing accepted step k (columns TR_*) for
+        the first m steps.
 
     Returns
     -------
@@ -78,15 +74,17 @@ def integrate(model, y0, modes, params, t0, t_end, t_stops, t_out, ctl, stats, y
     counts located events (including one that caused TOO_MANY_EVENTS).  The arrays (Stages,
     EventScratch, PeakScratch) are allocated once per call; the step loop allocates nothing.
     """
+    y_out = rec.y_out
     y_out[:] = np.nan
-    if not _inputs_valid(y0, t0, t_end, t_out, y_out, ctl):
+    if not _inputs_valid(y0, t0, t_end, rec.t_out, y_out, ctl):
         return INVALID_INPUT, t0, 0, 0, 0, 0
     S = _alloc_stages(model, y0.size)
     for i in range(y0.size):
         S.y[i] = y0[i]
-    pb = Problem(model, modes, params, stats, ctl)
+    pb = Problem(model, modes, params, rec.stats, ctl)
     sc = Scratch(S, _alloc_events(model), _alloc_peaks(model, y0.size, ctl.peaks))
-    return _drive(pb, t0, t_end, Grid(t_stops, t_out, y_out), trace, sc)
+    # the step loop gets the same bundles as before Record (Grid, trace apart): its code is unchanged
+    return _drive(pb, t0, t_end, Grid(rec.t_stops, rec.t_out, y_out), rec.trace, sc)
 
 
 @njit(**KERNEL)

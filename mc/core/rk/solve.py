@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...status import OK, describe
-from .bundles import controls
+from .bundles import Record, controls
 from .driver import integrate
 
 
@@ -34,10 +34,8 @@ class Solution:
         return describe(self.status)
 
 
-def solve(
-    model, y0, t_end, *, t0=0.0, modes=None, params=(), t_stops=(), t_out=None, stats=None, trace=None, **options
-):
-    """Convenience wrapper around :func:`integrate` (not jitted).
+def solve(model, y0, t_span, *, modes=None, params=(), t_stops=(), t_out=None, stats=None, trace=None, **options):
+    """Convenience wrapper around :func:`integrate` (not jitted), shaped as ``scipy.integrate.solve_ivp``.
 
     Converts arguments to the canonical dtypes (one numba specialisation), broadcasts a scalar atol,
     defaults t_out to [t0, t_end], modes to int64 zeros(1) and stats to zeros(4); copies modes.
@@ -48,10 +46,8 @@ def solve(
         Model id (mc.core.models).
     y0 : array_like, shape (n,)
         Initial state.
-    t_end : float
-        End of the interval.
-    t0 : float
-        Its start (default 0).
+    t_span : float or (float, float)
+        The interval (t0, t_end), or its end t_end alone (t0 = 0).
     modes : array_like of int, optional
         Initial modes.
     params : array_like of float
@@ -65,13 +61,15 @@ def solve(
     trace : float64[m, N_TRACE], optional
         Step trace to fill.
     **options
-        rtol (default 1e-6), atol (scalar or per component, default 1e-9) and the other keywords of
-        :func:`controls` (h0, h_max, max_rhs, max_events, switch_dense, anticipate, micro, peaks).
+        rtol (default 1e-6), atol (scalar or per component, default 1e-9) and the fields of
+        :class:`ControlOptions` (h0, h_max, max_rhs, max_events, switch_dense, anticipate, micro, peaks,
+        high_order).
 
     Returns
     -------
     Solution
     """
+    t0, t_end = (0.0, t_span) if np.ndim(t_span) == 0 else t_span
     y0 = np.ascontiguousarray(y0, dtype=np.float64).ravel()
     n = y0.size
     modes = np.zeros(1, np.int64) if modes is None else np.array(modes, dtype=np.int64).ravel()
@@ -88,6 +86,6 @@ def solve(
     stats = np.zeros(4) if stats is None else np.array(stats, dtype=np.float64).ravel()
     y_out = np.empty((t_out.size, n))
     st, tr, na, nr, nf, nev = integrate(
-        int(model), y0, modes, params, float(t0), float(t_end), t_stops, t_out, ctl, stats, y_out, trace
+        int(model), y0, modes, params, float(t0), float(t_end), ctl, Record(t_stops, t_out, y_out, stats, trace)
     )
     return Solution(int(st), float(tr), int(na), int(nr), int(nf), int(nev), t_out, y_out, modes, stats)
