@@ -64,6 +64,8 @@ from checkout_compat import Record, controls, integrate  # noqa: E402
 from reference_rhs import ReferenceModel  # noqa: E402
 
 CASES = ("nominal", "paper_perturbed", "paper_table")
+_BUDGET = sim.Case()
+"""The per-run budgets of a run (its case fields max_rhs_evals, max_events) at their defaults."""
 TIGHT_RTOL = 1e-11
 
 
@@ -153,7 +155,7 @@ def grid_states(case, setup):
         setup.params,
         0.0,
         case.t_end_s,
-        controls(case.rtol, setup.atol, max_rhs=sim.MAX_RHS_EVALS, max_events=sim.MAX_EVENTS),
+        controls(case.rtol, setup.atol, max_rhs=_BUDGET.max_rhs_evals, max_events=_BUDGET.max_events),
         Record(np.array([case.t_e_s]), t_out, y_out, stats),
     )
     ok = np.all(np.isfinite(y_out), axis=1)
@@ -174,7 +176,7 @@ def segment(setup, y, modes, t0, t1, rtol, atol, t_stops=()):
         setup.params,
         t0,
         t1,
-        controls(rtol, atol, max_rhs=sim.MAX_RHS_EVALS, max_events=sim.MAX_EVENTS),
+        controls(rtol, atol, max_rhs=_BUDGET.max_rhs_evals, max_events=_BUDGET.max_events),
         Record(np.asarray(t_stops, float), np.array([t1]), y_out, stats),
     )
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0

@@ -35,7 +35,7 @@ def __getattr__(name):  # lazy (PEP 562): ``import mc`` must not load numba, pan
     elif name == "run_campaign":
         from .campaign.run import run_campaign as obj
     elif name == "open_campaign":
-        from .analysis.dataset_reader import load_campaign as obj
+        from .analysis.dataset_reader import open_campaign as obj
     elif name == "check":
         from .analysis.check import check as obj
     elif name == "make_report":

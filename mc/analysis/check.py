@@ -29,7 +29,7 @@ from .check_result import (
     incomplete_banner,
 )
 from .criteria import value_text
-from .dataset_reader import Campaign, load_campaign
+from .dataset_reader import Campaign, open_campaign
 from .fmt import pct
 from .limit_state import limit_state
 from .requirements import (
@@ -502,7 +502,7 @@ def check(
         Bad input (missing campaign, bad TOML, unknown column), one line.
     """
     reqs = load_requirements(requirements_path)
-    camp = load_campaign(campaign_dir)
+    camp = open_campaign(campaign_dir)
     for line in fixed_limit_disagreements(reqs, campaign_context(camp)):
         logging.getLogger(__name__).warning(line)  # a file written for another mission
     res = evaluate(camp, reqs, max_failure_rate, confidence, success=success, allow_incomplete=allow_incomplete)

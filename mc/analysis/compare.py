@@ -37,7 +37,7 @@ from scipy import stats
 
 from mc.errors import EXIT_NOT_PASS, EXIT_OK, InputError
 
-from .dataset_reader import Campaign, derived_columns, load_campaign
+from .dataset_reader import Campaign, derived_columns, open_campaign
 from .fmt import pct
 from .requirements import Requirements, for_campaign, load_requirements
 
@@ -387,7 +387,7 @@ def compare(
         raise InputError(f"--confidence: must be in (0, 1), got {confidence}")
     if not 0 <= margin < 1:
         raise InputError(f"--margin: must be in [0, 1), got {margin}")
-    a, b = load_campaign(a_dir), load_campaign(b_dir)
+    a, b = open_campaign(a_dir), open_campaign(b_dir)
     raw = load_requirements(requirements)
     ra, rb = for_campaign(raw, a), for_campaign(raw, b)
     da, fa, ma = _fails(a, ra)

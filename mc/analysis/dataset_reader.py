@@ -23,7 +23,7 @@ from mc.outputs import HISTORY, SUMMARY
 
 __all__ = [
     "Campaign",
-    "load_campaign",
+    "open_campaign",
     "KNOWN_OUTPUTS",
     "META_COLUMNS",
     "HISTORY_CHANNELS",
@@ -193,7 +193,7 @@ MANIFEST_KEYS = (
 chunks' records, ``chunk_records`` (the folder ``chunks/``) or, in a manifest written before it, ``chunks``."""
 
 
-def load_campaign(path: str | Path) -> Campaign:
+def open_campaign(path: str | Path) -> Campaign:
     """Open a campaign dataset (manifest, summary as pandas; histories on demand, pandas or pyarrow).
 
     Parameters

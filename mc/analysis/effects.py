@@ -13,7 +13,7 @@ from scipy import stats
 
 from mc.outputs import input_label
 
-from .dataset_reader import Campaign, load_campaign
+from .dataset_reader import Campaign, open_campaign
 
 
 __all__ = ["DEFAULT_OUTPUTS", "Effects", "effect_sizes", "RegimePrediction", "regime_prediction"]
@@ -58,7 +58,7 @@ def effect_sizes(campaign, outputs=None, *, confidence: float = 0.95) -> dict:
     """
     from mc.outputs import unit_of
 
-    camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
+    camp = campaign if isinstance(campaign, Campaign) else open_campaign(campaign)
     df = camp.summary
     ok = camp.ok
     inputs = _varying_inputs(camp)
@@ -142,7 +142,7 @@ def regime_prediction(
         The AUC per input, the cross-validated AUC and one sentence; None with fewer than 20 completed runs,
         no varying input, or one regime only.
     """
-    camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
+    camp = campaign if isinstance(campaign, Campaign) else open_campaign(campaign)
     df = camp.summary[camp.ok]
     inputs = _varying_inputs(camp)
     if regime_column not in df or not inputs:

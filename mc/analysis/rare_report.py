@@ -6,7 +6,7 @@ or a page of its own; :func:`write_rare_report` writes that page (``index.html``
 
 from __future__ import annotations
 
-import html
+from html import escape as esc
 import json
 import math
 from pathlib import Path
@@ -136,22 +136,21 @@ def rare_section(rare_dir, plot_name: str = "levels.png") -> str:
         The ``<section>``.
     """
     d = read_rare(rare_dir)
-    e = html.escape
     rows = "".join(
         f"<tr><td>{L['level']}</td><td>{_fmt(L.get('threshold'), '+.4g')}</td><td>{_fmt(L.get('p_cumulative'))}</td>"
         f"<td>{_fmt(L.get('cov'), '.3f')}</td><td>{_fmt(L.get('acceptance'), '.3f')}</td><td>{L['n_calls']}</td></tr>"
         for L in d.get("levels") or []
     )
     crit = "".join(
-        f"<tr><td>{e(c)}</td><td>{_fmt(p)}</td></tr>" for c, p in (d.get("per_criterion") or {}).items() if p
+        f"<tr><td>{esc(c)}</td><td>{_fmt(p)}</td></tr>" for c, p in (d.get("per_criterion") or {}).items() if p
     )
     lo, hi = (d.get("ci95") or [None, None])[:2]
     return (
-        f"<section id='rare'><h2>Rare-event estimate ({e(d['method'])})</h2>"
+        f"<section id='rare'><h2>Rare-event estimate ({esc(d['method'])})</h2>"
         f"<p><b>p_f = {_fmt(d.get('p_f'))}</b>, CV {_fmt(d.get('cov'), '.3f')}, 95 % interval "
-        f"[{_fmt(lo)}, {_fmt(hi)}] ({e(d.get('ci_kind', ''))}), {d['n_calls']} calls, status {e(d['status'])}.</p>"
-        f"<p>{e(d.get('message', ''))}</p>"
-        f"<img src='{e(plot_name)}' alt='level plot' style='max-width:100%'>"
+        f"[{_fmt(lo)}, {_fmt(hi)}] ({esc(d.get('ci_kind', ''))}), {d['n_calls']} calls, status {esc(d['status'])}.</p>"
+        f"<p>{esc(d.get('message', ''))}</p>"
+        f"<img src='{esc(plot_name)}' alt='level plot' style='max-width:100%'>"
         + (
             "<table><tr><th>level</th><th>threshold g</th><th>P(g&le;thr)</th><th>CV</th><th>acceptance</th>"
             f"<th>calls</th></tr>{rows}</table>"

@@ -24,7 +24,7 @@ from mc.errors import DatasetError, InputError, McError
 from mc.outputs import input_label
 
 from .correlations import _bootstrap, prcc, rank_correlations
-from .dataset_reader import Campaign, load_campaign
+from .dataset_reader import Campaign, open_campaign
 from .defaults import DEFAULT_N_BOOT
 from .effects import DEFAULT_OUTPUTS, Effects, RegimePrediction, effect_sizes, regime_prediction
 from .gsa import (
@@ -267,7 +267,7 @@ def sensitivity(
     mc.errors.McError
         An unreadable campaign or requirements file (one line).
     """
-    camp = campaign if isinstance(campaign, Campaign) else load_campaign(campaign)
+    camp = campaign if isinstance(campaign, Campaign) else open_campaign(campaign)
     df = camp.summary
     explicit = outputs is not None
     outputs = list(outputs or DEFAULT_OUTPUTS)

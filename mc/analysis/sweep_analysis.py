@@ -32,7 +32,7 @@ from mc.outputs import REGIME_COLUMN
 
 from mc.campaign.dataset_store import SWEEP_MANIFEST
 
-from .dataset_reader import load_campaign
+from .dataset_reader import open_campaign
 from .requirements import Requirements, requirements_from_dict
 from .stats import cp_lower, cp_upper
 
@@ -178,7 +178,7 @@ def analyse_sweep(sweep_dir) -> SweepAnalysis:
         Not a sweep folder, or an unreadable manifest (one line).
     """
     path = Path(sweep_dir)
-    man = _read_manifest(path)
+    man = _read_sweep_manifest(path)
     params = list(man["design"]["params"])
     units = dict(man["design"]["units"])
     conf = float(man["requirements"]["confidence"])
@@ -205,7 +205,7 @@ def analyse_sweep(sweep_dir) -> SweepAnalysis:
     )
 
 
-def _read_manifest(path: Path) -> dict:
+def _read_sweep_manifest(path: Path) -> dict:
     """The sweep manifest of ``path``, or a one-line error when there is none or it is unreadable."""
     mp = path / SWEEP_MANIFEST
     if not mp.is_file():
@@ -250,7 +250,7 @@ def _analyse_point(path: Path, man: dict, pt: dict, params: list[str], crit_name
     nom = pt.get("nominal") or {}
     row["nominal_omega_final"] = float(nom.get("omega_final", math.nan))
     try:
-        camp = load_campaign(pdir)
+        camp = open_campaign(pdir)
     except (InputError, DatasetError) as exc:
         if _flew_runs(pt):  # it ran: a missing or damaged folder is no "no runs yet"
             raise SweepReportError(

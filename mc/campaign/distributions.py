@@ -1,6 +1,6 @@
 """The distributions of a dispersion spec: what each draws and how unit-hypercube samples become Case values.
 
-:class:`Dist1` is a one-dimensional distribution (fixed, truncated normal, uniform) with its inverse CDF;
+:class:`ScalarDistribution` is a one-dimensional distribution (fixed, truncated normal, uniform) with its inverse CDF;
 :class:`ParamSpec` is the dispersion of one Case field (a scalar, a triple of components, a 3-D vector
 as magnitude and direction uniform on a spherical cap, or a direction per satellite) with the design
 columns it consumes and the columns it produces.  Parsing and validating the TOML is
@@ -18,7 +18,7 @@ from scipy import stats
 
 from mc.model.case import Shape
 
-__all__ = ["Dist1", "ParamSpec"]
+__all__ = ["ScalarDistribution", "ParamSpec"]
 
 
 _U_EPS = 2.0**-53
@@ -26,7 +26,7 @@ _U_EPS = 2.0**-53
 
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Dist1:
+class ScalarDistribution:
     """A one-dimensional distribution: fixed, (truncated) normal, or uniform."""
 
     kind: str
@@ -112,12 +112,12 @@ class ParamSpec:
     name: str
     dist: str  # fixed | normal | uniform | cone | sphere
     shape: Shape  # of the Case field (metadata vec)
-    comps: tuple[Dist1, ...] = ()  # normal/uniform: 1 (scalar field) or 3 (triple)
+    comps: tuple[ScalarDistribution, ...] = ()  # normal/uniform: 1 (scalar field) or 3 (triple)
     shared: bool = False  # triples: one draw for all components
     value: Any = None  # fixed: the coerced Case value
     axes: tuple = ()  # cone/sphere: unit axis (TRIPLE) or 3 unit axes (DIRECTIONS)
     half_angle_deg: float = 180.0  # cone/sphere (sphere = 180)
-    magnitude: Dist1 | None = None  # cone/sphere on a vector field
+    magnitude: ScalarDistribution | None = None  # cone/sphere on a vector field
 
     # -- bookkeeping of the unit-hypercube columns ---------------------------------------------
     def unit_columns(self) -> list[tuple[str, str]]:

@@ -360,7 +360,7 @@ def plan_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = 
     """
     t_start = time.monotonic()
     o = options if options is not None else CampaignOptions()
-    spec = _load_spec(spec_path, o)
+    spec = _spec_with_budget(spec_path, o)
     design = resolve_design(spec, o.design) if o.rows is None else given_rows.GIVEN
     seed = resolve_seed(spec, o.seed)
     policy = parse_history(o.history)
@@ -410,7 +410,7 @@ def plan_campaign(spec_path, n: int, out_dir, options: CampaignOptions | None = 
     )
 
 
-def _load_spec(spec_path, o: CampaignOptions) -> Spec:
+def _spec_with_budget(spec_path, o: CampaignOptions) -> Spec:
     """The campaign's spec, its base case carrying the run budget of the options."""
     check_spec_size(spec_path)
     spec = spec_path if isinstance(spec_path, Spec) else load_spec(spec_path, base=o.base)

@@ -567,11 +567,11 @@ def run_rare(
     """
     from mc.paths import check_output_dir, make_dirs
 
-    from .plan import _load_spec
+    from .plan import _spec_with_budget
 
     settings.check()
     o = options if options is not None else CampaignOptions(history="none")
-    spec = _load_spec(spec_path, o)
+    spec = _spec_with_budget(spec_path, o)
     o = dataclasses.replace(o, run_budget=None, base=None)  # applied to spec.base above
     out = check_output_dir(out_dir)
     ident = _identity(spec, settings)

@@ -47,7 +47,7 @@ all triples ``shared = true`` (one draw for all three components) or ``per_satel
 
 For triples every numeric key may be a number (same for the three components) or a list of 3.
 
-The distributions themselves (:class:`Dist1`, :class:`ParamSpec`: what each draws, and how the sampling
+The distributions themselves (:class:`ScalarDistribution`, :class:`ParamSpec`: what each draws, and how the sampling
 design's unit columns become Case values) are in :mod:`mc.campaign.distributions`.
 
 Every key is validated; an error is one line ``<file>: <key>: <reason>`` raised as :class:`SpecError`
@@ -73,9 +73,18 @@ import numpy as np
 from mc.model.case import Case, CaseError, Shape, builtin_case_names, case_from_dict, load_case
 from mc.paths import is_path_ref, read_input_text
 
-from .distributions import Dist1, ParamSpec, _unit
+from .distributions import ScalarDistribution, ParamSpec, _unit
 
-__all__ = ["SpecError", "Dist1", "ParamSpec", "Spec", "load_spec", "parse_spec", "VECTOR_FIELDS", "DIST_KINDS"]
+__all__ = [
+    "SpecError",
+    "ScalarDistribution",
+    "ParamSpec",
+    "Spec",
+    "load_spec",
+    "parse_spec",
+    "VECTOR_FIELDS",
+    "DIST_KINDS",
+]
 
 _FIELDS = {f.name: f for f in dataclasses.fields(Case)}
 
@@ -114,12 +123,12 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _parse_1d(kind: str, table: dict, base: float, where: str) -> Dist1:
-    """Build one Dist1 from already-scalar key values; ``where`` is the error prefix."""
+def _parse_1d(kind: str, table: dict, base: float, where: str) -> ScalarDistribution:
+    """Build one ScalarDistribution from already-scalar key values; ``where`` is the error prefix."""
     if kind == "fixed":
         if "value" not in table:
             raise SpecError(f"{where}.value: fixed needs a value")
-        return Dist1("fixed", mean=float(table["value"]))
+        return ScalarDistribution("fixed", mean=float(table["value"]))
     if kind == "normal":
         mean = float(table.get("mean", base))
         given = [k for k in _SIGMA_KEYS if k in table]
@@ -144,12 +153,12 @@ def _parse_1d(kind: str, table: dict, base: float, where: str) -> Dist1:
                 raise SpecError(f"{where}.truncate_sigma: must be > 0, got {table['truncate_sigma']!r}")
             low, high = mean - k_s * sigma, mean + k_s * sigma
         if sigma == 0.0:
-            return Dist1("normal", mean=mean, sigma=0.0)
+            return ScalarDistribution("normal", mean=mean, sigma=0.0)
         if not low < high:
             raise SpecError(f"{where}.low: low must be < high, got low={low} high={high}")
         if not low <= mean <= high:
             raise SpecError(f"{where}.mean: mean {mean} lies outside the truncation bounds [{low}, {high}]")
-        return Dist1("normal", mean=mean, sigma=sigma, low=low, high=high)
+        return ScalarDistribution("normal", mean=mean, sigma=sigma, low=low, high=high)
     if kind == "uniform":
         halves = [k for k in _HALF_KEYS if k in table]
         if halves:
@@ -172,7 +181,7 @@ def _parse_1d(kind: str, table: dict, base: float, where: str) -> Dist1:
             low, high = float(table["low"]), float(table["high"])
         if not low < high:
             raise SpecError(f"{where}.low: low must be < high, got low={low} high={high}")
-        return Dist1("uniform", low=low, high=high)
+        return ScalarDistribution("uniform", low=low, high=high)
     raise AssertionError(kind)  # pragma: no cover
 
 
@@ -277,7 +286,7 @@ def _component_tables(table: dict, keys: set, ncomp: int, where: str) -> list[di
     return out
 
 
-def _parse_magnitude(raw, base_mag: float, where: str) -> Dist1:
+def _parse_magnitude(raw, base_mag: float, where: str) -> ScalarDistribution:
     if not isinstance(raw, dict):
         raise SpecError(f'{where}: expected a table like {{ dist = "normal", mean = 0.1, sigma = 0.01, low = 0 }}')
     kind = _ALIASES.get(raw.get("dist", ""), raw.get("dist"))
@@ -435,7 +444,7 @@ def _parse_vector_direction(p: _ParamTable, half_angle_deg: float) -> ParamSpec:
     if "magnitude" in p.table:
         mag = _parse_magnitude(p.table["magnitude"], base_mag, f"{p.where}.magnitude")
     else:
-        mag = Dist1("fixed", mean=base_mag)
+        mag = ScalarDistribution("fixed", mean=base_mag)
     return ParamSpec(p.name, p.kind, p.shape, axes=axes, half_angle_deg=half_angle_deg, magnitude=mag)
 
 

@@ -29,10 +29,6 @@ from mc.paths import write_atomic_with
 
 __all__ = ["run_case", "SimResult", "nominal_program_for", "derived_channels", "write_history", "FORMED_RULE"]
 
-MAX_RHS_EVALS = Case().max_rhs_evals
-"""Default per-run budget of right-hand-side evaluations (the case field ``max_rhs_evals`` rules a run)."""
-MAX_EVENTS = Case().max_events
-"""Default per-run budget of located events (the case field ``max_events`` rules a run)."""
 SIDE_TOL_REL = FORMED_SIDE_TOL_REL
 """formed: every final side within 1 % of L_d (docs/MODEL.md, definition of **formed**)."""
 WRAP_MAX_DEG = 90.0

@@ -16,7 +16,7 @@ from tests.helpers.fake_campaign import CHECK_NAMES, expected_failures, make_fak
 from mc.errors import McError
 from mc.analysis.check import check, evaluate
 from mc.cli import main as report_main
-from mc.analysis.dataset_reader import load_campaign
+from mc.analysis.dataset_reader import open_campaign
 from mc.analysis.requirements import load_requirements, requirements_from_dict
 from mc.analysis.stats import cp_lower, cp_upper, order_stat_index, runs_needed, runs_needed_tolerance, tolerance_bound
 
@@ -251,7 +251,7 @@ def test_nan_output_with_status_ok_fails(tmp_path):
     df.loc[0, "dist_min_m"] = float("nan")
     df.to_parquet(f, index=False)
     restamp(info["path"])  # the edit is on purpose: record its checksum
-    res = evaluate(load_campaign(info["path"]), load_requirements(REQ))
+    res = evaluate(open_campaign(info["path"]), load_requirements(REQ))
     assert {c.name: c.k for c in res.criteria}["no_collision"] == 1
     assert res.overall.k == 1
 

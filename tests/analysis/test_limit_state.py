@@ -12,7 +12,7 @@ import pytest
 
 from tests.helpers.fake_campaign import make_fake_campaign
 from mc.analysis.check import check, margin_frame
-from mc.analysis.dataset_reader import load_campaign
+from mc.analysis.dataset_reader import open_campaign
 from mc.analysis.limit_state import NO_MARGIN, limit_state
 from mc.analysis.requirements import TINY, for_campaign, load_requirements, requirements_from_dict
 from mc.errors import InputError
@@ -108,13 +108,13 @@ def test_shipped_requirements_every_criterion_graded_and_g_matches_check(camp):
     assert all(c.graded for c in reqs.criteria)  # no pass/fail-only criterion left
     res = check(camp["path"], REQ, print_table=False)
     with pytest.raises(InputError, match="resolve them"):  # case.L_d_m / nominal.omega_final unresolved
-        limit_state(load_campaign(camp["path"]).summary, reqs)
-    reqs = for_campaign(reqs, load_campaign(camp["path"]))
-    ls = limit_state(load_campaign(camp["path"]).summary, reqs)
+        limit_state(open_campaign(camp["path"]).summary, reqs)
+    reqs = for_campaign(reqs, open_campaign(camp["path"]))
+    ls = limit_state(open_campaign(camp["path"]).summary, reqs)
     assert int((ls.g <= 0).sum()) == res.overall.k and ls.n_disagree == 0
     assert sorted(int(r) for r in ls.run_id[ls.g <= 0]) == sorted(res.overall.failed_run_ids)
     # what mc rare reads (check.margin_frame): never 0, its minimum is the same g
-    mf = margin_frame(load_campaign(camp["path"]).summary, reqs)
+    mf = margin_frame(open_campaign(camp["path"]).summary, reqs)
     M = mf[[c.name for c in reqs.criteria]].to_numpy(float)
     assert (M[np.isfinite(M)] != 0).all()
     d = res.to_dict()["limit_state"]

@@ -13,7 +13,7 @@ import pytest
 
 from tests.helpers.fake_campaign import make_fake_campaign
 from mc.analysis.check import check, evaluate, exposures
-from mc.analysis.dataset_reader import load_campaign
+from mc.analysis.dataset_reader import open_campaign
 from mc.analysis.requirements import TINY, for_campaign, load_requirements, requirements_from_dict
 from mc.cli import main as cli_main
 from mc.errors import InputError
@@ -75,8 +75,8 @@ def camp(tmp_path_factory):
 
 def test_check_margins_table_json_and_python(camp, capsys):
     res = check(camp["path"], REQ, print_table=False)
-    df = load_campaign(camp["path"]).summary
-    reqs = for_campaign(load_requirements(REQ), load_campaign(camp["path"]))  # nominal.omega_final of the campaign
+    df = open_campaign(camp["path"]).summary
+    reqs = for_campaign(load_requirements(REQ), open_campaign(camp["path"]))  # nominal.omega_final of the campaign
     spin = reqs.criterion("final_spin")
     om = df["omega_final"].to_numpy(float)
     lim = spin.value
@@ -105,7 +105,7 @@ def test_check_margins_table_json_and_python(camp, capsys):
 
 
 def test_exposures_generic(camp):
-    c = load_campaign(camp["path"])
+    c = open_campaign(camp["path"])
     reqs = load_requirements(REQ)
     ex = {e.name: e for e in exposures(c, reqs)}
     sub = c.summary[c.ok]

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from mc.analysis.check import check
-from mc.analysis.dataset_reader import load_campaign
+from mc.analysis.dataset_reader import open_campaign
 from mc.analysis.envelopes import compute_envelopes
 from mc.analysis.sensitivity import sensitivity
 from mc.campaign import api as campaign_api
@@ -37,7 +37,7 @@ def _run(out, n, design, fail_ids=()):
 def test_engine_dataset(tmp_path):
     out = tmp_path / "runs" / "eng"
     _run(out, 30, "lhs", fail_ids={2, 11})
-    camp = load_campaign(out)
+    camp = open_campaign(out)
     assert camp.n == 30 and int((~camp.ok).sum()) == 2
     assert "masses_kg_1" in camp.input_columns and "omega_final" not in camp.input_columns
     res = check(out, REQ, print_table=False)
@@ -54,7 +54,7 @@ def test_engine_dataset(tmp_path):
 def test_engine_saltelli_sobol(tmp_path):
     out = tmp_path / "runs" / "sal"
     _run(out, 8, "saltelli")
-    camp = load_campaign(out)
+    camp = open_campaign(out)
     assert camp.design == "saltelli"
     sens = sensitivity(camp, ["omega_final"], n_boot=5)
     assert "omega_final" in sens.sobol, sens.notes

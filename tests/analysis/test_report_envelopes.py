@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from tests.helpers.fake_campaign import make_fake_campaign, restamp
-from mc.analysis.dataset_reader import HISTORY_CHANNELS, load_campaign, omega_orb
+from mc.analysis.dataset_reader import HISTORY_CHANNELS, open_campaign, omega_orb
 from mc.analysis.envelopes import QUANTILES, compute_envelopes, load_nominal, plan_passes, time_grid
 
 
@@ -35,7 +35,7 @@ def test_omega_orb_500km():
 
 @pytest.mark.parametrize("budget_mb", [512.0, 0.004])  # 0.004 MB forces single channels in time blocks
 def test_streamed_quantiles_match_numpy(camp, budget_mb):
-    c = load_campaign(camp["path"])
+    c = open_campaign(camp["path"])
     envs = compute_envelopes(c, memory_budget_mb=budget_mb)
     assert set(envs) == set(HISTORY_CHANNELS)
     ok_ids = c.summary["run_id"][c.ok].to_numpy()
@@ -68,7 +68,7 @@ def test_highlight_and_missing_points(tmp_path):
     df = df[~((df["run_id"] == 2) & (df["t"] > 1000))]  # drop part of run 2
     pq.write_table(pa.Table.from_pandas(df, schema=tab.schema, preserve_index=False), f)
     restamp(info["path"])  # the edit is on purpose: record its checksum
-    c = load_campaign(info["path"])
+    c = open_campaign(info["path"])
     nom, note = load_nominal(None, c)
     assert nom is not None and "nominal.parquet" in note
     envs = compute_envelopes(c, ["omega"], highlight_ids=[7, 2], nominal=nom)
@@ -88,7 +88,7 @@ def test_units_from_schema_metadata(tmp_path):
         t = t.replace_schema_metadata({"units": json.dumps({"alpha_1_max": "rad"})})
         pq.write_table(t, f)
     restamp(info["path"])
-    envs = compute_envelopes(load_campaign(info["path"]), ["alpha_1_max", "alpha_2_max"])
+    envs = compute_envelopes(open_campaign(info["path"]), ["alpha_1_max", "alpha_2_max"])
     # the file's metadata wins; else the output contract's unit (degrees)
     assert envs["alpha_1_max"].unit == "rad" and envs["alpha_2_max"].unit == "deg"
 
@@ -106,5 +106,5 @@ def test_plan_passes_respects_budget():
 
 def test_no_histories(tmp_path):
     info = make_fake_campaign(tmp_path / "c", 10, histories=False)
-    assert compute_envelopes(load_campaign(info["path"])) == {}
+    assert compute_envelopes(open_campaign(info["path"])) == {}
     assert time_grid([]).size == 0

@@ -219,7 +219,7 @@ def test_the_manifest_stays_small_and_old_manifests_are_still_read(spec, tmp_pat
     """The manifest names chunks/ (one record per chunk, written once) instead of listing the records, so
     its size does not grow with the chunks; a campaign whose manifest lists them (written before) is read
     as before, resumed, and rewritten in the new form."""
-    from mc.analysis.dataset_reader import load_campaign
+    from mc.analysis.dataset_reader import open_campaign
 
     small, big = tmp_path / "a", tmp_path / "b"
     run(spec, small, n=10, chunk_size=5)
@@ -234,12 +234,12 @@ def test_the_manifest_stays_small_and_old_manifests_are_still_read(spec, tmp_pat
     for r in recs:
         r.pop("campaign")
         (big / "chunks" / f"chunk-{r['index']:05d}.json").write_text(json.dumps(r))
-    old = load_campaign(big)
+    old = open_campaign(big)
     assert [c["index"] for c in old.chunk_records] == list(range(8)) and old.n == 40
     res = run(spec, big, n=40, chunk_size=5)
     assert res.complete and res.chunks_skipped == 8 and res.chunks_run == 0
     assert len(chunk_list(big)) == 8  # the new form
-    pd.testing.assert_frame_equal(load_campaign(big).summary, old.summary)
+    pd.testing.assert_frame_equal(open_campaign(big).summary, old.summary)
 
 
 def test_ctrl_c_keeps_finished_chunks_and_resume_completes(spec, tmp_path):
@@ -444,14 +444,14 @@ def test_rerun_with_base_override(tmp_path):
 def test_the_campaign_stores_its_nominal_for_the_report(spec, tmp_path):
     """The undispersed base case, flown once by the campaign's runner, is in the dataset (run_id -1),
     so the report overlays it without running the simulator."""
-    from mc.analysis.dataset_reader import load_campaign
+    from mc.analysis.dataset_reader import open_campaign
     from mc.analysis.envelopes import load_nominal
 
     out = tmp_path / "c"
     run(spec, out, n=6)
     rec = read_manifest(out)["nominal"]
     assert rec["status"] == 0 and rec["history"]["file"] == "nominal.parquet"
-    nom, note = load_nominal(None, load_campaign(out))
+    nom, note = load_nominal(None, open_campaign(out))
     base = FakeRunner()(load_spec(spec).base)
     assert "nominal.parquet" in note and (nom["run_id"] == -1).all()
     np.testing.assert_allclose(nom["omega"], base.history["omega"], rtol=1e-6)

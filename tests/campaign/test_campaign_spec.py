@@ -283,7 +283,7 @@ def test_relative_sigma_needs_nonzero_mean(tmp_path):
 from hypothesis import assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from mc.campaign.spec import Dist1  # noqa: E402
+from mc.campaign.spec import ScalarDistribution  # noqa: E402
 
 
 @settings(max_examples=60, deadline=None)
@@ -297,7 +297,7 @@ from mc.campaign.spec import Dist1  # noqa: E402
 def test_truncnorm_ppf_within_bounds_and_monotone(mean, sigma, lo, hi, u):
     low, high = mean - lo * sigma, mean + hi * sigma
     assume(low < high)
-    d = Dist1("normal", mean=mean, sigma=sigma, low=low, high=high)
+    d = ScalarDistribution("normal", mean=mean, sigma=sigma, low=low, high=high)
     u = np.sort(np.asarray(u))
     x = d.ppf(u)
     assert np.all(x >= d.low) and np.all(x <= d.high)

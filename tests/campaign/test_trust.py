@@ -9,7 +9,7 @@ import logging
 from pathlib import Path
 
 from tests.helpers.fake_campaign import chunk_list
-from mc.analysis.dataset_reader import load_campaign
+from mc.analysis.dataset_reader import open_campaign
 from mc.campaign import run_campaign
 from mc.campaign.fake import FakeRunner
 
@@ -29,7 +29,7 @@ def test_resume_repairs_a_truncated_nominal(tmp_path, caplog):
         run_campaign(tmp_path / "s.toml", 8, out, resume=True, **kw)
     assert "nominal.parquet has 50 bytes" in caplog.text and "flying the nominal again" in caplog.text
     assert (out / "nominal.parquet").read_bytes() == good  # the same nominal, flown again
-    assert load_campaign(out).n == 8
+    assert open_campaign(out).n == 8
 
 
 HOLD = """

@@ -133,13 +133,13 @@ def test_report_labels_come_from_the_contract():
 def test_campaign_envelope_max_equals_summary_max(tmp_path):
     """Acceptance: the max of the tension envelope over a campaign equals the max of tension_max_N over
     its runs to 1e-9 relative; the same for alpha after t_settle."""
-    from mc.analysis.dataset_reader import load_campaign
+    from mc.analysis.dataset_reader import open_campaign
     from mc.analysis.envelopes import compute_envelopes
 
     spec = ROOT / "dispersions" / "default.toml"
     base = load_case("nominal").replace(t_end_s=600.0)
     run_campaign(spec, 4, tmp_path / "c", base=base, progress="none", chunk_size=2)
-    camp = load_campaign(tmp_path / "c")
+    camp = open_campaign(tmp_path / "c")
     assert camp.ok.all()
     envs = compute_envelopes(camp)
     s = camp.summary

@@ -85,13 +85,13 @@ def covered(est, lo, hi, exact) -> np.ndarray:
 def one_seed(root, function: str, seed: int, *, n_saltelli: int, n_given: int, given_boot: int = 30) -> dict:
     """Every method's coverage of the exact indices on one seed: {method: bool array per input}, and the
     Sobol check's status."""
-    from mc.analysis.dataset_reader import load_campaign
+    from mc.analysis.dataset_reader import open_campaign
     from mc.analysis.gsa import given_data_indices, sobol_checked
 
     S1, ST = exact_indices(function)
     cols = COLUMNS[function]
     res = {}
-    c = load_campaign(campaign(root, function, n_saltelli, design="saltelli", seed=seed))
+    c = open_campaign(campaign(root, function, n_saltelli, design="saltelli", seed=seed))
     pr = c.manifest["saltelli_problem"]
     y = c.summary["omega_final"].to_numpy(float)
     tab, chk = sobol_checked(pr, y, second_order=False, num_resamples=200, seed=seed)
@@ -99,7 +99,7 @@ def one_seed(root, function: str, seed: int, *, n_saltelli: int, n_given: int, g
     res["Sobol S1 (SALib)"] = covered(tab["S1"], tab["S1"] - tab["S1_conf"], tab["S1"] + tab["S1_conf"], S1)
     res["Sobol ST (SALib)"] = covered(tab["ST"], tab["ST"] - tab["ST_conf"], tab["ST"] + tab["ST_conf"], ST)
     res["status"] = chk["status"]
-    c = load_campaign(campaign(root, function, n_given, design="random", seed=seed))
+    c = open_campaign(campaign(root, function, n_given, design="random", seed=seed))
     t = given_data_indices(
         c.summary[cols].to_numpy(float), c.summary["omega_final"].to_numpy(float), cols, n_boot=given_boot, seed=seed
     )

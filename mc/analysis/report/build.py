@@ -20,7 +20,7 @@ from mc.errors import PathError
 from mc.paths import OwnedDir, os_reason
 
 from ..check import evaluate, incomplete_banner
-from ..dataset_reader import Campaign, load_campaign
+from ..dataset_reader import Campaign, open_campaign
 from ..envelopes import compute_envelopes, load_nominal
 from ..requirements import for_campaign, load_requirements
 from .context import ReportContext, ReportFigures, ReportOptions, ReportResult, report_options
@@ -75,7 +75,7 @@ def make_report(
     owned.check()  # before any work, and before anything is created:
     load_requirements(requirements_path)  # bad inputs leave --out untouched
     t0 = time.perf_counter()
-    camp = load_campaign(campaign_dir)  # opened (and its parts' checksums verified) once, passed down
+    camp = open_campaign(campaign_dir)  # opened (and its parts' checksums verified) once, passed down
     try:
         with owned as stage:
             return _render_report(camp, campaign_dir, Path(out_dir), stage, requirements_path, args, t0)
