@@ -326,7 +326,7 @@ def load_fidelity(campaign, before_fail, reqs: Requirements, confidence: float =
     Parameters
     ----------
     campaign : Campaign
-        The loaded campaign (:func:`mc.analysis.dataset_reader.load_campaign`).
+        The loaded campaign (:func:`mc.analysis.dataset_reader.open_campaign`).
     before_fail : array of bool
         Per summary row: the run fails overall.
     reqs : Requirements

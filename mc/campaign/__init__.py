@@ -10,7 +10,7 @@ reproducibility contract) and :mod:`mc.campaign.dataset_store` (on-disk layout).
 """
 
 from .plan import CampaignOptions, default_chunk_size
-from .rerun import compare_rerun, load_campaign_spec, rerun
+from .rerun import compare_rerun, spec_from_manifest, rerun
 from .run import CampaignResult, run_campaign
 from .dataset_store import read_histories, read_manifest, read_summary
 from .execute import CampaignError, HistoryPolicy, parse_history
@@ -24,7 +24,7 @@ __all__ = [
     "rerun",
     "compare_rerun",
     "default_chunk_size",
-    "load_campaign_spec",
+    "spec_from_manifest",
     "read_summary",
     "read_histories",
     "read_manifest",

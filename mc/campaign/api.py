@@ -9,7 +9,7 @@ CLI import from ``mc.campaign.api``:
 * :mod:`mc.campaign.writing`: the dataset written under the folder's lock (manifest, chunks, the nominal
   flight);
 * :mod:`mc.campaign.run`: :func:`run_campaign` (run or resume) and :class:`CampaignResult`;
-* :mod:`mc.campaign.rerun`: :func:`rerun`, :func:`compare_rerun`, :func:`load_campaign_spec`,
+* :mod:`mc.campaign.rerun`: :func:`rerun`, :func:`compare_rerun`, :func:`spec_from_manifest`,
   :func:`rerun_stack_differences`.
 """
 
@@ -24,7 +24,7 @@ from .plan import (
     parse_run_budget,
     plan_campaign,
 )
-from .rerun import compare_rerun, load_campaign_spec, rerun, rerun_stack_differences
+from .rerun import compare_rerun, spec_from_manifest, rerun, rerun_stack_differences
 from .run import CampaignResult, run_campaign
 from .writing import PAPER_CASE
 
@@ -37,7 +37,7 @@ __all__ = [
     "rerun",
     "default_chunk_size",
     "compare_rerun",
-    "load_campaign_spec",
+    "spec_from_manifest",
     "parse_run_budget",
     "check_spec_size",
     "rerun_stack_differences",

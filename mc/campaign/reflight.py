@@ -32,7 +32,7 @@ import pandas as pd
 from mc.paths import write_atomic_with
 
 from . import dataset_store as ds
-from .api import load_campaign_spec
+from .api import spec_from_manifest
 from .dataset_store import (
     FIDELITY_FILE,
     FIDELITY_META,
@@ -101,7 +101,7 @@ def reflight_case(campaign_dir, run_id: int, rtol: float | None = None, sets: di
     (Case, Spec, dict)
         The case, the campaign's spec and its manifest.
     """
-    man, spec = load_campaign_spec(campaign_dir)
+    man, spec = spec_from_manifest(campaign_dir)
     n_runs = man["n_runs"]
     if isinstance(run_id, bool) or not isinstance(run_id, int) or not 0 <= run_id < n_runs:
         raise CampaignError(f"{campaign_dir}: run {run_id!r}: expected a run id in 0..{n_runs - 1}")
@@ -152,7 +152,7 @@ def fly_runs(campaign_dir, run_ids, variants, *, runner=None, jobs: int = 1, log
     """
     out = Path(campaign_dir)
     ids = sorted({int(r) for r in run_ids})
-    man, spec = load_campaign_spec(out)
+    man, spec = spec_from_manifest(out)
     if any(not 0 <= r < man["n_runs"] for r in ids):
         raise CampaignError(f"{out}: run ids must be in 0..{man['n_runs'] - 1}")
     samples = campaign_samples(out, man, spec)

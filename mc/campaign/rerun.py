@@ -1,6 +1,6 @@
 """Reproducing one run of a campaign from its manifest: :func:`rerun`, :func:`compare_rerun`.
 
-The manifest alone rebuilds the spec and its base case (:func:`load_campaign_spec`); the run's inputs
+The manifest alone rebuilds the spec and its base case (:func:`spec_from_manifest`); the run's inputs
 are regenerated from it (spec text, seed, n, design, or the stored given rows) and checked against the
 stored summary row before the run is flown again.
 """
@@ -27,7 +27,7 @@ from .types import NONDETERMINISTIC_COLUMNS, SUMMARY_KEYS
 __all__ = [
     "rerun",
     "compare_rerun",
-    "load_campaign_spec",
+    "spec_from_manifest",
     "rerun_stack_differences",
     "campaign_samples",
     "parse_case_sets",
@@ -35,7 +35,7 @@ __all__ = [
 ]
 
 
-def load_campaign_spec(campaign_dir) -> tuple[dict, Spec]:
+def spec_from_manifest(campaign_dir) -> tuple[dict, Spec]:
     """The manifest and the spec of a campaign, rebuilt from the manifest alone (spec text and resolved
     base case).
 
@@ -98,7 +98,7 @@ def campaign_samples(campaign_dir, man: dict, spec: Spec):
     campaign_dir : str or Path
         The campaign folder.
     man : dict
-        Its manifest (:func:`load_campaign_spec`).
+        Its manifest (:func:`spec_from_manifest`).
     spec : Spec
         Its spec.
 
@@ -202,7 +202,7 @@ def rerun(
     mc.model.case.CaseError
         A bad ``sets`` field or value.
     """
-    man, spec = load_campaign_spec(campaign_dir)
+    man, spec = spec_from_manifest(campaign_dir)
     n_runs = man["n_runs"]
     if isinstance(run_id, bool) or not isinstance(run_id, (int, np.integer)) or not 0 <= run_id < n_runs:
         raise CampaignError(f"{campaign_dir}: --run: expected a run id in 0..{n_runs - 1}, got {run_id!r}")

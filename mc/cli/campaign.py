@@ -367,13 +367,13 @@ def _jsonable(v):
 
 
 def cmd_rerun(ns: argparse.Namespace) -> int:
-    from ..campaign.api import compare_rerun, load_campaign_spec, rerun, rerun_stack_differences
+    from ..campaign.api import compare_rerun, spec_from_manifest, rerun, rerun_stack_differences
     from ..campaign.numeric_stack import CROSS_STACK_TOLERANCE
     from ..campaign.execute import _history_arrays
     from ..campaign.rerun import parse_case_sets
     from .compile_note import announce_compile
 
-    sets = parse_case_sets(ns.sets, load_campaign_spec(ns.campaign)[1].base) if ns.sets else {}
+    sets = parse_case_sets(ns.sets, spec_from_manifest(ns.campaign)[1].base) if ns.sets else {}
     if ns.out:
         check_output_file(ns.out, force=ns.force)  # before the run: a bad path must not cost a simulation
     announce_compile()

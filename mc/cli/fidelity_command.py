@@ -82,13 +82,13 @@ def cmd_fidelity(ns: argparse.Namespace) -> int:
         some failing run could not be judged.
     """
     from mc.analysis.check import check
-    from mc.campaign.api import load_campaign_spec
+    from mc.campaign.api import spec_from_manifest
     from mc.campaign.reflight import choose_sample, refly_fidelity
     from mc.campaign.rerun import parse_case_sets
 
     from .compile_note import announce_compile
 
-    man, spec = load_campaign_spec(ns.campaign)
+    man, spec = spec_from_manifest(ns.campaign)
     sets = parse_case_sets(ns.sets, spec.base)  # a bad field or value: one line, exit 2, nothing flown
     if ns.jobs == 0 or ns.jobs < -1:
         raise InputError(f"--jobs: expected a positive number of workers or -1 (all cores), got {ns.jobs}")

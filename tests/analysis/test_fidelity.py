@@ -137,6 +137,6 @@ def test_rerun_with_sets_flies_the_replaced_case(camp):
 
 
 def load_base(camp):
-    from mc.campaign.api import load_campaign_spec
+    from mc.campaign.api import spec_from_manifest
 
-    return load_campaign_spec(camp["path"])[1].base
+    return spec_from_manifest(camp["path"])[1].base

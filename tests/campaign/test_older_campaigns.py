@@ -9,7 +9,7 @@ import json
 import pytest
 
 from tests.helpers.fake_campaign import make_fake_campaign
-from mc.campaign.api import load_campaign_spec
+from mc.campaign.api import spec_from_manifest
 from mc.errors import InputError
 
 LATER = ("tether_nodes", "tether_density_kg_m")
@@ -18,7 +18,7 @@ LATER = ("tether_nodes", "tether_density_kg_m")
 def _as_older(path, identity=None):
     mp = path / "manifest.json"
     man = json.loads(mp.read_text())
-    _, spec = load_campaign_spec(path)
+    _, spec = spec_from_manifest(path)
     for k in LATER:
         man["base_case"].pop(k, None)
     man["identity"]["spec_identity"] = identity or spec.identity(case_fields=set(man["base_case"]))
@@ -29,8 +29,8 @@ def _as_older(path, identity=None):
 def test_an_older_campaign_loads_and_a_tampered_one_does_not(tmp_path):
     info = make_fake_campaign(tmp_path / "c", 6, n_t=5, chunk_size=6, histories=False)
     spec = _as_older(info["path"])
-    man, again = load_campaign_spec(info["path"])
+    man, again = spec_from_manifest(info["path"])
     assert again.base == spec.base and "tether_nodes" not in man["base_case"]
     _as_older(info["path"], identity="0" * 64)
     with pytest.raises(InputError, match="identity mismatch"):
-        load_campaign_spec(info["path"])
+        spec_from_manifest(info["path"])

@@ -35,7 +35,7 @@ _H1_EXPONENT = 1.0 / (_tb.ERROR_ORDER + 1)  # initial-step formula, HNW II.4 (4.
 PEAK_TOL_X = 1e-5  # a peak's q' = 0 located to this fraction of its step (value error ~1e-10 of its bulge)
 PEAK_MAX_ITER = 30  # iteration cap of the peak locator (never reached in practice)
 
-# ---- step trace (integrate(..., trace=...)): one row per accepted step, these columns
+# ---- step trace (integrate(..., Record(..., trace=...))): one row per accepted step, these columns
 TR_T = 0  # s, time at the end of the step (at a switch: the switch)
 TR_H = 1  # s, the step taken (to its switch, where one ended it)
 TR_H_CTRL = 2  # s, the step-size controller's proposal for it
