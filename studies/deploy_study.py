@@ -3,7 +3,7 @@
 Maps where the triangle forms over the quantities the paper leaves open or that plausibly decide it:
 the tension floor T_min of the nominal program, the satellite diameter D, the initial tether length
 l0 and the reel inertia m_e; prints one row per case (final spin against the nominal program's, sides,
-alpha, slack/stop events, cost).  Run: .venv/bin/python benchmarks/deploy_study.py [--quick]
+alpha, slack/stop events, cost).  Run: .venv/bin/python studies/deploy_study.py [--quick]
 """
 
 import argparse

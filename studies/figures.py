@@ -15,7 +15,7 @@ with seconds on a secondary (top) axis.
 * ``mech_paper_table.png``  'paper_table' stick-slip: alpha_k, T_k, L_k' vs l_k' over 0-100 s and zooms
   around t = 20 s, body rates, whole-run spin against the program.
 
-Run: .venv/bin/python benchmarks/figures.py [--out reports/figures] [--n-out 4001]
+Run: .venv/bin/python studies/figures.py [--out reports/figures] [--n-out 4001]
 Prints one line per figure written and headline numbers per case.
 """
 

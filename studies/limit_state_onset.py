@@ -6,7 +6,7 @@ issue 31) and prints, per lam, g (mc.analysis.limit_state with pipelines/require
 giving it, the margins of no_slack, formed and tether_length and the raw tension_min_N.  It shows whether the
 stall's onset is visible in g before the stall happens (docs/STATISTICS.md, "Limit state").
 
-    PYTHONPATH=. python benchmarks/limit_state_onset.py [--a 0 --b 832] [--lam 0,0.5,0.9,0.99,0.994,0.995,1]
+    PYTHONPATH=. python studies/limit_state_onset.py [--a 0 --b 832] [--lam 0,0.5,0.9,0.99,0.994,0.995,1]
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ A campaign flown before an output existed lacks its column: a margin term that r
 out of that file's margins (named in the output), and "before" is not available when ``tension_min_N`` is
 missing.  The criteria themselves read only columns every campaign has.
 
-    python benchmarks/no_slack_margin.py RUNS_DIR [RUNS_DIR ...] [--before OLD.toml] [--after NEW.toml]
+    python studies/no_slack_margin.py RUNS_DIR [RUNS_DIR ...] [--before OLD.toml] [--after NEW.toml]
 """
 
 from __future__ import annotations

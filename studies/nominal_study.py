@@ -1,5 +1,5 @@
 """Nominal-program figures for docs/MODEL.md (sections 1-2): Table 1 readings, l0 and T_min dependence,
-unequal masses.  Prints plain-text tables; run: .venv/bin/python benchmarks/nominal_study.py"""
+unequal masses.  Prints plain-text tables; run: .venv/bin/python studies/nominal_study.py"""
 
 from mc.model.case import load_case
 from mc.model.nominal import aperiodicity, compute_nominal

@@ -15,7 +15,7 @@ spin's p5/p50/p95, the peak reel push and brake force, the peak reel power, and 
   deployable_damped  the shipped design with the damping
   brake_drag   the rated brake with a residual drag: 0.1 <= U <= 10 N (a brake that never fully releases)
 
-Run: .venv/bin/python benchmarks/option_study.py --n 100 --seed 5 --jobs 2
+Run: .venv/bin/python studies/option_study.py --n 100 --seed 5 --jobs 2
 (the damped variants of stick-slipping designs chatter, docs/MODEL.md D16: bound them with --max-rhs)
 """
 

@@ -12,7 +12,7 @@ plus two controls: 'paper_perturbed' with dD/D = 0 (no static asymmetry, directi
 compared with the geocentric run of 'nominal' (run once).  Prints a table and a summary and writes
 both to docs/figures/perturbed_study.txt.
 
-Run: .venv/bin/python benchmarks/perturbed_study.py [--n-random 6] [--seed 2023] [--out PATH]
+Run: .venv/bin/python studies/perturbed_study.py [--n-random 6] [--seed 2023] [--out PATH]
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ needed), flies each run around every case of ``--cases`` twice:
 Each run flies on the program of its case's undispersed base, as a campaign does.  Default: the 18 runs
 that fail in `make dispersion N=5000` (lhs, seed 20230501) around `deployable`, and 4 of its clean runs.
 
-Run: .venv/bin/python benchmarks/separation_ringing.py [--cases deployable,damped_tether] [--runs 0,1,832]
+Run: .venv/bin/python studies/separation_ringing.py [--cases deployable,damped_tether] [--runs 0,1,832]
      [--set reel_stop_on_slack=false]  (an override of every case, applied before the sample is drawn)
 """
 

@@ -1,6 +1,6 @@
-"""benchmarks/ is a toolbox that runs on any machine (issue 28): a README lists the tools, and no file
-there names an absolute path of one machine or a commit (a figure's provenance is the command that
-prints it, run side by side; old commits go stale)."""
+"""benchmarks/ is a toolbox that runs on any machine (issue 28), the one-off studies are apart in studies/:
+a README in each lists its scripts, and no file there names an absolute path of one machine or a commit (a
+figure's provenance is the command that prints it, run side by side; old commits go stale)."""
 
 from __future__ import annotations
 
@@ -9,6 +9,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "benchmarks"
+STUDIES = ROOT / "studies"
+FOLDERS = (BENCH, STUDIES)
 
 ABSOLUTE = re.compile(r"(?<![\w.~$])/(?:work|home|root|tmp|Users|mnt|opt|srv|scratch|var/tmp)/")
 """A path rooted at a machine's folders (``/tmp/x``, ``/home/me``); ``ROOT / "x"`` and URLs do not match."""
@@ -17,7 +19,7 @@ COMMIT = re.compile(r"(?<![\w#])(?=[0-9a-f]*[a-f])(?=[0-9a-f]*[0-9])[0-9a-f]{7,4
 
 
 def _files():
-    return sorted(p for p in BENCH.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
+    return sorted(p for d in FOLDERS for p in d.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
 
 
 def _hits(pattern: re.Pattern, text: str) -> list[str]:
@@ -29,20 +31,21 @@ def _hits(pattern: re.Pattern, text: str) -> list[str]:
     return out
 
 
-def test_benchmarks_have_a_readme_naming_every_script():
-    readme = (BENCH / "README.md").read_text(encoding="utf-8")
-    missing = [p.name for p in BENCH.glob("*.py") if p.name not in readme and p.stem not in readme]
-    assert not missing, f"benchmarks/README.md does not list: {missing}"
+def test_benchmarks_and_studies_have_a_readme_naming_every_script():
+    for folder in FOLDERS:
+        readme = (folder / "README.md").read_text(encoding="utf-8")
+        missing = [p.name for p in folder.glob("*.py") if p.name not in readme and p.stem not in readme]
+        assert not missing, f"{folder.name}/README.md does not list: {missing}"
 
 
-def test_no_absolute_path_or_commit_under_benchmarks():
+def test_no_absolute_path_or_commit_under_benchmarks_or_studies():
     bad = {}
     for p in _files():
         text = p.read_text(encoding="utf-8", errors="replace")
         hits = _hits(ABSOLUTE, text) + _hits(COMMIT, text)
         if hits:
             bad[p.relative_to(ROOT).as_posix()] = hits
-    assert not bad, f"absolute paths or commit names under benchmarks/: {bad}"
+    assert not bad, f"absolute paths or commit names under benchmarks/ or studies/: {bad}"
 
 
 def test_the_patterns_see_what_they_look_for():
