@@ -22,7 +22,7 @@ from mc.core import geo_layout as gl
 from mc.core import geocentric as g
 from mc.core import models
 from mc.core import tether_nodes as tn
-from mc.core.rk import controls, integrate
+from mc.core.rk import Record, controls, integrate
 from mc.model.case import load_case
 from mc.model.geosetup import build_setup
 
@@ -125,7 +125,7 @@ def test_free_space_chain_keeps_momentum_and_angular_momentum():
     modes = s.modes0.copy()
     ctl = controls(1e-9, s.atol * 1e-2, max_rhs=5_000_000, max_events=100_000)
     status, t_reached, *_ = integrate(
-        s.model, s.y0.copy(), modes, params, 0.0, case.t_end_s, np.array([case.t_e_s]), t_out, ctl, stats, y_out
+        s.model, s.y0.copy(), modes, params, 0.0, case.t_end_s, ctl, Record(np.array([case.t_e_s]), t_out, y_out, stats)
     )
     assert status == 0 and t_reached == case.t_end_s
     assert list(modes[gl.MODE_NODES : gl.MODE_NODES + 3]) == [n, n, n]  # every slot born by t = 200 s
