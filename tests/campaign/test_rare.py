@@ -5,16 +5,14 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import stats
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
-import rare_validation as rv  # noqa: E402
+import tests.oracles.rare_cases as rv  # noqa: E402
 from mc.campaign import execute  # noqa: E402
 from mc.campaign.api import CampaignOptions, compare_rerun, rerun  # noqa: E402
 from mc.campaign.fake import LimitStateBatches, LimitStateRunner, beta_for, exact_pf  # noqa: E402

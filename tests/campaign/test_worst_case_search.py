@@ -14,7 +14,7 @@ from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
-import rare_validation as rv  # noqa: E402
+import tests.oracles.rare_cases as rv  # noqa: E402
 import worst_case_search as wc  # noqa: E402
 from mc.campaign.api import CampaignOptions  # noqa: E402
 from mc.campaign.fake import LimitStateRunner  # noqa: E402
