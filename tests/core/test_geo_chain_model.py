@@ -3,7 +3,7 @@
 * tether_nodes = 0 keeps the massless model (its set-up, its model id; benchmarks/fingerprint.py prints the
   same lines, checked by hand at each change: docs/MODEL.md D20);
 * a nearly massless chain (rho = 1e-6 kg/m, n = 4) gives the massless model's final spin within 1e-4
-  (relative): the default spec's first run in the quick suite (to t = 200 s, past every birth), its first 20
+  (relative): the default spec's first two runs in the quick suite (to t = 200 s, past every birth), its first 20
   runs to t_end in the slow one;
 * with gravity and thrust off, momentum and angular momentum of satellites + nodes are kept through the
   pay-out and its births to the integrator's tolerance.
@@ -65,10 +65,11 @@ def _spin(case, program):
 
 def test_nearly_massless_chain_keeps_the_spin_quick(spec_runs):
     spec, df, program = spec_runs
-    case = case_for_run(spec, df.iloc[0]).replace(t_end_s=200.0)  # the four births of n = 4 by t = 188 s
-    w0 = _spin(case, program)
-    w4 = _spin(case.replace(tether_nodes=4, tether_density_kg_m=RHO_SMALL), program)
-    assert abs(w4 / w0 - 1.0) < 1e-4
+    for i in (0, 1):
+        case = case_for_run(spec, df.iloc[i]).replace(t_end_s=200.0)  # the four births of n = 4 by t ~ 190 s
+        w0 = _spin(case, program)
+        w4 = _spin(case.replace(tether_nodes=4, tether_density_kg_m=RHO_SMALL), program)
+        assert abs(w4 / w0 - 1.0) < 1e-4
 
 
 @pytest.mark.slow
