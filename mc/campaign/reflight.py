@@ -166,16 +166,17 @@ def fly_runs(campaign_dir, run_ids, variants, *, runner=None, jobs: int = 1, log
             row["run_id"] = rid
             todo.append((v, rid, with_case_sets(case_for_run(spec, row), sets)))
     if jobs_ == 1 or len(todo) < 2:
-        recs = [_fly(runner, case, rid) for _, rid, case in todo]
+        recs = (_fly(runner, case, rid) for _, rid, case in todo)
     else:
         from joblib import Parallel, delayed
 
-        recs = Parallel(n_jobs=jobs_, backend="loky", batch_size=1)(delayed(_fly)(runner, c, r) for _, r, c in todo)
+        par = Parallel(n_jobs=jobs_, backend="loky", batch_size=1, return_as="generator")  # in order, as they come
+        recs = par(delayed(_fly)(runner, c, r) for _, r, c in todo)
     rows = []
     for (v, rid, _), rec in zip(todo, recs):
         rows.append({"variant": v, "run_id": rid, **rec})
         if log:
-            log(f"run {rid} with {_sets_text(variants[v])}: status {rec.get('status')}")
+            log(f"run {rid} with {_sets_text(variants[v])}: status {rec.get('status')} ({len(rows)}/{len(todo)})")
     base = case_for_run(spec, {**samples.iloc[0].to_dict(), "run_id": 0}) if len(samples) else None
     meta = dict(
         run_ids=ids, campaign_rtol=float(base.rtol) if base is not None else None, wall_s=time.perf_counter() - t0
