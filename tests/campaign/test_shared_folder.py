@@ -30,9 +30,20 @@ SPEC = 'base = "nominal"\n[params]\nt_e_s = { dist = "uniform", half_width = 1 }
 # `mc ...` in a subprocess whose simulator is the fake runner (cheap; sleep_s per run), in the mc process and
 # in its loky workers alike (a sitecustomize on PYTHONPATH, which the workers inherit)
 SITECUSTOMIZE = """
+import os, time
 from mc.campaign import execute
 from mc.campaign.fake import FakeRunner
-execute.SimulatorRunner.__call__ = lambda self, case: FakeRunner(sleep_s={sleep})(case)
+GATE = {gate!r}  # a file the runs wait for ("" = none): holds a writer in its runs as long as a test needs
+
+
+def _run(self, case):
+    t0 = time.monotonic()
+    while GATE and not os.path.exists(GATE) and time.monotonic() - t0 < 300:
+        time.sleep(0.01)
+    return FakeRunner(sleep_s={sleep})(case)
+
+
+execute.SimulatorRunner.__call__ = _run
 """
 FAKE_MC = """
 import sys
@@ -60,10 +71,10 @@ def spec(tmp_path):
     return p
 
 
-def _script(tmp_path: Path, sleep: float = 0.0, extra: str = "") -> Path:
+def _script(tmp_path: Path, sleep: float = 0.0, extra: str = "", gate: str = "") -> Path:
     site = tmp_path / "site"
     site.mkdir(exist_ok=True)
-    (site / "sitecustomize.py").write_text(SITECUSTOMIZE.format(sleep=sleep))
+    (site / "sitecustomize.py").write_text(SITECUSTOMIZE.format(sleep=sleep, gate=gate))
     s = tmp_path / "fake_mc.py"
     s.write_text(FAKE_MC.format(extra=textwrap.dedent(extra)))
     return s
@@ -127,7 +138,8 @@ def test_stale_lock_after_sigkill_is_taken_over(spec, tmp_path, caplog):
 
 def test_two_writers_at_once_one_is_refused(spec, tmp_path):
     out = tmp_path / "c"
-    script = _script(tmp_path, sleep=0.25)  # 10 s of runs: the second writer starts while the first holds the lock
+    gate = tmp_path / "go"  # the first writer's runs wait for it, so it holds the lock however slow b starts
+    script = _script(tmp_path, gate=str(gate))
     cmd = [
         sys.executable,
         str(script),
@@ -148,7 +160,10 @@ def test_two_writers_at_once_one_is_refused(spec, tmp_path):
     while not (out / ds.MANIFEST).is_file():
         assert a.poll() is None and time.monotonic() - t0 < 60
         time.sleep(0.02)
-    b = subprocess.run(cmd, stderr=subprocess.PIPE, text=True, timeout=120, env=_env(tmp_path))
+    try:
+        b = subprocess.run(cmd, stderr=subprocess.PIPE, text=True, timeout=120, env=_env(tmp_path))
+    finally:
+        gate.write_text("")  # now the first writer may run
     _, err_a = a.communicate(timeout=120)
     assert a.returncode == 0, err_a
     assert b.returncode == 2 and f"locked by another writer (pid {a.pid} on host" in b.stderr, b.stderr
