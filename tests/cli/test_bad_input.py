@@ -499,6 +499,38 @@ ROWS = [
     ("run-error-prefix", {"s.toml": SPEC_OK}, RUN + ["--jobs", "0"], 2, "mc run: error: --jobs"),
     ("rerun-error-prefix", {}, ["rerun", "../../camp", "--run", "99"], 2, "mc rerun: error: "),
     (
+        "pipe-fidelity-passing-negative",
+        {"p.toml": PIPE_OK + '[fidelity]\ncampaign = "c"\nset = {rtol = 1e-9}\npassing = -1\n'},
+        PIPE,
+        2,
+        "fidelity.passing: must be >= 0",
+    ),
+    (
+        "pipe-fidelity-set-not-a-table",
+        {"p.toml": PIPE_OK + '[fidelity]\ncampaign = "c"\nset = 8\n'},
+        PIPE,
+        2,
+        "fidelity.set: expected a table of case fields",
+    ),
+    (
+        "pipe-fidelity-before-run",
+        {
+            "p.toml": 'stages = ["fidelity", "run", "check"]\n'
+            + PIPE_OK
+            + '[fidelity]\ncampaign = "c"\nset = {rtol = 1e-9}\n'
+        },
+        PIPE,
+        2,
+        "'fidelity' re-flies the campaign's runs: it comes after 'run'",
+    ),
+    (
+        "pipe-fidelity-enabled-not-a-stage",
+        {"p.toml": PIPE_OK + '[fidelity]\nenabled = true\ncampaign = "c"\nset = {rtol = 1e-9}\n'},
+        PIPE,
+        2,
+        "fidelity.enabled: true, but 'fidelity' is not in stages",
+    ),
+    (
         "pipe-stage-twice",
         {"p.toml": 'stages = ["run", "run", "check"]\n' + PIPE_OK},
         PIPE,
