@@ -124,6 +124,9 @@ PIPELINE_WORDS = {
     "baseline_margin": "non-inferiority margin of the baseline comparison, in [0, 1)",
     "sweep": "the sweep file (mc sweep SWEEP)",
     "report": "the sweep report folder (default OUT/report)",
+    "enabled": "fidelity: true runs the stage (mc fidelity), false skips it",
+    "set": "fidelity: the case fields replaced, a table, e.g. {tether_nodes = 8}",
+    "passing": "fidelity: passing runs re-flown, drawn at random (the failing ones: all)",
 }
 
 
