@@ -126,10 +126,10 @@ from .geo_chain_model import (
     GC_N_WORK,
     MODEL_GEOCENTRIC_CHAIN,
     chain_geo_events,
-    chain_geo_observe,
     chain_geo_on_event,
     chain_geo_rhs,
 )
+from .geo_chain_observer import chain_geo_observe
 
 MODEL_GEOCENTRIC = 10
 

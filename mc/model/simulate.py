@@ -18,6 +18,7 @@ import numpy as np
 
 from .case import Case
 from ..core import geo_chain_model as gc
+from ..core import geo_chain_observer as gco
 from ..core import geocentric as g
 from ..core import models
 from ..core.rk import Record, controls, integrate
@@ -192,7 +193,7 @@ def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
     if setup.model == gc.MODEL_GEOCENTRIC_CHAIN:  # tensions and angles of the lumped-mass tethers (D20)
         y_c = np.ascontiguousarray(y_out, dtype=np.float64)
         modes = np.zeros(setup.modes0.size, dtype=np.int64)
-        gc.chain_grid_channels(
+        gco.chain_grid_channels(
             y_c, np.asarray(t, dtype=np.float64), setup.params, modes, np.zeros(gc.GC_N_WORK), ang, T
         )
     return dict(
