@@ -22,14 +22,7 @@ MAX_MODULE_LINES = 700
 MAX_FUNCTION_LINES = 120
 MAX_PARAMETERS = 10
 
-PARAMETER_EXCEPTIONS = {
-    "mc/core/tether_nodes.py::segment_tension": "an inline scalar numba kernel (issue 27): the segment vector "
-    "and its rate come as six floats, not arrays, so that the no-NRT node loop allocates nothing; with rest "
-    "length, its rate, EA, c_d and the gauge floor that is 11 floats",
-    "mc/core/tether_chain_model.py::straight_chain": "the set-up of the tether-chain test model (issue 27, "
-    "in work on the day of this check): four physical arguments and eight keyword-only ones with defaults; "
-    "a bundle of them is the lumped-tether case's job when it becomes a Case field",
-}
+PARAMETER_EXCEPTIONS = {}
 """``path::function`` -> why it has more than :data:`MAX_PARAMETERS` parameters."""
 
 MODULE_EXCEPTIONS = {}

@@ -185,12 +185,8 @@ def _reel_segment(k, y, o, a, params, op, work):
         _point(y, o, jn, bc, 5) - _point(y, o, jp, bc, 5),
     )
     T, s = segment_tension(
-        d[0],
-        d[1],
-        d[2],
-        dv[0],
-        dv[1],
-        dv[2],
+        d,
+        dv,
         rest,
         rate,
         params[op + TP_EA],
@@ -260,12 +256,16 @@ def _reel_tension(k, y, a, params, op, bc, loads):
     o = node_offset(k, n)
     jp, jn = a - 2, a - 1
     T, _ = segment_tension(
-        _point(y, o, jn, bc, 0) - _point(y, o, jp, bc, 0),
-        _point(y, o, jn, bc, 1) - _point(y, o, jp, bc, 1),
-        _point(y, o, jn, bc, 2) - _point(y, o, jp, bc, 2),
-        _point(y, o, jn, bc, 3) - _point(y, o, jp, bc, 3),
-        _point(y, o, jn, bc, 4) - _point(y, o, jp, bc, 4),
-        _point(y, o, jn, bc, 5) - _point(y, o, jp, bc, 5),
+        (
+            _point(y, o, jn, bc, 0) - _point(y, o, jp, bc, 0),
+            _point(y, o, jn, bc, 1) - _point(y, o, jp, bc, 1),
+            _point(y, o, jn, bc, 2) - _point(y, o, jp, bc, 2),
+        ),
+        (
+            _point(y, o, jn, bc, 3) - _point(y, o, jp, bc, 3),
+            _point(y, o, jn, bc, 4) - _point(y, o, jp, bc, 4),
+            _point(y, o, jn, bc, 5) - _point(y, o, jp, bc, 5),
+        ),
         l_s,
         0.0,
         params[op + TP_EA],

@@ -306,9 +306,7 @@ def straight_chain(
     free_ends=False,
     end_masses_kg=(10.0, 10.0),
     pay_out_mps=0.0,
-    k3_ps2=0.0,
-    R0_m=6.878e6,
-    n_orb_radps=0.0,
+    orbit=(0.0, 6.878e6, 0.0),
 ):
     """Parameters, initial state and modes of MODEL_TETHER_CHAIN for a straight tether along x with every
     slot active (plain Python, for tests and benchmarks).
@@ -336,12 +334,9 @@ def straight_chain(
         Masses of B and D (free ends), kg.
     pay_out_mps : float
         Pay-out rate L', m/s (0: a locked reel).
-    k3_ps2 : float
-        mu / R0^3, 1/s^2 (0: no gravity).
-    R0_m : float
-        Radius of the reference orbit, m.
-    n_orb_radps : float
-        Its rate, 1/s.
+    orbit : (float, float, float)
+        The reference orbit's (k3, R0, n): mu / R0^3 in 1/s^2 (0: no gravity), its radius R0 in m and its
+        rate n in 1/s.
 
     Returns
     -------
@@ -360,7 +355,7 @@ def straight_chain(
     p[TC_M_B], p[TC_M_D] = end_masses_kg
     p[TC_L0] = length_m
     p[TC_LDOT] = pay_out_mps
-    p[TC_K3], p[TC_R0], p[TC_NORB] = k3_ps2, R0_m, n_orb_radps
+    p[TC_K3], p[TC_R0], p[TC_NORB] = orbit
     stretch = 1.0 + tension_N / EA_N
     y0 = np.zeros(O_SLOTS + NODE_STRIDE * n + 6)
     for j in range(n):

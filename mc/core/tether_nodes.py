@@ -152,16 +152,17 @@ def encke_accel(px, py, pz, rx, ry, rz, R0, k3):
 
 
 @njit(inline="always", **KERNEL)
-def segment_tension(dx, dy, dz, dvx, dvy, dvz, rest_m, rest_rate_mps, EA_N, cd_Ns, floor_m):
+def segment_tension(d, dv, rest_m, rest_rate_mps, EA_N, cd_Ns, floor_m):
     """Tension of one segment, N: EA eps (+ c_d eps', clipped at 0) while s > l, 0 while slack, with the
     strain eps = (s - l) / max(l, l_f) (the floor l_f matters only for a deployer segment just after a
     birth; every interior segment has l = l_s > l_f).
 
     Parameters
     ----------
-    dx, dy, dz : float
-        The segment vector P_next - P_prev, m (s its length; s = 0: no direction, no force).
-    dvx, dvy, dvz : float
+    d : (float, float, float)
+        The segment vector P_next - P_prev, m (s its length; s = 0: no direction, no force); a tuple,
+        passed by value (no array, so the node loop allocates nothing).
+    dv : (float, float, float)
         Its rate, m/s.
     rest_m : float
         Rest length l, m (>= -l_f; a deployer segment's just after a birth may be a rounding below 0).
@@ -179,13 +180,14 @@ def segment_tension(dx, dy, dz, dvx, dvy, dvz, rest_m, rest_rate_mps, EA_N, cd_N
     (float, float)
         The tension T, N, and the length s, m.
     """
+    dx, dy, dz = d
     s = math.sqrt(dx * dx + dy * dy + dz * dz)
     if s <= rest_m or s == 0.0:
         return 0.0, s
     gauge = rest_m if rest_m > floor_m else floor_m
     T = EA_N * (s - rest_m) / gauge
     if cd_Ns != 0.0:
-        s_rate = (dx * dvx + dy * dvy + dz * dvz) / s
+        s_rate = (dx * dv[0] + dy * dv[1] + dz * dv[2]) / s
         if rest_m > floor_m:  # eps' = (s' l - s l') / l^2
             T += cd_Ns * (s_rate * rest_m - s * rest_rate_mps) / (rest_m * rest_m)
         else:  # eps' = (s' - l') / l_f
@@ -220,12 +222,16 @@ def _segments(y, o, a, params, op, bc, l_dep, dydt, loads, nodes):
         jn = i if i < a else -2
         last = i == a
         T, s = segment_tension(
-            _point(y, o, jn, bc, 0) - _point(y, o, jp, bc, 0),
-            _point(y, o, jn, bc, 1) - _point(y, o, jp, bc, 1),
-            _point(y, o, jn, bc, 2) - _point(y, o, jp, bc, 2),
-            _point(y, o, jn, bc, 3) - _point(y, o, jp, bc, 3),
-            _point(y, o, jn, bc, 4) - _point(y, o, jp, bc, 4),
-            _point(y, o, jn, bc, 5) - _point(y, o, jp, bc, 5),
+            (
+                _point(y, o, jn, bc, 0) - _point(y, o, jp, bc, 0),
+                _point(y, o, jn, bc, 1) - _point(y, o, jp, bc, 1),
+                _point(y, o, jn, bc, 2) - _point(y, o, jp, bc, 2),
+            ),
+            (
+                _point(y, o, jn, bc, 3) - _point(y, o, jp, bc, 3),
+                _point(y, o, jn, bc, 4) - _point(y, o, jp, bc, 4),
+                _point(y, o, jn, bc, 5) - _point(y, o, jp, bc, 5),
+            ),
             l_dep if last else l_s,
             bc[BC_LDOT] if last else 0.0,
             EA,

@@ -108,24 +108,24 @@ def test_encke_accel_is_the_satellites_encke_form():
 def test_segment_is_one_sided_and_kelvin_voigt_clipped():
     # slack (s <= l): no force; taut: EA (s - l)/l; damping adds c_d eps' but never makes it push
     f = 1e-6  # the floor l_f, below every rest length here but the short segment's
-    assert segment_tension(0.9, 0.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0.0, EA, 0.0, f)[0] == 0.0
-    assert segment_tension(1.0, 0.0, 0.0, 5.0, 0.0, 0.0, 1.0, 0.0, EA, 100.0, f)[0] == 0.0
-    T, s = segment_tension(0.0, 1.001, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, EA, 0.0, f)
+    assert segment_tension((0.9, 0.0, 0.0), (5.0, 0.0, 0.0), 1.0, 0.0, EA, 0.0, f)[0] == 0.0
+    assert segment_tension((1.0, 0.0, 0.0), (5.0, 0.0, 0.0), 1.0, 0.0, EA, 100.0, f)[0] == 0.0
+    T, s = segment_tension((0.0, 1.001, 0.0), (0.0, 0.0, 0.0), 1.0, 0.0, EA, 0.0, f)
     assert s == pytest.approx(1.001, rel=1e-15) and T == pytest.approx(EA * 1e-3, rel=1e-12)
-    T, _ = segment_tension(1.001, 0.0, 0.0, 0.01, 0.0, 0.0, 1.0, 0.0, EA, 100.0, f)
+    T, _ = segment_tension((1.001, 0.0, 0.0), (0.01, 0.0, 0.0), 1.0, 0.0, EA, 100.0, f)
     assert T == pytest.approx(EA * 1e-3 + 100.0 * 0.01, rel=1e-12)
     # paying out (l' > 0) relaxes the strain rate: eps' = (s' l - s l') / l^2
-    T, _ = segment_tension(1.001, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.5, EA, 1.0, f)
+    T, _ = segment_tension((1.001, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0, 0.5, EA, 1.0, f)
     assert T == pytest.approx(EA * 1e-3 - 1.001 * 0.5, rel=1e-12)
-    T, _ = segment_tension(1.001, 0.0, 0.0, -1.0, 0.0, 0.0, 1.0, 0.0, EA, 100.0, f)
+    T, _ = segment_tension((1.001, 0.0, 0.0), (-1.0, 0.0, 0.0), 1.0, 0.0, EA, 100.0, f)
     assert T == 0.0
     # a deployer segment shorter than the floor (just after a birth): strain (s - l) / l_f, rate (s' - l') / l_f
-    T, _ = segment_tension(3e-7, 0.0, 0.0, 1.2, 0.0, 0.0, 1e-7, 1.0, EA, 0.0, f)
+    T, _ = segment_tension((3e-7, 0.0, 0.0), (1.2, 0.0, 0.0), 1e-7, 1.0, EA, 0.0, f)
     assert T == pytest.approx(EA * 2e-7 / f, rel=1e-9)
-    T, _ = segment_tension(3e-7, 0.0, 0.0, 1.2, 0.0, 0.0, 1e-7, 1.0, EA, 1e-3, f)
+    T, _ = segment_tension((3e-7, 0.0, 0.0), (1.2, 0.0, 0.0), 1e-7, 1.0, EA, 1e-3, f)
     assert T == pytest.approx(EA * 2e-7 / f + 1e-3 * 0.2 / f, rel=1e-9)
     # zero length (a node born at D): no direction, no force, even below a rest length of a rounding below 0
-    assert segment_tension(0.0, 0.0, 0.0, 1.0, 0.0, 0.0, -1e-12, 1.0, EA, 0.0, f) == (0.0, 0.0)
+    assert segment_tension((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), -1e-12, 1.0, EA, 0.0, f) == (0.0, 0.0)
 
 
 def _bc_of(t, y, p):
