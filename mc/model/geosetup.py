@@ -16,7 +16,7 @@ from ..constants import MU_EARTH_M3PS2
 from .case import Case
 from ..core import geo_chain_model as gc
 from ..core import geo_layout as gl
-from ..core import geocentric as g
+from ..core import geocentric as geo
 from ..core import tether_nodes as tn
 from ..core.models import MODEL_GEOCENTRIC
 from .nominal import NominalProgram
@@ -185,76 +185,76 @@ def build_setup(case: Case, program: NominalProgram, *, t_settle_s: float | None
     tab = np.concatenate([program.l_m, program.ldot_mps], axis=1)
     t_settle = program.summary.t99_s if t_settle_s is None else t_settle_s
     t_out = output_grid(case, t_settle)
-    params = np.zeros(g.N_PARAMS_FIXED + tab.size + 1 + t_out.size)
-    params[g.P_MU] = MU_EARTH_M3PS2
-    params[g.P_R0] = R0
-    params[g.P_NORB] = math.sqrt(MU_EARTH_M3PS2 / R0**3)
-    params[g.P_COSI], params[g.P_SINI] = ci, si
-    params[g.P_MASS : g.P_MASS + 3] = case.masses_kg
-    params[g.P_J : g.P_J + 9] = J.ravel()
-    params[g.P_AFRONT : g.P_AFRONT + 9] = a_front.ravel()
-    params[g.P_ABACK : g.P_ABACK + 9] = a_back.ravel()
+    params = np.zeros(geo.N_PARAMS_FIXED + tab.size + 1 + t_out.size)
+    params[geo.P_MU] = MU_EARTH_M3PS2
+    params[geo.P_R0] = R0
+    params[geo.P_NORB] = math.sqrt(MU_EARTH_M3PS2 / R0**3)
+    params[geo.P_COSI], params[geo.P_SINI] = ci, si
+    params[geo.P_MASS : geo.P_MASS + 3] = case.masses_kg
+    params[geo.P_J : geo.P_J + 9] = J.ravel()
+    params[geo.P_AFRONT : geo.P_AFRONT + 9] = a_front.ravel()
+    params[geo.P_ABACK : geo.P_ABACK + 9] = a_back.ravel()
     for k in range(3):
         ph = math.radians(case.phi_deg[k])
         # thrust in the body x-y plane at phi_k from x_k, turned away from the other tether (D2)
-        params[g.P_FDIR + 3 * k : g.P_FDIR + 3 * k + 3] = case.thrust_N[k] * np.array(
+        params[geo.P_FDIR + 3 * k : geo.P_FDIR + 3 * k + 3] = case.thrust_N[k] * np.array(
             [math.cos(ph), -math.sin(ph), 0.0]
         )
-    params[g.P_CS] = case.C_s_N
-    params[g.P_ME] = case.m_e_kg
-    params[g.P_PG] = case.p_g_kgps2
-    params[g.P_WG] = case.w_g_kgps
-    params[g.P_UMIN] = case.U_min_N
-    params[g.P_UMAX] = case.U_max_N
-    params[g.P_CD] = case.tether_damping_Ns
-    params[g.P_STOPSLACK] = float(g.StopSlack.ON_SLACK if case.reel_stop_on_slack else g.StopSlack.NEVER)
-    params[g.P_TSETTLE] = t_settle
-    params[g.P_TAB_T0] = program.t_s[0]
-    params[g.P_TAB_DT] = program.t_s[1] - program.t_s[0]
-    params[g.P_TAB_N] = len(program.t_s)
-    params[g.P_TAB : g.P_TAB + tab.size] = tab.ravel()
-    og = g.out_grid_offset(params)  # the output grid for the observer's interval extremes
+    params[geo.P_CS] = case.C_s_N
+    params[geo.P_ME] = case.m_e_kg
+    params[geo.P_PG] = case.p_g_kgps2
+    params[geo.P_WG] = case.w_g_kgps
+    params[geo.P_UMIN] = case.U_min_N
+    params[geo.P_UMAX] = case.U_max_N
+    params[geo.P_CD] = case.tether_damping_Ns
+    params[geo.P_STOPSLACK] = float(geo.StopSlack.ON_SLACK if case.reel_stop_on_slack else geo.StopSlack.NEVER)
+    params[geo.P_TSETTLE] = t_settle
+    params[geo.P_TAB_T0] = program.t_s[0]
+    params[geo.P_TAB_DT] = program.t_s[1] - program.t_s[0]
+    params[geo.P_TAB_N] = len(program.t_s)
+    params[geo.P_TAB : geo.P_TAB + tab.size] = tab.ravel()
+    og = geo.out_grid_offset(params)  # the output grid for the observer's interval extremes
     params[og] = t_out.size
     params[og + 1 : og + 1 + t_out.size] = t_out
 
-    y0 = np.zeros(g.N_STATE)
+    y0 = np.zeros(geo.N_STATE)
     for k in range(3):
-        o = g.SAT_STRIDE * k
-        y0[o + g.OFF_RHO : o + g.OFF_RHO + 3] = rho[k]
-        y0[o + g.OFF_V : o + g.OFF_V + 3] = v[k]
-        y0[o + g.OFF_E : o + g.OFF_E + 9] = E[k].ravel()
-        y0[o + g.OFF_W : o + g.OFF_W + 3] = w[k]
+        o = geo.SAT_STRIDE * k
+        y0[o + geo.OFF_RHO : o + geo.OFF_RHO + 3] = rho[k]
+        y0[o + geo.OFF_V : o + geo.OFF_V + 3] = v[k]
+        y0[o + geo.OFF_E : o + geo.OFF_E + 9] = E[k].ravel()
+        y0[o + geo.OFF_W : o + geo.OFF_W + 3] = w[k]
     # reels: unstretched tethers between the attachment points, paying out at the rate at which
     # the attachment points separate
-    work = np.zeros(g.N_WORK)
-    g.tether_geometry(y0, params, work)
-    modes0 = np.zeros(g.N_MODES, dtype=np.int64)
-    modes0[g.MODE_THRUST] = 1
+    work = np.zeros(geo.N_WORK)
+    geo.tether_geometry(y0, params, work)
+    modes0 = np.zeros(geo.N_MODES, dtype=np.int64)
+    modes0[geo.MODE_THRUST] = 1
     for k in range(3):
         j = (k + 1) % 3
-        dr = work[g.W_DR + 3 * k : g.W_DR + 3 * k + 3]
+        dr = work[geo.W_DR + 3 * k : geo.W_DR + 3 * k + 3]
         wk_in = _mv(E[k], w[k])
         wj_in = _mv(E[j], w[j])
-        vel_front = v[k] + np.cross(wk_in, work[g.W_FRONT + 3 * k : g.W_FRONT + 3 * k + 3])
-        vel_back = v[j] + np.cross(wj_in, work[g.W_BACK + 3 * j : g.W_BACK + 3 * j + 3])
-        rate = _dot(dr, vel_back - vel_front) / work[g.W_LEN + k]
-        y0[g.OFF_REEL + 2 * k] = work[g.W_LEN + k]
-        modes0[g.MODE_TAUT + k] = 1
+        vel_front = v[k] + np.cross(wk_in, work[geo.W_FRONT + 3 * k : geo.W_FRONT + 3 * k + 3])
+        vel_back = v[j] + np.cross(wj_in, work[geo.W_BACK + 3 * j : geo.W_BACK + 3 * j + 3])
+        rate = _dot(dr, vel_back - vel_front) / work[geo.W_LEN + k]
+        y0[geo.OFF_REEL + 2 * k] = work[geo.W_LEN + k]
+        modes0[geo.MODE_TAUT + k] = 1
         if rate > 0.0:
-            y0[g.OFF_REEL + 2 * k + 1] = rate
-            modes0[g.MODE_REEL_FREE + k] = 1
+            y0[geo.OFF_REEL + 2 * k + 1] = rate
+            modes0[geo.MODE_REEL_FREE + k] = 1
         else:
-            modes0[g.MODE_REEL_FREE + k] = 0
-    atol = np.empty(g.N_STATE)
+            modes0[geo.MODE_REEL_FREE + k] = 0
+    atol = np.empty(geo.N_STATE)
     for k in range(3):
-        o = g.SAT_STRIDE * k
-        atol[o + g.OFF_RHO : o + g.OFF_RHO + 3] = case.atol_pos_m
-        atol[o + g.OFF_V : o + g.OFF_V + 3] = case.atol_pos_m * 1e-2  # m/s
-        atol[o + g.OFF_E : o + g.OFF_E + 9] = case.atol_pos_m * 1e-3  # DCM entries (-): 1e-9 at the default
-        atol[o + g.OFF_W : o + g.OFF_W + 3] = case.atol_pos_m * 1e-3  # body rates, 1/s
+        o = geo.SAT_STRIDE * k
+        atol[o + geo.OFF_RHO : o + geo.OFF_RHO + 3] = case.atol_pos_m
+        atol[o + geo.OFF_V : o + geo.OFF_V + 3] = case.atol_pos_m * 1e-2  # m/s
+        atol[o + geo.OFF_E : o + geo.OFF_E + 9] = case.atol_pos_m * 1e-3  # DCM entries (-): 1e-9 at the default
+        atol[o + geo.OFF_W : o + geo.OFF_W + 3] = case.atol_pos_m * 1e-3  # body rates, 1/s
     for k in range(3):
-        atol[g.OFF_REEL + 2 * k] = case.atol_pos_m
-        atol[g.OFF_REEL + 2 * k + 1] = case.atol_pos_m * 1e-2
+        atol[geo.OFF_REEL + 2 * k] = case.atol_pos_m
+        atol[geo.OFF_REEL + 2 * k + 1] = case.atol_pos_m * 1e-2
     setup = GeoSetup(params, y0, modes0, atol, orbital_frame(case)[:, 2].copy(), float(t_settle), t_out)
     return with_chain(case, setup) if case.tether_nodes > 0 else setup
 
@@ -278,20 +278,20 @@ def with_chain(case: Case, setup: GeoSetup) -> GeoSetup:
     op = int(gc.chain_param_offset(params))
     if op != setup.params.size:  # pragma: no cover - the layout's promise
         raise AssertionError("chain block offset")
-    n_y = g.N_STATE + 3 * n * tn.NODE_STRIDE
+    n_y = geo.N_STATE + 3 * n * tn.NODE_STRIDE
     y0 = np.zeros(n_y)
-    y0[: g.N_STATE] = setup.y0
+    y0[: geo.N_STATE] = setup.y0
     modes0 = np.zeros(gl.MODE_NODES + gc.GC_N_MODES_TAIL, dtype=np.int64)
-    modes0[: g.N_MODES] = setup.modes0
+    modes0[: geo.N_MODES] = setup.modes0
     work = np.zeros(gc.GC_N_WORK)
-    g.tether_geometry(y0, params, work)
+    geo.tether_geometry(y0, params, work)
     bc = np.zeros(tn.N_BC)
     for k in range(3):
         gc.chain_boundary(k, 0.0, y0, params, work, bc)
         a0 = int(tn.initial_nodes(y0, int(gc.node_offset(k, n)), params, op, bc))
         modes0[gl.MODE_NODES + k] = max(a0, 0)
     atol = np.empty(n_y)
-    atol[: g.N_STATE] = setup.atol
+    atol[: geo.N_STATE] = setup.atol
     for j in range(3 * n):
         o = gl.OFF_NODES + tn.NODE_STRIDE * j
         atol[o : o + 3] = case.atol_pos_m

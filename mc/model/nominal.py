@@ -354,9 +354,9 @@ MAX_GRID_POINTS = 5_000_000
 def _grid_bytes_per_point() -> int:
     """Memory one output point of the geocentric run costs: its state, the interval extremes of the
     observer and the derived channels (float64)."""
-    from mc.core import geocentric as g  # noqa: PLC0415 - only the layout constants
+    from mc.core import geocentric as geo  # noqa: PLC0415 - only the layout constants
 
-    return 8 * (g.N_STATE + 2 * g.N_EXT_CH + 20)
+    return 8 * (geo.N_STATE + 2 * geo.N_EXT_CH + 20)
 
 
 def _size(nbytes: float) -> str:

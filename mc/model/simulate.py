@@ -19,7 +19,7 @@ import numpy as np
 from .case import Case
 from ..core import geo_chain_model as gc
 from ..core import geo_chain_observer as gco
-from ..core import geocentric as g
+from ..core import geocentric as geo
 from ..core import models
 from ..core.rk import Record, controls, integrate
 from ..status import OK, describe
@@ -173,14 +173,14 @@ class SimResult:
 def derived_channels(y_out: np.ndarray, t: np.ndarray, setup: GeoSetup) -> dict:
     """Derived channels on the grid: alpha, alpha_prev (deg), tensions (N), sides (m), spins (1/s)."""
     n = len(t)
-    work = np.zeros(g.N_WORK)
+    work = np.zeros(geo.N_WORK)
     ang = np.full((n, 9), np.nan)
     side = np.full((n, 3), np.nan)
     T = np.full((n, 3), np.nan)
     om = np.full(n, np.nan)
     om_rel = np.full(n, np.nan)
-    g.grid_channels(
-        np.ascontiguousarray(y_out[:, : g.N_STATE], dtype=np.float64),
+    geo.grid_channels(
+        np.ascontiguousarray(y_out[:, : geo.N_STATE], dtype=np.float64),
         setup.params,
         np.ascontiguousarray(setup.n_hat_orbit, dtype=np.float64),
         work,
@@ -216,8 +216,8 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
     setup = build_setup(case, program, t_settle_s=t_settle_s)
     t_out = setup.t_out
     y_out = np.empty((t_out.size, setup.y0.size))
-    stats = np.zeros(g.ext_stats_size(t_out.size))
-    g.init_stats(stats)
+    stats = np.zeros(geo.ext_stats_size(t_out.size))
+    geo.init_stats(stats)
     modes = setup.modes0.copy()
     t_stops = np.array([case.t_e_s])
     ctl = controls(
@@ -248,7 +248,7 @@ def _simulate(case: Case, program: NominalProgram, *, t_settle_s=None):
 def _stat_index(src: str) -> int:
     """``S_NAME`` or ``S_NAME+k`` (mc.outputs sources) -> index into the stats array."""
     name, _, k = src.partition("+")
-    return getattr(g, name) + (int(k) if k else 0)
+    return getattr(geo, name) + (int(k) if k else 0)
 
 
 def _interval_extremes(stats, t, ch, setup) -> dict:
@@ -256,8 +256,8 @@ def _interval_extremes(stats, t, ch, setup) -> dict:
     sample at its right end, so that an interval no step ended in still holds the sampled value.
     Tensions in N, angles in deg.  NaN beyond the time the integration reached."""
     n = t.size
-    ext = g.ext_extremes(stats, n)
-    samples = {g.EXT_T: ch["T"], g.EXT_ALPHA: np.radians(ch["alpha"]), g.EXT_APREV: np.radians(ch["alpha_prev"])}
+    ext = geo.ext_extremes(stats, n)
+    samples = {geo.EXT_T: ch["T"], geo.EXT_ALPHA: np.radians(ch["alpha"]), geo.EXT_APREV: np.radians(ch["alpha_prev"])}
     out = {}
     for o in HISTORY:
         if not o.source.startswith("ext:"):
@@ -265,9 +265,9 @@ def _interval_extremes(stats, t, ch, setup) -> dict:
         _, chan, side = o.source.split(":")
         c = _stat_index(chan)
         base, k = (
-            (g.EXT_T, c - g.EXT_T)
-            if c < g.EXT_ALPHA
-            else ((g.EXT_ALPHA, c - g.EXT_ALPHA) if c < g.EXT_APREV else (g.EXT_APREV, c - g.EXT_APREV))
+            (geo.EXT_T, c - geo.EXT_T)
+            if c < geo.EXT_ALPHA
+            else ((geo.EXT_ALPHA, c - geo.EXT_ALPHA) if c < geo.EXT_APREV else (geo.EXT_APREV, c - geo.EXT_APREV))
         )
         smp = samples[base][:, k]
         ok = np.isfinite(smp)
@@ -289,18 +289,18 @@ def _fold_samples(stats, t, ch, t_settle):
     if not ok.any():
         return
     after = ok & (t > t_settle)
-    stats[g.S_TMAX] = max(stats[g.S_TMAX], T[ok].max())
-    stats[g.S_ALPHA_MAX_ALL] = max(stats[g.S_ALPHA_MAX_ALL], a[ok].max())
-    stats[g.S_APREV_DEV_MAX_ALL] = max(stats[g.S_APREV_DEV_MAX_ALL], dev[ok].max())
+    stats[geo.S_TMAX] = max(stats[geo.S_TMAX], T[ok].max())
+    stats[geo.S_ALPHA_MAX_ALL] = max(stats[geo.S_ALPHA_MAX_ALL], a[ok].max())
+    stats[geo.S_APREV_DEV_MAX_ALL] = max(stats[geo.S_APREV_DEV_MAX_ALL], dev[ok].max())
     for k in range(3):
         i = int(np.flatnonzero(ok)[np.argmax(T[ok, k])])
-        if T[i, k] > stats[g.S_TMAX_K + k]:
-            stats[g.S_TMAX_K + k] = T[i, k]
-            stats[g.S_TMAX_T_K + k] = t[i]
+        if T[i, k] > stats[geo.S_TMAX_K + k]:
+            stats[geo.S_TMAX_K + k] = T[i, k]
+            stats[geo.S_TMAX_T_K + k] = t[i]
     if after.any():
-        stats[g.S_ALPHA_MAX_AFTER] = max(stats[g.S_ALPHA_MAX_AFTER], a[after].max())
-        stats[g.S_APREV_DEV_MAX_AFTER] = max(stats[g.S_APREV_DEV_MAX_AFTER], dev[after].max())
-        stats[g.S_TMIN_AFTER] = min(stats[g.S_TMIN_AFTER], T[after].min())
+        stats[geo.S_ALPHA_MAX_AFTER] = max(stats[geo.S_ALPHA_MAX_AFTER], a[after].max())
+        stats[geo.S_APREV_DEV_MAX_AFTER] = max(stats[geo.S_APREV_DEV_MAX_AFTER], dev[after].max())
+        stats[geo.S_TMIN_AFTER] = min(stats[geo.S_TMIN_AFTER], T[after].min())
 
 
 def run_case(
@@ -346,21 +346,21 @@ def run_case(
     ok = status == OK
     L_d = case.L_d_m
     side_end = ch["side"][-1]
-    restarts = stats[g.S_UNLOCKS]
+    restarts = stats[geo.S_UNLOCKS]
     derived = dict(
         omega_final=float(ch["omega"][-1]) if ok else math.nan,
         omega_final_rel=float(ch["omega_rel"][-1]) if ok else math.nan,
-        stickslip_duration_s=float(stats[g.S_LAST_SLACK_T] - stats[g.S_FIRST_SLACK_T])
-        if stats[g.S_SLACK_ALL] > 0
+        stickslip_duration_s=float(stats[geo.S_LAST_SLACK_T] - stats[geo.S_FIRST_SLACK_T])
+        if stats[geo.S_SLACK_ALL] > 0
         else 0.0,
-        reel_cycling_span_s=float(stats[g.S_LAST_RESTART_T] - stats[g.S_FIRST_STOP_T]) if restarts > 0 else 0.0,
+        reel_cycling_span_s=float(stats[geo.S_LAST_RESTART_T] - stats[geo.S_FIRST_STOP_T]) if restarts > 0 else 0.0,
         budget_used_frac=max(info["n_rhs"] / max(case.max_rhs_evals, 1), info["n_events"] / max(case.max_events, 1)),
     )
     for k in range(3):
         derived[f"side_final_{k + 1}"] = float(side_end[k]) if ok else math.nan
     sides_ok = bool(np.all(np.abs(side_end - L_d) <= SIDE_TOL_REL * L_d)) if ok else False
     derived["formed"] = bool(
-        ok and sides_ok and stats[g.S_SLACK_AFTER] == 0 and math.degrees(stats[g.S_WRAP_MAX_AFTER]) < WRAP_MAX_DEG
+        ok and sides_ok and stats[geo.S_SLACK_AFTER] == 0 and math.degrees(stats[geo.S_WRAP_MAX_AFTER]) < WRAP_MAX_DEG
     )
     s = _summary_values(status, stats, derived, info, setup)
     hist = _history_values(stats, t, ch, setup, y_out) if history else {}
@@ -411,7 +411,7 @@ def _history_values(stats, t, ch, setup, y_out) -> dict:
         elif src == "omega":
             hist[o.name] = ch["omega"]
         elif src.startswith("L_"):
-            hist[o.name] = y_out[:, g.OFF_REEL + 2 * (int(src[2:]) - 1)]
+            hist[o.name] = y_out[:, geo.OFF_REEL + 2 * (int(src[2:]) - 1)]
         else:  # pragma: no cover
             raise AssertionError(o.source)
     return hist
@@ -427,15 +427,15 @@ def _full_channels(t, y_out, ch, program) -> tuple[dict, dict]:
 
     put("t_s", t, "s")
     for k in range(3):
-        o, n = g.SAT_STRIDE * k, k + 1
+        o, n = geo.SAT_STRIDE * k, k + 1
         for c, ax in enumerate("xyz"):
-            put(f"rho_{n}_{ax}_m", y_out[:, o + g.OFF_RHO + c], "m")
-            put(f"v_{n}_{ax}_mps", y_out[:, o + g.OFF_V + c], "m/s")
-            put(f"w_{n}_{ax}_radps", y_out[:, o + g.OFF_W + c], "1/s")
+            put(f"rho_{n}_{ax}_m", y_out[:, o + geo.OFF_RHO + c], "m")
+            put(f"v_{n}_{ax}_mps", y_out[:, o + geo.OFF_V + c], "m/s")
+            put(f"w_{n}_{ax}_radps", y_out[:, o + geo.OFF_W + c], "1/s")
         for i in range(9):
-            put(f"E_{n}_{i // 3}{i % 3}", y_out[:, o + g.OFF_E + i], "-")
-        put(f"L_{n}_m", y_out[:, g.OFF_REEL + 2 * k], "m")
-        put(f"Ldot_{n}_mps", y_out[:, g.OFF_REEL + 2 * k + 1], "m/s")
+            put(f"E_{n}_{i // 3}{i % 3}", y_out[:, o + geo.OFF_E + i], "-")
+        put(f"L_{n}_m", y_out[:, geo.OFF_REEL + 2 * k], "m")
+        put(f"Ldot_{n}_mps", y_out[:, geo.OFF_REEL + 2 * k + 1], "m/s")
         put(f"side_{n}_m", ch["side"][:, k], "m")
         put(f"T_{n}_N", ch["T"][:, k], "N")
         put(f"alpha_{n}_deg", ch["alpha"][:, k], "deg")
