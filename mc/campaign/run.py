@@ -148,7 +148,12 @@ def run_campaign(
         remove_created(created)
         raise
     try:
-        state = _open_for_writing(plan, created)
+        try:
+            state = _open_for_writing(plan, created)
+        except BaseException:  # Ctrl-C (or a failure) before a fresh campaign's first manifest: leave nothing
+            if plan.manifest_old is None and not plan.manifest_path.exists():
+                _remove_fresh(plan.out, created)
+            raise
         return _run(plan, state, progress, stop, on_start)
     finally:
         lock.__exit__(None, None, None)

@@ -183,6 +183,23 @@ def test_a_campaign_that_fails_first_leaves_no_lock_file_nor_folder(spec, tmp_pa
     assert not (tmp_path / "new").exists()
 
 
+def test_ctrl_c_before_the_first_manifest_leaves_no_lock_file_nor_folder(spec, tmp_path, monkeypatch):
+    """A Ctrl-C between making a fresh campaign's folder and writing its first manifest (here: while the
+    code revision is read) leaves nothing, so the same command can start again (issue 29's sweep Ctrl-C
+    test hit this window under load: the point's folder stayed without a manifest and was refused)."""
+    out = tmp_path / "new" / "c"
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ds, "git_revision", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_campaign(spec, 4, out, runner=FakeRunner(), progress="none")
+    assert not (tmp_path / "new").exists()
+    monkeypatch.undo()
+    assert run_campaign(spec, 4, out, runner=FakeRunner(), progress="none").n_runs == 4
+
+
 # --- --out never replaces what mc did not write ------------------------------------------------------
 def test_out_replaces_mc_files_and_foreign_files_only_with_force(tmp_path, capsys):
     short = ["--set", "t_end_s=600"]  # a window the nominal program deploys in (fail-fast refuses 300 s)
